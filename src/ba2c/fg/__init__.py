@@ -1,0 +1,21 @@
+"""``ba2c.fg``: factor-graph Bayesian neural networks trained by expectation propagation.
+
+Usable on its own, it knows nothing about reinforcement learning (spec §1).
+
+>>> from ba2c.fg import FactorGraphNet, Linear, LeakyReLU, Regression
+>>> net = FactorGraphNet(in_dim=3, layers=[Linear(64), LeakyReLU(0.1), Linear(64),
+...                      LeakyReLU(0.1), Linear(1), Regression(beta=0.05)], seed=0)
+"""
+
+from .layers import LeakyReLU, Linear, Regression, default_layers
+from .network import BatchResult, CorruptModelFileError, FactorGraphNet
+
+__all__ = [
+    "BatchResult",
+    "CorruptModelFileError",
+    "FactorGraphNet",
+    "LeakyReLU",
+    "Linear",
+    "Regression",
+    "default_layers",
+]

@@ -1,0 +1,62 @@
+"""Scalar helpers for Gaussians held in natural parameters (spec §1, "Notation").
+
+A Gaussian is ``(tau, rho)`` with ``tau = mean / var`` and ``rho = 1 / var``. Multiplying
+densities adds natural parameters, dividing subtracts them, and ``(0, 0)`` is the flat,
+"no information" message whose mean is taken to be 0 by convention.
+
+All functions are numba-compiled so the message-passing kernels can inline them. They are
+compiled with ``error_model='numpy'``: the flat message has infinite variance and the
+formulas rely on ``1/0 = inf`` instead of raising.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+#: Precision floor of spec §1 (linear-layer input messages, LeakyReLU backward messages).
+MIN_PRECISION = 1e-8
+
+_INV_SQRT_2 = 0.7071067811865476
+_INV_SQRT_2PI = 0.3989422804014327
+
+JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+
+
+@njit(**JIT)
+def normal_pdf(t: float) -> float:
+    """Standard normal density ``phi(t)``."""
+    return math.exp(-0.5 * t * t) * _INV_SQRT_2PI
+
+
+@njit(**JIT)
+def normal_cdf(t: float) -> float:
+    """Standard normal distribution function ``Phi(t)``, via ``erfc`` for accurate tails."""
+    return 0.5 * math.erfc(-t * _INV_SQRT_2)
+
+
+@njit(**JIT)
+def gaussian_density(x: float, mean: float, var: float) -> float:
+    """Density of ``N(mean, var)`` at ``x``."""
+    std = math.sqrt(var)
+    return normal_pdf((x - mean) / std) / std
+
+
+@njit(**JIT)
+def mean_of(tau: float, rho: float) -> float:
+    """Mean ``tau / rho`` of a natural-parameter Gaussian; 0 for the flat message."""
+    if rho == 0.0:
+        return 0.0
+    return tau / rho
+
+
+@njit(**JIT)
+def floor_precision(tau: float, rho: float, min_rho: float) -> tuple[float, float]:
+    """Raise the precision to at least ``min_rho`` keeping the mean (spec §1 floors).
+
+    A flat ``(0, 0)`` message becomes ``(0, min_rho)``.
+    """
+    if rho >= min_rho:
+        return tau, rho
+    return mean_of(tau, rho) * min_rho, min_rho

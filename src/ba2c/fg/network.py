@@ -1,0 +1,484 @@
+"""``FactorGraphNet``: a Bayesian neural network as a factor graph, trained by sequential
+expectation propagation (spec §1).
+
+Every weight and bias is a Gaussian latent variable with a mean-field posterior.
+:meth:`FactorGraphNet.train_batch` runs sequential EP over one batch and folds the batch's
+message into the posterior, which is kept as a running natural-parameter sum
+``prior * prod_b M_b`` (O(params) memory, no limit on the number of batches).
+:meth:`FactorGraphNet.predict` propagates moments through the posterior marginals.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .factors.leaky_relu import predict_moments_inplace
+from .factors.linear import predict_first, predict_later
+from .kernels import (
+    NUM_STATS,
+    STAT_BWD_BRANCH,
+    STAT_BWD_FLOORED,
+    STAT_FWD_BRANCH,
+    STAT_INPUT_FLOORED,
+    train_batch_kernel,
+)
+from .layers import Layer, LeakyReLU, Linear, Regression, layer_from_dict, layer_to_dict
+
+#: Constants of the later-layer prior variance (spec §1, "Priors").
+PRIOR_A = 0.44958619556324186
+PRIOR_B = 0.8040586726631379
+#: Prior variance of every bias (spec §1).
+BIAS_PRIOR_VAR = 0.5
+#: Prior variance scale of a layer that sees plain (not rectified) inputs: ``1.5 / d_in``.
+FIRST_LAYER_VAR_SCALE = 1.5
+
+FILE_FORMAT = "ba2c.fg.FactorGraphNet"
+FILE_VERSION = 1
+
+
+class CorruptModelFileError(ValueError):
+    """A save file that is truncated, damaged, or not an FG-BNN file of this version."""
+
+
+@dataclass
+class BatchResult:
+    """What :meth:`FactorGraphNet.train_batch` returns: the batch's message and diagnostics.
+
+    ``message_tau/message_rho`` (P,) are the product of the batch's per-example messages of
+    the final pass, without the prior; ``pass_tau/pass_rho`` (num_iterations, P) the
+    marginals after each pass. Use :meth:`FactorGraphNet.unflatten` to split a flat vector
+    into per-layer weights and biases. ``counts`` tallies the LeakyReLU branches and the
+    precision floors of spec §1 taken during the batch.
+    """
+
+    message_tau: np.ndarray
+    message_rho: np.ndarray
+    pass_tau: np.ndarray
+    pass_rho: np.ndarray
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def _stats_to_counts(stats: np.ndarray) -> dict[str, int]:
+    names = {
+        "fwd_tilted": STAT_FWD_BRANCH + 0,
+        "fwd_fallback_normaliser": STAT_FWD_BRANCH + 1,
+        "fwd_fallback_nan": STAT_FWD_BRANCH + 2,
+        "fwd_fallback_precision": STAT_FWD_BRANCH + 3,
+        "fwd_flat_backward": STAT_FWD_BRANCH + 4,
+        "bwd_normal": STAT_BWD_BRANCH + 0,
+        "bwd_clamped": STAT_BWD_BRANCH + 1,
+        "bwd_flat_nonfinite": STAT_BWD_BRANCH + 2,
+        "bwd_flat_weak_negative": STAT_BWD_BRANCH + 3,
+        "bwd_floored": STAT_BWD_FLOORED,
+        "input_floored": STAT_INPUT_FLOORED,
+    }
+    return {name: int(stats[idx]) for name, idx in names.items()}
+
+
+class FactorGraphNet:
+    """Factor-graph Bayesian neural network trained by sequential EP (spec §1).
+
+    Args:
+        in_dim: number of input features.
+        layers: ``Linear`` layers, each optionally followed by one ``LeakyReLU``, ending in
+            one ``Regression``. Defaults to the BA2C shape ``64-64-1`` with beta 0.05.
+        seed: seeds the prior means (symmetry breaking) and the per-batch example orders.
+
+    Example:
+        >>> net = FactorGraphNet(3, [Linear(64), LeakyReLU(0.1), Linear(64), LeakyReLU(0.1),
+        ...                          Linear(1), Regression(beta=0.05)], seed=0)
+        >>> mean, std = net.predict(np.zeros((5, 3)))
+    """
+
+    def __init__(self, in_dim: int, layers: Sequence[Layer] | None = None, seed: int = 0) -> None:
+        if not isinstance(in_dim, int | np.integer) or isinstance(in_dim, bool) or in_dim < 1:
+            raise ValueError(f"in_dim={in_dim!r}: the input size must be a positive int")
+        if layers is None:
+            layers = [Linear(64), LeakyReLU(0.1), Linear(64), LeakyReLU(0.1), Linear(1),
+                      Regression(0.05)]
+        self.in_dim = int(in_dim)
+        self.layers: list[Layer] = list(layers)
+        self.seed = seed
+        self._parse_architecture()
+        self.rng = np.random.default_rng(seed)
+        self._prior_tau, self._prior_rho = self._initial_prior()
+        self._post_tau = self._prior_tau.copy()
+        self._post_rho = self._prior_rho.copy()
+        self.num_batches_trained = 0
+        self._workspace: tuple[np.ndarray, ...] | None = None
+
+    # ------------------------------------------------------------------ architecture
+    def _parse_architecture(self) -> None:
+        layers = self.layers
+        if not layers or not isinstance(layers[-1], Regression):
+            raise ValueError(
+                "the architecture must end in Regression(beta=...), e.g. [Linear(64), "
+                "LeakyReLU(0.1), Linear(1), Regression(beta=0.05)]"
+            )
+        if sum(isinstance(layer, Regression) for layer in layers) != 1:
+            raise ValueError("the architecture must contain exactly one Regression, at the end")
+        if not isinstance(layers[0], Linear):
+            raise ValueError(f"the first layer must be Linear, got {layers[0]!r}")
+        dims = [self.in_dim]
+        leaks: list[float] = []
+        for position, layer in enumerate(layers[:-1]):
+            if isinstance(layer, Linear):
+                dims.append(layer.out_dim)
+                leaks.append(math.nan)
+            elif isinstance(layer, LeakyReLU):
+                if not isinstance(layers[position - 1], Linear):
+                    raise ValueError(
+                        f"layer {position} ({layer!r}) must follow a Linear layer: two "
+                        "activations in a row are not supported"
+                    )
+                leaks[-1] = float(layer.alpha)
+            else:
+                raise ValueError(f"layer {position}: unsupported layer {layer!r}")
+        self.beta = float(layers[-1].beta)
+        self.out_dim = dims[-1]
+        self._dims = np.asarray(dims, dtype=np.int64)
+        self._leak = np.asarray(leaks, dtype=np.float64)
+        w_off, b_off, unit_off = [], [], []
+        params = units = 0
+        for n_in, n_out in zip(dims[:-1], dims[1:], strict=True):
+            w_off.append(params)
+            params += n_in * n_out
+            b_off.append(params)
+            params += n_out
+            unit_off.append(units)
+            units += n_out
+        self._w_off = np.asarray(w_off, dtype=np.int64)
+        self._b_off = np.asarray(b_off, dtype=np.int64)
+        self._unit_off = np.asarray(unit_off, dtype=np.int64)
+        self.num_params = params
+        self._num_units = units
+
+    @property
+    def num_linear_layers(self) -> int:
+        """Number of ``Linear`` layers (each has one weight matrix and one bias)."""
+        return len(self._w_off)
+
+    def _initial_prior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Spec §1 priors: spectral-scaled random weight means, layer-wise variances."""
+        tau = np.empty(self.num_params)
+        rho = np.empty(self.num_params)
+        for layer in range(self.num_linear_layers):
+            n_in, n_out = int(self._dims[layer]), int(self._dims[layer + 1])
+            scale = (1.0 / math.sqrt(n_in)) * min(1.0, math.sqrt(n_out / n_in))
+            mean = scale * self.rng.standard_normal((n_in, n_out))
+            follows_activation = layer > 0 and not math.isnan(self._leak[layer - 1])
+            if follows_activation:
+                var = (1.5 - min(1.0, n_out / n_in) * PRIOR_B) / (n_in * PRIOR_A + PRIOR_B)
+            else:
+                var = FIRST_LAYER_VAR_SCALE / n_in
+            w = slice(self._w_off[layer], self._w_off[layer] + n_in * n_out)
+            b = slice(self._b_off[layer], self._b_off[layer] + n_out)
+            tau[w] = (mean / var).ravel()
+            rho[w] = 1.0 / var
+            tau[b] = 0.0
+            rho[b] = 1.0 / BIAS_PRIOR_VAR
+        return tau, rho
+
+    def unflatten(self, flat: np.ndarray) -> list[dict[str, np.ndarray]]:
+        """Split a flat parameter vector (…, P) into ``[{'W': (…, in, out), 'b': (…, out)}]``."""
+        flat = np.asarray(flat)
+        lead = flat.shape[:-1]
+        out = []
+        for layer in range(self.num_linear_layers):
+            n_in, n_out = int(self._dims[layer]), int(self._dims[layer + 1])
+            w0, b0 = int(self._w_off[layer]), int(self._b_off[layer])
+            out.append({
+                "W": flat[..., w0:w0 + n_in * n_out].reshape(*lead, n_in, n_out),
+                "b": flat[..., b0:b0 + n_out],
+            })
+        return out
+
+    def _flatten(self, parts: Sequence[dict[str, np.ndarray]], w_key: str, b_key: str,
+                 what: str) -> np.ndarray:
+        if len(parts) != self.num_linear_layers:
+            raise ValueError(
+                f"{what}: expected {self.num_linear_layers} layer dicts (one per Linear layer), "
+                f"got {len(parts)}"
+            )
+        flat = np.empty(self.num_params)
+        for layer, part in enumerate(parts):
+            n_in, n_out = int(self._dims[layer]), int(self._dims[layer + 1])
+            for key, shape, offset in ((w_key, (n_in, n_out), self._w_off[layer]),
+                                       (b_key, (n_out,), self._b_off[layer])):
+                value = np.asarray(part[key], dtype=np.float64)
+                if value.shape != shape:
+                    raise ValueError(f"{what}: layer {layer} {key} has shape {value.shape}, "
+                                     f"expected {shape}")
+                flat[offset:offset + value.size] = value.ravel()
+        return flat
+
+    # ------------------------------------------------------------------ posterior
+    def posterior(self) -> list[dict[str, np.ndarray]]:
+        """Posterior marginals, one dict per Linear layer: ``W_mean, W_var`` (in, out) and
+        ``b_mean, b_var`` (out,)."""
+        var = 1.0 / self._post_rho
+        mean = self._post_tau * var
+        return [
+            {"W_mean": m["W"], "W_var": v["W"], "b_mean": m["b"], "b_var": v["b"]}
+            for m, v in zip(self.unflatten(mean), self.unflatten(var), strict=True)
+        ]
+
+    def posterior_natural(self) -> tuple[np.ndarray, np.ndarray]:
+        """The posterior as flat natural parameters ``(tau, rho)`` (copies)."""
+        return self._post_tau.copy(), self._post_rho.copy()
+
+    def set_prior(self, prior: Sequence[dict[str, np.ndarray]]) -> None:
+        """Replace the initial prior (same structure as :meth:`posterior`) and forget all
+        trained batches: the posterior becomes this prior."""
+        mean = self._flatten(prior, "W_mean", "b_mean", "set_prior")
+        var = self._flatten(prior, "W_var", "b_var", "set_prior")
+        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var)) and np.all(var > 0)):
+            raise ValueError("set_prior: means must be finite and variances finite and > 0")
+        self._prior_rho = 1.0 / var
+        self._prior_tau = mean * self._prior_rho
+        self._post_tau = self._prior_tau.copy()
+        self._post_rho = self._prior_rho.copy()
+        self.num_batches_trained = 0
+
+    def divide_out(self, message_tau: np.ndarray, message_rho: np.ndarray) -> None:
+        """Remove a batch message returned earlier by :meth:`train_batch` from the
+        posterior (before retraining that batch, so its data is never counted twice)."""
+        new_rho = self._post_rho - message_rho
+        if not np.all(new_rho > 0):
+            raise ValueError("divide_out: the message is not part of this posterior "
+                             "(the precision would become non-positive)")
+        self._post_tau = self._post_tau - message_tau
+        self._post_rho = new_rho
+
+    # ------------------------------------------------------------------ prediction
+    def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Predictive mean and std (n, k) for inputs X (n, in_dim) by moment propagation
+        through the posterior marginals; the std includes beta (spec §1, Prediction)."""
+        X = self._check_inputs(X, "X")
+        var = 1.0 / self._post_rho
+        mean = self._post_tau * var
+        layers_mean = self.unflatten(mean)
+        layers_var = self.unflatten(var)
+        a_mean = a_var = None
+        for layer in range(self.num_linear_layers):
+            w_mean, b_mean = layers_mean[layer]["W"], layers_mean[layer]["b"]
+            w_var, b_var = layers_var[layer]["W"], layers_var[layer]["b"]
+            if layer == 0:
+                a_mean, a_var = predict_first(X, w_mean, w_var, b_mean, b_var)
+            else:
+                a_mean, a_var = predict_later(a_mean, a_var, w_mean, w_var, b_mean, b_var)
+            alpha = self._leak[layer]
+            if not math.isnan(alpha):
+                predict_moments_inplace(a_mean, a_var, float(alpha))
+        return a_mean, np.sqrt(a_var + self.beta * self.beta)
+
+    # ------------------------------------------------------------------ training
+    def train_batch(
+        self,
+        X: np.ndarray,
+        Y: np.ndarray,
+        Y_std: np.ndarray | None = None,
+        num_iterations: int = 3,
+        order: np.ndarray | None = None,
+    ) -> BatchResult:
+        """Train on one new batch by sequential EP and fold it into the posterior (spec §1).
+
+        Args:
+            X: inputs (n, in_dim).
+            Y: targets (n, k); (n,) is accepted when k == 1.
+            Y_std: the targets' own std (n, k), >= 0; the regression variance of an entry
+                is ``beta^2 + Y_std^2``. ``None`` means zeros.
+            num_iterations: passes over the batch (spec default 3).
+            order: 0-based permutation of the rows, used for every pass; by default one
+                drawn from the net's seeded RNG.
+
+        Returns:
+            The batch's message and per-pass marginals (:class:`BatchResult`).
+        """
+        X = self._check_inputs(X, "X")
+        n = X.shape[0]
+        Y = self._check_targets(Y, n, "Y")
+        if Y_std is None:
+            Y_std = np.zeros_like(Y)
+        else:
+            Y_std = self._check_targets(Y_std, n, "Y_std")
+            negative = np.argwhere(Y_std < 0)
+            if negative.size:
+                row = int(negative[0, 0])
+                raise ValueError(f"Y_std must be >= 0 (it is a standard deviation); row {row} "
+                                 f"has {Y_std[row].tolist()}")
+        if (not isinstance(num_iterations, int | np.integer) or isinstance(num_iterations, bool)
+                or num_iterations < 1):
+            raise ValueError(f"num_iterations={num_iterations!r}: must be an int >= 1")
+        if order is None:
+            order = self.rng.permutation(n)
+        else:
+            order = np.asarray(order)
+            if (order.shape != (n,) or not np.issubdtype(order.dtype, np.integer)
+                    or not np.array_equal(np.sort(order), np.arange(n))):
+                raise ValueError(f"order must be a 0-based permutation of the {n} rows, shape "
+                                 f"({n},) of ints")
+        order = np.ascontiguousarray(order, dtype=np.int64)
+        msg_tau, msg_rho, back_tau, back_rho = self._get_workspace(n)
+        q_tau = np.empty(self.num_params)
+        q_rho = np.empty(self.num_params)
+        batch_tau = np.empty(self.num_params)
+        batch_rho = np.empty(self.num_params)
+        pass_tau = np.empty((num_iterations, self.num_params))
+        pass_rho = np.empty((num_iterations, self.num_params))
+        stats = np.zeros(NUM_STATS, dtype=np.int64)
+        train_batch_kernel(
+            X, Y, Y_std, order, int(num_iterations), self.beta * self.beta, self._dims,
+            self._w_off, self._b_off, self._unit_off, self._leak, self._post_tau, self._post_rho,
+            msg_tau, msg_rho, back_tau, back_rho, q_tau, q_rho, batch_tau, batch_rho, pass_tau,
+            pass_rho, stats,
+        )
+        self._post_tau, self._post_rho = q_tau, q_rho
+        self.num_batches_trained += 1
+        return BatchResult(batch_tau, batch_rho, pass_tau, pass_rho, _stats_to_counts(stats))
+
+    def _get_workspace(self, n: int) -> tuple[np.ndarray, ...]:
+        """Per-example message and cache arrays, reused across batches of the same size
+        (never reset: the first pass of a batch writes before it reads)."""
+        if self._workspace is None or self._workspace[0].shape[0] != n:
+            self._workspace = (
+                np.empty((n, self.num_params)), np.empty((n, self.num_params)),
+                np.empty((n, self._num_units)), np.empty((n, self._num_units)),
+            )
+        return self._workspace
+
+    # ------------------------------------------------------------------ validation
+    def _check_inputs(self, X: np.ndarray, name: str) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim == 1 and self.in_dim == 1:
+            X = X[:, None]
+        if X.ndim != 2 or X.shape[1] != self.in_dim:
+            raise ValueError(f"{name} has shape {X.shape}, expected (n, {self.in_dim})")
+        _require_finite(X, name)
+        return np.ascontiguousarray(X)
+
+    def _check_targets(self, Y: np.ndarray, n: int, name: str) -> np.ndarray:
+        Y = np.asarray(Y, dtype=np.float64)
+        if Y.ndim == 1 and self.out_dim == 1:
+            Y = Y[:, None]
+        if Y.shape != (n, self.out_dim):
+            raise ValueError(f"{name} has shape {Y.shape}, expected ({n}, {self.out_dim})")
+        _require_finite(Y, name)
+        return np.ascontiguousarray(Y)
+
+    # ------------------------------------------------------------------ persistence
+    def _metadata(self) -> dict[str, Any]:
+        return {
+            "format": FILE_FORMAT,
+            "version": FILE_VERSION,
+            "in_dim": self.in_dim,
+            "layers": [layer_to_dict(layer) for layer in self.layers],
+            "seed": self.seed if isinstance(self.seed, int | None) else None,
+            "num_batches_trained": self.num_batches_trained,
+            "rng_state": self.rng.bit_generator.state,
+        }
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Prior and posterior in natural parameters (what a save file stores)."""
+        return {"prior_tau": self._prior_tau, "prior_rho": self._prior_rho,
+                "post_tau": self._post_tau, "post_rho": self._post_rho}
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the net to one ``.npz`` file (arrays + JSON metadata), atomically: a temp
+        file in the same folder, renamed into place only once complete. Returns the path."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        metadata = np.array(json.dumps(self._metadata()))
+        write_npz_atomically(path, {"metadata": metadata, **self.state_arrays()})
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> FactorGraphNet:
+        """Read a file written by :meth:`save`. Raises :class:`CorruptModelFileError`
+        (a ``ValueError``) naming the file and the problem if it is truncated, damaged, or
+        not an FG-BNN file of a supported version; ``FileNotFoundError`` if it is missing."""
+        path = Path(path)
+        if not path.exists() and path.with_name(path.name + ".npz").exists():
+            path = path.with_name(path.name + ".npz")
+        arrays, metadata = read_npz_with_metadata(path, FILE_FORMAT, FILE_VERSION)
+        try:
+            layers = [layer_from_dict(d) for d in metadata["layers"]]
+            net = cls(int(metadata["in_dim"]), layers, seed=metadata["seed"])
+            net.rng.bit_generator.state = metadata["rng_state"]
+            net.num_batches_trained = int(metadata["num_batches_trained"])
+            for name in ("prior_tau", "prior_rho", "post_tau", "post_rho"):
+                value = np.asarray(arrays[name], dtype=np.float64)
+                if value.shape != (net.num_params,):
+                    raise ValueError(f"array {name} has shape {value.shape}, expected "
+                                     f"({net.num_params},) for this architecture")
+                setattr(net, "_" + name, value.copy())
+        except (KeyError, TypeError, ValueError) as error:
+            raise CorruptModelFileError(f"{path}: inconsistent FG-BNN file ({error})") from error
+        return net
+
+
+def _require_finite(values: np.ndarray, name: str) -> None:
+    bad = ~np.isfinite(values)
+    if bad.any():
+        row = int(np.argwhere(bad)[0, 0])
+        raise ValueError(f"{name} contains a non-finite value (NaN or inf) in row {row}: "
+                         f"{values[row].tolist()}")
+
+
+def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez`` into a temp file beside ``path``, fsync, then rename over ``path``:
+    a crash leaves either the old file or the new one, never half of one."""
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            np.savez(handle, **arrays)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+
+
+def read_npz_with_metadata(
+    path: Path, expected_format: str, supported_version: int
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Load all arrays of an ``.npz`` written by :func:`write_npz_atomically` and its JSON
+    ``metadata``; raise :class:`CorruptModelFileError` naming the file and what is wrong."""
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as error:
+        raise CorruptModelFileError(
+            f"{path}: not a readable .npz file (truncated or damaged?): {error}"
+        ) from error
+    if "metadata" not in arrays:
+        raise CorruptModelFileError(f"{path}: no 'metadata' entry; not a file written by ba2c")
+    try:
+        metadata = json.loads(str(arrays.pop("metadata")))
+    except json.JSONDecodeError as error:
+        raise CorruptModelFileError(f"{path}: damaged metadata ({error})") from error
+    if not isinstance(metadata, dict) or metadata.get("format") != expected_format:
+        found = metadata.get("format") if isinstance(metadata, dict) else type(metadata).__name__
+        raise CorruptModelFileError(f"{path}: holds {found!r}, expected a {expected_format!r} "
+                                    "file")
+    if metadata.get("version") != supported_version:
+        raise CorruptModelFileError(
+            f"{path}: file format version {metadata.get('version')!r}; this ba2c reads "
+            f"version {supported_version}"
+        )
+    return arrays, metadata
