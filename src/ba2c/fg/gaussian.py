@@ -23,6 +23,20 @@ _INV_SQRT_2PI = 0.3989422804014327
 
 JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
+#: For the linear-factor loops: lets LLVM vectorise their sums (reassociation) and fuse
+#: multiply-adds. Deliberately not ``fastmath=True``, which assumes no NaN/inf and would
+#: delete the non-finite handling the messages rely on (DESIGN.md, numba pitfalls).
+JIT_VECTOR = {**JIT, "fastmath": {"reassoc", "contract", "nsz", "arcp"}}
+
+#: Small per-element helpers are inlined into their callers at numba-IR level: a call with
+#: many array arguments costs more than the arithmetic it performs.
+JIT_INLINE = {**JIT, "inline": "always"}
+JIT_VECTOR_INLINE = {**JIT_VECTOR, "inline": "always"}
+
+#: For kernels that allocate nothing: no reference counting of array views (functions they
+#: call inherit it), which otherwise costs two atomic operations per view.
+JIT_NO_REFCOUNT = {**JIT, "_nrt": False}
+
 
 @njit(**JIT)
 def normal_pdf(t: float) -> float:

@@ -25,9 +25,16 @@ import numpy as np
 from numba import njit
 
 from .factors.leaky_relu import backward_message, forward_message
-from .factors.linear import backward_first, backward_later, forward_first, forward_later
+from .factors.linear import (
+    backward_bias,
+    backward_first,
+    backward_later,
+    cavity_moments,
+    forward_first,
+    forward_later,
+)
 from .factors.regression import regression_message
-from .gaussian import JIT, MIN_PRECISION, floor_precision
+from .gaussian import JIT, JIT_INLINE, JIT_NO_REFCOUNT, MIN_PRECISION, floor_precision
 
 #: Layout of the ``stats`` counters written by :func:`train_batch_kernel`.
 STAT_FWD_BRANCH = 0  # 5 counters: LeakyReLU forward branch codes 0..4
@@ -44,31 +51,50 @@ def _floor_count(tau, rho, stats):
     return floor_precision(tau, rho, MIN_PRECISION)
 
 
+@njit(**JIT_INLINE)
+def _weights(flat, w0, n_in, n_out):
+    """(in, out) view of one layer's weights in a flat parameter vector."""
+    return flat[w0:w0 + n_in * n_out].reshape((n_in, n_out))
+
+
 @njit(**JIT)
-def _forward_example(x, i, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q_rho,
+def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q_rho,
                      msg_tau, msg_rho, back_tau, back_rho, moment_mean, moment_var,
                      out_mean, out_var, in_mean, in_var, stats):
-    """Forward sweep of example ``i``: fills each layer's output moments ``out_*`` and each
+    """Forward sweep of one example: fills each layer's output moments ``out_*`` and each
     later layer's input marginal ``in_*`` (forward message times the cached message back,
-    precision floored)."""
+    precision floored). ``msg_*`` and ``back_*`` are the example's rows."""
     num_layers = dims.size - 1
     for layer in range(num_layers):
         n_in = dims[layer]
         n_out = dims[layer + 1]
-        uo = unit_off[layer]
-        o_mean = out_mean[uo:uo + n_out]
-        o_var = out_var[uo:uo + n_out]
+        w0 = w_off[layer]
+        b0 = b_off[layer]
+        b = slice(b0, b0 + n_out)
+        u = slice(unit_off[layer], unit_off[layer] + n_out)
+        o_mean = out_mean[u]
+        o_var = out_var[u]
+        cavity_moments(q_tau[b], q_rho[b], msg_tau[b], msg_rho[b], moment_mean[b],
+                       moment_var[b], first_pass)
+        for j in range(n_out):
+            o_mean[j] = moment_mean[b0 + j]
+            o_var[j] = moment_var[b0 + j]
+        w = slice(w0, w0 + n_in * n_out)
         if layer == 0:
-            forward_first(x, q_tau, q_rho, msg_tau[i], msg_rho[i], w_off[0], b_off[0],
-                          n_in, n_out, moment_mean, moment_var, o_mean, o_var, first_pass)
+            cavity_moments(q_tau[w], q_rho[w], msg_tau[w], msg_rho[w], moment_mean[w],
+                           moment_var[w], first_pass)
+            forward_first(x, _weights(moment_mean, w0, n_in, n_out),
+                          _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
         else:
-            ui = unit_off[layer - 1]
-            forward_later(in_mean[ui:ui + n_in], in_var[ui:ui + n_in], q_tau, q_rho,
-                          msg_tau[i], msg_rho[i], w_off[layer], b_off[layer], n_in, n_out,
-                          moment_mean, moment_var, o_mean, o_var, first_pass)
+            ui = slice(unit_off[layer - 1], unit_off[layer - 1] + n_in)
+            forward_later(in_mean[ui], in_var[ui], _weights(q_tau, w0, n_in, n_out),
+                          _weights(q_rho, w0, n_in, n_out),
+                          _weights(moment_mean, w0, n_in, n_out),
+                          _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
         if layer == num_layers - 1:
             break
         alpha = leak[layer]
+        uo = unit_off[layer]
         for j in range(n_out):
             f_rho = 1.0 / o_var[j]
             f_tau = o_mean[j] * f_rho
@@ -76,8 +102,8 @@ def _forward_example(x, i, first_pass, dims, w_off, b_off, unit_off, leak, q_tau
                 g_tau = 0.0
                 g_rho = 0.0
             else:
-                g_tau = back_tau[i, uo + j]
-                g_rho = back_rho[i, uo + j]
+                g_tau = back_tau[uo + j]
+                g_rho = back_rho[uo + j]
             if math.isnan(alpha):
                 h_tau, h_rho = f_tau, f_rho
             else:
@@ -89,108 +115,128 @@ def _forward_example(x, i, first_pass, dims, w_off, b_off, unit_off, leak, q_tau
 
 
 @njit(**JIT)
-def _backward_example(x, y, y_std, beta2, i, first_pass, dims, w_off, b_off, unit_off, leak,
-                      q_tau, q_rho, msg_tau, msg_rho, back_tau, back_rho, moment_mean,
-                      moment_var, out_mean, out_var, in_mean, in_var, g_tau, g_rho, up_tau,
-                      up_rho, stats):
+def _lrelu_backward_floored(f_mean, f_var, g_tau, g_rho, alpha, stats):
+    """LeakyReLU backward message to z (``f`` given as moments), floored and counted."""
+    f_rho = 1.0 / f_var
+    tau, rho, branch = backward_message(f_mean * f_rho, f_rho, g_tau, g_rho, alpha)
+    stats[STAT_BWD_BRANCH + branch] += 1
+    if rho < MIN_PRECISION:
+        stats[STAT_BWD_FLOORED] += 1
+    return floor_precision(tau, rho, MIN_PRECISION)
+
+
+@njit(**JIT)
+def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_off, leak,
+                      q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, back_tau, back_rho,
+                      moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau,
+                      g_rho, up_tau, up_rho, stats):
     """Backward sweep of example ``i``: regression message, then each layer from the top,
     replacing the example's weight/bias messages in the marginals at once."""
     num_layers = dims.size - 1
     top = num_layers - 1
-    uo = unit_off[top]
+    u0 = unit_off[top]
+    alpha = leak[top]
     for j in range(dims[num_layers]):
         tau, rho = regression_message(y[j], y_std[j], beta2)
-        alpha = leak[top]
         if not math.isnan(alpha):
             # A LeakyReLU between the last linear layer and the regression factor.
-            f_rho = 1.0 / out_var[uo + j]
-            tau, rho, branch = backward_message(out_mean[uo + j] * f_rho, f_rho, tau, rho, alpha)
-            stats[STAT_BWD_BRANCH + branch] += 1
-            if rho < MIN_PRECISION:
-                stats[STAT_BWD_FLOORED] += 1
-            tau, rho = floor_precision(tau, rho, MIN_PRECISION)
-        g_tau[uo + j] = tau
-        g_rho[uo + j] = rho
+            tau, rho = _lrelu_backward_floored(out_mean[u0 + j], out_var[u0 + j], tau, rho,
+                                               alpha, stats)
+        g_tau[u0 + j] = tau
+        g_rho[u0 + j] = rho
     for layer in range(top, -1, -1):
         n_in = dims[layer]
         n_out = dims[layer + 1]
-        uo = unit_off[layer]
+        w0 = w_off[layer]
+        b = slice(b_off[layer], b_off[layer] + n_out)
+        u = slice(unit_off[layer], unit_off[layer] + n_out)
+        backward_bias(g_tau[u], g_rho[u], out_mean[u], out_var[u], moment_mean[b],
+                      moment_var[b], q_tau[b], q_rho[b], msg_tau[b], msg_rho[b], acc_tau[b],
+                      acc_rho[b], first_pass)
         if layer == 0:
-            backward_first(x, g_tau[uo:uo + n_out], g_rho[uo:uo + n_out],
-                           out_mean[uo:uo + n_out], out_var[uo:uo + n_out], q_tau, q_rho,
-                           msg_tau[i], msg_rho[i], w_off[0], b_off[0], n_in, n_out,
-                           moment_mean, moment_var, first_pass)
+            backward_first(x, g_tau[u], g_rho[u], out_mean[u], out_var[u],
+                           _weights(moment_mean, w0, n_in, n_out),
+                           _weights(moment_var, w0, n_in, n_out),
+                           _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
+                           _weights(msg_tau, w0, n_in, n_out),
+                           _weights(msg_rho, w0, n_in, n_out),
+                           _weights(acc_tau, w0, n_in, n_out),
+                           _weights(acc_rho, w0, n_in, n_out), first_pass)
             break
         ui = unit_off[layer - 1]
-        backward_later(in_mean[ui:ui + n_in], in_var[ui:ui + n_in], g_tau[uo:uo + n_out],
-                       g_rho[uo:uo + n_out], out_mean[uo:uo + n_out], out_var[uo:uo + n_out],
-                       q_tau, q_rho, msg_tau[i], msg_rho[i], w_off[layer], b_off[layer],
-                       n_in, n_out, moment_mean, moment_var, up_tau, up_rho, first_pass)
+        ins = slice(ui, ui + n_in)
+        backward_later(in_mean[ins], in_var[ins], g_tau[u], g_rho[u], out_mean[u], out_var[u],
+                       _weights(moment_mean, w0, n_in, n_out),
+                       _weights(moment_var, w0, n_in, n_out),
+                       _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
+                       _weights(msg_tau, w0, n_in, n_out), _weights(msg_rho, w0, n_in, n_out),
+                       _weights(acc_tau, w0, n_in, n_out), _weights(acc_rho, w0, n_in, n_out),
+                       up_tau, up_rho, first_pass)
         alpha = leak[layer - 1]
         for k in range(n_in):
             m_tau, m_rho = _floor_count(up_tau[k], up_rho[k], stats)
-            back_tau[i, ui + k] = m_tau
-            back_rho[i, ui + k] = m_rho
+            back_tau[ui + k] = m_tau
+            back_rho[ui + k] = m_rho
             if not math.isnan(alpha):
-                f_rho = 1.0 / out_var[ui + k]
-                m_tau, m_rho, branch = backward_message(out_mean[ui + k] * f_rho, f_rho,
-                                                        m_tau, m_rho, alpha)
-                stats[STAT_BWD_BRANCH + branch] += 1
-                if m_rho < MIN_PRECISION:
-                    stats[STAT_BWD_FLOORED] += 1
-                m_tau, m_rho = floor_precision(m_tau, m_rho, MIN_PRECISION)
+                m_tau, m_rho = _lrelu_backward_floored(out_mean[ui + k], out_var[ui + k], m_tau,
+                                                       m_rho, alpha, stats)
             g_tau[ui + k] = m_tau
             g_rho[ui + k] = m_rho
 
 
-@njit(**JIT)
+@njit(**JIT_NO_REFCOUNT)
 def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b_off,
                        unit_off, leak, prior_tau, prior_rho, msg_tau, msg_rho, back_tau,
                        back_rho, q_tau, q_rho, batch_tau, batch_rho, pass_tau, pass_rho,
-                       stats):
+                       stats, scratch_params, scratch_units):
     """Sequential EP over one batch (spec §1).
 
     ``prior_*`` is the batch prior (the posterior so far). On return ``q_*`` is the new
     posterior marginal, ``batch_*`` the batch's message (product of the final pass's
     per-example messages, without the prior), ``pass_*[t]`` the marginal after pass ``t``.
-    Every pass visits the rows in ``order``; after each pass the marginals are recomputed
-    from the prior and the per-example messages (removes drift).
+    Every pass visits the rows in ``order``. Each new message is also added to ``batch_*``
+    as it is written, so at the end of a pass ``batch_*`` is the product of all per-example
+    messages and the marginals are recomputed as ``prior * batch`` (removes drift) without
+    another sweep over the stored messages.
+
+    ``scratch_params`` (2, P) and ``scratch_units`` (8, max(U, widest input)) are work
+    space. The kernel allocates nothing, so it is compiled without reference counting
+    (every array view would otherwise cost two atomic operations in the hot loop).
     """
     n = X.shape[0]
+    moment_mean = scratch_params[0]
+    moment_var = scratch_params[1]
+    out_mean = scratch_units[0]
+    out_var = scratch_units[1]
+    in_mean = scratch_units[2]
+    in_var = scratch_units[3]
+    g_tau = scratch_units[4]
+    g_rho = scratch_units[5]
+    up_tau = scratch_units[6]
+    up_rho = scratch_units[7]
     num_params = prior_tau.size
-    num_units = back_tau.shape[1]
-    moment_mean = np.empty(num_params)
-    moment_var = np.empty(num_params)
-    out_mean = np.empty(num_units)
-    out_var = np.empty(num_units)
-    in_mean = np.empty(num_units)
-    in_var = np.empty(num_units)
-    g_tau = np.empty(num_units)
-    g_rho = np.empty(num_units)
-    widest = dims.max()
-    up_tau = np.empty(widest)
-    up_rho = np.empty(widest)
-    q_tau[:] = prior_tau
-    q_rho[:] = prior_rho
+    for p in range(num_params):
+        q_tau[p] = prior_tau[p]
+        q_rho[p] = prior_rho[p]
     for it in range(num_iterations):
         first_pass = it == 0
-        for pos in range(n):
-            i = order[pos]
-            _forward_example(X[i], i, first_pass, dims, w_off, b_off, unit_off, leak, q_tau,
-                             q_rho, msg_tau, msg_rho, back_tau, back_rho, moment_mean,
-                             moment_var, out_mean, out_var, in_mean, in_var, stats)
-            _backward_example(X[i], Y[i], Y_std[i], beta2, i, first_pass, dims, w_off, b_off,
-                              unit_off, leak, q_tau, q_rho, msg_tau, msg_rho, back_tau,
-                              back_rho, moment_mean, moment_var, out_mean, out_var, in_mean,
-                              in_var, g_tau, g_rho, up_tau, up_rho, stats)
-        # Recompute the marginals from prior and messages (the batch message comes with it).
         batch_tau[:] = 0.0
         batch_rho[:] = 0.0
-        for i in range(n):
-            batch_tau += msg_tau[i]
-            batch_rho += msg_rho[i]
+        for pos in range(n):
+            i = order[pos]
+            x = X[i]
+            m_tau = msg_tau[i]
+            m_rho = msg_rho[i]
+            _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau,
+                             q_rho, m_tau, m_rho, back_tau[i], back_rho[i], moment_mean,
+                             moment_var, out_mean, out_var, in_mean, in_var, stats)
+            _backward_example(x, Y[i], Y_std[i], beta2, first_pass, dims, w_off, b_off,
+                              unit_off, leak, q_tau, q_rho, m_tau, m_rho, batch_tau,
+                              batch_rho, back_tau[i], back_rho[i], moment_mean, moment_var,
+                              out_mean, out_var, in_mean, in_var, g_tau, g_rho, up_tau,
+                              up_rho, stats)
         for p in range(num_params):
             q_tau[p] = prior_tau[p] + batch_tau[p]
             q_rho[p] = prior_rho[p] + batch_rho[p]
-        pass_tau[it] = q_tau
-        pass_rho[it] = q_rho
+            pass_tau[it, p] = q_tau[p]
+            pass_rho[it, p] = q_rho[p]

@@ -116,6 +116,8 @@ class FactorGraphNet:
         self._post_rho = self._prior_rho.copy()
         self.num_batches_trained = 0
         self._workspace: tuple[np.ndarray, ...] | None = None
+        self._scratch_params = np.empty((2, self.num_params))
+        self._scratch_units = np.empty((8, max(self._num_units, int(self._dims.max()))))
 
     # ------------------------------------------------------------------ architecture
     def _parse_architecture(self) -> None:
@@ -341,7 +343,7 @@ class FactorGraphNet:
             X, Y, Y_std, order, int(num_iterations), self.beta * self.beta, self._dims,
             self._w_off, self._b_off, self._unit_off, self._leak, self._post_tau, self._post_rho,
             msg_tau, msg_rho, back_tau, back_rho, q_tau, q_rho, batch_tau, batch_rho, pass_tau,
-            pass_rho, stats,
+            pass_rho, stats, self._scratch_params, self._scratch_units,
         )
         self._post_tau, self._post_rho = q_tau, q_rho
         self.num_batches_trained += 1

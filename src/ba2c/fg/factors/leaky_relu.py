@@ -89,8 +89,13 @@ def truncated_block(
     rho = rho1 + rho2
     var = 1.0 / rho
     mean = (tau1 + tau2) * var
-    e1, e2 = relu_moments(mean, var)
-    return n * normal_cdf(mean / math.sqrt(var)), n * e1, n * e2
+    s = math.sqrt(var)
+    t = mean / s
+    pdf = normal_pdf(t)
+    cdf = normal_cdf(t)
+    e1 = s * pdf + mean * cdf
+    e2 = s * mean * pdf + (var + mean * mean) * cdf
+    return n * cdf, n * e1, n * e2
 
 
 @njit(**JIT)

@@ -21,168 +21,169 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..gaussian import JIT
+from ..gaussian import JIT_VECTOR, JIT_VECTOR_INLINE
 
 
-@njit(**JIT)
-def _cavity(q_tau, q_rho, msg_tau, msg_rho, idx, first_pass):
-    """Marginal divided by the example's current message, as ``(mean, var)``."""
+@njit(**JIT_VECTOR_INLINE)
+def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho, first_pass):
+    """Replace the example's message to entry ``p``: ``q += new - old``; also add the new
+    message to the pass accumulator ``acc`` (the batch message, spec §1)."""
     if first_pass:
-        var = 1.0 / q_rho[idx]
-        return q_tau[idx] * var, var
-    var = 1.0 / (q_rho[idx] - msg_rho[idx])
-    return (q_tau[idx] - msg_tau[idx]) * var, var
-
-
-@njit(**JIT)
-def _replace_message(q_tau, q_rho, msg_tau, msg_rho, idx, tau, rho, first_pass):
-    """``q += new - old`` and store ``new`` as the example's message."""
-    if first_pass:
-        q_tau[idx] += tau
-        q_rho[idx] += rho
+        q_tau[p] += tau
+        q_rho[p] += rho
     else:
-        q_tau[idx] += tau - msg_tau[idx]
-        q_rho[idx] += rho - msg_rho[idx]
-    msg_tau[idx] = tau
-    msg_rho[idx] = rho
+        q_tau[p] += tau - msg_tau[p]
+        q_rho[p] += rho - msg_rho[p]
+    msg_tau[p] = tau
+    msg_rho[p] = rho
+    acc_tau[p] += tau
+    acc_rho[p] += rho
 
 
-@njit(**JIT)
-def forward_bias(q_tau, q_rho, msg_tau, msg_rho, b_off, n_out, moment_mean, moment_var,
-                 out_mean, out_var, first_pass):
-    """Start the output moments with the bias cavity (every layer uses the bias cavity)."""
-    for j in range(n_out):
-        mean, var = _cavity(q_tau, q_rho, msg_tau, msg_rho, b_off + j, first_pass)
-        moment_mean[b_off + j] = mean
-        moment_var[b_off + j] = var
-        out_mean[j] = mean
-        out_var[j] = var
+@njit(**JIT_VECTOR)
+def cavity_moments(q_tau, q_rho, msg_tau, msg_rho, moment_mean, moment_var, first_pass):
+    """Cavity ``q / m_i`` of every entry as ``(mean, var)`` into ``moment_*`` (1-D views;
+    used for the first layer's weights and for every bias)."""
+    if first_pass:
+        for p in range(q_tau.size):
+            var = 1.0 / q_rho[p]
+            moment_var[p] = var
+            moment_mean[p] = q_tau[p] * var
+    else:
+        for p in range(q_tau.size):
+            var = 1.0 / (q_rho[p] - msg_rho[p])
+            moment_var[p] = var
+            moment_mean[p] = (q_tau[p] - msg_tau[p]) * var
 
 
-@njit(**JIT)
-def forward_first(x, q_tau, q_rho, msg_tau, msg_rho, w_off, b_off, n_in, n_out,
-                  moment_mean, moment_var, out_mean, out_var, first_pass):
-    """First layer, inputs are numbers: cavity moments of every weight and bias.
+@njit(**JIT_VECTOR)
+def forward_first(x, moment_mean, moment_var, out_mean, out_var):
+    """First layer, inputs are numbers; the weights' cavity moments (in, out) are in
+    ``moment_*`` and ``out_*`` already hold the bias cavity.
 
     ``mean_j = sum_k x_k E[c_kj] + E[cb_j]``, ``var_j = sum_k x_k^2 Var[c_kj] + Var[cb_j]``.
     """
-    forward_bias(q_tau, q_rho, msg_tau, msg_rho, b_off, n_out, moment_mean, moment_var,
-                 out_mean, out_var, first_pass)
-    for k in range(n_in):
+    for k in range(x.size):
         xk = x[k]
         xk2 = xk * xk
-        row = w_off + k * n_out
-        for j in range(n_out):
-            mean, var = _cavity(q_tau, q_rho, msg_tau, msg_rho, row + j, first_pass)
-            moment_mean[row + j] = mean
-            moment_var[row + j] = var
-            out_mean[j] += xk * mean
-            out_var[j] += xk2 * var
+        for j in range(out_mean.size):
+            out_mean[j] += xk * moment_mean[k, j]
+            out_var[j] += xk2 * moment_var[k, j]
 
 
-@njit(**JIT)
-def forward_later(in_mean, in_var, q_tau, q_rho, msg_tau, msg_rho, w_off, b_off, n_in, n_out,
-                  moment_mean, moment_var, out_mean, out_var, first_pass):
-    """Later layer, Gaussian inputs: full weight marginals, bias cavity.
+@njit(**JIT_VECTOR)
+def forward_later(in_mean, in_var, q_tau, q_rho, moment_mean, moment_var, out_mean, out_var):
+    """Later layer, Gaussian inputs: full weight marginals (in, out), whose moments are
+    cached in ``moment_*`` for the backward message (``out_*`` hold the bias cavity).
 
     ``mean_j = sum_k E[a_k] E[W_kj] + E[b_j]`` and
     ``var_j = sum_k (m2(a_k) m2(W_kj) - E[a_k]^2 E[W_kj]^2) + Var[b_j]``, evaluated in the
     cancellation-free form ``Var[a] m2(W) + E[a]^2 Var[W]``.
     """
-    forward_bias(q_tau, q_rho, msg_tau, msg_rho, b_off, n_out, moment_mean, moment_var,
-                 out_mean, out_var, first_pass)
-    for k in range(n_in):
+    for k in range(in_mean.size):
         a_mean = in_mean[k]
         a_var = in_var[k]
         a_mean2 = a_mean * a_mean
-        row = w_off + k * n_out
-        for j in range(n_out):
-            var = 1.0 / q_rho[row + j]
-            mean = q_tau[row + j] * var
-            moment_mean[row + j] = mean
-            moment_var[row + j] = var
+        for j in range(out_mean.size):
+            var = 1.0 / q_rho[k, j]
+            mean = q_tau[k, j] * var
+            moment_mean[k, j] = mean
+            moment_var[k, j] = var
             out_mean[j] += a_mean * mean
             out_var[j] += a_var * (var + mean * mean) + a_mean2 * var
 
 
-@njit(**JIT)
-def backward_bias(g_tau, g_rho, out_mean, out_var, q_tau, q_rho, msg_tau, msg_rho, b_off,
-                  n_out, moment_mean, moment_var, first_pass):
-    """Exact EP message to each bias through the sum factor (``a = 1``, bias cavity).
+@njit(**JIT_VECTOR)
+def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_tau, q_rho,
+                  msg_tau, msg_rho, acc_tau, acc_rho, first_pass):
+    """Exact EP message to each bias through the sum factor (``a = 1``, bias cavity in
+    ``moment_*`` from the forward sweep).
 
     ``D = 1 + rho_g (var p - var c)``, ``rho = rho_g / D``,
     ``tau = (tau_g - rho_g (mean p - mean c)) / D``.
     """
-    for j in range(n_out):
-        idx = b_off + j
+    for j in range(out_mean.size):
         rg = g_rho[j]
-        inv_d = 1.0 / (1.0 + rg * (out_var[j] - moment_var[idx]))
-        rho = rg * inv_d
-        tau = (g_tau[j] - rg * (out_mean[j] - moment_mean[idx])) * inv_d
-        _replace_message(q_tau, q_rho, msg_tau, msg_rho, idx, tau, rho, first_pass)
+        inv_d = 1.0 / (1.0 + rg * (out_var[j] - moment_var[j]))
+        tau = (g_tau[j] - rg * (out_mean[j] - moment_mean[j])) * inv_d
+        _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rg * inv_d,
+                       first_pass)
 
 
-@njit(**JIT)
-def backward_first(x, g_tau, g_rho, out_mean, out_var, q_tau, q_rho, msg_tau, msg_rho,
-                   w_off, b_off, n_in, n_out, moment_mean, moment_var, first_pass):
-    """First layer: exact EP with cavities ``c`` (spec §1, "Backward, first layer").
+@njit(**JIT_VECTOR)
+def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_tau, q_rho,
+                   msg_tau, msg_rho, acc_tau, acc_rho, first_pass):
+    """First layer: exact EP with the cavities ``c`` of the forward sweep (spec §1,
+    "Backward, first layer"). Weight arrays are (in, out) views.
 
     ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
     ``tau = x (tau_g - rho_g (mean p - x E c)) / D``.
     """
-    backward_bias(g_tau, g_rho, out_mean, out_var, q_tau, q_rho, msg_tau, msg_rho, b_off,
-                  n_out, moment_mean, moment_var, first_pass)
-    for k in range(n_in):
+    for k in range(x.size):
         xk = x[k]
         xk2 = xk * xk
-        row = w_off + k * n_out
-        for j in range(n_out):
-            idx = row + j
+        for j in range(out_mean.size):
             rg = g_rho[j]
-            inv_d = 1.0 / (1.0 + rg * (out_var[j] - xk2 * moment_var[idx]))
+            inv_d = 1.0 / (1.0 + rg * (out_var[j] - xk2 * moment_var[k, j]))
+            tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[k, j])) * inv_d
             rho = xk2 * rg * inv_d
-            tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[idx])) * inv_d
-            _replace_message(q_tau, q_rho, msg_tau, msg_rho, idx, tau, rho, first_pass)
+            if first_pass:
+                q_tau[k, j] += tau
+                q_rho[k, j] += rho
+            else:
+                q_tau[k, j] += tau - msg_tau[k, j]
+                q_rho[k, j] += rho - msg_rho[k, j]
+            msg_tau[k, j] = tau
+            msg_rho[k, j] = rho
+            acc_tau[k, j] += tau
+            acc_rho[k, j] += rho
 
 
-@njit(**JIT)
-def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, q_tau, q_rho, msg_tau,
-                   msg_rho, w_off, b_off, n_in, n_out, moment_mean, moment_var, up_tau, up_rho,
+@njit(**JIT_VECTOR)
+def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var,
+                   q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
                    first_pass):
-    """Later layer (spec §1, "Backward, later linear layer").
+    """Later layer (spec §1, "Backward, later linear layer"). Weight arrays are (in, out)
+    views.
 
-    For each product term ``a_k W_kj`` with ``e = E[a]E[W]`` and ``v`` its variance,
-    ``D = 1 + rho_g (var p - v)``: the message to the term is ``(tau, rho) =
-    ((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
+    For each product term ``a_k W_kj`` with ``e = E[a]E[W]`` and ``v`` its variance
+    (marginal moments cached by the forward message; the layer's marginal has not changed
+    since), ``D = 1 + rho_g (var p - v)``: the message to the term is
+    ``((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
-    ``(E[W_kj] tau, m2(W_kj) rho)``, written to ``up_tau/up_rho`` (unfloored).
+    ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
     """
-    backward_bias(g_tau, g_rho, out_mean, out_var, q_tau, q_rho, msg_tau, msg_rho, b_off,
-                  n_out, moment_mean, moment_var, first_pass)
-    for k in range(n_in):
+    for k in range(in_mean.size):
         a_mean = in_mean[k]
         a_var = in_var[k]
         a_mean2 = a_mean * a_mean
         a_m2 = a_var + a_mean2
-        row = w_off + k * n_out
-        acc_tau = 0.0
-        acc_rho = 0.0
-        for j in range(n_out):
-            idx = row + j
-            w_mean = moment_mean[idx]
-            w_var = moment_var[idx]
+        sum_tau = 0.0
+        sum_rho = 0.0
+        for j in range(out_mean.size):
+            w_mean = moment_mean[k, j]
+            w_var = moment_var[k, j]
             w_m2 = w_var + w_mean * w_mean
-            term_var = a_var * w_m2 + a_mean2 * w_var
             rg = g_rho[j]
-            inv_d = 1.0 / (1.0 + rg * (out_var[j] - term_var))
+            inv_d = 1.0 / (1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * w_var)))
             rho = rg * inv_d
             tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
-            _replace_message(q_tau, q_rho, msg_tau, msg_rho, idx, a_mean * tau, a_m2 * rho,
-                             first_pass)
-            acc_tau += w_mean * tau
-            acc_rho += w_m2 * rho
-        up_tau[k] = acc_tau
-        up_rho[k] = acc_rho
+            new_tau = a_mean * tau
+            new_rho = a_m2 * rho
+            if first_pass:
+                q_tau[k, j] += new_tau
+                q_rho[k, j] += new_rho
+            else:
+                q_tau[k, j] += new_tau - msg_tau[k, j]
+                q_rho[k, j] += new_rho - msg_rho[k, j]
+            msg_tau[k, j] = new_tau
+            msg_rho[k, j] = new_rho
+            acc_tau[k, j] += new_tau
+            acc_rho[k, j] += new_rho
+            sum_tau += w_mean * tau
+            sum_rho += w_m2 * rho
+        up_tau[k] = sum_tau
+        up_rho[k] = sum_rho
 
 
 def predict_first(x, w_mean, w_var, b_mean, b_var):
