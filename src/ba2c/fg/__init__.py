@@ -9,10 +9,12 @@ Usable on its own, it knows nothing about reinforcement learning (spec §1).
 
 from .layers import LeakyReLU, Linear, Regression, default_layers
 from .network import BatchResult, CorruptModelFileError, FactorGraphNet
+from .regressor import FGRegressor
 
 __all__ = [
     "BatchResult",
     "CorruptModelFileError",
+    "FGRegressor",
     "FactorGraphNet",
     "LeakyReLU",
     "Linear",

@@ -10,6 +10,7 @@ message into the posterior, which is kept as a running natural-parameter sum
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -152,7 +153,7 @@ class FactorGraphNet:
         self._leak = np.asarray(leaks, dtype=np.float64)
         w_off, b_off, unit_off = [], [], []
         params = units = 0
-        for n_in, n_out in zip(dims[:-1], dims[1:], strict=True):
+        for n_in, n_out in itertools.pairwise(dims):
             w_off.append(params)
             params += n_in * n_out
             b_off.append(params)
@@ -366,7 +367,7 @@ class FactorGraphNet:
             X = X[:, None]
         if X.ndim != 2 or X.shape[1] != self.in_dim:
             raise ValueError(f"{name} has shape {X.shape}, expected (n, {self.in_dim})")
-        _require_finite(X, name)
+        require_finite(X, name)
         return np.ascontiguousarray(X)
 
     def _check_targets(self, Y: np.ndarray, n: int, name: str) -> np.ndarray:
@@ -375,7 +376,7 @@ class FactorGraphNet:
             Y = Y[:, None]
         if Y.shape != (n, self.out_dim):
             raise ValueError(f"{name} has shape {Y.shape}, expected ({n}, {self.out_dim})")
-        _require_finite(Y, name)
+        require_finite(Y, name)
         return np.ascontiguousarray(Y)
 
     # ------------------------------------------------------------------ persistence
@@ -431,7 +432,8 @@ class FactorGraphNet:
         return net
 
 
-def _require_finite(values: np.ndarray, name: str) -> None:
+def require_finite(values: np.ndarray, name: str) -> None:
+    """Raise ``ValueError`` naming the first row of ``values`` (2-D) that is not finite."""
     bad = ~np.isfinite(values)
     if bad.any():
         row = int(np.argwhere(bad)[0, 0])

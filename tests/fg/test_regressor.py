@@ -1,0 +1,98 @@
+"""FGRegressor: scikit-learn conventions on top of the FG-BNN."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ba2c.fg import FGRegressor
+
+
+def _data(n=1024, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-2, 2, size=(n, 2))
+    y = np.sin(X[:, 0]) + 0.5 * X[:, 1] ** 2
+    return X, y
+
+
+def test_fit_predict_score_in_original_units():
+    X, y = _data()
+    y_big = 1000.0 * y + 5000.0
+    model = FGRegressor(random_state=0).fit(X, y_big)
+    mean, std = model.predict(X[:100], return_std=True)
+    assert mean.shape == std.shape == (100,)
+    assert model.score(X, y_big) > 0.97
+    assert np.all(std >= model.beta * 1000.0 * y.std() * 0.999)
+    assert abs(mean.mean() - y_big[:100].mean()) < 100
+
+
+def test_multi_output_shapes():
+    X, y = _data(512)
+    Y = np.stack([y, -y], axis=1)
+    model = FGRegressor(hidden_layer_sizes=(16,)).fit(X, Y)
+    mean, std = model.predict(X, return_std=True)
+    assert mean.shape == std.shape == (512, 2)
+    assert model.score(X, Y) > 0.9
+
+
+def test_epochs_replace_batch_messages_instead_of_counting_data_twice():
+    X, y = _data(512)
+    one = FGRegressor(hidden_layer_sizes=(), epochs=1, random_state=1).fit(X, y)
+    three = FGRegressor(hidden_layer_sizes=(), epochs=3, random_state=1).fit(X, y)
+    rho_one = one.net_.posterior_natural()[1]
+    rho_three = three.net_.posterior_natural()[1]
+    np.testing.assert_allclose(rho_three, rho_one, rtol=0.05)
+    # Training the same batches again as new data does count them again.
+    again = FGRegressor(hidden_layer_sizes=(), random_state=1).fit(X, y)
+    for start in range(0, 512, 256):
+        again.partial_fit(X[start:start + 256], y[start:start + 256])
+    assert np.all(again.net_.posterior_natural()[1] > 1.5 * rho_one)
+
+
+def test_partial_fit_learns_incrementally():
+    X, y = _data(2048, seed=3)
+    model = FGRegressor(random_state=0)
+    scores = []
+    for start in range(0, 2048, 256):
+        model.partial_fit(X[start:start + 256], y[start:start + 256])
+        scores.append(model.score(X, y))
+    assert scores[-1] > 0.95
+    assert scores[-1] > scores[0]
+
+
+def test_target_std_lowers_confidence():
+    X, y = _data(512)
+    sure = FGRegressor(hidden_layer_sizes=(), standardize=False).fit(X, y)
+    unsure = FGRegressor(hidden_layer_sizes=(), standardize=False)
+    unsure.fit(X, y, y_std=np.full(512, 2.0))
+    assert unsure.predict(X, return_std=True)[1].mean() > sure.predict(X, return_std=True)[1].mean()
+
+
+def test_get_and_set_params():
+    model = FGRegressor(batch_size=64)
+    params = model.get_params()
+    assert params["batch_size"] == 64 and params["hidden_layer_sizes"] == (64, 64)
+    assert model.set_params(epochs=2, beta=0.1) is model
+    assert model.epochs == 2 and model.beta == 0.1
+    assert "epochs=2" in repr(model)
+    with pytest.raises(ValueError, match="invalid parameter 'learning_rate'"):
+        model.set_params(learning_rate=0.1)
+    clone = FGRegressor(**model.get_params())
+    assert clone.get_params() == model.get_params()
+
+
+def test_errors():
+    X, y = _data(64)
+    with pytest.raises(RuntimeError, match="not fitted"):
+        FGRegressor().predict(X)
+    with pytest.raises(ValueError, match="batch_size"):
+        FGRegressor(batch_size=0).fit(X, y)
+    with pytest.raises(ValueError, match=r"y has shape \(3,\)"):
+        FGRegressor().fit(X, y[:3])
+    bad = X.copy()
+    bad[10, 0] = np.nan
+    with pytest.raises(ValueError, match="row 10"):
+        FGRegressor().fit(bad, y)
+    model = FGRegressor().fit(X, y)
+    with pytest.raises(ValueError, match="features"):
+        model.partial_fit(X[:, :1], y)
