@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# One-step setup: creates .venv beside this checkout and installs ba2c with its test tools.
+# One-step setup: creates .venv beside this checkout and installs ba2c with the MuJoCo and
+# Box2D environments, Stable-Baselines3 (for the benchmarks) and the test tools.
 # Idempotent: running it again only updates what is missing.
-#   ./scripts/setup.sh          core + dev tools
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON="${PYTHON:-python3}"
@@ -13,5 +13,7 @@ PIP=(.venv/bin/python -m pip --disable-pip-version-check)
 "${PIP[@]}" install --quiet --upgrade pip
 # The CPU build of torch first: a later open requirement is then already satisfied.
 "${PIP[@]}" install --quiet "torch==2.13.0"
-"${PIP[@]}" install --quiet -e ".[dev]"
+# swig first: the Box2D environments (BipedalWalker) are built with it.
+"${PIP[@]}" install --quiet "swig>=4"
+"${PIP[@]}" install --quiet -e ".[dev,mujoco,box2d,sb3]"
 echo "[setup] done: activate with 'source .venv/bin/activate'"

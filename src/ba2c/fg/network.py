@@ -10,6 +10,7 @@ message into the posterior, which is kept as a running natural-parameter sum
 
 from __future__ import annotations
 
+import io
 import itertools
 import json
 import math
@@ -403,9 +404,14 @@ class FactorGraphNet:
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        metadata = np.array(json.dumps(self._metadata()))
-        write_npz_atomically(path, {"metadata": metadata, **self.state_arrays()})
+        write_bytes_atomically(path, self.to_bytes())
         return path
+
+    def to_bytes(self) -> bytes:
+        """The save-file content as bytes (to embed the net in another file)."""
+        buffer = io.BytesIO()
+        np.savez(buffer, metadata=np.array(json.dumps(self._metadata())), **self.state_arrays())
+        return buffer.getvalue()
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> FactorGraphNet:
@@ -415,7 +421,14 @@ class FactorGraphNet:
         path = Path(path)
         if not path.exists() and path.with_name(path.name + ".npz").exists():
             path = path.with_name(path.name + ".npz")
-        arrays, metadata = read_npz_with_metadata(path, FILE_FORMAT, FILE_VERSION)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file")
+        return cls.from_bytes(path.read_bytes(), source=str(path))
+
+    @classmethod
+    def from_bytes(cls, data: bytes, source: str = "<bytes>") -> FactorGraphNet:
+        """Inverse of :meth:`to_bytes`; ``source`` names the data in error messages."""
+        arrays, metadata = read_npz_with_metadata(data, source, FILE_FORMAT, FILE_VERSION)
         try:
             layers = [layer_from_dict(d) for d in metadata["layers"]]
             net = cls(int(metadata["in_dim"]), layers, seed=metadata["seed"])
@@ -428,7 +441,8 @@ class FactorGraphNet:
                                      f"({net.num_params},) for this architecture")
                 setattr(net, "_" + name, value.copy())
         except (KeyError, TypeError, ValueError) as error:
-            raise CorruptModelFileError(f"{path}: inconsistent FG-BNN file ({error})") from error
+            raise CorruptModelFileError(f"{source}: inconsistent FG-BNN file ({error})"
+                                        ) from error
         return net
 
 
@@ -441,13 +455,16 @@ def require_finite(values: np.ndarray, name: str) -> None:
                          f"{values[row].tolist()}")
 
 
-def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """``np.savez`` into a temp file beside ``path``, fsync, then rename over ``path``:
+def write_bytes_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temp file beside ``path``, fsync, then rename over ``path``:
     a crash leaves either the old file or the new one, never half of one."""
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_name, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, **arrays)
+            handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp_name, path)
@@ -457,32 +474,30 @@ def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def read_npz_with_metadata(
-    path: Path, expected_format: str, supported_version: int
+    data: bytes, source: str, expected_format: str, supported_version: int
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Load all arrays of an ``.npz`` written by :func:`write_npz_atomically` and its JSON
-    ``metadata``; raise :class:`CorruptModelFileError` naming the file and what is wrong."""
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
+    """Load all arrays of ``.npz`` bytes and its JSON ``metadata`` entry; raise
+    :class:`CorruptModelFileError` naming ``source`` and what is wrong."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
+        with np.load(io.BytesIO(data), allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as error:
         raise CorruptModelFileError(
-            f"{path}: not a readable .npz file (truncated or damaged?): {error}"
+            f"{source}: not a readable .npz file (truncated or damaged?): {error}"
         ) from error
     if "metadata" not in arrays:
-        raise CorruptModelFileError(f"{path}: no 'metadata' entry; not a file written by ba2c")
+        raise CorruptModelFileError(f"{source}: no 'metadata' entry; not a file written by ba2c")
     try:
         metadata = json.loads(str(arrays.pop("metadata")))
     except json.JSONDecodeError as error:
-        raise CorruptModelFileError(f"{path}: damaged metadata ({error})") from error
+        raise CorruptModelFileError(f"{source}: damaged metadata ({error})") from error
     if not isinstance(metadata, dict) or metadata.get("format") != expected_format:
         found = metadata.get("format") if isinstance(metadata, dict) else type(metadata).__name__
-        raise CorruptModelFileError(f"{path}: holds {found!r}, expected a {expected_format!r} "
-                                    "file")
+        raise CorruptModelFileError(f"{source}: holds {found!r}, expected a "
+                                    f"{expected_format!r} file")
     if metadata.get("version") != supported_version:
         raise CorruptModelFileError(
-            f"{path}: file format version {metadata.get('version')!r}; this ba2c reads "
+            f"{source}: file format version {metadata.get('version')!r}; this ba2c reads "
             f"version {supported_version}"
         )
     return arrays, metadata

@@ -1,0 +1,7 @@
+"""The BA2C agent (spec §2): configuration, targets, environments, curve, metrics."""
+
+from .ba2c import BA2C, CorruptRunError
+from .config import BA2CConfig
+from .envs import EnvironmentFault
+
+__all__ = ["BA2C", "BA2CConfig", "CorruptRunError", "EnvironmentFault"]

@@ -1,0 +1,379 @@
+"""BA2C: Bayesian Advantage Actor Critic (spec §2), with a Stable-Baselines3-style API.
+
+One update per environment step of all N environments: the actor proposes an action
+distribution, the batch of environments steps once, the critic gives TD targets and
+advantages, the critic is trained on the TD targets and the actor on pseudo targets —
+Gaussian targets shifted along the policy gradient (paper §3.2). Actor and critic are any
+of the interchangeable approximators (FG-BNN, PyTorch MLP, IVON MLP).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import time
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..approximators import Approximator, make_approximator
+from ..fg.network import write_bytes_atomically
+from .config import BA2CConfig
+from .curve import LearningCurve, base_case
+from .envs import EnvBatch, EnvSource, check_spaces, env_id_of, make_env
+from .metrics import MetricsLogger, summarize
+from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
+
+MODEL_FORMAT = "ba2c.BA2C"
+MODEL_VERSION = 1
+
+Callback = Callable[["BA2C", dict[str, Any]], bool | None]
+
+
+class CorruptRunError(ValueError):
+    """A saved model that is truncated, damaged, or of another format or version."""
+
+
+class BA2C:
+    """Bayesian Advantage Actor Critic.
+
+    Args:
+        env: a Gymnasium id (e.g. ``"Pendulum-v1"``) or a factory returning a new
+            environment; BA2C creates ``n_envs`` of them. Needs a ``Box`` action space and
+            flat ``Box`` observations.
+        actor, critic: approximator of each, ``"fg"`` (default), ``"torch"`` or ``"ivon"``.
+        seed: seeds the agent, the approximators and env ``i`` with ``seed + i``.
+        config: a :class:`BA2CConfig`; keyword ``overrides`` change single fields of it.
+        log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
+        tensorboard, wandb: enable those sinks (when ``log_dir`` is set).
+
+    Example:
+        >>> model = BA2C("Pendulum-v1", actor="fg", critic="fg", seed=0)
+        >>> model.learn(total_timesteps=256_000, progress_bar=True)
+        >>> action, _ = model.predict(obs, deterministic=True)
+    """
+
+    def __init__(
+        self,
+        env: EnvSource,
+        actor: str | None = None,
+        critic: str | None = None,
+        seed: int | None = None,
+        config: BA2CConfig | None = None,
+        *,
+        log_dir: str | os.PathLike[str] | None = None,
+        tensorboard: bool = True,
+        wandb: bool = False,
+        **overrides: Any,
+    ) -> None:
+        config = config or BA2CConfig()
+        changes = {name: value for name, value in
+                   (("actor", actor), ("critic", critic), ("seed", seed)) if value is not None}
+        self.config = config.replace(**changes, **overrides)
+        self.env_source = env
+        self.env_id = env_id_of(env)
+        probe = make_env(env)
+        try:
+            self.obs_dim, self.action_low, self.action_high = check_spaces(probe)
+        finally:
+            probe.close()
+        self.action_dim = self.action_low.size
+        cfg = self.config
+        self.rng = np.random.default_rng(cfg.seed)
+        self.actor: Approximator = self._make_approximator(cfg.actor, self.action_dim,
+                                                           cfg.beta_actor, cfg.seed, actor=True)
+        self.critic: Approximator = self._make_approximator(cfg.critic, 1, cfg.beta_critic,
+                                                            cfg.seed + 7919, actor=False)
+        start = cfg.curve_base if cfg.curve_base is not None else base_case(self.env_id)
+        self._curve = LearningCurve(start, cfg.curve_weight)
+        self.num_timesteps = 0
+        self.num_updates = 0
+        self.episodes: list[tuple[int, float, int]] = []  # (env step, return, length)
+        self.envs: EnvBatch | None = None
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        self._tensorboard = tensorboard
+        self._wandb = wandb
+        self.last_metrics: dict[str, float] = {}
+
+    def _make_approximator(self, kind: str, out_dim: int, beta: float, seed: int,
+                           actor: bool) -> Approximator:
+        cfg = self.config
+        return make_approximator(
+            kind, self.obs_dim, out_dim, beta, seed, cfg.hidden_sizes, leak=cfg.leak,
+            num_iterations=cfg.num_iterations, independent=actor and cfg.independent_networks,
+            torch_lr=cfg.torch_lr, ivon_lr=cfg.ivon_lr, ivon_ess=cfg.ivon_ess,
+            ivon_train_samples=(cfg.ivon_actor_train_samples if actor
+                                else cfg.ivon_critic_train_samples),
+            ivon_predict_samples=cfg.ivon_predict_samples)
+
+    # ------------------------------------------------------------------ results
+    @property
+    def curve(self) -> np.ndarray:
+        """The learning curve so far: one value per env step (spec §2)."""
+        return self._curve.values()
+
+    @property
+    def curve_value(self) -> float:
+        """The current ("sliding") value of the learning curve."""
+        return self._curve.value
+
+    @property
+    def episode_returns(self) -> np.ndarray:
+        """Returns of the completed episodes, in the order they ended."""
+        return np.array([ret for _, ret, _ in self.episodes], dtype=np.float64)
+
+    # ------------------------------------------------------------------ acting
+    def _action_distribution(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                             np.ndarray, np.ndarray]:
+        """Spec §2 step 2: ``(raw mean, clipped mean mu, std s, exploration std S)``."""
+        cfg = self.config
+        raw_mean, std = self.actor.predict(obs)
+        if cfg.ignore_std:
+            std = np.full_like(raw_mean, cfg.beta_actor)
+        mean = np.clip(raw_mean, cfg.action_clip * self.action_low,
+                       cfg.action_clip * self.action_high)
+        return raw_mean, mean, std, cfg.expansion * std
+
+    def predict(self, observation: np.ndarray, deterministic: bool = True,
+                rng: np.random.Generator | None = None) -> tuple[np.ndarray, None]:
+        """Action(s) for one observation (obs_dim,) or a batch (n, obs_dim).
+
+        Deterministic: the action mean (clipped to ``action_clip`` of the bounds, as in
+        training). Otherwise a sample of the exploration distribution ``N(mu, S^2)``
+        clipped to the bounds. Returns ``(action, None)`` like Stable-Baselines3.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
+            raise ValueError(f"observation has shape {obs.shape}, expected ({self.obs_dim},) "
+                             f"or (n, {self.obs_dim})")
+        _, mean, _, exploration_std = self._action_distribution(batch)
+        if deterministic:
+            action = mean
+        else:
+            noise = (rng or self.rng).standard_normal(mean.shape)
+            action = np.clip(mean + exploration_std * noise, self.action_low, self.action_high)
+        return (action[0] if single else action), None
+
+    # ------------------------------------------------------------------ learning
+    def _ensure_envs(self) -> EnvBatch:
+        if self.envs is None:
+            cfg = self.config
+            self.envs = EnvBatch(self.env_source, cfg.n_envs, cfg.seed, cfg.p_reset, self.rng)
+            # A fresh start (also after load): seeds shift with the updates done so far,
+            # so a continued run does not replay the episodes it began with.
+            self.envs.start(cfg.pre_execution_factor, cfg.observe_after_preexecution,
+                            seed_offset=self.num_updates * cfg.n_envs)
+        return self.envs
+
+    def learn(
+        self,
+        total_timesteps: int | None = None,
+        callback: Callback | None = None,
+        progress_bar: bool = False,
+    ) -> BA2C:
+        """Train for ``total_timesteps`` env steps (rounded up to whole updates of all
+        ``n_envs``; default ``num_batches`` updates). Continues from where the model is.
+
+        ``callback(model, info)`` is called after every update; returning False stops.
+        Returns self.
+        """
+        cfg = self.config
+        if total_timesteps is None:
+            updates = cfg.num_batches
+        else:
+            if not isinstance(total_timesteps, int | np.integer) or total_timesteps < 1:
+                raise ValueError(f"total_timesteps={total_timesteps!r}: must be an int >= 1")
+            updates = -(-int(total_timesteps) // cfg.n_envs)
+        envs = self._ensure_envs()
+        logger = MetricsLogger(self.log_dir, tensorboard=self._tensorboard, wandb=self._wandb,
+                               run_name=self.log_dir.name if self.log_dir else None,
+                               config=cfg.to_dict())
+        bar = None
+        if progress_bar:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=updates * cfg.n_envs, unit="step", unit_scale=True,
+                       dynamic_ncols=True, desc="BA2C")
+        started = time.perf_counter()
+        try:
+            for _ in range(updates):
+                metrics = self._update(envs)
+                row = summarize(metrics)
+                self.last_metrics = row
+                logger.log(self.num_timesteps, row)
+                if bar is not None:
+                    bar.update(cfg.n_envs)
+                    bar.set_postfix(reward=f"{self._curve.value:.3f}", refresh=False)
+                if callback is not None:
+                    info = {"update": self.num_updates, "timesteps": self.num_timesteps,
+                            "curve": self._curve.value, "metrics": row,
+                            "elapsed": time.perf_counter() - started}
+                    if callback(self, info) is False:
+                        break
+        finally:
+            logger.close()
+            if bar is not None:
+                bar.close()
+        return self
+
+    def _update(self, envs: EnvBatch) -> dict[str, Any]:
+        """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
+        cfg = self.config
+        step = self.num_updates + 1
+        lr = learning_rate(cfg.alpha, cfg.lr_decay, step, cfg.lr_floor)
+        obs = envs.obs
+        raw_mean, mean, std, exploration_std = self._action_distribution(obs)
+        action = np.clip(mean + exploration_std * self.rng.standard_normal(mean.shape),
+                         self.action_low, self.action_high)
+        result = envs.step(action)
+        value_mean, value_std = self.critic.predict(np.concatenate([obs, result.next_obs]))
+        value_mean, value_std = value_mean[:, 0], value_std[:, 0]
+        if cfg.ignore_std:
+            value_std = np.full_like(value_mean, cfg.beta_critic)
+        n = cfg.n_envs
+        v_mean, v_next = value_mean[:n], value_mean[n:]
+        v_std, v_next_std = value_std[:n], value_std[n:]
+        td_mean, td_std = td_targets(result.rewards, v_next, v_next_std, result.terminated,
+                                     cfg.gamma, cfg.bootstrap_on_terminal)
+        adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
+        scale = advantage_scale(adv_mean, cfg.max_advantage_scale) if cfg.normalize_advantages \
+            else 1.0
+        adv_mean, adv_std = adv_mean * scale, adv_std * scale
+        self.critic.train(obs, td_mean[:, None], td_std[:, None])
+        target_mean, target_std, unclipped = pseudo_targets(
+            action, mean, std, exploration_std, adv_mean, adv_std, lr, cfg.kappa,
+            cfg.action_clip, self.action_low, self.action_high, cfg.pseudo_target)
+        self.actor.train(obs, target_mean, target_std)
+        metrics: dict[str, Any] = {
+            "action/mean": raw_mean, "action/std": std, "action/deviation": np.abs(action - mean),
+            "pseudo_target/mean": target_mean, "pseudo_target/std": target_std,
+            "pseudo_target/shift_unclipped": unclipped - mean,
+            "pseudo_target/shift_clipped": target_mean - mean,
+            "critic/td_target_mean": td_mean, "critic/td_target_std": td_std,
+            "critic/value_mean": v_mean, "critic/value_std": v_std,
+            "critic/mse_value_vs_td_target": float(np.mean((v_mean - td_mean) ** 2)),
+            "advantage/mean": adv_mean, "advantage/scaling_factor": scale,
+            "train/learning_rate": lr, "reward/step": result.rewards,
+        }
+        if cfg.log_realised_shift:
+            new_mean = np.clip(self.actor.predict(obs)[0], cfg.action_clip * self.action_low,
+                               cfg.action_clip * self.action_high)
+            new_value = self.critic.predict(obs)[0][:, 0]
+            actor_shift = np.abs(new_mean - mean)
+            critic_shift = np.abs(new_value - v_mean)
+            metrics["actor/realised_shift"] = actor_shift
+            metrics["actor/realised_shift_relative"] = actor_shift / (
+                np.abs(target_mean - mean) + 1e-8)
+            metrics["critic/realised_shift"] = critic_shift
+            metrics["critic/realised_shift_relative"] = critic_shift / (
+                np.abs(td_mean - v_mean) + 1e-8)
+        for name, counts in (("actor", getattr(self.actor, "last_counts", None)),
+                             ("critic", getattr(self.critic, "last_counts", None))):
+            if counts:
+                metrics[f"{name}/fallbacks"] = float(
+                    counts["fwd_fallback_normaliser"] + counts["fwd_fallback_nan"]
+                    + counts["fwd_fallback_precision"] + counts["bwd_clamped"]
+                    + counts["bwd_flat_nonfinite"] + counts["bwd_flat_weak_negative"])
+                metrics[f"{name}/precision_floors"] = float(counts["bwd_floored"]
+                                                            + counts["input_floored"])
+        self._curve.extend(result.rewards)
+        for index, ret, length in envs.advance(result):
+            self.episodes.append((self.num_timesteps + index + 1, ret, length))
+        self.num_timesteps += n
+        self.num_updates = step
+        metrics["reward/sliding"] = self._curve.value
+        return metrics
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the model to one ``.zip`` file, atomically (temp file, then rename):
+        config, both approximators' complete state, the curve, episodes, counters and the
+        agent's RNG state. Returns the path written."""
+        path = Path(path)
+        if path.suffix != ".zip":
+            path = path.with_name(path.name + ".zip")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        metadata = {
+            "format": MODEL_FORMAT, "version": MODEL_VERSION, "config": self.config.to_dict(),
+            "env_id": self.env_id, "obs_dim": self.obs_dim,
+            "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
+            "num_timesteps": self.num_timesteps, "num_updates": self.num_updates,
+            "curve_start": self._curve.start, "rng_state": self.rng.bit_generator.state,
+        }
+        buffer = io.BytesIO()
+        with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr("metadata.json", json.dumps(metadata, indent=1))
+            archive.writestr("actor.bin", self.actor.to_bytes())
+            archive.writestr("critic.bin", self.critic.to_bytes())
+            arrays = io.BytesIO()
+            np.savez(arrays, curve=self.curve,
+                     episodes=np.array(self.episodes, dtype=np.float64).reshape(-1, 3))
+            archive.writestr("history.npz", arrays.getvalue())
+        write_bytes_atomically(path, buffer.getvalue())
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], env: EnvSource | None = None,
+             **kwargs: Any) -> BA2C:
+        """Read a model written by :meth:`save`. ``env`` is needed only when the model was
+        trained on an environment factory (an id is stored). ``kwargs`` go to the
+        constructor (e.g. ``log_dir``). ``predict`` after load equals ``predict`` before
+        save; ``learn`` continues training (with freshly started environments)."""
+        path = Path(path)
+        if not path.exists() and path.with_name(path.name + ".zip").exists():
+            path = path.with_name(path.name + ".zip")
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such model file")
+        try:
+            with zipfile.ZipFile(path) as archive:
+                metadata = json.loads(archive.read("metadata.json"))
+                actor_state = archive.read("actor.bin")
+                critic_state = archive.read("critic.bin")
+                history = np.load(io.BytesIO(archive.read("history.npz")), allow_pickle=False)
+                curve, episodes = history["curve"], history["episodes"]
+        except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError, ValueError,
+                EOFError) as error:
+            raise CorruptRunError(f"{path}: not a readable BA2C model file (truncated or "
+                                  f"damaged?): {error}") from error
+        if metadata.get("format") != MODEL_FORMAT:
+            raise CorruptRunError(f"{path}: holds {metadata.get('format')!r}, expected a "
+                                  f"{MODEL_FORMAT!r} file")
+        if metadata.get("version") != MODEL_VERSION:
+            raise CorruptRunError(f"{path}: model format version {metadata.get('version')!r};"
+                                  f" this ba2c reads version {MODEL_VERSION}")
+        source = env if env is not None else metadata.get("env_id")
+        if source is None:
+            raise ValueError(f"{path} was trained on an environment factory: pass it again, "
+                             "BA2C.load(path, env=factory)")
+        model = cls(source, config=BA2CConfig.from_dict(metadata["config"]), **kwargs)
+        if model.obs_dim != metadata["obs_dim"] or model.action_dim != len(
+                metadata["action_low"]):
+            raise CorruptRunError(
+                f"{path}: the model expects {metadata['obs_dim']} observations and "
+                f"{len(metadata['action_low'])} actions; the environment has "
+                f"{model.obs_dim} and {model.action_dim}")
+        try:
+            model.actor.load_bytes(actor_state)
+            model.critic.load_bytes(critic_state)
+        except Exception as error:
+            raise CorruptRunError(f"{path}: cannot restore the approximators: {error}"
+                                  ) from error
+        model.rng.bit_generator.state = metadata["rng_state"]
+        model.num_timesteps = int(metadata["num_timesteps"])
+        model.num_updates = int(metadata["num_updates"])
+        model._curve = LearningCurve.from_values(metadata["curve_start"], curve,
+                                                 model.config.curve_weight)
+        model.episodes = [(int(s), float(r), int(n)) for s, r, n in episodes]
+        return model
+
+    def close(self) -> None:
+        """Close the environments."""
+        if self.envs is not None:
+            self.envs.close()
+            self.envs = None

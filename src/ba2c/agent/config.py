@@ -1,0 +1,196 @@
+"""BA2C configuration: Table 1 of the paper and every option of spec §2.
+
+Each field's default is the paper's (Table 1) or the spec's choice where the published
+implementation differs (R-1..R-4). :meth:`BA2CConfig.validate` names the field, the value and
+the allowed range of anything impossible.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+APPROXIMATORS = ("fg", "torch", "ivon")
+
+
+@dataclass
+class BA2CConfig:
+    """All hyperparameters and options of BA2C (spec §2, paper Table 1)."""
+
+    # --- the batch of environments (Table 1: batch size = number of environments)
+    n_envs: int = 256
+    """Environments stepped together; one BA2C update per step of all of them."""
+    num_batches: int = 1000
+    """Updates to run when ``learn`` is given no step count (1000 x 256 = 256k steps)."""
+    p_reset: float = 0.005
+    """Probability of resetting an environment at random after each step."""
+    pre_execution_factor: int = 3
+    """Pre-execution: env ``i`` (0-based) first takes ``factor * (i + 1)`` random actions."""
+    observe_after_preexecution: bool = True
+    """R-1: read the first observations after pre-execution (False: the reference's bug,
+    which reads them before)."""
+
+    # --- return and advantage
+    gamma: float = 0.9
+    """Discount factor."""
+    bootstrap_on_terminal: bool = False
+    """R-3: False bootstraps only through truncation (correct); True also through
+    termination (the reference)."""
+    normalize_advantages: bool = True
+    """Scale advantages by ``min(1 / (std(A) + 1e-8), max_advantage_scale)``."""
+    max_advantage_scale: float = 10.0
+    """Cap of the advantage scaling factor (spec §2 step 5)."""
+
+    # --- actor update (pseudo targets)
+    alpha: float = 0.05
+    """The Bayesian "learning rate": scale of the pseudo-target shift."""
+    lr_decay: float = 0.999
+    """Per-update multiplicative decay of alpha (1.0 = constant)."""
+    lr_floor: float = 0.1
+    """R-2: alpha never falls below ``lr_floor * alpha`` (0 reproduces the reference,
+    whose floor never binds)."""
+    expansion: float = 4.0
+    """Exploration std = expansion x the actor's predicted std."""
+    kappa: float = 1.25
+    """Pseudo-target means are clipped to ``mu +- kappa * S``."""
+    action_clip: float = 0.9
+    """Action means and pseudo targets are clipped to this fraction of the bounds."""
+    pseudo_target: Literal["reference", "paper"] = "reference"
+    """R-4: 'reference' (the published code, produced the paper's figures) or 'paper'
+    (eqs. 11-13: un-expanded std, 1/(2 s^2), variance form)."""
+    ignore_std: bool = False
+    """Fixed-std ablation (Fig. 1b): use beta_actor / beta_critic instead of the
+    predicted stds."""
+
+    # --- function approximators
+    actor: Literal["fg", "torch", "ivon"] = "fg"
+    """Actor approximator: FG-BNN, PyTorch MLP with Adam, or IVON MLP."""
+    critic: Literal["fg", "torch", "ivon"] = "fg"
+    """Critic approximator (chosen independently of the actor)."""
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of actor and critic."""
+    leak: float = 0.1
+    """LeakyReLU slope of the FG-BNNs."""
+    beta_actor: float = 0.05
+    """Minimum std of the actor (FG regression noise; the torch/IVON fixed std)."""
+    beta_critic: float = 0.4
+    """Minimum std of the critic."""
+    num_iterations: int = 3
+    """EP passes per FG-BNN batch (Table 1: graph iterations)."""
+    independent_networks: bool = False
+    """FG actor: one single-output network per action dimension."""
+    torch_lr: float = 0.003
+    """Adam learning rate of the PyTorch MLPs."""
+    ivon_lr: float = 0.1
+    """IVON learning rate."""
+    ivon_ess: float = 256000.0
+    """IVON effective sample size."""
+    ivon_actor_train_samples: int = 1
+    """IVON Monte-Carlo samples per actor update."""
+    ivon_critic_train_samples: int = 10
+    """IVON Monte-Carlo samples per critic update."""
+    ivon_predict_samples: int = 10
+    """IVON posterior samples per prediction (mean and std over them, plus beta)."""
+
+    # --- bookkeeping
+    seed: int = 0
+    """Seeds the agent, the approximators and env ``i`` with ``seed + i``."""
+    curve_weight: float = 0.0003
+    """Weight of each reward in the learning curve's exponential moving average."""
+    curve_base: float | None = None
+    """Starting value of the learning curve; None = the environment's base case."""
+    log_realised_shift: bool = True
+    """Predict again after each update to log the realised actor/critic shift."""
+
+    extra: dict[str, Any] = field(default_factory=dict, repr=False)
+    """Free-form user annotations stored with the run (not used by the algorithm)."""
+
+    def validate(self) -> BA2CConfig:
+        """Raise ``ValueError`` naming the field, the value and the allowed range."""
+        def check(name: str, ok: bool, allowed: str) -> None:
+            if not ok:
+                raise ValueError(f"config field {name}={getattr(self, name)!r} is invalid: "
+                                 f"allowed {allowed}")
+
+        def is_int(value: Any) -> bool:
+            return isinstance(value, int) and not isinstance(value, bool)
+
+        def is_real(value: Any) -> bool:
+            return (isinstance(value, int | float) and not isinstance(value, bool)
+                    and math.isfinite(value))
+
+        for name in ("n_envs", "num_batches", "num_iterations", "ivon_actor_train_samples",
+                     "ivon_critic_train_samples", "ivon_predict_samples"):
+            check(name, is_int(getattr(self, name)) and getattr(self, name) >= 1, "an int >= 1")
+        check("n_envs", self.n_envs >= 2, "an int >= 2 (advantages are normalised over them)")
+        check("pre_execution_factor", is_int(self.pre_execution_factor)
+              and self.pre_execution_factor >= 0, "an int >= 0")
+        for name in ("p_reset",):
+            check(name, is_real(getattr(self, name)) and 0 <= getattr(self, name) <= 1, "[0, 1]")
+        check("gamma", is_real(self.gamma) and 0 <= self.gamma <= 1, "[0, 1]")
+        check("lr_decay", is_real(self.lr_decay) and 0 < self.lr_decay <= 1, "(0, 1]")
+        check("lr_floor", is_real(self.lr_floor) and 0 <= self.lr_floor <= 1, "[0, 1]")
+        check("action_clip", is_real(self.action_clip) and 0 < self.action_clip <= 1, "(0, 1]")
+        for name in ("alpha", "expansion", "kappa", "beta_actor", "beta_critic", "torch_lr",
+                     "ivon_lr", "ivon_ess", "max_advantage_scale", "curve_weight"):
+            check(name, is_real(getattr(self, name)) and getattr(self, name) > 0,
+                  "a finite number > 0")
+        check("curve_weight", self.curve_weight < 1, "(0, 1)")
+        check("leak", is_real(self.leak) and 0 < self.leak < 1, "(0, 1)")
+        check("actor", self.actor in APPROXIMATORS, f"one of {APPROXIMATORS}")
+        check("critic", self.critic in APPROXIMATORS, f"one of {APPROXIMATORS}")
+        check("pseudo_target", self.pseudo_target in ("reference", "paper"),
+              "'reference' or 'paper'")
+        check("hidden_sizes", isinstance(self.hidden_sizes, tuple | list)
+              and all(is_int(w) and w >= 1 for w in self.hidden_sizes),
+              "a sequence of ints >= 1")
+        check("curve_base", self.curve_base is None or is_real(self.curve_base),
+              "None or a finite number")
+        check("independent_networks", not self.independent_networks or self.actor == "fg",
+              "True only with actor='fg' (one FG-BNN per action dimension)")
+        for name in ("observe_after_preexecution", "bootstrap_on_terminal",
+                     "normalize_advantages", "ignore_std", "independent_networks",
+                     "log_realised_shift"):
+            check(name, isinstance(getattr(self, name), bool), "True or False")
+        check("seed", is_int(self.seed) and self.seed >= 0, "an int >= 0")
+        self.hidden_sizes = tuple(self.hidden_sizes)
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of every field."""
+        data = dataclasses.asdict(self)
+        data["hidden_sizes"] = list(self.hidden_sizes)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BA2CConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error naming them."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
+        values = dict(data)
+        if "hidden_sizes" in values:
+            values["hidden_sizes"] = tuple(values["hidden_sizes"])
+        return cls(**values).validate()
+
+    def replace(self, **changes: Any) -> BA2CConfig:
+        """A validated copy with some fields changed (unknown names are an error)."""
+        return BA2CConfig.from_dict({**self.to_dict(), **changes})
+
+
+def field_docs() -> dict[str, str]:
+    """Each field's one-line documentation (the string under it), for ``--help``."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(BA2CConfig))
+    docs: dict[str, str] = {}
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    for node, following in zip(body, body[1:], strict=False):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)):
+            docs[node.target.id] = " ".join(str(following.value.value).split())
+    return docs

@@ -1,0 +1,191 @@
+"""The batch of Gymnasium environments BA2C steps together (spec §2, "Start" and step 9).
+
+N independent environments from an id or a factory; env ``i`` is seeded with ``seed + i``
+(its first reset and its action space). Pre-execution gives every environment a different
+episode phase: env ``i`` takes ``factor * (i + 1)`` uniform random actions, resetting when
+an episode ends. After each step, an environment whose episode ended — or, with
+probability ``p_reset``, any environment — is reset.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+EnvSource = str | Callable[[], gym.Env]
+
+
+class EnvironmentFault(RuntimeError):
+    """An environment returned a non-finite value or raised during ``step``/``reset``."""
+
+
+@dataclass
+class StepResult:
+    """One step of all environments (arrays over the batch)."""
+
+    next_obs: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+
+
+def env_id_of(source: EnvSource) -> str | None:
+    """The registered id of ``source`` if it is one (used for the curve's base case)."""
+    return source if isinstance(source, str) else None
+
+
+def make_env(source: EnvSource, **kwargs) -> gym.Env:
+    """Create one environment from an id or a factory, with a clear error if it fails."""
+    if isinstance(source, str):
+        try:
+            return gym.make(source, **kwargs)
+        except gym.error.Error as error:
+            raise ValueError(f"cannot create environment {source!r}: {error}. Is its extra "
+                             "installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
+                             ) from error
+    if callable(source):
+        env = source()
+        if not isinstance(env, gym.Env):
+            raise TypeError(f"the environment factory returned {type(env).__name__}, "
+                            "expected a gymnasium.Env")
+        return env
+    raise TypeError(f"env must be a Gymnasium id or a factory returning an env, got "
+                    f"{type(source).__name__}")
+
+
+def check_spaces(env: gym.Env) -> tuple[int, np.ndarray, np.ndarray]:
+    """Require a continuous ``Box`` action space and a flat ``Box`` observation space.
+
+    Returns ``(obs_dim, action_low, action_high)``.
+    """
+    action_space, obs_space = env.action_space, env.observation_space
+    if not isinstance(action_space, gym.spaces.Box):
+        raise ValueError(
+            f"BA2C needs a continuous action space (gymnasium.spaces.Box); this environment "
+            f"has {action_space}. For discrete actions use another algorithm, or wrap the "
+            "environment so it takes continuous actions.")
+    if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+        raise ValueError(f"BA2C needs finite action bounds; got {action_space}. Wrap the "
+                         "environment (e.g. gymnasium.wrappers.RescaleAction) to give it bounds.")
+    if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
+        raise ValueError(
+            f"BA2C needs flat vector observations (a 1-D gymnasium.spaces.Box); this "
+            f"environment has {obs_space}. Wrap it, e.g. with "
+            "gymnasium.wrappers.FlattenObservation.")
+    low = np.asarray(action_space.low, dtype=np.float64).ravel()
+    high = np.asarray(action_space.high, dtype=np.float64).ravel()
+    return int(obs_space.shape[0]), low, high
+
+
+class EnvBatch:
+    """N environments stepped in lockstep with per-environment resets."""
+
+    def __init__(self, source: EnvSource, n_envs: int, seed: int, p_reset: float,
+                 rng: np.random.Generator) -> None:
+        self.source = source
+        self.envs = [make_env(source) for _ in range(n_envs)]
+        self.obs_dim, self.low, self.high = check_spaces(self.envs[0])
+        self.action_dim = self.low.size
+        self.seed = seed
+        self.p_reset = p_reset
+        self.rng = rng
+        self.step_count = 0
+        self.obs = np.zeros((n_envs, self.obs_dim))
+        self.episode_return = np.zeros(n_envs)
+        self.episode_length = np.zeros(n_envs, dtype=np.int64)
+
+    @property
+    def n_envs(self) -> int:
+        return len(self.envs)
+
+    def _observation(self, index: int, obs, where: str) -> np.ndarray:
+        value = np.asarray(obs, dtype=np.float64).ravel()
+        if value.size != self.obs_dim:
+            raise EnvironmentFault(f"env {index} returned an observation of size {value.size} "
+                                   f"in {where}, expected {self.obs_dim}")
+        if not np.all(np.isfinite(value)):
+            raise EnvironmentFault(
+                f"env {index} returned a non-finite observation in {where} at step "
+                f"{self.step_count}: {value.tolist()}")
+        return value
+
+    def _reset_one(self, index: int, seed: int | None = None) -> None:
+        try:
+            obs, _ = self.envs[index].reset(seed=seed)
+        except Exception as error:
+            raise EnvironmentFault(f"env {index} raised in reset at step {self.step_count}: "
+                                   f"{error!r}") from error
+        self.obs[index] = self._observation(index, obs, "reset")
+        self.episode_return[index] = 0.0
+        self.episode_length[index] = 0
+
+    def start(self, pre_execution_factor: int, observe_after_preexecution: bool = True,
+              seed_offset: int = 0) -> None:
+        """Reset every env with seed ``seed + i (+ offset)``, then pre-execute (spec §2).
+
+        With ``observe_after_preexecution=False`` (R-1, the reference's bug) the batch keeps
+        the observations read before pre-execution although the environments moved on.
+        """
+        for i, env in enumerate(self.envs):
+            env_seed = self.seed + seed_offset + i
+            env.action_space.seed(env_seed)
+            self._reset_one(i, seed=env_seed)
+        stale = self.obs.copy()
+        for i, env in enumerate(self.envs):
+            for _ in range(pre_execution_factor * (i + 1)):
+                try:
+                    obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+                except Exception as error:
+                    raise EnvironmentFault(f"env {i} raised in step during pre-execution: "
+                                           f"{error!r}") from error
+                if terminated or truncated:
+                    self._reset_one(i)
+                else:
+                    self.obs[i] = self._observation(i, obs, "pre-execution")
+        if not observe_after_preexecution:
+            self.obs = stale
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Step every env with its action; rewards/flags as arrays. Does not reset."""
+        n = self.n_envs
+        next_obs = np.empty((n, self.obs_dim))
+        rewards = np.empty(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        for i, env in enumerate(self.envs):
+            try:
+                obs, reward, term, trunc, _ = env.step(actions[i])
+            except Exception as error:
+                raise EnvironmentFault(f"env {i} raised in step at step {self.step_count}: "
+                                       f"{error!r}") from error
+            next_obs[i] = self._observation(i, obs, "step")
+            reward = float(reward)
+            if not np.isfinite(reward):
+                raise EnvironmentFault(f"env {i} returned a non-finite reward {reward} at step "
+                                       f"{self.step_count}")
+            rewards[i] = reward
+            terminated[i] = term
+            truncated[i] = trunc
+        self.step_count += 1
+        self.episode_return += rewards
+        self.episode_length += 1
+        return StepResult(next_obs, rewards, terminated, truncated)
+
+    def advance(self, result: StepResult) -> list[tuple[int, float, int]]:
+        """Move to the next observations and reset ended or randomly chosen envs (spec §2
+        step 9). Returns ``(env index, return, length)`` of each completed episode."""
+        self.obs = result.next_obs
+        ended = result.terminated | result.truncated
+        random_reset = self.rng.random(self.n_envs) < self.p_reset
+        finished = [(int(i), float(self.episode_return[i]), int(self.episode_length[i]))
+                    for i in np.flatnonzero(ended)]
+        for i in np.flatnonzero(ended | random_reset):
+            self._reset_one(int(i))
+        return finished
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()

@@ -1,0 +1,125 @@
+"""Per-batch metrics of a BA2C run and where they go (spec §2; paper App. C.1 logs these
+after every batch).
+
+Each array-valued metric is summarised by its mean and its 10/25/50/75/90th percentiles
+over the batch; scalar metrics are logged as they are. Sinks: a CSV file (always), TensorBoard
+(on by default) and Weights & Biases (``wandb=True``; offline unless the user is logged in
+and online).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PERCENTILES = (10, 25, 50, 75, 90)
+
+
+def summarize(values: Mapping[str, np.ndarray | float]) -> dict[str, float]:
+    """Flatten metrics: arrays -> ``name/mean``, ``name/p10`` ... ``name/p90``; scalars ->
+    ``name``."""
+    row: dict[str, float] = {}
+    for name, value in values.items():
+        array = np.asarray(value, dtype=np.float64)
+        if array.ndim == 0:
+            row[name] = float(array)
+            continue
+        flat = array.ravel()
+        row[f"{name}/mean"] = float(flat.mean())
+        for q, p in zip(PERCENTILES, np.percentile(flat, PERCENTILES), strict=True):
+            row[f"{name}/p{q}"] = float(p)
+    return row
+
+
+class MetricsLogger:
+    """Writes one row of summarised metrics per batch to every enabled sink."""
+
+    def __init__(self, folder: str | os.PathLike[str] | None, tensorboard: bool = True,
+                 wandb: bool = False, run_name: str | None = None,
+                 config: dict[str, Any] | None = None) -> None:
+        self.folder = Path(folder) if folder is not None else None
+        self._csv_file = None
+        self._csv_writer: csv.DictWriter | None = None
+        self._columns: list[str] | None = None
+        self._tb = None
+        self._wandb_run = None
+        if self.folder is None:
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        if tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError as error:
+                raise ImportError("TensorBoard logging needs the tensorboard package "
+                                  "(pip install tensorboard), or turn it off "
+                                  "(--no-tensorboard / tensorboard=False)") from error
+            self._tb = SummaryWriter(log_dir=str(self.folder / "tensorboard"))
+        if wandb:
+            self._wandb_run = _start_wandb(self.folder, run_name, config or {})
+
+    @property
+    def csv_path(self) -> Path | None:
+        return None if self.folder is None else self.folder / "metrics.csv"
+
+    def log(self, step: int, row: Mapping[str, float]) -> None:
+        """Record one batch (``step`` = env steps so far)."""
+        if self.folder is None:
+            return
+        if self._csv_writer is None:
+            self._columns = ["step", *row.keys()]
+            exists = self.csv_path.exists() and self.csv_path.stat().st_size > 0
+            self._csv_file = open(self.csv_path, "a", newline="")  # noqa: SIM115
+            self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=self._columns,
+                                              extrasaction="ignore")
+            if not exists:
+                self._csv_writer.writeheader()
+        self._csv_writer.writerow({"step": step, **row})
+        if self._tb is not None:
+            for name, value in row.items():
+                self._tb.add_scalar(name, value, step)
+        if self._wandb_run is not None:
+            self._wandb_run.log(dict(row), step=step)
+
+    def flush(self) -> None:
+        if self._csv_file is not None:
+            self._csv_file.flush()
+        if self._tb is not None:
+            self._tb.flush()
+
+    def close(self) -> None:
+        self.flush()
+        if self._csv_file is not None:
+            self._csv_file.close()
+            self._csv_file = None
+            self._csv_writer = None
+        if self._tb is not None:
+            self._tb.close()
+            self._tb = None
+        if self._wandb_run is not None:
+            self._wandb_run.finish()
+            self._wandb_run = None
+
+
+def _start_wandb(folder: Path, run_name: str | None, config: dict[str, Any]):
+    """A W&B run: online only if the user is logged in and has not asked for offline."""
+    try:
+        import wandb
+    except ImportError as error:
+        raise ImportError("--wandb needs the wandb package: pip install wandb") from error
+    mode = os.environ.get("WANDB_MODE")
+    if mode is None:
+        mode = "online" if _wandb_logged_in() else "offline"
+    return wandb.init(project=os.environ.get("WANDB_PROJECT", "ba2c"), name=run_name,
+                      config=config, dir=str(folder), mode=mode)
+
+
+def _wandb_logged_in() -> bool:
+    if os.environ.get("WANDB_API_KEY"):
+        return True
+    netrc = Path.home() / ".netrc"
+    return netrc.exists() and "api.wandb.ai" in netrc.read_text(errors="ignore")

@@ -1,0 +1,93 @@
+"""IVON MLP approximator (spec §2): the 64-64 tanh MLP trained by the IVON variational
+optimiser (ivon-opt; lr 0.1, effective sample size 256000). Each update averages the
+gradients of ``train_samples`` posterior samples (1 for the actor, 10 for the critic);
+prediction draws ``predict_samples`` (10) posterior samples and returns their mean and
+``sqrt(sample variance + beta^2)`` (beta is the minimum std, as for the FG-BNN)."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+
+import numpy as np
+
+from .torch_mlp import build_mlp, torch
+
+try:
+    import ivon
+except ImportError as error:  # pragma: no cover - exercised only without ivon-opt
+    raise ImportError("the 'ivon' approximator needs the ivon-opt package: "
+                      "pip install ivon-opt") from error
+
+
+class IVONApproximator:
+    """Variational-Bayes MLP whose std comes from posterior samples."""
+
+    kind = "ivon"
+
+    def __init__(self, in_dim: int, out_dim: int, beta: float, seed: int,
+                 hidden_sizes: Sequence[int] = (64, 64), *, lr: float = 0.1,
+                 ess: float = 256000.0, train_samples: int = 1,
+                 predict_samples: int = 10) -> None:
+        torch.set_num_threads(1)
+        self.beta = float(beta)
+        self.train_samples = train_samples
+        self.predict_samples = predict_samples
+        self.seed = seed
+        with torch.random.fork_rng():
+            torch.manual_seed(seed)
+            self.model = build_mlp(in_dim, out_dim, hidden_sizes)
+        self.optimizer = ivon.IVON(self.model.parameters(), lr=lr, ess=ess)
+        # IVON samples with torch's global generator; keep a private state for it so runs
+        # are reproducible and do not disturb other users of torch's RNG.
+        with torch.random.fork_rng():
+            torch.manual_seed(seed + 1)
+            self._rng_state = torch.random.get_rng_state()
+
+    def _with_own_rng(self, fn):
+        with torch.random.fork_rng():
+            torch.random.set_rng_state(self._rng_state)
+            result = fn()
+            self._rng_state = torch.random.get_rng_state()
+        return result
+
+    def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        inputs = torch.as_tensor(X, dtype=torch.float32)
+
+        def sample() -> np.ndarray:
+            outputs = []
+            with torch.no_grad():
+                for _ in range(self.predict_samples):
+                    with self.optimizer.sampled_params():
+                        outputs.append(self.model(inputs).double().numpy())
+            return np.stack(outputs)
+
+        samples = self._with_own_rng(sample)
+        variance = samples.var(axis=0) if self.predict_samples > 1 else 0.0
+        return samples.mean(axis=0), np.sqrt(variance + self.beta**2)
+
+    def train(self, X: np.ndarray, target_mean: np.ndarray, target_std: np.ndarray) -> None:
+        inputs = torch.as_tensor(X, dtype=torch.float32)
+        targets = torch.as_tensor(target_mean, dtype=torch.float32)
+
+        def update() -> None:
+            for _ in range(self.train_samples):
+                with self.optimizer.sampled_params(train=True):
+                    self.optimizer.zero_grad()
+                    loss = torch.nn.functional.mse_loss(self.model(inputs), targets)
+                    loss.backward()
+            self.optimizer.step()
+
+        self._with_own_rng(update)
+
+    def to_bytes(self) -> bytes:
+        buffer = io.BytesIO()
+        torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                    "rng": self._rng_state}, buffer)
+        return buffer.getvalue()
+
+    def load_bytes(self, data: bytes) -> None:
+        state = torch.load(io.BytesIO(data), weights_only=False)
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self._rng_state = state["rng"]

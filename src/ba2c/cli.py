@@ -1,0 +1,303 @@
+"""The ``ba2c`` command: train, evaluate and render BA2C agents.
+
+``ba2c train`` with no arguments trains Pendulum-v1 with the paper's defaults (256 envs,
+1000 updates, FG-BNN actor and critic) and writes everything to ``runs/<name>/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import os
+import sys
+import time
+import typing
+from pathlib import Path
+
+import numpy as np
+
+from .agent.config import BA2CConfig, field_docs
+
+RUN_FILES = ("config.json", "model.zip", "curve.csv", "curve.png", "metrics.csv",
+             "episodes.csv")
+
+
+# ---------------------------------------------------------------------------- arguments
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _add_config_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per :class:`BA2CConfig` field, with its default and documentation."""
+    docs = field_docs()
+    hints = typing.get_type_hints(BA2CConfig)
+    group = parser.add_argument_group("BA2C configuration (defaults: paper Table 1, spec §2)")
+    for field in dataclasses.fields(BA2CConfig):
+        if field.name in ("extra", "num_batches", "n_envs", "seed"):
+            continue
+        default = field.default
+        help_text = f"{docs.get(field.name, '')} (default: {default})"
+        hint = hints[field.name]
+        if hint is bool:
+            group.add_argument(_flag(field.name), action=argparse.BooleanOptionalAction,
+                               default=None, help=help_text)
+        elif typing.get_origin(hint) is typing.Literal:
+            group.add_argument(_flag(field.name), choices=typing.get_args(hint), default=None,
+                               help=help_text)
+        elif field.name == "hidden_sizes":
+            group.add_argument(_flag(field.name), type=int, nargs="+", default=None,
+                               metavar="WIDTH", help=help_text)
+        elif field.name == "curve_base":
+            group.add_argument(_flag(field.name), type=float, default=None, help=help_text)
+        else:
+            group.add_argument(_flag(field.name), type=type(default), default=None,
+                               help=help_text)
+
+
+def _config_from_args(args: argparse.Namespace) -> BA2CConfig:
+    changes = {}
+    for field in dataclasses.fields(BA2CConfig):
+        value = getattr(args, field.name, None)
+        if value is not None:
+            changes[field.name] = tuple(value) if field.name == "hidden_sizes" else value
+    return BA2CConfig().replace(**changes)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ba2c",
+        description="Bayesian Advantage Actor Critic: continuous control with Bayesian "
+                    "neural networks trained by expectation propagation.",
+        epilog="Run 'ba2c <command> --help' for the options of a command.")
+    commands = parser.add_subparsers(dest="command", metavar="command", required=True)
+
+    train = commands.add_parser(
+        "train", help="train an agent (default: Pendulum-v1 with the paper's settings)",
+        description="Train BA2C and write the run to RUNS_DIR/NAME: config.json, model.zip, "
+                    "curve.csv and curve.png (the paper's learning curve), metrics.csv (per-"
+                    "update metrics), episodes.csv, and TensorBoard logs.")
+    train.add_argument("--env", default="Pendulum-v1", help="Gymnasium environment id (default: %(default)s)")
+    train.add_argument("--steps", type=int, default=None,
+                       help="env steps over all environments (default: 1000 updates x n-envs)")
+    train.add_argument("--n-envs", type=int, default=256, help="environments = batch size (default: %(default)s)")
+    train.add_argument("--seed", type=int, default=0, help="seed of agent and environments (default: %(default)s)")
+    train.add_argument("--name", default=None,
+                       help="run name (default: <env>-<actor>-<critic>-s<seed>-<time>)")
+    train.add_argument("--runs-dir", default="runs", help="folder that holds the runs (default: %(default)s)")
+    train.add_argument("--overwrite", action="store_true",
+                       help="replace an existing run folder of the same name")
+    train.add_argument("--tensorboard", action=argparse.BooleanOptionalAction, default=True,
+                       help="write TensorBoard logs (default: on)")
+    train.add_argument("--wandb", action="store_true",
+                       help="log to Weights & Biases (offline unless logged in)")
+    train.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                       help="show a progress bar (default: on)")
+    _add_config_flags(train)
+    train.set_defaults(handler=cmd_train)
+
+    evaluate = commands.add_parser(
+        "eval", help="mean and std of episode returns of a trained run",
+        description="Run N episodes with the deterministic (mean) policy and N with the "
+                    "stochastic (exploration) policy, and print mean and std of the returns.")
+    evaluate.add_argument("run", help="run folder (or its model.zip)")
+    evaluate.add_argument("--episodes", type=int, default=10, help="episodes per policy (default: %(default)s)")
+    evaluate.add_argument("--seed", type=int, default=12345, help="seed of the episodes (default: %(default)s)")
+    evaluate.set_defaults(handler=cmd_eval)
+
+    render = commands.add_parser(
+        "render", help="write a video of a trained agent (headless)",
+        description="Render episodes of the deterministic policy to an .mp4 or .gif file. "
+                    "MuJoCo renders with MUJOCO_GL=egl unless set otherwise.")
+    render.add_argument("run", help="run folder (or its model.zip)")
+    render.add_argument("--out", required=True, help="output file, .mp4 or .gif")
+    render.add_argument("--episodes", type=int, default=1, help="episodes to record (default: %(default)s)")
+    render.add_argument("--max-steps", type=int, default=1000, help="frames per episode (default: %(default)s)")
+    render.add_argument("--fps", type=int, default=30, help="frames per second (default: %(default)s)")
+    render.add_argument("--seed", type=int, default=0, help="seed of the episodes (default: %(default)s)")
+    render.add_argument("--stochastic", action="store_true",
+                        help="sample actions instead of using the mean")
+    render.set_defaults(handler=cmd_render)
+    return parser
+
+
+# ---------------------------------------------------------------------------- train
+def _default_name(args: argparse.Namespace, config: BA2CConfig) -> str:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return f"{args.env}-{config.actor}-{config.critic}-s{config.seed}-{stamp}"
+
+
+def write_curve_files(folder: Path, curve: np.ndarray, title: str) -> None:
+    """``curve.csv`` (one row per env step) and ``curve.png``."""
+    tmp = folder / ".curve.csv.tmp"
+    with open(tmp, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["env_step", "curve"])
+        writer.writerows(zip(range(1, len(curve) + 1), np.round(curve, 8).tolist(),
+                             strict=True))
+    os.replace(tmp, folder / "curve.csv")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7, 4))
+    axis.plot(np.arange(1, len(curve) + 1), curve, color="tab:blue", label="BA2C")
+    axis.set_xlabel("environment steps")
+    axis.set_ylabel("learning curve (EMA of rewards)")
+    axis.set_title(title)
+    axis.grid(alpha=0.3)
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(folder / ".curve.png.tmp.png", dpi=120)
+    plt.close(figure)
+    os.replace(folder / ".curve.png.tmp.png", folder / "curve.png")
+
+
+def write_episodes(folder: Path, episodes: list[tuple[int, float, int]]) -> None:
+    tmp = folder / ".episodes.csv.tmp"
+    with open(tmp, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["env_step", "return", "length"])
+        writer.writerows(episodes)
+    os.replace(tmp, folder / "episodes.csv")
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .agent.ba2c import BA2C
+
+    config = _config_from_args(args).replace(n_envs=args.n_envs, seed=args.seed)
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps {args.steps}: must be >= 1")
+    name = args.name or _default_name(args, config)
+    folder = Path(args.runs_dir) / name
+    if folder.exists() and any(folder.iterdir()) and not args.overwrite:
+        raise FileExistsError(f"run folder {folder} already exists; choose another --name or "
+                              "pass --overwrite")
+    folder.mkdir(parents=True, exist_ok=True)
+    if args.overwrite:
+        for leftover in ("metrics.csv", *RUN_FILES):
+            (folder / leftover).unlink(missing_ok=True)
+    model = BA2C(args.env, config=config, log_dir=folder, tensorboard=args.tensorboard,
+                 wandb=args.wandb)
+    (folder / "config.json").write_text(json.dumps(
+        {"env": args.env, "steps": args.steps, **config.to_dict()}, indent=2))
+    total = args.steps if args.steps is not None else config.num_batches * config.n_envs
+    print(f"Training BA2C ({config.actor} actor, {config.critic} critic) on {args.env}: "
+          f"{total:,} steps with {config.n_envs} envs, seed {config.seed}")
+    print(f"Run folder: {folder}")
+    interrupted = False
+    started = time.perf_counter()
+    try:
+        model.learn(total_timesteps=total, progress_bar=args.progress)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        model.save(folder / "model.zip")
+        write_curve_files(folder, model.curve, f"BA2C on {args.env} ({config.actor}/{config.critic}, "
+                          f"seed {config.seed})")
+        write_episodes(folder, model.episodes)
+        model.close()
+    elapsed = time.perf_counter() - started
+    status = "Interrupted" if interrupted else "Finished"
+    print(f"{status} after {model.num_timesteps:,} steps in {elapsed:.1f} s; final curve "
+          f"value {model.curve_value:.3f}")
+    print(f"Wrote {folder}/: " + ", ".join(name for name in RUN_FILES
+                                           if (folder / name).exists())
+          + (", tensorboard/" if (folder / "tensorboard").exists() else ""))
+    return 130 if interrupted else 0
+
+
+# ---------------------------------------------------------------------------- eval / render
+def _model_path(run: str) -> Path:
+    path = Path(run)
+    if path.is_dir():
+        path = path / "model.zip"
+    if not path.exists():
+        raise FileNotFoundError(f"no trained model at {path}: give a run folder written by "
+                                "'ba2c train' (it holds model.zip) or the model file itself")
+    return path
+
+
+def run_episodes(model, env, episodes: int, seed: int, deterministic: bool,
+                 frames: list | None = None, max_steps: int | None = None) -> list[float]:
+    """Returns of ``episodes`` full episodes of ``model`` in ``env``."""
+    rng = np.random.default_rng(seed)
+    returns = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        total, done, steps = 0.0, False, 0
+        while not done:
+            action, _ = model.predict(obs, deterministic=deterministic, rng=rng)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            steps += 1
+            done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+            if frames is not None:
+                frames.append(env.render())
+        returns.append(total)
+    return returns
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .agent.ba2c import BA2C
+    from .agent.envs import make_env
+
+    model = BA2C.load(_model_path(args.run))
+    env = make_env(model.env_source)
+    print(f"{model.env_id}: {args.episodes} episodes per policy "
+          f"(model trained for {model.num_timesteps:,} steps)")
+    for label, deterministic in (("deterministic", True), ("stochastic", False)):
+        returns = np.array(run_episodes(model, env, args.episodes, args.seed, deterministic))
+        print(f"  {label:<13} return {returns.mean():10.2f} +- {returns.std():.2f} "
+              f"(min {returns.min():.2f}, max {returns.max():.2f})")
+    env.close()
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    from .agent.ba2c import BA2C
+    from .agent.envs import make_env
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"--out {out}: the file must end in .mp4 or .gif")
+    model = BA2C.load(_model_path(args.run))
+    if model.env_id is None:
+        raise ValueError("this run was trained on an environment factory; render it from "
+                         "Python with the same factory")
+    env = make_env(model.env_id, render_mode="rgb_array")
+    frames: list = []
+    returns = run_episodes(model, env, args.episodes, args.seed, not args.stochastic, frames,
+                           args.max_steps)
+    env.close()
+    import imageio.v2 as imageio
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    if out.suffix.lower() == ".gif":
+        imageio.mimsave(tmp, frames, duration=1000 / args.fps, loop=0)
+    else:
+        imageio.mimsave(tmp, frames, fps=args.fps, macro_block_size=1)
+    os.replace(tmp, out)
+    print(f"Wrote {out}: {len(frames)} frames, episode returns "
+          + ", ".join(f"{r:.2f}" for r in returns))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``ba2c`` command."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except (ValueError, FileNotFoundError, FileExistsError, ImportError) as error:
+        print(f"ba2c {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,375 @@
+"""Vectorisable ``exp``, ``erfc`` and normal-distribution helpers for numba loops.
+
+Why: ``math.exp`` and ``math.erfc`` compile to calls into the C library. LLVM cannot
+vectorise a loop that contains such a call (this llvmlite has no SVML), so the LeakyReLU
+messages were computed one unit at a time, and the calls plus the divisions around them
+were most of the training time. The functions here use only IEEE arithmetic (``+ - * /``,
+``sqrt``, fused multiply-add), comparisons turned into selects, and integer bit operations
+on the binary representation. All are compiled with ``inline='always'`` so numba pastes
+them into the caller's loop, where LLVM can turn them into packed AVX2/AVX-512 code.
+
+Rules followed (checked by ``tests/fg/test_vecmath.py``):
+
+- No data-dependent branches: every ``a if c else b`` is a clamp or a final choice between
+  two values already computed, which LLVM turns into a ``select`` (a blend).
+- Never ``fastmath=True``: the clamps are written so that a NaN input compares false and
+  passes through unchanged, and ``inf`` inputs are clamped to finite values whose result
+  is the right limit. ``fastmath`` would be allowed to delete both. The functions use no
+  flags of their own; after inlining the caller's flags apply, and the rounding tricks
+  below need the caller not to allow ``reassoc`` (the ``x + 1.5*2**52 - 1.5*2**52``
+  rounding would be folded away); ``contract``, ``nsz`` and ``arcp`` are harmless.
+- Fused multiply-adds are explicit (:func:`fma`, the ``llvm.fma.f64`` intrinsic), so the
+  results are the same bits on every machine. On x86-64 with FMA (this machine) it is one
+  ``vfmadd`` instruction; a CPU without FMA gets the C library's exactly rounded ``fma``
+  (same results, but slow and no longer vectorised).
+
+Accuracy (maximum relative error against ``math.exp`` / ``math.erfc``, as measured by the
+tests on dense grids and random points, in units of ``2**-52``):
+
+- :func:`exp`: below 1 over ``[-708, 709.78]``. Results in the subnormal range
+  (``x < -708.4``) are rounded once from an accurate value, so they are within one unit of
+  the last subnormal place, not flushed. ``exp(x) = inf`` for ``x > 709.782712893384``,
+  0 for ``x < -745.1332191019412``, ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN -> NaN.
+- :func:`erfc`: about 3 where the result is above ``1e-300``; absolute error below
+  ``1e-320`` beyond. ``erfc(-inf) = 2``, ``erfc(inf) = 0``, NaN -> NaN.
+
+Methods:
+
+- ``exp``: Cody and Waite argument reduction (W. J. Cody and W. Waite, *Software Manual
+  for the Elementary Functions*, 1980): ``x = k ln2 + r`` with ``k`` the nearest integer
+  to ``x / ln2`` (by the add-and-subtract-``1.5*2**52`` rounding trick) and ``ln2`` split
+  into a 32-bit head (``k ln2_hi`` is exact) and a tail, so ``|r| <= ln2/2`` has almost no
+  error. ``exp(r) = 1 + r + r^2 Q(r)`` with ``Q`` a degree-9 Chebyshev approximation
+  (truncation error 1.3e-17). ``2^k`` is built directly from the exponent bits, as two
+  factors ``2^(k//2) 2^(k - k//2)`` so that results which overflow or become subnormal
+  are rounded once, correctly, without a branch.
+- ``erfc``: ``erfc(y) = exp(-y^2) erfcx(y)`` for ``y = |x|`` and
+  ``erfc(x) = 2 - erfc(|x|)`` for ``x < 0`` (no cancellation: the result is >= 1 there).
+  ``erfcx`` uses the change of variable of M. M. Shepherd and J. G. Laframboise,
+  "Chebyshev approximation of (1 + 2x) exp(x^2) erfc x in 0 <= x < inf",
+  Math. Comp. 36 (1981) 249-253, in the form ``u = y / (y + K)``, ``K = 3``, which maps the
+  needed range ``0 <= y <= 27.5`` into ``[0, 0.9017]``: ``(y + K) erfcx(y)`` is a smooth,
+  bounded function of ``u`` approximated by one polynomial of degree 22 (Chebyshev fit,
+  truncation error 1.2e-17), so ``erfcx(y) = G(u) / (y + K)`` costs a single division.
+  ``exp(-y^2)`` is evaluated as ``exp(-(h + l))`` with ``y^2 = h + l`` split exactly by
+  an FMA (as in T. J. Dekker, "A floating-point technique for extending the available
+  precision", Numer. Math. 18 (1971)); rounding ``y^2`` first would cost up to
+  ``y^2 * 2**-53`` relative error (about 170 units at ``y = 26``).
+
+The coefficients were fitted for this module with :func:`fit_coefficients` (mpmath,
+50 digits); rerun it to check or change them.
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+#: Compile options of every function here: inlined into the caller at numba-IR level, no
+#: fastmath flags, ``1/0 = inf`` instead of an exception.
+JIT_MATH = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}
+
+# --- exp -----------------------------------------------------------------------------------
+_LOG2E = 1.4426950408889634
+#: ln 2 split into a 32-bit head (``k * _LN2_HI`` is exact for |k| < 2**20) and a tail.
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+#: Adding then subtracting 1.5 * 2**52 rounds a double of magnitude < 2**51 to an integer,
+#: which is then also the low bits of the sum's representation.
+_SHIFTER = 6755399441055744.0
+_SHIFTER_BITS = 0x4338000000000000
+#: Clamps: every result beyond them is already inf (above) or 0 (below), and the clamped
+#: exponent ``k`` keeps both halves of ``2^k`` in the normal range.
+_EXP_ARG_MAX = 710.0
+_EXP_ARG_MIN = -750.0
+#: ``Q(r) = (exp(r) - 1 - r) / r^2`` on ``|r| <= ln2/2 + 5e-4``, highest degree first.
+_EXP_Q = (
+    2.5100515333382707e-08,
+    2.7620257282985725e-07,
+    2.755726818666448e-06,
+    2.4801520940521364e-05,
+    0.00019841269863229763,
+    0.0013888888917442772,
+    0.008333333333330027,
+    0.04166666666662367,
+    0.16666666666666669,
+    0.5000000000000001,
+)
+
+# --- erfc ----------------------------------------------------------------------------------
+#: Shepherd-Laframboise constant of ``u = y / (y + K)``.
+_ERFCX_K = 3.0
+#: Largest |x| that matters: erfc(27.5) = 1e-330 is below the smallest subnormal.
+_ERFC_Y_MAX = 27.5
+#: Centre of the fitted ``u`` interval ``[0, 27.5 / 30.5]``; the polynomial variable is
+#: ``u - centre`` so that its monomial coefficients stay small.
+_ERFCX_CENTRE = 0.45081967213114754
+#: ``G(s) = (y + K) erfcx(y)`` with ``u = y / (y + K) = s + centre``, highest degree first.
+_ERFCX_G = (
+    -0.006821740944752269,
+    -0.006086090337492708,
+    0.012709129847742633,
+    0.017488480899739686,
+    -0.010404868153936061,
+    -0.03006202481977131,
+    0.0002680002687419023,
+    0.04299430258687703,
+    0.016017518108404526,
+    -0.060438903857771425,
+    -0.038713687779666606,
+    0.09547392030723857,
+    0.06659854846300968,
+    -0.18591076473451446,
+    -0.06706787169850392,
+    0.4298104483809204,
+    -0.21925641659379075,
+    -0.8150257966782036,
+    2.1190596444332916,
+    -2.8804543081202363,
+    2.7561323832903986,
+    -2.0179670851428155,
+    1.1669153980554936,
+)
+
+# --- normal distribution -------------------------------------------------------------------
+_INV_SQRT_2 = 0.7071067811865476
+_INV_SQRT_2PI = 0.3989422804014327
+#: ``|t|`` clamp of :func:`normal_pdf_cdf`: exp(-t^2/2) is 0 beyond (and t/sqrt 2 stays in
+#: the fitted erfcx range).
+_NORMAL_T_MAX = 38.89
+
+
+# --- LLVM intrinsics -----------------------------------------------------------------------
+@intrinsic
+def _fma_intrinsic(typingctx, a, b, c):
+    """``llvm.fma.f64``: ``a * b + c`` rounded once."""
+    if not all(isinstance(v, types.Float) for v in (a, b, c)):
+        return None
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        double = ir.DoubleType()
+        fnty = ir.FunctionType(double, [double, double, double])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@intrinsic
+def _float_bits(typingctx, x):
+    """Reinterpret the bits of a float64 as an int64."""
+    if not isinstance(x, types.Float):
+        return None
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def _bits_float(typingctx, n):
+    """Reinterpret the bits of an int64 as a float64."""
+    if not isinstance(n, types.Integer):
+        return None
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return sig, codegen
+
+
+# --- public functions ----------------------------------------------------------------------
+@njit(**JIT_MATH)
+def fma(a: float, b: float, c: float) -> float:
+    """``a * b + c`` with a single rounding (vectorisable ``llvm.fma``)."""
+    return _fma_intrinsic(a, b, c)
+
+
+@njit(**JIT_MATH)
+def _exp_poly(r: float) -> float:
+    """``exp(r)`` for ``|r| <= ln2/2 + 5e-4`` as ``1 + r + r^2 Q(r)``."""
+    q = _EXP_Q[0]
+    q = fma(q, r, _EXP_Q[1])
+    q = fma(q, r, _EXP_Q[2])
+    q = fma(q, r, _EXP_Q[3])
+    q = fma(q, r, _EXP_Q[4])
+    q = fma(q, r, _EXP_Q[5])
+    q = fma(q, r, _EXP_Q[6])
+    q = fma(q, r, _EXP_Q[7])
+    q = fma(q, r, _EXP_Q[8])
+    q = fma(q, r, _EXP_Q[9])
+    return 1.0 + fma(r * r, q, r)
+
+
+@njit(**JIT_MATH)
+def exp_sum(hi: float, lo: float) -> float:
+    """``exp(hi + lo)`` for a double-double argument (``|lo|`` at most a few ulp of ``hi``).
+
+    Lets callers pass a rounding error they know exactly (e.g. the low part of a square)
+    instead of losing it. Cody-Waite reduction on ``hi``; ``lo`` joins the reduced argument.
+    Same special values as :func:`exp` (decided by ``hi``).
+    """
+    x = _EXP_ARG_MAX if hi > _EXP_ARG_MAX else hi
+    x = _EXP_ARG_MIN if x < _EXP_ARG_MIN else x
+    shifted = fma(x, _LOG2E, _SHIFTER)
+    k = shifted - _SHIFTER
+    r = fma(-k, _LN2_HI, x)
+    r = fma(-k, _LN2_LO, r) + lo
+    p = _exp_poly(r)
+    n = _float_bits(shifted) - _SHIFTER_BITS
+    n_half = n >> 1
+    scale_1 = _bits_float((n_half + 1023) << 52)
+    scale_2 = _bits_float((n - n_half + 1023) << 52)
+    return p * scale_1 * scale_2
+
+
+@njit(**JIT_MATH)
+def exp(x: float) -> float:
+    """Vectorisable ``math.exp`` (Cody-Waite reduction + degree-11 polynomial).
+
+    Relative error below ``2**-52`` for normal results; overflow gives ``inf``, underflow
+    gives correctly scaled subnormals then 0; ``exp(nan)`` is NaN.
+    """
+    x = _EXP_ARG_MAX if x > _EXP_ARG_MAX else x
+    x = _EXP_ARG_MIN if x < _EXP_ARG_MIN else x
+    shifted = fma(x, _LOG2E, _SHIFTER)
+    k = shifted - _SHIFTER
+    r = fma(-k, _LN2_HI, x)
+    r = fma(-k, _LN2_LO, r)
+    p = _exp_poly(r)
+    n = _float_bits(shifted) - _SHIFTER_BITS
+    n_half = n >> 1
+    scale_1 = _bits_float((n_half + 1023) << 52)
+    scale_2 = _bits_float((n - n_half + 1023) << 52)
+    return p * scale_1 * scale_2
+
+
+@njit(**JIT_MATH)
+def exp_neg_half_square(t: float) -> float:
+    """``exp(-t^2 / 2)`` without the rounding error of ``t * t`` (the Gaussian kernel).
+
+    ``t^2 = h + l`` exactly (``l`` from an FMA), then :func:`exp_sum`. ``|t|`` is clamped at
+    38.89, where the result is already 0, so ``inf`` gives 0 and NaN stays NaN.
+    """
+    a = abs(t)
+    a = _NORMAL_T_MAX if a > _NORMAL_T_MAX else a
+    h = a * a
+    low = fma(a, a, -h)
+    return exp_sum(-0.5 * h, -0.5 * low)
+
+
+@njit(**JIT_MATH)
+def erfcx_reduced(y: float) -> float:
+    """Scaled complementary error function ``exp(y^2) erfc(y)`` for ``0 <= y <= 27.5``.
+
+    ``G(u) / (y + 3)`` with ``u = y / (y + 3)`` and ``G`` a degree-22 polynomial (the
+    Shepherd-Laframboise variable, see the module docstring); one division. Outside
+    ``[0, 27.5]`` the polynomial is extrapolated and the result is meaningless: callers
+    clamp first (NaN passes through).
+    """
+    inv = 1.0 / (y + _ERFCX_K)
+    s = fma(y, inv, -_ERFCX_CENTRE)
+    g = _ERFCX_G[0]
+    g = fma(g, s, _ERFCX_G[1])
+    g = fma(g, s, _ERFCX_G[2])
+    g = fma(g, s, _ERFCX_G[3])
+    g = fma(g, s, _ERFCX_G[4])
+    g = fma(g, s, _ERFCX_G[5])
+    g = fma(g, s, _ERFCX_G[6])
+    g = fma(g, s, _ERFCX_G[7])
+    g = fma(g, s, _ERFCX_G[8])
+    g = fma(g, s, _ERFCX_G[9])
+    g = fma(g, s, _ERFCX_G[10])
+    g = fma(g, s, _ERFCX_G[11])
+    g = fma(g, s, _ERFCX_G[12])
+    g = fma(g, s, _ERFCX_G[13])
+    g = fma(g, s, _ERFCX_G[14])
+    g = fma(g, s, _ERFCX_G[15])
+    g = fma(g, s, _ERFCX_G[16])
+    g = fma(g, s, _ERFCX_G[17])
+    g = fma(g, s, _ERFCX_G[18])
+    g = fma(g, s, _ERFCX_G[19])
+    g = fma(g, s, _ERFCX_G[20])
+    g = fma(g, s, _ERFCX_G[21])
+    g = fma(g, s, _ERFCX_G[22])
+    return g * inv
+
+
+@njit(**JIT_MATH)
+def erfc(x: float) -> float:
+    """Vectorisable ``math.erfc``: ``exp(-y^2) erfcx(y)`` with ``y = |x|``, reflected for
+    ``x < 0``.
+
+    ``|x|`` is clamped at 27.5, beyond which ``erfc`` is 0 (2 for ``x < 0``), so infinite
+    inputs give the limits; NaN -> NaN.
+    """
+    y = abs(x)
+    y = _ERFC_Y_MAX if y > _ERFC_Y_MAX else y
+    h = y * y
+    low = fma(y, y, -h)
+    tail = exp_sum(-h, -low) * erfcx_reduced(y)
+    return 2.0 - tail if x < 0.0 else tail
+
+
+@njit(**JIT_MATH)
+def normal_pdf_cdf(t: float) -> tuple[float, float]:
+    """Standard normal density and distribution function ``(phi(t), Phi(t))``.
+
+    One exponential serves both: ``Phi(-|t|) = 0.5 exp(-t^2/2) erfcx(|t|/sqrt 2)`` and
+    ``phi(t) = exp(-t^2/2) / sqrt(2 pi)``; ``Phi(t) = 1 - Phi(-t)`` for ``t >= 0``, which is
+    how ``0.5 * erfc(-t / sqrt 2)`` rounds as well. ``t = -inf, inf, nan`` give
+    ``(0, 0), (0, 1), (nan, nan)``.
+    """
+    a = abs(t)
+    a = _NORMAL_T_MAX if a > _NORMAL_T_MAX else a
+    h = a * a
+    low = fma(a, a, -h)
+    q = exp_sum(-0.5 * h, -0.5 * low)
+    tail = 0.5 * q * erfcx_reduced(a * _INV_SQRT_2)
+    cdf = tail if t < 0.0 else 1.0 - tail
+    return q * _INV_SQRT_2PI, cdf
+
+
+def fit_coefficients(digits: int = 50) -> dict[str, object]:
+    """Refit the polynomial coefficients of this module (maintenance tool, needs mpmath).
+
+    Returns ``{"exp_q": ..., "erfcx_centre": ..., "erfcx_g": ..., "errors": ...}`` with
+    the coefficient tuples (highest degree first) and the Chebyshev truncation errors
+    reported by ``mpmath.chebyfit``. They should reproduce ``_EXP_Q``, ``_ERFCX_CENTRE`` and
+    ``_ERFCX_G``.
+    """
+    import mpmath as mp
+
+    with mp.workdps(digits):
+        half = mp.log(2) / 2 + mp.mpf("0.0005")
+
+        def q_of(r):
+            if abs(r) < mp.mpf("1e-20"):
+                return mp.mpf(1) / 2 + r / 6
+            return (mp.exp(r) - 1 - r) / r**2
+
+        exp_q, exp_err = mp.chebyfit(q_of, [-half, half], len(_EXP_Q), error=True)
+        k = mp.mpf(_ERFCX_K)
+        u_max = mp.mpf(_ERFC_Y_MAX) / (mp.mpf(_ERFC_Y_MAX) + k)
+        centre = float(u_max / 2)
+        centre_mp = mp.mpf(centre)
+
+        def g_of(s):
+            u = s + centre_mp
+            y = k * u / (1 - u)
+            return (y + k) * mp.exp(y * y) * mp.erfc(y)
+
+        upper = mp.mpf(float(u_max)) - centre_mp
+        erfcx_g, g_err = mp.chebyfit(g_of, [-centre_mp, upper], len(_ERFCX_G), error=True)
+        return {
+            "exp_q": tuple(float(c) for c in exp_q),
+            "erfcx_centre": centre,
+            "erfcx_g": tuple(float(c) for c in erfcx_g),
+            "errors": (float(exp_err), float(g_err)),
+        }
