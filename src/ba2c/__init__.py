@@ -4,7 +4,7 @@
 >>> model = BA2C("Pendulum-v1", actor="fg", critic="fg", seed=0).learn(256_000)
 """
 
-from .agent import BA2C, BA2CConfig, CorruptRunError, EnvironmentFault
+from .agent import BA2C, BA2CConfig, CorruptRunError, EnvironmentFaultError
 
-__all__ = ["BA2C", "BA2CConfig", "CorruptRunError", "EnvironmentFault"]
+__all__ = ["BA2C", "BA2CConfig", "CorruptRunError", "EnvironmentFaultError"]
 __version__ = "0.1.0"

@@ -20,8 +20,7 @@ import numpy as np
 
 from .agent.config import BA2CConfig, field_docs
 
-RUN_FILES = ("config.json", "model.zip", "curve.csv", "curve.png", "metrics.csv",
-             "episodes.csv")
+RUN_FILES = ("config.json", "model.zip", "curve.csv", "curve.png", "metrics.csv", "episodes.csv")
 
 
 # ---------------------------------------------------------------------------- arguments
@@ -41,19 +40,29 @@ def _add_config_flags(parser: argparse.ArgumentParser) -> None:
         help_text = f"{docs.get(field.name, '')} (default: {default})"
         hint = hints[field.name]
         if hint is bool:
-            group.add_argument(_flag(field.name), action=argparse.BooleanOptionalAction,
-                               default=None, help=help_text)
+            group.add_argument(
+                _flag(field.name),
+                action=argparse.BooleanOptionalAction,
+                default=None,
+                help=help_text,
+            )
         elif typing.get_origin(hint) is typing.Literal:
-            group.add_argument(_flag(field.name), choices=typing.get_args(hint), default=None,
-                               help=help_text)
+            group.add_argument(
+                _flag(field.name), choices=typing.get_args(hint), default=None, help=help_text
+            )
         elif field.name == "hidden_sizes":
-            group.add_argument(_flag(field.name), type=int, nargs="+", default=None,
-                               metavar="WIDTH", help=help_text)
+            group.add_argument(
+                _flag(field.name),
+                type=int,
+                nargs="+",
+                default=None,
+                metavar="WIDTH",
+                help=help_text,
+            )
         elif field.name == "curve_base":
             group.add_argument(_flag(field.name), type=float, default=None, help=help_text)
         else:
-            group.add_argument(_flag(field.name), type=type(default), default=None,
-                               help=help_text)
+            group.add_argument(_flag(field.name), type=type(default), default=None, help=help_text)
 
 
 def _config_from_args(args: argparse.Namespace) -> BA2CConfig:
@@ -69,55 +78,98 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ba2c",
         description="Bayesian Advantage Actor Critic: continuous control with Bayesian "
-                    "neural networks trained by expectation propagation.",
-        epilog="Run 'ba2c <command> --help' for the options of a command.")
+        "neural networks trained by expectation propagation.",
+        epilog="Run 'ba2c <command> --help' for the options of a command.",
+    )
     commands = parser.add_subparsers(dest="command", metavar="command", required=True)
 
     train = commands.add_parser(
-        "train", help="train an agent (default: Pendulum-v1 with the paper's settings)",
+        "train",
+        help="train an agent (default: Pendulum-v1 with the paper's settings)",
         description="Train BA2C and write the run to RUNS_DIR/NAME: config.json, model.zip, "
-                    "curve.csv and curve.png (the paper's learning curve), metrics.csv (per-"
-                    "update metrics), episodes.csv, and TensorBoard logs.")
-    train.add_argument("--env", default="Pendulum-v1", help="Gymnasium environment id (default: %(default)s)")
-    train.add_argument("--steps", type=int, default=None,
-                       help="env steps over all environments (default: 1000 updates x n-envs)")
-    train.add_argument("--n-envs", type=int, default=256, help="environments = batch size (default: %(default)s)")
-    train.add_argument("--seed", type=int, default=0, help="seed of agent and environments (default: %(default)s)")
-    train.add_argument("--name", default=None,
-                       help="run name (default: <env>-<actor>-<critic>-s<seed>-<time>)")
-    train.add_argument("--runs-dir", default="runs", help="folder that holds the runs (default: %(default)s)")
-    train.add_argument("--overwrite", action="store_true",
-                       help="replace an existing run folder of the same name")
-    train.add_argument("--tensorboard", action=argparse.BooleanOptionalAction, default=True,
-                       help="write TensorBoard logs (default: on)")
-    train.add_argument("--wandb", action="store_true",
-                       help="log to Weights & Biases (offline unless logged in)")
-    train.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
-                       help="show a progress bar (default: on)")
+        "curve.csv and curve.png (the paper's learning curve), metrics.csv (per-"
+        "update metrics), episodes.csv, and TensorBoard logs.",
+    )
+    train.add_argument(
+        "--env", default="Pendulum-v1", help="Gymnasium environment id (default: %(default)s)"
+    )
+    train.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="env steps over all environments (default: 1000 updates x n-envs)",
+    )
+    train.add_argument(
+        "--n-envs", type=int, default=256, help="environments = batch size (default: %(default)s)"
+    )
+    train.add_argument(
+        "--seed", type=int, default=0, help="seed of agent and environments (default: %(default)s)"
+    )
+    train.add_argument(
+        "--name", default=None, help="run name (default: <env>-<actor>-<critic>-s<seed>-<time>)"
+    )
+    train.add_argument(
+        "--runs-dir", default="runs", help="folder that holds the runs (default: %(default)s)"
+    )
+    train.add_argument(
+        "--overwrite", action="store_true", help="replace an existing run folder of the same name"
+    )
+    train.add_argument(
+        "--tensorboard",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="write TensorBoard logs (default: on)",
+    )
+    train.add_argument(
+        "--wandb", action="store_true", help="log to Weights & Biases (offline unless logged in)"
+    )
+    train.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="show a progress bar (default: on)",
+    )
     _add_config_flags(train)
     train.set_defaults(handler=cmd_train)
 
     evaluate = commands.add_parser(
-        "eval", help="mean and std of episode returns of a trained run",
+        "eval",
+        help="mean and std of episode returns of a trained run",
         description="Run N episodes with the deterministic (mean) policy and N with the "
-                    "stochastic (exploration) policy, and print mean and std of the returns.")
+        "stochastic (exploration) policy, and print mean and std of the returns.",
+    )
     evaluate.add_argument("run", help="run folder (or its model.zip)")
-    evaluate.add_argument("--episodes", type=int, default=10, help="episodes per policy (default: %(default)s)")
-    evaluate.add_argument("--seed", type=int, default=12345, help="seed of the episodes (default: %(default)s)")
+    evaluate.add_argument(
+        "--episodes", type=int, default=10, help="episodes per policy (default: %(default)s)"
+    )
+    evaluate.add_argument(
+        "--seed", type=int, default=12345, help="seed of the episodes (default: %(default)s)"
+    )
     evaluate.set_defaults(handler=cmd_eval)
 
     render = commands.add_parser(
-        "render", help="write a video of a trained agent (headless)",
+        "render",
+        help="write a video of a trained agent (headless)",
         description="Render episodes of the deterministic policy to an .mp4 or .gif file. "
-                    "MuJoCo renders with MUJOCO_GL=egl unless set otherwise.")
+        "MuJoCo renders with MUJOCO_GL=egl unless set otherwise.",
+    )
     render.add_argument("run", help="run folder (or its model.zip)")
     render.add_argument("--out", required=True, help="output file, .mp4 or .gif")
-    render.add_argument("--episodes", type=int, default=1, help="episodes to record (default: %(default)s)")
-    render.add_argument("--max-steps", type=int, default=1000, help="frames per episode (default: %(default)s)")
-    render.add_argument("--fps", type=int, default=30, help="frames per second (default: %(default)s)")
-    render.add_argument("--seed", type=int, default=0, help="seed of the episodes (default: %(default)s)")
-    render.add_argument("--stochastic", action="store_true",
-                        help="sample actions instead of using the mean")
+    render.add_argument(
+        "--episodes", type=int, default=1, help="episodes to record (default: %(default)s)"
+    )
+    render.add_argument(
+        "--max-steps", type=int, default=1000, help="frames per episode (default: %(default)s)"
+    )
+    render.add_argument(
+        "--fps", type=int, default=30, help="frames per second (default: %(default)s)"
+    )
+    render.add_argument(
+        "--seed", type=int, default=0, help="seed of the episodes (default: %(default)s)"
+    )
+    render.add_argument(
+        "--stochastic", action="store_true", help="sample actions instead of using the mean"
+    )
     render.set_defaults(handler=cmd_render)
     return parser
 
@@ -134,8 +186,7 @@ def write_curve_files(folder: Path, curve: np.ndarray, title: str) -> None:
     with open(tmp, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["env_step", "curve"])
-        writer.writerows(zip(range(1, len(curve) + 1), np.round(curve, 8).tolist(),
-                             strict=True))
+        writer.writerows(zip(range(1, len(curve) + 1), np.round(curve, 8).tolist(), strict=True))
     os.replace(tmp, folder / "curve.csv")
     import matplotlib
 
@@ -173,19 +224,24 @@ def cmd_train(args: argparse.Namespace) -> int:
     name = args.name or _default_name(args, config)
     folder = Path(args.runs_dir) / name
     if folder.exists() and any(folder.iterdir()) and not args.overwrite:
-        raise FileExistsError(f"run folder {folder} already exists; choose another --name or "
-                              "pass --overwrite")
+        raise FileExistsError(
+            f"run folder {folder} already exists; choose another --name or pass --overwrite"
+        )
     folder.mkdir(parents=True, exist_ok=True)
     if args.overwrite:
         for leftover in ("metrics.csv", *RUN_FILES):
             (folder / leftover).unlink(missing_ok=True)
-    model = BA2C(args.env, config=config, log_dir=folder, tensorboard=args.tensorboard,
-                 wandb=args.wandb)
-    (folder / "config.json").write_text(json.dumps(
-        {"env": args.env, "steps": args.steps, **config.to_dict()}, indent=2))
+    model = BA2C(
+        args.env, config=config, log_dir=folder, tensorboard=args.tensorboard, wandb=args.wandb
+    )
+    (folder / "config.json").write_text(
+        json.dumps({"env": args.env, "steps": args.steps, **config.to_dict()}, indent=2)
+    )
     total = args.steps if args.steps is not None else config.num_batches * config.n_envs
-    print(f"Training BA2C ({config.actor} actor, {config.critic} critic) on {args.env}: "
-          f"{total:,} steps with {config.n_envs} envs, seed {config.seed}")
+    print(
+        f"Training BA2C ({config.actor} actor, {config.critic} critic) on {args.env}: "
+        f"{total:,} steps with {config.n_envs} envs, seed {config.seed}"
+    )
     print(f"Run folder: {folder}")
     interrupted = False
     started = time.perf_counter()
@@ -195,17 +251,24 @@ def cmd_train(args: argparse.Namespace) -> int:
         interrupted = True
     finally:
         model.save(folder / "model.zip")
-        write_curve_files(folder, model.curve, f"BA2C on {args.env} ({config.actor}/{config.critic}, "
-                          f"seed {config.seed})")
+        write_curve_files(
+            folder,
+            model.curve,
+            f"BA2C on {args.env} ({config.actor}/{config.critic}, seed {config.seed})",
+        )
         write_episodes(folder, model.episodes)
         model.close()
     elapsed = time.perf_counter() - started
     status = "Interrupted" if interrupted else "Finished"
-    print(f"{status} after {model.num_timesteps:,} steps in {elapsed:.1f} s; final curve "
-          f"value {model.curve_value:.3f}")
-    print(f"Wrote {folder}/: " + ", ".join(name for name in RUN_FILES
-                                           if (folder / name).exists())
-          + (", tensorboard/" if (folder / "tensorboard").exists() else ""))
+    print(
+        f"{status} after {model.num_timesteps:,} steps in {elapsed:.1f} s; final curve "
+        f"value {model.curve_value:.3f}"
+    )
+    print(
+        f"Wrote {folder}/: "
+        + ", ".join(name for name in RUN_FILES if (folder / name).exists())
+        + (", tensorboard/" if (folder / "tensorboard").exists() else "")
+    )
     return 130 if interrupted else 0
 
 
@@ -215,13 +278,22 @@ def _model_path(run: str) -> Path:
     if path.is_dir():
         path = path / "model.zip"
     if not path.exists():
-        raise FileNotFoundError(f"no trained model at {path}: give a run folder written by "
-                                "'ba2c train' (it holds model.zip) or the model file itself")
+        raise FileNotFoundError(
+            f"no trained model at {path}: give a run folder written by "
+            "'ba2c train' (it holds model.zip) or the model file itself"
+        )
     return path
 
 
-def run_episodes(model, env, episodes: int, seed: int, deterministic: bool,
-                 frames: list | None = None, max_steps: int | None = None) -> list[float]:
+def run_episodes(
+    model,
+    env,
+    episodes: int,
+    seed: int,
+    deterministic: bool,
+    frames: list | None = None,
+    max_steps: int | None = None,
+) -> list[float]:
     """Returns of ``episodes`` full episodes of ``model`` in ``env``."""
     rng = np.random.default_rng(seed)
     returns = []
@@ -246,12 +318,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     model = BA2C.load(_model_path(args.run))
     env = make_env(model.env_source)
-    print(f"{model.env_id}: {args.episodes} episodes per policy "
-          f"(model trained for {model.num_timesteps:,} steps)")
+    print(
+        f"{model.env_id}: {args.episodes} episodes per policy "
+        f"(model trained for {model.num_timesteps:,} steps)"
+    )
     for label, deterministic in (("deterministic", True), ("stochastic", False)):
         returns = np.array(run_episodes(model, env, args.episodes, args.seed, deterministic))
-        print(f"  {label:<13} return {returns.mean():10.2f} +- {returns.std():.2f} "
-              f"(min {returns.min():.2f}, max {returns.max():.2f})")
+        print(
+            f"  {label:<13} return {returns.mean():10.2f} +- {returns.std():.2f} "
+            f"(min {returns.min():.2f}, max {returns.max():.2f})"
+        )
     env.close()
     return 0
 
@@ -267,12 +343,15 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {out}: the file must end in .mp4 or .gif")
     model = BA2C.load(_model_path(args.run))
     if model.env_id is None:
-        raise ValueError("this run was trained on an environment factory; render it from "
-                         "Python with the same factory")
+        raise ValueError(
+            "this run was trained on an environment factory; render it from "
+            "Python with the same factory"
+        )
     env = make_env(model.env_id, render_mode="rgb_array")
     frames: list = []
-    returns = run_episodes(model, env, args.episodes, args.seed, not args.stochastic, frames,
-                           args.max_steps)
+    returns = run_episodes(
+        model, env, args.episodes, args.seed, not args.stochastic, frames, args.max_steps
+    )
     env.close()
     import imageio.v2 as imageio
 
@@ -283,8 +362,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     else:
         imageio.mimsave(tmp, frames, fps=args.fps, macro_block_size=1)
     os.replace(tmp, out)
-    print(f"Wrote {out}: {len(frames)} frames, episode returns "
-          + ", ".join(f"{r:.2f}" for r in returns))
+    print(
+        f"Wrote {out}: {len(frames)} frames, episode returns "
+        + ", ".join(f"{r:.2f}" for r in returns)
+    )
     return 0
 
 

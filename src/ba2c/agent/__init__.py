@@ -2,6 +2,6 @@
 
 from .ba2c import BA2C, CorruptRunError
 from .config import BA2CConfig
-from .envs import EnvironmentFault
+from .envs import EnvironmentFaultError
 
-__all__ = ["BA2C", "BA2CConfig", "CorruptRunError", "EnvironmentFault"]
+__all__ = ["BA2C", "BA2CConfig", "CorruptRunError", "EnvironmentFaultError"]

@@ -185,11 +185,12 @@ def field_docs() -> dict[str, str]:
     """Each field's one-line documentation (the string under it), for ``--help``."""
     import ast
     import inspect
+    import itertools
 
     tree = ast.parse(inspect.getsource(BA2CConfig))
     docs: dict[str, str] = {}
     body = tree.body[0].body  # type: ignore[attr-defined]
-    for node, following in zip(body, body[1:], strict=False):
+    for node, following in itertools.pairwise(body):
         if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
                 and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)):
             docs[node.target.id] = " ".join(str(following.value.value).split())

@@ -18,7 +18,7 @@ import numpy as np
 EnvSource = str | Callable[[], gym.Env]
 
 
-class EnvironmentFault(RuntimeError):
+class EnvironmentFaultError(RuntimeError):
     """An environment returned a non-finite value or raised during ``step``/``reset``."""
 
 
@@ -43,17 +43,20 @@ def make_env(source: EnvSource, **kwargs) -> gym.Env:
         try:
             return gym.make(source, **kwargs)
         except gym.error.Error as error:
-            raise ValueError(f"cannot create environment {source!r}: {error}. Is its extra "
-                             "installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
-                             ) from error
+            raise ValueError(
+                f"cannot create environment {source!r}: {error}. Is its extra "
+                "installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
+            ) from error
     if callable(source):
         env = source()
         if not isinstance(env, gym.Env):
-            raise TypeError(f"the environment factory returned {type(env).__name__}, "
-                            "expected a gymnasium.Env")
+            raise TypeError(
+                f"the environment factory returned {type(env).__name__}, expected a gymnasium.Env"
+            )
         return env
-    raise TypeError(f"env must be a Gymnasium id or a factory returning an env, got "
-                    f"{type(source).__name__}")
+    raise TypeError(
+        f"env must be a Gymnasium id or a factory returning an env, got {type(source).__name__}"
+    )
 
 
 def check_spaces(env: gym.Env) -> tuple[int, np.ndarray, np.ndarray]:
@@ -66,15 +69,19 @@ def check_spaces(env: gym.Env) -> tuple[int, np.ndarray, np.ndarray]:
         raise ValueError(
             f"BA2C needs a continuous action space (gymnasium.spaces.Box); this environment "
             f"has {action_space}. For discrete actions use another algorithm, or wrap the "
-            "environment so it takes continuous actions.")
+            "environment so it takes continuous actions."
+        )
     if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
-        raise ValueError(f"BA2C needs finite action bounds; got {action_space}. Wrap the "
-                         "environment (e.g. gymnasium.wrappers.RescaleAction) to give it bounds.")
+        raise ValueError(
+            f"BA2C needs finite action bounds; got {action_space}. Wrap the "
+            "environment (e.g. gymnasium.wrappers.RescaleAction) to give it bounds."
+        )
     if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
         raise ValueError(
             f"BA2C needs flat vector observations (a 1-D gymnasium.spaces.Box); this "
             f"environment has {obs_space}. Wrap it, e.g. with "
-            "gymnasium.wrappers.FlattenObservation.")
+            "gymnasium.wrappers.FlattenObservation."
+        )
     low = np.asarray(action_space.low, dtype=np.float64).ravel()
     high = np.asarray(action_space.high, dtype=np.float64).ravel()
     return int(obs_space.shape[0]), low, high
@@ -83,8 +90,9 @@ def check_spaces(env: gym.Env) -> tuple[int, np.ndarray, np.ndarray]:
 class EnvBatch:
     """N environments stepped in lockstep with per-environment resets."""
 
-    def __init__(self, source: EnvSource, n_envs: int, seed: int, p_reset: float,
-                 rng: np.random.Generator) -> None:
+    def __init__(
+        self, source: EnvSource, n_envs: int, seed: int, p_reset: float, rng: np.random.Generator
+    ) -> None:
         self.source = source
         self.envs = [make_env(source) for _ in range(n_envs)]
         self.obs_dim, self.low, self.high = check_spaces(self.envs[0])
@@ -104,26 +112,34 @@ class EnvBatch:
     def _observation(self, index: int, obs, where: str) -> np.ndarray:
         value = np.asarray(obs, dtype=np.float64).ravel()
         if value.size != self.obs_dim:
-            raise EnvironmentFault(f"env {index} returned an observation of size {value.size} "
-                                   f"in {where}, expected {self.obs_dim}")
+            raise EnvironmentFaultError(
+                f"env {index} returned an observation of size {value.size} "
+                f"in {where}, expected {self.obs_dim}"
+            )
         if not np.all(np.isfinite(value)):
-            raise EnvironmentFault(
+            raise EnvironmentFaultError(
                 f"env {index} returned a non-finite observation in {where} at step "
-                f"{self.step_count}: {value.tolist()}")
+                f"{self.step_count}: {value.tolist()}"
+            )
         return value
 
     def _reset_one(self, index: int, seed: int | None = None) -> None:
         try:
             obs, _ = self.envs[index].reset(seed=seed)
         except Exception as error:
-            raise EnvironmentFault(f"env {index} raised in reset at step {self.step_count}: "
-                                   f"{error!r}") from error
+            raise EnvironmentFaultError(
+                f"env {index} raised in reset at step {self.step_count}: {error!r}"
+            ) from error
         self.obs[index] = self._observation(index, obs, "reset")
         self.episode_return[index] = 0.0
         self.episode_length[index] = 0
 
-    def start(self, pre_execution_factor: int, observe_after_preexecution: bool = True,
-              seed_offset: int = 0) -> None:
+    def start(
+        self,
+        pre_execution_factor: int,
+        observe_after_preexecution: bool = True,
+        seed_offset: int = 0,
+    ) -> None:
         """Reset every env with seed ``seed + i (+ offset)``, then pre-execute (spec §2).
 
         With ``observe_after_preexecution=False`` (R-1, the reference's bug) the batch keeps
@@ -137,10 +153,14 @@ class EnvBatch:
         for i, env in enumerate(self.envs):
             for _ in range(pre_execution_factor * (i + 1)):
                 try:
-                    obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+                    obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
                 except Exception as error:
-                    raise EnvironmentFault(f"env {i} raised in step during pre-execution: "
-                                           f"{error!r}") from error
+                    raise EnvironmentFaultError(
+                        f"env {i} raised in step during pre-execution: {error!r}"
+                    ) from error
+                # Episodes begun in pre-execution count from their true start.
+                self.episode_return[i] += float(reward)
+                self.episode_length[i] += 1
                 if terminated or truncated:
                     self._reset_one(i)
                 else:
@@ -159,13 +179,15 @@ class EnvBatch:
             try:
                 obs, reward, term, trunc, _ = env.step(actions[i])
             except Exception as error:
-                raise EnvironmentFault(f"env {i} raised in step at step {self.step_count}: "
-                                       f"{error!r}") from error
+                raise EnvironmentFaultError(
+                    f"env {i} raised in step at step {self.step_count}: {error!r}"
+                ) from error
             next_obs[i] = self._observation(i, obs, "step")
             reward = float(reward)
             if not np.isfinite(reward):
-                raise EnvironmentFault(f"env {i} returned a non-finite reward {reward} at step "
-                                       f"{self.step_count}")
+                raise EnvironmentFaultError(
+                    f"env {i} returned a non-finite reward {reward} at step {self.step_count}"
+                )
             rewards[i] = reward
             terminated[i] = term
             truncated[i] = trunc
@@ -180,8 +202,10 @@ class EnvBatch:
         self.obs = result.next_obs
         ended = result.terminated | result.truncated
         random_reset = self.rng.random(self.n_envs) < self.p_reset
-        finished = [(int(i), float(self.episode_return[i]), int(self.episode_length[i]))
-                    for i in np.flatnonzero(ended)]
+        finished = [
+            (int(i), float(self.episode_return[i]), int(self.episode_length[i]))
+            for i in np.flatnonzero(ended)
+        ]
         for i in np.flatnonzero(ended | random_reset):
             self._reset_one(int(i))
         return finished

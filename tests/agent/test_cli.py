@@ -1,0 +1,84 @@
+"""The ``ba2c`` command end to end with tiny settings."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ba2c import BA2C
+from ba2c.cli import RUN_FILES, main
+
+TINY = ["--n-envs", "4", "--steps", "16", "--pre-execution-factor", "1", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    runs = tmp_path_factory.mktemp("runs")
+    assert main(["train", *TINY, "--runs-dir", str(runs), "--name", "tiny", "--seed", "3",
+                 "--kappa", "1.0"]) == 0
+    return runs / "tiny"
+
+
+def test_train_writes_every_output(run_dir):
+    for name in RUN_FILES:
+        assert (run_dir / name).stat().st_size > 0, name
+    assert any((run_dir / "tensorboard").iterdir())
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["env"] == "Pendulum-v1" and config["kappa"] == 1.0 and config["seed"] == 3
+    with open(run_dir / "curve.csv") as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ["env_step", "curve"] and len(rows) == 17
+    with open(run_dir / "metrics.csv") as handle:
+        metrics = list(csv.DictReader(handle))
+    assert len(metrics) == 4 and "pseudo_target/shift_clipped/p50" in metrics[0]
+    model = BA2C.load(run_dir / "model.zip")
+    np.testing.assert_allclose(model.curve, [float(r[1]) for r in rows[1:]], atol=1e-8)
+    assert (run_dir / "curve.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_existing_run_is_not_overwritten(run_dir, capsys):
+    before = (run_dir / "model.zip").read_bytes()
+    assert main(["train", *TINY, "--runs-dir", str(run_dir.parent), "--name", "tiny"]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert (run_dir / "model.zip").read_bytes() == before
+
+
+def test_eval_prints_both_policies(run_dir, capsys):
+    assert main(["eval", str(run_dir), "--episodes", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "deterministic" in out and "stochastic" in out and "+-" in out
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_render_writes_a_video(run_dir, tmp_path, suffix):
+    out = tmp_path / f"video{suffix}"
+    assert main(["render", str(run_dir), "--out", str(out), "--max-steps", "20"]) == 0
+    assert out.stat().st_size > 1000
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_missing_run_folder_is_a_clear_error(tmp_path, capsys):
+    assert main(["eval", str(tmp_path / "nope")]) == 2
+    assert "no trained model" in capsys.readouterr().err
+    assert main(["render", str(tmp_path / "nope"), "--out", str(tmp_path / "x.avi")]) == 2
+
+
+def test_bad_config_flag_value_is_a_clear_error(tmp_path, capsys):
+    assert main(["train", *TINY, "--runs-dir", str(tmp_path), "--gamma", "2"]) == 2
+    assert "gamma=2.0 is invalid" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [[], ["train"], ["eval"], ["render"]])
+def test_help_of_every_command(command):
+    result = subprocess.run([sys.executable, "-m", "ba2c", *command, "--help"],
+                            capture_output=True, text=True, check=True)
+    assert "usage: ba2c" in result.stdout
+    if command == ["train"]:
+        for flag in ("--env", "--steps", "--actor", "--critic", "--seed", "--n-envs",
+                     "--pseudo-target", "--bootstrap-on-terminal", "--ignore-std"):
+            assert flag in result.stdout
