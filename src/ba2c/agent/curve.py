@@ -83,3 +83,14 @@ def learning_curve(rewards: np.ndarray, start: float, weight: float = CURVE_WEIG
                    ) -> np.ndarray:
     """The whole curve of a reward sequence in one call (for baselines and tests)."""
     return LearningCurve(start, weight).extend(rewards)
+
+
+def steps_to_reach(curve: np.ndarray, level: float) -> int | None:
+    """Env steps until the curve first reaches ``level`` (1-based), or None if never."""
+    hits = np.flatnonzero(np.asarray(curve) >= level)
+    return int(hits[0]) + 1 if hits.size else None
+
+
+def value_at(curve: np.ndarray, step: int) -> float | None:
+    """The curve after ``step`` env steps, or None if the run is shorter."""
+    return float(curve[step - 1]) if 0 < step <= len(curve) else None
