@@ -11,6 +11,7 @@ import csv
 import dataclasses
 import json
 import os
+import signal
 import sys
 import time
 import typing
@@ -21,6 +22,7 @@ import numpy as np
 from .agent.config import BA2CConfig, field_docs
 
 RUN_FILES = ("config.json", "model.zip", "curve.csv", "curve.png", "metrics.csv", "episodes.csv")
+CHECKPOINT = "checkpoint.zip"
 
 
 # ---------------------------------------------------------------------------- arguments
@@ -88,7 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="train an agent (default: Pendulum-v1 with the paper's settings)",
         description="Train BA2C and write the run to RUNS_DIR/NAME: config.json, model.zip, "
         "curve.csv and curve.png (the paper's learning curve), metrics.csv (per-"
-        "update metrics), episodes.csv, and TensorBoard logs.",
+        "update metrics), episodes.csv, checkpoint.zip and TensorBoard logs. Ctrl-C or "
+        "SIGTERM finishes the current update, saves and stops; --resume continues.",
     )
     train.add_argument(
         "--env", default="Pendulum-v1", help="Gymnasium environment id (default: %(default)s)"
@@ -128,6 +131,21 @@ def build_parser() -> argparse.ArgumentParser:
         action=argparse.BooleanOptionalAction,
         default=True,
         help="show a progress bar (default: on)",
+    )
+    train.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=50,
+        metavar="K",
+        help="write the complete training state to checkpoint.zip every K updates, on "
+        "SIGINT/SIGTERM and at the end; 0 disables (default: %(default)s)",
+    )
+    train.add_argument(
+        "--resume",
+        metavar="RUN",
+        default=None,
+        help="continue the run in folder RUN from its last checkpoint (its config is used; "
+        "--steps may raise the total)",
     )
     _add_config_flags(train)
     train.set_defaults(handler=cmd_train)
@@ -215,9 +233,58 @@ def write_episodes(folder: Path, episodes: list[tuple[int, float, int]]) -> None
     os.replace(tmp, folder / "episodes.csv")
 
 
-def cmd_train(args: argparse.Namespace) -> int:
+class _StopOnSignal:
+    """SIGINT/SIGTERM ask the model to stop after the current update (it then writes a
+    checkpoint); a second SIGINT interrupts at once."""
+
+    def __init__(self, model) -> None:
+        self.model = model
+        self.previous: dict[int, object] = {}
+
+    def _handle(self, signum, frame) -> None:
+        if self.model.stop_requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        print(
+            f"\n{signal.Signals(signum).name}: finishing the current update, then saving "
+            "(Ctrl-C again to stop at once)",
+            file=sys.stderr,
+        )
+        self.model.request_stop()
+
+    def __enter__(self):
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self.previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+
+
+def _start_run(args: argparse.Namespace):
+    """A new run folder and model, or the checkpointed model of ``--resume``."""
     from .agent.ba2c import BA2C
 
+    if args.resume:
+        folder = Path(args.resume)
+        config_path, checkpoint = folder / "config.json", folder / CHECKPOINT
+        if not config_path.exists() or not checkpoint.exists():
+            raise FileNotFoundError(
+                f"cannot resume {folder}: it has no {CHECKPOINT} and "
+                "config.json (is it a run folder written by 'ba2c train'?)"
+            )
+        saved = json.loads(config_path.read_text())
+        model = BA2C.load(
+            checkpoint, log_dir=folder, tensorboard=args.tensorboard, wandb=args.wandb
+        )
+        if model.env_id != saved["env"]:
+            raise ValueError(
+                f"{checkpoint} holds a model of {model.env_id!r} but {config_path} "
+                f"names {saved['env']!r}; the run folder is inconsistent"
+            )
+        config = model.config
+        total = saved["total_steps"] if args.steps is None else args.steps
+        return folder, model, saved["env"], config, total
     config = _config_from_args(args).replace(n_envs=args.n_envs, seed=args.seed)
     if args.steps is not None and args.steps < 1:
         raise ValueError(f"--steps {args.steps}: must be >= 1")
@@ -225,51 +292,89 @@ def cmd_train(args: argparse.Namespace) -> int:
     folder = Path(args.runs_dir) / name
     if folder.exists() and any(folder.iterdir()) and not args.overwrite:
         raise FileExistsError(
-            f"run folder {folder} already exists; choose another --name or pass --overwrite"
+            f"run folder {folder} already exists; choose another --name, "
+            "pass --overwrite, or continue it with --resume {folder}"
         )
     folder.mkdir(parents=True, exist_ok=True)
     if args.overwrite:
-        for leftover in ("metrics.csv", *RUN_FILES):
+        for leftover in (*RUN_FILES, CHECKPOINT):
             (folder / leftover).unlink(missing_ok=True)
     model = BA2C(
         args.env, config=config, log_dir=folder, tensorboard=args.tensorboard, wandb=args.wandb
     )
-    (folder / "config.json").write_text(
-        json.dumps({"env": args.env, "steps": args.steps, **config.to_dict()}, indent=2)
-    )
     total = args.steps if args.steps is not None else config.num_batches * config.n_envs
+    (folder / "config.json").write_text(
+        json.dumps({"env": args.env, "total_steps": total, **config.to_dict()}, indent=2)
+    )
+    return folder, model, args.env, config, total
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    if args.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every {args.checkpoint_every}: must be >= 0")
+    folder, model, env_id, config, total = _start_run(args)
+    remaining = max(0, total - model.num_timesteps)
+    verb = f"Resuming at step {model.num_timesteps:,} of" if args.resume else "Training"
     print(
-        f"Training BA2C ({config.actor} actor, {config.critic} critic) on {args.env}: "
+        f"{verb} BA2C ({config.actor} actor, {config.critic} critic) on {env_id}: "
         f"{total:,} steps with {config.n_envs} envs, seed {config.seed}"
     )
     print(f"Run folder: {folder}")
-    interrupted = False
-    started = time.perf_counter()
-    try:
-        model.learn(total_timesteps=total, progress_bar=args.progress)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        model.save(folder / "model.zip")
-        write_curve_files(
-            folder,
-            model.curve,
-            f"BA2C on {args.env} ({config.actor}/{config.critic}, seed {config.seed})",
+    if args.checkpoint_every and not model.resumes_exactly:
+        print(
+            "Note: this environment's state cannot be saved; a resumed run restarts its "
+            "environments (re-seeded deterministically) and is not bit-identical."
         )
-        write_episodes(folder, model.episodes)
+    started = time.perf_counter()
+    checkpoint = folder / CHECKPOINT if args.checkpoint_every else None
+    try:
+        with _StopOnSignal(model):
+            model.learn(
+                total_timesteps=remaining,
+                progress_bar=args.progress,
+                checkpoint_path=checkpoint,
+                checkpoint_every=args.checkpoint_every or 1,
+            )
+    except KeyboardInterrupt:
         model.close()
+        where = f"; the last checkpoint is in {checkpoint}" if checkpoint else ""
+        print(
+            f"Interrupted at once{where}. Continue with: ba2c train --resume {folder}",
+            file=sys.stderr,
+        )
+        return 130
+    except BaseException:
+        if checkpoint is not None and checkpoint.exists():
+            print(
+                f"Training failed; the last checkpoint is in {checkpoint}. Continue with: "
+                f"ba2c train --resume {folder}",
+                file=sys.stderr,
+            )
+        model.close()
+        raise
+    model.save(folder / "model.zip")
+    write_curve_files(
+        folder,
+        model.curve,
+        f"BA2C on {env_id} ({config.actor}/{config.critic}, seed {config.seed})",
+    )
+    write_episodes(folder, model.episodes)
+    model.close()
     elapsed = time.perf_counter() - started
-    status = "Interrupted" if interrupted else "Finished"
+    stopped = model.stop_requested
+    status = "Stopped" if stopped else "Finished"
     print(
         f"{status} after {model.num_timesteps:,} steps in {elapsed:.1f} s; final curve "
         f"value {model.curve_value:.3f}"
     )
     print(
         f"Wrote {folder}/: "
-        + ", ".join(name for name in RUN_FILES if (folder / name).exists())
+        + ", ".join(name for name in (*RUN_FILES, CHECKPOINT) if (folder / name).exists())
         + (", tensorboard/" if (folder / "tensorboard").exists() else "")
     )
-    return 130 if interrupted else 0
+    if stopped:
+        print(f"Continue with: ba2c train --resume {folder}")
+    return 130 if stopped else 0
 
 
 # ---------------------------------------------------------------------------- eval / render
@@ -375,7 +480,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.handler(args)
-    except (ValueError, FileNotFoundError, FileExistsError, ImportError) as error:
+    except (ValueError, FileNotFoundError, FileExistsError, ImportError, RuntimeError) as error:
         print(f"ba2c {args.command}: error: {error}", file=sys.stderr)
         return 2
 

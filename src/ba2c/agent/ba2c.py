@@ -176,24 +176,32 @@ class BA2C:
         total_timesteps: int | None = None,
         callback: Callback | None = None,
         progress_bar: bool = False,
+        checkpoint_path: str | os.PathLike[str] | None = None,
+        checkpoint_every: int = 50,
     ) -> BA2C:
-        """Train for ``total_timesteps`` env steps (rounded up to whole updates of all
+        """Train for ``total_timesteps`` more env steps (rounded up to whole updates of all
         ``n_envs``; default ``num_batches`` updates). Continues from where the model is.
 
         ``callback(model, info)`` is called after every update; returning False stops.
-        Returns self.
+        With ``checkpoint_path``, the complete training state (see :meth:`save` with
+        ``include_envs``) is written there every ``checkpoint_every`` updates, when a stop
+        is requested (:meth:`request_stop`, e.g. from a signal handler: the current update
+        is finished first) and at the end. Returns self.
         """
         cfg = self.config
         if total_timesteps is None:
             updates = cfg.num_batches
         else:
-            if not isinstance(total_timesteps, int | np.integer) or total_timesteps < 1:
-                raise ValueError(f"total_timesteps={total_timesteps!r}: must be an int >= 1")
+            if not isinstance(total_timesteps, int | np.integer) or total_timesteps < 0:
+                raise ValueError(f"total_timesteps={total_timesteps!r}: must be an int >= 0")
             updates = -(-int(total_timesteps) // cfg.n_envs)
+        if checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every={checkpoint_every!r}: must be >= 1")
+        self._stop_requested = False
         envs = self._ensure_envs()
         logger = MetricsLogger(self.log_dir, tensorboard=self._tensorboard, wandb=self._wandb,
                                run_name=self.log_dir.name if self.log_dir else None,
-                               config=cfg.to_dict())
+                               config=cfg.to_dict(), resume_step=self.num_timesteps)
         bar = None
         if progress_bar:
             from tqdm.auto import tqdm
@@ -210,17 +218,37 @@ class BA2C:
                 if bar is not None:
                     bar.update(cfg.n_envs)
                     bar.set_postfix(reward=f"{self._curve.value:.3f}", refresh=False)
+                stop = self._stop_requested
                 if callback is not None:
                     info = {"update": self.num_updates, "timesteps": self.num_timesteps,
                             "curve": self._curve.value, "metrics": row,
                             "elapsed": time.perf_counter() - started}
-                    if callback(self, info) is False:
-                        break
+                    stop = callback(self, info) is False or stop
+                if checkpoint_path is not None and (
+                        stop or self.num_updates % checkpoint_every == 0):
+                    logger.flush()
+                    self.save(checkpoint_path, include_envs=True)
+                if stop:
+                    break
+            else:
+                if checkpoint_path is not None:
+                    logger.flush()
+                    self.save(checkpoint_path, include_envs=True)
         finally:
             logger.close()
             if bar is not None:
                 bar.close()
         return self
+
+    def request_stop(self) -> None:
+        """Ask :meth:`learn` to stop after the current update (safe from a signal
+        handler: the training state stays consistent, and is checkpointed if enabled)."""
+        self._stop_requested = True
+
+    @property
+    def stop_requested(self) -> bool:
+        """Whether :meth:`request_stop` ended the last :meth:`learn`."""
+        return getattr(self, "_stop_requested", False)
 
     def _update(self, envs: EnvBatch) -> dict[str, Any]:
         """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
@@ -291,10 +319,12 @@ class BA2C:
         return metrics
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the model to one ``.zip`` file, atomically (temp file, then rename):
-        config, both approximators' complete state, the curve, episodes, counters and the
-        agent's RNG state. Returns the path written."""
+    def save(self, path: str | os.PathLike[str], include_envs: bool = False) -> Path:
+        """Write the model to one ``.zip`` file, atomically (temp file, then rename; an
+        older file at ``path`` stays intact until the new one is complete): config, both
+        approximators' complete state, the curve, episodes, counters and the agent's RNG
+        state. With ``include_envs`` (a checkpoint) also the environments' state where they
+        can be pickled, so that :meth:`load` resumes exactly. Returns the path written."""
         path = Path(path)
         if path.suffix != ".zip":
             path = path.with_name(path.name + ".zip")
@@ -315,6 +345,10 @@ class BA2C:
             np.savez(arrays, curve=self.curve,
                      episodes=np.array(self.episodes, dtype=np.float64).reshape(-1, 3))
             archive.writestr("history.npz", arrays.getvalue())
+            if include_envs and self.envs is not None:
+                snapshot = self.envs.snapshot()
+                if snapshot is not None:
+                    archive.writestr("envs.pkl", snapshot)
         write_bytes_atomically(path, buffer.getvalue())
         return path
 
@@ -337,6 +371,8 @@ class BA2C:
                 critic_state = archive.read("critic.bin")
                 history = np.load(io.BytesIO(archive.read("history.npz")), allow_pickle=False)
                 curve, episodes = history["curve"], history["episodes"]
+                envs_state = (archive.read("envs.pkl") if "envs.pkl" in archive.namelist()
+                              else None)
         except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError, ValueError,
                 EOFError) as error:
             raise CorruptRunError(f"{path}: not a readable BA2C model file (truncated or "
@@ -370,7 +406,15 @@ class BA2C:
         model._curve = LearningCurve.from_values(metadata["curve_start"], curve,
                                                  model.config.curve_weight)
         model.episodes = [(int(s), float(r), int(n)) for s, r, n in episodes]
+        if envs_state is not None:
+            cfg = model.config
+            model.envs = EnvBatch.restore(envs_state, source, cfg.seed, cfg.p_reset, model.rng)
         return model
+
+    @property
+    def resumes_exactly(self) -> bool:
+        """Whether a checkpoint of this model can hold its environments' state."""
+        return self.envs is not None and self.envs.snapshot() is not None
 
     def close(self) -> None:
         """Close the environments."""

@@ -9,6 +9,7 @@ probability ``p_reset``, any environment — is reset.
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -209,6 +210,35 @@ class EnvBatch:
         for i in np.flatnonzero(ended | random_reset):
             self._reset_one(int(i))
         return finished
+
+    def snapshot(self) -> bytes | None:
+        """The environments' complete state (pickled) for an exact resume, or None when
+        an environment cannot be pickled (e.g. MuJoCo and Box2D simulators)."""
+        try:
+            return pickle.dumps({"envs": self.envs, "obs": self.obs,
+                                 "episode_return": self.episode_return,
+                                 "episode_length": self.episode_length,
+                                 "step_count": self.step_count})
+        except Exception:
+            return None
+
+    @classmethod
+    def restore(cls, data: bytes, source: EnvSource, seed: int, p_reset: float,
+                rng: np.random.Generator) -> EnvBatch:
+        """Inverse of :meth:`snapshot` (``rng`` is the agent's generator, saved apart)."""
+        # Only checkpoints this program wrote are loaded (pickle runs code: trust needed).
+        state = pickle.loads(data)
+        batch = cls.__new__(cls)
+        batch.source = source
+        batch.envs = state["envs"]
+        batch.obs_dim, batch.low, batch.high = check_spaces(batch.envs[0])
+        batch.action_dim = batch.low.size
+        batch.seed, batch.p_reset, batch.rng = seed, p_reset, rng
+        batch.step_count = state["step_count"]
+        batch.obs = state["obs"]
+        batch.episode_return = state["episode_return"]
+        batch.episode_length = state["episode_length"]
+        return batch
 
     def close(self) -> None:
         for env in self.envs:

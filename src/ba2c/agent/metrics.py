@@ -41,7 +41,7 @@ class MetricsLogger:
 
     def __init__(self, folder: str | os.PathLike[str] | None, tensorboard: bool = True,
                  wandb: bool = False, run_name: str | None = None,
-                 config: dict[str, Any] | None = None) -> None:
+                 config: dict[str, Any] | None = None, resume_step: int | None = None) -> None:
         self.folder = Path(folder) if folder is not None else None
         self._csv_file = None
         self._csv_writer: csv.DictWriter | None = None
@@ -51,6 +51,8 @@ class MetricsLogger:
         if self.folder is None:
             return
         self.folder.mkdir(parents=True, exist_ok=True)
+        if resume_step is not None:
+            self._drop_rows_after(resume_step)
         if tensorboard:
             try:
                 from torch.utils.tensorboard import SummaryWriter
@@ -61,6 +63,23 @@ class MetricsLogger:
             self._tb = SummaryWriter(log_dir=str(self.folder / "tensorboard"))
         if wandb:
             self._wandb_run = _start_wandb(self.folder, run_name, config or {})
+
+    def _drop_rows_after(self, step: int) -> None:
+        """On resume, forget rows a crashed run logged after its last checkpoint."""
+        path = self.csv_path
+        if path is None or not path.exists():
+            return
+        with open(path, newline="") as handle:
+            rows = list(csv.reader(handle))
+        if not rows:
+            return
+        kept = [rows[0]] + [row for row in rows[1:] if row and float(row[0]) <= step]
+        if len(kept) == len(rows):
+            return
+        tmp = path.with_name(f".{path.name}.tmp")
+        with open(tmp, "w", newline="") as handle:
+            csv.writer(handle).writerows(kept)
+        os.replace(tmp, path)
 
     @property
     def csv_path(self) -> Path | None:

@@ -1,0 +1,155 @@
+"""Checkpoints: a run killed with SIGKILL and resumed equals an uninterrupted run; Ctrl-C
+leaves a loadable run; damaged checkpoints give a clear error and are never overwritten."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ba2c import BA2C
+from ba2c.cli import main
+
+ARGS = ["--n-envs", "16", "--steps", str(16 * 300), "--pre-execution-factor", "1",
+        "--checkpoint-every", "10", "--no-progress", "--no-tensorboard", "--seed", "4"]
+
+
+def _updates_in_checkpoint(path: Path) -> int:
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return json.loads(archive.read("metadata.json"))["num_updates"]
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return 0
+
+
+def _start(runs: Path, name: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "ba2c", "train", *ARGS, "--runs-dir",
+                             str(runs), "--name", name],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_checkpoint(process: subprocess.Popen, path: Path, updates: int) -> int:
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        done = _updates_in_checkpoint(path) if path.exists() else 0
+        if done >= updates:
+            return done
+        if process.poll() is not None:
+            pytest.fail(f"training ended before it could be interrupted: {process.stderr.read()}")
+        time.sleep(0.01)
+    pytest.fail("no checkpoint appeared")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> Path:
+    runs = tmp_path_factory.mktemp("full")
+    assert main(["train", *ARGS, "--runs-dir", str(runs), "--name", "run"]) == 0
+    return runs / "run"
+
+
+def _read(path: Path) -> str:
+    return path.read_text()
+
+
+@pytest.mark.slow
+def test_sigkill_then_resume_equals_uninterrupted_run(uninterrupted, tmp_path):
+    process = _start(tmp_path, "run")
+    folder = tmp_path / "run"
+    done = _wait_for_checkpoint(process, folder / "checkpoint.zip", 20)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert done < 300
+    assert not (folder / "model.zip").exists()  # killed: no final outputs, only the checkpoint
+    assert main(["train", "--resume", str(folder), "--no-progress", "--no-tensorboard"]) == 0
+    # Pendulum's state is pickled into the checkpoint, so the resumed run is bit-identical.
+    assert _read(folder / "curve.csv") == _read(uninterrupted / "curve.csv")
+    assert _read(folder / "episodes.csv") == _read(uninterrupted / "episodes.csv")
+    assert _read(folder / "metrics.csv") == _read(uninterrupted / "metrics.csv")
+    obs = np.random.default_rng(0).normal(size=(32, 3))
+    np.testing.assert_array_equal(BA2C.load(folder / "model.zip").predict(obs)[0],
+                                  BA2C.load(uninterrupted / "model.zip").predict(obs)[0])
+
+
+@pytest.mark.slow
+def test_ctrl_c_saves_a_loadable_run_that_resumes(uninterrupted, tmp_path):
+    process = _start(tmp_path, "run")
+    folder = tmp_path / "run"
+    _wait_for_checkpoint(process, folder / "checkpoint.zip", 10)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert "SIGINT: finishing the current update" in err
+    assert f"Continue with: ba2c train --resume {folder}" in out
+    model = BA2C.load(folder / "model.zip")
+    assert 0 < model.num_timesteps < 16 * 300
+    assert len(_read(folder / "curve.csv").splitlines()) == model.num_timesteps + 1
+    assert main(["train", "--resume", str(folder), "--no-progress", "--no-tensorboard"]) == 0
+    assert _read(folder / "curve.csv") == _read(uninterrupted / "curve.csv")
+
+
+@pytest.fixture
+def run_with_checkpoint(tmp_path) -> Path:
+    assert main(["train", "--n-envs", "4", "--steps", "40", "--pre-execution-factor", "0",
+                 "--checkpoint-every", "5", "--no-progress", "--no-tensorboard",
+                 "--runs-dir", str(tmp_path), "--name", "r"]) == 0
+    return tmp_path / "r"
+
+
+def _damage(path: Path, how: str) -> None:
+    data = path.read_bytes()
+    if how == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif how == "random":
+        path.write_bytes(os.urandom(len(data)))
+    else:  # wrong version
+        with zipfile.ZipFile(path) as archive:
+            entries = {name: archive.read(name) for name in archive.namelist()}
+        meta = json.loads(entries["metadata.json"])
+        meta["version"] = 999
+        entries["metadata.json"] = json.dumps(meta).encode()
+        with zipfile.ZipFile(path, "w") as archive:
+            for name, content in entries.items():
+                archive.writestr(name, content)
+
+
+@pytest.mark.parametrize(("how", "message"), [("truncated", "truncated or damaged"),
+                                              ("random", "truncated or damaged"),
+                                              ("version", "version 999")])
+def test_damaged_checkpoint_is_a_clear_error_and_untouched(run_with_checkpoint, how, message,
+                                                          capsys):
+    checkpoint = run_with_checkpoint / "checkpoint.zip"
+    _damage(checkpoint, how)
+    before = {p.name: p.read_bytes() for p in run_with_checkpoint.iterdir() if p.is_file()}
+    assert main(["train", "--resume", str(run_with_checkpoint), "--steps", "80",
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "checkpoint.zip" in err and message in err
+    after = {p.name: p.read_bytes() for p in run_with_checkpoint.iterdir() if p.is_file()}
+    assert after == before
+
+
+def test_checkpoint_of_another_environment_is_rejected(run_with_checkpoint, capsys):
+    config = json.loads((run_with_checkpoint / "config.json").read_text())
+    config["env"] = "MountainCarContinuous-v0"
+    (run_with_checkpoint / "config.json").write_text(json.dumps(config))
+    assert main(["train", "--resume", str(run_with_checkpoint), "--no-progress"]) == 2
+    assert "inconsistent" in capsys.readouterr().err
+
+
+def test_resume_without_checkpoint(tmp_path, capsys):
+    assert main(["train", "--resume", str(tmp_path), "--no-progress"]) == 2
+    assert "cannot resume" in capsys.readouterr().err
+
+
+def test_resume_raises_the_total(run_with_checkpoint):
+    assert main(["train", "--resume", str(run_with_checkpoint), "--steps", "80",
+                 "--no-progress", "--no-tensorboard"]) == 0
+    assert BA2C.load(run_with_checkpoint / "model.zip").num_timesteps == 80
