@@ -164,7 +164,8 @@ class BA2C:
     def _ensure_envs(self) -> EnvBatch:
         if self.envs is None:
             cfg = self.config
-            self.envs = EnvBatch(self.env_source, cfg.n_envs, cfg.seed, cfg.p_reset, self.rng)
+            self.envs = EnvBatch(self.env_source, cfg.n_envs, cfg.seed, cfg.p_reset, self.rng,
+                                 on_error=cfg.on_env_error)
             # A fresh start (also after load): seeds shift with the updates done so far,
             # so a continued run does not replay the episodes it began with.
             self.envs.start(cfg.pre_execution_factor, cfg.observe_after_preexecution,
@@ -260,15 +261,30 @@ class BA2C:
         action = np.clip(mean + exploration_std * self.rng.standard_normal(mean.shape),
                          self.action_low, self.action_high)
         result = envs.step(action)
-        value_mean, value_std = self.critic.predict(np.concatenate([obs, result.next_obs]))
+        valid = result.valid
+        dropped = int(valid.size - valid.sum())
+        if dropped:  # faulted environments (on_env_error='reset'): drop their transitions
+            obs, raw_mean, mean, std, exploration_std, action = (
+                x[valid] for x in (obs, raw_mean, mean, std, exploration_std, action))
+        rewards, next_obs = result.rewards[valid], result.next_obs[valid]
+        terminated = result.terminated[valid]
+        n = obs.shape[0]
+        if n < 2:  # nothing to learn from (advantages need two transitions)
+            self._curve.extend(rewards)
+            for index, ret, length in envs.advance(result):
+                self.episodes.append((self.num_timesteps + index + 1, ret, length))
+            self.num_timesteps += cfg.n_envs
+            self.num_updates = step
+            return {"env/faults": float(dropped), "env/faults_total": float(envs.fault_count),
+                    "reward/sliding": self._curve.value}
+        value_mean, value_std = self.critic.predict(np.concatenate([obs, next_obs]))
         value_mean, value_std = value_mean[:, 0], value_std[:, 0]
         if cfg.ignore_std:
             value_std = np.full_like(value_mean, cfg.beta_critic)
-        n = cfg.n_envs
         v_mean, v_next = value_mean[:n], value_mean[n:]
         v_std, v_next_std = value_std[:n], value_std[n:]
-        td_mean, td_std = td_targets(result.rewards, v_next, v_next_std, result.terminated,
-                                     cfg.gamma, cfg.bootstrap_on_terminal)
+        td_mean, td_std = td_targets(rewards, v_next, v_next_std, terminated, cfg.gamma,
+                                     cfg.bootstrap_on_terminal)
         adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
         scale = advantage_scale(adv_mean, cfg.max_advantage_scale) if cfg.normalize_advantages \
             else 1.0
@@ -287,7 +303,8 @@ class BA2C:
             "critic/value_mean": v_mean, "critic/value_std": v_std,
             "critic/mse_value_vs_td_target": float(np.mean((v_mean - td_mean) ** 2)),
             "advantage/mean": adv_mean, "advantage/scaling_factor": scale,
-            "train/learning_rate": lr, "reward/step": result.rewards,
+            "train/learning_rate": lr, "reward/step": rewards,
+            "env/faults": float(dropped), "env/faults_total": float(envs.fault_count),
         }
         if cfg.log_realised_shift:
             new_mean = np.clip(self.actor.predict(obs)[0], cfg.action_clip * self.action_low,
@@ -310,10 +327,10 @@ class BA2C:
                     + counts["bwd_flat_nonfinite"] + counts["bwd_flat_weak_negative"])
                 metrics[f"{name}/precision_floors"] = float(counts["bwd_floored"]
                                                             + counts["input_floored"])
-        self._curve.extend(result.rewards)
+        self._curve.extend(rewards)
         for index, ret, length in envs.advance(result):
             self.episodes.append((self.num_timesteps + index + 1, ret, length))
-        self.num_timesteps += n
+        self.num_timesteps += cfg.n_envs
         self.num_updates = step
         metrics["reward/sliding"] = self._curve.value
         return metrics

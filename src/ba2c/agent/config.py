@@ -32,6 +32,11 @@ class BA2CConfig:
     """R-1: read the first observations after pre-execution (False: the reference's bug,
     which reads them before)."""
 
+    on_env_error: Literal["raise", "reset"] = "raise"
+    """An environment that raises or returns NaN/inf: 'raise' stops with an error naming
+    the env, the step and the value; 'reset' resets it, drops the transition from the
+    batch, counts it in the metrics and goes on."""
+
     # --- return and advantage
     gamma: float = 0.9
     """Discount factor."""
@@ -141,6 +146,7 @@ class BA2CConfig:
         check("leak", is_real(self.leak) and 0 < self.leak < 1, "(0, 1)")
         check("actor", self.actor in APPROXIMATORS, f"one of {APPROXIMATORS}")
         check("critic", self.critic in APPROXIMATORS, f"one of {APPROXIMATORS}")
+        check("on_env_error", self.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
         check("pseudo_target", self.pseudo_target in ("reference", "paper"),
               "'reference' or 'paper'")
         check("hidden_sizes", isinstance(self.hidden_sizes, tuple | list)

@@ -31,6 +31,10 @@ class StepResult:
     rewards: np.ndarray
     terminated: np.ndarray
     truncated: np.ndarray
+    valid: np.ndarray
+    """False where the environment faulted (``on_error='reset'``): the transition is
+    dropped and the environment was reset (``next_obs`` is its new first observation)."""
+    faults: list[str]
 
 
 def env_id_of(source: EnvSource) -> str | None:
@@ -92,7 +96,13 @@ class EnvBatch:
     """N environments stepped in lockstep with per-environment resets."""
 
     def __init__(
-        self, source: EnvSource, n_envs: int, seed: int, p_reset: float, rng: np.random.Generator
+        self,
+        source: EnvSource,
+        n_envs: int,
+        seed: int,
+        p_reset: float,
+        rng: np.random.Generator,
+        on_error: str = "raise",
     ) -> None:
         self.source = source
         self.envs = [make_env(source) for _ in range(n_envs)]
@@ -101,6 +111,8 @@ class EnvBatch:
         self.seed = seed
         self.p_reset = p_reset
         self.rng = rng
+        self.on_error = on_error
+        self.fault_count = 0
         self.step_count = 0
         self.obs = np.zeros((n_envs, self.obs_dim))
         self.episode_return = np.zeros(n_envs)
@@ -154,55 +166,79 @@ class EnvBatch:
         for i, env in enumerate(self.envs):
             for _ in range(pre_execution_factor * (i + 1)):
                 try:
-                    obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
-                except Exception as error:
-                    raise EnvironmentFaultError(
-                        f"env {i} raised in step during pre-execution: {error!r}"
-                    ) from error
+                    obs, reward, terminated, truncated, _ = self._checked_step(
+                        i, env.action_space.sample(), "pre-execution"
+                    )
+                except EnvironmentFaultError:
+                    if self.on_error != "reset":
+                        raise
+                    self.fault_count += 1
+                    self._reset_one(i)
+                    continue
                 # Episodes begun in pre-execution count from their true start.
-                self.episode_return[i] += float(reward)
+                self.episode_return[i] += reward
                 self.episode_length[i] += 1
                 if terminated or truncated:
                     self._reset_one(i)
                 else:
-                    self.obs[i] = self._observation(i, obs, "pre-execution")
+                    self.obs[i] = obs
         if not observe_after_preexecution:
             self.obs = stale
 
+    def _checked_step(self, index: int, action, where: str):
+        """``env.step`` with its faults (exceptions, non-finite values) as
+        :class:`EnvironmentFaultError` naming the env index, the step and the value."""
+        try:
+            obs, reward, terminated, truncated, info = self.envs[index].step(action)
+        except Exception as error:
+            raise EnvironmentFaultError(
+                f"env {index} raised in {where} at step {self.step_count}: {error!r}"
+            ) from error
+        obs = self._observation(index, obs, where)
+        reward = float(reward)
+        if not np.isfinite(reward):
+            raise EnvironmentFaultError(
+                f"env {index} returned a non-finite reward {reward} in {where} at step "
+                f"{self.step_count}"
+            )
+        return obs, reward, bool(terminated), bool(truncated), info
+
     def step(self, actions: np.ndarray) -> StepResult:
-        """Step every env with its action; rewards/flags as arrays. Does not reset."""
+        """Step every env with its action; rewards/flags as arrays. Ended episodes are not
+        reset here (see :meth:`advance`). A faulting environment raises
+        :class:`EnvironmentFaultError`, or with ``on_error='reset'`` is reset at once and
+        its transition marked invalid."""
         n = self.n_envs
         next_obs = np.empty((n, self.obs_dim))
-        rewards = np.empty(n)
+        rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
-        for i, env in enumerate(self.envs):
+        valid = np.ones(n, dtype=bool)
+        faults: list[str] = []
+        for i in range(n):
             try:
-                obs, reward, term, trunc, _ = env.step(actions[i])
-            except Exception as error:
-                raise EnvironmentFaultError(
-                    f"env {i} raised in step at step {self.step_count}: {error!r}"
-                ) from error
-            next_obs[i] = self._observation(i, obs, "step")
-            reward = float(reward)
-            if not np.isfinite(reward):
-                raise EnvironmentFaultError(
-                    f"env {i} returned a non-finite reward {reward} at step {self.step_count}"
+                next_obs[i], rewards[i], terminated[i], truncated[i], _ = self._checked_step(
+                    i, actions[i], "step"
                 )
-            rewards[i] = reward
-            terminated[i] = term
-            truncated[i] = trunc
+            except EnvironmentFaultError as fault:
+                if self.on_error != "reset":
+                    raise
+                faults.append(str(fault))
+                valid[i] = False
+                self.fault_count += 1
+                self._reset_one(i)
+                next_obs[i] = self.obs[i]
         self.step_count += 1
-        self.episode_return += rewards
-        self.episode_length += 1
-        return StepResult(next_obs, rewards, terminated, truncated)
+        self.episode_return[valid] += rewards[valid]
+        self.episode_length[valid] += 1
+        return StepResult(next_obs, rewards, terminated, truncated, valid, faults)
 
     def advance(self, result: StepResult) -> list[tuple[int, float, int]]:
         """Move to the next observations and reset ended or randomly chosen envs (spec §2
         step 9). Returns ``(env index, return, length)`` of each completed episode."""
         self.obs = result.next_obs
-        ended = result.terminated | result.truncated
-        random_reset = self.rng.random(self.n_envs) < self.p_reset
+        ended = (result.terminated | result.truncated) & result.valid
+        random_reset = (self.rng.random(self.n_envs) < self.p_reset) & result.valid
         finished = [
             (int(i), float(self.episode_return[i]), int(self.episode_length[i]))
             for i in np.flatnonzero(ended)
@@ -215,16 +251,24 @@ class EnvBatch:
         """The environments' complete state (pickled) for an exact resume, or None when
         an environment cannot be pickled (e.g. MuJoCo and Box2D simulators)."""
         try:
-            return pickle.dumps({"envs": self.envs, "obs": self.obs,
-                                 "episode_return": self.episode_return,
-                                 "episode_length": self.episode_length,
-                                 "step_count": self.step_count})
+            return pickle.dumps(
+                {
+                    "envs": self.envs,
+                    "obs": self.obs,
+                    "episode_return": self.episode_return,
+                    "episode_length": self.episode_length,
+                    "step_count": self.step_count,
+                    "on_error": self.on_error,
+                    "fault_count": self.fault_count,
+                }
+            )
         except Exception:
             return None
 
     @classmethod
-    def restore(cls, data: bytes, source: EnvSource, seed: int, p_reset: float,
-                rng: np.random.Generator) -> EnvBatch:
+    def restore(
+        cls, data: bytes, source: EnvSource, seed: int, p_reset: float, rng: np.random.Generator
+    ) -> EnvBatch:
         """Inverse of :meth:`snapshot` (``rng`` is the agent's generator, saved apart)."""
         # Only checkpoints this program wrote are loaded (pickle runs code: trust needed).
         state = pickle.loads(data)
@@ -234,6 +278,8 @@ class EnvBatch:
         batch.obs_dim, batch.low, batch.high = check_spaces(batch.envs[0])
         batch.action_dim = batch.low.size
         batch.seed, batch.p_reset, batch.rng = seed, p_reset, rng
+        batch.on_error = state.get("on_error", "raise")
+        batch.fault_count = state.get("fault_count", 0)
         batch.step_count = state["step_count"]
         batch.obs = state["obs"]
         batch.episode_return = state["episode_return"]
