@@ -77,3 +77,29 @@ def test_fault_in_reset_is_an_error_even_in_reset_mode():
     model = BA2C(BadReset, n_envs=2, pre_execution_factor=0, on_env_error="reset")
     with pytest.raises(EnvironmentFaultError, match="raised in reset.*device lost"):
         model.learn(2 * 3)
+
+
+class HugeReward(gym.Wrapper):
+    """Finite but absurd rewards: the critic's messages overflow."""
+
+    def __init__(self):
+        super().__init__(gym.make("Pendulum-v1"))
+
+    def step(self, action):
+        obs, _, terminated, truncated, info = self.env.step(action)
+        return obs, 1e308, terminated, truncated, info
+
+
+def test_numerical_failure_stops_with_a_diagnostic():
+    from ba2c.fg import NumericalHealthError
+
+    model = BA2C(HugeReward, n_envs=3, pre_execution_factor=0)
+    with pytest.raises(NumericalHealthError, match="Linear layer 2.*posterior was left"):
+        model.learn(3 * 2)
+
+
+def test_numerical_failure_skip_option_counts_skipped_batches():
+    model = BA2C(HugeReward, n_envs=3, pre_execution_factor=0, on_numerical_error="skip")
+    model.learn(3 * 3)
+    assert model.last_metrics["critic/skipped_batches"] == 3
+    assert model.critic.last_problem.startswith("numerical failure")

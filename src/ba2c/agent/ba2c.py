@@ -29,6 +29,10 @@ from .metrics import MetricsLogger, summarize
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
 MODEL_FORMAT = "ba2c.BA2C"
+#: The LeakyReLU fallbacks of spec §1 (forward: prediction formula; backward: clamped
+#: precision or flat message), counted per update.
+FALLBACKS = ("fwd_fallback_normaliser", "fwd_fallback_nan", "fwd_fallback_precision",
+             "bwd_clamped", "bwd_flat_nonfinite", "bwd_flat_weak_negative")
 MODEL_VERSION = 1
 
 Callback = Callable[["BA2C", dict[str, Any]], bool | None]
@@ -105,6 +109,7 @@ class BA2C:
         return make_approximator(
             kind, self.obs_dim, out_dim, beta, seed, cfg.hidden_sizes, leak=cfg.leak,
             num_iterations=cfg.num_iterations, independent=actor and cfg.independent_networks,
+            on_numerical_error=cfg.on_numerical_error,
             torch_lr=cfg.torch_lr, ivon_lr=cfg.ivon_lr, ivon_ess=cfg.ivon_ess,
             ivon_train_samples=(cfg.ivon_actor_train_samples if actor
                                 else cfg.ivon_critic_train_samples),
@@ -318,15 +323,15 @@ class BA2C:
             metrics["critic/realised_shift"] = critic_shift
             metrics["critic/realised_shift_relative"] = critic_shift / (
                 np.abs(td_mean - v_mean) + 1e-8)
-        for name, counts in (("actor", getattr(self.actor, "last_counts", None)),
-                             ("critic", getattr(self.critic, "last_counts", None))):
-            if counts:
-                metrics[f"{name}/fallbacks"] = float(
-                    counts["fwd_fallback_normaliser"] + counts["fwd_fallback_nan"]
-                    + counts["fwd_fallback_precision"] + counts["bwd_clamped"]
-                    + counts["bwd_flat_nonfinite"] + counts["bwd_flat_weak_negative"])
+        for name, approximator in (("actor", self.actor), ("critic", self.critic)):
+            counts = getattr(approximator, "last_counts", None)
+            if counts:  # FG-BNN: how hard the approximation worked in this update
+                metrics[f"{name}/fallbacks"] = float(sum(counts[key] for key in FALLBACKS))
                 metrics[f"{name}/precision_floors"] = float(counts["bwd_floored"]
                                                             + counts["input_floored"])
+                for key, value in counts.items():
+                    metrics[f"{name}/fg/{key}"] = float(value)
+                metrics[f"{name}/skipped_batches"] = float(approximator.skipped_batches)
         self._curve.extend(rewards)
         for index, ret, length in envs.advance(result):
             self.episodes.append((self.num_timesteps + index + 1, ret, length))

@@ -84,6 +84,9 @@ class BA2CConfig:
     """Minimum std of the critic."""
     num_iterations: int = 3
     """EP passes per FG-BNN batch (Table 1: graph iterations)."""
+    on_numerical_error: Literal["raise", "skip"] = "raise"
+    """A non-finite FG-BNN message or a non-positive precision: 'raise' stops with a
+    diagnostic (layer, factor, example, values); 'skip' drops that batch and counts it."""
     independent_networks: bool = False
     """FG actor: one single-output network per action dimension."""
     torch_lr: float = 0.003
@@ -147,6 +150,8 @@ class BA2CConfig:
         check("actor", self.actor in APPROXIMATORS, f"one of {APPROXIMATORS}")
         check("critic", self.critic in APPROXIMATORS, f"one of {APPROXIMATORS}")
         check("on_env_error", self.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
+        check("on_numerical_error", self.on_numerical_error in ("raise", "skip"),
+              "'raise' or 'skip'")
         check("pseudo_target", self.pseudo_target in ("reference", "paper"),
               "'reference' or 'paper'")
         check("hidden_sizes", isinstance(self.hidden_sizes, tuple | list)

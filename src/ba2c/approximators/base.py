@@ -42,6 +42,7 @@ def make_approximator(
     leak: float = 0.1,
     num_iterations: int = 3,
     independent: bool = False,
+    on_numerical_error: str = "raise",
     torch_lr: float = 0.003,
     ivon_lr: float = 0.1,
     ivon_ess: float = 256000.0,
@@ -53,7 +54,8 @@ def make_approximator(
         from .factor_graph import FactorGraphApproximator
 
         return FactorGraphApproximator(in_dim, out_dim, beta, seed, hidden_sizes, leak=leak,
-                                       num_iterations=num_iterations, independent=independent)
+                                       num_iterations=num_iterations, independent=independent,
+                                       on_numerical_error=on_numerical_error)
     if kind == "torch":
         from .torch_mlp import TorchMLPApproximator
 

@@ -21,8 +21,12 @@ class FactorGraphApproximator:
 
     def __init__(self, in_dim: int, out_dim: int, beta: float, seed: int,
                  hidden_sizes: Sequence[int] = (64, 64), *, leak: float = 0.1,
-                 num_iterations: int = 3, independent: bool = False) -> None:
+                 num_iterations: int = 3, independent: bool = False,
+                 on_numerical_error: str = "raise") -> None:
         self.num_iterations = num_iterations
+        self.on_numerical_error = on_numerical_error
+        self.skipped_batches = 0
+        self.last_problem: str | None = None
         self.independent = independent
         outputs = [1] * out_dim if independent else [out_dim]
         self.nets = [FactorGraphNet(in_dim, self._layers(k, beta, hidden_sizes, leak),
@@ -48,7 +52,11 @@ class FactorGraphApproximator:
         for j, net in enumerate(self.nets):
             columns = slice(None) if len(self.nets) == 1 else slice(j, j + 1)
             result = net.train_batch(X, target_mean[:, columns], target_std[:, columns],
-                                     num_iterations=self.num_iterations)
+                                     num_iterations=self.num_iterations,
+                                     on_numerical_error=self.on_numerical_error)
+            if result.skipped:
+                self.skipped_batches += 1
+                self.last_problem = result.problem
             for name, value in result.counts.items():
                 counts[name] = counts.get(name, 0) + value
         self.last_counts = counts

@@ -8,7 +8,7 @@ Usable on its own, it knows nothing about reinforcement learning (spec §1).
 """
 
 from .layers import LeakyReLU, Linear, Regression, default_layers
-from .network import BatchResult, CorruptModelFileError, FactorGraphNet
+from .network import BatchResult, CorruptModelFileError, FactorGraphNet, NumericalHealthError
 from .regressor import FGRegressor
 
 __all__ = [
@@ -18,6 +18,7 @@ __all__ = [
     "FactorGraphNet",
     "LeakyReLU",
     "Linear",
+    "NumericalHealthError",
     "Regression",
     "default_layers",
 ]

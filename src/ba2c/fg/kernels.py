@@ -43,6 +43,28 @@ STAT_INPUT_FLOORED = 10  # later-layer input marginals / messages to inputs floo
 NUM_STATS = 11
 
 
+#: ``health[0]`` codes written by :func:`train_batch_kernel`.
+HEALTH_OK, HEALTH_BAD_MESSAGE, HEALTH_BAD_MARGINAL = 0, 1, 2
+
+
+@njit(**JIT)
+def _first_unhealthy_message(tau, rho):
+    """Index of the first message that is non-finite or has negative precision, else -1."""
+    for p in range(tau.size):
+        if not (rho[p] >= 0.0 and rho[p] < math.inf and abs(tau[p]) < math.inf):
+            return p
+    return -1
+
+
+@njit(**JIT)
+def _first_unhealthy_marginal(tau, rho):
+    """Index of the first marginal that is non-finite or has precision <= 0, else -1."""
+    for p in range(tau.size):
+        if not (rho[p] > 0.0 and rho[p] < math.inf and abs(tau[p]) < math.inf):
+            return p
+    return -1
+
+
 @njit(**JIT)
 def _floor_count(tau, rho, stats):
     if rho < MIN_PRECISION:
@@ -187,7 +209,7 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
 def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b_off,
                        unit_off, leak, prior_tau, prior_rho, msg_tau, msg_rho, back_tau,
                        back_rho, q_tau, q_rho, batch_tau, batch_rho, pass_tau, pass_rho,
-                       stats, scratch_params, scratch_units):
+                       stats, scratch_params, scratch_units, health):
     """Sequential EP over one batch (spec §1).
 
     ``prior_*`` is the batch prior (the posterior so far). On return ``q_*`` is the new
@@ -201,6 +223,11 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     ``scratch_params`` (2, P) and ``scratch_units`` (8, max(U, widest input)) are work
     space. The kernel allocates nothing, so it is compiled without reference counting
     (every array view would otherwise cost two atomic operations in the hot loop).
+
+    Numerical health: after each example the messages it sent are checked (finite, precision
+    >= 0), and after each pass the marginals (finite, precision > 0). At the first problem
+    the kernel stops and writes ``health = (status, pass, example, parameter index)``;
+    ``q_*`` are then incomplete and must be discarded.
     """
     n = X.shape[0]
     moment_mean = scratch_params[0]
@@ -234,8 +261,16 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
                               batch_rho, back_tau[i], back_rho[i], moment_mean, moment_var,
                               out_mean, out_var, in_mean, in_var, g_tau, g_rho, up_tau,
                               up_rho, stats)
+            bad = _first_unhealthy_message(m_tau, m_rho)
+            if bad >= 0:
+                health[0], health[1], health[2], health[3] = HEALTH_BAD_MESSAGE, it, i, bad
+                return
         for p in range(num_params):
             q_tau[p] = prior_tau[p] + batch_tau[p]
             q_rho[p] = prior_rho[p] + batch_rho[p]
             pass_tau[it, p] = q_tau[p]
             pass_rho[it, p] = q_rho[p]
+        bad = _first_unhealthy_marginal(q_tau, q_rho)
+        if bad >= 0:
+            health[0], health[1], health[2], health[3] = HEALTH_BAD_MARGINAL, it, -1, bad
+            return

@@ -27,6 +27,8 @@ import numpy as np
 from .factors.leaky_relu import predict_moments_inplace
 from .factors.linear import predict_first, predict_later
 from .kernels import (
+    HEALTH_BAD_MESSAGE,
+    HEALTH_OK,
     NUM_STATS,
     STAT_BWD_BRANCH,
     STAT_BWD_FLOORED,
@@ -52,6 +54,15 @@ class CorruptModelFileError(ValueError):
     """A save file that is truncated, damaged, or not an FG-BNN file of this version."""
 
 
+class NumericalHealthError(ArithmeticError):
+    """Training produced a non-finite message or a non-positive precision; the posterior
+    was left as it was before the batch. ``details`` holds where and what."""
+
+    def __init__(self, message: str, details: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.details = details
+
+
 @dataclass
 class BatchResult:
     """What :meth:`FactorGraphNet.train_batch` returns: the batch's message and diagnostics.
@@ -68,6 +79,10 @@ class BatchResult:
     pass_tau: np.ndarray
     pass_rho: np.ndarray
     counts: dict[str, int] = field(default_factory=dict)
+    skipped: bool = False
+    """True if the batch was dropped for numerical health (``on_numerical_error='skip'``)."""
+    problem: str | None = None
+    """What went wrong in a skipped batch."""
 
 
 def _stats_to_counts(stats: np.ndarray) -> dict[str, int]:
@@ -273,7 +288,21 @@ class FactorGraphNet:
         mean = self._post_tau * var
         layers_mean = self.unflatten(mean)
         layers_var = self.unflatten(var)
-        a_mean = a_var = None
+        with np.errstate(all="ignore"):  # overflow is detected and reported below
+            a_mean, a_var = self._propagate(X, layers_mean, layers_var)
+            std = np.sqrt(a_var + self.beta * self.beta)
+        bad = ~(np.isfinite(a_mean) & np.isfinite(std))
+        if bad.any():
+            row = int(np.argwhere(bad)[0, 0])
+            raise NumericalHealthError(
+                f"prediction for row {row} is not finite (mean {a_mean[row].tolist()}, std "
+                f"{std[row].tolist()}); inputs of this size overflow the network",
+                {"row": row})
+        return a_mean, std
+
+    def _propagate(self, X, layers_mean, layers_var) -> tuple[np.ndarray, np.ndarray]:
+        """Moment propagation through every layer (spec §1, Prediction)."""
+        a_mean = a_var = X
         for layer in range(self.num_linear_layers):
             w_mean, b_mean = layers_mean[layer]["W"], layers_mean[layer]["b"]
             w_var, b_var = layers_var[layer]["W"], layers_var[layer]["b"]
@@ -284,7 +313,7 @@ class FactorGraphNet:
             alpha = self._leak[layer]
             if not math.isnan(alpha):
                 predict_moments_inplace(a_mean, a_var, float(alpha))
-        return a_mean, np.sqrt(a_var + self.beta * self.beta)
+        return a_mean, a_var
 
     # ------------------------------------------------------------------ training
     def train_batch(
@@ -294,6 +323,7 @@ class FactorGraphNet:
         Y_std: np.ndarray | None = None,
         num_iterations: int = 3,
         order: np.ndarray | None = None,
+        on_numerical_error: str = "raise",
     ) -> BatchResult:
         """Train on one new batch by sequential EP and fold it into the posterior (spec §1).
 
@@ -305,6 +335,10 @@ class FactorGraphNet:
             num_iterations: passes over the batch (spec default 3).
             order: 0-based permutation of the rows, used for every pass; by default one
                 drawn from the net's seeded RNG.
+            on_numerical_error: a non-finite message or a non-positive precision stops the
+                batch and leaves the posterior untouched; 'raise' (default) raises
+                :class:`NumericalHealthError` naming the layer, factor, example and values,
+                'skip' returns a result with ``skipped=True`` instead.
 
         Returns:
             The batch's message and per-pass marginals (:class:`BatchResult`).
@@ -340,16 +374,58 @@ class FactorGraphNet:
         batch_rho = np.empty(self.num_params)
         pass_tau = np.empty((num_iterations, self.num_params))
         pass_rho = np.empty((num_iterations, self.num_params))
+        if on_numerical_error not in ("raise", "skip"):
+            raise ValueError(f"on_numerical_error={on_numerical_error!r}: expected 'raise' or "
+                             "'skip'")
         stats = np.zeros(NUM_STATS, dtype=np.int64)
+        health = np.zeros(4, dtype=np.int64)
         train_batch_kernel(
             X, Y, Y_std, order, int(num_iterations), self.beta * self.beta, self._dims,
             self._w_off, self._b_off, self._unit_off, self._leak, self._post_tau, self._post_rho,
             msg_tau, msg_rho, back_tau, back_rho, q_tau, q_rho, batch_tau, batch_rho, pass_tau,
-            pass_rho, stats, self._scratch_params, self._scratch_units,
+            pass_rho, stats, self._scratch_params, self._scratch_units, health,
         )
+        if health[0] != HEALTH_OK:
+            problem, details = self._diagnose(health, msg_tau, msg_rho, q_tau, q_rho)
+            if on_numerical_error == "raise":
+                raise NumericalHealthError(problem, details)
+            return BatchResult(np.zeros(self.num_params), np.zeros(self.num_params),
+                               pass_tau[:0], pass_rho[:0], _stats_to_counts(stats),
+                               skipped=True, problem=problem)
         self._post_tau, self._post_rho = q_tau, q_rho
         self.num_batches_trained += 1
         return BatchResult(batch_tau, batch_rho, pass_tau, pass_rho, _stats_to_counts(stats))
+
+    def locate(self, index: int) -> tuple[int, str, tuple[int, ...]]:
+        """``(linear layer, 'W' or 'b', position)`` of a flat parameter index."""
+        for layer in range(self.num_linear_layers - 1, -1, -1):
+            if index >= self._w_off[layer]:
+                n_out = int(self._dims[layer + 1])
+                if index >= self._b_off[layer]:
+                    return layer, "b", (int(index - self._b_off[layer]),)
+                k, j = divmod(int(index - self._w_off[layer]), n_out)
+                return layer, "W", (k, j)
+        raise IndexError(index)
+
+    def _diagnose(self, health, msg_tau, msg_rho, q_tau, q_rho) -> tuple[str, dict[str, Any]]:
+        status, it, example, index = (int(v) for v in health)
+        layer, kind, position = self.locate(index)
+        name = f"{'weight' if kind == 'W' else 'bias'} {kind}{layer}{list(position)}"
+        details: dict[str, Any] = {"pass": it, "layer": layer, "parameter": kind,
+                                   "position": position, "index": index}
+        if status == HEALTH_BAD_MESSAGE:
+            details.update(example=example, message_tau=float(msg_tau[example, index]),
+                           message_rho=float(msg_rho[example, index]))
+            problem = (f"numerical failure in pass {it}: example {example} sent the "
+                       f"{name} of Linear layer {layer} a non-finite or negative-precision "
+                       f"message (tau={details['message_tau']!r}, "
+                       f"rho={details['message_rho']!r})")
+        else:
+            details.update(marginal_tau=float(q_tau[index]), marginal_rho=float(q_rho[index]))
+            problem = (f"numerical failure after pass {it}: the marginal of the {name} of "
+                       f"Linear layer {layer} is not a proper Gaussian "
+                       f"(tau={details['marginal_tau']!r}, rho={details['marginal_rho']!r})")
+        return problem + "; the posterior was left as before this batch", details
 
     def _get_workspace(self, n: int) -> tuple[np.ndarray, ...]:
         """Per-example message and cache arrays, reused across batches of the same size
