@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One-step setup: creates .venv beside this checkout and installs ba2c with the MuJoCo and
-# Box2D environments, Stable-Baselines3 (for the benchmarks) and the test tools.
+# Box2D environments, Stable-Baselines3 (PPO baseline), Ray (distributed grids) and the
+# test tools.
 # Idempotent: running it again only updates what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,5 +16,5 @@ PIP=(.venv/bin/python -m pip --disable-pip-version-check)
 "${PIP[@]}" install --quiet "torch==2.13.0"
 # swig first: the Box2D environments (BipedalWalker) are built with it.
 "${PIP[@]}" install --quiet "swig>=4"
-"${PIP[@]}" install --quiet -e ".[dev,mujoco,box2d,sb3]"
+"${PIP[@]}" install --quiet -e ".[dev,mujoco,box2d,sb3,ray]"
 echo "[setup] done: activate with 'source .venv/bin/activate'"

@@ -189,7 +189,97 @@ def build_parser() -> argparse.ArgumentParser:
         "--stochastic", action="store_true", help="sample actions instead of using the mean"
     )
     render.set_defaults(handler=cmd_render)
+
+    experiment = commands.add_parser(
+        "experiment", help="list or run the paper's experiments (resumable grids)",
+        description="The paper's experiments as named grids of configurations x environments "
+        "x seeds. Finished runs are never run twice; an interrupted grid continues where it "
+        "stopped (BA2C runs from their last checkpoint).")
+    actions = experiment.add_subparsers(dest="action", metavar="action", required=True)
+    listing = actions.add_parser("list", help="the available experiments")
+    listing.set_defaults(handler=cmd_experiment_list)
+    run = actions.add_parser("run", help="run (or continue) an experiment grid",
+                             description="Run every unfinished run of experiment NAME (a "
+                             "built-in name or a .toml/.json spec file) and store the "
+                             "results in RESULTS/runs/.")
+    run.add_argument("name", help="experiment name (see 'ba2c experiment list') or spec file")
+    run.add_argument("--seeds", type=int, default=None, help="seeds per configuration "
+                     "(default: the experiment's, 5 for the paper's)")
+    run.add_argument("--steps", type=int, default=None,
+                     help="env steps per run (default: the experiment's)")
+    run.add_argument("--workers", type=int, default=1,
+                     help="local worker processes (default: %(default)s)")
+    run.add_argument("--ray-address", default=None, metavar="ADDR",
+                     help="run each run as a Ray task: 'auto', 'ray://host:port', or 'local' "
+                     "for a Ray instance on this machine")
+    run.add_argument("--results", default="results",
+                     help="results folder (default: %(default)s)")
+    run.set_defaults(handler=cmd_experiment_run)
+
+    report = commands.add_parser(
+        "report", help="Markdown/HTML report of finished experiments",
+        description="Figures (PNG, PDF), tables (steps to levels, curve at fixed steps, IQM "
+        "with stratified-bootstrap CIs, probability of improvement) and a claims check of "
+        "the paper, for the finished runs of the named experiments.")
+    report.add_argument("names", nargs="*", help="experiments (default: every experiment "
+                        "with finished runs)")
+    report.add_argument("--results", default="results",
+                        help="results folder (default: %(default)s)")
+    report.add_argument("--out", default=None,
+                        help="output folder (default: RESULTS/report)")
+    report.add_argument("--seeds", type=int, default=None, help="as given to experiment run")
+    report.add_argument("--steps", type=int, default=None, help="as given to experiment run")
+    report.set_defaults(handler=cmd_report)
     return parser
+
+
+def cmd_experiment_list(args: argparse.Namespace) -> int:
+    from .experiments.specs import EXPERIMENTS
+
+    for spec in EXPERIMENTS.values():
+        envs = spec.envs[0] if len(spec.envs) == 1 else f"{len(spec.envs)} environments"
+        print(f"{spec.name:<7} {spec.title}")
+        print(f"        {len(spec.variants)} configurations x {envs} x {spec.seeds} seeds, "
+              f"{spec.steps:,} steps: " + "; ".join(v.label for v in spec.variants))
+    return 0
+
+
+def cmd_experiment_run(args: argparse.Namespace) -> int:
+    from .experiments.runner import expand, run_grid
+    from .experiments.specs import get_spec
+
+    spec = get_spec(args.name)
+    runs = expand(spec, args.seeds, args.steps)
+    where = (f"Ray at {args.ray_address}" if args.ray_address else
+             f"{args.workers} local worker(s)")
+    print(f"{spec.name}: {len(runs)} runs on {where}; results in {args.results}/runs/")
+    started = time.perf_counter()
+    counts = run_grid(runs, Path(args.results), workers=args.workers,
+                      ray_address=args.ray_address)
+    print(f"{spec.name}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
+          f"{time.perf_counter() - started:.0f} s. Report: ba2c report {spec.name} "
+          f"--results {args.results}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .experiments.report import write_report
+    from .experiments.runner import expand, is_finished
+    from .experiments.specs import EXPERIMENTS, get_spec
+
+    results = Path(args.results)
+    names = args.names or [name for name, spec in EXPERIMENTS.items()
+                           if any(is_finished(results, r)
+                                  for r in expand(spec, args.seeds, args.steps))]
+    if not names:
+        raise FileNotFoundError(f"no finished experiment runs in {results}: run "
+                                "'ba2c experiment run NAME' first")
+    for name in names:
+        get_spec(name)
+    out = Path(args.out) if args.out else results / "report"
+    path = write_report(names, results, out, args.seeds, args.steps)
+    print(f"Wrote {path} and {path.with_suffix('.html')} ({', '.join(names)})")
+    return 0
 
 
 # ---------------------------------------------------------------------------- train

@@ -1,0 +1,75 @@
+"""Plots like the paper's: per label the median curve over seeds and the min-max band.
+
+Colours follow the paper: BA2C blue, SB3 red, RLlib yellow, Dopamine purple, PyTorch
+networks green, IVON turquoise; other labels (ablations) take the remaining colours.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+PAPER_COLOURS = {"ba2c": "#1f77b4", "sb3": "#d62728", "rllib": "#e6b800",
+                 "dopamine": "#9467bd", "torch": "#2ca02c", "ivon": "#17becf"}
+OTHER_COLOURS = ("#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#393b79")
+
+
+def colour_of(label: str, algorithm: str, overrides: dict, index: int) -> str:
+    """The paper's colour for a configuration, else one of the remaining colours."""
+    if algorithm != "ba2c":
+        return PAPER_COLOURS[algorithm]
+    actor, critic = overrides.get("actor", "fg"), overrides.get("critic", "fg")
+    if actor == critic == "ivon":
+        return PAPER_COLOURS["ivon"]
+    if actor == critic == "torch":
+        return PAPER_COLOURS["torch"]
+    if not overrides:
+        return PAPER_COLOURS["ba2c"]
+    if overrides.get("ignore_std"):
+        return PAPER_COLOURS["sb3"]
+    return OTHER_COLOURS[index % len(OTHER_COLOURS)]
+
+
+def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -> list[Path]:
+    """One panel per environment; each entry of a panel is
+    ``{"label", "curves" (seeds, steps), "colour"}``. Writes PNG and PDF; returns paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    count = len(panels)
+    columns = min(count, 4)
+    rows = -(-count // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.4 * rows),
+                                squeeze=False)
+    for axis, (env, entries) in zip(axes.ravel(), panels.items(), strict=False):
+        for entry in entries:
+            curves = np.asarray(entry["curves"])
+            steps = np.arange(1, curves.shape[1] + 1)
+            stride = max(1, len(steps) // 2000)  # keep files small; curves are smooth
+            axis.plot(steps[::stride], np.median(curves, axis=0)[::stride],
+                      color=entry["colour"], label=f"{entry['label']} (n={len(curves)})",
+                      linewidth=1.4)
+            axis.fill_between(steps[::stride], curves.min(axis=0)[::stride],
+                              curves.max(axis=0)[::stride], color=entry["colour"], alpha=0.18,
+                              linewidth=0)
+        axis.set_title(env, fontsize=10)
+        axis.set_xlabel("environment steps")
+        axis.set_ylabel("learning curve")
+        axis.grid(alpha=0.3)
+    for axis in axes.ravel()[count:]:
+        axis.set_visible(False)
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8,
+                  frameon=False)
+    figure.suptitle(title, fontsize=11)
+    figure.tight_layout(rect=(0, 0.06 + 0.02 * (len(labels) > 4), 1, 0.96))
+    paths = []
+    for suffix in (".png", ".pdf"):
+        path = out_base.with_suffix(suffix)
+        figure.savefig(path, dpi=130)
+        paths.append(path)
+    plt.close(figure)
+    return paths

@@ -1,0 +1,167 @@
+"""The paper's experiments as data (paper §5, Appendices D-F; spec §2, last paragraph).
+
+An :class:`ExperimentSpec` names an experiment, its environments, its labelled
+configurations, the number of steps and seeds, and the curve levels worth reporting. A
+:class:`Variant` is one labelled configuration: BA2C with config overrides, or a PPO
+library. Users add their own experiments as a TOML or JSON file of the same shape
+(:func:`load_spec_file`).
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..agent.config import BA2CConfig
+from ..agent.curve import BASE_CASES
+
+ALGORITHMS = ("ba2c", "sb3", "rllib", "dopamine")
+PENDULUM = "Pendulum-v1"
+ALL_ENVS = tuple(BASE_CASES)
+
+#: A sensible "good enough" level per environment for the steps-to-level tables (Pendulum's
+#: -4 and -3 are the paper's; the others sit between the base case and a solved task).
+LEVELS: dict[str, tuple[float, ...]] = {
+    "Pendulum-v1": (-4.0, -3.0),
+    "MountainCarContinuous-v0": (0.0,),
+    "BipedalWalker-v3": (-0.2,),
+    "Swimmer-v5": (0.1,),
+    "InvertedPendulum-v5": (0.95,),
+    "InvertedDoublePendulum-v5": (8.5,),
+    "HalfCheetah-v5": (0.5,),
+    "Reacher-v5": (-0.6,),
+}
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One labelled configuration of an experiment."""
+
+    label: str
+    algorithm: str = "ba2c"
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"variant {self.label!r}: algorithm {self.algorithm!r} is not one "
+                             f"of {ALGORITHMS}")
+        if self.algorithm == "ba2c":
+            BA2CConfig().replace(**self.overrides)  # validates names and values
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    """A grid: every variant on every environment, for ``seeds`` seeds of ``steps``."""
+
+    name: str
+    title: str
+    variants: tuple[Variant, ...]
+    envs: tuple[str, ...] = (PENDULUM,)
+    steps: int = 256_000
+    seeds: int = 5
+    claims: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        labels = [v.label for v in self.variants]
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"experiment {self.name!r}: labels must be unique, got {labels}")
+        if self.steps < 1 or self.seeds < 1:
+            raise ValueError(f"experiment {self.name!r}: steps and seeds must be >= 1")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _ba2c(label: str, **overrides: Any) -> Variant:
+    return Variant(label, "ba2c", overrides)
+
+
+FG_FG = _ba2c("BA2C (FG actor, FG critic)")
+TORCH_TORCH = _ba2c("PyTorch actor, PyTorch critic", actor="torch", critic="torch")
+COMBINATIONS = (FG_FG, _ba2c("PyTorch actor, FG critic", actor="torch"),
+                _ba2c("FG actor, PyTorch critic", critic="torch"), TORCH_TORCH)
+UNCERTAINTY = (FG_FG, _ba2c("BA2C, fixed std", ignore_std=True), TORCH_TORCH)
+IVON = (FG_FG, _ba2c("IVON actor, IVON critic", actor="ivon", critic="ivon"), TORCH_TORCH)
+LIBRARIES = (FG_FG, Variant("SB3 PPO", "sb3"), Variant("RLlib PPO", "rllib"),
+             Variant("Dopamine PPO", "dopamine"))
+LEARNING_RATES = (1e-4, 1e-3, 3e-3, 1e-2, 1e-1, 1.0)
+
+
+def _specs() -> dict[str, ExperimentSpec]:
+    specs = [
+        ExperimentSpec("fig1a", "FG-BNN and PyTorch actor/critic combinations (Fig. 1a)",
+                       COMBINATIONS, claims=("pendulum_fg_faster",)),
+        ExperimentSpec("fig1b", "Uncertainty-driven vs fixed-std exploration (Fig. 1b)",
+                       UNCERTAINTY),
+        ExperimentSpec("fig1c", "BA2C with IVON networks (Fig. 1c)", IVON),
+        ExperimentSpec("fig1d", "BA2C vs PPO of SB3, RLlib and Dopamine (Fig. 1d)", LIBRARIES,
+                       claims=("pendulum_minus3", "pendulum_minus4_ratio", "sb3_wins_late",
+                               "rllib_dopamine_flat")),
+        ExperimentSpec("fig2", "Learning rate alpha (App. D, Fig. 2)",
+                       tuple(_ba2c(f"alpha {a}", alpha=a) for a in
+                             (0.03, 0.04, 0.05, 0.06, 0.07))),
+        ExperimentSpec("fig3", "Learning-rate decay over 640k steps (App. D, Fig. 3)",
+                       tuple(_ba2c(f"decay {d}" if d < 1 else "no decay", lr_decay=d)
+                             for d in (0.99, 0.999, 0.9999, 1.0)), steps=640_000),
+        ExperimentSpec("fig4", "Adam learning rate of PyTorch actor and critic (App. D, Fig. 4)",
+                       tuple(_ba2c(f"Adam lr {lr:g}", actor="torch", critic="torch",
+                                   torch_lr=lr) for lr in LEARNING_RATES), steps=640_000),
+        ExperimentSpec("fig5", "IVON learning rate (App. D, Fig. 5)",
+                       tuple(_ba2c(f"IVON lr {lr:g}", actor="ivon", critic="ivon", ivon_lr=lr)
+                             for lr in LEARNING_RATES), steps=640_000),
+        ExperimentSpec("fig6", "Advantage normalisation (App. D, Fig. 6)",
+                       (_ba2c("normalised advantages"),
+                        _ba2c("raw advantages", normalize_advantages=False))),
+        ExperimentSpec("fig7", "beta_actor (App. D, Fig. 7)",
+                       tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in
+                             (0.025, 0.035, 0.05, 0.06, 0.07))),
+        ExperimentSpec("fig8", "Exploration std expansion factor (App. D, Fig. 8)",
+                       tuple(_ba2c(f"expansion {e}", expansion=e) for e in
+                             (3.0, 3.5, 4.0, 4.5, 5.0))),
+        ExperimentSpec("fig9", "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
+                       COMBINATIONS, steps=640_000, claims=("critic_mse_lower",)),
+        ExperimentSpec("fig11", "Combinations on all 8 environments (App. F, Fig. 11)",
+                       COMBINATIONS, envs=ALL_ENVS),
+        ExperimentSpec("fig12", "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
+                       UNCERTAINTY, envs=ALL_ENVS),
+        ExperimentSpec("fig13", "IVON on all 8 environments (App. F, Fig. 13)", IVON,
+                       envs=ALL_ENVS),
+        ExperimentSpec("fig14", "BA2C vs PPO libraries on all 8 environments (Fig. 14)",
+                       LIBRARIES, envs=ALL_ENVS),
+    ]
+    return {spec.name: spec for spec in specs}
+
+
+EXPERIMENTS: dict[str, ExperimentSpec] = _specs()
+
+
+def get_spec(name: str) -> ExperimentSpec:
+    """A built-in experiment by name, or a user spec file (``.toml`` / ``.json``)."""
+    if name in EXPERIMENTS:
+        return EXPERIMENTS[name]
+    path = Path(name)
+    if path.suffix in (".toml", ".json") and path.exists():
+        return load_spec_file(path)
+    raise ValueError(f"unknown experiment {name!r}; built-in: {', '.join(EXPERIMENTS)}, or give "
+                     "the path of a .toml/.json spec file")
+
+
+def load_spec_file(path: str | Path) -> ExperimentSpec:
+    """Read a user experiment: ``name``, ``title``, ``envs``, ``steps``, ``seeds`` and a list
+    of ``variants`` (``label``, ``algorithm``, ``overrides``)."""
+    path = Path(path)
+    text = path.read_text()
+    try:
+        data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
+        variants = tuple(Variant(v["label"], v.get("algorithm", "ba2c"),
+                                 dict(v.get("overrides", {}))) for v in data["variants"])
+        return ExperimentSpec(
+            name=data["name"], title=data.get("title", data["name"]), variants=variants,
+            envs=tuple(data.get("envs", [PENDULUM])), steps=int(data.get("steps", 256_000)),
+            seeds=int(data.get("seeds", 5)))
+    except (KeyError, TypeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path}: not a valid experiment spec ({error!r}); see "
+                         "'ba2c experiment list' and the README for the format") from error

@@ -1,0 +1,121 @@
+"""The grid runner: finished runs are skipped, killed BA2C runs resume from their
+checkpoint, baselines yield the paper's curve, plots and reports are produced, and the
+Ray path runs on a real local Ray instance."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ba2c.baselines import run_baseline
+from ba2c.experiments import ExperimentSpec, Variant, expand, run_grid
+from ba2c.experiments.report import write_report
+from ba2c.experiments.runner import execute_run, load_curve, run_folder
+
+TINY = {"n_envs": 8, "pre_execution_factor": 1}
+SPEC = ExperimentSpec("tiny", "Tiny grid", (Variant("BA2C", "ba2c", TINY),
+                                           Variant("BA2C torch", "ba2c",
+                                                   {**TINY, "actor": "torch", "critic": "torch"}),
+                                           Variant("SB3 PPO", "sb3")),
+                      steps=400, seeds=2)
+
+
+def test_sb3_curve_has_the_right_length_and_starts_at_the_base_case():
+    result = run_baseline("sb3", "Pendulum-v1", 300, seed=0)
+    assert result.curve.shape == (300,)
+    # the first value is one EMA step away from the base case -7
+    assert abs(result.curve[0] - (-7.0)) < 0.01
+    assert result.settings["gamma"] == 0.9 and result.settings["batch_size"] == 256
+
+
+def test_unknown_baseline_is_a_clear_error():
+    with pytest.raises(ValueError, match="not implemented yet"):
+        run_baseline("rllib", "Pendulum-v1", 100, 0)
+
+
+def test_grid_runs_then_skips_finished_runs(tmp_path):
+    messages: list[str] = []
+    runs = expand(SPEC)
+    first = run_grid(runs, tmp_path, log=messages.append)
+    assert first == {"skipped": 0, "ran": 6}
+    for run in runs:
+        meta = json.loads((run_folder(tmp_path, run) / "run.json").read_text())
+        assert meta["key"] == run.key and meta["run"]["seed"] == run.seed
+        assert load_curve(tmp_path, run).shape == (400,)
+    stamps = {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns
+              for run in runs}
+    second = run_grid(runs, tmp_path, log=messages.append)
+    assert second == {"skipped": 6, "ran": 0}
+    assert stamps == {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns
+                      for run in runs}
+    assert any("6 of 6 runs already finished" in m for m in messages)
+
+
+def test_report_and_plots_are_written(tmp_path, monkeypatch):
+    import ba2c.experiments.report as report
+    import ba2c.experiments.specs as specs
+
+    monkeypatch.setitem(specs.EXPERIMENTS, "tiny", SPEC)
+    run_grid(expand(SPEC), tmp_path, log=lambda m: None)
+    path = write_report(["tiny"], tmp_path, tmp_path / "report")
+    text = path.read_text()
+    assert "## tiny: Tiny grid" in text and "| BA2C | 2 |" in text and "P(BA2C > other)" in text
+    for suffix in (".png", ".pdf"):
+        assert (tmp_path / "report" / "figures" / f"tiny{suffix}").stat().st_size > 5000
+    html = (tmp_path / "report" / "report.html").read_text()
+    assert "<table>" in html and "figures/tiny.png" in html
+    assert report.markdown_to_html("# T\n| a | b |\n|---|---|\n| 1 | 2 |").count("<td>") == 2
+
+
+def _run_and_die(job: dict, folder: str) -> None:  # in a child process
+    execute_run(job, folder)
+
+
+@pytest.mark.slow
+def test_killed_ba2c_run_restarts_from_its_checkpoint(tmp_path):
+    spec = ExperimentSpec("long", "One longer run",
+                          (Variant("BA2C", "ba2c", {**TINY, "n_envs": 16}),), steps=16 * 400,
+                          seeds=1)
+    run = expand(spec)[0]
+    folder = run_folder(tmp_path, run)
+    context = multiprocessing.get_context("spawn")
+    child = context.Process(target=_run_and_die, args=(asdict(run), str(folder)))
+    child.start()
+    checkpoint = folder / "checkpoint.zip"
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists() and time.monotonic() < deadline and child.is_alive():
+        time.sleep(0.01)
+    time.sleep(0.3)
+    child.kill()
+    child.join()
+    assert checkpoint.exists(), "the run finished or failed before a checkpoint was written"
+    run_grid([run], tmp_path, log=lambda m: None)
+    meta = json.loads((folder / "run.json").read_text())
+    assert 0 < meta["extra"]["resumed_at"] < 16 * 400
+    assert not checkpoint.exists()
+    # Pendulum resumes exactly: the curve equals an uninterrupted run's
+    reference = tmp_path / "reference"
+    run_grid([run], reference, log=lambda m: None)
+    np.testing.assert_array_equal(load_curve(tmp_path, run), load_curve(reference, run))
+
+
+@pytest.mark.slow
+def test_ray_path_on_a_local_ray_instance(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        runs = expand(SPEC)[:2]
+        counts = run_grid(runs, tmp_path, ray_address="auto", log=lambda m: None)
+    finally:
+        ray.shutdown()
+    assert counts == {"skipped": 0, "ran": 2}
+    local = Path(tmp_path / "local")
+    run_grid(runs, local, log=lambda m: None)
+    for run in runs:
+        np.testing.assert_array_equal(load_curve(tmp_path, run), load_curve(local, run))

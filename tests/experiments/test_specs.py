@@ -1,0 +1,87 @@
+"""Every experiment spec matches the paper's configuration list."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ba2c.experiments import EXPERIMENTS, expand, get_spec, load_spec_file
+from ba2c.experiments.specs import ALL_ENVS
+
+PAPER_ENVS = {"Pendulum-v1", "MountainCarContinuous-v0", "BipedalWalker-v3", "Swimmer-v5",
+              "InvertedPendulum-v5", "InvertedDoublePendulum-v5", "HalfCheetah-v5",
+              "Reacher-v5"}
+
+
+def _combos(spec):
+    return {(v.algorithm, v.overrides.get("actor", "fg"), v.overrides.get("critic", "fg"))
+            for v in spec.variants}
+
+
+def test_all_paper_experiments_exist():
+    names = {f"fig1{c}" for c in "abcd"} | {f"fig{i}" for i in range(2, 15) if i != 10}
+    assert names <= set(EXPERIMENTS)
+
+
+def test_fig1_specs():
+    assert _combos(EXPERIMENTS["fig1a"]) == {("ba2c", "fg", "fg"), ("ba2c", "torch", "fg"),
+                                             ("ba2c", "fg", "torch"),
+                                             ("ba2c", "torch", "torch")}
+    b = EXPERIMENTS["fig1b"].variants
+    assert [v.overrides for v in b] == [{}, {"ignore_std": True},
+                                        {"actor": "torch", "critic": "torch"}]
+    assert ("ba2c", "ivon", "ivon") in _combos(EXPERIMENTS["fig1c"])
+    assert [v.algorithm for v in EXPERIMENTS["fig1d"].variants] == ["ba2c", "sb3", "rllib",
+                                                                    "dopamine"]
+    for name in ("fig1a", "fig1b", "fig1c", "fig1d"):
+        spec = EXPERIMENTS[name]
+        assert spec.envs == ("Pendulum-v1",) and spec.steps == 256_000 and spec.seeds == 5
+
+
+def test_appendix_d_ablations():
+    def values(name, key):
+        return [v.overrides[key] for v in EXPERIMENTS[name].variants]
+
+    assert values("fig2", "alpha") == [0.03, 0.04, 0.05, 0.06, 0.07]
+    assert values("fig3", "lr_decay") == [0.99, 0.999, 0.9999, 1.0]
+    assert EXPERIMENTS["fig3"].steps == EXPERIMENTS["fig4"].steps == 640_000
+    assert min(values("fig4", "torch_lr")) == 1e-4 and max(values("fig4", "torch_lr")) == 1.0
+    assert all(v.overrides["actor"] == "torch" for v in EXPERIMENTS["fig4"].variants)
+    assert all(v.overrides["actor"] == "ivon" for v in EXPERIMENTS["fig5"].variants)
+    assert [v.overrides for v in EXPERIMENTS["fig6"].variants] == [
+        {}, {"normalize_advantages": False}]
+    assert min(values("fig7", "beta_actor")) == 0.025 and max(values("fig7", "beta_actor")) == 0.07
+    assert values("fig8", "expansion") == [3.0, 3.5, 4.0, 4.5, 5.0]
+
+
+def test_appendix_f_repeats_fig1_on_all_eight_environments():
+    assert set(ALL_ENVS) == PAPER_ENVS
+    for name, base in (("fig11", "fig1a"), ("fig12", "fig1b"), ("fig13", "fig1c"),
+                       ("fig14", "fig1d")):
+        assert set(EXPERIMENTS[name].envs) == PAPER_ENVS
+        assert EXPERIMENTS[name].variants == EXPERIMENTS[base].variants
+
+
+def test_expand_and_keys():
+    runs = expand(EXPERIMENTS["fig1a"])
+    assert len(runs) == 4 * 5 and len({r.key for r in runs}) == 20
+    # the default configuration is the same run in fig1a and fig1d
+    assert expand(EXPERIMENTS["fig1a"])[0].key == expand(EXPERIMENTS["fig1d"])[0].key
+    assert len(expand(EXPERIMENTS["fig14"], seeds=2)) == 4 * 8 * 2
+
+
+def test_user_spec_file(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('name = "mine"\nsteps = 1000\nseeds = 2\nenvs = ["Pendulum-v1"]\n'
+                    '[[variants]]\nlabel = "fast"\noverrides = {alpha = 0.07}\n'
+                    '[[variants]]\nlabel = "ppo"\nalgorithm = "sb3"\n')
+    spec = get_spec(str(path))
+    assert spec.name == "mine" and [v.label for v in spec.variants] == ["fast", "ppo"]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"name": "x", "variants": [{"label": "a",
+                                                          "overrides": {"gama": 1}}]}))
+    with pytest.raises(ValueError, match="unknown config field"):
+        load_spec_file(bad)
+    with pytest.raises(ValueError, match="unknown experiment"):
+        get_spec("fig99")

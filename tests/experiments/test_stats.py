@@ -1,0 +1,59 @@
+"""Statistics against hand-computed values on small fixed examples."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ba2c.experiments.stats import (
+    iqm,
+    median_curve,
+    median_value_at,
+    probability_of_improvement,
+    steps_to_level,
+    stratified_bootstrap_ci,
+)
+
+
+def test_median_curve_and_steps_to_level():
+    curves = np.array([[-7.0, -5.0, -3.5, -2.9],
+                       [-7.0, -6.0, -4.0, -3.0],
+                       [-7.0, -4.0, -2.0, -1.0]])
+    np.testing.assert_array_equal(median_curve(curves), [-7.0, -5.0, -3.5, -2.9])
+    assert steps_to_level(curves, -4.0) == 3
+    assert steps_to_level(curves, -3.0) == 4
+    assert steps_to_level(curves, 0.0) is None
+    assert median_value_at(curves, 2) == -5.0
+    assert median_value_at(curves, 5) is None
+
+
+def test_iqm_of_eight_scores():
+    # middle 50% of 1..8 is 3, 4, 5, 6
+    assert iqm(np.arange(1.0, 9.0)) == pytest.approx(4.5)
+    # with 5 scores the quartile boundaries count fractionally: scipy trims int(0.25*5)=1
+    assert iqm(np.array([0.0, 1.0, 2.0, 3.0, 100.0])) == pytest.approx(2.0)
+
+
+def test_probability_of_improvement_by_hand():
+    x = np.array([3.0, 5.0])
+    y = np.array([1.0, 3.0, 4.0])
+    # pairs: 3>1, 3=3 (half), 3<4, 5>1, 5>3, 5>4  -> (1 + 0.5 + 0 + 1 + 1 + 1) / 6
+    assert probability_of_improvement(x, y) == pytest.approx(4.5 / 6)
+    # two tasks are averaged
+    x2 = np.array([[3.0, 0.0], [5.0, 0.0]])
+    y2 = np.array([[1.0, 1.0], [3.0, 1.0], [4.0, 1.0]])
+    assert probability_of_improvement(x2, y2) == pytest.approx((4.5 / 6 + 0.0) / 2)
+
+
+def test_stratified_bootstrap_ci_brackets_the_estimate_and_resamples_within_tasks():
+    rng = np.random.default_rng(0)
+    scores = rng.normal(size=(10, 3))
+    low, high = stratified_bootstrap_ci(iqm, scores, reps=500)
+    assert low < iqm(scores) < high
+    # a task whose runs all score the same contributes no variance
+    constant = np.ones((6, 2))
+    assert stratified_bootstrap_ci(iqm, constant, reps=50) == (1.0, 1.0)
+    # resampling within tasks: task 0 always 0, task 1 always 10 -> IQM of every
+    # resample is 5 (half the scores are 0, half 10)
+    split = np.stack([np.zeros(8), np.full(8, 10.0)], axis=1)
+    assert stratified_bootstrap_ci(iqm, split, reps=50) == (5.0, 5.0)
