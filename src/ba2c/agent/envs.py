@@ -215,23 +215,44 @@ class EnvBatch:
         truncated = np.zeros(n, dtype=bool)
         valid = np.ones(n, dtype=bool)
         faults: list[str] = []
-        for i in range(n):
+        for i, env in enumerate(self.envs):
             try:
-                next_obs[i], rewards[i], terminated[i], truncated[i], _ = self._checked_step(
-                    i, actions[i], "step"
-                )
-            except EnvironmentFaultError as fault:
+                obs, reward, terminated[i], truncated[i], _ = env.step(actions[i])
+                next_obs[i] = np.asarray(obs, dtype=np.float64).reshape(self.obs_dim)
+                rewards[i] = reward
+            except Exception as error:  # the env raised, or returned something unusable
+                fault = EnvironmentFaultError(
+                    f"env {i} raised in step at step {self.step_count}: {error!r}")
                 if self.on_error != "reset":
-                    raise
-                faults.append(str(fault))
-                valid[i] = False
-                self.fault_count += 1
-                self._reset_one(i)
-                next_obs[i] = self.obs[i]
+                    raise fault from error
+                self._drop(i, str(fault), valid, faults, next_obs)
+        # Non-finite values are found for the whole batch at once (cheap when there are none).
+        for i in np.flatnonzero(~(np.isfinite(next_obs).all(axis=1) & np.isfinite(rewards))):
+            if not valid[i]:
+                continue
+            if not np.isfinite(rewards[i]):
+                message = (f"env {i} returned a non-finite reward {rewards[i]} in step at step "
+                           f"{self.step_count}")
+            else:
+                message = (f"env {i} returned a non-finite observation in step at step "
+                           f"{self.step_count}: {next_obs[i].tolist()}")
+            if self.on_error != "reset":
+                raise EnvironmentFaultError(message)
+            self._drop(int(i), message, valid, faults, next_obs)
+            rewards[i] = 0.0
         self.step_count += 1
         self.episode_return[valid] += rewards[valid]
         self.episode_length[valid] += 1
         return StepResult(next_obs, rewards, terminated, truncated, valid, faults)
+
+    def _drop(self, index: int, message: str, valid: np.ndarray, faults: list[str],
+              next_obs: np.ndarray) -> None:
+        """``on_error='reset'``: count the fault, reset the env, mark its transition."""
+        faults.append(message)
+        valid[index] = False
+        self.fault_count += 1
+        self._reset_one(index)
+        next_obs[index] = self.obs[index]
 
     def advance(self, result: StepResult) -> list[tuple[int, float, int]]:
         """Move to the next observations and reset ended or randomly chosen envs (spec §2
