@@ -23,7 +23,8 @@ import math
 
 from numba import njit
 
-from .factors.leaky_relu import backward_message, forward_message
+from .factors.leaky_relu import backward_message
+from .factors.leaky_relu_layer import backward_messages_floored, forward_messages
 from .factors.linear import (
     backward_bias,
     backward_first,
@@ -81,7 +82,7 @@ def _weights(flat, w0, n_in, n_out):
 @njit(**JIT)
 def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q_rho,
                      msg_tau, msg_rho, back_tau, back_rho, moment_mean, moment_var,
-                     out_mean, out_var, in_mean, in_var, stats):
+                     out_mean, out_var, in_mean, in_var, stats, lrelu_scratch):
     """Forward sweep of one example: fills each layer's output moments ``out_*`` and each
     later layer's input marginal ``in_*`` (forward message times the cached message back,
     precision floored). ``msg_*`` and ``back_*`` are the example's rows."""
@@ -116,21 +117,30 @@ def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q
             break
         alpha = leak[layer]
         uo = unit_off[layer]
+        f_tau = lrelu_scratch[0, :n_out]
+        f_rho = lrelu_scratch[1, :n_out]
+        g_tau = lrelu_scratch[2, :n_out]
+        g_rho = lrelu_scratch[3, :n_out]
+        h_tau = lrelu_scratch[4, :n_out]
+        h_rho = lrelu_scratch[5, :n_out]
         for j in range(n_out):
-            f_rho = 1.0 / o_var[j]
-            f_tau = o_mean[j] * f_rho
+            f_rho[j] = 1.0 / o_var[j]
+            f_tau[j] = o_mean[j] * f_rho[j]
             if first_pass:
-                g_tau = 0.0
-                g_rho = 0.0
+                g_tau[j] = 0.0
+                g_rho[j] = 0.0
             else:
-                g_tau = back_tau[uo + j]
-                g_rho = back_rho[uo + j]
-            if math.isnan(alpha):
-                h_tau, h_rho = f_tau, f_rho
-            else:
-                h_tau, h_rho, branch = forward_message(f_tau, f_rho, g_tau, g_rho, alpha)
-                stats[STAT_FWD_BRANCH + branch] += 1
-            a_tau, a_rho = _floor_count(h_tau + g_tau, h_rho + g_rho, stats)
+                g_tau[j] = back_tau[uo + j]
+                g_rho[j] = back_rho[uo + j]
+        if math.isnan(alpha):
+            for j in range(n_out):
+                h_tau[j] = f_tau[j]
+                h_rho[j] = f_rho[j]
+        else:
+            forward_messages(f_tau, f_rho, g_tau, g_rho, alpha, h_tau, h_rho,
+                             stats[STAT_FWD_BRANCH:STAT_FWD_BRANCH + 5])
+        for j in range(n_out):
+            a_tau, a_rho = _floor_count(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j], stats)
             in_var[uo + j] = 1.0 / a_rho
             in_mean[uo + j] = a_tau / a_rho
 
@@ -150,7 +160,7 @@ def _lrelu_backward_floored(f_mean, f_var, g_tau, g_rho, alpha, stats):
 def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_off, leak,
                       q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, back_tau, back_rho,
                       moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau,
-                      g_rho, up_tau, up_rho, stats):
+                      g_rho, up_tau, up_rho, stats, lrelu_scratch):
     """Backward sweep of example ``i``: regression message, then each layer from the top,
     replacing the example's weight/bias messages in the marginals at once."""
     num_layers = dims.size - 1
@@ -198,11 +208,20 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
             m_tau, m_rho = _floor_count(up_tau[k], up_rho[k], stats)
             back_tau[ui + k] = m_tau
             back_rho[ui + k] = m_rho
-            if not math.isnan(alpha):
-                m_tau, m_rho = _lrelu_backward_floored(out_mean[ui + k], out_var[ui + k], m_tau,
-                                                       m_rho, alpha, stats)
-            g_tau[ui + k] = m_tau
-            g_rho[ui + k] = m_rho
+        if math.isnan(alpha):
+            for k in range(n_in):
+                g_tau[ui + k] = back_tau[ui + k]
+                g_rho[ui + k] = back_rho[ui + k]
+        else:
+            f_tau = lrelu_scratch[0, :n_in]
+            f_rho = lrelu_scratch[1, :n_in]
+            for k in range(n_in):
+                f_rho[k] = 1.0 / out_var[ui + k]
+                f_tau[k] = out_mean[ui + k] * f_rho[k]
+            stats[STAT_BWD_FLOORED] += backward_messages_floored(
+                f_tau, f_rho, back_tau[ui:ui + n_in], back_rho[ui:ui + n_in], alpha,
+                g_tau[ui:ui + n_in], g_rho[ui:ui + n_in],
+                stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
 
 
 @njit(**JIT_NO_REFCOUNT)
@@ -220,7 +239,7 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     messages and the marginals are recomputed as ``prior * batch`` (removes drift) without
     another sweep over the stored messages.
 
-    ``scratch_params`` (2, P) and ``scratch_units`` (8, max(U, widest input)) are work
+    ``scratch_params`` (2, P) and ``scratch_units`` (14, max(U, widest input)) are work
     space. The kernel allocates nothing, so it is compiled without reference counting
     (every array view would otherwise cost two atomic operations in the hot loop).
 
@@ -240,6 +259,7 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     g_rho = scratch_units[5]
     up_tau = scratch_units[6]
     up_rho = scratch_units[7]
+    lrelu_scratch = scratch_units[8:14]
     num_params = prior_tau.size
     for p in range(num_params):
         q_tau[p] = prior_tau[p]
@@ -255,12 +275,13 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
             m_rho = msg_rho[i]
             _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau,
                              q_rho, m_tau, m_rho, back_tau[i], back_rho[i], moment_mean,
-                             moment_var, out_mean, out_var, in_mean, in_var, stats)
+                             moment_var, out_mean, out_var, in_mean, in_var, stats,
+                             lrelu_scratch)
             _backward_example(x, Y[i], Y_std[i], beta2, first_pass, dims, w_off, b_off,
                               unit_off, leak, q_tau, q_rho, m_tau, m_rho, batch_tau,
                               batch_rho, back_tau[i], back_rho[i], moment_mean, moment_var,
                               out_mean, out_var, in_mean, in_var, g_tau, g_rho, up_tau,
-                              up_rho, stats)
+                              up_rho, stats, lrelu_scratch)
             bad = _first_unhealthy_message(m_tau, m_rho)
             if bad >= 0:
                 health[0], health[1], health[2], health[3] = HEALTH_BAD_MESSAGE, it, i, bad

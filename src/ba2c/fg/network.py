@@ -134,7 +134,7 @@ class FactorGraphNet:
         self.num_batches_trained = 0
         self._workspace: tuple[np.ndarray, ...] | None = None
         self._scratch_params = np.empty((2, self.num_params))
-        self._scratch_units = np.empty((8, max(self._num_units, int(self._dims.max()))))
+        self._scratch_units = np.empty((14, max(self._num_units, int(self._dims.max()))))
 
     # ------------------------------------------------------------------ architecture
     def _parse_architecture(self) -> None:

@@ -18,20 +18,33 @@ Rules followed (checked by ``tests/fg/test_vecmath.py``):
   flags of their own; after inlining the caller's flags apply, and the rounding tricks
   below need the caller not to allow ``reassoc`` (the ``x + 1.5*2**52 - 1.5*2**52``
   rounding would be folded away); ``contract``, ``nsz`` and ``arcp`` are harmless.
-- Fused multiply-adds are explicit (:func:`fma`, the ``llvm.fma.f64`` intrinsic), so the
-  results are the same bits on every machine. On x86-64 with FMA (this machine) it is one
+- The argument reductions, the exact squares and the polynomials use explicit fused
+  multiply-adds (:func:`fma`, the ``llvm.fma.f64`` intrinsic), so they do not depend on
+  the caller's ``contract`` flag. On x86-64 with FMA (this machine) an ``fma`` is one
   ``vfmadd`` instruction; a CPU without FMA gets the C library's exactly rounded ``fma``
   (same results, but slow and no longer vectorised).
 
-Accuracy (maximum relative error against ``math.exp`` / ``math.erfc``, as measured by the
-tests on dense grids and random points, in units of ``2**-52``):
+Accuracy (maximum relative error against ``math.exp`` / ``math.erfc`` as measured by the
+tests on dense grids and random points, in units of ``2**-52``; the references are
+themselves good to about one unit):
 
-- :func:`exp`: below 1 over ``[-708, 709.78]``. Results in the subnormal range
-  (``x < -708.4``) are rounded once from an accurate value, so they are within one unit of
-  the last subnormal place, not flushed. ``exp(x) = inf`` for ``x > 709.782712893384``,
-  0 for ``x < -745.1332191019412``, ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN -> NaN.
-- :func:`erfc`: about 3 where the result is above ``1e-300``; absolute error below
-  ``1e-320`` beyond. ``erfc(-inf) = 2``, ``erfc(inf) = 0``, NaN -> NaN.
+- :func:`exp`: below 1 (measured 0.998) for normal results, ``x`` in ``[-708.39,
+  709.78]``. Subnormal results (``x < -708.4``) are rounded once from an accurate value,
+  so they are within 1-2 units of the last subnormal place (4.9e-324), not flushed.
+  ``exp(x) = inf`` for ``x > 709.782712893384``, 0 for ``x < -745.1332191019412``,
+  ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN -> NaN.
+- :func:`erfc`: below 4 (measured 3.3) where the result is at least ``1e-300``; below
+  that the results become subnormal and keep the same relative accuracy until they run
+  out of bits (error at most a few units of 4.9e-324). ``erfc(-inf) = 2``,
+  ``erfc(inf) = 0``, NaN -> NaN.
+- :func:`erfcx_reduced` on ``[0, 27.5]``: below 3 against a 40-digit evaluation (measured
+  1.9); :func:`normal_pdf_cdf` inherits these (its exponential sees the exact ``t^2/2``).
+
+Public functions: :func:`fma`, :func:`exp`, :func:`exp_sum` (``exp`` of a double-double
+argument), :func:`exp_neg_half_square`, :func:`erfc`, :func:`erfcx_reduced` and
+:func:`erfcx_from_reciprocal` (``erfcx`` when the caller supplies ``1/(y + 3)``, so that
+several can share a division), :func:`normal_pdf_cdf`; :func:`fit_coefficients` refits
+the tables.
 
 Methods:
 
@@ -100,9 +113,9 @@ _EXP_Q = (
 
 # --- erfc ----------------------------------------------------------------------------------
 #: Shepherd-Laframboise constant of ``u = y / (y + K)``.
-_ERFCX_K = 3.0
+ERFCX_K = 3.0
 #: Largest |x| that matters: erfc(27.5) = 1e-330 is below the smallest subnormal.
-_ERFC_Y_MAX = 27.5
+ERFC_Y_MAX = 27.5
 #: Centre of the fitted ``u`` interval ``[0, 27.5 / 30.5]``; the polynomial variable is
 #: ``u - centre`` so that its monomial coefficients stay small.
 _ERFCX_CENTRE = 0.45081967213114754
@@ -193,7 +206,7 @@ def fma(a: float, b: float, c: float) -> float:
 
 @njit(**JIT_MATH)
 def _exp_poly(r: float) -> float:
-    """``exp(r)`` for ``|r| <= ln2/2 + 5e-4`` as ``1 + r + r^2 Q(r)``."""
+    """``exp(r)`` for ``|r| <= ln2/2 + 5e-4`` as ``1 + r + r^2 Q(r)`` (Horner's scheme)."""
     q = _EXP_Q[0]
     q = fma(q, r, _EXP_Q[1])
     q = fma(q, r, _EXP_Q[2])
@@ -265,15 +278,15 @@ def exp_neg_half_square(t: float) -> float:
 
 
 @njit(**JIT_MATH)
-def erfcx_reduced(y: float) -> float:
-    """Scaled complementary error function ``exp(y^2) erfc(y)`` for ``0 <= y <= 27.5``.
+def erfcx_from_reciprocal(y: float, inv: float) -> float:
+    """``erfcx(y) = exp(y^2) erfc(y)`` for ``0 <= y <= 27.5``, given ``inv = 1/(y + 3)``.
 
-    ``G(u) / (y + 3)`` with ``u = y / (y + 3)`` and ``G`` a degree-22 polynomial (the
-    Shepherd-Laframboise variable, see the module docstring); one division. Outside
-    ``[0, 27.5]`` the polynomial is extrapolated and the result is meaningless: callers
-    clamp first (NaN passes through).
+    ``G(u) inv`` with ``u = y inv`` and ``G`` a degree-22 polynomial (the
+    Shepherd-Laframboise variable, see the module docstring). Taking the reciprocal from
+    the caller lets a loop that needs several ``erfcx`` values share one division
+    (``1/(d1 d2) * d2 = 1/d1``). Outside ``[0, 27.5]`` the polynomial is extrapolated and
+    the result is meaningless: callers clamp first (NaN passes through).
     """
-    inv = 1.0 / (y + _ERFCX_K)
     s = fma(y, inv, -_ERFCX_CENTRE)
     g = _ERFCX_G[0]
     g = fma(g, s, _ERFCX_G[1])
@@ -302,6 +315,13 @@ def erfcx_reduced(y: float) -> float:
 
 
 @njit(**JIT_MATH)
+def erfcx_reduced(y: float) -> float:
+    """Scaled complementary error function ``exp(y^2) erfc(y)`` for ``0 <= y <= 27.5``
+    (:func:`erfcx_from_reciprocal` with its own division)."""
+    return erfcx_from_reciprocal(y, 1.0 / (y + ERFCX_K))
+
+
+@njit(**JIT_MATH)
 def erfc(x: float) -> float:
     """Vectorisable ``math.erfc``: ``exp(-y^2) erfcx(y)`` with ``y = |x|``, reflected for
     ``x < 0``.
@@ -310,7 +330,7 @@ def erfc(x: float) -> float:
     inputs give the limits; NaN -> NaN.
     """
     y = abs(x)
-    y = _ERFC_Y_MAX if y > _ERFC_Y_MAX else y
+    y = ERFC_Y_MAX if y > ERFC_Y_MAX else y
     h = y * y
     low = fma(y, y, -h)
     tail = exp_sum(-h, -low) * erfcx_reduced(y)
@@ -340,9 +360,9 @@ def fit_coefficients(digits: int = 50) -> dict[str, object]:
     """Refit the polynomial coefficients of this module (maintenance tool, needs mpmath).
 
     Returns ``{"exp_q": ..., "erfcx_centre": ..., "erfcx_g": ..., "errors": ...}`` with
-    the coefficient tuples (highest degree first) and the Chebyshev truncation errors
-    reported by ``mpmath.chebyfit``. They should reproduce ``_EXP_Q``, ``_ERFCX_CENTRE`` and
-    ``_ERFCX_G``.
+    the coefficient tuples (highest degree first) and the truncation errors of the fits
+    (from ``mpmath.chebyfit``: ``exp(r)`` absolute, i.e. that of ``Q`` times ``r^2``, and
+    ``G`` absolute). They reproduce ``_EXP_Q``, ``_ERFCX_CENTRE`` and ``_ERFCX_G``.
     """
     import mpmath as mp
 
@@ -355,8 +375,8 @@ def fit_coefficients(digits: int = 50) -> dict[str, object]:
             return (mp.exp(r) - 1 - r) / r**2
 
         exp_q, exp_err = mp.chebyfit(q_of, [-half, half], len(_EXP_Q), error=True)
-        k = mp.mpf(_ERFCX_K)
-        u_max = mp.mpf(_ERFC_Y_MAX) / (mp.mpf(_ERFC_Y_MAX) + k)
+        k = mp.mpf(ERFCX_K)
+        u_max = mp.mpf(ERFC_Y_MAX) / (mp.mpf(ERFC_Y_MAX) + k)
         centre = float(u_max / 2)
         centre_mp = mp.mpf(centre)
 
@@ -371,5 +391,5 @@ def fit_coefficients(digits: int = 50) -> dict[str, object]:
             "exp_q": tuple(float(c) for c in exp_q),
             "erfcx_centre": centre,
             "erfcx_g": tuple(float(c) for c in erfcx_g),
-            "errors": (float(exp_err), float(g_err)),
+            "errors": (float(exp_err * half**2), float(g_err)),
         }

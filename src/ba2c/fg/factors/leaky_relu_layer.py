@@ -6,38 +6,56 @@ contiguous arrays of units. Why a second implementation: the scalar functions co
 63 ns per message, mostly calls into the C library's ``exp``/``erfc`` and long chains of
 divisions, and LLVM cannot vectorise a loop that calls the C library. Here
 
-- ``exp``/``erfc`` come from :mod:`ba2c.fg.vecmath` (arithmetic only, inlined), and the
-  density and distribution function of one argument share a single exponential;
-- every branch of the scalar code becomes a ``select``: the tilted message and its
-  fallback (the prediction formula) are both computed and one is kept, and the branch
-  code is a select chain in the scalar code's order of tests;
-- branch counts are integer sums of comparison results (vector reductions), not a
-  scattered ``counts[code] += 1``;
-- the algebra is rearranged to use 4 square roots and 10 (forward) or 8 (backward)
-  divisions per unit instead of about 5 and 21, the main cost left after vectorisation.
-  For instance ``t = mean / s = S sqrt(var)``, ``1/sqrt(var1 + var2) =
-  sqrt(rho1 rho2) / sqrt(rho1 + rho2)`` and ``m1/m0, m2/m0`` share one reciprocal.
+- ``exp`` and ``erfcx`` come from :mod:`ba2c.fg.vecmath` (arithmetic only, inlined);
+- every branch of the scalar code becomes a ``select``, and the branch code is a select
+  chain in the scalar code's order of tests;
+- branch counts are one integer sum per unit: code ``c >= 1`` adds ``1 << 16 (c - 1)``, so
+  the counters live in 16-bit fields of one int64 (a vector reduction);
+- the algebra is rearranged so that a unit costs 3 square roots, 4 (forward) or 5
+  (backward) divisions, 3 exponentials and 2 ``erfcx`` polynomials (scalar code: 4
+  square roots, about 20 divisions, 4 ``exp`` and 2 ``erfc``, plus the prediction
+  formula's 1, 4, 1 and 1 in the forward message): ``t = mean/s = tau_sum s``;
+  ``1/sqrt(var1 + var2) = sqrt(rho1 rho2) / sqrt(rho1 + rho2)``; the reciprocals
+  ``1/rho_f, 1/rho_g`` and the two ``1/sqrt(rho1 + rho2)`` come from one division of
+  their product, and the two ``erfcx`` share another; in the forward message ``m1/m0,
+  m2/m0`` use one reciprocal (the backward one keeps two true divisions: its ``m0`` can
+  be subnormal, and ``1/m0`` would overflow where ``m1/m0`` does not); and the
+  normaliser ``n`` times the density ``phi(t)`` of both blocks is the product of the two
+  input densities at 0, ``exp(-(tau_f m_f + tau_g m_g)/2)``, so ``n phi(t)`` and
+  ``n Phi(-|t|) = n phi(t) sqrt(pi/2) erfcx(|t|/sqrt 2)`` need no exponential of their
+  own (``n`` itself is needed only for ``t >= 0``).
 
-The rearranged formulas round differently from the scalar ones, by a few ulp per step.
-On well-conditioned inputs the two agree to about 1e-14 in the golden table's error
-measure; where the scalar result is itself rounding noise (the variance ``E[y^2] - E[y]^2``
-cancels) they differ as any two correct float64 implementations do (golden README §6).
+The forward message's fallback, the prediction formula, is needed by few units once
+``g`` is informative: the vector pass marks them (``out_rho = NaN``, never a tilted
+result in the safe domain below) and a second pass computes the prediction for the marked
+units only. When every ``g`` is flat (the first pass over a batch), only the prediction
+formula runs, vectorised.
+
+Rounding. The rearranged formulas round differently from the scalar ones, by a few ulp
+per step. On well-conditioned inputs the two agree to about 1e-14 in the golden table's
+error measure; where the scalar result is itself rounding noise (the variance
+``E[y^2] - E[y]^2`` or the division by ``f`` cancels) they differ as any two correct
+float64 implementations do (golden README §6), and a test that sits on a rounding-level
+margin (e.g. forward "precision < rho_f + rho_g" when ``g`` hardly matters) can go either
+way. The loops are compiled with the ``contract`` flag only (fused multiply-adds; no
+``fastmath=True``, which would delete the NaN tests).
 
 Special values. The scalar code's handling of NaN, infinities, underflow to 0 and
 ``1/0 = inf`` is part of its semantics (e.g. a flat ``g`` in the backward message gives
 NaN moments and so the flat message with code 2). The vectorised formulas reproduce it
-for every unit whose inputs lie in the *safe domain*
-``1e-30 <= rho <= 1e30, |tau| <= 1e30`` (for the forward message also ``rho_g = 0``
-with any ``tau_g``), where no intermediate can overflow and only exponentials underflow,
-exactly where the scalar code's do. Units outside it (``rho <= 0``, NaN, ``inf``,
-``rho_g = 0`` in the backward message, absurd magnitudes) are recomputed afterwards by the
-scalar function itself, so their results and codes are the scalar ones bit for bit. A
-slope ``alpha`` outside ``[1e-6, 1e6]`` (or NaN) sends the whole layer to the scalar
-functions. In training none of this happens, so the extra loop costs one integer test.
+for inputs in the *safe domain* ``1e-30 <= rho <= 1e30, |tau| <= 1e30`` (for the
+forward message also ``rho_g = 0`` with any ``tau_g``), where no intermediate can
+overflow and only exponentials underflow, where the scalar code's do. A first, cheap pass
+checks the inputs; if any unit is outside the safe domain (``rho <= 0``, NaN, ``inf``,
+``rho_g = 0`` in the backward message, absurd magnitudes) or ``alpha`` is outside
+``[1e-6, 1e6]``, the whole layer is computed by the scalar functions themselves, so such
+calls give the scalar results and codes bit for bit. Training (precisions floored at
+1e-8) does not get there.
 
-Outputs must not overlap the inputs: LLVM then proves at run time that the arrays are
-distinct and runs the vector loop (overlapping arrays still give correct results, through
-LLVM's scalar copy of the loop, but slowly).
+Outputs must not overlap the inputs: LLVM checks at run time that the arrays are distinct
+before it runs the vector loop (overlapping arrays still give correct results, through
+LLVM's scalar copy of the loop, but slowly). The arrays must have the same length; the
+compiled functions do not check it (see :func:`check_layer_arguments`).
 """
 
 from __future__ import annotations
@@ -48,7 +66,7 @@ import numpy as np
 from numba import njit
 
 from ..gaussian import MIN_PRECISION
-from ..vecmath import JIT_MATH, exp_neg_half_square, normal_pdf_cdf
+from ..vecmath import ERFC_Y_MAX, ERFCX_K, JIT_MATH, erfcx_from_reciprocal, exp
 from .leaky_relu import (
     BWD_CLAMPED,
     BWD_FLAT_NONFINITE,
@@ -65,9 +83,12 @@ from .leaky_relu import (
     forward_message,
 )
 
-#: Compile options of the layer loops: no fastmath flags at all (the NaN tests and the
-#: rounding tricks of :mod:`..vecmath` must survive), ``1/0 = inf`` instead of raising.
+#: Compile options of the layer loops: ``1/0 = inf`` instead of raising, and of the
+#: fastmath flags only ``contract`` (fused multiply-adds), which keeps NaN/inf handling and
+#: the rounding tricks of :mod:`..vecmath` (they must not be reassociated).
 JIT_LAYER = {"cache": True, "error_model": "numpy", "nogil": True, "fastmath": {"contract"}}
+#: The passes of a layer call, inlined into the public functions (no calls, no refcounts).
+JIT_LAYER_INLINE = {**JIT_LAYER, "inline": "always"}
 
 #: Safe domain of the vectorised formulas (see the module docstring).
 SAFE_RHO_MIN = 1e-30
@@ -78,7 +99,31 @@ SAFE_ALPHA_MIN = 1e-6
 SAFE_ALPHA_MAX = 1e6
 
 _INV_SQRT_2PI = 0.3989422804014327
+_HALF_INV_SQRT_2PI = 0.19947114020071635
+_INV_2PI = 0.15915494309189535
+_INV_SQRT_2 = 0.7071067811865476
 _INF = math.inf
+_NAN = math.nan
+
+# The packed counters below rely on these codes (those of the golden table).
+if (FWD_TILTED, FWD_FLAT_BACKWARD, BWD_NORMAL, BWD_FLAT_WEAK_NEGATIVE) != (0, 4, 0, 3):
+    raise ImportError("LeakyReLU branch codes changed: update leaky_relu_layer's counters")
+
+#: Branch counting: each unit adds ``1 << (16 (code - 1))`` (0 for code 0) to one int64,
+#: so four 16-bit counters cost one vector add; chunks of at most 65535 units.
+_PACK_BITS = 16
+_PACK_MASK = (1 << _PACK_BITS) - 1
+_PACK_CHUNK = _PACK_MASK
+_PACK_FWD_NORMALISER = 1 << (_PACK_BITS * (FWD_FALLBACK_NORMALISER - 1))
+_PACK_FWD_NAN = 1 << (_PACK_BITS * (FWD_FALLBACK_NAN - 1))
+_PACK_FWD_PRECISION = 1 << (_PACK_BITS * (FWD_FALLBACK_PRECISION - 1))
+_PACK_FWD_FLAT = 1 << (_PACK_BITS * (FWD_FLAT_BACKWARD - 1))
+_PACK_BWD_CLAMPED = 1 << (_PACK_BITS * (BWD_CLAMPED - 1))
+_PACK_BWD_NONFINITE = 1 << (_PACK_BITS * (BWD_FLAT_NONFINITE - 1))
+_PACK_BWD_WEAK = 1 << (_PACK_BITS * (BWD_FLAT_WEAK_NEGATIVE - 1))
+#: Marked units get the prediction formula one by one (a branch per unit) when they are
+#: fewer than 1/5 of the layer, else in a branch-free pass over all units.
+_DENSE_PREDICT_RATIO = 5
 
 
 @njit(**JIT_MATH)
@@ -88,36 +133,45 @@ def _in_range(tau: float, rho: float) -> bool:
 
 
 @njit(**JIT_MATH)
-def _forward_safe(tf: float, rf: float, tg: float, rg: float) -> bool:
-    return _in_range(tf, rf) & ((rg == 0.0) | _in_range(tg, rg))
+def _tail_argument(t: float) -> float:
+    """``|t| / sqrt 2`` clamped to the fitted range of :func:`erfcx_from_reciprocal`."""
+    y = abs(t) * _INV_SQRT_2
+    return ERFC_Y_MAX if y > ERFC_Y_MAX else y
 
 
 @njit(**JIT_MATH)
-def _backward_safe(tf: float, rf: float, tg: float, rg: float) -> bool:
-    return _in_range(tf, rf) & _in_range(tg, rg)
+def _block(tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: float,
+           t: float) -> tuple[float, float, float]:
+    """:func:`~.leaky_relu.truncated_block` from precomputed pieces.
 
-
-@njit(**JIT_MATH)
-def _positive_part(tau_sum: float, s: float, n: float) -> tuple[float, float, float]:
-    """Body of :func:`~.leaky_relu.truncated_block` once ``n`` and ``s`` are known.
-
-    ``tau_sum = tau1 + tau2``, ``s = 1/sqrt(rho1 + rho2)`` and ``n`` the normaliser of the
-    product of the two densities. Returns ``n (Phi(t), E[relu], E[relu^2])`` under
-    ``N(mean, var)``, ``var = s^2``, ``mean = tau_sum var``, ``t = mean / s = tau_sum s``.
+    ``s = 1/sqrt(rho1 + rho2)``, ``t = tau_sum s``, ``k = 1/sqrt(var1 + var2)``, ``z`` the
+    difference of the two means times ``k``, ``erfcx_t = erfcx(|t|/sqrt 2)`` and
+    ``e0 = exp(-(z^2 + t^2)/2)`` (the product of the two densities at 0, the same for both
+    blocks). With ``n = k phi(z)``: ``n phi(t) = k e0 / (2 pi)`` and
+    ``n Phi(-|t|) = k e0 erfcx_t / (2 sqrt(2 pi))``; ``n Phi(t)`` is that for ``t < 0`` and
+    ``n - n Phi(-|t|)`` otherwise, so only ``t >= 0`` needs ``n`` itself.
     """
+    n = exp(-0.5 * z * z) * (k * _INV_SQRT_2PI)
+    n_pdf = (k * _INV_2PI) * e0
+    n_tail = (k * _HALF_INV_SQRT_2PI) * e0 * erfcx_t
+    n_cdf = n_tail if t < 0.0 else n - n_tail
     var = s * s
     mean = tau_sum * var
-    pdf, cdf = normal_pdf_cdf(tau_sum * s)
-    e1 = s * pdf + mean * cdf
-    e2 = s * mean * pdf + (var + mean * mean) * cdf
-    return n * cdf, n * e1, n * e2
+    return n_cdf, s * n_pdf + mean * n_cdf, s * mean * n_pdf + (var + mean * mean) * n_cdf
 
 
 @njit(**JIT_MATH)
-def _predict(tf: float, vf: float, sf: float, alpha: float) -> tuple[float, float]:
-    """:func:`~.leaky_relu.predict_message` from ``vf = 1/rho_f`` and ``sf = sqrt(vf)``."""
+def _predict(tf: float, rf: float, alpha: float) -> tuple[float, float]:
+    """:func:`~.leaky_relu.predict_message`, vectorisable."""
+    sf = 1.0 / math.sqrt(rf)
+    vf = sf * sf
     mean = tf * vf
-    pdf, cdf = normal_pdf_cdf(tf * sf)
+    t = tf * sf
+    y = _tail_argument(t)
+    q = exp(-0.5 * (tf * mean))
+    pdf = q * _INV_SQRT_2PI
+    tail = 0.5 * q * erfcx_from_reciprocal(y, 1.0 / (y + ERFCX_K))
+    cdf = tail if t < 0.0 else 1.0 - tail
     second = vf + mean * mean
     e1 = sf * pdf + mean * cdf
     e2 = sf * mean * pdf + second * cdf
@@ -128,51 +182,84 @@ def _predict(tf: float, vf: float, sf: float, alpha: float) -> tuple[float, floa
 
 
 @njit(**JIT_MATH)
-def _forward_unit(
+def _two_blocks(
+    tau_sum1: float, x1: float, tau_sum2: float, x2: float, rf: float, rg: float,
+    tf: float, tg: float, c_mf: float, c_mg: float, k2_scale: float,
+) -> tuple[float, float, float, float, float, float]:
+    """Both blocks of a message: ``(p0, p1, p2, q0, q1, q2)``.
+
+    Block 1 has ``rho1 + rho2 = x1``, block 2 ``x2``; both have ``rho1 rho2`` equal to
+    ``rf rg`` times ``k2_scale^2`` for block 2, and the difference of the means is
+    ``mf - mg`` (block 1) and ``c_mf mf - c_mg mg`` (block 2). One division serves the
+    reciprocals ``1/rf, 1/rg, 1/sqrt(x1), 1/sqrt(x2)`` (all inputs are in the safe domain,
+    so the product neither overflows nor underflows), one more the two ``erfcx``.
+    """
+    q1 = math.sqrt(x1)
+    q2 = math.sqrt(x2)
+    prod = rf * rg
+    r = math.sqrt(prod)
+    q12 = q1 * q2
+    inv = 1.0 / (prod * q12)
+    vf = (rg * q12) * inv
+    vg = (rf * q12) * inv
+    s1 = (prod * q2) * inv
+    s2 = (prod * q1) * inv
+    mf = tf * vf
+    mg = tg * vg
+    e0 = exp(-0.5 * (tf * mf + tg * mg))
+    k1 = r * s1
+    k2 = k2_scale * r * s2
+    t1 = tau_sum1 * s1
+    t2 = tau_sum2 * s2
+    y1 = _tail_argument(t1)
+    y2 = _tail_argument(t2)
+    d1 = y1 + ERFCX_K
+    d2 = y2 + ERFCX_K
+    inv_d = 1.0 / (d1 * d2)
+    erfcx1 = erfcx_from_reciprocal(y1, d2 * inv_d)
+    erfcx2 = erfcx_from_reciprocal(y2, d1 * inv_d)
+    p0, p1, p2 = _block(tau_sum1, s1, k1, (mf - mg) * k1, e0, erfcx1, t1)
+    q0, q1_, q2_ = _block(tau_sum2, s2, k2, (c_mf * mf - c_mg * mg) * k2, e0, erfcx2, t2)
+    return p0, p1, p2, q0, q1_, q2_
+
+
+@njit(**JIT_MATH)
+def _forward_tilted(
     tf: float, rf: float, tg: float, rg: float, alpha: float, inv_alpha: float,
     inv_alpha2: float,
 ) -> tuple[float, float, int]:
-    """Branch-free :func:`~.leaky_relu.forward_message` (safe domain): ``(tau, rho, code)``.
+    """Branch-free tilted part of :func:`~.leaky_relu.forward_message` (safe domain).
+
+    Returns ``(tau, rho, count)``: the tilted message, and ``count`` = 0 if the scalar
+    code would return it (branch 0) or ``_PACK[c]`` for its fallback branch ``c``
+    (then ``tau, rho`` are meaningless and the prediction formula is the message).
 
     Blocks of the scalar code: ``P = block(f, g)`` and
-    ``Q = block(-g, (-tau_f/alpha, rho_f/alpha^2))``. With ``r = sqrt(rho_f rho_g)``:
-    ``P`` has ``1/sqrt(var_f + var_g) = r s1``, ``s1 = 1/sqrt(rho_f + rho_g)``, and ``Q``
-    has ``1/sqrt(var_g + alpha^2 var_f) = r s2 / alpha``, ``s2 = 1/sqrt(rho_g +
-    rho_f/alpha^2)``; the normaliser is ``phi(z) / sqrt(var1 + var2)`` with ``z`` the
-    difference of the means over the same square root.
+    ``Q = block(-g, (-tau_f/alpha, rho_f/alpha^2))``: ``x1 = rho_f + rho_g``,
+    ``x2 = rho_g + rho_f/alpha^2``, ``1/sqrt(var1 + var2)`` is ``sqrt(rho_f rho_g / x)``
+    for ``P`` and that over ``alpha`` for ``Q``, whose means differ by
+    ``alpha m_f - m_g``. A flat ``g`` computes the blocks with ``rho_g = 1`` (finite,
+    discarded).
     """
-    vf = 1.0 / rf
-    vg = 1.0 / rg
-    sf = math.sqrt(vf)
-    r = math.sqrt(rf * rg)
-    s1 = 1.0 / math.sqrt(rf + rg)
-    s2 = 1.0 / math.sqrt(rg + rf * inv_alpha2)
-    mf = tf * vf
-    mg = tg * vg
-    k1 = r * s1
-    k2 = r * s2 * inv_alpha
-    n1 = exp_neg_half_square((mf - mg) * k1) * (k1 * _INV_SQRT_2PI)
-    n2 = exp_neg_half_square((alpha * mf - mg) * k2) * (k2 * _INV_SQRT_2PI)
-    p0, p1, p2 = _positive_part(tf + tg, s1, n1)
-    q0, q1, q2 = _positive_part(-tg - tf * inv_alpha, s2, n2)
+    rgs = 1.0 if rg == 0.0 else rg
+    p0, p1, p2, q0, q1, q2 = _two_blocks(
+        tf + tg, rf + rgs, -tg - tf * inv_alpha, rgs + rf * inv_alpha2, rf, rgs, tf, tg,
+        alpha, 1.0, inv_alpha)
     m0 = p0 + q0
     m1 = p1 - q1
     m2 = p2 + q2
+    # One reciprocal for m1/m0 and m2/m0: the result is used only when m0 >= 1e-8.
     inv_m0 = 1.0 / m0
     mean = m1 * inv_m0
     rho_marginal = 1.0 / (m2 * inv_m0 - mean * mean)
     tau_marginal = mean * rho_marginal
-    pred_tau, pred_rho = _predict(tf, vf, sf, alpha)
-    # The scalar code's tests, last one first, so the first that holds wins.
-    code = FWD_FALLBACK_PRECISION if rho_marginal < rf + rg else FWD_TILTED
+    # The scalar code's tests, last one first, so that the first one that holds wins.
+    count = _PACK_FWD_PRECISION if rho_marginal < rf + rg else 0
     is_nan = (rho_marginal != rho_marginal) | (tau_marginal != tau_marginal)
-    code = FWD_FALLBACK_NAN if is_nan else code
-    code = FWD_FALLBACK_NORMALISER if m0 < MIN_NORMALISER else code
-    code = FWD_FLAT_BACKWARD if rg == 0.0 else code
-    tilted = code == FWD_TILTED
-    tau = tau_marginal - tg if tilted else pred_tau
-    rho = rho_marginal - rg if tilted else pred_rho
-    return tau, rho, code
+    count = _PACK_FWD_NAN if is_nan else count
+    count = _PACK_FWD_NORMALISER if m0 < MIN_NORMALISER else count
+    count = _PACK_FWD_FLAT if rg == 0.0 else count
+    return tau_marginal - tg, rho_marginal - rg, count
 
 
 @njit(**JIT_MATH)
@@ -182,42 +269,35 @@ def _backward_unit(
 ) -> tuple[float, float, int]:
     """Branch-free :func:`~.leaky_relu.backward_message` (safe domain), before the floor.
 
-    Blocks ``P = block(f, g)`` and ``Q = block(-f, (-alpha tau_g, alpha^2 rho_g))``; with
-    ``r = sqrt(rho_f rho_g)``, ``1/sqrt(var1 + var2)`` is ``r s1`` for ``P`` and
-    ``alpha r s2`` for ``Q``, ``s2 = 1/sqrt(rho_f + alpha^2 rho_g)``.
+    Returns ``(tau, rho, count)`` with ``count = _PACK[code]`` (0 for code 0).
+    Blocks ``P = block(f, g)`` and ``Q = block(-f, (-alpha tau_g, alpha^2 rho_g))``:
+    ``x1 = rho_f + rho_g``, ``x2 = rho_f + alpha^2 rho_g``, ``1/sqrt(var1 + var2)`` is
+    ``sqrt(rho_f rho_g / x)`` for ``P`` and ``alpha`` times that for ``Q``, whose means
+    differ by ``m_g/alpha - m_f``.
     """
-    vf = 1.0 / rf
-    vg = 1.0 / rg
-    r = math.sqrt(rf * rg)
-    s1 = 1.0 / math.sqrt(rf + rg)
-    s2 = 1.0 / math.sqrt(rf + alpha2 * rg)
-    mf = tf * vf
-    mg = tg * vg
-    k1 = r * s1
-    k2 = alpha * r * s2
-    n1 = exp_neg_half_square((mf - mg) * k1) * (k1 * _INV_SQRT_2PI)
-    n2 = exp_neg_half_square((mg * inv_alpha - mf) * k2) * (k2 * _INV_SQRT_2PI)
-    p0, p1, p2 = _positive_part(tf + tg, s1, n1)
-    q0, q1, q2 = _positive_part(-tf - alpha * tg, s2, n2)
+    p0, p1, p2, q0, q1, q2 = _two_blocks(
+        tf + tg, rf + rg, -tf - alpha * tg, rf + alpha2 * rg, rf, rg, tf, tg,
+        -1.0, -inv_alpha, alpha)
     m0 = p0 + q0 * inv_alpha
     m1 = p1 - q1 * inv_alpha
     m2 = p2 + q2 * inv_alpha
-    inv_m0 = 1.0 / m0
-    mean = m1 * inv_m0
-    rho_matched = 1.0 / (m2 * inv_m0 - mean * mean)
+    # Two true divisions, as in the scalar code: m0 may be subnormal (the normalisers
+    # underflow when f and g conflict), and then 1/m0 overflows where m1/m0 does not.
+    mean = m1 / m0
+    rho_matched = 1.0 / (m2 / m0 - mean * mean)
     # As in the scalar code: a NaN precision is not clamped and stays NaN.
     clamped = rho_matched < rf + MIN_PRECISION
     rho_matched = rf + MIN_PRECISION if clamped else rho_matched
     tau_matched = mean * rho_matched
     finite = (abs(rho_matched) < _INF) & (abs(tau_matched) < _INF)
     weak = (tg < 0.0) & (rg < WEAK_BACKWARD_PRECISION)
-    code = BWD_CLAMPED if clamped else BWD_NORMAL
-    code = code if finite else BWD_FLAT_NONFINITE
-    code = BWD_FLAT_WEAK_NEGATIVE if weak else code
-    keep = code <= BWD_CLAMPED
+    count = _PACK_BWD_CLAMPED if clamped else 0
+    count = count if finite else _PACK_BWD_NONFINITE
+    count = _PACK_BWD_WEAK if weak else count
+    keep = finite & ~weak
     tau = tau_matched - tf if keep else 0.0
     rho = rho_matched - rf if keep else 0.0
-    return tau, rho, code
+    return tau, rho, count
 
 
 @njit(**JIT_MATH)
@@ -227,6 +307,19 @@ def _floor(tau: float, rho: float) -> tuple[float, float]:
     mean = 0.0 if rho == 0.0 else mean
     low = rho < MIN_PRECISION
     return (mean * MIN_PRECISION if low else tau), (MIN_PRECISION if low else rho)
+
+
+@njit(**JIT_MATH)
+def _unpack(packed: int, chunk: int, branch_counts: np.ndarray, num_codes: int) -> int:
+    """Add the 16-bit fields of ``packed`` (codes 1..) and the rest (code 0) of a chunk of
+    ``chunk`` units to ``branch_counts``; returns the number of units not in code 0."""
+    others = 0
+    for code in range(1, num_codes):
+        c = (packed >> (_PACK_BITS * (code - 1))) & _PACK_MASK
+        branch_counts[code] += c
+        others += c
+    branch_counts[0] += chunk - others
+    return others
 
 
 def check_layer_arguments(
@@ -248,6 +341,49 @@ def check_layer_arguments(
         raise ValueError(f"branch_counts must be int64 with at least {num_codes} entries")
 
 
+@njit(**JIT_LAYER_INLINE)
+def _predict_marked(f_tau, f_rho, alpha, out_tau, out_rho, num_marked):
+    """Overwrite the units whose ``out_rho`` is the NaN marker with the prediction.
+
+    LLVM's cost model declines to vectorise the branch-free loop (it reads and writes both
+    outputs), but without branches consecutive units still overlap in the CPU: it costs
+    about as much as 5 marked units done one by one.
+    """
+    n = f_tau.shape[0]
+    if num_marked * _DENSE_PREDICT_RATIO >= n:
+        for i in range(n):
+            old_tau = out_tau[i]
+            old_rho = out_rho[i]
+            tau, rho = _predict(f_tau[i], f_rho[i], alpha)
+            marked = old_rho != old_rho
+            out_tau[i] = tau if marked else old_tau
+            out_rho[i] = rho if marked else old_rho
+    else:
+        for i in range(n):
+            if out_rho[i] != out_rho[i]:
+                out_tau[i], out_rho[i] = _predict(f_tau[i], f_rho[i], alpha)
+
+
+@njit(**JIT_LAYER_INLINE)
+def _forward_tilted_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
+                          start, stop):
+    """Vector pass of :func:`forward_messages` over units ``start..stop-1`` (at most 65535):
+    tilted messages, fallback units marked by ``out_rho = NaN``; returns the number marked.
+    """
+    inv_alpha = 1.0 / alpha
+    inv_alpha2 = inv_alpha * inv_alpha
+    packed = 0
+    # An unsigned index: numba then emits no negative-index test, which would turn the
+    # loads into gathers.
+    for i in range(np.uint64(start), np.uint64(stop)):
+        tau, rho, count = _forward_tilted(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha,
+                                          inv_alpha, inv_alpha2)
+        out_tau[i] = tau
+        out_rho[i] = rho if count == 0 else _NAN
+        packed += count
+    return _unpack(packed, stop - start, branch_counts, 5)
+
+
 @njit(**JIT_LAYER)
 def forward_messages(
     f_tau: np.ndarray, f_rho: np.ndarray, g_tau: np.ndarray, g_rho: np.ndarray,
@@ -262,128 +398,89 @@ def forward_messages(
     computes them (no floor). ``branch_counts`` (int64, at least 5 entries): entry ``c``
     is increased by the number of units that took branch ``c`` (``FWD_TILTED`` ..
     ``FWD_FLAT_BACKWARD``, codes 0..4). Outputs must not overlap the inputs.
+
+    Passes: a check of the inputs (any unit outside the safe domain, or an unusual
+    ``alpha``: the whole layer goes to the scalar function); if every ``g`` is flat, the
+    prediction formula for all; otherwise the tilted messages with the fallback units
+    marked, then the prediction formula for the marked units. Everything is inlined into
+    this one function: a call between compiled functions costs reference-count updates
+    of every array argument, about 3 ns per unit of a 64-unit layer.
     """
     n = f_tau.shape[0]
-    if not (alpha >= SAFE_ALPHA_MIN and alpha <= SAFE_ALPHA_MAX):
+    bad = 0 if (alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX) else 1
+    flat = 0
+    for i in range(n):
+        is_flat = g_rho[i] == 0.0
+        ok = _in_range(f_tau[i], f_rho[i]) & (is_flat | _in_range(g_tau[i], g_rho[i]))
+        bad += 1 - np.int64(ok)
+        flat += np.int64(is_flat)
+    if bad > 0:
         for i in range(n):
             tau, rho, code = forward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
             out_tau[i] = tau
             out_rho[i] = rho
             branch_counts[code] += 1
         return
-    inv_alpha = 1.0 / alpha
-    inv_alpha2 = inv_alpha * inv_alpha
-    c0 = 0
-    c1 = 0
-    c2 = 0
-    c3 = 0
-    c4 = 0
-    unsafe = 0
-    for i in range(n):
-        tf = f_tau[i]
-        rf = f_rho[i]
-        tg = g_tau[i]
-        rg = g_rho[i]
-        tau, rho, code = _forward_unit(tf, rf, tg, rg, alpha, inv_alpha, inv_alpha2)
-        out_tau[i] = tau
-        out_rho[i] = rho
-        # Integer sums of comparison results: LLVM keeps them as vector reductions
-        # (conditional increments here can stop the loop from being vectorised).
-        safe = np.int64(_forward_safe(tf, rf, tg, rg))
-        unsafe += 1 - safe
-        c0 += np.int64(code == 0) * safe
-        c1 += np.int64(code == 1) * safe
-        c2 += np.int64(code == 2) * safe
-        c3 += np.int64(code == 3) * safe
-        c4 += np.int64(code == 4) * safe
-    if unsafe > 0:
+    if flat == n:
         for i in range(n):
-            if not _forward_safe(f_tau[i], f_rho[i], g_tau[i], g_rho[i]):
-                tau, rho, code = forward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
-                                                 alpha)
-                out_tau[i] = tau
-                out_rho[i] = rho
-                branch_counts[code] += 1
-    branch_counts[0] += c0
-    branch_counts[1] += c1
-    branch_counts[2] += c2
-    branch_counts[3] += c3
-    branch_counts[4] += c4
+            out_tau[i], out_rho[i] = _predict(f_tau[i], f_rho[i], alpha)
+        branch_counts[FWD_FLAT_BACKWARD] += n
+        return
+    marked = 0
+    start = 0
+    while start < n:
+        stop = min(n, start + _PACK_CHUNK)
+        marked += _forward_tilted_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho,
+                                        branch_counts, start, stop)
+        start = stop
+    if marked > 0:
+        _predict_marked(f_tau, f_rho, alpha, out_tau, out_rho, marked)
 
 
-@njit(**JIT_LAYER)
-def _backward_layer(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
-                    floor):
-    """Shared loop of :func:`backward_messages` and :func:`backward_messages_floored`;
-    returns the number of floored units (0 when ``floor`` is false)."""
-    n = f_tau.shape[0]
-    floored = 0
-    if not (alpha >= SAFE_ALPHA_MIN and alpha <= SAFE_ALPHA_MAX):
-        for i in range(n):
-            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
-                                              alpha)
-            branch_counts[code] += 1
-            if floor:
-                floored += 1 if rho < MIN_PRECISION else 0
-                tau, rho = _floor(tau, rho)
-            out_tau[i] = tau
-            out_rho[i] = rho
-        return floored
+@njit(**JIT_LAYER_INLINE)
+def _backward_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
+                    start, stop):
+    """Vector pass of :func:`backward_messages` over units ``start..stop-1`` (at most
+    65535)."""
     inv_alpha = 1.0 / alpha
     alpha2 = alpha * alpha
-    c0 = 0
-    c1 = 0
-    c2 = 0
-    c3 = 0
-    unsafe = 0
-    if floor:
-        for i in range(n):
-            tf = f_tau[i]
-            rf = f_rho[i]
-            tg = g_tau[i]
-            rg = g_rho[i]
-            tau, rho, code = _backward_unit(tf, rf, tg, rg, alpha, inv_alpha, alpha2)
-            safe = np.int64(_backward_safe(tf, rf, tg, rg))
-            floored += np.int64(rho < MIN_PRECISION) * safe
-            tau, rho = _floor(tau, rho)
-            out_tau[i] = tau
-            out_rho[i] = rho
-            unsafe += 1 - safe
-            c0 += np.int64(code == 0) * safe
-            c1 += np.int64(code == 1) * safe
-            c2 += np.int64(code == 2) * safe
-            c3 += np.int64(code == 3) * safe
-    else:
-        for i in range(n):
-            tf = f_tau[i]
-            rf = f_rho[i]
-            tg = g_tau[i]
-            rg = g_rho[i]
-            tau, rho, code = _backward_unit(tf, rf, tg, rg, alpha, inv_alpha, alpha2)
-            out_tau[i] = tau
-            out_rho[i] = rho
-            safe = np.int64(_backward_safe(tf, rf, tg, rg))
-            unsafe += 1 - safe
-            c0 += np.int64(code == 0) * safe
-            c1 += np.int64(code == 1) * safe
-            c2 += np.int64(code == 2) * safe
-            c3 += np.int64(code == 3) * safe
-    if unsafe > 0:
-        for i in range(n):
-            if not _backward_safe(f_tau[i], f_rho[i], g_tau[i], g_rho[i]):
-                tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
-                                                  alpha)
-                branch_counts[code] += 1
-                if floor:
-                    floored += 1 if rho < MIN_PRECISION else 0
-                    tau, rho = _floor(tau, rho)
-                out_tau[i] = tau
-                out_rho[i] = rho
-    branch_counts[0] += c0
-    branch_counts[1] += c1
-    branch_counts[2] += c2
-    branch_counts[3] += c3
+    packed = 0
+    for i in range(np.uint64(start), np.uint64(stop)):
+        tau, rho, count = _backward_unit(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha,
+                                         inv_alpha, alpha2)
+        packed += count
+        out_tau[i] = tau
+        out_rho[i] = rho
+    _unpack(packed, stop - start, branch_counts, 4)
+
+
+@njit(**JIT_LAYER_INLINE)
+def _backward_floored_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho,
+                            branch_counts, start, stop):
+    """Vector pass of :func:`backward_messages_floored` over units ``start..stop-1`` (at
+    most 65535); returns the number floored."""
+    inv_alpha = 1.0 / alpha
+    alpha2 = alpha * alpha
+    packed = 0
+    floored = 0
+    for i in range(np.uint64(start), np.uint64(stop)):
+        tau, rho, count = _backward_unit(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha,
+                                         inv_alpha, alpha2)
+        packed += count
+        floored += np.int64(rho < MIN_PRECISION)
+        out_tau[i], out_rho[i] = _floor(tau, rho)
+    _unpack(packed, stop - start, branch_counts, 4)
     return floored
+
+
+@njit(**JIT_LAYER_INLINE)
+def _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
+    """Whether the vectorised backward formulas may be used for the whole layer."""
+    bad = 0 if (alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX) else 1
+    for i in range(f_tau.shape[0]):
+        ok = _in_range(f_tau[i], f_rho[i]) & _in_range(g_tau[i], g_rho[i])
+        bad += 1 - np.int64(ok)
+    return bad == 0
 
 
 @njit(**JIT_LAYER)
@@ -399,9 +496,24 @@ def backward_messages(
     (``(0, 0)`` where it returns the flat message). ``branch_counts`` (int64, at least 4
     entries): entry ``c`` is increased by the number of units with branch code ``c``
     (``BWD_NORMAL`` .. ``BWD_FLAT_WEAK_NEGATIVE``, 0..3). Outputs must not overlap inputs.
+    Passes: a check of the inputs (any unit outside the safe domain, or an unusual
+    ``alpha``: the whole layer goes to the scalar function), then one vector pass.
     """
-    _backward_layer(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
-                    False)
+    n = f_tau.shape[0]
+    if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
+        for i in range(n):
+            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
+                                              alpha)
+            out_tau[i] = tau
+            out_rho[i] = rho
+            branch_counts[code] += 1
+        return
+    start = 0
+    while start < n:
+        stop = min(n, start + _PACK_CHUNK)
+        _backward_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
+                        start, stop)
+        start = stop
 
 
 @njit(**JIT_LAYER)
@@ -416,5 +528,20 @@ def backward_messages_floored(
     ``(0, 1e-8)``). Same arguments and ``branch_counts`` as :func:`backward_messages`;
     returns the number of units whose raw precision was below the floor.
     """
-    return _backward_layer(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho,
-                           branch_counts, True)
+    n = f_tau.shape[0]
+    floored = 0
+    if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
+        for i in range(n):
+            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
+                                              alpha)
+            branch_counts[code] += 1
+            floored += 1 if rho < MIN_PRECISION else 0
+            out_tau[i], out_rho[i] = _floor(tau, rho)
+        return floored
+    start = 0
+    while start < n:
+        stop = min(n, start + _PACK_CHUNK)
+        floored += _backward_floored_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau,
+                                           out_rho, branch_counts, start, stop)
+        start = stop
+    return floored
