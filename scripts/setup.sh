@@ -10,6 +10,8 @@ if [ ! -x .venv/bin/python ]; then
     echo "[setup] creating .venv with $($PYTHON --version)"
     "$PYTHON" -m venv .venv
 fi
+# Tools installed into the environment (swig) must be found by package builds.
+export PATH="$PWD/.venv/bin:$PATH"
 PIP=(.venv/bin/python -m pip --disable-pip-version-check)
 "${PIP[@]}" install --quiet --upgrade pip
 # The CPU build of torch first: a later open requirement is then already satisfied.
