@@ -4,10 +4,10 @@ Backward of the first and of later linear layers).
 Every weight and bias has a Gaussian marginal. The functions here run the forward and the
 backward message of one layer for one example; the training kernel chains them.
 
-Flat layout (shared by all functions): a layer's weights occupy ``w_size = n_in * n_out``
-consecutive entries, row-major ``[in, out]``, starting at ``w_off``; its bias occupies
-``n_out`` entries from ``b_off``. ``msg_tau/msg_rho`` are this example's stored messages to
-every parameter and ``q_tau/q_rho`` the current marginals. ``moment_mean/moment_var`` cache
+Arguments are views of one layer: weight arrays are (in, out), bias and unit arrays 1-D.
+``msg_tau/msg_rho`` are this example's stored messages to the parameters, ``q_tau/q_rho``
+the current marginals, ``acc_tau/acc_rho`` the pass's running sum of the new messages (the
+batch message). ``moment_mean/moment_var`` cache
 the moments the forward sweep used (cavities in the first layer and for biases, marginals
 for later-layer weights): the layer's marginals do not change between its forward and its
 backward message for an example, so the backward sweep reuses them.
