@@ -48,10 +48,23 @@ def _wait_for_checkpoint(process: subprocess.Popen, path: Path, updates: int) ->
     pytest.fail("no checkpoint appeared")
 
 
+def _train(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ba2c", "train", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> Path:
+    """The reference run. Every run of these tests is a separate process, as a user's runs
+    are, so all of them use the kernels compiled into numba's cache: a tiny first run fills
+    the cache (a process that compiles a kernel itself, rather than loading it, can differ
+    from one that loads it in the last bits; see the README)."""
     runs = tmp_path_factory.mktemp("full")
-    assert main(["train", *ARGS, "--runs-dir", str(runs), "--name", "run"]) == 0
+    warm = _train("--n-envs", "4", "--steps", "8", "--no-progress", "--no-tensorboard",
+                  "--runs-dir", str(runs), "--name", "warm-up")
+    assert warm.returncode == 0, warm.stderr
+    done = _train(*ARGS, "--runs-dir", str(runs), "--name", "run")
+    assert done.returncode == 0, done.stderr
     return runs / "run"
 
 
@@ -68,7 +81,8 @@ def test_sigkill_then_resume_equals_uninterrupted_run(uninterrupted, tmp_path):
     process.wait()
     assert done < 300
     assert not (folder / "model.zip").exists()  # killed: no final outputs, only the checkpoint
-    assert main(["train", "--resume", str(folder), "--no-progress", "--no-tensorboard"]) == 0
+    resumed = _train("--resume", str(folder), "--no-progress", "--no-tensorboard")
+    assert resumed.returncode == 0, resumed.stderr
     # Pendulum's state is pickled into the checkpoint, so the resumed run is bit-identical.
     assert _read(folder / "curve.csv") == _read(uninterrupted / "curve.csv")
     assert _read(folder / "episodes.csv") == _read(uninterrupted / "episodes.csv")
@@ -91,7 +105,8 @@ def test_ctrl_c_saves_a_loadable_run_that_resumes(uninterrupted, tmp_path):
     model = BA2C.load(folder / "model.zip")
     assert 0 < model.num_timesteps < 16 * 300
     assert len(_read(folder / "curve.csv").splitlines()) == model.num_timesteps + 1
-    assert main(["train", "--resume", str(folder), "--no-progress", "--no-tensorboard"]) == 0
+    resumed = _train("--resume", str(folder), "--no-progress", "--no-tensorboard")
+    assert resumed.returncode == 0, resumed.stderr
     assert _read(folder / "curve.csv") == _read(uninterrupted / "curve.csv")
 
 

@@ -99,10 +99,13 @@ def test_killed_ba2c_run_restarts_from_its_checkpoint(tmp_path):
     meta = json.loads((folder / "run.json").read_text())
     assert 0 < meta["extra"]["resumed_at"] < 16 * 400
     assert not checkpoint.exists()
-    # Pendulum resumes exactly: the curve equals an uninterrupted run's
+    # Pendulum resumes exactly; the killed part ran in another process, which may have
+    # compiled the kernels itself (last-bit differences, see the README), hence the
+    # documented tolerance
     reference = tmp_path / "reference"
     run_grid([run], reference, log=lambda m: None)
-    np.testing.assert_array_equal(load_curve(tmp_path, run), load_curve(reference, run))
+    np.testing.assert_allclose(load_curve(tmp_path, run), load_curve(reference, run),
+                               rtol=1e-6, atol=1e-9)
 
 
 @pytest.mark.slow
