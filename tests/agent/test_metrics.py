@@ -1,0 +1,42 @@
+"""Metric summaries and sinks."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from ba2c.agent.metrics import MetricsLogger, summarize
+
+
+def test_summarize_arrays_and_scalars():
+    row = summarize({"a": np.arange(11.0), "b": 2.5})
+    assert row["a/mean"] == 5.0 and row["a/p10"] == 1.0 and row["a/p50"] == 5.0
+    assert row["a/p90"] == 9.0 and row["b"] == 2.5
+    assert set(row) == {"a/mean", "a/p10", "a/p25", "a/p50", "a/p75", "a/p90", "b"}
+
+
+def test_csv_and_tensorboard_sinks(tmp_path):
+    logger = MetricsLogger(tmp_path, tensorboard=True)
+    logger.log(8, {"x/mean": 1.0})
+    logger.log(16, {"x/mean": 2.0})
+    logger.close()
+    with open(tmp_path / "metrics.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["step"] for r in rows] == ["8", "16"] and rows[1]["x/mean"] == "2.0"
+    assert any(p.name.startswith("events.out.tfevents")
+               for p in (tmp_path / "tensorboard").iterdir())
+
+
+@pytest.mark.slow
+def test_wandb_sink_offline(tmp_path, monkeypatch):
+    pytest.importorskip("wandb")
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    logger = MetricsLogger(tmp_path, tensorboard=False, wandb=True, run_name="t",
+                           config={"alpha": 0.05})
+    logger.log(8, {"x/mean": 1.0})
+    logger.close()
+    runs = list((tmp_path / "wandb").glob("offline-run-*"))
+    assert runs and any(p.suffix == ".wandb" for p in runs[0].iterdir())
