@@ -26,8 +26,9 @@ from ..gaussian import JIT_VECTOR, JIT_VECTOR_INLINE
 
 @njit(**JIT_VECTOR_INLINE)
 def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho, first_pass):
-    """Replace the example's message to entry ``p``: ``q += new - old``; also add the new
-    message to the pass accumulator ``acc`` (the batch message, spec §1)."""
+    """Replace the example's message to entry ``p`` (an index or a ``(k, j)`` pair):
+    ``q += new - old``; also add the new message to the pass accumulator ``acc`` (the
+    batch message, spec §1). Inlined into the loops (numba IR level)."""
     if first_pass:
         q_tau[p] += tau
         q_rho[p] += rho
@@ -126,17 +127,8 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
             rg = g_rho[j]
             inv_d = 1.0 / (1.0 + rg * (out_var[j] - xk2 * moment_var[k, j]))
             tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[k, j])) * inv_d
-            rho = xk2 * rg * inv_d
-            if first_pass:
-                q_tau[k, j] += tau
-                q_rho[k, j] += rho
-            else:
-                q_tau[k, j] += tau - msg_tau[k, j]
-                q_rho[k, j] += rho - msg_rho[k, j]
-            msg_tau[k, j] = tau
-            msg_rho[k, j] = rho
-            acc_tau[k, j] += tau
-            acc_rho[k, j] += rho
+            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau,
+                           xk2 * rg * inv_d, first_pass)
 
 
 @njit(**JIT_VECTOR)
@@ -168,18 +160,8 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
             inv_d = 1.0 / (1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * w_var)))
             rho = rg * inv_d
             tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
-            new_tau = a_mean * tau
-            new_rho = a_m2 * rho
-            if first_pass:
-                q_tau[k, j] += new_tau
-                q_rho[k, j] += new_rho
-            else:
-                q_tau[k, j] += new_tau - msg_tau[k, j]
-                q_rho[k, j] += new_rho - msg_rho[k, j]
-            msg_tau[k, j] = new_tau
-            msg_rho[k, j] = new_rho
-            acc_tau[k, j] += new_tau
-            acc_rho[k, j] += new_rho
+            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j),
+                           a_mean * tau, a_m2 * rho, first_pass)
             sum_tau += w_mean * tau
             sum_rho += w_m2 * rho
         up_tau[k] = sum_tau
