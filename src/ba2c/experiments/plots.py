@@ -42,7 +42,7 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -
     count = len(panels)
     columns = min(count, 4)
     rows = -(-count // columns)
-    figure, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.4 * rows),
+    figure, axes = plt.subplots(rows, columns, figsize=(max(7.0, 4.6 * columns), 3.6 * rows),
                                 squeeze=False)
     for axis, (env, entries) in zip(axes.ravel(), panels.items(), strict=False):
         for entry in entries:
@@ -62,10 +62,12 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -
     for axis in axes.ravel()[count:]:
         axis.set_visible(False)
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
-    figure.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8,
+    columns_of_legend = 2 if count == 1 else min(4, len(labels))
+    legend_rows = -(-len(labels) // columns_of_legend)
+    figure.legend(handles, labels, loc="lower center", ncol=columns_of_legend, fontsize=8,
                   frameon=False)
     figure.suptitle(title, fontsize=11)
-    figure.tight_layout(rect=(0, 0.06 + 0.02 * (len(labels) > 4), 1, 0.96))
+    figure.tight_layout(rect=(0, 0.035 * legend_rows / rows + 0.02, 1, 0.95))
     paths = []
     for suffix in (".png", ".pdf"):
         path = out_base.with_suffix(suffix)
