@@ -79,12 +79,6 @@ class LearningCurve:
         return curve
 
 
-def learning_curve(rewards: np.ndarray, start: float, weight: float = CURVE_WEIGHT
-                   ) -> np.ndarray:
-    """The whole curve of a reward sequence in one call (for baselines and tests)."""
-    return LearningCurve(start, weight).extend(rewards)
-
-
 def steps_to_reach(curve: np.ndarray, level: float) -> int | None:
     """Env steps until the curve first reaches ``level`` (1-based), or None if never."""
     hits = np.flatnonzero(np.asarray(curve) >= level)

@@ -170,22 +170,6 @@ def backward_message(
     return tau_matched - tau_f, rho_matched - rho_f, branch
 
 
-def predict_message_array(
-    tau_f: np.ndarray, rho_f: np.ndarray, alpha: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised :func:`predict_message` over arrays (for tests and tools)."""
-    return _apply_unary(np.asarray(tau_f, float), np.asarray(rho_f, float), alpha)
-
-
-@njit(**JIT)
-def _apply_unary(tau_f, rho_f, alpha):
-    tau = np.empty_like(tau_f)
-    rho = np.empty_like(rho_f)
-    for i in range(tau_f.size):
-        tau.flat[i], rho.flat[i] = predict_message(tau_f.flat[i], rho_f.flat[i], alpha)
-    return tau, rho
-
-
 @njit(cache=True, error_model="numpy", nogil=True, fastmath={"contract"})
 def predict_moments_inplace(mean: np.ndarray, var: np.ndarray, alpha: float) -> None:
     """Batched :func:`predict_moments`: overwrite ``mean, var`` (C-contiguous, any shape)
