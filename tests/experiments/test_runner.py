@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ba2c.baselines import run_baseline
 from ba2c.experiments import ExperimentSpec, Variant, expand, run_grid
 from ba2c.experiments.report import write_report
 from ba2c.experiments.runner import execute_run, load_curve, run_folder
@@ -24,19 +23,6 @@ SPEC = ExperimentSpec("tiny", "Tiny grid", (Variant("BA2C", "ba2c", TINY),
                                                    {**TINY, "actor": "torch", "critic": "torch"}),
                                            Variant("SB3 PPO", "sb3")),
                       steps=400, seeds=2)
-
-
-def test_sb3_curve_has_the_right_length_and_starts_at_the_base_case():
-    result = run_baseline("sb3", "Pendulum-v1", 300, seed=0)
-    assert result.curve.shape == (300,)
-    # the first value is one EMA step away from the base case -7
-    assert abs(result.curve[0] - (-7.0)) < 0.01
-    assert result.settings["gamma"] == 0.9 and result.settings["batch_size"] == 256
-
-
-def test_unknown_baseline_is_a_clear_error():
-    with pytest.raises(ValueError, match="not implemented yet"):
-        run_baseline("rllib", "Pendulum-v1", 100, 0)
 
 
 def test_grid_runs_then_skips_finished_runs(tmp_path):

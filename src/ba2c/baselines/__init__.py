@@ -6,8 +6,9 @@ as BA2C (the base case, then an EMA over every reward, one value per env step) p
 returns of completed episodes.
 
 - ``sb3``: Stable-Baselines3 (``pip install 'ba2c[sb3]'``).
-
-The RLlib and Dopamine adapters are not available yet.
+- ``rllib``: Ray RLlib, new API stack, PyTorch (``pip install 'ba2c[rllib]'``).
+- ``dopamine``: Dopamine's JAX PPO (``./scripts/setup.sh --baselines``: it needs pinned JAX
+  and brings TensorFlow).
 """
 
 from __future__ import annotations

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import importlib
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..agent.curve import CURVE_WEIGHT, LearningCurve, base_case
 
 #: The paper's PPO settings (gamma 0.9, batch 256); everything else is library default.
 PAPER_PPO_SETTINGS = {"gamma": 0.9, "batch_size": 256}
@@ -19,33 +23,112 @@ class BaselineResult:
     settings: dict = field(default_factory=dict)
 
 
+class RewardTape:
+    """Every reward of a baseline's single environment, in env order, and episode returns.
+
+    Adapters call :meth:`record` once per env step; :meth:`result` turns the tape into the
+    paper's curve (spec §2: the base case, then the EMA over every reward), cut to exactly
+    the requested steps, since PPO libraries collect whole rollouts and overshoot.
+    """
+
+    def __init__(self, env_id: str) -> None:
+        self.env_id = env_id
+        self.rewards: list[float] = []
+        self.episode_returns: list[float] = []
+        self._episode_ends: list[int] = []
+        self._episode_return = 0.0
+
+    @property
+    def steps(self) -> int:
+        """Env steps recorded so far."""
+        return len(self.rewards)
+
+    def record(self, reward: float, episode_over: bool) -> None:
+        """One env step's reward; ``episode_over`` when the episode terminated or truncated."""
+        self.rewards.append(reward)
+        self._episode_return += reward
+        if episode_over:
+            self.episode_returns.append(self._episode_return)
+            self._episode_ends.append(len(self.rewards))
+            self._episode_return = 0.0
+
+    def result(self, steps: int, settings: dict) -> BaselineResult:
+        """The curve of the first ``steps`` rewards and the returns of episodes in them."""
+        if self.steps < steps:
+            raise RuntimeError(f"the baseline recorded {self.steps} env steps, fewer than "
+                               f"the {steps} requested")
+        curve = LearningCurve(base_case(self.env_id), CURVE_WEIGHT)
+        curve.extend(np.asarray(self.rewards[:steps], dtype=np.float64))
+        within = np.asarray(self._episode_ends, dtype=np.int64) <= steps
+        returns = np.asarray(self.episode_returns, dtype=np.float64)[within]
+        return BaselineResult(curve.values(), returns, settings)
+
+
 def _sb3(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
     from .sb3 import run_sb3_ppo
 
     return run_sb3_ppo(env_id, steps, seed, **settings)
 
 
-BASELINES = {"sb3": _sb3}
+def _rllib(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
+    from .rllib import run_rllib_ppo
+
+    return run_rllib_ppo(env_id, steps, seed, **settings)
+
+
+def _dopamine(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
+    from .dopamine import run_dopamine_ppo
+
+    return run_dopamine_ppo(env_id, steps, seed, **settings)
+
+
+#: Library name -> runner(env_id, steps, seed, **settings).
+BASELINES = {"sb3": _sb3, "rllib": _rllib, "dopamine": _dopamine}
+#: What each library's adapter imports, and the command that installs it.
+_REQUIREMENTS = {
+    "sb3": (("stable_baselines3",), "pip install 'ba2c[sb3]'"),
+    "rllib": (("ray.rllib",), "pip install 'ba2c[rllib]'"),
+    "dopamine": (("dopamine.jax.agents.ppo.ppo_agent", "jax", "gin"),
+                 "./scripts/setup.sh --baselines"),
+}
+
+
+#: Environment variables each library reads at import: RLlib skips importing TensorFlow
+#: (installed by Dopamine's extra, unused by RLlib's torch stack); JAX stays on the CPU.
+IMPORT_ENVIRONMENT = {
+    "rllib": {"RLLIB_TEST_NO_TF_IMPORT": "1"},
+    "dopamine": {"JAX_PLATFORMS": "cpu", "TF_CPP_MIN_LOG_LEVEL": "2"},
+}
+
+
+def prepare_import(library: str) -> None:
+    """Set ``library``'s import-time environment variables unless the user set them."""
+    for name, value in IMPORT_ENVIRONMENT.get(library, {}).items():
+        os.environ.setdefault(name, value)
 
 
 def unavailable_reason(algorithm: str) -> str | None:
-    """Why ``algorithm`` cannot run here (None if it can)."""
+    """Why ``algorithm`` cannot run here (None if it can), naming the install command."""
     if algorithm == "ba2c":
         return None
     if algorithm not in BASELINES:
-        return f"the {algorithm} PPO adapter is not implemented yet"
-    try:
-        if algorithm == "sb3":
-            import stable_baselines3  # noqa: F401
-    except ImportError:
-        return "Stable-Baselines3 is not installed: pip install 'ba2c[sb3]'"
+        return f"there is no PPO baseline called {algorithm!r} (known: {', '.join(BASELINES)})"
+    modules, command = _REQUIREMENTS[algorithm]
+    prepare_import(algorithm)
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError as error:
+            return f"{algorithm} PPO needs {module!r}, which does not import ({error}): {command}"
     return None
 
 
 def run_baseline(library: str, env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
     """Run PPO of ``library`` with the paper's settings (``settings`` override them)."""
     if library not in BASELINES:
-        available = ", ".join(sorted(BASELINES))
-        raise ValueError(f"unknown or unavailable PPO baseline {library!r}; available: "
-                         f"{available} (RLlib and Dopamine adapters are not implemented yet)")
+        raise ValueError(f"unknown PPO baseline {library!r}; available: "
+                         f"{', '.join(sorted(BASELINES))}")
+    reason = unavailable_reason(library)
+    if reason is not None:
+        raise ImportError(reason)
     return BASELINES[library](env_id, steps, seed, **settings)

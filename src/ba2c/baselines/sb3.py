@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..agent.curve import CURVE_WEIGHT, LearningCurve, base_case
-from .common import PAPER_PPO_SETTINGS, BaselineResult
+from .common import PAPER_PPO_SETTINGS, BaselineResult, RewardTape
 
 try:
     import stable_baselines3
@@ -15,22 +14,18 @@ except ImportError as error:  # pragma: no cover - exercised only without the ex
                       ) from error
 
 
-class _CurveCallback(BaseCallback):
-    """Feeds every reward of the (single) environment into the learning curve."""
+class _TapeCallback(BaseCallback):
+    """Records every reward of the (single) environment on the tape."""
 
-    def __init__(self, curve: LearningCurve) -> None:
+    def __init__(self, tape: RewardTape) -> None:
         super().__init__()
-        self.curve = curve
-        self.episode_returns: list[float] = []
-        self._running = 0.0
+        self.tape = tape
 
     def _on_step(self) -> bool:
-        rewards = np.asarray(self.locals["rewards"], dtype=np.float64)
-        self.curve.extend(rewards)
-        self._running += float(rewards.sum())
-        if bool(np.any(self.locals["dones"])):
-            self.episode_returns.append(self._running)
-            self._running = 0.0
+        rewards = np.asarray(self.locals["rewards"], dtype=np.float64).ravel()
+        dones = np.asarray(self.locals["dones"], dtype=bool).ravel()
+        for reward, done in zip(rewards, dones, strict=True):
+            self.tape.record(float(reward), bool(done))
         return True
 
 
@@ -41,13 +36,10 @@ def run_sb3_ppo(env_id: str, steps: int, seed: int, **settings) -> BaselineResul
 
     torch.set_num_threads(1)
     options = {**PAPER_PPO_SETTINGS, **settings}
-    curve = LearningCurve(base_case(env_id), CURVE_WEIGHT)
-    callback = _CurveCallback(curve)
+    tape = RewardTape(env_id)
     model = stable_baselines3.PPO("MlpPolicy", env_id, seed=seed, device="cpu", verbose=0,
                                   **options)
-    model.learn(total_timesteps=steps, callback=callback)
-    values = curve.values()[:steps]  # PPO collects whole rollouts; keep exactly `steps`
+    model.learn(total_timesteps=steps, callback=_TapeCallback(tape))
     model.get_env().close()
-    return BaselineResult(values, np.asarray(callback.episode_returns),
-                          {"library": "stable-baselines3",
-                           "version": stable_baselines3.__version__, **options})
+    return tape.result(steps, {"library": "stable-baselines3",
+                               "version": stable_baselines3.__version__, **options})

@@ -184,7 +184,7 @@ def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list
             else:
                 rise = float(np.median(entry.curves[env][:, -1])) - (-7.0)
                 rows.append((f"Pendulum: {library} PPO barely improves", "flat",
-                             f"+{rise:.2f} over the base case",
+                             f"{rise:+.2f} over the base case",
                              "consistent" if rise < 1.0 else "not reproduced"))
     for name in ("fig1a", "fig9"):
         labels = collected.get(name)

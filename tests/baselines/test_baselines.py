@@ -1,0 +1,91 @@
+"""PPO baselines: each library trains a few hundred steps and yields the paper's curve
+(right length, starting one EMA step from the base case), seeded; missing libraries and
+unusable environments give errors that say what to do."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ba2c.agent.curve import CURVE_WEIGHT
+from ba2c.baselines import BASELINES, common, run_baseline
+from ba2c.baselines.common import RewardTape, unavailable_reason
+
+PENDULUM_EPISODE = 200  # Pendulum-v1's time limit
+
+
+def _require(library: str) -> None:
+    reason = unavailable_reason(library)
+    if reason:
+        pytest.skip(reason)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("library", sorted(BASELINES))
+def test_curve_has_the_right_length_starts_at_the_base_case_and_is_seeded(library):
+    _require(library)
+    steps = 300
+    first = run_baseline(library, "Pendulum-v1", steps, seed=0)
+    assert first.curve.shape == (steps,)
+    assert np.all(np.isfinite(first.curve))
+    # one EMA step from the base case -7, with a Pendulum reward in [-16.3, 0]
+    assert -7.0 - CURVE_WEIGHT * 16.3 <= first.curve[0] <= -7.0 * (1 - CURVE_WEIGHT)
+    assert first.settings["gamma"] == 0.9 and first.settings["batch_size"] == 256
+    # one whole 200-step episode inside 300 steps; its return is a Pendulum return
+    assert first.episode_returns.shape == (steps // PENDULUM_EPISODE,)
+    assert -16.3 * PENDULUM_EPISODE <= first.episode_returns[0] <= 0.0
+    again = run_baseline(library, "Pendulum-v1", steps, seed=0)
+    np.testing.assert_array_equal(again.curve, first.curve)
+    other = run_baseline(library, "Pendulum-v1", steps, seed=1)
+    assert not np.array_equal(other.curve, first.curve)
+
+
+def test_settings_override_the_paper_defaults():
+    _require("sb3")
+    result = run_baseline("sb3", "Pendulum-v1", 64, seed=0, n_steps=64, batch_size=32)
+    assert result.settings["batch_size"] == 32 and result.settings["gamma"] == 0.9
+    assert result.curve.shape == (64,)
+
+
+def test_dopamine_refuses_a_discrete_action_space():
+    _require("dopamine")
+    with pytest.raises(ValueError, match="continuous"):
+        run_baseline("dopamine", "CartPole-v1", 100, seed=0)
+
+
+def test_unknown_baseline_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown PPO baseline 'acme'.*dopamine, rllib, sb3"):
+        run_baseline("acme", "Pendulum-v1", 100, 0)
+    assert "no PPO baseline called 'acme'" in unavailable_reason("acme")
+    assert unavailable_reason("ba2c") is None
+
+
+@pytest.mark.parametrize(("library", "command"), [
+    ("sb3", "pip install 'ba2c[sb3]'"),
+    ("rllib", "pip install 'ba2c[rllib]'"),
+    ("dopamine", "./scripts/setup.sh --baselines"),
+])
+def test_a_missing_library_names_its_install_command(monkeypatch, library, command):
+    def refuse(name):
+        raise ImportError(f"No module named {name!r}")
+
+    monkeypatch.setattr(common.importlib, "import_module", refuse)
+    reason = unavailable_reason(library)
+    assert reason is not None and reason.endswith(command)
+    with pytest.raises(ImportError, match=command.replace("[", r"\[").replace("]", r"\]")):
+        run_baseline(library, "Pendulum-v1", 10, 0)
+
+
+def test_reward_tape_cuts_the_overshoot_and_keeps_whole_episodes_within_it():
+    tape = RewardTape("Pendulum-v1")
+    for step in range(1, 8):
+        tape.record(-1.0, episode_over=step % 3 == 0)
+    result = tape.result(5, {"library": "test"})
+    expected = -7.0
+    for value in result.curve:
+        expected = (1 - CURVE_WEIGHT) * expected + CURVE_WEIGHT * -1.0
+        assert value == pytest.approx(expected, abs=1e-15)
+    assert result.curve.shape == (5,)
+    np.testing.assert_array_equal(result.episode_returns, [-3.0])  # ends at step 3, not 6
+    with pytest.raises(RuntimeError, match="recorded 7 env steps, fewer than the 9"):
+        tape.result(9, {})
