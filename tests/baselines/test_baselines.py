@@ -89,3 +89,17 @@ def test_reward_tape_cuts_the_overshoot_and_keeps_whole_episodes_within_it():
     np.testing.assert_array_equal(result.episode_returns, [-3.0])  # ends at step 3, not 6
     with pytest.raises(RuntimeError, match="recorded 7 env steps, fewer than the 9"):
         tape.result(9, {})
+
+
+@pytest.mark.slow
+def test_dopamine_runs_its_mujoco_ppo_gin_configuration_as_an_option():
+    _require("dopamine")
+    default = run_baseline("dopamine", "Pendulum-v1", 300, seed=0)
+    gin_file = run_baseline("dopamine", "Pendulum-v1", 300, seed=0, configuration="ppo.gin")
+    assert default.settings["configuration"] == "defaults"
+    assert gin_file.settings["configuration"] == "ppo.gin"
+    assert gin_file.curve.shape == (300,) and np.all(np.isfinite(gin_file.curve))
+    # the same seed, but its actions are clipped and its observations normalised
+    assert not np.array_equal(gin_file.curve, default.curve)
+    with pytest.raises(ValueError, match="unknown Dopamine configuration 'tuned'.*ppo.gin"):
+        run_baseline("dopamine", "Pendulum-v1", 10, seed=0, configuration="tuned")

@@ -1,12 +1,18 @@
 """Dopamine PPO (JAX) with the paper's settings and the paper's learning curve.
 
-Dopamine's PPO agent is configured by gin. Its standard configuration is the library's
-``jax/agents/ppo/configs/ppo.gin`` (not shipped in the wheel, so its values are bound here
-one by one: 2x64 tanh actor-critic, Adam 3e-4 with eps 1e-5 annealed over 160k gradient
-steps, 2048-step rollouts, 10 epochs, GAE 0.95, clip 0.2, a 2048-transition buffer), plus
-its PPO preprocessing of the environment (actions clipped, observations normalised and
-clipped to +-10, rewards normalised and clipped to +-10). The paper (§5.4) changes gamma to
-0.9 and the batch size (``PPOAgent.batch_size``, the minibatch) to 256.
+Dopamine's PPO agent is configured by gin. The paper (§5.4) runs every library with its
+defaults except gamma 0.9 and batch size 256 (``PPOAgent.batch_size``, the minibatch), so
+the default ``configuration="defaults"`` binds only those two, the seed, and what the agent
+cannot run without: its ``ReplayBuffer`` holds one rollout (``max_capacity`` and
+``batch_size`` = ``PPOAgent.update_period``, 2048). Everything else keeps the values in
+Dopamine's code: a 2x64 tanh actor-critic, 10 epochs, GAE 0.95, clip 0.2, and Adam as
+``create_optimizer`` makes it (learning rate 6.25e-5, eps 1.5e-4), on the raw environment.
+
+``configuration="ppo.gin"`` uses instead the library's MuJoCo PPO file
+(``jax/agents/ppo/configs/ppo.gin``, not shipped in the wheel, so its values are bound here):
+Adam 3e-4 with eps 1e-5 annealed over 160k gradient steps, and its PPO preprocessing
+(actions clipped, observations normalised and clipped to +-10, rewards normalised and
+clipped to +-10); gamma and batch size are still the paper's.
 
 This module drives the agent's own episode interface (``begin_episode``, ``step``,
 ``end_episode``) on a Gymnasium environment with its time limit, as for the other
@@ -31,12 +37,19 @@ except ImportError as error:  # pragma: no cover - exercised only without the ex
     raise ImportError("the Dopamine baseline needs dopamine-rl with its JAX pins: run "
                       "'./scripts/setup.sh --baselines'") from error
 
-#: Dopamine's standard PPO configuration (its ppo.gin), gamma and batch size aside.
-STANDARD_BINDINGS: dict[str, object] = {
+#: Rollout length of Dopamine's PPO agent (``PPOAgent.update_period``, its default).
+ROLLOUT = 2048
+#: What the agent needs bound to run at all: a buffer that holds exactly one rollout.
+REQUIRED_BINDINGS: dict[str, object] = {
+    "ReplayBuffer.max_capacity": ROLLOUT,
+    "ReplayBuffer.batch_size": ROLLOUT,
+}
+#: Dopamine's MuJoCo PPO configuration (its ppo.gin), gamma and batch size aside.
+PPO_GIN_BINDINGS: dict[str, object] = {
     "PPOAgent.num_layers": 2,
     "PPOAgent.hidden_units": 64,
     "PPOAgent.activation": "tanh",
-    "PPOAgent.update_period": 2048,
+    "PPOAgent.update_period": ROLLOUT,
     "PPOAgent.optimizer": "adam",
     "PPOAgent.max_gradient_norm": 0.5,
     "PPOAgent.num_epochs": 10,
@@ -49,8 +62,12 @@ STANDARD_BINDINGS: dict[str, object] = {
     "create_optimizer.eps": 1e-5,
     "create_optimizer.anneal_learning_rate": True,
     "create_optimizer.anneal_steps": 160_000,
-    "ReplayBuffer.max_capacity": 2048,
-    "ReplayBuffer.batch_size": 2048,
+    **REQUIRED_BINDINGS,
+}
+#: ``configuration`` name -> (gin bindings, whether the environment gets PPO preprocessing).
+CONFIGURATIONS: dict[str, tuple[dict[str, object], bool]] = {
+    "defaults": (REQUIRED_BINDINGS, False),
+    "ppo.gin": (PPO_GIN_BINDINGS, True),
 }
 #: Bound limit of the preprocessing's observation and reward clipping (ppo.gin).
 PREPROCESSING_CLIP = 10.0
@@ -69,8 +86,9 @@ class _RecordRewards(gym.Wrapper):
         return observation, reward, terminated, truncated, info
 
 
-def _preprocessed_env(env_id: str, tape: RewardTape, gamma: float) -> gym.Env:
-    """``env_id`` with the recorder inside and Dopamine's PPO preprocessing outside."""
+def _make_env(env_id: str, tape: RewardTape, gamma: float, preprocessing: bool) -> gym.Env:
+    """``env_id`` with the recorder inside and, if asked, Dopamine's PPO preprocessing
+    outside."""
     from gymnasium import wrappers
 
     base = gym.make(env_id)
@@ -79,6 +97,8 @@ def _preprocessed_env(env_id: str, tape: RewardTape, gamma: float) -> gym.Env:
         raise ValueError(f"Dopamine's PPO agent needs a continuous (Box) action space; "
                          f"{env_id} has {base.action_space}")
     env = _RecordRewards(base, tape)
+    if not preprocessing:
+        return env
     env = wrappers.ClipAction(env)
     env = wrappers.NormalizeObservation(env)
     env = wrappers.TransformObservation(
@@ -89,20 +109,27 @@ def _preprocessed_env(env_id: str, tape: RewardTape, gamma: float) -> gym.Env:
         env, lambda reward: float(np.clip(reward, -PREPROCESSING_CLIP, PREPROCESSING_CLIP)))
 
 
-def run_dopamine_ppo(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
+def run_dopamine_ppo(env_id: str, steps: int, seed: int, configuration: str = "defaults",
+                     **settings) -> BaselineResult:
     """Dopamine's PPO agent on one ``env_id`` environment for ``steps`` env steps.
 
-    ``settings`` override the paper's (``gamma`` 0.9, ``batch_size`` 256); other keys are
-    gin bindings such as ``{"PPOAgent.num_epochs": 5}``.
+    ``configuration`` is ``"defaults"`` (the paper's reading: library defaults) or
+    ``"ppo.gin"`` (Dopamine's MuJoCo PPO file and preprocessing). ``settings`` override the
+    paper's ``gamma`` 0.9 and ``batch_size`` 256; other keys are gin bindings such as
+    ``{"PPOAgent.num_epochs": 5}``.
     """
+    if configuration not in CONFIGURATIONS:
+        raise ValueError(f"unknown Dopamine configuration {configuration!r}; choose one of "
+                         f"{', '.join(CONFIGURATIONS)}")
+    base_bindings, preprocessing = CONFIGURATIONS[configuration]
     options = {**PAPER_PPO_SETTINGS, **settings}
     gamma = float(options["gamma"])
-    bindings = {**STANDARD_BINDINGS, "PPOAgent.gamma": gamma,
+    bindings = {**base_bindings, "PPOAgent.gamma": gamma,
                 "PPOAgent.batch_size": int(options["batch_size"]), "PPOAgent.seed": seed,
                 **{key: value for key, value in options.items()
                    if key not in PAPER_PPO_SETTINGS}}
     tape = RewardTape(env_id)
-    env = _preprocessed_env(env_id, tape, gamma)
+    env = _make_env(env_id, tape, gamma, preprocessing)
     space = env.unwrapped.action_space  # ClipAction widens the wrapper's space to +-inf
     gin.clear_config()
     try:
@@ -126,4 +153,5 @@ def run_dopamine_ppo(env_id: str, steps: int, seed: int, **settings) -> Baseline
         gin.clear_config()
         env.close()
     return tape.result(steps, {"library": "dopamine-rl", "version": version("dopamine-rl"),
-                               "jax": jax.__version__, **options})
+                               "jax": jax.__version__, "configuration": configuration,
+                               **options})
