@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ba2c.agent.curve import CURVE_WEIGHT
+from ba2c.agent.envs import EnvironmentFaultError
 from ba2c.baselines import BASELINES, common, run_baseline
 from ba2c.baselines.common import RewardTape, unavailable_reason
 
@@ -89,6 +90,13 @@ def test_reward_tape_cuts_the_overshoot_and_keeps_whole_episodes_within_it():
     np.testing.assert_array_equal(result.episode_returns, [-3.0])  # ends at step 3, not 6
     with pytest.raises(RuntimeError, match="recorded 7 env steps, fewer than the 9"):
         tape.result(9, {})
+
+
+def test_reward_tape_refuses_a_non_finite_reward():
+    tape = RewardTape("Pendulum-v1")
+    tape.record(-1.0, episode_over=False)
+    with pytest.raises(EnvironmentFaultError, match="reward nan at env step 2"):
+        tape.record(float("nan"), episode_over=False)
 
 
 @pytest.mark.slow

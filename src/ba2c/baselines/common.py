@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..agent.curve import CURVE_WEIGHT, LearningCurve, base_case
+from ..agent.envs import EnvironmentFaultError
 
 #: The paper's PPO settings (gamma 0.9, batch 256); everything else is library default.
 PAPER_PPO_SETTINGS = {"gamma": 0.9, "batch_size": 256}
@@ -44,7 +45,13 @@ class RewardTape:
         return len(self.rewards)
 
     def record(self, reward: float, episode_over: bool) -> None:
-        """One env step's reward; ``episode_over`` when the episode terminated or truncated."""
+        """One env step's reward; ``episode_over`` when the episode terminated or truncated.
+
+        A non-finite reward would poison the curve for good, so it stops the run."""
+        if not np.isfinite(reward):
+            raise EnvironmentFaultError(
+                f"{self.env_id} returned the reward {reward} at env step {self.steps + 1}; "
+                f"the baseline cannot learn from it (fix or wrap the environment)")
         self.rewards.append(reward)
         self._episode_return += reward
         if episode_over:
