@@ -176,14 +176,14 @@ def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list
             rows.append(("Pendulum: SB3 wins late (higher curve at the end)", "SB3 > BA2C",
                          f"SB3 {fs:.2f}, BA2C {fb:.2f}",
                          "consistent" if fs > fb else "not reproduced"))
-        for library in ("rllib", "dopamine"):
+        for library, name in (("rllib", "RLlib"), ("dopamine", "Dopamine")):
             entry = _label(fig1d, library)
             if entry is None or env not in entry.curves:
-                rows.append((f"Pendulum: {library} PPO barely improves", "flat", "not run",
+                rows.append((f"Pendulum: {name} PPO barely improves", "flat", "not run",
                              "not measured"))
             else:
                 rise = float(np.median(entry.curves[env][:, -1])) - (-7.0)
-                rows.append((f"Pendulum: {library} PPO barely improves", "flat",
+                rows.append((f"Pendulum: {name} PPO barely improves", "flat",
                              f"{rise:+.2f} over the base case",
                              "consistent" if rise < 1.0 else "not reproduced"))
     for name in ("fig1a", "fig9"):
