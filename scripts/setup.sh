@@ -29,7 +29,7 @@ PIP=(.venv/bin/python -m pip --disable-pip-version-check)
 "${PIP[@]}" install --quiet --upgrade pip
 # The CPU build of torch first: a later open requirement is then already satisfied.
 "${PIP[@]}" install --quiet "torch==2.13.0"
-# swig first: the Box2D environments (BipedalWalker) are built with it.
+# swig first: where no box2d wheel exists for the platform, its source build needs swig.
 "${PIP[@]}" install --quiet "swig>=4"
 "${PIP[@]}" install --quiet -e ".[dev,mujoco,box2d,sb3,ray,rllib]"
 if [ "$BASELINES" = 1 ]; then
