@@ -48,20 +48,47 @@ NUM_STATS = 11
 HEALTH_OK, HEALTH_BAD_MESSAGE, HEALTH_BAD_MARGINAL = 0, 1, 2
 
 
+@njit(**JIT_INLINE)
+def _message_is_healthy(tau, rho):
+    """A message is finite with precision >= 0 (false for NaN). Bitwise ``&`` instead of
+    ``and`` keeps it branch-free, so the loops below vectorise."""
+    return (rho >= 0.0) & (rho < math.inf) & (abs(tau) < math.inf)
+
+
+@njit(**JIT_INLINE)
+def _marginal_is_healthy(tau, rho):
+    """A marginal is finite with precision > 0 (false for NaN); branch-free."""
+    return (rho > 0.0) & (rho < math.inf) & (abs(tau) < math.inf)
+
+
 @njit(**JIT)
 def _first_unhealthy_message(tau, rho):
-    """Index of the first message that is non-finite or has negative precision, else -1."""
+    """Index of the first message that is non-finite or has negative precision, else -1.
+
+    Runs after every example over all its messages, so the common case (all healthy) is
+    one vectorised count without early exit; only a failure pays for the search."""
+    num_bad = 0
     for p in range(tau.size):
-        if not (rho[p] >= 0.0 and rho[p] < math.inf and abs(tau[p]) < math.inf):
+        num_bad += 0 if _message_is_healthy(tau[p], rho[p]) else 1
+    if num_bad == 0:
+        return -1
+    for p in range(tau.size):
+        if not _message_is_healthy(tau[p], rho[p]):
             return p
     return -1
 
 
 @njit(**JIT)
 def _first_unhealthy_marginal(tau, rho):
-    """Index of the first marginal that is non-finite or has precision <= 0, else -1."""
+    """Index of the first marginal that is non-finite or has precision <= 0, else -1
+    (vectorised count first, as in :func:`_first_unhealthy_message`)."""
+    num_bad = 0
     for p in range(tau.size):
-        if not (rho[p] > 0.0 and rho[p] < math.inf and abs(tau[p]) < math.inf):
+        num_bad += 0 if _marginal_is_healthy(tau[p], rho[p]) else 1
+    if num_bad == 0:
+        return -1
+    for p in range(tau.size):
+        if not _marginal_is_healthy(tau[p], rho[p]):
             return p
     return -1
 
