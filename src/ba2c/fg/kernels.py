@@ -32,6 +32,7 @@ from .factors.linear import (
     cavity_moments,
     forward_first,
     forward_later,
+    marginal_moments,
 )
 from .factors.regression import regression_message
 from .gaussian import JIT, JIT_INLINE, JIT_NO_REFCOUNT, MIN_PRECISION, floor_precision
@@ -100,6 +101,15 @@ def _floor_count(tau, rho, stats):
     return floor_precision(tau, rho, MIN_PRECISION)
 
 
+@njit(**JIT)
+def _refresh_marginal_moments(dims, w_off, q_tau, q_rho, moment_mean, moment_var):
+    """Moments of the current marginals of every later layer's weights into ``moment_*``
+    (what :func:`~.factors.linear.forward_later` reads; after ``q`` is set as a whole)."""
+    for layer in range(1, dims.size - 1):
+        w = slice(w_off[layer], w_off[layer] + dims[layer] * dims[layer + 1])
+        marginal_moments(q_tau[w], q_rho[w], moment_mean[w], moment_var[w])
+
+
 @njit(**JIT_INLINE)
 def _weights(flat, w0, n_in, n_out):
     """(in, out) view of one layer's weights in a flat parameter vector."""
@@ -136,9 +146,7 @@ def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q
                           _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
         else:
             ui = slice(unit_off[layer - 1], unit_off[layer - 1] + n_in)
-            forward_later(in_mean[ui], in_var[ui], _weights(q_tau, w0, n_in, n_out),
-                          _weights(q_rho, w0, n_in, n_out),
-                          _weights(moment_mean, w0, n_in, n_out),
+            forward_later(in_mean[ui], in_var[ui], _weights(moment_mean, w0, n_in, n_out),
                           _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
         if layer == num_layers - 1:
             break
@@ -291,6 +299,7 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     for p in range(num_params):
         q_tau[p] = prior_tau[p]
         q_rho[p] = prior_rho[p]
+    _refresh_marginal_moments(dims, w_off, q_tau, q_rho, moment_mean, moment_var)
     for it in range(num_iterations):
         first_pass = it == 0
         batch_tau[:] = 0.0
@@ -322,3 +331,4 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
         if bad >= 0:
             health[0], health[1], health[2], health[3] = HEALTH_BAD_MARGINAL, it, -1, bad
             return
+        _refresh_marginal_moments(dims, w_off, q_tau, q_rho, moment_mean, moment_var)

@@ -10,7 +10,9 @@ the current marginals, ``acc_tau/acc_rho`` the pass's running sum of the new mes
 batch message). ``moment_mean/moment_var`` cache
 the moments the forward sweep used (cavities in the first layer and for biases, marginals
 for later-layer weights): the layer's marginals do not change between its forward and its
-backward message for an example, so the backward sweep reuses them.
+backward message for an example, so the backward sweep reuses them. For a later layer's
+weights the cache always holds the current marginals' moments: :func:`backward_later`
+refreshes it as it updates the marginals (:func:`marginal_moments` after any other change).
 
 Each backward function replaces the example's old messages by the new ones in the marginal
 at once (``q += new - old``). ``first_pass`` means the example has no message yet (treated
@@ -73,9 +75,24 @@ def forward_first(x, moment_mean, moment_var, out_mean, out_var):
 
 
 @njit(**JIT_VECTOR)
-def forward_later(in_mean, in_var, q_tau, q_rho, moment_mean, moment_var, out_mean, out_var):
-    """Later layer, Gaussian inputs: full weight marginals (in, out), whose moments are
-    cached in ``moment_*`` for the backward message (``out_*`` hold the bias cavity).
+def marginal_moments(q_tau, q_rho, moment_mean, moment_var):
+    """Moments ``(mean, var)`` of the marginals ``q`` into ``moment_*`` (any matching
+    shapes): the cache :func:`forward_later` reads for a later layer's weights."""
+    flat_tau = q_tau.reshape(-1)
+    flat_rho = q_rho.reshape(-1)
+    flat_mean = moment_mean.reshape(-1)
+    flat_var = moment_var.reshape(-1)
+    for p in range(flat_tau.size):
+        var = 1.0 / flat_rho[p]
+        flat_var[p] = var
+        flat_mean[p] = flat_tau[p] * var
+
+
+@njit(**JIT_VECTOR)
+def forward_later(in_mean, in_var, moment_mean, moment_var, out_mean, out_var):
+    """Later layer, Gaussian inputs: full weight marginals (in, out), given by their
+    moments ``moment_*`` (kept up to date by :func:`backward_later`, which computes them
+    right after it changes the marginals; ``out_*`` hold the bias cavity).
 
     ``mean_j = sum_k E[a_k] E[W_kj] + E[b_j]`` and
     ``var_j = sum_k (m2(a_k) m2(W_kj) - E[a_k]^2 E[W_kj]^2) + Var[b_j]``, evaluated in the
@@ -86,10 +103,8 @@ def forward_later(in_mean, in_var, q_tau, q_rho, moment_mean, moment_var, out_me
         a_var = in_var[k]
         a_mean2 = a_mean * a_mean
         for j in range(out_mean.size):
-            var = 1.0 / q_rho[k, j]
-            mean = q_tau[k, j] * var
-            moment_mean[k, j] = mean
-            moment_var[k, j] = var
+            mean = moment_mean[k, j]
+            var = moment_var[k, j]
             out_mean[j] += a_mean * mean
             out_var[j] += a_var * (var + mean * mean) + a_mean2 * var
 
@@ -144,6 +159,7 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
     ``((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
+    Afterwards ``moment_*`` hold the moments of the updated marginals.
     """
     for k in range(in_mean.size):
         a_mean = in_mean[k]
@@ -162,6 +178,11 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
             tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
             _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j),
                            a_mean * tau, a_m2 * rho, first_pass)
+            # The next example's forward message needs the new marginal's moments: computed
+            # here, where the marginal is in registers, instead of in another sweep.
+            new_var = 1.0 / q_rho[k, j]
+            moment_var[k, j] = new_var
+            moment_mean[k, j] = q_tau[k, j] * new_var
             sum_tau += w_mean * tau
             sum_rho += w_m2 * rho
         up_tau[k] = sum_tau
