@@ -38,6 +38,14 @@ JIT_VECTOR_INLINE = {**JIT_VECTOR, "inline": "always"}
 JIT_NO_REFCOUNT = {**JIT, "_nrt": False}
 
 
+@njit(**JIT_INLINE)
+def message_is_healthy(tau: float, rho: float) -> bool:
+    """A message is finite with precision >= 0 (false for NaN): the per-example health
+    check of the training kernel. Bitwise ``&`` instead of ``and`` keeps it branch-free,
+    so the loops that use it vectorise."""
+    return (rho >= 0.0) & (rho < math.inf) & (abs(tau) < math.inf)
+
+
 @njit(**JIT)
 def normal_pdf(t: float) -> float:
     """Standard normal density ``phi(t)``."""

@@ -35,7 +35,14 @@ from .factors.linear import (
     marginal_moments,
 )
 from .factors.regression import regression_message
-from .gaussian import JIT, JIT_INLINE, JIT_NO_REFCOUNT, MIN_PRECISION, floor_precision
+from .gaussian import (
+    JIT,
+    JIT_INLINE,
+    JIT_NO_REFCOUNT,
+    MIN_PRECISION,
+    floor_precision,
+    message_is_healthy,
+)
 
 #: Layout of the ``stats`` counters written by :func:`train_batch_kernel`.
 STAT_FWD_BRANCH = 0  # 5 counters: LeakyReLU forward branch codes 0..4
@@ -50,13 +57,6 @@ HEALTH_OK, HEALTH_BAD_MESSAGE, HEALTH_BAD_MARGINAL = 0, 1, 2
 
 
 @njit(**JIT_INLINE)
-def _message_is_healthy(tau, rho):
-    """A message is finite with precision >= 0 (false for NaN). Bitwise ``&`` instead of
-    ``and`` keeps it branch-free, so the loops below vectorise."""
-    return (rho >= 0.0) & (rho < math.inf) & (abs(tau) < math.inf)
-
-
-@njit(**JIT_INLINE)
 def _marginal_is_healthy(tau, rho):
     """A marginal is finite with precision > 0 (false for NaN); branch-free."""
     return (rho > 0.0) & (rho < math.inf) & (abs(tau) < math.inf)
@@ -65,24 +65,19 @@ def _marginal_is_healthy(tau, rho):
 @njit(**JIT)
 def _first_unhealthy_message(tau, rho):
     """Index of the first message that is non-finite or has negative precision, else -1.
-
-    Runs after every example over all its messages, so the common case (all healthy) is
-    one vectorised count without early exit; only a failure pays for the search."""
-    num_bad = 0
+    Needed only after the backward sweep counted an unhealthy message."""
     for p in range(tau.size):
-        num_bad += 0 if _message_is_healthy(tau[p], rho[p]) else 1
-    if num_bad == 0:
-        return -1
-    for p in range(tau.size):
-        if not _message_is_healthy(tau[p], rho[p]):
+        if not message_is_healthy(tau[p], rho[p]):
             return p
     return -1
 
 
 @njit(**JIT)
 def _first_unhealthy_marginal(tau, rho):
-    """Index of the first marginal that is non-finite or has precision <= 0, else -1
-    (vectorised count first, as in :func:`_first_unhealthy_message`)."""
+    """Index of the first marginal that is non-finite or has precision <= 0, else -1.
+
+    The common case (all healthy) is one vectorised count without early exit; only a
+    failure pays for the search."""
     num_bad = 0
     for p in range(tau.size):
         num_bad += 0 if _marginal_is_healthy(tau[p], rho[p]) else 1
@@ -197,7 +192,9 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
                       moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau,
                       g_rho, up_tau, up_rho, stats, lrelu_scratch):
     """Backward sweep of example ``i``: regression message, then each layer from the top,
-    replacing the example's weight/bias messages in the marginals at once."""
+    replacing the example's weight/bias messages in the marginals at once. Returns the
+    number of unhealthy messages sent (see :func:`~.gaussian.message_is_healthy`)."""
+    num_bad = 0
     num_layers = dims.size - 1
     top = num_layers - 1
     u0 = unit_off[top]
@@ -216,11 +213,11 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
         w0 = w_off[layer]
         b = slice(b_off[layer], b_off[layer] + n_out)
         u = slice(unit_off[layer], unit_off[layer] + n_out)
-        backward_bias(g_tau[u], g_rho[u], out_mean[u], out_var[u], moment_mean[b],
+        num_bad += backward_bias(g_tau[u], g_rho[u], out_mean[u], out_var[u], moment_mean[b],
                       moment_var[b], q_tau[b], q_rho[b], msg_tau[b], msg_rho[b], acc_tau[b],
                       acc_rho[b], first_pass)
         if layer == 0:
-            backward_first(x, g_tau[u], g_rho[u], out_mean[u], out_var[u],
+            num_bad += backward_first(x, g_tau[u], g_rho[u], out_mean[u], out_var[u],
                            _weights(moment_mean, w0, n_in, n_out),
                            _weights(moment_var, w0, n_in, n_out),
                            _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
@@ -231,13 +228,13 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
             break
         ui = unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
-        backward_later(in_mean[ins], in_var[ins], g_tau[u], g_rho[u], out_mean[u], out_var[u],
-                       _weights(moment_mean, w0, n_in, n_out),
-                       _weights(moment_var, w0, n_in, n_out),
-                       _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
-                       _weights(msg_tau, w0, n_in, n_out), _weights(msg_rho, w0, n_in, n_out),
-                       _weights(acc_tau, w0, n_in, n_out), _weights(acc_rho, w0, n_in, n_out),
-                       up_tau, up_rho, first_pass)
+        num_bad += backward_later(
+            in_mean[ins], in_var[ins], g_tau[u], g_rho[u], out_mean[u], out_var[u],
+            _weights(moment_mean, w0, n_in, n_out), _weights(moment_var, w0, n_in, n_out),
+            _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
+            _weights(msg_tau, w0, n_in, n_out), _weights(msg_rho, w0, n_in, n_out),
+            _weights(acc_tau, w0, n_in, n_out), _weights(acc_rho, w0, n_in, n_out),
+            up_tau, up_rho, first_pass)
         alpha = leak[layer - 1]
         for k in range(n_in):
             m_tau, m_rho = _floor_count(up_tau[k], up_rho[k], stats)
@@ -257,6 +254,7 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
                 f_tau, f_rho, back_tau[ui:ui + n_in], back_rho[ui:ui + n_in], alpha,
                 g_tau[ui:ui + n_in], g_rho[ui:ui + n_in],
                 stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
+    return num_bad
 
 
 @njit(**JIT_NO_REFCOUNT)
@@ -279,9 +277,10 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     (every array view would otherwise cost two atomic operations in the hot loop).
 
     Numerical health: after each example the messages it sent are checked (finite, precision
-    >= 0), and after each pass the marginals (finite, precision > 0). At the first problem
-    the kernel stops and writes ``health = (status, pass, example, parameter index)``;
-    ``q_*`` are then incomplete and must be discarded.
+    >= 0; counted as they are written), and after each pass the marginals (finite,
+    precision > 0). At the first problem the kernel stops and writes
+    ``health = (status, pass, example, parameter index)``; ``q_*`` are then incomplete and
+    must be discarded.
     """
     n = X.shape[0]
     moment_mean = scratch_params[0]
@@ -313,13 +312,13 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
                              q_rho, m_tau, m_rho, back_tau[i], back_rho[i], moment_mean,
                              moment_var, out_mean, out_var, in_mean, in_var, stats,
                              lrelu_scratch)
-            _backward_example(x, Y[i], Y_std[i], beta2, first_pass, dims, w_off, b_off,
-                              unit_off, leak, q_tau, q_rho, m_tau, m_rho, batch_tau,
-                              batch_rho, back_tau[i], back_rho[i], moment_mean, moment_var,
-                              out_mean, out_var, in_mean, in_var, g_tau, g_rho, up_tau,
-                              up_rho, stats, lrelu_scratch)
-            bad = _first_unhealthy_message(m_tau, m_rho)
-            if bad >= 0:
+            num_bad = _backward_example(
+                x, Y[i], Y_std[i], beta2, first_pass, dims, w_off, b_off, unit_off, leak,
+                q_tau, q_rho, m_tau, m_rho, batch_tau, batch_rho, back_tau[i], back_rho[i],
+                moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau, g_rho,
+                up_tau, up_rho, stats, lrelu_scratch)
+            if num_bad > 0:
+                bad = _first_unhealthy_message(m_tau, m_rho)
                 health[0], health[1], health[2], health[3] = HEALTH_BAD_MESSAGE, it, i, bad
                 return
         for p in range(num_params):

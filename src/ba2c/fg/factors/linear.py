@@ -15,32 +15,41 @@ weights the cache always holds the current marginals' moments: :func:`backward_l
 refreshes it as it updates the marginals (:func:`marginal_moments` after any other change).
 
 Each backward function replaces the example's old messages by the new ones in the marginal
-at once (``q += new - old``). ``first_pass`` means the example has no message yet (treated
-as flat without reading the stored arrays, so they need no reset between batches).
+at once (``q += new - old``) and returns how many of the messages it sent are unhealthy
+(:func:`~ba2c.fg.gaussian.message_is_healthy`), so the kernel's per-example health check
+needs no second sweep over the messages. ``first_pass`` means the example has no message
+yet: it is treated as flat (the stored arrays' stale contents are loaded but discarded, so
+they need no reset between batches).
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-from ..gaussian import JIT_VECTOR, JIT_VECTOR_INLINE
+from ..gaussian import JIT_VECTOR, JIT_VECTOR_INLINE, message_is_healthy
 
 
 @njit(**JIT_VECTOR_INLINE)
 def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho, first_pass):
     """Replace the example's message to entry ``p`` (an index or a ``(k, j)`` pair):
     ``q += new - old``; also add the new message to the pass accumulator ``acc`` (the
-    batch message, spec §1). Inlined into the loops (numba IR level)."""
+    batch message, spec §1). Returns 1 if the new message is unhealthy, else 0.
+
+    Inlined into the loops (numba IR level). The old message is always loaded and replaced
+    by the flat one in the first pass (``tau - 0.0`` is ``tau`` exactly): a select, where a
+    branch would make LLVM emit both variants of the update as masked loads and stores."""
+    old_tau = msg_tau[p]
+    old_rho = msg_rho[p]
     if first_pass:
-        q_tau[p] += tau
-        q_rho[p] += rho
-    else:
-        q_tau[p] += tau - msg_tau[p]
-        q_rho[p] += rho - msg_rho[p]
+        old_tau = 0.0
+        old_rho = 0.0
+    q_tau[p] += tau - old_tau
+    q_rho[p] += rho - old_rho
     msg_tau[p] = tau
     msg_rho[p] = rho
     acc_tau[p] += tau
     acc_rho[p] += rho
+    return 0 if message_is_healthy(tau, rho) else 1
 
 
 @njit(**JIT_VECTOR)
@@ -116,14 +125,16 @@ def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_ta
     ``moment_*`` from the forward sweep).
 
     ``D = 1 + rho_g (var p - var c)``, ``rho = rho_g / D``,
-    ``tau = (tau_g - rho_g (mean p - mean c)) / D``.
+    ``tau = (tau_g - rho_g (mean p - mean c)) / D``. Returns the number of unhealthy messages.
     """
+    num_bad = 0
     for j in range(out_mean.size):
         rg = g_rho[j]
         inv_d = 1.0 / (1.0 + rg * (out_var[j] - moment_var[j]))
         tau = (g_tau[j] - rg * (out_mean[j] - moment_mean[j])) * inv_d
-        _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rg * inv_d,
-                       first_pass)
+        num_bad += _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau,
+                                  rg * inv_d, first_pass)
+    return num_bad
 
 
 @njit(**JIT_VECTOR)
@@ -133,8 +144,9 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
     "Backward, first layer"). Weight arrays are (in, out) views.
 
     ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
-    ``tau = x (tau_g - rho_g (mean p - x E c)) / D``.
+    ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns the number of unhealthy messages.
     """
+    num_bad = 0
     for k in range(x.size):
         xk = x[k]
         xk2 = xk * xk
@@ -142,8 +154,9 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
             rg = g_rho[j]
             inv_d = 1.0 / (1.0 + rg * (out_var[j] - xk2 * moment_var[k, j]))
             tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[k, j])) * inv_d
-            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau,
-                           xk2 * rg * inv_d, first_pass)
+            num_bad += _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho,
+                                      (k, j), tau, xk2 * rg * inv_d, first_pass)
+    return num_bad
 
 
 @njit(**JIT_VECTOR)
@@ -159,8 +172,10 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
     ``((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
-    Afterwards ``moment_*`` hold the moments of the updated marginals.
+    Afterwards ``moment_*`` hold the moments of the updated marginals. Returns the number
+    of unhealthy messages to the weights.
     """
+    num_bad = 0
     for k in range(in_mean.size):
         a_mean = in_mean[k]
         a_var = in_var[k]
@@ -176,8 +191,8 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
             inv_d = 1.0 / (1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * w_var)))
             rho = rg * inv_d
             tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
-            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j),
-                           a_mean * tau, a_m2 * rho, first_pass)
+            num_bad += _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho,
+                                      (k, j), a_mean * tau, a_m2 * rho, first_pass)
             # The next example's forward message needs the new marginal's moments: computed
             # here, where the marginal is in registers, instead of in another sweep.
             new_var = 1.0 / q_rho[k, j]
@@ -187,6 +202,7 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
             sum_rho += w_m2 * rho
         up_tau[k] = sum_tau
         up_rho[k] = sum_rho
+    return num_bad
 
 
 def predict_first(x, w_mean, w_var, b_mean, b_var):
