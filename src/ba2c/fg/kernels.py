@@ -65,7 +65,7 @@ def _marginal_is_healthy(tau, rho):
 @njit(**JIT)
 def _first_unhealthy_message(tau, rho):
     """Index of the first message that is non-finite or has negative precision, else -1.
-    Needed only after the backward sweep counted an unhealthy message."""
+    Needed only when the backward sweep's probes flagged a possibly unhealthy message."""
     for p in range(tau.size):
         if not message_is_healthy(tau[p], rho[p]):
             return p
@@ -192,9 +192,10 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
                       moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau,
                       g_rho, up_tau, up_rho, stats, lrelu_scratch):
     """Backward sweep of example ``i``: regression message, then each layer from the top,
-    replacing the example's weight/bias messages in the marginals at once. Returns the
-    number of unhealthy messages sent (see :func:`~.gaussian.message_is_healthy`)."""
-    num_bad = 0
+    replacing the example's weight/bias messages in the marginals at once. Returns whether
+    a message it sent may be unhealthy (cheap probes of the linear factors; the caller
+    checks exactly)."""
+    suspect = False
     num_layers = dims.size - 1
     top = num_layers - 1
     u0 = unit_off[top]
@@ -213,11 +214,11 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
         w0 = w_off[layer]
         b = slice(b_off[layer], b_off[layer] + n_out)
         u = slice(unit_off[layer], unit_off[layer] + n_out)
-        num_bad += backward_bias(g_tau[u], g_rho[u], out_mean[u], out_var[u], moment_mean[b],
+        suspect |= backward_bias(g_tau[u], g_rho[u], out_mean[u], out_var[u], moment_mean[b],
                       moment_var[b], q_tau[b], q_rho[b], msg_tau[b], msg_rho[b], acc_tau[b],
                       acc_rho[b], first_pass)
         if layer == 0:
-            num_bad += backward_first(x, g_tau[u], g_rho[u], out_mean[u], out_var[u],
+            suspect |= backward_first(x, g_tau[u], g_rho[u], out_mean[u], out_var[u],
                            _weights(moment_mean, w0, n_in, n_out),
                            _weights(moment_var, w0, n_in, n_out),
                            _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
@@ -228,7 +229,7 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
             break
         ui = unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
-        num_bad += backward_later(
+        suspect |= backward_later(
             in_mean[ins], in_var[ins], g_tau[u], g_rho[u], out_mean[u], out_var[u],
             _weights(moment_mean, w0, n_in, n_out), _weights(moment_var, w0, n_in, n_out),
             _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
@@ -254,7 +255,7 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
                 f_tau, f_rho, back_tau[ui:ui + n_in], back_rho[ui:ui + n_in], alpha,
                 g_tau[ui:ui + n_in], g_rho[ui:ui + n_in],
                 stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
-    return num_bad
+    return suspect
 
 
 @njit(**JIT_NO_REFCOUNT)
@@ -277,8 +278,9 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     (every array view would otherwise cost two atomic operations in the hot loop).
 
     Numerical health: after each example the messages it sent are checked (finite, precision
-    >= 0; counted as they are written), and after each pass the marginals (finite,
-    precision > 0). At the first problem the kernel stops and writes
+    >= 0; probed cheaply as they are written, searched exactly if flagged), and after each
+    pass the marginals (finite, precision > 0). At the first problem the kernel stops and
+    writes
     ``health = (status, pass, example, parameter index)``; ``q_*`` are then incomplete and
     must be discarded.
     """
@@ -312,13 +314,13 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
                              q_rho, m_tau, m_rho, back_tau[i], back_rho[i], moment_mean,
                              moment_var, out_mean, out_var, in_mean, in_var, stats,
                              lrelu_scratch)
-            num_bad = _backward_example(
+            suspect = _backward_example(
                 x, Y[i], Y_std[i], beta2, first_pass, dims, w_off, b_off, unit_off, leak,
                 q_tau, q_rho, m_tau, m_rho, batch_tau, batch_rho, back_tau[i], back_rho[i],
                 moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau, g_rho,
                 up_tau, up_rho, stats, lrelu_scratch)
-            if num_bad > 0:
-                bad = _first_unhealthy_message(m_tau, m_rho)
+            bad = _first_unhealthy_message(m_tau, m_rho) if suspect else -1
+            if bad >= 0:
                 health[0], health[1], health[2], health[3] = HEALTH_BAD_MESSAGE, it, i, bad
                 return
         for p in range(num_params):

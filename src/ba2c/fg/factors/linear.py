@@ -15,25 +15,27 @@ weights the cache always holds the current marginals' moments: :func:`backward_l
 refreshes it as it updates the marginals (:func:`marginal_moments` after any other change).
 
 Each backward function replaces the example's old messages by the new ones in the marginal
-at once (``q += new - old``) and returns how many of the messages it sent are unhealthy
-(:func:`~ba2c.fg.gaussian.message_is_healthy`), so the kernel's per-example health check
-needs no second sweep over the messages. ``first_pass`` means the example has no message
+at once (``q += new - old``) and returns whether any message it sent may be unhealthy
+(see :func:`_health_probes`), so the kernel's per-example health check needs no second
+sweep over the messages. ``first_pass`` means the example has no message
 yet: it is treated as flat (the stored arrays' stale contents are loaded but discarded, so
 they need no reset between batches).
 """
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
-from ..gaussian import JIT_VECTOR, JIT_VECTOR_INLINE, message_is_healthy
+from ..gaussian import JIT_VECTOR, JIT_VECTOR_INLINE
 
 
 @njit(**JIT_VECTOR_INLINE)
 def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho, first_pass):
     """Replace the example's message to entry ``p`` (an index or a ``(k, j)`` pair):
     ``q += new - old``; also add the new message to the pass accumulator ``acc`` (the
-    batch message, spec §1). Returns 1 if the new message is unhealthy, else 0.
+    batch message, spec §1).
 
     Inlined into the loops (numba IR level). The old message is always loaded and replaced
     by the flat one in the first pass (``tau - 0.0`` is ``tau`` exactly): a select, where a
@@ -49,7 +51,23 @@ def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho
     msg_rho[p] = rho
     acc_tau[p] += tau
     acc_rho[p] += rho
-    return 0 if message_is_healthy(tau, rho) else 1
+
+
+@njit(**JIT_VECTOR_INLINE)
+def _health_probes(tau, rho):
+    """Per-message terms of two sums that flag unhealthy messages cheaply in the loops:
+    ``rho + |tau|`` (the sum is non-finite if any message is non-finite) and ``rho`` if
+    negative, else 0 (the sum is negative if any precision is). The exact test
+    (:func:`~ba2c.fg.gaussian.message_is_healthy`) would cost about a quarter of the
+    later-layer loop; a false alarm (the first sum overflowing on huge but finite
+    messages) is cleared by the kernel's exact search."""
+    return rho + abs(tau), (rho if rho < 0.0 else 0.0)
+
+
+@njit(**JIT_VECTOR_INLINE)
+def _probes_suspect(size_sum, negative_sum):
+    """Whether the sums of :func:`_health_probes` flag a possibly unhealthy message."""
+    return not ((size_sum < math.inf) & (negative_sum == 0.0))
 
 
 @njit(**JIT_VECTOR)
@@ -125,16 +143,22 @@ def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_ta
     ``moment_*`` from the forward sweep).
 
     ``D = 1 + rho_g (var p - var c)``, ``rho = rho_g / D``,
-    ``tau = (tau_g - rho_g (mean p - mean c)) / D``. Returns the number of unhealthy messages.
+    ``tau = (tau_g - rho_g (mean p - mean c)) / D``. Returns whether a message may be
+    unhealthy (:func:`_health_probes`).
     """
-    num_bad = 0
+    size_sum = 0.0
+    negative_sum = 0.0
     for j in range(out_mean.size):
         rg = g_rho[j]
         inv_d = 1.0 / (1.0 + rg * (out_var[j] - moment_var[j]))
         tau = (g_tau[j] - rg * (out_mean[j] - moment_mean[j])) * inv_d
-        num_bad += _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau,
-                                  rg * inv_d, first_pass)
-    return num_bad
+        rho = rg * inv_d
+        _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rho,
+                       first_pass)
+        size, negative = _health_probes(tau, rho)
+        size_sum += size
+        negative_sum += negative
+    return _probes_suspect(size_sum, negative_sum)
 
 
 @njit(**JIT_VECTOR)
@@ -144,9 +168,11 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
     "Backward, first layer"). Weight arrays are (in, out) views.
 
     ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
-    ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns the number of unhealthy messages.
+    ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns whether a message may be
+    unhealthy (:func:`_health_probes`).
     """
-    num_bad = 0
+    size_sum = 0.0
+    negative_sum = 0.0
     for k in range(x.size):
         xk = x[k]
         xk2 = xk * xk
@@ -154,9 +180,13 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
             rg = g_rho[j]
             inv_d = 1.0 / (1.0 + rg * (out_var[j] - xk2 * moment_var[k, j]))
             tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[k, j])) * inv_d
-            num_bad += _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho,
-                                      (k, j), tau, xk2 * rg * inv_d, first_pass)
-    return num_bad
+            rho = xk2 * rg * inv_d
+            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau, rho,
+                           first_pass)
+            size, negative = _health_probes(tau, rho)
+            size_sum += size
+            negative_sum += negative
+    return _probes_suspect(size_sum, negative_sum)
 
 
 @njit(**JIT_VECTOR)
@@ -172,10 +202,11 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
     ``((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
-    Afterwards ``moment_*`` hold the moments of the updated marginals. Returns the number
-    of unhealthy messages to the weights.
+    Afterwards ``moment_*`` hold the moments of the updated marginals. Returns whether a
+    message to the weights may be unhealthy (:func:`_health_probes`).
     """
-    num_bad = 0
+    size_sum = 0.0
+    negative_sum = 0.0
     for k in range(in_mean.size):
         a_mean = in_mean[k]
         a_var = in_var[k]
@@ -191,8 +222,13 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
             inv_d = 1.0 / (1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * w_var)))
             rho = rg * inv_d
             tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
-            num_bad += _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho,
-                                      (k, j), a_mean * tau, a_m2 * rho, first_pass)
+            w_tau = a_mean * tau
+            w_rho = a_m2 * rho
+            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), w_tau,
+                           w_rho, first_pass)
+            size, negative = _health_probes(w_tau, w_rho)
+            size_sum += size
+            negative_sum += negative
             # The next example's forward message needs the new marginal's moments: computed
             # here, where the marginal is in registers, instead of in another sweep.
             new_var = 1.0 / q_rho[k, j]
@@ -202,7 +238,7 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
             sum_rho += w_m2 * rho
         up_tau[k] = sum_tau
         up_rho[k] = sum_rho
-    return num_bad
+    return _probes_suspect(size_sum, negative_sum)
 
 
 def predict_first(x, w_mean, w_var, b_mean, b_var):
