@@ -32,7 +32,7 @@ from .factors.linear import (
     cavity_moments,
     forward_first,
     forward_later,
-    marginal_moments,
+    marginal_variances,
 )
 from .factors.regression import regression_message
 from .gaussian import (
@@ -97,12 +97,13 @@ def _floor_count(tau, rho, stats):
 
 
 @njit(**JIT)
-def _refresh_marginal_moments(dims, w_off, q_tau, q_rho, moment_mean, moment_var):
-    """Moments of the current marginals of every later layer's weights into ``moment_*``
-    (what :func:`~.factors.linear.forward_later` reads; after ``q`` is set as a whole)."""
+def _refresh_marginal_variances(dims, w_off, q_rho, moment_var):
+    """Variances of the current marginals of every later layer's weights into
+    ``moment_var`` (what :func:`~.factors.linear.forward_later` reads; after ``q`` is set
+    as a whole)."""
     for layer in range(1, dims.size - 1):
         w = slice(w_off[layer], w_off[layer] + dims[layer] * dims[layer + 1])
-        marginal_moments(q_tau[w], q_rho[w], moment_mean[w], moment_var[w])
+        marginal_variances(q_rho[w], moment_var[w])
 
 
 @njit(**JIT_INLINE)
@@ -141,7 +142,7 @@ def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q
                           _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
         else:
             ui = slice(unit_off[layer - 1], unit_off[layer - 1] + n_in)
-            forward_later(in_mean[ui], in_var[ui], _weights(moment_mean, w0, n_in, n_out),
+            forward_later(in_mean[ui], in_var[ui], _weights(q_tau, w0, n_in, n_out),
                           _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
         if layer == num_layers - 1:
             break
@@ -231,8 +232,8 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
         ins = slice(ui, ui + n_in)
         suspect |= backward_later(
             in_mean[ins], in_var[ins], g_tau[u], g_rho[u], out_mean[u], out_var[u],
-            _weights(moment_mean, w0, n_in, n_out), _weights(moment_var, w0, n_in, n_out),
-            _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
+            _weights(moment_var, w0, n_in, n_out), _weights(q_tau, w0, n_in, n_out),
+            _weights(q_rho, w0, n_in, n_out),
             _weights(msg_tau, w0, n_in, n_out), _weights(msg_rho, w0, n_in, n_out),
             _weights(acc_tau, w0, n_in, n_out), _weights(acc_rho, w0, n_in, n_out),
             up_tau, up_rho, first_pass)
@@ -300,7 +301,7 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     for p in range(num_params):
         q_tau[p] = prior_tau[p]
         q_rho[p] = prior_rho[p]
-    _refresh_marginal_moments(dims, w_off, q_tau, q_rho, moment_mean, moment_var)
+    _refresh_marginal_variances(dims, w_off, q_rho, moment_var)
     for it in range(num_iterations):
         first_pass = it == 0
         batch_tau[:] = 0.0
@@ -332,4 +333,4 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
         if bad >= 0:
             health[0], health[1], health[2], health[3] = HEALTH_BAD_MARGINAL, it, -1, bad
             return
-        _refresh_marginal_moments(dims, w_off, q_tau, q_rho, moment_mean, moment_var)
+        _refresh_marginal_variances(dims, w_off, q_rho, moment_var)

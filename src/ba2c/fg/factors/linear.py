@@ -11,8 +11,11 @@ batch message). ``moment_mean/moment_var`` cache
 the moments the forward sweep used (cavities in the first layer and for biases, marginals
 for later-layer weights): the layer's marginals do not change between its forward and its
 backward message for an example, so the backward sweep reuses them. For a later layer's
-weights the cache always holds the current marginals' moments: :func:`backward_later`
-refreshes it as it updates the marginals (:func:`marginal_moments` after any other change).
+weights only ``moment_var`` is used, and it always holds the current marginals' variances
+``1/q_rho``: :func:`backward_later` refreshes it as it updates the marginals
+(:func:`marginal_variances` after any other change). Their means are ``q_tau * var``,
+computed where needed (exactly the product a stored mean would hold): one array fewer to
+stream per weight and example.
 
 Each backward function replaces the example's old messages by the new ones in the marginal
 at once (``q += new - old``) and returns whether any message it sent may be unhealthy
@@ -102,24 +105,20 @@ def forward_first(x, moment_mean, moment_var, out_mean, out_var):
 
 
 @njit(**JIT_VECTOR)
-def marginal_moments(q_tau, q_rho, moment_mean, moment_var):
-    """Moments ``(mean, var)`` of the marginals ``q`` into ``moment_*`` (any matching
-    shapes): the cache :func:`forward_later` reads for a later layer's weights."""
-    flat_tau = q_tau.reshape(-1)
+def marginal_variances(q_rho, var):
+    """Variances ``1/q_rho`` of the marginals into ``var`` (any matching shapes): the cache
+    :func:`forward_later` and :func:`backward_later` read for a later layer's weights."""
     flat_rho = q_rho.reshape(-1)
-    flat_mean = moment_mean.reshape(-1)
-    flat_var = moment_var.reshape(-1)
-    for p in range(flat_tau.size):
-        var = 1.0 / flat_rho[p]
-        flat_var[p] = var
-        flat_mean[p] = flat_tau[p] * var
+    flat_var = var.reshape(-1)
+    for p in range(flat_rho.size):
+        flat_var[p] = 1.0 / flat_rho[p]
 
 
 @njit(**JIT_VECTOR)
-def forward_later(in_mean, in_var, moment_mean, moment_var, out_mean, out_var):
-    """Later layer, Gaussian inputs: full weight marginals (in, out), given by their
-    moments ``moment_*`` (kept up to date by :func:`backward_later`, which computes them
-    right after it changes the marginals; ``out_*`` hold the bias cavity).
+def forward_later(in_mean, in_var, q_tau, w_var, out_mean, out_var):
+    """Later layer, Gaussian inputs: full weight marginals (in, out), given by ``q_tau``
+    and their variances ``w_var`` (kept up to date by :func:`backward_later`, which computes
+    them right after it changes the marginals; ``out_*`` hold the bias cavity).
 
     ``mean_j = sum_k E[a_k] E[W_kj] + E[b_j]`` and
     ``var_j = sum_k (m2(a_k) m2(W_kj) - E[a_k]^2 E[W_kj]^2) + Var[b_j]``, evaluated in the
@@ -130,8 +129,8 @@ def forward_later(in_mean, in_var, moment_mean, moment_var, out_mean, out_var):
         a_var = in_var[k]
         a_mean2 = a_mean * a_mean
         for j in range(out_mean.size):
-            mean = moment_mean[k, j]
-            var = moment_var[k, j]
+            var = w_var[k, j]
+            mean = q_tau[k, j] * var
             out_mean[j] += a_mean * mean
             out_var[j] += a_var * (var + mean * mean) + a_mean2 * var
 
@@ -190,19 +189,19 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
 
 
 @njit(**JIT_VECTOR)
-def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var,
-                   q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
-                   first_pass):
+def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
+                   msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, first_pass):
     """Later layer (spec §1, "Backward, later linear layer"). Weight arrays are (in, out)
     views.
 
     For each product term ``a_k W_kj`` with ``e = E[a]E[W]`` and ``v`` its variance
-    (marginal moments cached by the forward message; the layer's marginal has not changed
-    since), ``D = 1 + rho_g (var p - v)``: the message to the term is
+    (marginal moments: ``w_var`` as cached for the forward message, the mean
+    ``q_tau w_var``; the layer's marginal has not changed since),
+    ``D = 1 + rho_g (var p - v)``: the message to the term is
     ``((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
-    Afterwards ``moment_*`` hold the moments of the updated marginals. Returns whether a
+    Afterwards ``w_var`` holds the variances of the updated marginals. Returns whether a
     message to the weights may be unhealthy (:func:`_health_probes`).
     """
     size_sum = 0.0
@@ -215,11 +214,11 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
         sum_tau = 0.0
         sum_rho = 0.0
         for j in range(out_mean.size):
-            w_mean = moment_mean[k, j]
-            w_var = moment_var[k, j]
-            w_m2 = w_var + w_mean * w_mean
+            var = w_var[k, j]
+            w_mean = q_tau[k, j] * var
+            w_m2 = var + w_mean * w_mean
             rg = g_rho[j]
-            inv_d = 1.0 / (1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * w_var)))
+            inv_d = 1.0 / (1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * var)))
             rho = rg * inv_d
             tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
             w_tau = a_mean * tau
@@ -229,11 +228,9 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, moment_mean
             size, negative = _health_probes(w_tau, w_rho)
             size_sum += size
             negative_sum += negative
-            # The next example's forward message needs the new marginal's moments: computed
+            # The next example's forward message needs the new marginal's variance: computed
             # here, where the marginal is in registers, instead of in another sweep.
-            new_var = 1.0 / q_rho[k, j]
-            moment_var[k, j] = new_var
-            moment_mean[k, j] = q_tau[k, j] * new_var
+            w_var[k, j] = 1.0 / q_rho[k, j]
             sum_tau += w_mean * tau
             sum_rho += w_m2 * rho
         up_tau[k] = sum_tau
