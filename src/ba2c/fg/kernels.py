@@ -89,11 +89,16 @@ def _first_unhealthy_marginal(tau, rho):
     return -1
 
 
-@njit(**JIT)
-def _floor_count(tau, rho, stats):
-    if rho < MIN_PRECISION:
-        stats[STAT_INPUT_FLOORED] += 1
-    return floor_precision(tau, rho, MIN_PRECISION)
+@njit(**JIT_INLINE)
+def _floor_input_message(tau, rho):
+    """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION`` (same results, NaN
+    included), branch-free so that the loops over units vectorise; also returns 1 if
+    ``rho < MIN_PRECISION`` (the floors counted in ``stats``), else 0."""
+    keep = rho >= MIN_PRECISION
+    mean = tau / rho
+    mean = 0.0 if rho == 0.0 else mean
+    floored = 1 if rho < MIN_PRECISION else 0
+    return (tau if keep else mean * MIN_PRECISION), (rho if keep else MIN_PRECISION), floored
 
 
 @njit(**JIT)
@@ -170,10 +175,16 @@ def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q
         else:
             forward_messages(f_tau, f_rho, g_tau, g_rho, alpha, h_tau, h_rho,
                              stats[STAT_FWD_BRANCH:STAT_FWD_BRANCH + 5])
+        a_mean = in_mean[uo:uo + n_out]
+        a_var = in_var[uo:uo + n_out]
+        num_floored = 0
         for j in range(n_out):
-            a_tau, a_rho = _floor_count(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j], stats)
-            in_var[uo + j] = 1.0 / a_rho
-            in_mean[uo + j] = a_tau / a_rho
+            a_tau, a_rho, floored = _floor_input_message(h_tau[j] + g_tau[j],
+                                                         h_rho[j] + g_rho[j])
+            num_floored += floored
+            a_var[j] = 1.0 / a_rho
+            a_mean[j] = a_tau / a_rho
+        stats[STAT_INPUT_FLOORED] += num_floored
 
 
 @njit(**JIT)
@@ -238,10 +249,15 @@ def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_o
             _weights(acc_tau, w0, n_in, n_out), _weights(acc_rho, w0, n_in, n_out),
             up_tau, up_rho, first_pass)
         alpha = leak[layer - 1]
+        to_input_tau = back_tau[ui:ui + n_in]
+        to_input_rho = back_rho[ui:ui + n_in]
+        num_floored = 0
         for k in range(n_in):
-            m_tau, m_rho = _floor_count(up_tau[k], up_rho[k], stats)
-            back_tau[ui + k] = m_tau
-            back_rho[ui + k] = m_rho
+            m_tau, m_rho, floored = _floor_input_message(up_tau[k], up_rho[k])
+            num_floored += floored
+            to_input_tau[k] = m_tau
+            to_input_rho[k] = m_rho
+        stats[STAT_INPUT_FLOORED] += num_floored
         if math.isnan(alpha):
             for k in range(n_in):
                 g_tau[ui + k] = back_tau[ui + k]
