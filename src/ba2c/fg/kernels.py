@@ -297,9 +297,8 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b
     Numerical health: after each example the messages it sent are checked (finite, precision
     >= 0; probed cheaply as they are written, searched exactly if flagged), and after each
     pass the marginals (finite, precision > 0). At the first problem the kernel stops and
-    writes
-    ``health = (status, pass, example, parameter index)``; ``q_*`` are then incomplete and
-    must be discarded.
+    writes ``health = (status, pass, example, parameter index)``; ``q_*`` are then
+    incomplete and must be discarded.
     """
     n = X.shape[0]
     moment_mean = scratch_params[0]
