@@ -24,8 +24,6 @@ from typing import Any
 
 import numpy as np
 
-from .factors.leaky_relu import predict_moments_inplace
-from .factors.linear import predict_first, predict_later
 from .kernels import (
     HEALTH_BAD_MESSAGE,
     HEALTH_OK,
@@ -37,6 +35,7 @@ from .kernels import (
     train_batch_kernel,
 )
 from .layers import Layer, LeakyReLU, Linear, Regression, layer_from_dict, layer_to_dict
+from .prediction import LayerMoments, layer_moments, propagate
 
 #: Constants of the later-layer prior variance (spec §1, "Priors").
 PRIOR_A = 0.44958619556324186
@@ -129,6 +128,7 @@ class FactorGraphNet:
         self._parse_architecture()
         self.rng = np.random.default_rng(seed)
         self._prior_tau, self._prior_rho = self._initial_prior()
+        self._prediction_moments: list[LayerMoments] | None = None
         self._post_tau = self._prior_tau.copy()
         self._post_rho = self._prior_rho.copy()
         self.num_batches_trained = 0
@@ -242,6 +242,26 @@ class FactorGraphNet:
         return flat
 
     # ------------------------------------------------------------------ posterior
+    # The posterior is only ever replaced (never written in place), and every replacement
+    # goes through these setters, which drop the layer moments that :meth:`predict` keeps.
+    @property
+    def _post_tau(self) -> np.ndarray:
+        return self._posterior_tau
+
+    @_post_tau.setter
+    def _post_tau(self, value: np.ndarray) -> None:
+        self._posterior_tau = value
+        self._prediction_moments = None
+
+    @property
+    def _post_rho(self) -> np.ndarray:
+        return self._posterior_rho
+
+    @_post_rho.setter
+    def _post_rho(self, value: np.ndarray) -> None:
+        self._posterior_rho = value
+        self._prediction_moments = None
+
     def posterior(self) -> list[dict[str, np.ndarray]]:
         """Posterior marginals, one dict per Linear layer: ``W_mean, W_var`` (in, out) and
         ``b_mean, b_var`` (out,)."""
@@ -284,36 +304,18 @@ class FactorGraphNet:
         """Predictive mean and std (n, k) for inputs X (n, in_dim) by moment propagation
         through the posterior marginals; the std includes beta (spec §1, Prediction)."""
         X = self._check_inputs(X, "X")
-        var = 1.0 / self._post_rho
-        mean = self._post_tau * var
-        layers_mean = self.unflatten(mean)
-        layers_var = self.unflatten(var)
+        if self._prediction_moments is None:
+            self._prediction_moments = layer_moments(self._post_tau, self._post_rho, self._dims,
+                                                     self._w_off, self._b_off)
         with np.errstate(all="ignore"):  # overflow is detected and reported below
-            a_mean, a_var = self._propagate(X, layers_mean, layers_var)
-            std = np.sqrt(a_var + self.beta * self.beta)
-        bad = ~(np.isfinite(a_mean) & np.isfinite(std))
-        if bad.any():
-            row = int(np.argwhere(bad)[0, 0])
+            a_mean, std, row = propagate(X, self._prediction_moments, self._leak,
+                                         self.beta * self.beta)
+        if row >= 0:
             raise NumericalHealthError(
                 f"prediction for row {row} is not finite (mean {a_mean[row].tolist()}, std "
                 f"{std[row].tolist()}); inputs of this size overflow the network",
                 {"row": row})
         return a_mean, std
-
-    def _propagate(self, X, layers_mean, layers_var) -> tuple[np.ndarray, np.ndarray]:
-        """Moment propagation through every layer (spec §1, Prediction)."""
-        a_mean = a_var = X
-        for layer in range(self.num_linear_layers):
-            w_mean, b_mean = layers_mean[layer]["W"], layers_mean[layer]["b"]
-            w_var, b_var = layers_var[layer]["W"], layers_var[layer]["b"]
-            if layer == 0:
-                a_mean, a_var = predict_first(X, w_mean, w_var, b_mean, b_var)
-            else:
-                a_mean, a_var = predict_later(a_mean, a_var, w_mean, w_var, b_mean, b_var)
-            alpha = self._leak[layer]
-            if not math.isnan(alpha):
-                predict_moments_inplace(a_mean, a_var, float(alpha))
-        return a_mean, a_var
 
     # ------------------------------------------------------------------ training
     def train_batch(

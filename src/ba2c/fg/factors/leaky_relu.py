@@ -19,11 +19,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from ..gaussian import JIT, MIN_PRECISION, gaussian_density, normal_cdf, normal_pdf
-from ..vecmath import normal_pdf_cdf
 
 #: Branch codes of :func:`forward_message` (as in the golden table's ``fwd_branch``).
 FWD_TILTED, FWD_FALLBACK_NORMALISER, FWD_FALLBACK_NAN, FWD_FALLBACK_PRECISION = 0, 1, 2, 3
@@ -168,26 +166,3 @@ def backward_message(
     if not (math.isfinite(rho_matched) and math.isfinite(tau_matched)):
         return 0.0, 0.0, BWD_FLAT_NONFINITE
     return tau_matched - tau_f, rho_matched - rho_f, branch
-
-
-@njit(cache=True, error_model="numpy", nogil=True, fastmath={"contract"})
-def predict_moments_inplace(mean: np.ndarray, var: np.ndarray, alpha: float) -> None:
-    """Batched :func:`predict_moments`: overwrite ``mean, var`` (C-contiguous, any shape)
-    with the moments of the LeakyReLU output. Uses the branch-free ``phi``/``Phi`` of
-    :mod:`ba2c.fg.vecmath` so the loop vectorises (prediction of thousands of rows)."""
-    flat_mean = mean.reshape(-1)
-    flat_var = var.reshape(-1)
-    keep = 1.0 - alpha
-    keep2 = 1.0 - alpha * alpha
-    alpha2 = alpha * alpha
-    for i in range(flat_mean.size):
-        m = flat_mean[i]
-        v = flat_var[i]
-        s = math.sqrt(v)
-        pdf, cdf = normal_pdf_cdf(m / s)
-        e1 = s * pdf + m * cdf
-        m2 = v + m * m
-        e2 = s * m * pdf + m2 * cdf
-        out_mean = keep * e1 + alpha * m
-        flat_mean[i] = out_mean
-        flat_var[i] = keep2 * e2 + alpha2 * m2 - out_mean * out_mean

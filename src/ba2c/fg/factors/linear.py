@@ -1,5 +1,5 @@
-"""Linear factor ``out_j = sum_k in_k W_kj + b_j`` (spec §1: Prediction, Forward and
-Backward of the first and of later linear layers).
+"""Linear factor ``out_j = sum_k in_k W_kj + b_j`` (spec §1: Forward and Backward of the
+first and of later linear layers; batched prediction is in :mod:`ba2c.fg.prediction`).
 
 Every weight and bias has a Gaussian marginal. The functions here run the forward and the
 backward message of one layer for one example; the training kernel chains them.
@@ -236,15 +236,3 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
         up_tau[k] = sum_tau
         up_rho[k] = sum_rho
     return _probes_suspect(size_sum, negative_sum)
-
-
-def predict_first(x, w_mean, w_var, b_mean, b_var):
-    """Batched moment propagation of exact inputs ``x`` (n, in): returns ``(mean, var)``."""
-    return x @ w_mean + b_mean, (x * x) @ w_var + b_var
-
-
-def predict_later(a_mean, a_var, w_mean, w_var, b_mean, b_var):
-    """Batched moment propagation of Gaussian inputs: two GEMMs for the variance,
-    ``Var[a] m2(W) + E[a]^2 Var[W]`` (the stable form of ``m2 m2 - mean^2 mean^2``)."""
-    w_m2 = w_var + w_mean * w_mean
-    return a_mean @ w_mean + b_mean, a_var @ w_m2 + (a_mean * a_mean) @ w_var + b_var

@@ -1,0 +1,146 @@
+"""Batched moment propagation through the posterior marginals (spec §1, Prediction).
+
+Each Linear layer maps input moments ``(E[a], Var[a])`` to output moments
+``E[a] E[W] + E[b]`` and ``Var[a] m2(W) + E[a]^2 Var[W] + Var[b]`` with
+``m2(W) = Var[W] + E[W]^2`` (the numerically stable form of ``m2(a) m2(W) - E[a]^2 E[W]^2``);
+an optional LeakyReLU then replaces them by the moments of its output. The products with the
+weight matrices are BLAS matrix products; everything element-wise that follows them (bias,
+activation, the squared means the next layer needs, the predictive std and its finiteness)
+is one compiled pass per layer, so a prediction makes no temporary arrays beyond the layer
+outputs.
+
+The weight moments depend only on the posterior, so :class:`~ba2c.fg.network.FactorGraphNet`
+computes them once (:func:`layer_moments`) and reuses them until the posterior changes.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .gaussian import JIT
+from .vecmath import normal_pdf_cdf
+
+#: Compile options of the element-wise passes: fused multiply-adds are allowed, as in the
+#: activation formula since it was first vectorised (identical rounding); nothing else.
+JIT_CONTRACT = {**JIT, "fastmath": {"contract"}}
+
+
+class LayerMoments(NamedTuple):
+    """Posterior moments of one Linear layer, C-contiguous: weights (in, out), biases (out,).
+    ``w_second`` is ``m2(W) = Var[W] + E[W]^2``."""
+
+    w_mean: np.ndarray
+    w_var: np.ndarray
+    w_second: np.ndarray
+    b_mean: np.ndarray
+    b_var: np.ndarray
+
+
+def layer_moments(tau: np.ndarray, rho: np.ndarray, dims: np.ndarray, w_off: np.ndarray,
+                  b_off: np.ndarray) -> list[LayerMoments]:
+    """Moments of every Linear layer from the flat natural parameters ``(tau, rho)``."""
+    var = 1.0 / rho
+    mean = tau * var
+    layers = []
+    for layer in range(len(w_off)):
+        n_in, n_out = int(dims[layer]), int(dims[layer + 1])
+        w = slice(int(w_off[layer]), int(w_off[layer]) + n_in * n_out)
+        b = slice(int(b_off[layer]), int(b_off[layer]) + n_out)
+        w_mean = mean[w].reshape(n_in, n_out)
+        w_var = var[w].reshape(n_in, n_out)
+        layers.append(LayerMoments(w_mean, w_var, w_var + w_mean * w_mean, mean[b], var[b]))
+    return layers
+
+
+@njit(**JIT_CONTRACT)
+def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq):
+    """Complete a layer's output moments in place, row by row (2-D C-contiguous arrays).
+
+    ``mean`` holds ``E[a] E[W]`` and becomes the output mean; ``var`` holds
+    ``Var[a] m2(W)``, ``var_extra`` is added to it if it has any rows (``E[a]^2 Var[W]``
+    of a layer with Gaussian inputs), then the bias moments. A finite ``alpha`` applies
+    the LeakyReLU moments (:func:`~ba2c.fg.factors.leaky_relu.predict_moments`, with the
+    branch-free ``phi``/``Phi`` of :mod:`ba2c.fg.vecmath` so the loop vectorises).
+    ``mean_sq`` (same shape, or no rows) receives the squared output means.
+    """
+    n, n_out = mean.shape
+    with_extra = var_extra.shape[0] > 0
+    with_square = mean_sq.shape[0] > 0
+    activate = not math.isnan(alpha)
+    keep = 1.0 - alpha
+    keep2 = 1.0 - alpha * alpha
+    alpha2 = alpha * alpha
+    for i in range(n):
+        row_mean = mean[i]
+        row_var = var[i]
+        if with_extra:
+            row_extra = var_extra[i]
+            for j in range(n_out):
+                row_var[j] = row_var[j] + row_extra[j]
+        for j in range(n_out):
+            row_mean[j] = row_mean[j] + b_mean[j]
+            row_var[j] = row_var[j] + b_var[j]
+        if activate:
+            for j in range(n_out):
+                m = row_mean[j]
+                v = row_var[j]
+                s = math.sqrt(v)
+                pdf, cdf = normal_pdf_cdf(m / s)
+                e1 = s * pdf + m * cdf
+                m2 = v + m * m
+                e2 = s * m * pdf + m2 * cdf
+                out_mean = keep * e1 + alpha * m
+                row_mean[j] = out_mean
+                row_var[j] = keep2 * e2 + alpha2 * m2 - out_mean * out_mean
+        if with_square:
+            row_sq = mean_sq[i]
+            for j in range(n_out):
+                row_sq[j] = row_mean[j] * row_mean[j]
+
+
+@njit(**JIT)
+def predictive_std(mean, var, beta2):
+    """Overwrite ``var`` (n, k) with the predictive std ``sqrt(var + beta^2)`` (spec §1).
+    Returns the first row whose mean or std is not finite, or -1."""
+    n, k = mean.shape
+    first_bad = -1
+    for i in range(n):
+        for j in range(k):
+            std = math.sqrt(var[i, j] + beta2)
+            var[i, j] = std
+            if first_bad < 0 and not (math.isfinite(mean[i, j]) and math.isfinite(std)):
+                first_bad = i
+    return first_bad
+
+
+_NO_ROWS = np.empty((0, 0))
+
+
+def propagate(X: np.ndarray, layers: list[LayerMoments], leaks: np.ndarray,
+              beta2: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Predictive ``(mean, std, first non-finite row or -1)`` for exact inputs X (n, in)
+    (C-contiguous), through the layers' moments; ``leaks[l]`` is the LeakyReLU slope after
+    Linear layer ``l`` (NaN: none)."""
+    n = X.shape[0]
+    last = len(layers) - 1
+    a_mean = X
+    a_var = a_mean_sq = _NO_ROWS
+    for index, moments in enumerate(layers):
+        n_out = moments.w_mean.shape[1]
+        out_mean = np.matmul(a_mean, moments.w_mean, out=np.empty((n, n_out)))
+        if index == 0:
+            out_var = np.matmul(X * X, moments.w_var, out=np.empty((n, n_out)))
+            out_extra = _NO_ROWS
+        else:
+            out_var = np.matmul(a_var, moments.w_second, out=np.empty((n, n_out)))
+            out_extra = np.matmul(a_mean_sq, moments.w_var, out=np.empty((n, n_out)))
+        out_sq = _NO_ROWS if index == last else np.empty((n, n_out))
+        finish_layer(out_mean, out_var, out_extra, moments.b_mean, moments.b_var,
+                     float(leaks[index]), out_sq)
+        a_mean, a_var, a_mean_sq = out_mean, out_var, out_sq
+    first_bad = predictive_std(a_mean, a_var, beta2)
+    return a_mean, a_var, first_bad
