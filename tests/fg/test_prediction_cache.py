@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ba2c.fg import FactorGraphNet, LeakyReLU, Linear, Regression
+from ba2c.fg.prediction import MAX_REUSED_ROWS
 
 
 def reference_predict(net: FactorGraphNet, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,3 +99,19 @@ def test_loaded_net_predicts_its_own_posterior(tmp_path, net_and_data):
         np.testing.assert_array_equal(got, expected)
     assert_predicts_posterior(loaded, X)
     assert_predicts_posterior(net, X)
+
+
+def test_batches_of_any_size_predict_the_same_rows(net_and_data):
+    net, X, Y = net_and_data
+    net.train_batch(X, Y)
+    rng = np.random.default_rng(8)
+    big = rng.normal(size=(MAX_REUSED_ROWS + 7, 3))
+    full_mean, full_std = net.predict(big)
+    for rows in (slice(0, 5), slice(0, 300), slice(3, 4), slice(0, MAX_REUSED_ROWS)):
+        mean, std = net.predict(big[rows])  # BLAS may round differently for other sizes
+        np.testing.assert_allclose(mean, full_mean[rows], rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(std, full_std[rows], rtol=1e-13)
+    earlier = net.predict(X[:5])
+    net.predict(X)  # reuses the intermediate arrays: earlier results stay intact
+    np.testing.assert_array_equal(earlier[0], net.predict(X[:5])[0])
+    assert_predicts_posterior(net, big)

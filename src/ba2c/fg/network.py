@@ -35,7 +35,13 @@ from .kernels import (
     train_batch_kernel,
 )
 from .layers import Layer, LeakyReLU, Linear, Regression, layer_from_dict, layer_to_dict
-from .prediction import LayerMoments, layer_moments, propagate
+from .prediction import (
+    MAX_REUSED_ROWS,
+    LayerMoments,
+    PredictionBuffers,
+    layer_moments,
+    propagate,
+)
 
 #: Constants of the later-layer prior variance (spec §1, "Priors").
 PRIOR_A = 0.44958619556324186
@@ -129,6 +135,7 @@ class FactorGraphNet:
         self.rng = np.random.default_rng(seed)
         self._prior_tau, self._prior_rho = self._initial_prior()
         self._prediction_moments: list[LayerMoments] | None = None
+        self._prediction_buffers: PredictionBuffers | None = None
         self._post_tau = self._prior_tau.copy()
         self._post_rho = self._prior_rho.copy()
         self.num_batches_trained = 0
@@ -309,7 +316,8 @@ class FactorGraphNet:
                                                      self._w_off, self._b_off)
         with np.errstate(all="ignore"):  # overflow is detected and reported below
             a_mean, std, row = propagate(X, self._prediction_moments, self._leak,
-                                         self.beta * self.beta)
+                                         self.beta * self.beta,
+                                         self._get_prediction_buffers(X.shape[0]))
         if row >= 0:
             raise NumericalHealthError(
                 f"prediction for row {row} is not finite (mean {a_mean[row].tolist()}, std "
@@ -428,6 +436,15 @@ class FactorGraphNet:
                        f"Linear layer {layer} is not a proper Gaussian "
                        f"(tau={details['marginal_tau']!r}, rho={details['marginal_rho']!r})")
         return problem + "; the posterior was left as before this batch", details
+
+    def _get_prediction_buffers(self, n: int) -> PredictionBuffers | None:
+        """Intermediate arrays of :meth:`predict` for n rows (grown as needed, up to
+        ``MAX_REUSED_ROWS``; larger batches allocate their own)."""
+        if n > MAX_REUSED_ROWS:
+            return None
+        if self._prediction_buffers is None or self._prediction_buffers.rows < n:
+            self._prediction_buffers = PredictionBuffers([int(d) for d in self._dims[1:]], n)
+        return self._prediction_buffers
 
     def _get_workspace(self, n: int) -> tuple[np.ndarray, ...]:
         """Per-example message and cache arrays, reused across batches of the same size

@@ -119,28 +119,48 @@ def predictive_std(mean, var, beta2):
 
 _NO_ROWS = np.empty((0, 0))
 
+#: Batches up to this many rows reuse the intermediate arrays of :func:`propagate` (fresh
+#: arrays of 128 KiB and more cost page faults on every call); larger ones allocate anew.
+MAX_REUSED_ROWS = 1024
 
-def propagate(X: np.ndarray, layers: list[LayerMoments], leaks: np.ndarray,
-              beta2: float) -> tuple[np.ndarray, np.ndarray, int]:
+
+class PredictionBuffers:
+    """Intermediate arrays of :func:`propagate` for up to ``rows`` rows, reused between
+    calls: per Linear layer its output mean, the two parts of its output variance and its
+    squared output means (the last layer's mean and variance are returned, so they are
+    always fresh)."""
+
+    def __init__(self, widths: list[int], rows: int) -> None:
+        self.rows = rows
+        self.layers = [tuple(np.empty((rows, width)) for _ in range(4)) for width in widths]
+
+
+def propagate(X: np.ndarray, layers: list[LayerMoments], leaks: np.ndarray, beta2: float,
+              buffers: PredictionBuffers | None = None) -> tuple[np.ndarray, np.ndarray, int]:
     """Predictive ``(mean, std, first non-finite row or -1)`` for exact inputs X (n, in)
     (C-contiguous), through the layers' moments; ``leaks[l]`` is the LeakyReLU slope after
-    Linear layer ``l`` (NaN: none)."""
+    Linear layer ``l`` (NaN: none). ``buffers`` (with at least n rows) saves allocations."""
     n = X.shape[0]
     last = len(layers) - 1
     a_mean = X
     a_var = a_mean_sq = _NO_ROWS
     for index, moments in enumerate(layers):
         n_out = moments.w_mean.shape[1]
-        out_mean = np.matmul(a_mean, moments.w_mean, out=np.empty((n, n_out)))
+        if buffers is None:
+            mean_out, var_out, extra_out, sq_out = (np.empty((n, n_out)) for _ in range(4))
+        else:
+            mean_out, var_out, extra_out, sq_out = (array[:n] for array in buffers.layers[index])
+        if index == last:
+            mean_out, var_out, sq_out = np.empty((n, n_out)), np.empty((n, n_out)), _NO_ROWS
+        out_mean = np.matmul(a_mean, moments.w_mean, out=mean_out)
         if index == 0:
-            out_var = np.matmul(X * X, moments.w_var, out=np.empty((n, n_out)))
+            out_var = np.matmul(X * X, moments.w_var, out=var_out)
             out_extra = _NO_ROWS
         else:
-            out_var = np.matmul(a_var, moments.w_second, out=np.empty((n, n_out)))
-            out_extra = np.matmul(a_mean_sq, moments.w_var, out=np.empty((n, n_out)))
-        out_sq = _NO_ROWS if index == last else np.empty((n, n_out))
+            out_var = np.matmul(a_var, moments.w_second, out=var_out)
+            out_extra = np.matmul(a_mean_sq, moments.w_var, out=extra_out)
         finish_layer(out_mean, out_var, out_extra, moments.b_mean, moments.b_var,
-                     float(leaks[index]), out_sq)
-        a_mean, a_var, a_mean_sq = out_mean, out_var, out_sq
+                     float(leaks[index]), sq_out)
+        a_mean, a_var, a_mean_sq = out_mean, out_var, sq_out
     first_bad = predictive_std(a_mean, a_var, beta2)
     return a_mean, a_var, first_bad
