@@ -6,8 +6,8 @@ Each Linear layer maps input moments ``(E[a], Var[a])`` to output moments
 an optional LeakyReLU then replaces them by the moments of its output. The products with the
 weight matrices are BLAS matrix products; everything element-wise that follows them (bias,
 activation, the squared means the next layer needs, the predictive std and its finiteness)
-is one compiled pass per layer, so a prediction makes no temporary arrays beyond the layer
-outputs.
+is one compiled pass per layer, and the layers' intermediate arrays are reused between calls
+(:class:`PredictionBuffers`): a prediction allocates little more than its result.
 
 The weight moments depend only on the posterior, so :class:`~ba2c.fg.network.FactorGraphNet`
 computes them once (:func:`layer_moments`) and reuses them until the posterior changes.
