@@ -39,6 +39,16 @@ def _ema(start: float, rewards: np.ndarray, weight: float, out: np.ndarray) -> f
     return value
 
 
+def rewards_from_curve(curve: np.ndarray, start: float, weight: float = CURVE_WEIGHT
+                       ) -> np.ndarray:
+    """The rewards a curve was made of: the EMA inverted, ``r_t = (L_t - (1 - w) L_{t-1}) / w``
+    with ``L_0 = start``. Rounding in the stored curve is amplified by ``1 / w``, so the
+    rewards are exact to about 1e-12 of the curve's scale (enough for averages)."""
+    curve = np.asarray(curve, dtype=np.float64)
+    previous = np.concatenate(([start], curve[:-1]))
+    return (curve - (1.0 - weight) * previous) / weight
+
+
 class LearningCurve:
     """Incremental learning curve: append rewards in env order, read one value per step."""
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..agent.curve import base_case, rewards_from_curve
 from .plots import colour_of, plot_experiment
 from .runner import RunSpec, expand, is_finished, load_curve, run_folder
 from .specs import LEVELS, ExperimentSpec, get_spec
@@ -147,8 +148,17 @@ def _label(labels: list[LabelResult], algorithm: str, **overrides) -> LabelResul
     return None
 
 
-def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list[str]:
-    """The paper's headline claims beside what these runs measured."""
+#: The untrained policy's level: the mean reward over a run's first env steps (10 episodes
+#: of Pendulum), recovered from the curve; the curve's base case is a fixed number instead.
+INITIAL_STEPS = 2000
+#: "Barely improves": less than this fraction of BA2C's improvement over the same steps.
+BARELY = 0.25
+
+
+def claims_rows(collected: dict[str, list[LabelResult]], results: Path
+                ) -> list[tuple[str, str, str, str]]:
+    """The paper's headline claims beside what these runs measured:
+    ``(claim, paper, measured, verdict)`` per claim whose experiment was collected."""
     rows = []
     env = "Pendulum-v1"
 
@@ -156,6 +166,14 @@ def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list
         if entry is None or env not in entry.curves:
             return "not run"
         return steps_to_level(entry.curves[env], level)
+
+    def improvement(entry: LabelResult | None) -> float | None:
+        """Median final curve minus the median mean reward of the first steps."""
+        if entry is None or env not in entry.curves:
+            return None
+        curves = entry.curves[env]
+        initial = [rewards_from_curve(c[:INITIAL_STEPS], base_case(env)).mean() for c in curves]
+        return float(np.median(curves[:, -1]) - np.median(initial))
 
     fig1d = collected.get("fig1d")
     if fig1d is not None:
@@ -176,16 +194,17 @@ def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list
             rows.append(("Pendulum: SB3 wins late (higher curve at the end)", "SB3 > BA2C",
                          f"SB3 {fs:.2f}, BA2C {fb:.2f}",
                          "consistent" if fs > fb else "not reproduced"))
+        ba2c_rise = improvement(ba2c)
         for library, name in (("rllib", "RLlib"), ("dopamine", "Dopamine")):
-            entry = _label(fig1d, library)
-            if entry is None or env not in entry.curves:
-                rows.append((f"Pendulum: {name} PPO barely improves", "flat", "not run",
-                             "not measured"))
+            rise = improvement(_label(fig1d, library))
+            claim = f"Pendulum: {name} PPO barely improves"
+            if rise is None or ba2c_rise is None:
+                rows.append((claim, "flat", "not run", "not measured"))
             else:
-                rise = float(np.median(entry.curves[env][:, -1])) - (-7.0)
-                rows.append((f"Pendulum: {name} PPO barely improves", "flat",
-                             f"{rise:+.2f} over the base case",
-                             "consistent" if rise < 1.0 else "not reproduced"))
+                rows.append((claim, "flat",
+                             f"{rise:+.2f} reward per step vs its first {INITIAL_STEPS:,} steps "
+                             f"(BA2C {ba2c_rise:+.2f})",
+                             "consistent" if rise < BARELY * ba2c_rise else "not reproduced"))
     for name in ("fig1a", "fig9"):
         labels = collected.get(name)
         if labels is None:
@@ -206,6 +225,12 @@ def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list
         rows.append((f"{name}: FG actor and critic reach -3 before PyTorch actor and critic",
                      "FG faster", f"FG {_show(a)}, PyTorch {_show(b)}",
                      _compare_faster(a, b)))
+    return rows
+
+
+def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list[str]:
+    """The claims check as Markdown lines (none when no claim's experiment was run)."""
+    rows = claims_rows(collected, results)
     if not rows:
         return []
     lines = ["## Claims check", "", "| claim (paper) | paper | measured here | verdict |",
