@@ -62,7 +62,8 @@ def run_rllib_ppo(env_id: str, steps: int, seed: int, **settings) -> BaselineRes
     torch.set_num_threads(1)
     options = {**PAPER_PPO_SETTINGS, **settings}
     training = dict(options)
-    training["train_batch_size_per_learner"] = training.pop("batch_size")
+    batch_size = training.pop("batch_size")  # an explicit RLlib name wins over the alias
+    training.setdefault("train_batch_size_per_learner", batch_size)
     token = next(_tokens)
     tape = _TAPES[token] = RewardTape(env_id)
     started_ray = not ray.is_initialized()
