@@ -71,16 +71,16 @@ def test_same_seed_same_curve_bit_for_bit():
 def test_save_load_round_trip(tmp_path, actor, critic):
     model = BA2C("Pendulum-v1", actor=actor, critic=critic, seed=5, **SMALL).learn(8 * 4)
     obs = np.random.default_rng(0).normal(size=(20, 3))
-    before = model.predict(obs)[0]
+    before = model.predict(obs, deterministic=True)[0]
     path = model.save(tmp_path / "model")
     assert path.name == "model.zip"
     loaded = BA2C.load(tmp_path / "model")
-    np.testing.assert_array_equal(loaded.predict(obs)[0], before)
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], before)
     np.testing.assert_array_equal(loaded.curve, model.curve)
     assert loaded.config == model.config
     loaded.learn(8 * 2)  # continues training
     assert loaded.num_timesteps == 48 and loaded.curve.shape == (48,)
-    assert not np.array_equal(loaded.predict(obs)[0], before)
+    assert not np.array_equal(loaded.predict(obs, deterministic=True)[0], before)
 
 
 def test_corrupt_and_missing_model_files(tmp_path):

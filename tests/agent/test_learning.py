@@ -16,6 +16,8 @@ def test_pendulum_fg_fg_learns():
         m.last_metrics["reward/step/mean"]))
     rewards = np.asarray(rewards)
     early, late = rewards[:50].mean(), rewards[-50:].mean()
-    # a random policy earns about -6.2 per step; measured here: -2.4 after 600 updates
-    assert late > early + 1.5, (early, late)
-    assert model.curve_value > -5.0
+    # A random policy earns about -6.2 per step. Measured over seeds 0-4 (600 updates of
+    # 64 envs): the last 50 updates earn 1.3-2.7 more per step than the first 50, and the
+    # curve ends at -5.0 to -3.5 (seed 0 is the slowest of the five).
+    assert late > early + 1.0, (early, late)
+    assert model.curve_value > -5.5

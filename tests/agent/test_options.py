@@ -32,7 +32,8 @@ def test_option_changes_the_run(baseline, options):
     run = _run(**options)
     obs = np.random.default_rng(1).normal(size=(16, 3))
     changed = (not np.array_equal(run.curve, baseline.curve)
-               or not np.array_equal(run.predict(obs)[0], baseline.predict(obs)[0]))
+               or not np.array_equal(run.predict(obs, deterministic=True)[0],
+                                     baseline.predict(obs, deterministic=True)[0]))
     assert changed, options
 
 
@@ -41,7 +42,8 @@ def test_torch_and_ivon_learning_rates_matter():
     for kind, field in (("torch", "torch_lr"), ("ivon", "ivon_lr")):
         a = _run(actor=kind, critic=kind)
         b = _run(actor=kind, critic=kind, **{field: 0.5})
-        assert not np.array_equal(a.predict(obs)[0], b.predict(obs)[0]), field
+        assert not np.array_equal(a.predict(obs, deterministic=True)[0],
+                                  b.predict(obs, deterministic=True)[0]), field
 
 
 def test_ignore_std_uses_the_betas():
@@ -53,7 +55,8 @@ def test_ignore_std_uses_the_betas():
 
 def test_action_clip_bounds_the_action_means():
     run = _run(action_clip=0.25, updates=6)
-    actions, _ = run.predict(np.random.default_rng(0).normal(size=(200, 3)) * 5)
+    actions, _ = run.predict(np.random.default_rng(0).normal(size=(200, 3)) * 5,
+                             deterministic=True)
     assert np.all(np.abs(actions) <= 0.25 * 2.0 + 1e-12)
 
 

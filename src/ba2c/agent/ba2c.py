@@ -18,14 +18,24 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from ..approximators import Approximator, make_approximator
 from ..fg.network import write_bytes_atomically
 from .config import BA2CConfig
 from .curve import LearningCurve, base_case
-from .envs import EnvBatch, EnvSource, check_spaces, env_id_of, make_env
+from .envs import (
+    EnvBatch,
+    EnvSource,
+    SpecFactory,
+    check_spaces,
+    env_id_of,
+    env_source_of,
+    make_env,
+)
 from .metrics import MetricsLogger, summarize
+from .seeding import generator, integer_seed
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
 MODEL_FORMAT = "ba2c.BA2C"
@@ -33,7 +43,12 @@ MODEL_FORMAT = "ba2c.BA2C"
 #: precision or flat message), counted per update.
 FALLBACKS = ("fwd_fallback_normaliser", "fwd_fallback_nan", "fwd_fallback_precision",
              "bwd_clamped", "bwd_flat_nonfinite", "bwd_flat_weak_negative")
-MODEL_VERSION = 1
+MODEL_VERSION = 2
+#: Version 1 (before the named random streams) still loads: its single generator becomes
+#: the exploration stream, and its environments are started afresh.
+READABLE_VERSIONS = (1, 2)
+#: The agent's own generators (saved with the model), by attribute and stream name.
+AGENT_STREAMS = {"rng": "exploration", "reset_rng": "p_reset", "evaluation_rng": "evaluation"}
 
 Callback = Callable[["BA2C", dict[str, Any]], bool | None]
 
@@ -46,11 +61,14 @@ class BA2C:
     """Bayesian Advantage Actor Critic.
 
     Args:
-        env: a Gymnasium id (e.g. ``"Pendulum-v1"``) or a factory returning a new
-            environment; BA2C creates ``n_envs`` of them. Needs a ``Box`` action space and
-            flat ``Box`` observations.
+        env: a Gymnasium id (e.g. ``"Pendulum-v1"``), a factory returning a new
+            environment, or an environment made by ``gymnasium.make`` (its spec, wrappers
+            included, is used to make the copies); BA2C creates ``n_envs`` of them. Needs a
+            ``Box`` action space and flat ``Box`` observations.
         actor, critic: approximator of each, ``"fg"`` (default), ``"torch"`` or ``"ivon"``.
-        seed: seeds the agent, the approximators and env ``i`` with ``seed + i``.
+        seed: the run's seed; every random stream (actor, critic, exploration noise, each
+            environment's reset seed, pre-execution, random resets) derives from it
+            (:mod:`ba2c.agent.seeding`).
         config: a :class:`BA2CConfig`; keyword ``overrides`` change single fields of it.
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
         tensorboard, wandb: enable those sinks (when ``log_dir`` is set).
@@ -63,7 +81,7 @@ class BA2C:
 
     def __init__(
         self,
-        env: EnvSource,
+        env: EnvSource | gym.Env,
         actor: str | None = None,
         critic: str | None = None,
         seed: int | None = None,
@@ -78,20 +96,26 @@ class BA2C:
         changes = {name: value for name, value in
                    (("actor", actor), ("critic", critic), ("seed", seed)) if value is not None}
         self.config = config.replace(**changes, **overrides)
-        self.env_source = env
-        self.env_id = env_id_of(env)
-        probe = make_env(env)
+        self.env_source = env_source_of(env)
+        self.env_id = env_id_of(self.env_source)
+        probe = make_env(self.env_source)
         try:
             self.obs_dim, self.action_low, self.action_high = check_spaces(probe)
         finally:
             probe.close()
         self.action_dim = self.action_low.size
         cfg = self.config
-        self.rng = np.random.default_rng(cfg.seed)
-        self.actor: Approximator = self._make_approximator(cfg.actor, self.action_dim,
-                                                           cfg.beta_actor, cfg.seed, actor=True)
-        self.critic: Approximator = self._make_approximator(cfg.critic, 1, cfg.beta_critic,
-                                                            cfg.seed + 7919, actor=False)
+        #: Exploration noise of training (spec §2 step 2).
+        self.rng = generator(cfg.seed, "exploration")
+        #: Random resets (spec §2 step 9).
+        self.reset_rng = generator(cfg.seed, "p_reset")
+        #: Sampled actions of ``predict`` without an ``rng``: never the training streams.
+        self.evaluation_rng = generator(cfg.seed, "evaluation")
+        self.actor: Approximator = self._make_approximator(
+            cfg.actor, self.action_dim, cfg.beta_actor, integer_seed(cfg.seed, "actor"),
+            actor=True)
+        self.critic: Approximator = self._make_approximator(
+            cfg.critic, 1, cfg.beta_critic, integer_seed(cfg.seed, "critic"), actor=False)
         start = cfg.curve_base if cfg.curve_base is not None else base_case(self.env_id)
         self._curve = LearningCurve(start, cfg.curve_weight)
         self.num_timesteps = 0
@@ -113,7 +137,10 @@ class BA2C:
             torch_lr=cfg.torch_lr, ivon_lr=cfg.ivon_lr, ivon_ess=cfg.ivon_ess,
             ivon_train_samples=(cfg.ivon_actor_train_samples if actor
                                 else cfg.ivon_critic_train_samples),
-            ivon_predict_samples=cfg.ivon_predict_samples)
+            ivon_predict_samples=cfg.ivon_predict_samples,
+            # The reference's IVON std: population std for the actor, sample std (n - 1)
+            # for the critic, each plus its beta.
+            ivon_std_ddof=0 if actor else 1)
 
     # ------------------------------------------------------------------ results
     @property
@@ -143,13 +170,25 @@ class BA2C:
                        cfg.action_clip * self.action_high)
         return raw_mean, mean, std, cfg.expansion * std
 
-    def predict(self, observation: np.ndarray, deterministic: bool = True,
-                rng: np.random.Generator | None = None) -> tuple[np.ndarray, None]:
-        """Action(s) for one observation (obs_dim,) or a batch (n, obs_dim).
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+        rng: np.random.Generator | None = None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """Action(s) for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``, with
+        Stable-Baselines3's signature and shapes (so ``evaluate_policy`` works).
 
         Deterministic: the action mean (clipped to ``action_clip`` of the bounds, as in
         training). Otherwise a sample of the exploration distribution ``N(mu, S^2)``
-        clipped to the bounds. Returns ``(action, None)`` like Stable-Baselines3.
+        clipped to the bounds, drawn from ``rng`` or else from the model's evaluation
+        stream, never from the training streams (evaluating between two ``learn`` calls
+        leaves the later curve unchanged). BA2C's policy is not recurrent: ``state`` and
+        ``episode_start`` are accepted for compatibility and ``state`` is returned as
+        given. Returns ``(action, state)``: ``(action_dim,)`` for one observation,
+        ``(n, action_dim)`` for a batch.
         """
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
@@ -161,20 +200,20 @@ class BA2C:
         if deterministic:
             action = mean
         else:
-            noise = (rng or self.rng).standard_normal(mean.shape)
+            noise = (rng or self.evaluation_rng).standard_normal(mean.shape)
             action = np.clip(mean + exploration_std * noise, self.action_low, self.action_high)
-        return (action[0] if single else action), None
+        return (action[0] if single else action), state
 
     # ------------------------------------------------------------------ learning
     def _ensure_envs(self) -> EnvBatch:
         if self.envs is None:
             cfg = self.config
-            self.envs = EnvBatch(self.env_source, cfg.n_envs, cfg.seed, cfg.p_reset, self.rng,
-                                 on_error=cfg.on_env_error)
-            # A fresh start (also after load): seeds shift with the updates done so far,
-            # so a continued run does not replay the episodes it began with.
+            self.envs = EnvBatch(self.env_source, cfg.n_envs, cfg.seed, cfg.p_reset,
+                                 self.reset_rng, on_error=cfg.on_env_error)
+            # A fresh start (also after load): the seeds are keyed by the updates done so
+            # far, so a continued run does not replay the episodes it began with.
             self.envs.start(cfg.pre_execution_factor, cfg.observe_after_preexecution,
-                            seed_offset=self.num_updates * cfg.n_envs)
+                            restart=self.num_updates)
         return self.envs
 
     def learn(
@@ -282,12 +321,13 @@ class BA2C:
             self.num_updates = step
             return {"env/faults": float(dropped), "env/faults_total": float(envs.fault_count),
                     "reward/sliding": self._curve.value}
-        value_mean, value_std = self.critic.predict(np.concatenate([obs, next_obs]))
-        value_mean, value_std = value_mean[:, 0], value_std[:, 0]
+        # V(s) and V(s') are two predictions: a sampling critic (IVON) draws separate
+        # posterior samples for them, as the reference does.
+        v_mean, v_std = (column[:, 0] for column in self.critic.predict(obs))
+        v_next, v_next_std = (column[:, 0] for column in self.critic.predict(next_obs))
         if cfg.ignore_std:
-            value_std = np.full_like(value_mean, cfg.beta_critic)
-        v_mean, v_next = value_mean[:n], value_mean[n:]
-        v_std, v_next_std = value_std[:n], value_std[n:]
+            v_std = np.full_like(v_mean, cfg.beta_critic)
+            v_next_std = np.full_like(v_next, cfg.beta_critic)
         td_mean, td_std = td_targets(rewards, v_next, v_next_std, terminated, cfg.gamma,
                                      cfg.bootstrap_on_terminal)
         adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
@@ -353,10 +393,15 @@ class BA2C:
         path.parent.mkdir(parents=True, exist_ok=True)
         metadata = {
             "format": MODEL_FORMAT, "version": MODEL_VERSION, "config": self.config.to_dict(),
-            "env_id": self.env_id, "obs_dim": self.obs_dim,
+            # An id only when the environments are made from it (not from an instance's
+            # spec, whose wrappers the id would lose).
+            "env_id": self.env_source if isinstance(self.env_source, str) else None,
+            "env_spec": self._env_spec_json(), "obs_dim": self.obs_dim,
             "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
             "num_timesteps": self.num_timesteps, "num_updates": self.num_updates,
-            "curve_start": self._curve.start, "rng_state": self.rng.bit_generator.state,
+            "curve_start": self._curve.start,
+            "rng_states": {attribute: getattr(self, attribute).bit_generator.state
+                           for attribute in AGENT_STREAMS},
         }
         buffer = io.BytesIO()
         with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
@@ -373,6 +418,16 @@ class BA2C:
                     archive.writestr("envs.pkl", snapshot)
         write_bytes_atomically(path, buffer.getvalue())
         return path
+
+    def _env_spec_json(self) -> str | None:
+        """The spec of environments made from an instance's spec, as JSON (None otherwise,
+        or when its arguments cannot be written as JSON: ``load`` then needs ``env``)."""
+        if not isinstance(self.env_source, SpecFactory):
+            return None
+        try:
+            return self.env_source.spec.to_json()
+        except (ValueError, TypeError):
+            return None
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], env: EnvSource | None = None,
@@ -402,13 +457,18 @@ class BA2C:
         if metadata.get("format") != MODEL_FORMAT:
             raise CorruptRunError(f"{path}: holds {metadata.get('format')!r}, expected a "
                                   f"{MODEL_FORMAT!r} file")
-        if metadata.get("version") != MODEL_VERSION:
-            raise CorruptRunError(f"{path}: model format version {metadata.get('version')!r};"
-                                  f" this ba2c reads version {MODEL_VERSION}")
-        source = env if env is not None else metadata.get("env_id")
+        version = metadata.get("version")
+        if version not in READABLE_VERSIONS:
+            raise CorruptRunError(f"{path}: model format version {version!r}; this ba2c reads "
+                                  f"versions {', '.join(map(str, READABLE_VERSIONS))}")
+        source = env
+        if source is None and metadata.get("env_spec"):
+            source = SpecFactory(gym.envs.registration.EnvSpec.from_json(metadata["env_spec"]))
+        elif source is None:
+            source = metadata.get("env_id")
         if source is None:
-            raise ValueError(f"{path} was trained on an environment factory: pass it again, "
-                             "BA2C.load(path, env=factory)")
+            raise ValueError(f"{path} was trained on environments from a factory: pass it "
+                             "again, BA2C.load(path, env=factory)")
         model = cls(source, config=BA2CConfig.from_dict(metadata["config"]), **kwargs)
         if model.obs_dim != metadata["obs_dim"] or model.action_dim != len(
                 metadata["action_low"]):
@@ -422,15 +482,18 @@ class BA2C:
         except Exception as error:
             raise CorruptRunError(f"{path}: cannot restore the approximators: {error}"
                                   ) from error
-        model.rng.bit_generator.state = metadata["rng_state"]
+        states = metadata.get("rng_states") or {"rng": metadata["rng_state"]}
+        for attribute, state in states.items():
+            getattr(model, attribute).bit_generator.state = state
         model.num_timesteps = int(metadata["num_timesteps"])
         model.num_updates = int(metadata["num_updates"])
         model._curve = LearningCurve.from_values(metadata["curve_start"], curve,
                                                  model.config.curve_weight)
         model.episodes = [(int(s), float(r), int(n)) for s, r, n in episodes]
-        if envs_state is not None:
+        if envs_state is not None and version == MODEL_VERSION:
             cfg = model.config
-            model.envs = EnvBatch.restore(envs_state, source, cfg.seed, cfg.p_reset, model.rng)
+            model.envs = EnvBatch.restore(envs_state, source, cfg.seed, cfg.p_reset,
+                                          model.reset_rng)
         return model
 
     @property

@@ -104,7 +104,9 @@ class BA2CConfig:
 
     # --- bookkeeping
     seed: int = 0
-    """Seeds the agent, the approximators and env ``i`` with ``seed + i``."""
+    """The run's seed: every random stream of the run (approximators, exploration noise,
+    each environment's reset and pre-execution seeds, random resets) is derived from it
+    with ``numpy.random.SeedSequence`` (:mod:`ba2c.agent.seeding`)."""
     curve_weight: float = 0.0003
     """Weight of each reward in the learning curve's exponential moving average."""
     curve_base: float | None = None

@@ -1,22 +1,27 @@
 """The batch of Gymnasium environments BA2C steps together (spec §2, "Start" and step 9).
 
-N independent environments from an id or a factory; env ``i`` is seeded with ``seed + i``
-(its first reset and its action space). Pre-execution gives every environment a different
-episode phase: env ``i`` takes ``factor * (i + 1)`` uniform random actions, resetting when
-an episode ends. After each step, an environment whose episode ended — or, with
-probability ``p_reset``, any environment — is reset.
+N independent environments from an id or a factory. Env ``i``'s first reset and its
+pre-execution actions are seeded from the run's seed through :mod:`.seeding` (streams
+``environments`` and ``pre_execution``, keyed by the restart and ``i``), so no two
+environments, and no two runs, share a seed. Pre-execution gives every environment a
+different episode phase: env ``i`` takes ``factor * (i + 1)`` uniform random actions,
+resetting when an episode ends. After each step, an environment whose episode ended — or,
+with probability ``p_reset`` (drawn from the ``p_reset`` stream), any environment — is reset.
 """
 
 from __future__ import annotations
 
 import pickle
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import gymnasium as gym
 import numpy as np
 
+from .seeding import env_seeds, pre_execution_seeds
+
 EnvSource = str | Callable[[], gym.Env]
+"""Where the environments come from: a Gymnasium id or a factory returning a new env."""
 
 
 class EnvironmentFaultError(RuntimeError):
@@ -37,8 +42,59 @@ class StepResult:
     faults: list[str]
 
 
+@dataclass(frozen=True)
+class SpecFactory:
+    """Makes new copies of an environment from its :class:`gymnasium.envs.registration.EnvSpec`
+    (id, keyword arguments and the wrappers applied after ``gymnasium.make``); picklable,
+    and stored in saved models as the spec's JSON."""
+
+    spec: gym.envs.registration.EnvSpec
+
+    def __call__(self) -> gym.Env:
+        return gym.make(self.spec)
+
+
+def env_source_of(env: EnvSource | gym.Env) -> EnvSource:
+    """The source BA2C creates its environments from, given what the user passed.
+
+    An id or a factory is used as it is. An environment *instance* is accepted when new
+    copies can be made from its spec (``gymnasium.make`` recorded how it was built): BA2C
+    needs ``n_envs`` fresh environments and never steps the instance itself. Its
+    ``render_mode`` is left out of the copies (training renders nothing). An instance
+    equal to ``gymnasium.make(id)`` becomes that id.
+    """
+    if not isinstance(env, gym.Env):
+        return env
+    spec = env.spec
+    if spec is None:
+        raise ValueError(
+            f"BA2C cannot make copies of this {type(env).__name__} instance: it was not "
+            "created by gymnasium.make, so it has no spec. Pass its id, or a factory "
+            "such as BA2C(lambda: MyEnv(...))."
+        )
+    kwargs = {key: value for key, value in spec.kwargs.items() if key != "render_mode"}
+    spec = replace(spec, kwargs=kwargs)
+    try:
+        if not spec.additional_wrappers and spec == gym.spec(spec.id):
+            return spec.id
+    except gym.error.Error:  # not registered under its id (anymore): use the spec itself
+        pass
+    factory = SpecFactory(spec)
+    try:
+        factory().close()
+    except Exception as error:
+        raise ValueError(
+            f"BA2C cannot make copies of this {spec.id} instance from its spec: {error} "
+            "Pass a factory that builds the wrapped environment instead, e.g. "
+            "BA2C(lambda: MyWrapper(gymnasium.make(...)))."
+        ) from error
+    return factory
+
+
 def env_id_of(source: EnvSource) -> str | None:
-    """The registered id of ``source`` if it is one (used for the curve's base case)."""
+    """The registered id of ``source`` if it has one (used for the curve's base case)."""
+    if isinstance(source, SpecFactory):
+        return source.spec.id
     return source if isinstance(source, str) else None
 
 
@@ -104,6 +160,8 @@ class EnvBatch:
         rng: np.random.Generator,
         on_error: str = "raise",
     ) -> None:
+        """``seed`` is the run's seed (the environments' seeds derive from it); ``rng`` is
+        the generator of the random resets (the agent owns and saves it)."""
         self.source = source
         self.envs = [make_env(source) for _ in range(n_envs)]
         self.obs_dim, self.low, self.high = check_spaces(self.envs[0])
@@ -151,17 +209,23 @@ class EnvBatch:
         self,
         pre_execution_factor: int,
         observe_after_preexecution: bool = True,
-        seed_offset: int = 0,
+        restart: int = 0,
     ) -> None:
-        """Reset every env with seed ``seed + i (+ offset)``, then pre-execute (spec §2).
+        """Reset every env with its derived seed, then pre-execute (spec §2).
 
-        With ``observe_after_preexecution=False`` (R-1, the reference's bug) the batch keeps
-        the observations read before pre-execution although the environments moved on.
+        ``restart`` keys the seeds: 0 for a new run; the number of updates done when the
+        environments are started again (after :meth:`BA2C.load` without their state), so
+        a continued run does not replay the episodes it began with.
+
+        With ``observe_after_preexecution=False`` (R-1, the reference's bug) the batch
+        keeps the observations read before pre-execution although the environments moved
+        on.
         """
+        reset_seeds = env_seeds(self.seed, self.n_envs, restart)
+        action_seeds = pre_execution_seeds(self.seed, self.n_envs, restart)
         for i, env in enumerate(self.envs):
-            env_seed = self.seed + seed_offset + i
-            env.action_space.seed(env_seed)
-            self._reset_one(i, seed=env_seed)
+            env.action_space.seed(action_seeds[i])
+            self._reset_one(i, seed=reset_seeds[i])
         stale = self.obs.copy()
         for i, env in enumerate(self.envs):
             for _ in range(pre_execution_factor * (i + 1)):

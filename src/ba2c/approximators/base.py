@@ -48,6 +48,7 @@ def make_approximator(
     ivon_ess: float = 256000.0,
     ivon_train_samples: int = 1,
     ivon_predict_samples: int = 10,
+    ivon_std_ddof: int = 0,
 ) -> Approximator:
     """Build the approximator ``kind`` ('fg', 'torch' or 'ivon') for ``in_dim -> out_dim``."""
     if kind == "fg":
@@ -65,5 +66,5 @@ def make_approximator(
 
         return IVONApproximator(in_dim, out_dim, beta, seed, hidden_sizes, lr=ivon_lr,
                                 ess=ivon_ess, train_samples=ivon_train_samples,
-                                predict_samples=ivon_predict_samples)
+                                predict_samples=ivon_predict_samples, std_ddof=ivon_std_ddof)
     raise ValueError(f"unknown approximator {kind!r}: expected 'fg', 'torch' or 'ivon'")

@@ -2,7 +2,11 @@
 optimiser (ivon-opt; lr 0.1, effective sample size 256000). Each update averages the
 gradients of ``train_samples`` posterior samples (1 for the actor, 10 for the critic);
 prediction draws ``predict_samples`` (10) posterior samples and returns their mean and
-``sqrt(sample variance + beta^2)`` (beta is the minimum std, as for the FG-BNN)."""
+their std **plus** beta, as the reference implementation does: the actor uses the
+population std (``std_ddof=0``) + 0.05, the critic the sample std (``std_ddof=1``) + 0.4.
+Adding beta linearly keeps the posterior's spread visible: in quadrature, a spread of 0.02
+beside beta 0.05 would move the std by only 0.004 and the IVON actor would explore with
+an almost fixed std."""
 
 from __future__ import annotations
 
@@ -28,20 +32,24 @@ class IVONApproximator:
     def __init__(self, in_dim: int, out_dim: int, beta: float, seed: int,
                  hidden_sizes: Sequence[int] = (64, 64), *, lr: float = 0.1,
                  ess: float = 256000.0, train_samples: int = 1,
-                 predict_samples: int = 10) -> None:
+                 predict_samples: int = 10, std_ddof: int = 0) -> None:
         torch.set_num_threads(1)
         self.beta = float(beta)
         self.train_samples = train_samples
         self.predict_samples = predict_samples
+        self.std_ddof = std_ddof
         self.seed = seed
+        init_seed, sampling_seed = (
+            int(child.generate_state(1, dtype=np.uint64)[0])
+            for child in np.random.SeedSequence(seed).spawn(2))
         with torch.random.fork_rng():
-            torch.manual_seed(seed)
+            torch.manual_seed(init_seed)
             self.model = build_mlp(in_dim, out_dim, hidden_sizes)
         self.optimizer = ivon.IVON(self.model.parameters(), lr=lr, ess=ess)
         # IVON samples with torch's global generator; keep a private state for it so runs
         # are reproducible and do not disturb other users of torch's RNG.
         with torch.random.fork_rng():
-            torch.manual_seed(seed + 1)
+            torch.manual_seed(sampling_seed)
             self._rng_state = torch.random.get_rng_state()
 
     def _with_own_rng(self, fn):
@@ -63,8 +71,9 @@ class IVONApproximator:
             return np.stack(outputs)
 
         samples = self._with_own_rng(sample)
-        variance = samples.var(axis=0) if self.predict_samples > 1 else 0.0
-        return samples.mean(axis=0), np.sqrt(variance + self.beta**2)
+        spread = (samples.std(axis=0, ddof=self.std_ddof)
+                  if self.predict_samples > self.std_ddof else np.zeros(samples.shape[1:]))
+        return samples.mean(axis=0), spread + self.beta
 
     def train(self, X: np.ndarray, target_mean: np.ndarray, target_std: np.ndarray) -> None:
         inputs = torch.as_tensor(X, dtype=torch.float32)
