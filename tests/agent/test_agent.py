@@ -3,6 +3,9 @@ bad input."""
 
 from __future__ import annotations
 
+import json
+import zipfile
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -168,3 +171,35 @@ def test_unknown_config_field():
 def test_unknown_environment_id():
     with pytest.raises(ValueError, match="cannot create environment 'NoSuchEnv-v0'"):
         BA2C("NoSuchEnv-v0")
+
+
+def test_a_version_1_model_still_loads(tmp_path):
+    """Models saved before the named random streams (format version 1, one generator)
+    load: predictions are the same and training continues."""
+    model = BA2C("Pendulum-v1", seed=0, **SMALL).learn(8 * 2)
+    path = model.save(tmp_path / "new.zip")
+    old = tmp_path / "old.zip"
+    with zipfile.ZipFile(path) as source, zipfile.ZipFile(old, "w") as target:
+        for name in source.namelist():
+            data = source.read(name)
+            if name == "metadata.json":
+                metadata = json.loads(data)
+                states = metadata.pop("rng_states")
+                metadata.pop("env_spec")
+                metadata.update(version=1, rng_state=states["rng"])
+                data = json.dumps(metadata).encode()
+            target.writestr(name, data)
+    loaded = BA2C.load(old)
+    obs = np.random.default_rng(0).normal(size=(4, 3))
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0],
+                                  model.predict(obs, deterministic=True)[0])
+    assert loaded.rng.bit_generator.state == model.rng.bit_generator.state
+    loaded.learn(8)
+    assert loaded.num_timesteps == 24
+    metadata["version"] = 7
+    with zipfile.ZipFile(path) as source, zipfile.ZipFile(tmp_path / "future.zip", "w") as f:
+        for name in source.namelist():
+            f.writestr(name, json.dumps(metadata) if name == "metadata.json"
+                       else source.read(name))
+    with pytest.raises(CorruptRunError, match="version 7; this ba2c reads versions 1, 2"):
+        BA2C.load(tmp_path / "future.zip")

@@ -467,8 +467,9 @@ class BA2C:
         elif source is None:
             source = metadata.get("env_id")
         if source is None:
-            raise ValueError(f"{path} was trained on environments from a factory: pass it "
-                             "again, BA2C.load(path, env=factory)")
+            raise ValueError(f"{path} was trained on environments from a factory (or an "
+                             "instance whose spec is not JSON): pass it again, "
+                             "BA2C.load(path, env=...)")
         model = cls(source, config=BA2CConfig.from_dict(metadata["config"]), **kwargs)
         if model.obs_dim != metadata["obs_dim"] or model.action_dim != len(
                 metadata["action_low"]):
