@@ -2,9 +2,25 @@
 
 >>> from ba2c import BA2C
 >>> model = BA2C("Pendulum-v1", actor="fg", critic="fg", seed=0).learn(256_000)
+
+The agent (and with it Gymnasium and PyTorch) is imported on first use of one of its
+names, so that ``import ba2c.fg`` loads only the FG-BNN library and its NumPy/numba needs.
 """
 
-from .agent import BA2C, BA2CConfig, CorruptRunError, EnvironmentFaultError
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .agent import BA2C, BA2CConfig, CorruptRunError, EnvironmentFaultError
 
 __all__ = ["BA2C", "BA2CConfig", "CorruptRunError", "EnvironmentFaultError"]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    """The agent's public names, imported when first asked for (PEP 562)."""
+    if name in __all__:
+        return getattr(importlib.import_module(".agent", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
