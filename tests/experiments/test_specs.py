@@ -55,6 +55,44 @@ def test_appendix_d_ablations():
     assert values("fig8", "expansion") == [3.0, 3.5, 4.0, 4.5, 5.0]
 
 
+RATES = [1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0]
+
+
+def test_appendix_d_grids_as_the_reference_ran_them():
+    def values(name, key):
+        return [v.overrides[key] for v in EXPERIMENTS[name].variants]
+
+    assert values("fig4", "torch_lr") == RATES
+    assert values("fig5", "ivon_lr") == RATES
+    assert all(v.overrides["critic"] == "torch" for v in EXPERIMENTS["fig4"].variants)
+    assert all(v.overrides["critic"] == "ivon" for v in EXPERIMENTS["fig5"].variants)
+    assert [v.label for v in EXPERIMENTS["fig4"].variants] == [
+        "Adam lr 0.0001", "Adam lr 0.0003", "Adam lr 0.001", "Adam lr 0.003", "Adam lr 0.01",
+        "Adam lr 0.03", "Adam lr 0.1", "Adam lr 0.3", "Adam lr 1"]
+    assert [v.label for v in EXPERIMENTS["fig5"].variants][:2] == ["IVON lr 0.0001",
+                                                                  "IVON lr 0.0003"]
+    assert values("fig7", "beta_actor") == [0.025, 0.03, 0.04, 0.05, 0.06, 0.07]
+    assert [v.label for v in EXPERIMENTS["fig7"].variants][1] == "beta_actor 0.03"
+    for name in ("fig3", "fig4", "fig5", "fig6", "fig9"):
+        assert EXPERIMENTS[name].steps == 640_000, name
+    for name in ("fig2", "fig7", "fig8"):
+        assert EXPERIMENTS[name].steps == 256_000, name
+
+
+def test_fig3_runs_without_the_learning_rate_floor_and_says_so():
+    spec = EXPERIMENTS["fig3"]
+    assert [v.overrides for v in spec.variants] == [
+        {"lr_decay": d, "lr_floor": 0.0} for d in (0.99, 0.999, 0.9999, 1.0)]
+    assert "lr_floor=0, as the reference" in spec.title
+    assert [v.label for v in spec.variants] == ["decay 0.99", "decay 0.999", "decay 0.9999",
+                                                "no decay"]
+    # the floor is in the run's configuration, so these are not the default-floor runs
+    default = expand(EXPERIMENTS["fig9"])[0]
+    decay = next(r for r in expand(spec) if r.overrides["lr_decay"] == 0.999)
+    assert decay.full_config()["settings"]["lr_floor"] == 0.0
+    assert default.full_config()["settings"]["lr_floor"] == 0.1
+
+
 def test_appendix_f_repeats_fig1_on_all_eight_environments():
     assert set(ALL_ENVS) == PAPER_ENVS
     for name, base in (("fig11", "fig1a"), ("fig12", "fig1b"), ("fig13", "fig1c"),

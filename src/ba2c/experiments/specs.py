@@ -5,6 +5,10 @@ configurations, the number of steps and seeds, and the curve levels worth report
 :class:`Variant` is one labelled configuration: BA2C with config overrides, or a PPO
 library. Users add their own experiments as a TOML or JSON file of the same shape
 (:func:`load_spec_file`).
+
+The App. D grids are the ones the reference ran: Adam and IVON learning rates over nine
+rates 1e-4..1, beta_actor 0.025..0.07, advantage normalisation and the learning-rate decay
+over 640k steps, the decay without the R-2 floor (``lr_floor=0``).
 """
 
 from __future__ import annotations
@@ -87,7 +91,10 @@ UNCERTAINTY = (FG_FG, _ba2c("BA2C, fixed std", ignore_std=True), TORCH_TORCH)
 IVON = (FG_FG, _ba2c("IVON actor, IVON critic", actor="ivon", critic="ivon"), TORCH_TORCH)
 LIBRARIES = (FG_FG, Variant("SB3 PPO", "sb3"), Variant("RLlib PPO", "rllib"),
              Variant("Dopamine PPO", "dopamine"))
-LEARNING_RATES = (1e-4, 1e-3, 3e-3, 1e-2, 1e-1, 1.0)
+#: Adam (Fig. 4) and IVON (Fig. 5) learning rates, "from 0.0001 to 1", as the reference ran.
+LEARNING_RATES = (1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0)
+BETA_ACTORS = (0.025, 0.03, 0.04, 0.05, 0.06, 0.07)
+LR_DECAYS = (0.99, 0.999, 0.9999, 1.0)
 
 
 def _specs() -> dict[str, ExperimentSpec]:
@@ -103,21 +110,24 @@ def _specs() -> dict[str, ExperimentSpec]:
         ExperimentSpec("fig2", "Learning rate alpha (App. D, Fig. 2)",
                        tuple(_ba2c(f"alpha {a}", alpha=a) for a in
                              (0.03, 0.04, 0.05, 0.06, 0.07))),
-        ExperimentSpec("fig3", "Learning-rate decay over 640k steps (App. D, Fig. 3)",
-                       tuple(_ba2c(f"decay {d}" if d < 1 else "no decay", lr_decay=d)
-                             for d in (0.99, 0.999, 0.9999, 1.0)), steps=640_000),
+        # The paper's curves need the reference's schedule: with the R-2 floor (alpha/10),
+        # decay 0.99 levels off at 0.005 after ~230 updates instead of falling to ~2e-6 by
+        # 256k steps.
+        ExperimentSpec("fig3", "Learning-rate decay over 640k steps (App. D, Fig. 3; "
+                       "lr_floor=0, as the reference)",
+                       tuple(_ba2c(f"decay {d}" if d < 1 else "no decay", lr_decay=d,
+                                   lr_floor=0.0) for d in LR_DECAYS), steps=640_000),
         ExperimentSpec("fig4", "Adam learning rate of PyTorch actor and critic (App. D, Fig. 4)",
                        tuple(_ba2c(f"Adam lr {lr:g}", actor="torch", critic="torch",
                                    torch_lr=lr) for lr in LEARNING_RATES), steps=640_000),
         ExperimentSpec("fig5", "IVON learning rate (App. D, Fig. 5)",
                        tuple(_ba2c(f"IVON lr {lr:g}", actor="ivon", critic="ivon", ivon_lr=lr)
                              for lr in LEARNING_RATES), steps=640_000),
-        ExperimentSpec("fig6", "Advantage normalisation (App. D, Fig. 6)",
+        ExperimentSpec("fig6", "Advantage normalisation over 640k steps (App. D, Fig. 6)",
                        (_ba2c("normalised advantages"),
-                        _ba2c("raw advantages", normalize_advantages=False))),
+                        _ba2c("raw advantages", normalize_advantages=False)), steps=640_000),
         ExperimentSpec("fig7", "beta_actor (App. D, Fig. 7)",
-                       tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in
-                             (0.025, 0.035, 0.05, 0.06, 0.07))),
+                       tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in BETA_ACTORS)),
         ExperimentSpec("fig8", "Exploration std expansion factor (App. D, Fig. 8)",
                        tuple(_ba2c(f"expansion {e}", expansion=e) for e in
                              (3.0, 3.5, 4.0, 4.5, 5.0))),
