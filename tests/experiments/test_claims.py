@@ -1,16 +1,26 @@
-"""The claims check measures "barely improves" from the untrained policy's level, which it
-recovers from the curve (the curve's base case is a fixed number, not the policy's)."""
+"""The claims check: each experiment's spec names the claims the report checks, each claim
+gives "consistent" / "not consistent" / "inconclusive" on synthetic curves made to agree with
+the paper, to contradict it, or to leave it undecided; "barely improves" is measured from the
+untrained policy's level, which the check recovers from the curve (the curve's base case is a
+fixed number, not the policy's)."""
 
 from __future__ import annotations
 
+import csv
+import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from ba2c.agent.curve import LearningCurve, rewards_from_curve
-from ba2c.experiments.report import INITIAL_STEPS, LabelResult, claims_rows
+from ba2c.experiments import EXPERIMENTS, ExperimentSpec, Variant, get_spec, load_spec_file
+from ba2c.experiments.claims import CLAIMS, VERDICTS
+from ba2c.experiments.report import INITIAL_STEPS, LabelResult, claims_rows, write_report
+from ba2c.experiments.runner import RunSpec, run_folder
 
 STEPS = 6000
+ENV = "Pendulum-v1"
 
 
 def _curve(first: float, last: float, seed: int) -> np.ndarray:
@@ -23,7 +33,7 @@ def _curve(first: float, last: float, seed: int) -> np.ndarray:
 
 def _label(algorithm: str, first: float, last: float) -> LabelResult:
     entry = LabelResult(algorithm, algorithm, {}, "#000000")
-    entry.curves["Pendulum-v1"] = np.stack([_curve(first, last, s) for s in range(3)])
+    entry.curves[ENV] = np.stack([_curve(first, last, s) for s in range(3)])
     return entry
 
 
@@ -43,15 +53,268 @@ def test_rewards_are_recovered_from_the_curve():
 
 def test_a_flat_learner_barely_improves_and_a_learning_one_does_not():
     rows = _rows(rllib_last=-3.0)
-    flat = rows["Pendulum: Dopamine PPO barely improves"]
+    flat = rows["fig1d: Dopamine PPO barely improves on Pendulum"]
     assert flat[3] == "consistent"
     # the untrained level is about -6 (not the base case -7): a flat learner gains ~0
     assert f"vs its first {INITIAL_STEPS:,} steps" in flat[2]
     assert abs(float(flat[2].split()[0])) < 0.5
-    assert rows["Pendulum: RLlib PPO barely improves"][3] == "not reproduced"
+    assert rows["fig1d: RLlib PPO barely improves on Pendulum"][3] == "not consistent"
 
 
 def test_claims_that_were_not_run_say_so():
     fig1d = [_label("ba2c", -6.0, -1.0)]
     rows = {row[0]: row for row in claims_rows({"fig1d": fig1d}, Path("unused"))}
-    assert rows["Pendulum: RLlib PPO barely improves"][2:] == ("not run", "not measured")
+    assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
+        "no RLlib PPO variant in fig1d", "inconclusive")
+    # a variant of the spec without finished runs
+    fig1d.append(LabelResult("RLlib PPO", "rllib", {}, "#000000"))
+    rows = {row[0]: row for row in claims_rows({"fig1d": fig1d}, Path("unused"))}
+    assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
+        "RLlib PPO not run on Pendulum-v1", "inconclusive")
+
+
+# --- synthetic curves that reach given levels at given steps --------------------------------
+
+def _reaching(length: int, seeds: int = 3, final: float | None = None,
+              **levels: int) -> np.ndarray:
+    """Curves ``(seeds, length)`` at -7 that first reach each level (``m4=40_000``: -4 at
+    40k steps, ``m3``: -3, ``m2``: -2) at the given env step; ``final`` sets the last value."""
+    curve = np.full(length, -7.0)
+    for key, step in levels.items():
+        curve[step - 1:] = np.maximum(curve[step - 1:], -int(key[1:]) + 0.01)
+    if final is not None:
+        curve[-1] = final
+    return np.stack([curve] * seeds)
+
+
+def _entry(label: str, algorithm: str = "ba2c", curves: np.ndarray | None = None,
+           **overrides) -> LabelResult:
+    entry = LabelResult(label, algorithm, overrides, "#000000")
+    if curves is not None:
+        entry.curves[ENV] = curves
+    return entry
+
+
+def _check(name: str, labels: list[LabelResult], results: Path = Path("unused")
+           ) -> list[tuple[str, str, str, str]]:
+    spec = ExperimentSpec("mine", "mine", tuple(Variant(e.label, e.algorithm, e.overrides)
+                                               for e in labels), claims=(name,))
+    rows = claims_rows({"mine": labels}, results, {"mine": spec})
+    assert rows and all(row.verdict in VERDICTS for row in rows)
+    return rows
+
+
+def _verdicts(name: str, labels: list[LabelResult], results: Path = Path("unused")) -> list[str]:
+    return [row.verdict for row in _check(name, labels, results)]
+
+
+N = 256_000
+
+
+def test_pendulum_minus3():
+    def verdicts(ba2c, sb3, length=N):
+        return _verdicts("pendulum_minus3", [
+            _entry("BA2C", curves=_reaching(length, **({"m3": ba2c} if ba2c else {}))),
+            _entry("SB3", "sb3", _reaching(length, **({"m3": sb3} if sb3 else {})))])
+
+    assert verdicts(80_000, 160_000) == ["consistent", "consistent"]
+    assert verdicts(150_000, 50_000) == ["not consistent", "not consistent"]
+    assert verdicts(None, None) == ["not consistent", "not consistent"]  # never within 256k
+    # never within a 100k run contradicts neither "by 120k" nor "by 240k"
+    assert verdicts(None, None, length=100_000) == ["inconclusive", "inconclusive"]
+    rows = _check("pendulum_minus3", [_entry("BA2C", curves=_reaching(N, m3=57_000)),
+                                      _entry("SB3", "sb3", _reaching(N))])
+    assert [row.measured for row in rows] == ["57k", "never within 256k"]
+
+
+def test_pendulum_minus4_ratio():
+    def rows(ba2c, sb3):
+        return _check("pendulum_minus4_ratio", [
+            _entry("BA2C", curves=_reaching(N, **({"m4": ba2c} if ba2c else {}))),
+            _entry("SB3", "sb3", _reaching(N, **({"m4": sb3} if sb3 else {})))])
+
+    consistent = rows(48_000, 138_000)[0]
+    assert consistent.verdict == "consistent" and consistent.measured.startswith("2.9x")
+    assert rows(100_000, 60_000)[0].verdict == "not consistent"
+    assert rows(None, 60_000)[0].verdict == "not consistent"
+    assert rows(60_000, None)[0].verdict == "inconclusive"
+    assert rows(None, None)[0].verdict == "inconclusive"
+
+
+def test_sb3_wins_late():
+    def verdict(ba2c_final, sb3_final):
+        return _verdicts("sb3_wins_late", [
+            _entry("BA2C", curves=_reaching(1000, final=ba2c_final)),
+            _entry("SB3", "sb3", _reaching(1000, final=sb3_final))])
+
+    assert verdict(-1.77, -0.98) == ["consistent"]
+    assert verdict(-0.98, -1.77) == ["not consistent"]
+
+
+def test_rllib_dopamine_flat_is_inconclusive_when_ba2c_does_not_learn_either():
+    labels = [_label("ba2c", -6.0, -6.0), _label("rllib", -6.0, -6.0),
+              _label("dopamine", -6.0, -6.0)]
+    assert _verdicts("rllib_dopamine_flat", labels) == ["inconclusive", "inconclusive"]
+
+
+def _write_mse(results: Path, entry: LabelResult, mse: float) -> None:
+    """Two finished-run folders of ``entry`` whose metrics.csv record a critic MSE ~``mse``."""
+    for seed in range(2):
+        run = RunSpec(entry.label, entry.algorithm, ENV, seed, 1000, dict(entry.overrides))
+        folder = run_folder(results, run)
+        folder.mkdir(parents=True)
+        with open(folder / "metrics.csv", "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["step", "critic/mse_value_vs_td_target"])
+            writer.writerows([[1, mse * 0.5], [2, mse * 1.5]])
+        entry.runs.setdefault(ENV, []).append(run)
+
+
+def test_critic_mse_lower(tmp_path):
+    def rows(fg_mse, torch_mse, folder):
+        fg = _entry("FG", curves=_reaching(1000))
+        torch = _entry("PyTorch critic", curves=_reaching(1000), critic="torch")
+        if fg_mse is not None:
+            _write_mse(tmp_path / folder, fg, fg_mse)
+            _write_mse(tmp_path / folder, torch, torch_mse)
+        return _check("critic_mse_lower", [fg, torch], tmp_path / folder)
+
+    consistent = rows(0.658, 10.5, "a")[0]
+    assert consistent.verdict == "consistent"
+    assert consistent.measured == "FG 0.658 vs PyTorch 10.5 (16.0x)"
+    lower = rows(1.0, 3.0, "b")[0]
+    assert lower.verdict == "not consistent" and lower.measured.endswith("lower but not 10x")
+    assert rows(1.0, 0.5, "c")[0].verdict == "not consistent"
+    missing = rows(None, None, "d")[0]
+    assert missing.verdict == "inconclusive" and "no critic MSE" in missing.measured
+
+
+def test_pendulum_fg_faster():
+    def verdict(fg, torch):
+        return _verdicts("pendulum_fg_faster", [
+            _entry("FG", curves=_reaching(N, **({"m3": fg} if fg else {}))),
+            _entry("Torch", curves=_reaching(N, **({"m3": torch} if torch else {})),
+                   actor="torch", critic="torch")])
+
+    assert verdict(57_000, 150_000) == ["consistent"]
+    assert verdict(57_000, None) == ["consistent"]
+    assert verdict(150_000, 57_000) == ["not consistent"]
+    assert verdict(None, 57_000) == ["not consistent"]
+    assert verdict(None, None) == ["inconclusive"]
+
+
+def test_pendulum_torch_actor_twice():
+    def rows(fg, torch, length=N):
+        return _check("pendulum_torch_actor_twice", [
+            _entry("FG", curves=_reaching(length, **({"m2": fg} if fg else {}))),
+            # the PyTorch pair must not be taken for the PyTorch actor with the FG critic
+            _entry("Torch pair", curves=_reaching(length, m2=1000), actor="torch",
+                   critic="torch"),
+            _entry("Torch actor", curves=_reaching(length, **({"m2": torch} if torch else {})),
+                   actor="torch")])
+
+    twice = rows(90_000, 180_000)[0]
+    assert twice.verdict == "consistent"
+    assert twice.measured == "2.0x (PyTorch actor 180k vs FG 90k)"
+    assert rows(90_000, 100_000)[0].verdict == "not consistent"   # 1.1x: about the same
+    assert rows(40_000, 200_000)[0].verdict == "not consistent"   # 5x: far more than double
+    assert rows(200_000, 90_000)[0].verdict == "not consistent"   # PyTorch actor faster
+    assert rows(None, 90_000)[0].verdict == "not consistent"
+    # the PyTorch actor never reaches -2: at least 256k/50k = 5.1x, more than "about twice"
+    assert rows(50_000, None)[0].verdict == "not consistent"
+    # at least 256k/150k = 1.7x: could still be about twice
+    bounded = rows(150_000, None)[0]
+    assert bounded.verdict == "inconclusive" and bounded.measured.startswith("> 1.7x")
+    assert rows(None, None)[0].verdict == "inconclusive"
+
+
+# --- the registry and the specs -------------------------------------------------------------
+
+def test_every_claim_is_documented_with_the_papers_statement_and_place():
+    assert set(CLAIMS) >= {"pendulum_minus3", "pendulum_minus4_ratio", "sb3_wins_late",
+                           "rllib_dopamine_flat", "critic_mse_lower", "pendulum_fg_faster",
+                           "pendulum_torch_actor_twice"}
+    for claim in CLAIMS.values():
+        doc = claim.check.__doc__ or ""
+        assert "§" in claim.where or "App." in claim.where, claim.name
+        assert '"' in doc and ("§" in doc or "App." in doc), claim.name
+
+
+def test_built_in_specs_name_the_claims_the_old_report_checked():
+    assert EXPERIMENTS["fig1d"].claims == ("pendulum_minus3", "pendulum_minus4_ratio",
+                                           "sb3_wins_late", "rllib_dopamine_flat")
+    assert EXPERIMENTS["fig1a"].claims == ("critic_mse_lower", "pendulum_fg_faster",
+                                           "pendulum_torch_actor_twice")
+    assert EXPERIMENTS["fig9"].claims == ("critic_mse_lower", "pendulum_fg_faster")
+
+
+def test_every_built_in_claim_resolves_and_says_what_is_missing_when_nothing_ran():
+    for spec in EXPERIMENTS.values():
+        assert set(spec.claims) <= set(CLAIMS), spec.name
+        labels = [LabelResult(v.label, v.algorithm, dict(v.overrides), "#000000")
+                  for v in spec.variants]
+        rows = claims_rows({spec.name: labels}, Path("unused"))
+        assert len(rows) >= len(spec.claims)
+        for row in rows:
+            assert row.claim.startswith(f"{spec.name}: ")
+            assert row.verdict == "inconclusive" and "not run on Pendulum-v1" in row.measured
+
+
+def test_rows_follow_the_order_of_the_specs_claims():
+    labels = [_entry("BA2C", curves=_reaching(N, m4=40_000, m3=60_000)),
+              _entry("SB3", "sb3", _reaching(N, m4=100_000, m3=150_000))]
+    for claims, expected in ((("sb3_wins_late", "pendulum_minus4_ratio"), ("wins late", "at -4")),
+                             (("pendulum_minus4_ratio", "sb3_wins_late"), ("at -4", "wins late"))):
+        spec = ExperimentSpec("mine", "mine", (Variant("BA2C"), Variant("SB3", "sb3")),
+                              claims=claims)
+        rows = claims_rows({"mine": labels}, Path("unused"), {"mine": spec})
+        assert [text in row.claim for row, text in zip(rows, expected, strict=True)] == [True] * 2
+    with pytest.raises(ValueError, match="no spec by that name"):
+        claims_rows({"unknown": labels}, Path("unused"))
+
+
+def test_unknown_claim_names_raise_at_spec_construction():
+    with pytest.raises(ValueError, match="unknown claim 'pendulum_fastest'; known claims: "
+                                         "pendulum_minus3, "):
+        ExperimentSpec("mine", "mine", (Variant("BA2C"),), claims=("pendulum_fastest",))
+    with pytest.raises(ValueError, match="listed twice"):
+        ExperimentSpec("mine", "mine", (Variant("BA2C"),),
+                       claims=("sb3_wins_late", "sb3_wins_late"))
+    with pytest.raises(ValueError, match="claims must be a list"):
+        ExperimentSpec("mine", "mine", (Variant("BA2C"),), claims="sb3_wins_late")
+
+
+def test_spec_files_with_claims(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('name = "mine"\nsteps = 1000\nseeds = 2\n'
+                    'claims = ["pendulum_fg_faster", "critic_mse_lower"]\n'
+                    '[[variants]]\nlabel = "FG"\n'
+                    '[[variants]]\nlabel = "Torch"\noverrides = {actor = "torch", '
+                    'critic = "torch"}\n')
+    spec = get_spec(str(path))
+    assert spec.claims == ("pendulum_fg_faster", "critic_mse_lower")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"name": "x", "claims": ["fg_fastest"],
+                               "variants": [{"label": "a"}]}))
+    with pytest.raises(ValueError, match=r"bad\.json: experiment 'x': unknown claim "
+                                         r"'fg_fastest'; known claims: "):
+        load_spec_file(bad)
+    bad.write_text(json.dumps({"name": "x", "claims": "sb3_wins_late",
+                               "variants": [{"label": "a"}]}))
+    with pytest.raises(ValueError, match="claims must be a list"):
+        load_spec_file(bad)
+
+
+def test_the_report_checks_a_spec_files_claims(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('name = "mine"\nsteps = 1000\nseeds = 1\nclaims = ["pendulum_fg_faster"]\n'
+                    '[[variants]]\nlabel = "FG"\n'
+                    '[[variants]]\nlabel = "Torch"\noverrides = {actor = "torch", '
+                    'critic = "torch"}\n')
+    report = write_report([str(path)], tmp_path / "results", tmp_path / "out")
+    text = report.read_text()
+    assert ("| mine: FG actor and critic reach -3 on Pendulum before PyTorch actor and critic "
+            "| FG faster (§5.1, Fig. 1a; App. E, Fig. 9) | BA2C (FG actor, FG critic) not run on "
+            "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 | inconclusive |"
+            ) in text
+    assert "<td>inconclusive</td>" in (tmp_path / "out" / "report.html").read_text()

@@ -5,12 +5,12 @@ writes ``report.md`` and ``report.html`` with one figure (PNG + PDF) per experim
 table of env steps until the median curve reaches each level, the median curve at fixed
 steps, the IQM of each run's final curve value with a stratified-bootstrap 95% CI, the
 probability that BA2C beats each other label, and a table that sets each claim of the paper
-beside what was measured here.
+that an experiment's spec names beside what was measured here (the checks are in
+:mod:`ba2c.experiments.claims`).
 """
 
 from __future__ import annotations
 
-import csv
 import html
 import time
 from dataclasses import dataclass, field
@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..agent.curve import base_case, rewards_from_curve
+from .claims import BARELY, INITIAL_STEPS, ClaimRow, critic_mse, run_claims  # noqa: F401
 from .plots import colour_of, plot_experiment
-from .runner import RunSpec, expand, is_finished, load_curve, run_folder
-from .specs import LEVELS, ExperimentSpec, get_spec
+from .runner import RunSpec, expand, is_finished, load_curve
+from .specs import EXPERIMENTS, LEVELS, ExperimentSpec, get_spec
 from .stats import (
     iqm,
     median_value_at,
@@ -71,21 +71,6 @@ def _fmt_steps(value: int | None) -> str:
 
 def _fmt(value: float | None, digits: int = 2) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
-
-
-def critic_mse(results: Path, runs: list[RunSpec]) -> float | None:
-    """Mean over updates and seeds of the critic's MSE to its TD targets (BA2C runs)."""
-    values = []
-    for run in runs:
-        path = run_folder(results, run) / "metrics.csv"
-        if not path.exists():
-            continue
-        with open(path, newline="") as handle:
-            column = [float(row["critic/mse_value_vs_td_target"]) for row in csv.DictReader(handle)
-                      if row.get("critic/mse_value_vs_td_target")]
-        if column:
-            values.append(np.mean(column))
-    return float(np.mean(values)) if values else None
 
 
 def experiment_section(spec: ExperimentSpec, results: Path, figures: Path,
@@ -139,127 +124,37 @@ def experiment_section(spec: ExperimentSpec, results: Path, figures: Path,
     return lines, labels
 
 
-def _label(labels: list[LabelResult], algorithm: str, **overrides) -> LabelResult | None:
-    for entry in labels:
-        if entry.algorithm == algorithm and all(entry.overrides.get(k) == v
-                                                for k, v in overrides.items()) and (
-                overrides or not entry.overrides):
-            return entry
-    return None
-
-
-#: The untrained policy's level: the mean reward over a run's first env steps (10 episodes
-#: of Pendulum), recovered from the curve; the curve's base case is a fixed number instead.
-INITIAL_STEPS = 2000
-#: "Barely improves": less than this fraction of BA2C's improvement over the same steps.
-BARELY = 0.25
-
-
-def claims_rows(collected: dict[str, list[LabelResult]], results: Path
-                ) -> list[tuple[str, str, str, str]]:
-    """The paper's headline claims beside what these runs measured:
-    ``(claim, paper, measured, verdict)`` per claim whose experiment was collected."""
-    rows = []
-    env = "Pendulum-v1"
-
-    def steps_of(entry: LabelResult | None, level: float) -> int | str | None:
-        if entry is None or env not in entry.curves:
-            return "not run"
-        return steps_to_level(entry.curves[env], level)
-
-    def improvement(entry: LabelResult | None) -> float | None:
-        """Median final curve minus the median mean reward of the first steps."""
-        if entry is None or env not in entry.curves:
-            return None
-        curves = entry.curves[env]
-        initial = [rewards_from_curve(c[:INITIAL_STEPS], base_case(env)).mean() for c in curves]
-        return float(np.median(curves[:, -1]) - np.median(initial))
-
-    fig1d = collected.get("fig1d")
-    if fig1d is not None:
-        ba2c, sb3 = _label(fig1d, "ba2c"), _label(fig1d, "sb3")
-        b3, s3 = steps_of(ba2c, -3.0), steps_of(sb3, -3.0)
-        rows.append(("Pendulum: BA2C's median reaches -3 after ~80k steps", "~80k",
-                     _show(b3), _verdict(b3, lambda v: v <= 120_000)))
-        rows.append(("Pendulum: SB3 PPO's median reaches -3 after ~160k steps", "~160k",
-                     _show(s3), _verdict(s3, lambda v: v >= 100_000)))
-        b4, s4 = steps_of(ba2c, -4.0), steps_of(sb3, -4.0)
-        ratio = (s4 / b4) if isinstance(b4, int) and isinstance(s4, int) else None
-        rows.append(("Pendulum: at -4, SB3 needs up to 3x BA2C's samples", "up to 3x",
-                     "n/a" if ratio is None else f"{ratio:.1f}x ({_show(s4)} vs {_show(b4)})",
-                     "not measured" if ratio is None else
-                     ("consistent" if ratio > 1 else "not reproduced")))
-        if ba2c is not None and sb3 is not None and env in ba2c.curves and env in sb3.curves:
-            fb, fs = np.median(ba2c.curves[env][:, -1]), np.median(sb3.curves[env][:, -1])
-            rows.append(("Pendulum: SB3 wins late (higher curve at the end)", "SB3 > BA2C",
-                         f"SB3 {fs:.2f}, BA2C {fb:.2f}",
-                         "consistent" if fs > fb else "not reproduced"))
-        ba2c_rise = improvement(ba2c)
-        for library, name in (("rllib", "RLlib"), ("dopamine", "Dopamine")):
-            rise = improvement(_label(fig1d, library))
-            claim = f"Pendulum: {name} PPO barely improves"
-            if rise is None or ba2c_rise is None:
-                rows.append((claim, "flat", "not run", "not measured"))
-            else:
-                rows.append((claim, "flat",
-                             f"{rise:+.2f} reward per step vs its first {INITIAL_STEPS:,} steps "
-                             f"(BA2C {ba2c_rise:+.2f})",
-                             "consistent" if rise < BARELY * ba2c_rise else "not reproduced"))
-    for name in ("fig1a", "fig9"):
-        labels = collected.get(name)
-        if labels is None:
-            continue
-        fg = [e for e in labels if e.overrides.get("critic", "fg") == "fg" and env in e.curves]
-        torch = [e for e in labels if e.overrides.get("critic") == "torch" and env in e.curves]
-        fg_mse = critic_mse(results, [r for e in fg for r in e.runs.get(env, [])])
-        torch_mse = critic_mse(results, [r for e in torch for r in e.runs.get(env, [])])
-        measured = ("n/a" if fg_mse is None or torch_mse is None else
-                    f"FG {fg_mse:.3g} vs PyTorch {torch_mse:.3g} ({torch_mse / fg_mse:.1f}x)")
-        verdict = ("not measured" if fg_mse is None or torch_mse is None else
-                   "consistent" if torch_mse >= 10 * fg_mse else
-                   "partly (lower, not 10x)" if torch_mse > fg_mse else "not reproduced")
-        rows.append((f"{name}: FG-BNN critic's MSE to its TD targets an order of magnitude "
-                     "below the PyTorch critic's", ">= 10x lower", measured, verdict))
-        fgfg, tt = _label(labels, "ba2c"), _label(labels, "ba2c", actor="torch", critic="torch")
-        a, b = steps_of(fgfg, -3.0), steps_of(tt, -3.0)
-        rows.append((f"{name}: FG actor and critic reach -3 before PyTorch actor and critic",
-                     "FG faster", f"FG {_show(a)}, PyTorch {_show(b)}",
-                     _compare_faster(a, b)))
+def claims_rows(collected: dict[str, list[LabelResult]], results: Path,
+                specs: dict[str, ExperimentSpec] | None = None) -> list[ClaimRow]:
+    """The paper's claims beside what these runs measured: for each collected experiment
+    (in order), the claims its spec names (in order), one or more
+    ``(claim, paper, measured, verdict)`` rows each. ``specs`` maps experiment names to
+    their specs (default: the built-in experiments)."""
+    rows: list[ClaimRow] = []
+    for name, labels in collected.items():
+        spec = (specs or {}).get(name) or EXPERIMENTS.get(name)
+        if spec is None:
+            raise ValueError(f"claims of experiment {name!r}: no spec by that name; pass its "
+                             "spec in specs={name: spec}")
+        rows += run_claims(spec.name, spec.claims, labels, results)
     return rows
 
 
-def claims_table(collected: dict[str, list[LabelResult]], results: Path) -> list[str]:
-    """The claims check as Markdown lines (none when no claim's experiment was run)."""
-    rows = claims_rows(collected, results)
+def claims_table(collected: dict[str, list[LabelResult]], results: Path,
+                 specs: dict[str, ExperimentSpec] | None = None) -> list[str]:
+    """The claims check as Markdown lines (none when no collected experiment names a
+    claim)."""
+    rows = claims_rows(collected, results, specs)
     if not rows:
         return []
-    lines = ["## Claims check", "", "| claim (paper) | paper | measured here | verdict |",
-             "|---|---|---|---|"]
+    lines = ["## Claims check", "",
+             "Each experiment's spec names the claims checked on it. Verdicts: consistent, "
+             "not consistent, inconclusive (the runs cannot decide; the measured column says "
+             "what is missing).", "",
+             "| claim | paper | measured here | verdict |", "|---|---|---|---|"]
     lines += [f"| {claim} | {paper} | {measured} | {verdict} |"
               for claim, paper, measured, verdict in rows]
     return lines + [""]
-
-
-def _show(value) -> str:
-    if isinstance(value, str):
-        return value
-    return _fmt_steps(value)
-
-
-def _verdict(value, ok) -> str:
-    if isinstance(value, str):
-        return "not measured"
-    if value is None:
-        return "not reproduced (not reached within the run)"
-    return "consistent" if ok(value) else "not reproduced"
-
-
-def _compare_faster(a, b) -> str:
-    if isinstance(a, str) or isinstance(b, str):
-        return "not measured"
-    if a is None:
-        return "not reproduced"
-    return "consistent" if b is None or a < b else "not reproduced"
 
 
 def write_report(names: list[str], results: Path, out: Path, seeds: int | None = None,
@@ -271,13 +166,14 @@ def write_report(names: list[str], results: Path, out: Path, seeds: int | None =
              f"Generated {time.strftime('%Y-%m-%d %H:%M')} from `{results}`.", ""]
     lines += list(notes or [])
     collected: dict[str, list[LabelResult]] = {}
+    specs: dict[str, ExperimentSpec] = {}
     sections: list[str] = []
     for name in names:
         spec = get_spec(name)
         section, labels = experiment_section(spec, results, figures, seeds, steps)
-        collected[spec.name] = labels
+        collected[spec.name], specs[spec.name] = labels, spec
         sections += section
-    lines += claims_table(collected, results)
+    lines += claims_table(collected, results, specs)
     lines += sections
     markdown = "\n".join(lines) + "\n"
     (out / "report.md").write_text(markdown)

@@ -1,10 +1,10 @@
 """The paper's experiments as data (paper §5, Appendices D-F; spec §2, last paragraph).
 
 An :class:`ExperimentSpec` names an experiment, its environments, its labelled
-configurations, the number of steps and seeds, and the curve levels worth reporting. A
-:class:`Variant` is one labelled configuration: BA2C with config overrides, or a PPO
-library. Users add their own experiments as a TOML or JSON file of the same shape
-(:func:`load_spec_file`).
+configurations, the number of steps and seeds, and the paper's claims the report checks on
+it (names of :data:`ba2c.experiments.claims.CLAIMS`). A :class:`Variant` is one labelled
+configuration: BA2C with config overrides, or a PPO library. Users add their own
+experiments as a TOML or JSON file of the same shape (:func:`load_spec_file`).
 
 The App. D grids are the ones the reference ran: Adam and IVON learning rates over nine
 rates 1e-4..1, beta_actor 0.025..0.07, advantage normalisation and the learning-rate decay
@@ -21,6 +21,7 @@ from typing import Any
 
 from ..agent.config import BA2CConfig
 from ..agent.curve import BASE_CASES
+from .claims import check_claim_names
 
 ALGORITHMS = ("ba2c", "sb3", "rllib", "dopamine")
 PENDULUM = "Pendulum-v1"
@@ -58,7 +59,8 @@ class Variant:
 
 @dataclass(frozen=True)
 class ExperimentSpec:
-    """A grid: every variant on every environment, for ``seeds`` seeds of ``steps``."""
+    """A grid: every variant on every environment, for ``seeds`` seeds of ``steps``;
+    ``claims`` names the paper's claims the report checks on it, in that order."""
 
     name: str
     title: str
@@ -74,6 +76,11 @@ class ExperimentSpec:
             raise ValueError(f"experiment {self.name!r}: labels must be unique, got {labels}")
         if self.steps < 1 or self.seeds < 1:
             raise ValueError(f"experiment {self.name!r}: steps and seeds must be >= 1")
+        if isinstance(self.claims, str) or not all(isinstance(c, str) for c in self.claims):
+            raise ValueError(f"experiment {self.name!r}: claims must be a list of claim "
+                             f"names, got {self.claims!r}")
+        object.__setattr__(self, "claims", tuple(self.claims))
+        check_claim_names(self.name, self.claims)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -100,7 +107,8 @@ LR_DECAYS = (0.99, 0.999, 0.9999, 1.0)
 def _specs() -> dict[str, ExperimentSpec]:
     specs = [
         ExperimentSpec("fig1a", "FG-BNN and PyTorch actor/critic combinations (Fig. 1a)",
-                       COMBINATIONS, claims=("pendulum_fg_faster",)),
+                       COMBINATIONS, claims=("critic_mse_lower", "pendulum_fg_faster",
+                                             "pendulum_torch_actor_twice")),
         ExperimentSpec("fig1b", "Uncertainty-driven vs fixed-std exploration (Fig. 1b)",
                        UNCERTAINTY),
         ExperimentSpec("fig1c", "BA2C with IVON networks (Fig. 1c)", IVON),
@@ -132,7 +140,8 @@ def _specs() -> dict[str, ExperimentSpec]:
                        tuple(_ba2c(f"expansion {e}", expansion=e) for e in
                              (3.0, 3.5, 4.0, 4.5, 5.0))),
         ExperimentSpec("fig9", "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
-                       COMBINATIONS, steps=640_000, claims=("critic_mse_lower",)),
+                       COMBINATIONS, steps=640_000,
+                       claims=("critic_mse_lower", "pendulum_fg_faster")),
         ExperimentSpec("fig11", "Combinations on all 8 environments (App. F, Fig. 11)",
                        COMBINATIONS, envs=ALL_ENVS),
         ExperimentSpec("fig12", "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
@@ -160,18 +169,24 @@ def get_spec(name: str) -> ExperimentSpec:
 
 
 def load_spec_file(path: str | Path) -> ExperimentSpec:
-    """Read a user experiment: ``name``, ``title``, ``envs``, ``steps``, ``seeds`` and a list
-    of ``variants`` (``label``, ``algorithm``, ``overrides``)."""
+    """Read a user experiment: ``name``, ``title``, ``envs``, ``steps``, ``seeds``, optional
+    ``claims`` (names of claims to check) and a list of ``variants`` (``label``,
+    ``algorithm``, ``overrides``)."""
     path = Path(path)
     text = path.read_text()
     try:
         data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
         variants = tuple(Variant(v["label"], v.get("algorithm", "ba2c"),
                                  dict(v.get("overrides", {}))) for v in data["variants"])
+        claims = data.get("claims", [])
+        if not isinstance(claims, list):
+            raise ValueError(f"claims must be a list of claim names, got {claims!r}")
         return ExperimentSpec(
             name=data["name"], title=data.get("title", data["name"]), variants=variants,
             envs=tuple(data.get("envs", [PENDULUM])), steps=int(data.get("steps", 256_000)),
-            seeds=int(data.get("seeds", 5)))
+            seeds=int(data.get("seeds", 5)), claims=tuple(claims))
     except (KeyError, TypeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
         raise ValueError(f"{path}: not a valid experiment spec ({error!r}); see "
                          "'ba2c experiment list' and the README for the format") from error
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
