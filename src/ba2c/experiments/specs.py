@@ -1,10 +1,14 @@
 """The paper's experiments as data (paper §5, Appendices D-F; spec §2, last paragraph).
 
 An :class:`ExperimentSpec` names an experiment, its environments, its labelled
-configurations, the number of steps and seeds, and the curve levels worth reporting. A
-:class:`Variant` is one labelled configuration: BA2C with config overrides, or a PPO
-library. Users add their own experiments as a TOML or JSON file of the same shape
-(:func:`load_spec_file`).
+configurations, the number of steps and seeds, and the paper's claims the report checks on
+it (names of :data:`ba2c.experiments.claims.CLAIMS`). A :class:`Variant` is one labelled
+configuration: BA2C with config overrides, or a PPO library. Users add their own
+experiments as a TOML or JSON file of the same shape (:func:`load_spec_file`).
+
+The App. D grids are the ones the reference ran: Adam and IVON learning rates over nine
+rates 1e-4..1, beta_actor 0.025..0.07, advantage normalisation and the learning-rate decay
+over 640k steps, the decay without the R-2 floor (``lr_floor=0``).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from typing import Any
 
 from ..agent.config import BA2CConfig
 from ..agent.curve import BASE_CASES
+from .claims import check_claim_names
 
 ALGORITHMS = ("ba2c", "sb3", "rllib", "dopamine")
 PENDULUM = "Pendulum-v1"
@@ -54,7 +59,8 @@ class Variant:
 
 @dataclass(frozen=True)
 class ExperimentSpec:
-    """A grid: every variant on every environment, for ``seeds`` seeds of ``steps``."""
+    """A grid: every variant on every environment, for ``seeds`` seeds of ``steps``;
+    ``claims`` names the paper's claims the report checks on it, in that order."""
 
     name: str
     title: str
@@ -70,6 +76,11 @@ class ExperimentSpec:
             raise ValueError(f"experiment {self.name!r}: labels must be unique, got {labels}")
         if self.steps < 1 or self.seeds < 1:
             raise ValueError(f"experiment {self.name!r}: steps and seeds must be >= 1")
+        if isinstance(self.claims, str) or not all(isinstance(c, str) for c in self.claims):
+            raise ValueError(f"experiment {self.name!r}: claims must be a list of claim "
+                             f"names, got {self.claims!r}")
+        object.__setattr__(self, "claims", tuple(self.claims))
+        check_claim_names(self.name, self.claims)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -87,13 +98,17 @@ UNCERTAINTY = (FG_FG, _ba2c("BA2C, fixed std", ignore_std=True), TORCH_TORCH)
 IVON = (FG_FG, _ba2c("IVON actor, IVON critic", actor="ivon", critic="ivon"), TORCH_TORCH)
 LIBRARIES = (FG_FG, Variant("SB3 PPO", "sb3"), Variant("RLlib PPO", "rllib"),
              Variant("Dopamine PPO", "dopamine"))
-LEARNING_RATES = (1e-4, 1e-3, 3e-3, 1e-2, 1e-1, 1.0)
+#: Adam (Fig. 4) and IVON (Fig. 5) learning rates, "from 0.0001 to 1", as the reference ran.
+LEARNING_RATES = (1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0)
+BETA_ACTORS = (0.025, 0.03, 0.04, 0.05, 0.06, 0.07)
+LR_DECAYS = (0.99, 0.999, 0.9999, 1.0)
 
 
 def _specs() -> dict[str, ExperimentSpec]:
     specs = [
         ExperimentSpec("fig1a", "FG-BNN and PyTorch actor/critic combinations (Fig. 1a)",
-                       COMBINATIONS, claims=("pendulum_fg_faster",)),
+                       COMBINATIONS, claims=("critic_mse_lower", "pendulum_fg_faster",
+                                             "pendulum_torch_actor_twice")),
         ExperimentSpec("fig1b", "Uncertainty-driven vs fixed-std exploration (Fig. 1b)",
                        UNCERTAINTY),
         ExperimentSpec("fig1c", "BA2C with IVON networks (Fig. 1c)", IVON),
@@ -103,26 +118,30 @@ def _specs() -> dict[str, ExperimentSpec]:
         ExperimentSpec("fig2", "Learning rate alpha (App. D, Fig. 2)",
                        tuple(_ba2c(f"alpha {a}", alpha=a) for a in
                              (0.03, 0.04, 0.05, 0.06, 0.07))),
-        ExperimentSpec("fig3", "Learning-rate decay over 640k steps (App. D, Fig. 3)",
-                       tuple(_ba2c(f"decay {d}" if d < 1 else "no decay", lr_decay=d)
-                             for d in (0.99, 0.999, 0.9999, 1.0)), steps=640_000),
+        # The paper's curves need the reference's schedule: with the R-2 floor (alpha/10),
+        # decay 0.99 levels off at 0.005 after ~230 updates instead of falling to ~2e-6 by
+        # 256k steps.
+        ExperimentSpec("fig3", "Learning-rate decay over 640k steps (App. D, Fig. 3; "
+                       "lr_floor=0, as the reference)",
+                       tuple(_ba2c(f"decay {d}" if d < 1 else "no decay", lr_decay=d,
+                                   lr_floor=0.0) for d in LR_DECAYS), steps=640_000),
         ExperimentSpec("fig4", "Adam learning rate of PyTorch actor and critic (App. D, Fig. 4)",
                        tuple(_ba2c(f"Adam lr {lr:g}", actor="torch", critic="torch",
                                    torch_lr=lr) for lr in LEARNING_RATES), steps=640_000),
         ExperimentSpec("fig5", "IVON learning rate (App. D, Fig. 5)",
                        tuple(_ba2c(f"IVON lr {lr:g}", actor="ivon", critic="ivon", ivon_lr=lr)
                              for lr in LEARNING_RATES), steps=640_000),
-        ExperimentSpec("fig6", "Advantage normalisation (App. D, Fig. 6)",
+        ExperimentSpec("fig6", "Advantage normalisation over 640k steps (App. D, Fig. 6)",
                        (_ba2c("normalised advantages"),
-                        _ba2c("raw advantages", normalize_advantages=False))),
+                        _ba2c("raw advantages", normalize_advantages=False)), steps=640_000),
         ExperimentSpec("fig7", "beta_actor (App. D, Fig. 7)",
-                       tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in
-                             (0.025, 0.035, 0.05, 0.06, 0.07))),
+                       tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in BETA_ACTORS)),
         ExperimentSpec("fig8", "Exploration std expansion factor (App. D, Fig. 8)",
                        tuple(_ba2c(f"expansion {e}", expansion=e) for e in
                              (3.0, 3.5, 4.0, 4.5, 5.0))),
         ExperimentSpec("fig9", "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
-                       COMBINATIONS, steps=640_000, claims=("critic_mse_lower",)),
+                       COMBINATIONS, steps=640_000,
+                       claims=("critic_mse_lower", "pendulum_fg_faster")),
         ExperimentSpec("fig11", "Combinations on all 8 environments (App. F, Fig. 11)",
                        COMBINATIONS, envs=ALL_ENVS),
         ExperimentSpec("fig12", "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
@@ -150,18 +169,24 @@ def get_spec(name: str) -> ExperimentSpec:
 
 
 def load_spec_file(path: str | Path) -> ExperimentSpec:
-    """Read a user experiment: ``name``, ``title``, ``envs``, ``steps``, ``seeds`` and a list
-    of ``variants`` (``label``, ``algorithm``, ``overrides``)."""
+    """Read a user experiment: ``name``, ``title``, ``envs``, ``steps``, ``seeds``, optional
+    ``claims`` (names of claims to check) and a list of ``variants`` (``label``,
+    ``algorithm``, ``overrides``)."""
     path = Path(path)
     text = path.read_text()
     try:
         data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
         variants = tuple(Variant(v["label"], v.get("algorithm", "ba2c"),
                                  dict(v.get("overrides", {}))) for v in data["variants"])
+        claims = data.get("claims", [])
+        if not isinstance(claims, list):
+            raise ValueError(f"claims must be a list of claim names, got {claims!r}")
         return ExperimentSpec(
             name=data["name"], title=data.get("title", data["name"]), variants=variants,
             envs=tuple(data.get("envs", [PENDULUM])), steps=int(data.get("steps", 256_000)),
-            seeds=int(data.get("seeds", 5)))
+            seeds=int(data.get("seeds", 5)), claims=tuple(claims))
     except (KeyError, TypeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
         raise ValueError(f"{path}: not a valid experiment spec ({error!r}); see "
                          "'ba2c experiment list' and the README for the format") from error
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
