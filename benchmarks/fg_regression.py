@@ -2,8 +2,10 @@
 
 Ten random 90/10 splits; per model the test RMSE (and its ratio to ridge's), the test
 log-likelihood per point (ridge: Gaussian with its residual std, the usual plug-in), and
-the wall time of fit + predict. The issue's bar for the defaults: RMSE <= 1.10x ridge
-(goal 1.0x) and a log-likelihood at least ridge's.
+the wall time of fit + predict. ``default`` is the estimator's defaults (one hidden layer
+of 50, 5 epochs, learned noise); ``old defaults`` is 64-64, 1 epoch and a fixed beta. The
+bar for the defaults: RMSE <= 1.10x ridge (goal 1.0x) and a log-likelihood at least
+ridge's.
 
 Run: ``python benchmarks/fg_regression.py [--splits 10] [--configs default,...]``.
 """
@@ -27,11 +29,12 @@ from ba2c.fg import FGRegressor
 #: Named FGRegressor settings to compare (``default`` is the estimator's defaults).
 CONFIGS: dict[str, dict] = {
     "default": {},
+    "old defaults": {"noise": "fixed", "beta": 0.05, "hidden_layer_sizes": (64, 64),
+                     "epochs": 1},
     "fixed beta 0.05": {"noise": "fixed", "beta": 0.05},
-    "learned 64-64 x5": {"noise": "learned", "epochs": 5},
-    "learned 50 x1": {"noise": "learned", "hidden_layer_sizes": (50,)},
-    "learned 50 x5": {"noise": "learned", "hidden_layer_sizes": (50,), "epochs": 5},
-    "learned linear x5": {"noise": "learned", "hidden_layer_sizes": (), "epochs": 5},
+    "learned 64-64 x3": {"hidden_layer_sizes": (64, 64), "epochs": 3},
+    "learned 50 x1": {"epochs": 1},
+    "learned linear x5": {"hidden_layer_sizes": ()},
 }
 
 

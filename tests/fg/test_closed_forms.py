@@ -150,7 +150,8 @@ def test_sine_fit_is_accurate_in_range_and_uncertain_outside():
     predictive std at |x| >= 6 at least 1.5x the std inside the data."""
     for seed in (0, 1, 2):
         rng = np.random.default_rng(100 + seed)
-        model = FGRegressor(standardize=False, random_state=seed)
+        model = FGRegressor(hidden_layer_sizes=(64, 64), noise="fixed", standardize=False,
+                            random_state=seed)
         for _ in range(20):
             x = rng.uniform(-3, 3, size=(256, 1))
             model.partial_fit(x, np.sin(x[:, 0]) + 0.05 * rng.normal(size=256))

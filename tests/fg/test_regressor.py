@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sklearn.exceptions import NotFittedError
 
 from ba2c.fg import FGRegressor
 
@@ -37,13 +38,14 @@ def test_multi_output_shapes():
 
 def test_epochs_replace_batch_messages_instead_of_counting_data_twice():
     X, y = _data(512)
-    one = FGRegressor(hidden_layer_sizes=(), epochs=1, random_state=1).fit(X, y)
-    three = FGRegressor(hidden_layer_sizes=(), epochs=3, random_state=1).fit(X, y)
+    fixed = {"hidden_layer_sizes": (), "noise": "fixed", "random_state": 1}
+    one = FGRegressor(epochs=1, **fixed).fit(X, y)
+    three = FGRegressor(epochs=3, **fixed).fit(X, y)
     rho_one = one.net_.posterior_natural()[1]
     rho_three = three.net_.posterior_natural()[1]
     np.testing.assert_allclose(rho_three, rho_one, rtol=0.05)
     # Training the same batches again as new data does count them again.
-    again = FGRegressor(hidden_layer_sizes=(), random_state=1).fit(X, y)
+    again = FGRegressor(epochs=1, **fixed).fit(X, y)
     for start in range(0, 512, 256):
         again.partial_fit(X[start:start + 256], y[start:start + 256])
     assert np.all(again.net_.posterior_natural()[1] > 1.5 * rho_one)
@@ -62,8 +64,8 @@ def test_partial_fit_learns_incrementally():
 
 def test_target_std_lowers_confidence():
     X, y = _data(512)
-    sure = FGRegressor(hidden_layer_sizes=(), standardize=False).fit(X, y)
-    unsure = FGRegressor(hidden_layer_sizes=(), standardize=False)
+    sure = FGRegressor(hidden_layer_sizes=(), noise="fixed", standardize=False).fit(X, y)
+    unsure = FGRegressor(hidden_layer_sizes=(), noise="fixed", standardize=False)
     unsure.fit(X, y, y_std=np.full(512, 2.0))
     assert unsure.predict(X, return_std=True)[1].mean() > sure.predict(X, return_std=True)[1].mean()
 
@@ -71,11 +73,11 @@ def test_target_std_lowers_confidence():
 def test_get_and_set_params():
     model = FGRegressor(batch_size=64)
     params = model.get_params()
-    assert params["batch_size"] == 64 and params["hidden_layer_sizes"] == (64, 64)
+    assert params["batch_size"] == 64 and params["hidden_layer_sizes"] == (50,)
     assert model.set_params(epochs=2, beta=0.1) is model
     assert model.epochs == 2 and model.beta == 0.1
     assert "epochs=2" in repr(model)
-    with pytest.raises(ValueError, match="invalid parameter 'learning_rate'"):
+    with pytest.raises(ValueError, match="(?i)invalid parameter 'learning_rate'"):
         model.set_params(learning_rate=0.1)
     clone = FGRegressor(**model.get_params())
     assert clone.get_params() == model.get_params()
@@ -83,7 +85,7 @@ def test_get_and_set_params():
 
 def test_errors():
     X, y = _data(64)
-    with pytest.raises(RuntimeError, match="not fitted"):
+    with pytest.raises(NotFittedError, match="not fitted"):
         FGRegressor().predict(X)
     with pytest.raises(ValueError, match="batch_size"):
         FGRegressor(batch_size=0).fit(X, y)

@@ -143,6 +143,25 @@ class FactorGraphNet:
         self._scratch_params = np.empty((2, self.num_params))
         self._scratch_units = np.empty((14, max(self._num_units, int(self._dims.max()))))
 
+    # ------------------------------------------------------------------ pickling
+    #: Derived state that is rebuilt on demand: left out of pickles.
+    _CACHES = ("_prediction_moments", "_prediction_buffers", "_workspace")
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The net without its caches (layer moments, reused arrays), which are rebuilt."""
+        state = self.__dict__.copy()
+        for name in self._CACHES:
+            state[name] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore a pickled net; arrays that arrive read-only (e.g. a memory-mapped
+        joblib load) are copied, since training and prediction write into them."""
+        for name, value in state.items():
+            if isinstance(value, np.ndarray) and not value.flags.writeable:
+                state[name] = value.copy()
+        self.__dict__.update(state)
+
     # ------------------------------------------------------------------ architecture
     def _parse_architecture(self) -> None:
         layers = self.layers

@@ -6,29 +6,33 @@ so that no data point is ever counted twice (the batches then behave as EP sites
 ``partial_fit`` trains one new batch on top of what was learnt (continual learning,
 spec §1 "Across batches").
 
-Observation noise (``noise="learned"``, the default) is inferred with the weights by
-mean-field variational Bayes: the noise precision ``g`` of each output has a Gamma prior
-``Gamma(a0, b0)`` and a Gamma posterior ``q(g) = Gamma(a0 + n/2, b0 + S/2)``, with
-``S = sum_i E_q(w)[(y_i - f(x_i))^2] = sum_i (y_i - mean_i)^2 + var_i`` from the network's
-predictive moments at the training points. The weights are trained (by EP, spec §1) with
-the likelihood variance ``1 / E[g]``, the noise's VB point estimate, passed to the
-network as a per-target std on top of the floor ``beta``. ``fit`` alternates the two
-updates once per epoch (each batch's old message is divided out and retrained under the
-current noise), which is coordinate ascent on the variational bound, so it cannot count
-data twice. Prediction adds the noise's posterior mean variance ``E[1/g] = b/(a - 1)`` to
-the weights' predictive variance. The default prior ``Gamma(6, 6)`` (on the standardised
-target: noise variance about 1, worth 12 pseudo-observations) is the one probabilistic
-backpropagation uses (Hernandez-Lobato & Adams, 2015). ``noise="fixed"`` keeps the
-spec's fixed noise std ``beta``, as BA2C's approximators do.
+Observation noise (``noise="learned"``, the default) is inferred with the weights. The
+weights are trained by EP (spec §1) under the current noise variance ``s2`` (given to the
+network as a per-target std on top of its floor ``beta``); after each epoch, ``s2`` is the
+maximum-likelihood noise of the Gaussian predictive at the training points,
+``argmax_s2 sum_i log N(y_i; mean_i, var_i + s2)``, where ``mean_i, var_i`` are the
+weights' predictive moments (a type-II maximum-likelihood step given the posterior). Each
+batch's old message is divided out before it is retrained under the new ``s2``, so no
+data point counts twice. The first epoch uses ``s2 = 1``, the standardised target's own
+variance (the weights start strongly regularised and sharpen as the noise is learned).
+Why not the variational-EM update ``s2 = mean_i[(y_i - mean_i)^2 + var_i]`` (the Gamma
+posterior of probabilistic backpropagation)? Its fixed point is the evidence maximum for
+exact posteriors, but the factorised posterior's ``var_i`` is too large, so it inflates
+the noise: on the diabetes data it gave predictive stds about 1.4x the test errors
+(``benchmarks/fg_regression.py`` measures the calibration of what is used here).
+``partial_fit`` estimates ``s2`` on each new batch and averages it with the earlier
+estimate, weighted by the rows seen. ``noise="fixed"`` keeps the spec's fixed noise std
+``beta``, as BA2C's approximators do.
 """
 
 from __future__ import annotations
 
-import inspect
+import math
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .layers import LeakyReLU, Linear, Regression
 from .network import FactorGraphNet, require_finite
@@ -36,7 +40,7 @@ from .network import FactorGraphNet, require_finite
 NOISE_MODES = ("learned", "fixed")
 
 
-class FGRegressor:
+class FGRegressor(RegressorMixin, BaseEstimator):
     """Bayesian neural-network regressor trained by sequential expectation propagation.
 
     Args:
@@ -48,8 +52,6 @@ class FGRegressor:
         beta: the fixed noise std (``noise="fixed"``), or the floor of the learned noise
             std, in units of the standardised target when ``standardize`` is on, else of
             the target. It is the minimum predictive std either way.
-        noise_prior: ``(a0, b0)`` of the Gamma prior on each output's noise precision
-            (``noise="learned"``).
         batch_size: rows per EP batch in :meth:`fit`.
         epochs: passes of :meth:`fit` over all batches (later ones replace each batch's
             earlier message instead of adding to it).
@@ -62,13 +64,12 @@ class FGRegressor:
 
     def __init__(
         self,
-        hidden_layer_sizes: Sequence[int] = (64, 64),
+        hidden_layer_sizes: Sequence[int] = (50,),
         leak: float = 0.1,
         noise: str = "learned",
         beta: float = 0.05,
-        noise_prior: tuple[float, float] = (6.0, 6.0),
         batch_size: int = 256,
-        epochs: int = 1,
+        epochs: int = 5,
         num_iterations: int = 3,
         standardize: bool = True,
         random_state: int | None = 0,
@@ -77,35 +78,11 @@ class FGRegressor:
         self.leak = leak
         self.noise = noise
         self.beta = beta
-        self.noise_prior = noise_prior
         self.batch_size = batch_size
         self.epochs = epochs
         self.num_iterations = num_iterations
         self.standardize = standardize
         self.random_state = random_state
-
-    # ------------------------------------------------------------------ sklearn protocol
-    @classmethod
-    def _param_names(cls) -> list[str]:
-        signature = inspect.signature(cls.__init__)
-        return [name for name in signature.parameters if name != "self"]
-
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """Constructor parameters, as scikit-learn's ``get_params``."""
-        return {name: getattr(self, name) for name in self._param_names()}
-
-    def set_params(self, **params: Any) -> FGRegressor:
-        """Set constructor parameters (takes effect at the next :meth:`fit`)."""
-        valid = self._param_names()
-        for name, value in params.items():
-            if name not in valid:
-                raise ValueError(f"invalid parameter {name!r} for FGRegressor; valid: {valid}")
-            setattr(self, name, value)
-        return self
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{name}={value!r}" for name, value in self.get_params().items())
-        return f"FGRegressor({args})"
 
     # ------------------------------------------------------------------ fitting
     def _validate_params(self) -> None:
@@ -115,9 +92,9 @@ class FGRegressor:
                 raise ValueError(f"{name}={value!r}: must be an int >= 1")
         if self.noise not in NOISE_MODES:
             raise ValueError(f"noise={self.noise!r}: must be one of {NOISE_MODES}")
-        prior = np.asarray(self.noise_prior, dtype=np.float64)
-        if prior.shape != (2,) or not np.all(np.isfinite(prior)) or np.any(prior <= 0):
-            raise ValueError(f"noise_prior={self.noise_prior!r}: must be (a0, b0), both > 0")
+        if not (isinstance(self.beta, int | float | np.floating) and math.isfinite(self.beta)
+                and self.beta > 0):
+            raise ValueError(f"beta={self.beta!r}: must be a finite float > 0")
 
     def _build(self, X: np.ndarray, y: np.ndarray) -> None:
         """Fix the architecture and the standardisation from the first data seen."""
@@ -142,53 +119,51 @@ class FGRegressor:
         layers += [Linear(self.n_outputs_), Regression(self.beta)]
         self.net_ = FactorGraphNet(self.n_features_in_, layers, seed=self.random_state)
         self._batch_messages: list[tuple[np.ndarray, np.ndarray]] = []
-        a0, b0 = map(float, self.noise_prior)
-        self.noise_shape_ = a0
-        self.noise_rate_ = np.full(self.n_outputs_, b0)
+        # Learned noise: the variance per output (standardised units) and the rows its
+        # estimate rests on; before any estimate, the standardised target's variance.
+        self.noise_variance_ = np.ones(self.n_outputs_)
+        self._noise_rows = 0
 
     @property
     def noise_std_(self) -> np.ndarray:
-        """The noise std per output in the target's units: ``beta`` (fixed), or the
-        learned noise's posterior mean variance ``E[1/g]``, square-rooted."""
-        return np.sqrt(self._noise_variance(predictive=True)) * self.y_scale_
+        """The noise std per output, in the target's units (``beta`` when fixed)."""
+        return np.sqrt(self._noise_variance()) * self.y_scale_
 
-    def _noise_variance(self, predictive: bool) -> np.ndarray:
-        """Noise variance per output (standardised units): for training the VB point
-        estimate ``1/E[g] = b/a``; for prediction ``E[1/g] = b/(a - 1)``. Never below
-        ``beta^2``."""
+    def _noise_variance(self) -> np.ndarray:
+        """Noise variance per output (standardised units), never below ``beta^2``."""
         floor = float(self.beta) ** 2
         if self.noise == "fixed":
             return np.full(self.n_outputs_, floor)
-        shape = self.noise_shape_ - 1.0 if predictive else self.noise_shape_
-        variance = self.noise_rate_ / shape if shape > 0 else np.full(self.n_outputs_, np.inf)
-        return np.maximum(variance, floor)
+        return np.maximum(self.noise_variance_, floor)
 
     def _target_std(self, ss: np.ndarray | None, n: int) -> np.ndarray | None:
         """Per-target std given to the network on top of its floor ``beta``: the learned
         noise beyond the floor, combined with the targets' own std."""
         if self.noise == "fixed":
             return ss
-        extra = np.broadcast_to(self._noise_variance(predictive=False) - self.beta**2,
+        extra = np.broadcast_to(self._noise_variance() - float(self.beta) ** 2,
                                 (n, self.n_outputs_))
-        own = 0.0 if ss is None else ss**2
-        return np.sqrt(extra + own)
+        return np.sqrt(extra if ss is None else extra + ss**2)
 
     def _update_noise(self, Xs: np.ndarray, ys: np.ndarray, accumulate: bool) -> None:
-        """``q(g) = Gamma(a0 + N/2, b0 + S/2)`` from the expected squared residuals ``S``
-        of the rows ``Xs``: all the rows of ``fit``, or, with ``accumulate``, one new
-        batch of ``partial_fit`` added to the current ``q(g)``."""
+        """Re-estimate the noise from the rows ``Xs`` (all rows of ``fit``); with
+        ``accumulate`` (``partial_fit``), average the new batch's estimate with the
+        earlier one, weighted by rows."""
         if self.noise == "fixed":
             return
         mean, std = self.net_.predict(Xs)
-        var_f = np.maximum(std**2 - float(self.beta) ** 2, 0.0)
-        half_residual = 0.5 * ((ys - mean) ** 2 + var_f).sum(axis=0)
-        if accumulate:
-            self.noise_shape_ += 0.5 * len(Xs)
-            self.noise_rate_ = self.noise_rate_ + half_residual
+        floor = float(self.beta) ** 2
+        weights_var = np.maximum(std**2 - floor, 0.0)
+        estimate = np.array([
+            noise_variance_ml((ys[:, j] - mean[:, j]) ** 2, weights_var[:, j], floor)
+            for j in range(self.n_outputs_)])
+        if accumulate and self._noise_rows:
+            total = self._noise_rows + len(Xs)
+            estimate = (self._noise_rows * self.noise_variance_ + len(Xs) * estimate) / total
+            self._noise_rows = total
         else:
-            a0, b0 = map(float, self.noise_prior)
-            self.noise_shape_ = a0 + 0.5 * len(Xs)
-            self.noise_rate_ = b0 + half_residual
+            self._noise_rows = len(Xs)
+        self.noise_variance_ = estimate
 
     def _scaled(self, X: np.ndarray, y: np.ndarray | None, y_std: np.ndarray | None):
         Xs = (X - self.x_mean_) / self.x_scale_
@@ -204,7 +179,7 @@ class FGRegressor:
         from the second epoch on a batch's previous message is divided out first. With
         learned noise, the noise posterior is updated after every epoch.
         """
-        X, y = _check_xy(X, y)
+        X, y = self._check_xy(X, y, reset=True)
         self._build(X, y)
         Xs, ys, ss = self._scaled(X, y, y_std)
         order = self.net_.rng.permutation(len(X))
@@ -231,12 +206,10 @@ class FGRegressor:
     ) -> FGRegressor:
         """Train on one new batch on top of the current posterior (continual learning).
         The first call fixes the architecture and the standardisation statistics."""
-        X, y = _check_xy(X, y)
-        if not hasattr(self, "net_"):
+        first = not hasattr(self, "net_")
+        X, y = self._check_xy(X, y, reset=first)
+        if first:
             self._build(X, y)
-        elif X.shape[1] != self.n_features_in_:
-            raise ValueError(f"X has {X.shape[1]} features, but this regressor was fitted "
-                             f"with {self.n_features_in_}")
         Xs, ys, ss = self._scaled(X, y, y_std)
         self.net_.train_batch(Xs, ys, self._target_std(ss, len(Xs)),
                               num_iterations=self.num_iterations)
@@ -249,47 +222,72 @@ class FGRegressor:
     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Predictive mean (and std: the weights' uncertainty plus the noise, never below
         beta) in the target's units."""
-        if not hasattr(self, "net_"):
-            raise RuntimeError("this FGRegressor is not fitted yet: call fit or partial_fit "
-                               "first")
-        X = np.asarray(X, dtype=np.float64)
-        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
-            raise ValueError(f"X has shape {X.shape}, expected (n, {self.n_features_in_})")
+        check_is_fitted(self, "net_")
+        X = validate_data(self, X, reset=False, dtype=np.float64, ensure_all_finite=False)
+        require_finite(X, "X")
         mean, std = self.net_.predict((X - self.x_mean_) / self.x_scale_)
         if self.noise != "fixed":  # the net's std holds beta^2: swap it for the noise's
             var_f = np.maximum(std**2 - float(self.beta) ** 2, 0.0)
-            std = np.sqrt(var_f + self._noise_variance(predictive=True))
+            std = np.sqrt(var_f + self._noise_variance())
         mean = mean * self.y_scale_ + self.y_mean_
         std = std * self.y_scale_
         if self._y_was_1d:
             mean, std = mean[:, 0], std[:, 0]
         return (mean, std) if return_std else mean
 
-    def score(self, X: np.ndarray, y: np.ndarray) -> float:
-        """Coefficient of determination R^2 of the predictive mean (averaged over outputs)."""
-        y = np.asarray(y, dtype=np.float64).reshape(len(X), -1)
-        pred = np.asarray(self.predict(X)).reshape(len(X), -1)
-        residual = ((y - pred) ** 2).sum(axis=0)
-        total = ((y - y.mean(axis=0)) ** 2).sum(axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r2 = np.where(total > 0, 1.0 - residual / total, 0.0)
-        return float(r2.mean())
+    def _check_xy(self, X, y, reset: bool) -> tuple[np.ndarray, np.ndarray]:
+        """scikit-learn's input validation (shapes, dtypes, sparse and complex input,
+        ``n_features_in_``), then the non-finite check that names the row."""
+        try:
+            X, y = validate_data(self, X, y, reset=reset, multi_output=True, y_numeric=True,
+                                 dtype=np.float64, ensure_all_finite=False)
+        except ValueError as error:
+            if "inconsistent numbers of samples" not in str(error):
+                raise
+            shape_x, shape_y = np.shape(X), np.shape(y)
+            raise ValueError(f"y has shape {shape_y}, expected ({shape_x[0]},) or "
+                             f"({shape_x[0]}, k): one target row per row of X") from error
+        require_finite(X, "X")
+        require_finite(y.reshape(len(y), -1), "y")
+        if not reset and y.reshape(len(y), -1).shape[1] != self.n_outputs_:
+            raise ValueError(f"y has {y.reshape(len(y), -1).shape[1]} outputs, but this "
+                             f"regressor was fitted with {self.n_outputs_}")
+        return X, y
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = True
+        return tags
+
+
+def noise_variance_ml(squared_residual: np.ndarray, weights_var: np.ndarray, floor: float,
+                      iterations: int = 80) -> float:
+    """``argmax_s2 sum_i log N(r_i; 0, v_i + s2)`` over ``s2 >= floor``: golden-section
+    search on ``log s2`` (the negative log-likelihood is unimodal there for the
+    residuals met in practice; the bracket spans ``floor`` to 100x the largest residual)."""
+    def loss(log_s2: float) -> float:
+        total = weights_var + math.exp(log_s2)
+        return float(np.sum(np.log(total) + squared_residual / total))
+
+    low = math.log(floor)
+    high = math.log(max(100.0 * float(np.max(squared_residual, initial=0.0)), 10.0 * floor))
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = high - ratio * (high - low), low + ratio * (high - low)
+    loss_a, loss_b = loss(a), loss(b)
+    for _ in range(iterations):
+        if loss_a <= loss_b:
+            high, b, loss_b = b, a, loss_a
+            a = high - ratio * (high - low)
+            loss_a = loss(a)
+        else:
+            low, a, loss_a = a, b, loss_b
+            b = low + ratio * (high - low)
+            loss_b = loss(b)
+    best = min((loss(low), low), (loss_a, a), (loss_b, b), (loss(high), high))[1]
+    return math.exp(best)
 
 
 def _safe_scale(scale: np.ndarray) -> np.ndarray:
     """A constant column keeps scale 1 instead of dividing by zero."""
     return np.where(scale > 0, scale, 1.0)
-
-
-def _check_xy(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    X = np.asarray(X, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    if X.ndim != 2:
-        raise ValueError(f"X has shape {X.shape}, expected a 2-D array (n_samples, n_features)")
-    if y.ndim not in (1, 2) or len(y) != len(X):
-        raise ValueError(f"y has shape {y.shape}, expected ({len(X)},) or ({len(X)}, k)")
-    if len(X) == 0:
-        raise ValueError("X is empty: at least one sample is needed")
-    require_finite(X, "X")
-    require_finite(y.reshape(len(y), -1), "y")
-    return X, y
