@@ -411,10 +411,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     )
     print(f"Run folder: {folder}")
     if args.checkpoint_every and not model.resumes_exactly:
-        print(
-            "Note: this environment's state cannot be saved; a resumed run restarts its "
-            "environments (re-seeded deterministically) and is not bit-identical."
-        )
+        print(f"Note: {model.resume_guarantee.describe(env_id)}")
     started = time.perf_counter()
     checkpoint = folder / CHECKPOINT if args.checkpoint_every else None
     try:

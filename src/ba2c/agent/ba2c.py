@@ -12,6 +12,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import pickle
 import time
 import zipfile
 from collections.abc import Callable
@@ -24,6 +25,7 @@ from ..approximators import Approximator, make_approximator
 from ..fg.network import write_bytes_atomically
 from .config import BA2CConfig
 from .curve import LearningCurve, base_case
+from .env_state import EnvStateError, ResumeGuarantee, resume_guarantee
 from .envs import EnvBatch, EnvSource, check_spaces, env_id_of, make_env
 from .metrics import MetricsLogger, summarize
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
@@ -345,8 +347,9 @@ class BA2C:
         """Write the model to one ``.zip`` file, atomically (temp file, then rename; an
         older file at ``path`` stays intact until the new one is complete): config, both
         approximators' complete state, the curve, episodes, counters and the agent's RNG
-        state. With ``include_envs`` (a checkpoint) also the environments' state where they
-        can be pickled, so that :meth:`load` resumes exactly. Returns the path written."""
+        state. With ``include_envs`` (a checkpoint) also the environments' state where it
+        can be saved (see :attr:`resume_guarantee`), so that :meth:`load` resumes exactly.
+        Returns the path written."""
         path = Path(path)
         if path.suffix != ".zip":
             path = path.with_name(path.name + ".zip")
@@ -380,7 +383,8 @@ class BA2C:
         """Read a model written by :meth:`save`. ``env`` is needed only when the model was
         trained on an environment factory (an id is stored). ``kwargs`` go to the
         constructor (e.g. ``log_dir``). ``predict`` after load equals ``predict`` before
-        save; ``learn`` continues training (with freshly started environments)."""
+        save; ``learn`` continues training: with the environments as they were in a
+        checkpoint that holds their state, else with freshly started ones."""
         path = Path(path)
         if not path.exists() and path.with_name(path.name + ".zip").exists():
             path = path.with_name(path.name + ".zip")
@@ -428,15 +432,29 @@ class BA2C:
         model._curve = LearningCurve.from_values(metadata["curve_start"], curve,
                                                  model.config.curve_weight)
         model.episodes = [(int(s), float(r), int(n)) for s, r, n in episodes]
-        if envs_state is not None:
+        if envs_state is not None:  # else learn() restarts the environments
             cfg = model.config
-            model.envs = EnvBatch.restore(envs_state, source, cfg.seed, cfg.p_reset, model.rng)
+            try:
+                model.envs = EnvBatch.restore(envs_state, source, cfg.seed, cfg.p_reset,
+                                              model.rng)
+            except (EnvStateError, pickle.UnpicklingError, EOFError, KeyError, TypeError,
+                    ValueError) as error:
+                raise CorruptRunError(f"{path}: cannot restore the environments' state: "
+                                      f"{error}") from error
         return model
 
     @property
+    def resume_guarantee(self) -> ResumeGuarantee:
+        """What a checkpoint of this model preserves (known before its environments
+        exist): their complete state (classic control, MuJoCo: a resume is bit-identical)
+        or none (Box2D: a resume restarts them, reproducibly)."""
+        return resume_guarantee(self.env_source)
+
+    @property
     def resumes_exactly(self) -> bool:
-        """Whether a checkpoint of this model can hold its environments' state."""
-        return self.envs is not None and self.envs.snapshot() is not None
+        """Whether a checkpoint of this model holds its environments' complete state, so
+        that a resumed run is bit-identical to an uninterrupted one."""
+        return self.resume_guarantee.exact
 
     def close(self) -> None:
         """Close the environments."""

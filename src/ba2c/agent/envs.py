@@ -10,13 +10,23 @@ probability ``p_reset``, any environment — is reset.
 from __future__ import annotations
 
 import pickle
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
+from .env_state import PICKLE, EnvStateError, apply, capture, resume_guarantee
+
 EnvSource = str | Callable[[], gym.Env]
+
+#: Version of the environment snapshot (``envs.pkl`` of a checkpoint).
+SNAPSHOT_FORMAT = 2
+#: Batch attributes a snapshot does not hold: the environments (saved by kind), what the
+#: constructor gets again and what it derives from the environments' spaces.
+_NOT_IN_SNAPSHOT = frozenset({"source", "envs", "seed", "p_reset", "rng", "obs_dim", "low",
+                              "high", "action_dim"})
 
 
 class EnvironmentFaultError(RuntimeError):
@@ -269,42 +279,59 @@ class EnvBatch:
         return finished
 
     def snapshot(self) -> bytes | None:
-        """The environments' complete state (pickled) for an exact resume, or None when
-        an environment cannot be pickled (e.g. MuJoCo and Box2D simulators)."""
+        """The environments' complete state for an exact resume (see
+        :mod:`ba2c.agent.env_state`: pickled for classic control, MuJoCo's integration
+        state for MuJoCo), or None when it cannot be saved (Box2D; anything failing the
+        checks there): a resume then restarts the environments."""
+        guarantee = resume_guarantee(self.source)
+        if not guarantee.exact:
+            return None
         try:
-            return pickle.dumps(
-                {
-                    "envs": self.envs,
-                    "obs": self.obs,
-                    "episode_return": self.episode_return,
-                    "episode_length": self.episode_length,
-                    "step_count": self.step_count,
-                    "on_error": self.on_error,
-                    "fault_count": self.fault_count,
-                }
-            )
-        except Exception:
+            envs = capture(self.envs, guarantee.kind)
+            return pickle.dumps({
+                "format": SNAPSHOT_FORMAT, "kind": guarantee.kind, "envs": envs,
+                "batch": {key: value for key, value in vars(self).items()
+                          if key not in _NOT_IN_SNAPSHOT},
+            })
+        except Exception as error:  # never store a partial state: restart on resume
+            warnings.warn(f"the environments' state could not be saved ({error}); a resume "
+                          "from this checkpoint restarts them", RuntimeWarning, stacklevel=2)
             return None
 
     @classmethod
     def restore(
         cls, data: bytes, source: EnvSource, seed: int, p_reset: float, rng: np.random.Generator
-    ) -> EnvBatch:
-        """Inverse of :meth:`snapshot` (``rng`` is the agent's generator, saved apart)."""
+    ) -> EnvBatch | None:
+        """Inverse of :meth:`snapshot` (``rng`` is the agent's generator, saved apart):
+        fresh environments from ``source`` with the saved state written in. None (the run
+        then restarts its environments) for a snapshot of an older ba2c that holds no
+        genuine state (MuJoCo and Box2D environments pickled by their constructor), or of
+        a kind that no longer fits ``source``."""
         # Only checkpoints this program wrote are loaded (pickle runs code: trust needed).
         state = pickle.loads(data)
-        batch = cls.__new__(cls)
-        batch.source = source
-        batch.envs = state["envs"]
-        batch.obs_dim, batch.low, batch.high = check_spaces(batch.envs[0])
-        batch.action_dim = batch.low.size
-        batch.seed, batch.p_reset, batch.rng = seed, p_reset, rng
-        batch.on_error = state.get("on_error", "raise")
-        batch.fault_count = state.get("fault_count", 0)
-        batch.step_count = state["step_count"]
-        batch.obs = state["obs"]
-        batch.episode_return = state["episode_return"]
-        batch.episode_length = state["episode_length"]
+        guarantee = resume_guarantee(source)
+        if "format" not in state:  # written before the format had a version
+            if guarantee.kind != PICKLE:
+                return None
+            state = {"format": SNAPSHOT_FORMAT, "kind": PICKLE,
+                     "envs": pickle.dumps(state.pop("envs")), "batch": state}
+        if state["format"] != SNAPSHOT_FORMAT:
+            raise EnvStateError(f"environment state format {state['format']!r}; this ba2c "
+                                f"reads format {SNAPSHOT_FORMAT}")
+        if state["kind"] != guarantee.kind:  # e.g. another Gymnasium: restart, say so
+            warnings.warn(f"the checkpoint holds environment state of kind {state['kind']}, "
+                          f"but {source!r} is now of kind {guarantee.kind}: the resumed run "
+                          "restarts its environments", RuntimeWarning, stacklevel=2)
+            return None
+        saved = state["batch"]
+        n_envs = len(saved["obs"])
+        batch = cls(source, n_envs, seed, p_reset, rng, on_error=saved.get("on_error", "raise"))
+        try:
+            batch.envs = apply(batch.envs, state["envs"], state["kind"])
+        except BaseException:
+            batch.close()
+            raise
+        vars(batch).update(saved)
         return batch
 
     def close(self) -> None:
