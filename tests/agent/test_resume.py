@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -30,8 +31,8 @@ def _updates_in_checkpoint(path: Path) -> int:
         return 0
 
 
-def _start(runs: Path, name: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "ba2c", "train", *ARGS, "--runs-dir",
+def _start(runs: Path, name: str, args: list[str] = ARGS) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "ba2c", "train", *args, "--runs-dir",
                              str(runs), "--name", name],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -168,3 +169,71 @@ def test_resume_raises_the_total(run_with_checkpoint):
     assert main(["train", "--resume", str(run_with_checkpoint), "--steps", "80",
                  "--no-progress", "--no-tensorboard"]) == 0
     assert BA2C.load(run_with_checkpoint / "model.zip").num_timesteps == 80
+
+
+# One environment of each other family, in real processes killed with SIGKILL. A small
+# network keeps the updates fast; the kernels come from the cache the reference run filled.
+MUJOCO_ARGS = ["--env", "Reacher-v5", "--n-envs", "8", "--steps", str(8 * 300),
+               "--pre-execution-factor", "1", "--hidden-sizes", "16", "--checkpoint-every",
+               "10", "--no-progress", "--no-tensorboard", "--seed", "5"]
+BOX2D_ARGS = ["--env", "LunarLanderContinuous-v3", "--n-envs", "8", "--steps", str(8 * 300),
+              "--pre-execution-factor", "1", "--hidden-sizes", "16", "--checkpoint-every",
+              "10", "--no-progress", "--no-tensorboard", "--seed", "5"]
+
+
+def _kill_after_checkpoint(runs: Path, args: list[str], updates: int = 20) -> Path:
+    process = _start(runs, "run", args)
+    folder = runs / "run"
+    done = _wait_for_checkpoint(process, folder / "checkpoint.zip", updates)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert done < 300
+    assert not (folder / "model.zip").exists()
+    return folder
+
+
+def _resume(folder: Path) -> subprocess.CompletedProcess:
+    resumed = _train("--resume", str(folder), "--no-progress", "--no-tensorboard")
+    assert resumed.returncode == 0, resumed.stderr
+    return resumed
+
+
+def _checkpoint_entries(path: Path) -> list[str]:
+    with zipfile.ZipFile(path) as archive:
+        return archive.namelist()
+
+
+@pytest.mark.slow
+def test_mujoco_sigkill_then_resume_equals_uninterrupted_run(uninterrupted, tmp_path):
+    # `uninterrupted` ran first: numba's cache is filled.
+    reference = _train(*MUJOCO_ARGS, "--runs-dir", str(tmp_path / "full"), "--name", "run")
+    assert reference.returncode == 0, reference.stderr
+    assert "Note:" not in reference.stdout  # MuJoCo's state is saved: nothing to warn of
+    folder = _kill_after_checkpoint(tmp_path, MUJOCO_ARGS)
+    assert "envs.pkl" in _checkpoint_entries(folder / "checkpoint.zip")
+    _resume(folder)
+    full = tmp_path / "full" / "run"
+    for name in ("curve.csv", "episodes.csv", "metrics.csv"):
+        assert _read(folder / name) == _read(full / name), name
+    obs = np.random.default_rng(0).normal(size=(32, 10))
+    np.testing.assert_array_equal(BA2C.load(folder / "model.zip").predict(obs)[0],
+                                  BA2C.load(full / "model.zip").predict(obs)[0])
+
+
+@pytest.mark.slow
+def test_box2d_sigkill_then_resume_works_and_is_reproducible(uninterrupted, tmp_path):
+    folder = _kill_after_checkpoint(tmp_path, BOX2D_ARGS)
+    assert "envs.pkl" not in _checkpoint_entries(folder / "checkpoint.zip")
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    first = _resume(folder)
+    assert "cannot be saved: its Box2D world cannot be stored" in first.stdout
+    assert "reproducible" in first.stdout
+    _resume(copy)
+    # Both resumes restarted the environments the same way: identical runs to the end.
+    assert len(_read(folder / "curve.csv").splitlines()) == 8 * 300 + 1
+    for name in ("curve.csv", "episodes.csv", "metrics.csv"):
+        assert _read(folder / name) == _read(copy / name), name
+    obs = np.random.default_rng(0).normal(size=(32, 8))
+    np.testing.assert_array_equal(BA2C.load(folder / "model.zip").predict(obs)[0],
+                                  BA2C.load(copy / "model.zip").predict(obs)[0])
