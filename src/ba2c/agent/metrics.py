@@ -37,7 +37,11 @@ def summarize(values: Mapping[str, np.ndarray | float]) -> dict[str, float]:
 
 
 class MetricsLogger:
-    """Writes one row of summarised metrics per batch to every enabled sink."""
+    """Writes one row of summarised metrics per batch to every enabled sink.
+
+    With ``resume_step`` (a run continued from its checkpoint at that step), the CSV rows
+    and the TensorBoard events a killed run logged after it are dropped (TensorBoard's
+    ``purge_step``), so that every step appears once."""
 
     def __init__(self, folder: str | os.PathLike[str] | None, tensorboard: bool = True,
                  wandb: bool = False, run_name: str | None = None,
@@ -60,7 +64,10 @@ class MetricsLogger:
                 raise ImportError("TensorBoard logging needs the tensorboard package "
                                   "(pip install tensorboard), or turn it off "
                                   "(--no-tensorboard / tensorboard=False)") from error
-            self._tb = SummaryWriter(log_dir=str(self.folder / "tensorboard"))
+            # on resume, hide the events a killed run logged after its checkpoint (the
+            # steps after resume_step are logged again), so each step is there once
+            purge = resume_step + 1 if resume_step else None
+            self._tb = SummaryWriter(log_dir=str(self.folder / "tensorboard"), purge_step=purge)
         if wandb:
             self._wandb_run = _start_wandb(self.folder, run_name, config or {})
 
