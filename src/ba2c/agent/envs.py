@@ -43,8 +43,20 @@ def env_id_of(source: EnvSource) -> str | None:
 
 
 def make_env(source: EnvSource, **kwargs) -> gym.Env:
-    """Create one environment from an id or a factory, with a clear error if it fails."""
+    """Create one environment from an id or a factory, with a clear error if it fails.
+    MuJoCo's per-model deprecation warning about Gymnasium's XML files is dropped (see
+    :mod:`ba2c.agent.quiet`)."""
+    import sys
+
+    from .quiet import quiet_mujoco
+
     if isinstance(source, str):
+        try:
+            entry_point = gym.spec(source).entry_point
+        except gym.error.Error:
+            entry_point = None
+        if isinstance(entry_point, str) and "mujoco" in entry_point:
+            quiet_mujoco()
         try:
             return gym.make(source, **kwargs)
         except gym.error.Error as error:
@@ -53,6 +65,8 @@ def make_env(source: EnvSource, **kwargs) -> gym.Env:
                 "installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
             ) from error
     if callable(source):
+        if "mujoco" in sys.modules:
+            quiet_mujoco()
         env = source()
         if not isinstance(env, gym.Env):
             raise TypeError(
