@@ -29,7 +29,7 @@ def test_grid_runs_then_skips_finished_runs(tmp_path):
     messages: list[str] = []
     runs = expand(SPEC)
     first = run_grid(runs, tmp_path, log=messages.append)
-    assert first == {"skipped": 0, "ran": 6}
+    assert first == {"skipped": 0, "ran": 6, "failed": 0}
     for run in runs:
         meta = json.loads((run_folder(tmp_path, run) / "run.json").read_text())
         assert meta["key"] == run.key and meta["run"]["seed"] == run.seed
@@ -37,7 +37,7 @@ def test_grid_runs_then_skips_finished_runs(tmp_path):
     stamps = {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns
               for run in runs}
     second = run_grid(runs, tmp_path, log=messages.append)
-    assert second == {"skipped": 6, "ran": 0}
+    assert second == {"skipped": 6, "ran": 0, "failed": 0}
     assert stamps == {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns
                       for run in runs}
     assert any("6 of 6 runs already finished" in m for m in messages)
@@ -48,7 +48,7 @@ def test_report_and_plots_are_written(tmp_path, monkeypatch):
     import ba2c.experiments.specs as specs
 
     monkeypatch.setitem(specs.EXPERIMENTS, "tiny", SPEC)
-    run_grid(expand(SPEC), tmp_path, log=lambda m: None)
+    assert run_grid(expand(SPEC), tmp_path, log=lambda m: None)["failed"] == 0
     path = write_report(["tiny"], tmp_path, tmp_path / "report")
     text = path.read_text()
     assert "## tiny: Tiny grid" in text and "| BA2C | 2 |" in text and "P(BA2C > other)" in text
@@ -81,7 +81,7 @@ def test_killed_ba2c_run_restarts_from_its_checkpoint(tmp_path):
     child.kill()
     child.join()
     assert checkpoint.exists(), "the run finished or failed before a checkpoint was written"
-    run_grid([run], tmp_path, log=lambda m: None)
+    assert run_grid([run], tmp_path, log=lambda m: None)["ran"] == 1
     meta = json.loads((folder / "run.json").read_text())
     assert 0 < meta["extra"]["resumed_at"] < 16 * 400
     assert not checkpoint.exists()
@@ -89,7 +89,7 @@ def test_killed_ba2c_run_restarts_from_its_checkpoint(tmp_path):
     # compiled the kernels itself (last-bit differences, see the README), hence the
     # documented tolerance
     reference = tmp_path / "reference"
-    run_grid([run], reference, log=lambda m: None)
+    assert run_grid([run], reference, log=lambda m: None)["ran"] == 1
     np.testing.assert_allclose(load_curve(tmp_path, run), load_curve(reference, run),
                                rtol=1e-6, atol=1e-9)
 
@@ -103,8 +103,8 @@ def test_ray_path_on_a_local_ray_instance(tmp_path):
         counts = run_grid(runs, tmp_path, ray_address="auto", log=lambda m: None)
     finally:
         ray.shutdown()
-    assert counts == {"skipped": 0, "ran": 2}
+    assert counts == {"skipped": 0, "ran": 2, "failed": 0}
     local = Path(tmp_path / "local")
-    run_grid(runs, local, log=lambda m: None)
+    assert run_grid(runs, local, log=lambda m: None)["ran"] == 2
     for run in runs:
         np.testing.assert_array_equal(load_curve(tmp_path, run), load_curve(local, run))

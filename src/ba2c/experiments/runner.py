@@ -6,20 +6,28 @@ baseline's settings), so a finished run is never run twice — not even when ano
 experiment asks for the same configuration. Results live in ``RESULTS/runs/<key>/``:
 ``curve.csv`` (one row per env step: the columnar result), ``episodes.csv``,
 ``metrics.csv`` (BA2C's per-update metrics) and ``run.json`` (written last; its presence
-marks the run finished). A BA2C run checkpoints into its folder every 50 updates, so a
-grid killed mid-way continues each unfinished run from its checkpoint, not from zero.
-PPO baselines have no checkpoints and restart an unfinished run.
+marks the run finished, and is written only with a complete curve: one value per step).
+A BA2C run checkpoints into its folder every 50 updates, so a grid killed mid-way continues
+each unfinished run from its checkpoint, not from zero. PPO baselines have no checkpoints
+and restart an unfinished run. A run that fails is logged (its traceback in ``error.txt``
+in its folder) and the grid goes on with the others; Ctrl-C stops the grid
+(:class:`GridInterruptedError`) with every finished run stored.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import json
 import os
+import signal
+import socket
+import threading
 import time
+import traceback
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +39,32 @@ from ..baselines.common import PAPER_PPO_SETTINGS
 from .specs import ExperimentSpec
 
 CHECKPOINT_EVERY = 50
+#: After Ctrl-C, how long the pool's workers get to finish their update and checkpoint.
+STOP_GRACE_SECONDS = 30.0
+#: How long to wait for a Ray cluster's address to accept a connection.
+RAY_CONNECT_TIMEOUT = 5.0
+
+
+class GridInterruptedError(Exception):
+    """Ctrl-C stopped the grid; every run finished until then is stored. ``counts`` as
+    returned by :func:`run_grid`."""
+
+    def __init__(self, counts: dict[str, int]) -> None:
+        super().__init__(f"grid interrupted after {counts['ran']} runs")
+        self.counts = counts
+
+
+class RunStoppedError(Exception):
+    """A run stopped on request before its last step (its checkpoint is kept)."""
+
+
+class IncompleteRunError(ValueError):
+    """A run's result does not have one curve value per step; it is not finished."""
+
+
+# Set when the grid is asked to stop: in this process (in-process runs) or, shared, in
+# the pool's worker processes (see _init_worker). A BA2C run checks it after every update.
+_STOP: Any = threading.Event()
 
 
 @dataclass(frozen=True)
@@ -61,11 +95,14 @@ class RunSpec:
 
 def expand(spec: ExperimentSpec, seeds: int | None = None, steps: int | None = None
            ) -> list[RunSpec]:
-    """Every run of ``spec`` (``seeds``/``steps`` override the spec's)."""
-    return [RunSpec(variant.label, variant.algorithm, env, seed, steps or spec.steps,
-                    dict(variant.overrides))
-            for env in spec.envs for variant in spec.variants
-            for seed in range(seeds or spec.seeds)]
+    """Every run of ``spec`` (``seeds``/``steps`` override the spec's; both must be >= 1)."""
+    for name, value in (("seeds", seeds), ("steps", steps)):
+        if value is not None and (not isinstance(value, int) or value < 1):
+            raise ValueError(f"{name}={value!r}: must be an integer >= 1")
+    steps = spec.steps if steps is None else steps
+    seeds = spec.seeds if seeds is None else seeds
+    return [RunSpec(variant.label, variant.algorithm, env, seed, steps, dict(variant.overrides))
+            for env in spec.envs for variant in spec.variants for seed in range(seeds)]
 
 
 def run_folder(results: Path, run: RunSpec) -> Path:
@@ -85,10 +122,37 @@ def _write_csv(path: Path, header: Iterable[str], rows: Iterable[Iterable]) -> N
     os.replace(tmp, path)
 
 
-def execute_run(run: dict[str, Any], folder: str) -> dict[str, Any]:
+def _describe(run: dict[str, Any]) -> str:
+    return f"{run['label']} | {run['env']} | seed {run['seed']}"
+
+
+def _progress_callback(spec: RunSpec, every: float | None) -> Callable:
+    """Stops the run when the grid is asked to stop; prints a line with the steps and the
+    curve value at most every ``every`` seconds (None: never)."""
+    name = _describe(asdict(spec))
+    last = [time.monotonic()]
+
+    def callback(model, info: dict[str, Any]) -> bool:
+        if _STOP.is_set():
+            return False
+        now = time.monotonic()
+        if every is not None and now - last[0] >= every:
+            last[0] = now
+            done = min(info["timesteps"], spec.steps)
+            print(f"  {name}: {done:,}/{spec.steps:,} steps ({100 * done / spec.steps:.0f}%),"
+                  f" curve {info['curve']:.3f}, {info['elapsed']:.0f} s", flush=True)
+        return True
+
+    return callback
+
+
+def execute_run(run: dict[str, Any], folder: str, progress_every: float | None = None
+                ) -> dict[str, Any]:
     """Run one grid entry (in a worker process or a Ray task) and return its results.
 
-    BA2C resumes from ``folder/checkpoint.zip`` if a killed attempt left one.
+    BA2C resumes from ``folder/checkpoint.zip`` if a killed attempt left one, prints a
+    progress line at most every ``progress_every`` seconds, and stops (keeping its
+    checkpoint, raising :class:`RunStoppedError`) when the grid is asked to stop.
     """
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     spec = RunSpec(**run)
@@ -98,6 +162,8 @@ def execute_run(run: dict[str, Any], folder: str) -> dict[str, Any]:
     if spec.algorithm == "ba2c":
         from ..agent.ba2c import BA2C
 
+        if _STOP.is_set():
+            raise RunStoppedError(f"{_describe(run)}: not started, the grid is stopping")
         checkpoint = path / "checkpoint.zip"
         if checkpoint.exists():
             model = BA2C.load(checkpoint, log_dir=path, tensorboard=False)
@@ -105,9 +171,15 @@ def execute_run(run: dict[str, Any], folder: str) -> dict[str, Any]:
             config = BA2CConfig().replace(**spec.overrides, seed=spec.seed)
             model = BA2C(spec.env, config=config, log_dir=path, tensorboard=False)
         resumed_at = model.num_timesteps
-        model.learn(max(0, spec.steps - model.num_timesteps), checkpoint_path=checkpoint,
-                    checkpoint_every=CHECKPOINT_EVERY)
-        model.close()
+        try:
+            model.learn(max(0, spec.steps - model.num_timesteps), checkpoint_path=checkpoint,
+                        checkpoint_every=CHECKPOINT_EVERY,
+                        callback=_progress_callback(spec, progress_every))
+        finally:
+            model.close()
+        if model.num_timesteps < spec.steps:
+            raise RunStoppedError(f"{_describe(run)}: stopped at step {model.num_timesteps:,} of "
+                             f"{spec.steps:,}; its checkpoint is in {checkpoint}")
         curve, episodes = model.curve[:spec.steps], [r for _, r, _ in model.episodes]
         extra = {"resumed_at": resumed_at}
     else:
@@ -121,10 +193,16 @@ def execute_run(run: dict[str, Any], folder: str) -> dict[str, Any]:
 
 
 def store_result(results: Path, payload: dict[str, Any]) -> None:
-    """Write a run's result files on the driver; ``run.json`` last (marks it finished)."""
+    """Write a run's result files on the driver; ``run.json`` last (marks it finished).
+    Refuses (:class:`IncompleteRunError`) a curve without exactly one value per step."""
     folder = results / "runs" / payload["key"]
-    folder.mkdir(parents=True, exist_ok=True)
     curve = payload["curve"]
+    steps = payload["run"]["steps"]
+    if len(curve) != steps or not np.all(np.isfinite(curve)):
+        raise IncompleteRunError(
+            f"{_describe(payload['run'])}: the curve has {len(curve)} finite values of the "
+            f"{steps} steps of the run; not stored as finished")
+    folder.mkdir(parents=True, exist_ok=True)
     _write_csv(folder / "curve.csv", ["env_step", "curve"],
                zip(range(1, len(curve) + 1), curve, strict=True))
     _write_csv(folder / "episodes.csv", ["return"], ([r] for r in payload["episodes"]))
@@ -149,13 +227,24 @@ def run_grid(
     workers: int = 1,
     ray_address: str | None = None,
     log: Callable[[str], None] = print,
+    progress_every: float | None = None,
 ) -> dict[str, int]:
-    """Run every unfinished run; returns counts of ``skipped`` (finished before) and
-    ``ran``. Locally with ``workers`` processes (1 = in this process), or with
-    ``ray_address`` ('auto', 'local' or 'ray://host:port') as Ray tasks whose results are
-    gathered and written here on the driver."""
+    """Run every unfinished run; returns counts of ``skipped`` (finished before), ``ran``
+    (finished and stored now) and ``failed`` (raised, or gave no complete curve; logged,
+    with the traceback in the run's ``error.txt``; the other runs go on). Locally with
+    ``workers`` processes (1 = in this process), or with ``ray_address`` ('auto', 'local',
+    'host:port' or 'ray://host:port') as Ray tasks whose results are gathered and written
+    here on the driver. ``progress_every`` seconds: at most that often a progress line of
+    each running BA2C run (and, with several workers or Ray, of the grid).
+
+    Ctrl-C (SIGINT) stops the grid: BA2C runs finish their current update and keep their
+    checkpoint (a second Ctrl-C stops at once), a pool's workers are shut down, Ray tasks
+    are cancelled; then :class:`GridInterruptedError` is raised.
+    """
     from ..baselines.common import unavailable_reason
 
+    if workers < 1:
+        raise ValueError(f"workers={workers!r}: must be >= 1")
     results.mkdir(parents=True, exist_ok=True)
     reasons = {run.algorithm: unavailable_reason(run.algorithm) for run in runs}
     for algorithm, reason in reasons.items():
@@ -168,54 +257,237 @@ def run_grid(
     if skipped:
         log(f"{skipped} of {len(runs)} runs already finished: skipped")
     unique = {run.key: run for run in todo}
+    counts = {"skipped": skipped, "ran": 0, "failed": 0}
     if not unique:
-        return {"skipped": skipped, "ran": 0}
+        return counts
     log(f"{len(unique)} runs to do")
+    done = [0]
 
-    def report(payload: dict[str, Any], index: int) -> None:
-        store_result(results, payload)
-        run = payload["run"]
+    def finished(payload: dict[str, Any]) -> None:
+        """Store a result (or count it failed if its curve is incomplete)."""
+        try:
+            store_result(results, payload)
+        except IncompleteRunError as error:
+            failed(payload["run"], error)
+            return
+        counts["ran"] += 1
+        done[0] += 1
         curve = payload["curve"]
-        log(f"[{index}/{len(unique)}] {run['label']} | {run['env']} | seed {run['seed']}: "
-            f"final curve {curve[-1]:.3f} in {payload['seconds']:.0f} s")
+        log(f"[{done[0]}/{len(unique)}] {_describe(payload['run'])}: final curve "
+            f"{curve[-1]:.3f} in {payload['seconds']:.0f} s")
 
-    jobs = [(asdict(run), str(run_folder(results, run))) for run in unique.values()]
-    if ray_address is not None:
-        _run_on_ray(jobs, ray_address, report)
-    elif workers <= 1:
-        for index, job in enumerate(jobs, 1):
-            report(execute_run(*job), index)
-    else:
-        import multiprocessing
+    def failed(run: dict[str, Any], error: BaseException) -> None:
+        counts["failed"] += 1
+        done[0] += 1
+        folder = run_folder(results, RunSpec(**run))
+        where = ""
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "error.txt").write_text("".join(traceback.format_exception(error)))
+            where = f" (traceback in {folder / 'error.txt'})"
+        except OSError:
+            pass
+        log(f"[{done[0]}/{len(unique)}] {_describe(run)}: FAILED: "
+            f"{type(error).__name__}: {error}{where}")
 
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = [pool.submit(execute_run, *job) for job in jobs]
-            for index, future in enumerate(as_completed(futures), 1):
-                report(future.result(), index)
-    return {"skipped": skipped, "ran": len(unique)}
+    jobs = [(asdict(run), str(run_folder(results, run)), progress_every)
+            for run in unique.values()]
+    _STOP.clear()
+    try:
+        if ray_address is not None:
+            _run_on_ray(jobs, ray_address, finished, failed, log, progress_every)
+        elif workers <= 1:
+            _run_here(jobs, finished, failed, log)
+        else:
+            _run_on_pool(jobs, workers, finished, failed, log, progress_every)
+    except KeyboardInterrupt:
+        raise GridInterruptedError(counts) from None
+    finally:
+        _STOP.clear()
+    return counts
 
 
-def _run_on_ray(jobs: list[tuple[dict, str]], address: str,
-                report: Callable[[dict[str, Any], int], None]) -> None:
+def _run_here(jobs: list[tuple], finished: Callable, failed: Callable,
+              log: Callable[[str], None]) -> None:
+    """The runs one after the other in this process. The first SIGINT lets a running BA2C
+    run finish its update and checkpoint; a second one (or one during a baseline run, which
+    cannot checkpoint) interrupts at once."""
+    current: list[str] = [""]
+
+    def handle(signum, frame) -> None:
+        if _STOP.is_set() or current[0] != "ba2c":
+            raise KeyboardInterrupt
+        _STOP.set()
+        log("Ctrl-C: the running run finishes its current update and saves its checkpoint "
+            "(Ctrl-C again to stop at once)")
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, handle) if in_main else None
+    try:
+        for job in jobs:
+            current[0] = job[0]["algorithm"]
+            try:
+                payload = execute_run(*job)
+            except RunStoppedError:
+                raise KeyboardInterrupt from None
+            except Exception as error:  # one run's failure; the others go on
+                failed(job[0], error)
+                continue
+            finished(payload)
+            if _STOP.is_set():
+                raise KeyboardInterrupt
+    finally:
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _init_worker(stop_event) -> None:
+    """In each pool worker: the driver decides when to stop (shared ``stop_event``), so the
+    terminal's Ctrl-C, which reaches the whole process group, is ignored here."""
+    global _STOP
+    _STOP = stop_event
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_on_pool(jobs: list[tuple], workers: int, finished: Callable, failed: Callable,
+                 log: Callable[[str], None], progress_every: float | None) -> None:
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    stop = context.Event()
+    before = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=_init_worker, initargs=(stop,))
+    futures: dict[Future, tuple] = {pool.submit(execute_run, *job): job for job in jobs}
+    pending = set(futures)
+    started = time.monotonic()
+    # Ctrl-C raises KeyboardInterrupt here even where SIGINT was ignored at start (a
+    # background job of a shell without job control)
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler) if in_main else None
+
+    def collect(done: Iterable[Future]) -> None:
+        for future in done:
+            error = future.exception()
+            if error is None:
+                finished(future.result())
+            elif not isinstance(error, RunStoppedError):
+                failed(futures[future][0], error)
+
+    try:
+        while pending:
+            done, pending = wait(pending, timeout=progress_every, return_when=FIRST_COMPLETED)
+            collect(done)
+            if not done and progress_every is not None:
+                log(f"{len(futures) - len(pending)}/{len(futures)} runs done, "
+                    f"{min(workers, len(pending))} running, "
+                    f"{(time.monotonic() - started) / 60:.0f} min")
+    except KeyboardInterrupt:
+        stop.set()
+        for future in pending:
+            future.cancel()
+        running = [future for future in pending if not future.cancelled()]
+        log(f"Ctrl-C: stopping; {len(running)} running runs finish their current update and "
+            f"save a checkpoint (up to {STOP_GRACE_SECONDS:.0f} s; Ctrl-C again to stop them "
+            "at once)")
+        try:
+            done, _ = wait(running, timeout=STOP_GRACE_SECONDS)
+            collect(done)
+        except KeyboardInterrupt:
+            pass
+        raise
+    finally:
+        # a worker still busy (a baseline, or after a second Ctrl-C) is ended here
+        for child in set(multiprocessing.active_children()) - before:
+            if stop.is_set():
+                child.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _check_ray_address(address: str) -> None:
+    """Fail fast (ConnectionError) when nothing listens at a Ray address: ``ray.init``
+    would otherwise retry for minutes."""
+    import ray
+
+    target = address
+    if address == "auto":
+        # where ray.init(address="auto") would connect; it raises ConnectionError itself
+        # when there is no cluster at all
+        try:
+            from ray._private.services import canonicalize_bootstrap_address_or_die
+        except ImportError:
+            return
+        try:
+            target = canonicalize_bootstrap_address_or_die("auto")
+        except ConnectionError as error:
+            raise ConnectionError(
+                "--ray-address auto: no running Ray cluster found on this machine (nor in "
+                "RAY_ADDRESS); start one with 'ray start --head', give the address of a "
+                "cluster, or use --ray-address local for a Ray instance on this machine"
+            ) from error
+    host, _, port = target.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError(f"--ray-address {address}: expected 'auto', 'local', 'host:port' or "
+                         "'ray://host:port'")
+    try:
+        with socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT):
+            pass
+    except OSError as error:
+        reason = error.strerror or str(error) or type(error).__name__
+        raise ConnectionError(
+            f"--ray-address {address}: no Ray cluster answers at {host}:{port} ({reason}); "
+            "start one with 'ray start --head', or use --ray-address local for a Ray "
+            f"instance on this machine (ray {ray.__version__})") from error
+
+
+def _run_on_ray(jobs: list[tuple], address: str, finished: Callable, failed: Callable,
+                log: Callable[[str], None], progress_every: float | None) -> None:
     try:
         import ray
     except ImportError as error:
         raise ImportError("--ray-address needs Ray: pip install 'ray>=2.40'") from error
     started_here = not ray.is_initialized()
     if started_here:
-        if address == "local":
-            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
+        try:
+            if address == "local":
+                ray.init(num_cpus=os.cpu_count(), include_dashboard=False,
+                         log_to_driver=False)
+            else:
+                _check_ray_address(address)
+                ray.init(address=address, log_to_driver=False)
+        except ConnectionError as error:
+            if str(error).startswith("--ray-address"):
+                raise
+            message = " ".join(str(error).split())
+            raise ConnectionError(f"--ray-address {address}: {message}") from error
     remote = ray.remote(num_cpus=1)(execute_run)
-    pending = [remote.remote(*job) for job in jobs]
-    index = 0
+    refs = {remote.remote(*job): job for job in jobs}
+    pending = list(refs)
+    started = time.monotonic()
     try:
         while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            index += 1
-            report(ray.get(done[0]), index)
+            done, pending = ray.wait(pending, num_returns=1, timeout=progress_every)
+            if not done:
+                if progress_every is not None:
+                    log(f"{len(refs) - len(pending)}/{len(refs)} runs done, {len(pending)} "
+                        f"running or queued on Ray, {(time.monotonic() - started) / 60:.0f} "
+                        "min")
+                continue
+            try:
+                payload = ray.get(done[0])
+            except ray.exceptions.RayError as error:
+                failed(refs[done[0]][0], error)
+                continue
+            finished(payload)
+    except KeyboardInterrupt:
+        log(f"Ctrl-C: cancelling {len(pending)} Ray tasks (BA2C runs keep their last "
+            "checkpoint)")
+        for ref in pending:
+            with contextlib.suppress(ray.exceptions.RayError, ValueError):
+                ray.cancel(ref, force=True)
+        raise
     finally:
         if started_here:
             ray.shutdown()
