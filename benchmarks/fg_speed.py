@@ -1,9 +1,15 @@
-"""Speed of the FG-BNN on this machine (issue: FG-BNN engine, benchmark section).
+"""Speed of the FG-BNN against PyTorch on the same work (issue: FG-BNN at hardware speed).
 
-Prints, as medians after JIT warm-up, ms per ``train_batch`` (256 examples, 3 EP passes)
-and per ``predict`` of 256 rows for the 3-64-64-1 and 17-64-64-6 shapes, and ms of one
-Adam step of the same-shape PyTorch MLP (64-64 tanh, MSE) on the same batch, with the
-ratio. Run: ``python benchmarks/fg_speed.py [--repeats N]``.
+For the 3-64-64-1 and 17-64-64-6 shapes it prints the ratios
+
+- ``train_batch`` (256 examples, 3 EP passes) / one Adam step of the same-shape float32
+  PyTorch MLP (64-64 tanh, MSE) on the same 256-row batch, and
+- ``predict`` (256 rows) / that MLP's forward pass on 256 rows under ``no_grad``,
+
+plus the absolute median times. PyTorch runs on one thread. The timings are interleaved
+(one FG call, one torch call, one FG predict, one torch forward, repeated), so drift of the
+shared machine's speed hits both sides alike; each ratio is the median of the per-round
+ratios. Run: ``python benchmarks/fg_speed.py [--rounds N]``.
 """
 
 from __future__ import annotations
@@ -16,75 +22,96 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
+import torch
 
 from ba2c.fg import FactorGraphNet, default_layers
 
 BATCH = 256
 SHAPES = [(3, 1), (17, 6)]
-REQUIRED = {"train": 25.0, "predict": 1.5}
-GOAL = {"train": 12.0, "predict": 0.4}
+#: Ratios of the issue: required and goal, for train_batch/Adam and predict/forward.
+REQUIRED = {"train": 5.0, "predict": 2.0}
+GOAL = {"train": 3.0, "predict": 1.5}
+#: Forward passes timed per round (one is too short for the clock), likewise predicts.
+INNER_PREDICT = 20
 
 
-def median_ms(fn, repeats: int) -> float:
-    fn()
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
+def _clock(fn, calls: int = 1) -> float:
+    start = time.perf_counter()
+    for _ in range(calls):
         fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    return (time.perf_counter() - start) / calls
 
 
-def torch_adam_step_ms(in_dim: int, out_dim: int, X: np.ndarray, Y: np.ndarray,
-                       repeats: int) -> float | None:
-    try:
-        import torch
-    except ImportError:
-        return None
-    torch.set_num_threads(1)
+def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) -> dict:
+    """Interleaved timings of one shape; returns medians (ms) and median per-round ratios."""
+    net = FactorGraphNet(in_dim, default_layers(out_dim, 0.05), seed=0)
+    X = rng.normal(size=(BATCH, in_dim))
+    Y = np.tanh(X[:, :1] + X[:, -1:]) * np.ones((1, out_dim))
+    Y_std = np.full_like(Y, 0.1)
     model = torch.nn.Sequential(torch.nn.Linear(in_dim, 64), torch.nn.Tanh(),
                                 torch.nn.Linear(64, 64), torch.nn.Tanh(),
-                                torch.nn.Linear(64, out_dim)).double()
+                                torch.nn.Linear(64, out_dim))
     optimizer = torch.optim.Adam(model.parameters(), lr=0.003)
-    inputs, targets = torch.from_numpy(X), torch.from_numpy(Y)
+    inputs = torch.from_numpy(X.astype(np.float32))
+    targets = torch.from_numpy(Y.astype(np.float32))
 
-    def step() -> None:
+    def adam_step() -> None:
         optimizer.zero_grad()
         loss = torch.nn.functional.mse_loss(model(inputs), targets)
         loss.backward()
         optimizer.step()
 
-    return median_ms(step, repeats)
+    def forward() -> None:
+        with torch.no_grad():
+            model(inputs)
+
+    def train() -> None:
+        net.train_batch(X, Y, Y_std)
+
+    def predict() -> None:
+        net.predict(X)
+
+    for _ in range(3):  # JIT compilation / cache load, allocator and torch warm-up
+        train(), adam_step(), predict(), forward()
+    times: dict[str, list[float]] = {"train": [], "adam": [], "predict": [], "forward": []}
+    for _ in range(rounds):
+        times["train"].append(_clock(train))
+        times["adam"].append(_clock(adam_step))
+        times["predict"].append(_clock(predict, INNER_PREDICT))
+        times["forward"].append(_clock(forward, INNER_PREDICT))
+    result = {name: 1e3 * statistics.median(values) for name, values in times.items()}
+    result["train_ratio"] = statistics.median(
+        a / b for a, b in zip(times["train"], times["adam"], strict=True))
+    result["predict_ratio"] = statistics.median(
+        a / b for a, b in zip(times["predict"], times["forward"], strict=True))
+    return result
+
+
+def _status(name: str, ratio: float) -> str:
+    if ratio <= GOAL[name]:
+        return "meets goal"
+    return "meets requirement" if ratio <= REQUIRED[name] else "TOO SLOW"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--rounds", type=int, default=60)
     args = parser.parse_args()
+    torch.set_num_threads(1)
     rng = np.random.default_rng(0)
-    print(f"{'shape':<12}{'train_batch ms':>16}{'predict ms':>12}{'torch Adam ms':>15}"
-          f"{'train/Adam':>12}")
+    print(f"{'shape':<12}{'train ms':>10}{'Adam ms':>9}{'train/Adam':>12}"
+          f"{'predict ms':>12}{'fwd ms':>8}{'predict/fwd':>13}")
     results = {}
     for in_dim, out_dim in SHAPES:
-        net = FactorGraphNet(in_dim, default_layers(out_dim, 0.05), seed=0)
-        X = rng.normal(size=(BATCH, in_dim))
-        Y = np.tanh(X[:, :1] + X[:, -1:]) * np.ones((1, out_dim))
-        Y_std = np.full_like(Y, 0.1)
-        train = median_ms(lambda net=net, X=X, Y=Y, S=Y_std: net.train_batch(X, Y, S),
-                          args.repeats)
-        predict = median_ms(lambda net=net, X=X: net.predict(X), args.repeats * 10)
-        adam = torch_adam_step_ms(in_dim, out_dim, X, Y, args.repeats * 4)
-        results[(in_dim, out_dim)] = (train, predict)
-        shape = f"{in_dim}-64-64-{out_dim}"
-        adam_text = f"{adam:15.3f}{train / adam:12.1f}" if adam else f"{'n/a':>15}{'n/a':>12}"
-        print(f"{shape:<12}{train:16.2f}{predict:12.3f}{adam_text}")
-    train, predict = results[(3, 1)]
-    for name, value in (("train", train), ("predict", predict)):
-        status = ("meets goal" if value <= GOAL[name] else
-                  "meets requirement" if value <= REQUIRED[name] else "TOO SLOW")
-        print(f"3-64-64-1 {name}: {value:.3f} ms (required <= {REQUIRED[name]}, "
-              f"goal <= {GOAL[name]}): {status}")
+        r = measure(in_dim, out_dim, args.rounds, rng)
+        results[(in_dim, out_dim)] = r
+        print(f"{f'{in_dim}-64-64-{out_dim}':<12}{r['train']:10.2f}{r['adam']:9.3f}"
+              f"{r['train_ratio']:12.1f}{r['predict']:12.3f}{r['forward']:8.3f}"
+              f"{r['predict_ratio']:13.2f}")
+    for name in ("train", "predict"):
+        worst = max(r[f"{name}_ratio"] for r in results.values())
+        print(f"{name} ratio, worst shape: {worst:.2f} (required <= {REQUIRED[name]}, "
+              f"goal <= {GOAL[name]}): {_status(name, worst)}")
 
 
 if __name__ == "__main__":

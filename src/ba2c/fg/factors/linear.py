@@ -218,7 +218,16 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
             w_mean = q_tau[k, j] * var
             w_m2 = var + w_mean * w_mean
             rg = g_rho[j]
-            inv_d = 1.0 / (1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * var)))
+            d = 1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * var))
+            # The next example's forward message needs the new marginal's variance
+            # 1/q_rho_new, and q_rho_new = q_rho - old_rho + a_m2 rg / d = e / d. Both
+            # reciprocals come from one division: 1/d = e r and 1/q_rho_new = d^2 r with
+            # r = 1/(d e) (d >= 1 and e = d q_rho_new: no overflow for any healthy
+            # marginal). Divisions are what limits this loop.
+            old_rho = 0.0 if first_pass else msg_rho[k, j]
+            e = (q_rho[k, j] - old_rho) * d + a_m2 * rg
+            r = 1.0 / (d * e)
+            inv_d = e * r
             rho = rg * inv_d
             tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
             w_tau = a_mean * tau
@@ -228,9 +237,7 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
             size, negative = _health_probes(w_tau, w_rho)
             size_sum += size
             negative_sum += negative
-            # The next example's forward message needs the new marginal's variance: computed
-            # here, where the marginal is in registers, instead of in another sweep.
-            w_var[k, j] = 1.0 / q_rho[k, j]
+            w_var[k, j] = d * (d * r)
             sum_tau += w_mean * tau
             sum_rho += w_m2 * rho
         up_tau[k] = sum_tau
