@@ -27,10 +27,11 @@ import time
 import numpy as np
 from numba import njit
 
-from ba2c.fg.factors.leaky_relu import backward_message, forward_message
-from ba2c.fg.factors.leaky_relu_layer import (
+from ba2c.fg.factors.leaky_relu import (
+    backward_message,
     backward_messages,
     backward_messages_floored,
+    forward_message,
     forward_messages,
 )
 from ba2c.fg.gaussian import MIN_PRECISION, floor_precision

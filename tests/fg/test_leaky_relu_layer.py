@@ -23,7 +23,6 @@ import numpy as np
 import pytest
 from numba import njit
 
-from ba2c.fg.factors import leaky_relu_layer as layer
 from ba2c.fg.factors.leaky_relu import (
     FWD_FALLBACK_NORMALISER,
     FWD_FLAT_BACKWARD,
@@ -31,6 +30,7 @@ from ba2c.fg.factors.leaky_relu import (
     MIN_NORMALISER,
     backward_message,
     forward_message,
+    layer,
     truncated_block,
 )
 from ba2c.fg.gaussian import MIN_PRECISION, floor_precision

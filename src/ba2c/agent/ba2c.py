@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..approximators import Approximator, make_approximator
+from ..fg.kernels import FALLBACK_STATS, FLOOR_STATS
 from ..fg.network import write_bytes_atomically
 from .config import BA2CConfig
 from .curve import LearningCurve, base_case
@@ -40,9 +41,8 @@ from .targets import advantage_scale, advantages, learning_rate, pseudo_targets,
 
 MODEL_FORMAT = "ba2c.BA2C"
 #: The LeakyReLU fallbacks of spec §1 (forward: prediction formula; backward: clamped
-#: precision or flat message), counted per update.
-FALLBACKS = ("fwd_fallback_normaliser", "fwd_fallback_nan", "fwd_fallback_precision",
-             "bwd_clamped", "bwd_flat_nonfinite", "bwd_flat_weak_negative")
+#: precision or flat message), counted per update; named beside the FG kernel.
+FALLBACKS = FALLBACK_STATS
 MODEL_VERSION = 2
 #: Version 1 (before the named random streams) still loads: its single generator becomes
 #: the exploration stream, and its environments are started afresh.
@@ -367,8 +367,8 @@ class BA2C:
             counts = getattr(approximator, "last_counts", None)
             if counts:  # FG-BNN: how hard the approximation worked in this update
                 metrics[f"{name}/fallbacks"] = float(sum(counts[key] for key in FALLBACKS))
-                metrics[f"{name}/precision_floors"] = float(counts["bwd_floored"]
-                                                            + counts["input_floored"])
+                metrics[f"{name}/precision_floors"] = float(sum(counts[key]
+                                                                for key in FLOOR_STATS))
                 for key, value in counts.items():
                     metrics[f"{name}/fg/{key}"] = float(value)
                 metrics[f"{name}/skipped_batches"] = float(approximator.skipped_batches)

@@ -4,9 +4,9 @@ A Gaussian is ``(tau, rho)`` with ``tau = mean / var`` and ``rho = 1 / var``. Mu
 densities adds natural parameters, dividing subtracts them, and ``(0, 0)`` is the flat,
 "no information" message whose mean is taken to be 0 by convention.
 
-All functions are numba-compiled so the message-passing kernels can inline them. They are
-compiled with ``error_model='numpy'``: the flat message has infinite variance and the
-formulas rely on ``1/0 = inf`` instead of raising.
+The precision floor and the health predicate live here and nowhere else: the training
+kernel, the LeakyReLU layer and the tests all call these. Both are branch-free, so the
+loops that inline them still vectorise. Compile options and constants: :mod:`.options`.
 """
 
 from __future__ import annotations
@@ -15,47 +15,47 @@ import math
 
 from numba import njit
 
-#: Precision floor of spec §1 (linear-layer input messages, LeakyReLU backward messages).
-MIN_PRECISION = 1e-8
+from .options import INV_SQRT_2, INV_SQRT_2PI, JIT, JIT_INLINE, MIN_PRECISION
 
-_INV_SQRT_2 = 0.7071067811865476
-_INV_SQRT_2PI = 0.3989422804014327
-
-JIT = {"cache": True, "error_model": "numpy", "nogil": True}
-
-#: For the linear-factor loops: lets LLVM vectorise their sums (reassociation) and fuse
-#: multiply-adds. Deliberately not ``fastmath=True``, which assumes no NaN/inf and would
-#: delete the non-finite handling the messages rely on (DESIGN.md, numba pitfalls).
-JIT_VECTOR = {**JIT, "fastmath": {"reassoc", "contract", "nsz", "arcp"}}
-
-#: Small per-element helpers are inlined into their callers at numba-IR level: a call with
-#: many array arguments costs more than the arithmetic it performs.
-JIT_INLINE = {**JIT, "inline": "always"}
-JIT_VECTOR_INLINE = {**JIT_VECTOR, "inline": "always"}
-
-#: For kernels that allocate nothing: no reference counting of array views (functions they
-#: call inherit it), which otherwise costs two atomic operations per view.
-JIT_NO_REFCOUNT = {**JIT, "_nrt": False}
+__all__ = ["MIN_PRECISION", "floor_precision", "gaussian_density", "is_healthy", "normal_cdf",
+           "normal_pdf"]
 
 
 @njit(**JIT_INLINE)
-def message_is_healthy(tau: float, rho: float) -> bool:
-    """A message is finite with precision >= 0 (false for NaN): the per-example health
-    check of the training kernel. Bitwise ``&`` instead of ``and`` keeps it branch-free,
-    so the loops that use it vectorise."""
-    return (rho >= 0.0) & (rho < math.inf) & (abs(tau) < math.inf)
+def is_healthy(tau: float, rho: float, allow_flat: bool) -> bool:
+    """Finite, with precision > 0 (``>= 0`` if ``allow_flat``); false for NaN.
+
+    Messages may be flat (``allow_flat``: the per-example check of the training kernel),
+    marginals may not (the check after each pass). Bitwise ``&``/``|`` keep it
+    branch-free."""
+    positive = (rho > 0.0) | ((rho == 0.0) & allow_flat)
+    return positive & (rho < math.inf) & (abs(tau) < math.inf)
+
+
+@njit(**JIT_INLINE)
+def floor_precision(tau: float, rho: float, min_rho: float) -> tuple[float, float]:
+    """Raise the precision to at least ``min_rho`` keeping the mean (spec §1 floors).
+
+    A flat ``(0, 0)`` message becomes ``(0, min_rho)``, a NaN precision gives
+    ``(NaN, min_rho)``. Branch-free (selects), so loops over units vectorise. Callers that
+    count the floors taken count ``rho < min_rho``.
+    """
+    keep = rho >= min_rho
+    mean = tau / rho
+    mean = 0.0 if rho == 0.0 else mean
+    return (tau if keep else mean * min_rho), (rho if keep else min_rho)
 
 
 @njit(**JIT)
 def normal_pdf(t: float) -> float:
     """Standard normal density ``phi(t)``."""
-    return math.exp(-0.5 * t * t) * _INV_SQRT_2PI
+    return math.exp(-0.5 * t * t) * INV_SQRT_2PI
 
 
 @njit(**JIT)
 def normal_cdf(t: float) -> float:
     """Standard normal distribution function ``Phi(t)``, via ``erfc`` for accurate tails."""
-    return 0.5 * math.erfc(-t * _INV_SQRT_2)
+    return 0.5 * math.erfc(-t * INV_SQRT_2)
 
 
 @njit(**JIT)
@@ -63,22 +63,3 @@ def gaussian_density(x: float, mean: float, var: float) -> float:
     """Density of ``N(mean, var)`` at ``x``."""
     std = math.sqrt(var)
     return normal_pdf((x - mean) / std) / std
-
-
-@njit(**JIT)
-def mean_of(tau: float, rho: float) -> float:
-    """Mean ``tau / rho`` of a natural-parameter Gaussian; 0 for the flat message."""
-    if rho == 0.0:
-        return 0.0
-    return tau / rho
-
-
-@njit(**JIT)
-def floor_precision(tau: float, rho: float, min_rho: float) -> tuple[float, float]:
-    """Raise the precision to at least ``min_rho`` keeping the mean (spec §1 floors).
-
-    A flat ``(0, 0)`` message becomes ``(0, min_rho)``.
-    """
-    if rho >= min_rho:
-        return tau, rho
-    return mean_of(tau, rho) * min_rho, min_rho

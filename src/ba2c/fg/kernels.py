@@ -1,30 +1,41 @@
 """The compiled sequential-EP training kernel: one call per ``train_batch`` (spec §1,
 "Training one batch"; DESIGN.md, speed).
 
-Network layout is flat so any depth works in one compiled function:
+The kernel's arguments are four named tuples (numba compiles attribute access on them to
+plain field loads), so an array cannot be passed in the wrong position:
 
-- ``dims[0..L]``: input size, then each linear layer's output size (``L`` linear layers).
-- ``w_off[l]``, ``b_off[l]``: offsets of layer ``l``'s weights (row-major ``[in, out]``) and
-  bias in every parameter vector (length ``P``).
-- ``unit_off[l]``: offset of layer ``l``'s outputs in every per-unit vector (length ``U``).
-  Layer ``l >= 1`` reads its input from the units of layer ``l - 1``.
-- ``leak[l]``: slope of the LeakyReLU after layer ``l``, or ``NaN`` when the layer's output
-  feeds the next layer (or the regression factor) directly.
+- :class:`Layout`, the network, flat so that any depth works in one compiled function:
+  ``dims[0..L]`` the input size, then each linear layer's output size; ``w_off[l]``,
+  ``b_off[l]`` the offsets of layer ``l``'s weights (row-major ``[in, out]``) and bias in
+  every parameter vector (length ``P``); ``unit_off[l]`` the offset of layer ``l``'s
+  outputs in every per-unit vector (length ``U``; layer ``l >= 1`` reads its input from
+  the units of layer ``l - 1``); ``leak[l]`` the slope of the LeakyReLU after layer ``l``,
+  or ``NaN`` when the layer's output feeds the next layer (or the regression) directly.
+- :class:`Messages`, the per-example state: ``params[i, 0/1]`` (tau/rho) is example ``i``'s
+  last message to every parameter, ``units[i, 0/1]`` what each later layer last sent back
+  to its input for this example (the ``g`` a LeakyReLU reads in its forward message). In
+  the first pass both are treated as flat without being read, so they need no reset.
+- :class:`Marginals`: the batch prior, the running marginal ``q``, the batch message being
+  accumulated and the marginal after every pass.
+- :class:`Scratch`: named work vectors, the statistics counters (:data:`STAT_NAMES`) and
+  the health record.
 
-Per-example state lives in ``msg_tau/msg_rho`` (n, P) — each example's last message to
-every parameter — and ``back_tau/back_rho`` (n, U) — what each later layer last sent back
-to its input for this example (the ``g`` a LeakyReLU reads in its forward message). In the
-first pass both are treated as flat without being read, so the arrays need no reset.
+Memory layout (:func:`allocate_workspace`): the per-parameter streams of the hot loops
+(the example's two message rows, ``q``, the batch message and the cached moments) start at
+distinct offsets modulo 4096 bytes. Streams at equal offsets modulo 4 KiB make the CPU
+mistake loads for dependants of earlier stores ("4K aliasing"), which cost the later-layer
+backward loop about a third of its time.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit
 
-from .factors.leaky_relu import backward_message
-from .factors.leaky_relu_layer import backward_messages_floored, forward_messages
+from .factors.leaky_relu import backward_message, backward_messages_floored, forward_messages
 from .factors.linear import (
     backward_bias,
     backward_first,
@@ -35,70 +46,176 @@ from .factors.linear import (
     marginal_variances,
 )
 from .factors.regression import regression_message
-from .gaussian import (
-    JIT,
-    JIT_INLINE,
-    JIT_NO_REFCOUNT,
-    MIN_PRECISION,
-    floor_precision,
-    message_is_healthy,
-)
+from .gaussian import floor_precision, is_healthy
+from .options import JIT, JIT_INLINE, JIT_NO_REFCOUNT, MIN_PRECISION
 
-#: Layout of the ``stats`` counters written by :func:`train_batch_kernel`.
-STAT_FWD_BRANCH = 0  # 5 counters: LeakyReLU forward branch codes 0..4
-STAT_BWD_BRANCH = 5  # 4 counters: LeakyReLU backward branch codes 0..3
-STAT_BWD_FLOORED = 9  # LeakyReLU backward messages raised to the precision floor
-STAT_INPUT_FLOORED = 10  # later-layer input marginals / messages to inputs floored
-NUM_STATS = 11
+#: Names of the ``stats`` counters written by :func:`train_batch_kernel`, in index order:
+#: the LeakyReLU forward branch codes 0..4 and backward branch codes 0..3 (as in
+#: :mod:`.factors.leaky_relu`), the backward messages raised to the precision floor, and
+#: the later-layer input marginals / messages to inputs floored. The network's
+#: ``BatchResult.counts`` and the agent's metrics use these names.
+STAT_NAMES = (
+    "fwd_tilted", "fwd_fallback_normaliser", "fwd_fallback_nan", "fwd_fallback_precision",
+    "fwd_flat_backward",
+    "bwd_normal", "bwd_clamped", "bwd_flat_nonfinite", "bwd_flat_weak_negative",
+    "bwd_floored", "input_floored",
+)
+NUM_STATS = len(STAT_NAMES)
+STAT_FWD_BRANCH = STAT_NAMES.index("fwd_tilted")  # 5 counters, codes 0..4
+STAT_BWD_BRANCH = STAT_NAMES.index("bwd_normal")  # 4 counters, codes 0..3
+STAT_BWD_FLOORED = STAT_NAMES.index("bwd_floored")
+STAT_INPUT_FLOORED = STAT_NAMES.index("input_floored")
+#: The LeakyReLU fallbacks of spec §1 (forward: prediction formula; backward: clamped
+#: precision or flat message).
+FALLBACK_STATS = ("fwd_fallback_normaliser", "fwd_fallback_nan", "fwd_fallback_precision",
+                  "bwd_clamped", "bwd_flat_nonfinite", "bwd_flat_weak_negative")
+#: The precision floors of spec §1.
+FLOOR_STATS = ("bwd_floored", "input_floored")
+
+
+def stats_to_counts(stats: np.ndarray) -> dict[str, int]:
+    """The ``stats`` counters as ``{name: count}`` (names of :data:`STAT_NAMES`)."""
+    return {name: int(stats[index]) for index, name in enumerate(STAT_NAMES)}
 
 
 #: ``health[0]`` codes written by :func:`train_batch_kernel`.
 HEALTH_OK, HEALTH_BAD_MESSAGE, HEALTH_BAD_MARGINAL = 0, 1, 2
 
 
-@njit(**JIT_INLINE)
-def _marginal_is_healthy(tau, rho):
-    """A marginal is finite with precision > 0 (false for NaN); branch-free."""
-    return (rho > 0.0) & (rho < math.inf) & (abs(tau) < math.inf)
+class Layout(NamedTuple):
+    """The network's shape (module docstring); int64 arrays except ``leak``."""
+
+    dims: np.ndarray
+    w_off: np.ndarray
+    b_off: np.ndarray
+    unit_off: np.ndarray
+    leak: np.ndarray
+
+
+class Messages(NamedTuple):
+    """Per-example state: ``params`` (n, 2, >= P) and ``units`` (n, 2, >= U); index 0 of
+    the middle axis is tau, 1 is rho."""
+
+    params: np.ndarray
+    units: np.ndarray
+
+
+class Marginals(NamedTuple):
+    """``prior_*`` (P,) the batch prior (read only); ``q_*`` (P,) the running marginal,
+    the new posterior on return; ``batch_*`` (P,) the batch message; ``pass_*``
+    (num_iterations, P) the marginal after each pass."""
+
+    prior_tau: np.ndarray
+    prior_rho: np.ndarray
+    q_tau: np.ndarray
+    q_rho: np.ndarray
+    batch_tau: np.ndarray
+    batch_rho: np.ndarray
+    pass_tau: np.ndarray
+    pass_rho: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """Work space of one example's sweeps, the counters and the health record.
+
+    ``moment_mean/moment_var`` (P,): the moments the forward sweep used, reused by the
+    backward sweep (:mod:`.factors.linear.layer`). Per unit (U,): ``out_*`` each layer's
+    output moments, ``in_*`` each later layer's input marginal, ``g_*`` the messages
+    arriving at each layer's outputs from above, ``up_*`` a later layer's unfloored
+    messages to its inputs. Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU
+    inputs ``f``, ``g`` and outputs ``h``. ``stats`` (NUM_STATS,) int64 counters;
+    ``health`` (4,) int64 ``(status, pass, example, parameter index)``.
+    """
+
+    moment_mean: np.ndarray
+    moment_var: np.ndarray
+    out_mean: np.ndarray
+    out_var: np.ndarray
+    in_mean: np.ndarray
+    in_var: np.ndarray
+    g_tau: np.ndarray
+    g_rho: np.ndarray
+    up_tau: np.ndarray
+    up_rho: np.ndarray
+    lr_f_tau: np.ndarray
+    lr_f_rho: np.ndarray
+    lr_g_tau: np.ndarray
+    lr_g_rho: np.ndarray
+    lr_h_tau: np.ndarray
+    lr_h_rho: np.ndarray
+    stats: np.ndarray
+    health: np.ndarray
+
+
+_PAGE = 4096
+
+
+def _aligned_empty(shape: tuple[int, ...], phase: int) -> np.ndarray:
+    """Empty C-contiguous float64 array whose data starts ``phase`` bytes (a multiple of 8)
+    after a 4 KiB boundary."""
+    size = int(np.prod(shape))
+    buffer = np.empty(size + _PAGE // 8)
+    start = ((phase - buffer.ctypes.data) % _PAGE) // 8
+    return buffer[start:start + size].reshape(shape)
+
+
+def _row_stride(length: int) -> int:
+    """A row length >= ``length`` whose size in bytes is 512 modulo 4096: consecutive rows
+    then start 512 bytes apart modulo 4 KiB."""
+    return length + (64 - length) % 512
+
+
+def allocate_workspace(num_params: int, num_units: int, width: int, num_examples: int
+                       ) -> tuple[Messages, Scratch, np.ndarray]:
+    """Per-example messages, scratch and the arena of the per-parameter vectors (rows:
+    ``q_tau, q_rho, batch_tau, batch_rho``, taken by :func:`marginals_for`), laid out so
+    that the streams of the hot loops do not alias modulo 4 KiB: message rows start at
+    multiples of 512 bytes, the arena's rows at 256 + multiples of 512."""
+    stride = _row_stride(num_params)
+    params = _aligned_empty((num_examples, 2, stride), 0)
+    units = _aligned_empty((num_examples, 2, _row_stride(num_units)), 128)
+    arena = _aligned_empty((6, stride), 256)
+    unit_rows = np.empty((8, num_units))
+    layer_rows = np.empty((6, width))
+    scratch = Scratch(arena[4, :num_params], arena[5, :num_params], *unit_rows, *layer_rows,
+                      np.zeros(NUM_STATS, dtype=np.int64), np.zeros(4, dtype=np.int64))
+    return Messages(params, units), scratch, arena
+
+
+def marginals_for(arena: np.ndarray, prior_tau: np.ndarray, prior_rho: np.ndarray,
+                  num_iterations: int) -> Marginals:
+    """The :class:`Marginals` of one batch: ``q`` and the batch message in the arena of
+    :func:`allocate_workspace`, fresh arrays for the marginal after each pass."""
+    num_params = prior_tau.size
+    return Marginals(prior_tau, prior_rho, arena[0, :num_params], arena[1, :num_params],
+                     arena[2, :num_params], arena[3, :num_params],
+                     np.empty((num_iterations, num_params)),
+                     np.empty((num_iterations, num_params)))
 
 
 @njit(**JIT)
-def _first_unhealthy_message(tau, rho):
-    """Index of the first message that is non-finite or has negative precision, else -1.
-    Needed only when the backward sweep's probes flagged a possibly unhealthy message."""
-    for p in range(tau.size):
-        if not message_is_healthy(tau[p], rho[p]):
-            return p
-    return -1
-
-
-@njit(**JIT)
-def _first_unhealthy_marginal(tau, rho):
-    """Index of the first marginal that is non-finite or has precision <= 0, else -1.
+def _first_unhealthy(tau, rho, allow_flat):
+    """Index of the first entry that is not :func:`~.gaussian.is_healthy`, else -1.
 
     The common case (all healthy) is one vectorised count without early exit; only a
     failure pays for the search."""
     num_bad = 0
     for p in range(tau.size):
-        num_bad += 0 if _marginal_is_healthy(tau[p], rho[p]) else 1
+        num_bad += 0 if is_healthy(tau[p], rho[p], allow_flat) else 1
     if num_bad == 0:
         return -1
     for p in range(tau.size):
-        if not _marginal_is_healthy(tau[p], rho[p]):
+        if not is_healthy(tau[p], rho[p], allow_flat):
             return p
     return -1
 
 
 @njit(**JIT_INLINE)
-def _floor_input_message(tau, rho):
-    """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION`` (same results, NaN
-    included), branch-free so that the loops over units vectorise; also returns 1 if
-    ``rho < MIN_PRECISION`` (the floors counted in ``stats``), else 0."""
-    keep = rho >= MIN_PRECISION
-    mean = tau / rho
-    mean = 0.0 if rho == 0.0 else mean
-    floored = 1 if rho < MIN_PRECISION else 0
-    return (tau if keep else mean * MIN_PRECISION), (rho if keep else MIN_PRECISION), floored
+def _floor_counted(tau, rho):
+    """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION``, and 1 if it raised the
+    precision (counted in ``stats``), else 0."""
+    tau_f, rho_f = floor_precision(tau, rho, MIN_PRECISION)
+    return tau_f, rho_f, 1 if rho < MIN_PRECISION else 0
 
 
 @njit(**JIT)
@@ -118,47 +235,48 @@ def _weights(flat, w0, n_in, n_out):
 
 
 @njit(**JIT)
-def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q_rho,
-                     msg_tau, msg_rho, back_tau, back_rho, moment_mean, moment_var,
-                     out_mean, out_var, in_mean, in_var, stats, lrelu_scratch):
-    """Forward sweep of one example: fills each layer's output moments ``out_*`` and each
-    later layer's input marginal ``in_*`` (forward message times the cached message back,
-    precision floored). ``msg_*`` and ``back_*`` are the example's rows."""
+def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho, sc):
+    """Forward sweep of one example: fills each layer's output moments ``sc.out_*`` and
+    each later layer's input marginal ``sc.in_*`` (forward message times the cached
+    message back, precision floored). ``m_*`` and ``back_*`` are the example's rows of
+    :class:`Messages`, ``q`` the :class:`Marginals`."""
+    dims = layout.dims
     num_layers = dims.size - 1
+    stats = sc.stats
     for layer in range(num_layers):
         n_in = dims[layer]
         n_out = dims[layer + 1]
-        w0 = w_off[layer]
-        b0 = b_off[layer]
+        w0 = layout.w_off[layer]
+        b0 = layout.b_off[layer]
         b = slice(b0, b0 + n_out)
-        u = slice(unit_off[layer], unit_off[layer] + n_out)
-        o_mean = out_mean[u]
-        o_var = out_var[u]
-        cavity_moments(q_tau[b], q_rho[b], msg_tau[b], msg_rho[b], moment_mean[b],
-                       moment_var[b], first_pass)
+        uo = layout.unit_off[layer]
+        o_mean = sc.out_mean[uo:uo + n_out]
+        o_var = sc.out_var[uo:uo + n_out]
+        cavity_moments(q.q_tau[b], q.q_rho[b], m_tau[b], m_rho[b], sc.moment_mean[b],
+                       sc.moment_var[b], first_pass)
         for j in range(n_out):
-            o_mean[j] = moment_mean[b0 + j]
-            o_var[j] = moment_var[b0 + j]
+            o_mean[j] = sc.moment_mean[b0 + j]
+            o_var[j] = sc.moment_var[b0 + j]
         w = slice(w0, w0 + n_in * n_out)
         if layer == 0:
-            cavity_moments(q_tau[w], q_rho[w], msg_tau[w], msg_rho[w], moment_mean[w],
-                           moment_var[w], first_pass)
-            forward_first(x, _weights(moment_mean, w0, n_in, n_out),
-                          _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
+            cavity_moments(q.q_tau[w], q.q_rho[w], m_tau[w], m_rho[w], sc.moment_mean[w],
+                           sc.moment_var[w], first_pass)
+            forward_first(x, _weights(sc.moment_mean, w0, n_in, n_out),
+                          _weights(sc.moment_var, w0, n_in, n_out), o_mean, o_var)
         else:
-            ui = slice(unit_off[layer - 1], unit_off[layer - 1] + n_in)
-            forward_later(in_mean[ui], in_var[ui], _weights(q_tau, w0, n_in, n_out),
-                          _weights(moment_var, w0, n_in, n_out), o_mean, o_var)
+            ui = layout.unit_off[layer - 1]
+            forward_later(sc.in_mean[ui:ui + n_in], sc.in_var[ui:ui + n_in],
+                          _weights(q.q_tau, w0, n_in, n_out),
+                          _weights(sc.moment_var, w0, n_in, n_out), o_mean, o_var)
         if layer == num_layers - 1:
             break
-        alpha = leak[layer]
-        uo = unit_off[layer]
-        f_tau = lrelu_scratch[0, :n_out]
-        f_rho = lrelu_scratch[1, :n_out]
-        g_tau = lrelu_scratch[2, :n_out]
-        g_rho = lrelu_scratch[3, :n_out]
-        h_tau = lrelu_scratch[4, :n_out]
-        h_rho = lrelu_scratch[5, :n_out]
+        alpha = layout.leak[layer]
+        f_tau = sc.lr_f_tau[:n_out]
+        f_rho = sc.lr_f_rho[:n_out]
+        g_tau = sc.lr_g_tau[:n_out]
+        g_rho = sc.lr_g_rho[:n_out]
+        h_tau = sc.lr_h_tau[:n_out]
+        h_rho = sc.lr_h_rho[:n_out]
         for j in range(n_out):
             f_rho[j] = 1.0 / o_var[j]
             f_tau[j] = o_mean[j] * f_rho[j]
@@ -175,12 +293,11 @@ def _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau, q
         else:
             forward_messages(f_tau, f_rho, g_tau, g_rho, alpha, h_tau, h_rho,
                              stats[STAT_FWD_BRANCH:STAT_FWD_BRANCH + 5])
-        a_mean = in_mean[uo:uo + n_out]
-        a_var = in_var[uo:uo + n_out]
+        a_mean = sc.in_mean[uo:uo + n_out]
+        a_var = sc.in_var[uo:uo + n_out]
         num_floored = 0
         for j in range(n_out):
-            a_tau, a_rho, floored = _floor_input_message(h_tau[j] + g_tau[j],
-                                                         h_rho[j] + g_rho[j])
+            a_tau, a_rho, floored = _floor_counted(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j])
             num_floored += floored
             a_var[j] = 1.0 / a_rho
             a_mean[j] = a_tau / a_rho
@@ -199,153 +316,135 @@ def _lrelu_backward_floored(f_mean, f_var, g_tau, g_rho, alpha, stats):
 
 
 @njit(**JIT)
-def _backward_example(x, y, y_std, beta2, first_pass, dims, w_off, b_off, unit_off, leak,
-                      q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, back_tau, back_rho,
-                      moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau,
-                      g_rho, up_tau, up_rho, stats, lrelu_scratch):
-    """Backward sweep of example ``i``: regression message, then each layer from the top,
-    replacing the example's weight/bias messages in the marginals at once. Returns whether
-    a message it sent may be unhealthy (cheap probes of the linear factors; the caller
-    checks exactly)."""
+def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, back_tau,
+                      back_rho, sc):
+    """Backward sweep of one example: regression message, then each layer from the top,
+    replacing the example's weight/bias messages in the marginals at once (and adding
+    them to the batch message). Returns whether a message it sent may be unhealthy (cheap
+    probes of the linear factors; the caller checks exactly)."""
     suspect = False
+    dims = layout.dims
+    stats = sc.stats
     num_layers = dims.size - 1
     top = num_layers - 1
-    u0 = unit_off[top]
-    alpha = leak[top]
+    u0 = layout.unit_off[top]
+    alpha = layout.leak[top]
     for j in range(dims[num_layers]):
         tau, rho = regression_message(y[j], y_std[j], beta2)
         if not math.isnan(alpha):
             # A LeakyReLU between the last linear layer and the regression factor.
-            tau, rho = _lrelu_backward_floored(out_mean[u0 + j], out_var[u0 + j], tau, rho,
-                                               alpha, stats)
-        g_tau[u0 + j] = tau
-        g_rho[u0 + j] = rho
+            tau, rho = _lrelu_backward_floored(sc.out_mean[u0 + j], sc.out_var[u0 + j], tau,
+                                               rho, alpha, stats)
+        sc.g_tau[u0 + j] = tau
+        sc.g_rho[u0 + j] = rho
     for layer in range(top, -1, -1):
         n_in = dims[layer]
         n_out = dims[layer + 1]
-        w0 = w_off[layer]
-        b = slice(b_off[layer], b_off[layer] + n_out)
-        u = slice(unit_off[layer], unit_off[layer] + n_out)
-        suspect |= backward_bias(g_tau[u], g_rho[u], out_mean[u], out_var[u], moment_mean[b],
-                      moment_var[b], q_tau[b], q_rho[b], msg_tau[b], msg_rho[b], acc_tau[b],
-                      acc_rho[b], first_pass)
+        w0 = layout.w_off[layer]
+        b = slice(layout.b_off[layer], layout.b_off[layer] + n_out)
+        u = slice(layout.unit_off[layer], layout.unit_off[layer] + n_out)
+        suspect |= backward_bias(sc.g_tau[u], sc.g_rho[u], sc.out_mean[u], sc.out_var[u],
+                                 sc.moment_mean[b], sc.moment_var[b], q.q_tau[b], q.q_rho[b],
+                                 m_tau[b], m_rho[b], q.batch_tau[b], q.batch_rho[b],
+                                 first_pass)
+        q_tau = _weights(q.q_tau, w0, n_in, n_out)
+        q_rho = _weights(q.q_rho, w0, n_in, n_out)
+        w_tau = _weights(m_tau, w0, n_in, n_out)
+        w_rho = _weights(m_rho, w0, n_in, n_out)
+        acc_tau = _weights(q.batch_tau, w0, n_in, n_out)
+        acc_rho = _weights(q.batch_rho, w0, n_in, n_out)
+        w_var = _weights(sc.moment_var, w0, n_in, n_out)
         if layer == 0:
-            suspect |= backward_first(x, g_tau[u], g_rho[u], out_mean[u], out_var[u],
-                           _weights(moment_mean, w0, n_in, n_out),
-                           _weights(moment_var, w0, n_in, n_out),
-                           _weights(q_tau, w0, n_in, n_out), _weights(q_rho, w0, n_in, n_out),
-                           _weights(msg_tau, w0, n_in, n_out),
-                           _weights(msg_rho, w0, n_in, n_out),
-                           _weights(acc_tau, w0, n_in, n_out),
-                           _weights(acc_rho, w0, n_in, n_out), first_pass)
+            suspect |= backward_first(x, sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
+                                      sc.out_var[u], _weights(sc.moment_mean, w0, n_in, n_out),
+                                      w_var, q_tau, q_rho, w_tau, w_rho, acc_tau, acc_rho,
+                                      first_pass)
             break
-        ui = unit_off[layer - 1]
+        ui = layout.unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
-        suspect |= backward_later(
-            in_mean[ins], in_var[ins], g_tau[u], g_rho[u], out_mean[u], out_var[u],
-            _weights(moment_var, w0, n_in, n_out), _weights(q_tau, w0, n_in, n_out),
-            _weights(q_rho, w0, n_in, n_out),
-            _weights(msg_tau, w0, n_in, n_out), _weights(msg_rho, w0, n_in, n_out),
-            _weights(acc_tau, w0, n_in, n_out), _weights(acc_rho, w0, n_in, n_out),
-            up_tau, up_rho, first_pass)
-        alpha = leak[layer - 1]
-        to_input_tau = back_tau[ui:ui + n_in]
-        to_input_rho = back_rho[ui:ui + n_in]
+        suspect |= backward_later(sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u],
+                                  sc.out_mean[u], sc.out_var[u], w_var, q_tau, q_rho, w_tau,
+                                  w_rho, acc_tau, acc_rho, sc.up_tau, sc.up_rho, first_pass)
+        alpha = layout.leak[layer - 1]
+        to_input_tau = back_tau[ins]
+        to_input_rho = back_rho[ins]
         num_floored = 0
         for k in range(n_in):
-            m_tau, m_rho, floored = _floor_input_message(up_tau[k], up_rho[k])
+            t, r, floored = _floor_counted(sc.up_tau[k], sc.up_rho[k])
             num_floored += floored
-            to_input_tau[k] = m_tau
-            to_input_rho[k] = m_rho
+            to_input_tau[k] = t
+            to_input_rho[k] = r
         stats[STAT_INPUT_FLOORED] += num_floored
         if math.isnan(alpha):
             for k in range(n_in):
-                g_tau[ui + k] = back_tau[ui + k]
-                g_rho[ui + k] = back_rho[ui + k]
+                sc.g_tau[ui + k] = to_input_tau[k]
+                sc.g_rho[ui + k] = to_input_rho[k]
         else:
-            f_tau = lrelu_scratch[0, :n_in]
-            f_rho = lrelu_scratch[1, :n_in]
+            f_tau = sc.lr_f_tau[:n_in]
+            f_rho = sc.lr_f_rho[:n_in]
             for k in range(n_in):
-                f_rho[k] = 1.0 / out_var[ui + k]
-                f_tau[k] = out_mean[ui + k] * f_rho[k]
+                f_rho[k] = 1.0 / sc.out_var[ui + k]
+                f_tau[k] = sc.out_mean[ui + k] * f_rho[k]
             stats[STAT_BWD_FLOORED] += backward_messages_floored(
-                f_tau, f_rho, back_tau[ui:ui + n_in], back_rho[ui:ui + n_in], alpha,
-                g_tau[ui:ui + n_in], g_rho[ui:ui + n_in],
-                stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
+                f_tau, f_rho, to_input_tau, to_input_rho, alpha, sc.g_tau[ins],
+                sc.g_rho[ins], stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
     return suspect
 
 
 @njit(**JIT_NO_REFCOUNT)
-def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, dims, w_off, b_off,
-                       unit_off, leak, prior_tau, prior_rho, msg_tau, msg_rho, back_tau,
-                       back_rho, q_tau, q_rho, batch_tau, batch_rho, pass_tau, pass_rho,
-                       stats, scratch_params, scratch_units, health):
+def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, layout, messages, q, sc):
     """Sequential EP over one batch (spec §1).
 
-    ``prior_*`` is the batch prior (the posterior so far). On return ``q_*`` is the new
-    posterior marginal, ``batch_*`` the batch's message (product of the final pass's
-    per-example messages, without the prior), ``pass_*[t]`` the marginal after pass ``t``.
-    Every pass visits the rows in ``order``. Each new message is also added to ``batch_*``
-    as it is written, so at the end of a pass ``batch_*`` is the product of all per-example
-    messages and the marginals are recomputed as ``prior * batch`` (removes drift) without
-    another sweep over the stored messages.
+    ``layout`` a :class:`Layout`, ``messages`` the :class:`Messages` (at least n rows),
+    ``q`` the :class:`Marginals`, ``sc`` the :class:`Scratch`. On return ``q.q_*`` is the
+    new posterior marginal, ``q.batch_*`` the batch's message (product of the final pass's
+    per-example messages, without the prior), ``q.pass_*[t]`` the marginal after pass
+    ``t``. Every pass visits the rows in ``order``. Each new message is also added to
+    ``q.batch_*`` as it is written, so at the end of a pass that is the product of all
+    per-example messages and the marginals are recomputed as ``prior * batch`` (removes
+    drift) without another sweep over the stored messages. ``sc.stats`` is added to.
 
-    ``scratch_params`` (2, P) and ``scratch_units`` (14, max(U, widest input)) are work
-    space. The kernel allocates nothing, so it is compiled without reference counting
-    (every array view would otherwise cost two atomic operations in the hot loop).
+    The kernel allocates nothing, so it is compiled without reference counting (every
+    array view would otherwise cost two atomic operations in the hot loop).
 
-    Numerical health: after each example the messages it sent are checked (finite, precision
-    >= 0; probed cheaply as they are written, searched exactly if flagged), and after each
-    pass the marginals (finite, precision > 0). At the first problem the kernel stops and
-    writes ``health = (status, pass, example, parameter index)``; ``q_*`` are then
-    incomplete and must be discarded.
+    Numerical health: after each example the messages it sent are checked (finite,
+    precision >= 0; probed cheaply as they are written, searched exactly if flagged), and
+    after each pass the marginals (finite, precision > 0). At the first problem the kernel
+    stops and writes ``sc.health = (status, pass, example, parameter index)``; ``q.q_*``
+    are then incomplete and must be discarded.
     """
     n = X.shape[0]
-    moment_mean = scratch_params[0]
-    moment_var = scratch_params[1]
-    out_mean = scratch_units[0]
-    out_var = scratch_units[1]
-    in_mean = scratch_units[2]
-    in_var = scratch_units[3]
-    g_tau = scratch_units[4]
-    g_rho = scratch_units[5]
-    up_tau = scratch_units[6]
-    up_rho = scratch_units[7]
-    lrelu_scratch = scratch_units[8:14]
-    num_params = prior_tau.size
+    num_params = q.prior_tau.size
+    health = sc.health
     for p in range(num_params):
-        q_tau[p] = prior_tau[p]
-        q_rho[p] = prior_rho[p]
-    _refresh_marginal_variances(dims, w_off, q_rho, moment_var)
+        q.q_tau[p] = q.prior_tau[p]
+        q.q_rho[p] = q.prior_rho[p]
+    _refresh_marginal_variances(layout.dims, layout.w_off, q.q_rho, sc.moment_var)
     for it in range(num_iterations):
         first_pass = it == 0
-        batch_tau[:] = 0.0
-        batch_rho[:] = 0.0
+        q.batch_tau[:] = 0.0
+        q.batch_rho[:] = 0.0
         for pos in range(n):
             i = order[pos]
-            x = X[i]
-            m_tau = msg_tau[i]
-            m_rho = msg_rho[i]
-            _forward_example(x, first_pass, dims, w_off, b_off, unit_off, leak, q_tau,
-                             q_rho, m_tau, m_rho, back_tau[i], back_rho[i], moment_mean,
-                             moment_var, out_mean, out_var, in_mean, in_var, stats,
-                             lrelu_scratch)
-            suspect = _backward_example(
-                x, Y[i], Y_std[i], beta2, first_pass, dims, w_off, b_off, unit_off, leak,
-                q_tau, q_rho, m_tau, m_rho, batch_tau, batch_rho, back_tau[i], back_rho[i],
-                moment_mean, moment_var, out_mean, out_var, in_mean, in_var, g_tau, g_rho,
-                up_tau, up_rho, stats, lrelu_scratch)
-            bad = _first_unhealthy_message(m_tau, m_rho) if suspect else -1
+            m_tau = messages.params[i, 0, :num_params]
+            m_rho = messages.params[i, 1, :num_params]
+            back_tau = messages.units[i, 0]
+            back_rho = messages.units[i, 1]
+            _forward_example(X[i], first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
+                             sc)
+            suspect = _backward_example(X[i], Y[i], Y_std[i], beta2, first_pass, layout, q,
+                                        m_tau, m_rho, back_tau, back_rho, sc)
+            bad = _first_unhealthy(m_tau, m_rho, True) if suspect else -1
             if bad >= 0:
                 health[0], health[1], health[2], health[3] = HEALTH_BAD_MESSAGE, it, i, bad
                 return
         for p in range(num_params):
-            q_tau[p] = prior_tau[p] + batch_tau[p]
-            q_rho[p] = prior_rho[p] + batch_rho[p]
-            pass_tau[it, p] = q_tau[p]
-            pass_rho[it, p] = q_rho[p]
-        bad = _first_unhealthy_marginal(q_tau, q_rho)
+            q.q_tau[p] = q.prior_tau[p] + q.batch_tau[p]
+            q.q_rho[p] = q.prior_rho[p] + q.batch_rho[p]
+            q.pass_tau[it, p] = q.q_tau[p]
+            q.pass_rho[it, p] = q.q_rho[p]
+        bad = _first_unhealthy(q.q_tau, q.q_rho, False)
         if bad >= 0:
             health[0], health[1], health[2], health[3] = HEALTH_BAD_MARGINAL, it, -1, bad
             return
-        _refresh_marginal_variances(dims, w_off, q_rho, moment_var)
+        _refresh_marginal_variances(layout.dims, layout.w_off, q.q_rho, sc.moment_var)

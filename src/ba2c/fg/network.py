@@ -27,11 +27,12 @@ import numpy as np
 from .kernels import (
     HEALTH_BAD_MESSAGE,
     HEALTH_OK,
-    NUM_STATS,
-    STAT_BWD_BRANCH,
-    STAT_BWD_FLOORED,
-    STAT_FWD_BRANCH,
-    STAT_INPUT_FLOORED,
+    Layout,
+    Messages,
+    Scratch,
+    allocate_workspace,
+    marginals_for,
+    stats_to_counts,
     train_batch_kernel,
 )
 from .layers import Layer, LeakyReLU, Linear, Regression, layer_from_dict, layer_to_dict
@@ -90,23 +91,6 @@ class BatchResult:
     """What went wrong in a skipped batch."""
 
 
-def _stats_to_counts(stats: np.ndarray) -> dict[str, int]:
-    names = {
-        "fwd_tilted": STAT_FWD_BRANCH + 0,
-        "fwd_fallback_normaliser": STAT_FWD_BRANCH + 1,
-        "fwd_fallback_nan": STAT_FWD_BRANCH + 2,
-        "fwd_fallback_precision": STAT_FWD_BRANCH + 3,
-        "fwd_flat_backward": STAT_FWD_BRANCH + 4,
-        "bwd_normal": STAT_BWD_BRANCH + 0,
-        "bwd_clamped": STAT_BWD_BRANCH + 1,
-        "bwd_flat_nonfinite": STAT_BWD_BRANCH + 2,
-        "bwd_flat_weak_negative": STAT_BWD_BRANCH + 3,
-        "bwd_floored": STAT_BWD_FLOORED,
-        "input_floored": STAT_INPUT_FLOORED,
-    }
-    return {name: int(stats[idx]) for name, idx in names.items()}
-
-
 class FactorGraphNet:
     """Factor-graph Bayesian neural network trained by sequential EP (spec §1).
 
@@ -139,9 +123,7 @@ class FactorGraphNet:
         self._post_tau = self._prior_tau.copy()
         self._post_rho = self._prior_rho.copy()
         self.num_batches_trained = 0
-        self._workspace: tuple[np.ndarray, ...] | None = None
-        self._scratch_params = np.empty((2, self.num_params))
-        self._scratch_units = np.empty((14, max(self._num_units, int(self._dims.max()))))
+        self._workspace: tuple[Messages, Scratch, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ pickling
     #: Derived state that is rebuilt on demand: left out of pickles.
@@ -207,6 +189,11 @@ class FactorGraphNet:
         self._unit_off = np.asarray(unit_off, dtype=np.int64)
         self.num_params = params
         self._num_units = units
+
+    @property
+    def _layout(self) -> Layout:
+        """The architecture as the training kernel reads it."""
+        return Layout(self._dims, self._w_off, self._b_off, self._unit_off, self._leak)
 
     @property
     def num_linear_layers(self) -> int:
@@ -396,34 +383,28 @@ class FactorGraphNet:
                 raise ValueError(f"order must be a 0-based permutation of the {n} rows, shape "
                                  f"({n},) of ints")
         order = np.ascontiguousarray(order, dtype=np.int64)
-        msg_tau, msg_rho, back_tau, back_rho = self._get_workspace(n)
-        q_tau = np.empty(self.num_params)
-        q_rho = np.empty(self.num_params)
-        batch_tau = np.empty(self.num_params)
-        batch_rho = np.empty(self.num_params)
-        pass_tau = np.empty((num_iterations, self.num_params))
-        pass_rho = np.empty((num_iterations, self.num_params))
         if on_numerical_error not in ("raise", "skip"):
             raise ValueError(f"on_numerical_error={on_numerical_error!r}: expected 'raise' or "
                              "'skip'")
-        stats = np.zeros(NUM_STATS, dtype=np.int64)
-        health = np.zeros(4, dtype=np.int64)
-        train_batch_kernel(
-            X, Y, Y_std, order, int(num_iterations), self.beta * self.beta, self._dims,
-            self._w_off, self._b_off, self._unit_off, self._leak, self._post_tau, self._post_rho,
-            msg_tau, msg_rho, back_tau, back_rho, q_tau, q_rho, batch_tau, batch_rho, pass_tau,
-            pass_rho, stats, self._scratch_params, self._scratch_units, health,
-        )
-        if health[0] != HEALTH_OK:
-            problem, details = self._diagnose(health, msg_tau, msg_rho, q_tau, q_rho)
+        messages, scratch, arena = self._get_workspace(n)
+        marginals = marginals_for(arena, self._post_tau, self._post_rho, int(num_iterations))
+        scratch.stats[:] = 0
+        scratch.health[:] = 0
+        train_batch_kernel(X, Y, Y_std, order, int(num_iterations), self.beta * self.beta,
+                           self._layout, messages, marginals, scratch)
+        counts = stats_to_counts(scratch.stats)
+        if scratch.health[0] != HEALTH_OK:
+            problem, details = self._diagnose(scratch.health, messages, marginals)
             if on_numerical_error == "raise":
                 raise NumericalHealthError(problem, details)
             return BatchResult(np.zeros(self.num_params), np.zeros(self.num_params),
-                               pass_tau[:0], pass_rho[:0], _stats_to_counts(stats),
+                               marginals.pass_tau[:0], marginals.pass_rho[:0], counts,
                                skipped=True, problem=problem)
-        self._post_tau, self._post_rho = q_tau, q_rho
+        # q and the batch message live in the reused workspace: copied out.
+        self._post_tau, self._post_rho = marginals.q_tau.copy(), marginals.q_rho.copy()
         self.num_batches_trained += 1
-        return BatchResult(batch_tau, batch_rho, pass_tau, pass_rho, _stats_to_counts(stats))
+        return BatchResult(marginals.batch_tau.copy(), marginals.batch_rho.copy(),
+                           marginals.pass_tau, marginals.pass_rho, counts)
 
     def locate(self, index: int) -> tuple[int, str, tuple[int, ...]]:
         """``(linear layer, 'W' or 'b', position)`` of a flat parameter index."""
@@ -436,21 +417,24 @@ class FactorGraphNet:
                 return layer, "W", (k, j)
         raise IndexError(index)
 
-    def _diagnose(self, health, msg_tau, msg_rho, q_tau, q_rho) -> tuple[str, dict[str, Any]]:
+    def _diagnose(self, health: np.ndarray, messages: Messages, marginals: Any
+                  ) -> tuple[str, dict[str, Any]]:
         status, it, example, index = (int(v) for v in health)
         layer, kind, position = self.locate(index)
         name = f"{'weight' if kind == 'W' else 'bias'} {kind}{layer}{list(position)}"
         details: dict[str, Any] = {"pass": it, "layer": layer, "parameter": kind,
                                    "position": position, "index": index}
         if status == HEALTH_BAD_MESSAGE:
-            details.update(example=example, message_tau=float(msg_tau[example, index]),
-                           message_rho=float(msg_rho[example, index]))
+            details.update(example=example,
+                           message_tau=float(messages.params[example, 0, index]),
+                           message_rho=float(messages.params[example, 1, index]))
             problem = (f"numerical failure in pass {it}: example {example} sent the "
                        f"{name} of Linear layer {layer} a non-finite or negative-precision "
                        f"message (tau={details['message_tau']!r}, "
                        f"rho={details['message_rho']!r})")
         else:
-            details.update(marginal_tau=float(q_tau[index]), marginal_rho=float(q_rho[index]))
+            details.update(marginal_tau=float(marginals.q_tau[index]),
+                           marginal_rho=float(marginals.q_rho[index]))
             problem = (f"numerical failure after pass {it}: the marginal of the {name} of "
                        f"Linear layer {layer} is not a proper Gaussian "
                        f"(tau={details['marginal_tau']!r}, rho={details['marginal_rho']!r})")
@@ -465,14 +449,13 @@ class FactorGraphNet:
             self._prediction_buffers = PredictionBuffers([int(d) for d in self._dims[1:]], n)
         return self._prediction_buffers
 
-    def _get_workspace(self, n: int) -> tuple[np.ndarray, ...]:
-        """Per-example message and cache arrays, reused across batches of the same size
+    def _get_workspace(self, n: int) -> tuple[Messages, Scratch, np.ndarray]:
+        """Per-example messages, scratch and the arena of the marginals
+        (:func:`~.kernels.allocate_workspace`), reused across batches of the same size
         (never reset: the first pass of a batch writes before it reads)."""
-        if self._workspace is None or self._workspace[0].shape[0] != n:
-            self._workspace = (
-                np.empty((n, self.num_params)), np.empty((n, self.num_params)),
-                np.empty((n, self._num_units)), np.empty((n, self._num_units)),
-            )
+        if self._workspace is None or self._workspace[0].params.shape[0] != n:
+            self._workspace = allocate_workspace(self.num_params, self._num_units,
+                                                 int(self._dims.max()), n)
         return self._workspace
 
     # ------------------------------------------------------------------ validation

@@ -21,12 +21,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .gaussian import JIT
-from .vecmath import normal_pdf_cdf
-
-#: Compile options of the element-wise passes: fused multiply-adds are allowed, as in the
-#: activation formula since it was first vectorised (identical rounding); nothing else.
-JIT_CONTRACT = {**JIT, "fastmath": {"contract"}}
+from .factors.leaky_relu.layer import predict_moments_vectorised
+from .options import JIT, JIT_CONTRACT
 
 
 class LayerMoments(NamedTuple):
@@ -63,17 +59,14 @@ def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq):
     ``mean`` holds ``E[a] E[W]`` and becomes the output mean; ``var`` holds
     ``Var[a] m2(W)``, ``var_extra`` is added to it if it has any rows (``E[a]^2 Var[W]``
     of a layer with Gaussian inputs), then the bias moments. A finite ``alpha`` applies
-    the LeakyReLU moments (:func:`~ba2c.fg.factors.leaky_relu.predict_moments`, with the
-    branch-free ``phi``/``Phi`` of :mod:`ba2c.fg.vecmath` so the loop vectorises).
+    the LeakyReLU moments (:func:`~ba2c.fg.factors.leaky_relu.predict_moments_vectorised`,
+    branch-free so the loop vectorises).
     ``mean_sq`` (same shape, or no rows) receives the squared output means.
     """
     n, n_out = mean.shape
     with_extra = var_extra.shape[0] > 0
     with_square = mean_sq.shape[0] > 0
     activate = not math.isnan(alpha)
-    keep = 1.0 - alpha
-    keep2 = 1.0 - alpha * alpha
-    alpha2 = alpha * alpha
     for i in range(n):
         row_mean = mean[i]
         row_var = var[i]
@@ -89,13 +82,7 @@ def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq):
                 m = row_mean[j]
                 v = row_var[j]
                 s = math.sqrt(v)
-                pdf, cdf = normal_pdf_cdf(m / s)
-                e1 = s * pdf + m * cdf
-                m2 = v + m * m
-                e2 = s * m * pdf + m2 * cdf
-                out_mean = keep * e1 + alpha * m
-                row_mean[j] = out_mean
-                row_var[j] = keep2 * e2 + alpha2 * m2 - out_mean * out_mean
+                row_mean[j], row_var[j] = predict_moments_vectorised(m, v, s, m / s, alpha)
         if with_square:
             row_sq = mean_sq[i]
             for j in range(n_out):

@@ -80,9 +80,9 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-#: Compile options of every function here: inlined into the caller at numba-IR level, no
-#: fastmath flags, ``1/0 = inf`` instead of an exception.
-JIT_MATH = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}
+from .options import INV_SQRT_2 as _INV_SQRT_2
+from .options import INV_SQRT_2PI as _INV_SQRT_2PI
+from .options import JIT_MATH
 
 # --- exp -----------------------------------------------------------------------------------
 _LOG2E = 1.4426950408889634
@@ -147,8 +147,6 @@ _ERFCX_G = (
 )
 
 # --- normal distribution -------------------------------------------------------------------
-_INV_SQRT_2 = 0.7071067811865476
-_INV_SQRT_2PI = 0.3989422804014327
 #: ``|t|`` clamp of :func:`normal_pdf_cdf`: exp(-t^2/2) is 0 beyond (and t/sqrt 2 stays in
 #: the fitted erfcx range).
 _NORMAL_T_MAX = 38.89

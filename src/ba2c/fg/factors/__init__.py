@@ -1,6 +1,7 @@
-"""One module per factor of the FG-BNN: its messages, each a small documented function.
+"""One package per factor of the FG-BNN, each with its spec form (``scalar``, the tested
+reference) beside the vectorised layer the kernels run (``layer``).
 
-- :mod:`.linear`      Linear (weights and bias) factor: forward and backward sweeps for one example.
+- :mod:`.linear`      Linear (weights and bias) factor: forward and backward sweeps.
 - :mod:`.leaky_relu`  LeakyReLU factor: prediction, forward and backward messages (spec §1).
 - :mod:`.regression`  Gaussian regression likelihood: the message to the output.
 """

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..gaussian import JIT
+from ..options import JIT
 
 
 @njit(**JIT)

@@ -1,5 +1,6 @@
-"""Linear factor ``out_j = sum_k in_k W_kj + b_j`` (spec §1: Forward and Backward of the
-first and of later linear layers; batched prediction is in :mod:`ba2c.fg.prediction`).
+"""Vectorised sweeps of the Linear factor ``out_j = sum_k in_k W_kj + b_j`` (spec §1:
+Forward and Backward of the first and of later linear layers; the formulas per term are
+those of :mod:`.scalar`; batched prediction is in :mod:`ba2c.fg.prediction`).
 
 Every weight and bias has a Gaussian marginal. The functions here run the forward and the
 backward message of one layer for one example; the training kernel chains them.
@@ -19,7 +20,7 @@ stream per weight and example.
 
 Each backward function replaces the example's old messages by the new ones in the marginal
 at once (``q += new - old``) and returns whether any message it sent may be unhealthy
-(see :func:`_health_probes`), so the kernel's per-example health check needs no second
+(see :func:`health_probes`), so the kernel's per-example health check needs no second
 sweep over the messages. ``first_pass`` means the example has no message
 yet: it is treated as flat (the stored arrays' stale contents are loaded but discarded, so
 they need no reset between batches).
@@ -31,7 +32,7 @@ import math
 
 from numba import njit
 
-from ..gaussian import JIT_VECTOR, JIT_VECTOR_INLINE
+from ...options import JIT_VECTOR, JIT_VECTOR_INLINE
 
 
 @njit(**JIT_VECTOR_INLINE)
@@ -57,19 +58,19 @@ def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho
 
 
 @njit(**JIT_VECTOR_INLINE)
-def _health_probes(tau, rho):
+def health_probes(tau, rho):
     """Per-message terms of two sums that flag unhealthy messages cheaply in the loops:
     ``rho + |tau|`` (the sum is non-finite if any message is non-finite) and ``rho`` if
     negative, else 0 (the sum is negative if any precision is). The exact test
-    (:func:`~ba2c.fg.gaussian.message_is_healthy`) would cost about a quarter of the
+    (:func:`~ba2c.fg.gaussian.is_healthy`) would cost about a quarter of the
     later-layer loop; a false alarm (the first sum overflowing on huge but finite
     messages) is cleared by the kernel's exact search."""
     return rho + abs(tau), (rho if rho < 0.0 else 0.0)
 
 
 @njit(**JIT_VECTOR_INLINE)
-def _probes_suspect(size_sum, negative_sum):
-    """Whether the sums of :func:`_health_probes` flag a possibly unhealthy message."""
+def probes_suspect(size_sum, negative_sum):
+    """Whether the sums of :func:`health_probes` flag a possibly unhealthy message."""
     return not ((size_sum < math.inf) & (negative_sum == 0.0))
 
 
@@ -143,7 +144,7 @@ def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_ta
 
     ``D = 1 + rho_g (var p - var c)``, ``rho = rho_g / D``,
     ``tau = (tau_g - rho_g (mean p - mean c)) / D``. Returns whether a message may be
-    unhealthy (:func:`_health_probes`).
+    unhealthy (:func:`health_probes`).
     """
     size_sum = 0.0
     negative_sum = 0.0
@@ -154,10 +155,10 @@ def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_ta
         rho = rg * inv_d
         _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rho,
                        first_pass)
-        size, negative = _health_probes(tau, rho)
+        size, negative = health_probes(tau, rho)
         size_sum += size
         negative_sum += negative
-    return _probes_suspect(size_sum, negative_sum)
+    return probes_suspect(size_sum, negative_sum)
 
 
 @njit(**JIT_VECTOR)
@@ -168,7 +169,7 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
 
     ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
     ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns whether a message may be
-    unhealthy (:func:`_health_probes`).
+    unhealthy (:func:`health_probes`).
     """
     size_sum = 0.0
     negative_sum = 0.0
@@ -182,10 +183,10 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
             rho = xk2 * rg * inv_d
             _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau, rho,
                            first_pass)
-            size, negative = _health_probes(tau, rho)
+            size, negative = health_probes(tau, rho)
             size_sum += size
             negative_sum += negative
-    return _probes_suspect(size_sum, negative_sum)
+    return probes_suspect(size_sum, negative_sum)
 
 
 @njit(**JIT_VECTOR)
@@ -202,7 +203,7 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
     Afterwards ``w_var`` holds the variances of the updated marginals. Returns whether a
-    message to the weights may be unhealthy (:func:`_health_probes`).
+    message to the weights may be unhealthy (:func:`health_probes`).
     """
     size_sum = 0.0
     negative_sum = 0.0
@@ -234,7 +235,7 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
             w_rho = a_m2 * rho
             _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), w_tau,
                            w_rho, first_pass)
-            size, negative = _health_probes(w_tau, w_rho)
+            size, negative = health_probes(w_tau, w_rho)
             size_sum += size
             negative_sum += negative
             w_var[k, j] = d * (d * r)
@@ -242,4 +243,4 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
             sum_rho += w_m2 * rho
         up_tau[k] = sum_tau
         up_rho[k] = sum_rho
-    return _probes_suspect(size_sum, negative_sum)
+    return probes_suspect(size_sum, negative_sum)

@@ -21,7 +21,8 @@ import math
 
 from numba import njit
 
-from ..gaussian import JIT, MIN_PRECISION, gaussian_density, normal_cdf, normal_pdf
+from ...gaussian import gaussian_density, normal_cdf, normal_pdf
+from ...options import JIT, MIN_PRECISION
 
 #: Branch codes of :func:`forward_message` (as in the golden table's ``fwd_branch``).
 FWD_TILTED, FWD_FALLBACK_NORMALISER, FWD_FALLBACK_NAN, FWD_FALLBACK_PRECISION = 0, 1, 2, 3

@@ -1,7 +1,7 @@
 """LeakyReLU messages of a whole layer at once, written so that LLVM vectorises the loop.
 
-Same messages, fallbacks and branch codes as the scalar functions of :mod:`.leaky_relu`
-(:func:`~.leaky_relu.forward_message`, :func:`~.leaky_relu.backward_message`), applied to
+Same messages, fallbacks and branch codes as the scalar functions of :mod:`.scalar`
+(:func:`~.scalar.forward_message`, :func:`~.scalar.backward_message`), applied to
 contiguous arrays of units. Why a second implementation: the scalar functions cost about
 63 ns per message, mostly calls into the C library's ``exp``/``erfc`` and long chains of
 divisions, and LLVM cannot vectorise a loop that calls the C library. Here
@@ -65,9 +65,21 @@ import math
 import numpy as np
 from numba import njit
 
-from ..gaussian import MIN_PRECISION
-from ..vecmath import ERFC_Y_MAX, ERFCX_K, JIT_MATH, erfcx_from_reciprocal, exp
-from .leaky_relu import (
+from ...gaussian import floor_precision
+from ...options import (
+    HALF_INV_SQRT_2PI,
+    INF,
+    INV_2PI,
+    INV_SQRT_2,
+    INV_SQRT_2PI,
+    JIT_CONTRACT,
+    JIT_CONTRACT_INLINE,
+    JIT_MATH,
+    MIN_PRECISION,
+    NAN,
+)
+from ...vecmath import ERFC_Y_MAX, ERFCX_K, erfcx_from_reciprocal, exp, normal_pdf_cdf
+from .scalar import (
     BWD_CLAMPED,
     BWD_FLAT_NONFINITE,
     BWD_FLAT_WEAK_NEGATIVE,
@@ -83,12 +95,11 @@ from .leaky_relu import (
     forward_message,
 )
 
-#: Compile options of the layer loops: ``1/0 = inf`` instead of raising, and of the
-#: fastmath flags only ``contract`` (fused multiply-adds), which keeps NaN/inf handling and
-#: the rounding tricks of :mod:`..vecmath` (they must not be reassociated).
-JIT_LAYER = {"cache": True, "error_model": "numpy", "nogil": True, "fastmath": {"contract"}}
-#: The passes of a layer call, inlined into the public functions (no calls, no refcounts).
-JIT_LAYER_INLINE = {**JIT_LAYER, "inline": "always"}
+#: Compile options of the layer loops (:data:`~ba2c.fg.options.JIT_CONTRACT`): of the
+#: fastmath flags only ``contract``, which keeps NaN/inf handling and the rounding tricks
+#: of :mod:`ba2c.fg.vecmath`.
+JIT_LAYER = JIT_CONTRACT
+JIT_LAYER_INLINE = JIT_CONTRACT_INLINE
 
 #: Safe domain of the vectorised formulas (see the module docstring).
 SAFE_RHO_MIN = 1e-30
@@ -97,13 +108,6 @@ SAFE_TAU_MAX = 1e30
 #: Slopes for which the vectorised formulas are used; others go to the scalar functions.
 SAFE_ALPHA_MIN = 1e-6
 SAFE_ALPHA_MAX = 1e6
-
-_INV_SQRT_2PI = 0.3989422804014327
-_HALF_INV_SQRT_2PI = 0.19947114020071635
-_INV_2PI = 0.15915494309189535
-_INV_SQRT_2 = 0.7071067811865476
-_INF = math.inf
-_NAN = math.nan
 
 # The packed counters below rely on these codes (those of the golden table).
 if (FWD_TILTED, FWD_FLAT_BACKWARD, BWD_NORMAL, BWD_FLAT_WEAK_NEGATIVE) != (0, 4, 0, 3):
@@ -135,14 +139,14 @@ def _in_range(tau: float, rho: float) -> bool:
 @njit(**JIT_MATH)
 def _tail_argument(t: float) -> float:
     """``|t| / sqrt 2`` clamped to the fitted range of :func:`erfcx_from_reciprocal`."""
-    y = abs(t) * _INV_SQRT_2
+    y = abs(t) * INV_SQRT_2
     return ERFC_Y_MAX if y > ERFC_Y_MAX else y
 
 
 @njit(**JIT_MATH)
 def _block(tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: float,
            t: float) -> tuple[float, float, float]:
-    """:func:`~.leaky_relu.truncated_block` from precomputed pieces.
+    """:func:`~.scalar.truncated_block` from precomputed pieces.
 
     ``s = 1/sqrt(rho1 + rho2)``, ``t = tau_sum s``, ``k = 1/sqrt(var1 + var2)``, ``z`` the
     difference of the two means times ``k``, ``erfcx_t = erfcx(|t|/sqrt 2)`` and
@@ -151,9 +155,9 @@ def _block(tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: flo
     ``n Phi(-|t|) = k e0 erfcx_t / (2 sqrt(2 pi))``; ``n Phi(t)`` is that for ``t < 0`` and
     ``n - n Phi(-|t|)`` otherwise, so only ``t >= 0`` needs ``n`` itself.
     """
-    n = exp(-0.5 * z * z) * (k * _INV_SQRT_2PI)
-    n_pdf = (k * _INV_2PI) * e0
-    n_tail = (k * _HALF_INV_SQRT_2PI) * e0 * erfcx_t
+    n = exp(-0.5 * z * z) * (k * INV_SQRT_2PI)
+    n_pdf = (k * INV_2PI) * e0
+    n_tail = (k * HALF_INV_SQRT_2PI) * e0 * erfcx_t
     n_cdf = n_tail if t < 0.0 else n - n_tail
     var = s * s
     mean = tau_sum * var
@@ -161,23 +165,29 @@ def _block(tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: flo
 
 
 @njit(**JIT_MATH)
-def _predict(tf: float, rf: float, alpha: float) -> tuple[float, float]:
-    """:func:`~.leaky_relu.predict_message`, vectorisable."""
-    sf = 1.0 / math.sqrt(rf)
-    vf = sf * sf
-    mean = tf * vf
-    t = tf * sf
-    y = _tail_argument(t)
-    q = exp(-0.5 * (tf * mean))
-    pdf = q * _INV_SQRT_2PI
-    tail = 0.5 * q * erfcx_from_reciprocal(y, 1.0 / (y + ERFCX_K))
-    cdf = tail if t < 0.0 else 1.0 - tail
-    second = vf + mean * mean
-    e1 = sf * pdf + mean * cdf
-    e2 = sf * mean * pdf + second * cdf
+def predict_moments_vectorised(mean: float, var: float, sd: float, t: float,
+                               alpha: float) -> tuple[float, float]:
+    """Vectorisable :func:`~.scalar.predict_moments`: mean and variance of ``lrelu(Z)``,
+    ``Z ~ N(mean, var)``, given also ``sd = sqrt(var)`` and ``t = mean / sd`` (callers
+    have them without a division). The one vectorised form of the prediction formula:
+    the forward fallback here and batched prediction (:mod:`ba2c.fg.prediction`) use it.
+    """
+    pdf, cdf = normal_pdf_cdf(t)
+    second = var + mean * mean
+    e1 = sd * pdf + mean * cdf
+    e2 = sd * mean * pdf + second * cdf
     out_mean = (1.0 - alpha) * e1 + alpha * mean
     out_m2 = (1.0 - alpha * alpha) * e2 + alpha * alpha * second
-    rho = 1.0 / (out_m2 - out_mean * out_mean)
+    return out_mean, out_m2 - out_mean * out_mean
+
+
+@njit(**JIT_MATH)
+def _predict(tf: float, rf: float, alpha: float) -> tuple[float, float]:
+    """:func:`~.scalar.predict_message`, vectorisable."""
+    sf = 1.0 / math.sqrt(rf)
+    vf = sf * sf
+    out_mean, out_var = predict_moments_vectorised(tf * vf, vf, sf, tf * sf, alpha)
+    rho = 1.0 / out_var
     return out_mean * rho, rho
 
 
@@ -228,7 +238,7 @@ def _forward_tilted(
     tf: float, rf: float, tg: float, rg: float, alpha: float, inv_alpha: float,
     inv_alpha2: float,
 ) -> tuple[float, float, int]:
-    """Branch-free tilted part of :func:`~.leaky_relu.forward_message` (safe domain).
+    """Branch-free tilted part of :func:`~.scalar.forward_message` (safe domain).
 
     Returns ``(tau, rho, count)``: the tilted message, and ``count`` = 0 if the scalar
     code would return it (branch 0) or ``_PACK[c]`` for its fallback branch ``c``
@@ -267,7 +277,7 @@ def _backward_unit(
     tf: float, rf: float, tg: float, rg: float, alpha: float, inv_alpha: float,
     alpha2: float,
 ) -> tuple[float, float, int]:
-    """Branch-free :func:`~.leaky_relu.backward_message` (safe domain), before the floor.
+    """Branch-free :func:`~.scalar.backward_message` (safe domain), before the floor.
 
     Returns ``(tau, rho, count)`` with ``count = _PACK[code]`` (0 for code 0).
     Blocks ``P = block(f, g)`` and ``Q = block(-f, (-alpha tau_g, alpha^2 rho_g))``:
@@ -289,7 +299,7 @@ def _backward_unit(
     clamped = rho_matched < rf + MIN_PRECISION
     rho_matched = rf + MIN_PRECISION if clamped else rho_matched
     tau_matched = mean * rho_matched
-    finite = (abs(rho_matched) < _INF) & (abs(tau_matched) < _INF)
+    finite = (abs(rho_matched) < INF) & (abs(tau_matched) < INF)
     weak = (tg < 0.0) & (rg < WEAK_BACKWARD_PRECISION)
     count = _PACK_BWD_CLAMPED if clamped else 0
     count = count if finite else _PACK_BWD_NONFINITE
@@ -298,15 +308,6 @@ def _backward_unit(
     tau = tau_matched - tf if keep else 0.0
     rho = rho_matched - rf if keep else 0.0
     return tau, rho, count
-
-
-@njit(**JIT_MATH)
-def _floor(tau: float, rho: float) -> tuple[float, float]:
-    """:func:`~ba2c.fg.gaussian.floor_precision` at ``MIN_PRECISION``, branch-free."""
-    mean = tau / rho
-    mean = 0.0 if rho == 0.0 else mean
-    low = rho < MIN_PRECISION
-    return (mean * MIN_PRECISION if low else tau), (MIN_PRECISION if low else rho)
 
 
 @njit(**JIT_MATH)
@@ -379,7 +380,7 @@ def _forward_tilted_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, b
         tau, rho, count = _forward_tilted(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha,
                                           inv_alpha, inv_alpha2)
         out_tau[i] = tau
-        out_rho[i] = rho if count == 0 else _NAN
+        out_rho[i] = rho if count == 0 else NAN
         packed += count
     return _unpack(packed, stop - start, branch_counts, 5)
 
@@ -394,7 +395,7 @@ def forward_messages(
     Inputs: ``f_tau, f_rho`` (n,) the messages over the pre-activations ``z`` from the
     layer below, ``g_tau, g_rho`` (n,) the messages over the outputs ``y`` from above
     (``g_rho = 0``: flat), ``alpha`` the slope for negative inputs. Outputs, overwritten:
-    ``out_tau, out_rho`` (n,) the messages, as :func:`~.leaky_relu.forward_message`
+    ``out_tau, out_rho`` (n,) the messages, as :func:`~.scalar.forward_message`
     computes them (no floor). ``branch_counts`` (int64, at least 5 entries): entry ``c``
     is increased by the number of units that took branch ``c`` (``FWD_TILTED`` ..
     ``FWD_FLAT_BACKWARD``, codes 0..4). Outputs must not overlap the inputs.
@@ -468,7 +469,7 @@ def _backward_floored_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho,
                                          inv_alpha, alpha2)
         packed += count
         floored += np.int64(rho < MIN_PRECISION)
-        out_tau[i], out_rho[i] = _floor(tau, rho)
+        out_tau[i], out_rho[i] = floor_precision(tau, rho, MIN_PRECISION)
     _unpack(packed, stop - start, branch_counts, 4)
     return floored
 
@@ -492,7 +493,7 @@ def backward_messages(
 
     Inputs: ``f_tau, f_rho`` (n,) the messages over ``z`` from below, ``g_tau, g_rho``
     (n,) the messages over ``y`` from above, ``alpha`` the slope. Outputs, overwritten:
-    ``out_tau, out_rho`` (n,) the raw messages of :func:`~.leaky_relu.backward_message`
+    ``out_tau, out_rho`` (n,) the raw messages of :func:`~.scalar.backward_message`
     (``(0, 0)`` where it returns the flat message). ``branch_counts`` (int64, at least 4
     entries): entry ``c`` is increased by the number of units with branch code ``c``
     (``BWD_NORMAL`` .. ``BWD_FLAT_WEAK_NEGATIVE``, 0..3). Outputs must not overlap inputs.
@@ -536,7 +537,7 @@ def backward_messages_floored(
                                               alpha)
             branch_counts[code] += 1
             floored += 1 if rho < MIN_PRECISION else 0
-            out_tau[i], out_rho[i] = _floor(tau, rho)
+            out_tau[i], out_rho[i] = floor_precision(tau, rho, MIN_PRECISION)
         return floored
     start = 0
     while start < n:

@@ -1,0 +1,22 @@
+"""Linear factor ``out_j = sum_k in_k W_kj + b_j`` (spec §1).
+
+- :mod:`.scalar`: the spec form of the messages of one product term (the tested
+  reference, checked against Gaussian conditioning in ``tests/fg/test_linear.py``).
+- :mod:`.layer`: the forward and backward sweeps of a whole layer for one example, the
+  loops the training kernel runs (checked against :mod:`.scalar`).
+"""
+
+from .layer import (
+    backward_bias,
+    backward_first,
+    backward_later,
+    cavity_moments,
+    forward_first,
+    forward_later,
+    marginal_variances,
+)
+from .scalar import exact_input_message, product_term_messages
+
+__all__ = ["backward_bias", "backward_first", "backward_later", "cavity_moments",
+           "exact_input_message", "forward_first", "forward_later", "marginal_variances",
+           "product_term_messages"]
