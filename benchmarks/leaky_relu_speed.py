@@ -1,5 +1,5 @@
 """Speed of the LeakyReLU messages: the scalar functions one unit at a time against the
-vectorised layer functions of :mod:`ba2c.fg.factors.leaky_relu_layer`.
+vectorised layer functions of :mod:`ba2c.fg.factors.leaky_relu.layer`.
 
 Prints ns per message (median over ``--repeats`` samples after a JIT warm-up; each sample
 times ``--calls`` layer calls of ``--units`` units inside a compiled loop, so Python's

@@ -111,7 +111,7 @@ SAFE_ALPHA_MAX = 1e6
 
 # The packed counters below rely on these codes (those of the golden table).
 if (FWD_TILTED, FWD_FLAT_BACKWARD, BWD_NORMAL, BWD_FLAT_WEAK_NEGATIVE) != (0, 4, 0, 3):
-    raise ImportError("LeakyReLU branch codes changed: update leaky_relu_layer's counters")
+    raise ImportError("LeakyReLU branch codes changed: update the layer's packed counters")
 
 #: Branch counting: each unit adds ``1 << (16 (code - 1))`` (0 for code 0) to one int64,
 #: so four 16-bit counters cost one vector add; chunks of at most 65535 units.
