@@ -1,5 +1,5 @@
 """Speed of the LeakyReLU messages: the scalar functions one unit at a time against the
-vectorised layer functions of :mod:`ba2c.fg.factors.leaky_relu_layer`.
+vectorised layer functions of :mod:`ba2c.fg.factors.leaky_relu.layer`.
 
 Prints ns per message (median over ``--repeats`` samples after a JIT warm-up; each sample
 times ``--calls`` layer calls of ``--units`` units inside a compiled loop, so Python's
@@ -27,10 +27,11 @@ import time
 import numpy as np
 from numba import njit
 
-from ba2c.fg.factors.leaky_relu import backward_message, forward_message
-from ba2c.fg.factors.leaky_relu_layer import (
+from ba2c.fg.factors.leaky_relu import (
+    backward_message,
     backward_messages,
     backward_messages_floored,
+    forward_message,
     forward_messages,
 )
 from ba2c.fg.gaussian import MIN_PRECISION, floor_precision
