@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .agent.config import BA2CConfig, field_docs
+from .files import atomic_path, atomic_text, write_atomically
 
 RUN_FILES = ("config.json", "model.zip", "curve.csv", "curve.png", "metrics.csv", "episodes.csv")
 CHECKPOINT = "checkpoint.zip"
@@ -53,12 +54,6 @@ def _require_writable(folder: Path, flag: str, given: object = None) -> None:
         raise ValueError(f"{flag} {given if given is not None else folder}: cannot create or "
                          f"write{what}: {reason}; choose a writable folder with {flag}"
                          ) from error
-
-
-def _write_text_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 # ---------------------------------------------------------------------------- arguments
@@ -374,12 +369,10 @@ def _default_name(env: str, config: BA2CConfig) -> str:
 
 def write_curve_files(folder: Path, curve: np.ndarray, title: str) -> None:
     """``curve.csv`` (one row per env step) and ``curve.png``."""
-    tmp = folder / ".curve.csv.tmp"
-    with open(tmp, "w", newline="") as handle:
+    with atomic_text(folder / "curve.csv", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["env_step", "curve"])
         writer.writerows(zip(range(1, len(curve) + 1), np.round(curve, 8).tolist(), strict=True))
-    os.replace(tmp, folder / "curve.csv")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -393,18 +386,16 @@ def write_curve_files(folder: Path, curve: np.ndarray, title: str) -> None:
     axis.grid(alpha=0.3)
     axis.legend()
     figure.tight_layout()
-    figure.savefig(folder / ".curve.png.tmp.png", dpi=120)
+    with atomic_path(folder / "curve.png") as temp:
+        figure.savefig(temp, dpi=120)
     plt.close(figure)
-    os.replace(folder / ".curve.png.tmp.png", folder / "curve.png")
 
 
 def write_episodes(folder: Path, episodes: list[tuple[int, float, int]]) -> None:
-    tmp = folder / ".episodes.csv.tmp"
-    with open(tmp, "w", newline="") as handle:
+    with atomic_text(folder / "episodes.csv", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["env_step", "return", "length"])
         writer.writerows(episodes)
-    os.replace(tmp, folder / "episodes.csv")
 
 
 class _StopOnSignal:
@@ -512,7 +503,7 @@ def _resume_run(args: argparse.Namespace):
     total = saved["total_steps"] if args.steps is None else args.steps
     if total > saved["total_steps"] and model.num_timesteps < total:
         _require_writable(folder, "--resume")
-        _write_text_atomically(config_path, json.dumps({**saved, "total_steps": total},
+        write_atomically(config_path, json.dumps({**saved, "total_steps": total},
                                                        indent=2))
         print(f"--steps {total:,} raises the run's total from {saved['total_steps']:,} "
               f"(written to {config_path})")
@@ -557,7 +548,7 @@ def _start_run(args: argparse.Namespace):
             (folder / leftover).unlink(missing_ok=True)
         shutil.rmtree(folder / "tensorboard", ignore_errors=True)
     total = args.steps if args.steps is not None else config.num_batches * config.n_envs
-    _write_text_atomically(folder / "config.json", json.dumps(
+    write_atomically(folder / "config.json", json.dumps(
         {"env": env, "total_steps": total, **config.to_dict()}, indent=2))
     return folder, model, env, config, total
 
@@ -733,12 +724,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     env.close()
     import imageio.v2 as imageio
 
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    if out.suffix.lower() == ".gif":
-        imageio.mimsave(tmp, frames, duration=1000 / args.fps, loop=0)
-    else:
-        imageio.mimsave(tmp, frames, fps=args.fps, macro_block_size=1)
-    os.replace(tmp, out)
+    with atomic_path(out) as temp:
+        if out.suffix.lower() == ".gif":
+            imageio.mimsave(temp, frames, duration=1000 / args.fps, loop=0)
+        else:
+            imageio.mimsave(temp, frames, fps=args.fps, macro_block_size=1)
     print(
         f"Wrote {out}: {len(frames)} frames, episode returns "
         + ", ".join(f"{r:.2f}" for r in returns)

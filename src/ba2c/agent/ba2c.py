@@ -24,7 +24,7 @@ import numpy as np
 
 from ..approximators import Approximator, make_approximator
 from ..fg.kernels import FALLBACK_STATS, FLOOR_STATS
-from ..fg.network import write_bytes_atomically
+from ..files import write_atomically
 from .config import BA2CConfig
 from .curve import LearningCurve, base_case
 from .env_state import EnvStateError, ResumeGuarantee, resume_guarantee
@@ -419,7 +419,7 @@ class BA2C:
                 snapshot = self.envs.snapshot()
                 if snapshot is not None:
                     archive.writestr("envs.pkl", snapshot)
-        write_bytes_atomically(path, buffer.getvalue())
+        write_atomically(path, buffer.getvalue())
         return path
 
     def _env_spec_json(self) -> str | None:

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ..files import atomic_text
+
 PERCENTILES = (10, 25, 50, 75, 90)
 
 
@@ -83,10 +85,8 @@ class MetricsLogger:
         kept = [rows[0]] + [row for row in rows[1:] if row and float(row[0]) <= step]
         if len(kept) == len(rows):
             return
-        tmp = path.with_name(f".{path.name}.tmp")
-        with open(tmp, "w", newline="") as handle:
+        with atomic_text(path, newline="") as handle:
             csv.writer(handle).writerows(kept)
-        os.replace(tmp, path)
 
     @property
     def csv_path(self) -> Path | None:

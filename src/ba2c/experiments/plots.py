@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import atomic_path
+
 PAPER_COLOURS = {"ba2c": "#1f77b4", "sb3": "#d62728", "rllib": "#e6b800",
                  "dopamine": "#9467bd", "torch": "#2ca02c", "ivon": "#17becf"}
 OTHER_COLOURS = ("#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#393b79")
@@ -71,7 +73,8 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -
     paths = []
     for suffix in (".png", ".pdf"):
         path = out_base.with_suffix(suffix)
-        figure.savefig(path, dpi=130)
+        with atomic_path(path) as temp:
+            figure.savefig(temp, dpi=130)
         paths.append(path)
     plt.close(figure)
     return paths

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import write_atomically
 from .claims import BARELY, INITIAL_STEPS, ClaimRow, critic_mse, run_claims  # noqa: F401
 from .plots import colour_of, plot_experiment
 from .runner import RunSpec, expand, is_finished, load_curve
@@ -176,8 +177,8 @@ def write_report(names: list[str], results: Path, out: Path, seeds: int | None =
     lines += claims_table(collected, results, specs)
     lines += sections
     markdown = "\n".join(lines) + "\n"
-    (out / "report.md").write_text(markdown)
-    (out / "report.html").write_text(markdown_to_html(markdown))
+    write_atomically(out / "report.md", markdown)
+    write_atomically(out / "report.html", markdown_to_html(markdown))
     return out / "report.md"
 
 

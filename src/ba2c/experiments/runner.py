@@ -36,6 +36,7 @@ import numpy as np
 
 from ..agent.config import BA2CConfig
 from ..baselines.common import PAPER_PPO_SETTINGS
+from ..files import atomic_text, write_atomically
 from .specs import ExperimentSpec
 
 CHECKPOINT_EVERY = 50
@@ -114,12 +115,10 @@ def is_finished(results: Path, run: RunSpec) -> bool:
 
 
 def _write_csv(path: Path, header: Iterable[str], rows: Iterable[Iterable]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as handle:
+    with atomic_text(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
         writer.writerows(rows)
-    os.replace(tmp, path)
 
 
 def _describe(run: dict[str, Any]) -> str:
@@ -208,9 +207,7 @@ def store_result(results: Path, payload: dict[str, Any]) -> None:
     _write_csv(folder / "episodes.csv", ["return"], ([r] for r in payload["episodes"]))
     meta = {key: payload[key] for key in ("run", "key", "seconds", "extra")}
     meta["config"] = RunSpec(**payload["run"]).full_config()
-    tmp = folder / ".run.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=1, default=str))
-    os.replace(tmp, folder / "run.json")
+    write_atomically(folder / "run.json", json.dumps(meta, indent=1, default=str))
     (folder / "checkpoint.zip").unlink(missing_ok=True)
 
 

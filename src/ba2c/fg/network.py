@@ -15,7 +15,6 @@ import itertools
 import json
 import math
 import os
-import tempfile
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..files import write_atomically
 from .kernels import (
     HEALTH_BAD_MESSAGE,
     HEALTH_OK,
@@ -501,7 +501,7 @@ class FactorGraphNet:
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomically(path, self.to_bytes())
+        write_atomically(path, self.to_bytes())
         return path
 
     def to_bytes(self) -> bytes:
@@ -550,24 +550,6 @@ def require_finite(values: np.ndarray, name: str) -> None:
         row = int(np.argwhere(bad)[0, 0])
         raise ValueError(f"{name} contains a non-finite value (NaN or inf) in row {row}: "
                          f"{values[row].tolist()}")
-
-
-def write_bytes_atomically(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temp file beside ``path``, fsync, then rename over ``path``:
-    a crash leaves either the old file or the new one, never half of one."""
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_name, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp_name, path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
 
 
 def read_npz_with_metadata(
