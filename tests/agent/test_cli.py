@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from ba2c import BA2C
-from ba2c.cli import RUN_FILES, main
+from ba2c.cli import main
+from ba2c.training import RUN_FILES
 
 TINY = ["--n-envs", "4", "--steps", "16", "--pre-execution-factor", "1", "--no-progress"]
 

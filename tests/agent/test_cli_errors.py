@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-import ba2c.cli as cli
+import ba2c.run_folder as run_folder
 from ba2c.cli import main
 
 TINY = ["--n-envs", "4", "--steps", "16", "--pre-execution-factor", "1", "--no-progress"]
@@ -147,13 +147,13 @@ def test_counts_below_one_are_clear_errors(run, tmp_path, args, capsys):
 
 def test_ctrl_c_while_the_final_files_are_written_finishes_them(tmp_path, monkeypatch,
                                                                 capsys):
-    real = cli.write_curve_files
+    real = run_folder.write_curve
 
     def interrupted_write(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGINT)  # the handler runs right here
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(cli, "write_curve_files", interrupted_write)
+    monkeypatch.setattr(run_folder, "write_curve", interrupted_write)
     assert main(["train", *TINY, "--runs-dir", str(tmp_path), "--name", "r"]) == 130
     err = capsys.readouterr().err
     assert "writing the run's files first" in err and "complete" in err

@@ -88,6 +88,7 @@ def test_reward_tape_cuts_the_overshoot_and_keeps_whole_episodes_within_it():
         assert value == pytest.approx(expected, abs=1e-15)
     assert result.curve.shape == (5,)
     np.testing.assert_array_equal(result.episode_returns, [-3.0])  # ends at step 3, not 6
+    assert result.episodes == [(3, -3.0, 3)]
     with pytest.raises(RuntimeError, match="recorded 7 env steps, fewer than the 9"):
         tape.result(9, {})
 

@@ -17,11 +17,14 @@ PAPER_PPO_SETTINGS = {"gamma": 0.9, "batch_size": 256}
 
 @dataclass
 class BaselineResult:
-    """A baseline run: the learning curve (one value per env step) and episode returns."""
+    """A baseline run: the learning curve (one value per env step), the episode returns
+    and, per episode, ``(env step at its end, return, length)`` as a run folder stores
+    them."""
 
     curve: np.ndarray
     episode_returns: np.ndarray
     settings: dict = field(default_factory=dict)
+    episodes: list[tuple[int, float, int]] = field(default_factory=list)
 
 
 class RewardTape:
@@ -68,7 +71,11 @@ class RewardTape:
         curve.extend(np.asarray(self.rewards[:steps], dtype=np.float64))
         within = np.asarray(self._episode_ends, dtype=np.int64) <= steps
         returns = np.asarray(self.episode_returns, dtype=np.float64)[within]
-        return BaselineResult(curve.values(), returns, settings)
+        ends = self._episode_ends[:int(within.sum())]
+        starts = [0, *ends][:len(ends)]
+        episodes = [(end, float(ret), end - start) for start, end, ret
+                    in zip(starts, ends, returns, strict=True)]
+        return BaselineResult(curve.values(), returns, settings, episodes)
 
 
 def _sb3(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:

@@ -1,5 +1,8 @@
 """Plots like the paper's: per label the median curve over seeds and the min-max band.
 
+Every learning-curve figure is drawn here: the report's (:func:`plot_experiment`) and a
+single run's ``curve.png`` (:func:`plot_run`, one seed: the band is the curve itself).
+
 Colours follow the paper: BA2C blue, SB3 red, RLlib yellow, Dopamine purple, PyTorch
 networks green, IVON turquoise; other labels (ablations) take the remaining colours.
 """
@@ -33,14 +36,56 @@ def colour_of(label: str, algorithm: str, overrides: dict, index: int) -> str:
     return OTHER_COLOURS[index % len(OTHER_COLOURS)]
 
 
-def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -> list[Path]:
-    """One panel per environment; each entry of a panel is
-    ``{"label", "curves" (seeds, steps), "colour"}``. Writes PNG and PDF; returns paths."""
+def _draw(axis, curves: np.ndarray, colour: str, label: str) -> None:
+    """The median over seeds of ``curves`` (seeds, steps) and the min-max band."""
+    steps = np.arange(1, curves.shape[1] + 1)
+    stride = max(1, len(steps) // 2000)  # keep files small; curves are smooth
+    axis.plot(steps[::stride], np.median(curves, axis=0)[::stride], color=colour, label=label,
+              linewidth=1.4)
+    if len(curves) > 1:
+        axis.fill_between(steps[::stride], curves.min(axis=0)[::stride],
+                          curves.max(axis=0)[::stride], color=colour, alpha=0.18, linewidth=0)
+
+
+def _label_axes(axis) -> None:
+    axis.set_xlabel("environment steps")
+    axis.set_ylabel("learning curve")
+    axis.grid(alpha=0.3)
+
+
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _save(figure, paths: list[Path], dpi: int) -> list[Path]:
+    for path in paths:
+        with atomic_path(path) as temp:
+            figure.savefig(temp, dpi=dpi)
+    _pyplot().close(figure)
+    return paths
+
+
+def plot_run(curve: np.ndarray, title: str, path: Path, label: str = "BA2C",
+             colour: str = PAPER_COLOURS["ba2c"]) -> Path:
+    """One run's learning curve (one value per env step) as ``path`` (PNG or PDF)."""
+    figure, axis = _pyplot().subplots(figsize=(7, 4))
+    _draw(axis, np.asarray(curve, dtype=np.float64)[None, :], colour, label)
+    axis.set_title(title)
+    _label_axes(axis)
+    axis.legend()
+    figure.tight_layout()
+    return _save(figure, [path], dpi=120)[0]
+
+
+def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -> list[Path]:
+    """One panel per environment; each entry of a panel is
+    ``{"label", "curves" (seeds, steps), "colour"}``. Writes PNG and PDF; returns paths."""
+    plt = _pyplot()
     count = len(panels)
     columns = min(count, 4)
     rows = -(-count // columns)
@@ -48,19 +93,10 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -
                                 squeeze=False)
     for axis, (env, entries) in zip(axes.ravel(), panels.items(), strict=False):
         for entry in entries:
-            curves = np.asarray(entry["curves"])
-            steps = np.arange(1, curves.shape[1] + 1)
-            stride = max(1, len(steps) // 2000)  # keep files small; curves are smooth
-            axis.plot(steps[::stride], np.median(curves, axis=0)[::stride],
-                      color=entry["colour"], label=f"{entry['label']} (n={len(curves)})",
-                      linewidth=1.4)
-            axis.fill_between(steps[::stride], curves.min(axis=0)[::stride],
-                              curves.max(axis=0)[::stride], color=entry["colour"], alpha=0.18,
-                              linewidth=0)
+            _draw(axis, np.asarray(entry["curves"]), entry["colour"],
+                  f"{entry['label']} (n={len(entry['curves'])})")
         axis.set_title(env, fontsize=10)
-        axis.set_xlabel("environment steps")
-        axis.set_ylabel("learning curve")
-        axis.grid(alpha=0.3)
+        _label_axes(axis)
     for axis in axes.ravel()[count:]:
         axis.set_visible(False)
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
@@ -70,11 +106,5 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -
                   frameon=False)
     figure.suptitle(title, fontsize=11)
     figure.tight_layout(rect=(0, 0.035 * legend_rows / rows + 0.02, 1, 0.95))
-    paths = []
-    for suffix in (".png", ".pdf"):
-        path = out_base.with_suffix(suffix)
-        with atomic_path(path) as temp:
-            figure.savefig(temp, dpi=130)
-        paths.append(path)
-    plt.close(figure)
-    return paths
+    return _save(figure, [out_base.with_suffix(suffix) for suffix in (".png", ".pdf")],
+                 dpi=130)

@@ -11,7 +11,7 @@ that an experiment's spec names beside what was measured here (the checks are in
 
 from __future__ import annotations
 
-import html
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,12 +66,81 @@ def collect(spec: ExperimentSpec, results: Path, seeds: int | None = None,
     return list(by_label.values())
 
 
+@dataclass
+class SummaryRow:
+    """One label's line of an environment's table, as numbers: None where a level was
+    never reached or a run is shorter than a checkpoint (formatted only when rendered)."""
+
+    label: str
+    seeds: int
+    steps_to_levels: list[int | None]
+    values_at: list[float | None]
+    final: float
+    iqm_final: float
+    iqm_ci: tuple[float, float]
+
+
+@dataclass
+class Improvement:
+    """P(reference > other) of the final curve values, with its 95% CI."""
+
+    reference: str
+    other: str
+    probability: float
+    ci: tuple[float, float]
+
+
+def summary_rows(labels: list[LabelResult], env: str, levels: tuple[float, ...],
+                 checkpoints: list[int]) -> list[SummaryRow]:
+    """The statistics of each label with runs on ``env``."""
+    rows = []
+    for entry in labels:
+        if env not in entry.curves:
+            continue
+        curves = entry.curves[env]
+        finals = curves[:, -1:]
+        low, high = stratified_bootstrap_ci(iqm, finals)
+        rows.append(SummaryRow(entry.label, len(curves),
+                               [steps_to_level(curves, level) for level in levels],
+                               [median_value_at(curves, c) for c in checkpoints],
+                               float(np.median(finals)), float(iqm(finals)),
+                               (float(low), float(high))))
+    return rows
+
+
+def improvements(labels: list[LabelResult], env: str) -> list[Improvement]:
+    """P(first label > each other label) on ``env``, final curve values."""
+    present = [entry for entry in labels if env in entry.curves]
+    if len(present) < 2:
+        return []
+    reference, others = present[0], present[1:]
+    found = []
+    for entry in others:
+        x, y = reference.curves[env][:, -1:], entry.curves[env][:, -1:]
+        low, high = stratified_bootstrap_ci(probability_of_improvement, x, y)
+        found.append(Improvement(reference.label, entry.label,
+                                 float(probability_of_improvement(x, y)),
+                                 (float(low), float(high))))
+    return found
+
+
 def _fmt_steps(value: int | None) -> str:
     return "never" if value is None else f"{value / 1000:.0f}k"
 
 
 def _fmt(value: float | None, digits: int = 2) -> str:
-    return "n/a" if value is None else f"{value:.{digits}f}"
+    if value is None or math.isnan(value):
+        return "n/a"
+    return f"{value:.{digits}f}"
+
+
+def _render_row(row: SummaryRow) -> str:
+    cells = [row.label, str(row.seeds)]
+    cells += [_fmt_steps(value) for value in row.steps_to_levels]
+    cells += [_fmt(value) for value in row.values_at]
+    cells += [_fmt(row.final), f"{_fmt(row.iqm_final)} [{_fmt(row.iqm_ci[0])}, "
+              f"{_fmt(row.iqm_ci[1])}]"]
+    return "| " + " | ".join(cells) + " |"
 
 
 def experiment_section(spec: ExperimentSpec, results: Path, figures: Path,
@@ -98,26 +167,12 @@ def experiment_section(spec: ExperimentSpec, results: Path, figures: Path,
         lines += [f"**{env}** — median over seeds (levels: env steps until the median curve "
                   "first reaches them)", "", "| " + " | ".join(header) + " |",
                   "|---" * len(header) + "|"]
-        reference = next((e for e in present if env in e.curves), None)
-        for entry in present:
-            if env not in entry.curves:
-                continue
-            curves = entry.curves[env]
-            finals = curves[:, -1:]
-            low, high = stratified_bootstrap_ci(iqm, finals)
-            cells = [entry.label, str(len(curves))]
-            cells += [_fmt_steps(steps_to_level(curves, lv)) for lv in levels]
-            cells += [_fmt(median_value_at(curves, c)) for c in checkpoints]
-            cells += [_fmt(float(np.median(finals))), f"{iqm(finals):.2f} [{low:.2f}, {high:.2f}]"]
-            lines.append("| " + " | ".join(cells) + " |")
-        others = [e for e in present if e is not reference and env in e.curves]
-        if reference is not None and others:
-            lines += ["", f"P({reference.label} > other), final curve value, [95% CI]:", ""]
-            for entry in others:
-                x, y = reference.curves[env][:, -1:], entry.curves[env][:, -1:]
-                p = probability_of_improvement(x, y)
-                low, high = stratified_bootstrap_ci(probability_of_improvement, x, y)
-                lines.append(f"- vs {entry.label}: {p:.2f} [{low:.2f}, {high:.2f}]")
+        lines += [_render_row(row) for row in summary_rows(present, env, levels, checkpoints)]
+        found = improvements(present, env)
+        if found:
+            lines += ["", f"P({found[0].reference} > other), final curve value, [95% CI]:", ""]
+            lines += [f"- vs {item.other}: {item.probability:.2f} [{item.ci[0]:.2f}, "
+                      f"{item.ci[1]:.2f}]" for item in found]
         lines.append("")
     missing = [f"{e.label} ({e.algorithm})" for e in labels if not e.curves]
     if missing:
@@ -182,50 +237,16 @@ def write_report(names: list[str], results: Path, out: Path, seeds: int | None =
     return out / "report.md"
 
 
+#: The report page's style: readable tables and figures that fit the page.
+STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
+         "table{border-collapse:collapse;margin:1em 0;}td,th{border:1px solid #ccc;"
+         "padding:3px 8px;font-size:90%;}img{max-width:100%;}")
+
+
 def markdown_to_html(markdown: str) -> str:
-    """The small Markdown subset the report uses (headings, tables, images, lists) as a
-    standalone HTML page."""
-    body: list[str] = []
-    table: list[list[str]] = []
+    """The report's Markdown as a standalone HTML page (Python-Markdown with tables)."""
+    import markdown as python_markdown
 
-    def flush_table() -> None:
-        if not table:
-            return
-        body.append("<table>")
-        for index, cells in enumerate(table):
-            tag = "th" if index == 0 else "td"
-            body.append("<tr>" + "".join(f"<{tag}>{_inline(c)}</{tag}>" for c in cells)
-                        + "</tr>")
-        body.append("</table>")
-        table.clear()
-
-    for line in markdown.splitlines():
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip().strip("|").split("|")]
-            if not all(set(c) <= {"-"} for c in cells):
-                table.append(cells)
-            continue
-        flush_table()
-        if line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
-        elif line.startswith("- "):
-            body.append(f"<li>{_inline(line[2:])}</li>")
-        elif line.strip():
-            body.append(f"<p>{_inline(line)}</p>")
-    flush_table()
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
-             "table{border-collapse:collapse;margin:1em 0;}td,th{border:1px solid #ccc;"
-             "padding:3px 8px;font-size:90%;}img{max-width:100%;}")
+    body = python_markdown.markdown(markdown, extensions=["tables"])
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>BA2C report</title>"
-            f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
-
-
-def _inline(text: str) -> str:
-    import re
-
-    escaped = html.escape(text, quote=False)
-    escaped = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r"<img alt='\1' src='\2'>", escaped)
-    escaped = re.sub(r"\[([^\]]+)\]\(([^)]+)\)", r"<a href='\2'>\1</a>", escaped)
-    escaped = re.sub(r"`([^`]+)`", r"<code>\1</code>", escaped)
-    return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", escaped)
+            f"<style>{STYLE}</style></head><body>\n" + body + "\n</body></html>\n")

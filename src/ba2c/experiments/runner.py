@@ -3,11 +3,12 @@
 Every run of a grid (variant x environment x seed) is keyed by a hash of its complete
 configuration (algorithm, environment, steps, seed and every BA2C config field, or the
 baseline's settings), so a finished run is never run twice — not even when another
-experiment asks for the same configuration. Results live in ``RESULTS/runs/<key>/``:
-``curve.csv`` (one row per env step: the columnar result), ``episodes.csv``,
-``metrics.csv`` (BA2C's per-update metrics) and ``run.json`` (written last; its presence
-marks the run finished, and is written only with a complete curve: one value per step).
-A BA2C run checkpoints into its folder every 50 updates, so a grid killed mid-way continues
+experiment asks for the same configuration. Results live in ``RESULTS/runs/<key>/``, run
+folders of :mod:`ba2c.run_folder`: ``curve.csv``, ``episodes.csv``, ``metrics.csv`` (BA2C's
+per-update metrics) and ``run.json`` (the record, written last; its presence marks the run
+finished, and it is written only with a complete curve: one value per step).
+A BA2C run checkpoints into its folder every
+:data:`~ba2c.training.CHECKPOINT_EVERY` updates, so a grid killed mid-way continues
 each unfinished run from its checkpoint, not from zero. PPO baselines have no checkpoints
 and restart an unfinished run. A run that fails is logged (its traceback in ``error.txt``
 in its folder) and the grid goes on with the others; Ctrl-C stops the grid
@@ -17,7 +18,6 @@ in its folder) and the grid goes on with the others; Ctrl-C stops the grid
 from __future__ import annotations
 
 import contextlib
-import csv
 import hashlib
 import json
 import os
@@ -34,12 +34,13 @@ from typing import Any
 
 import numpy as np
 
+from .. import run_folder as rf
 from ..agent.config import BA2CConfig
 from ..baselines.common import PAPER_PPO_SETTINGS
-from ..files import atomic_text, write_atomically
+from ..files import write_atomically
+from ..training import CHECKPOINT_EVERY
 from .specs import ExperimentSpec
 
-CHECKPOINT_EVERY = 50
 #: After Ctrl-C, how long the pool's workers get to finish their update and checkpoint.
 STOP_GRACE_SECONDS = 30.0
 #: How long to wait for a Ray cluster's address to accept a connection.
@@ -111,14 +112,7 @@ def run_folder(results: Path, run: RunSpec) -> Path:
 
 
 def is_finished(results: Path, run: RunSpec) -> bool:
-    return (run_folder(results, run) / "run.json").exists()
-
-
-def _write_csv(path: Path, header: Iterable[str], rows: Iterable[Iterable]) -> None:
-    with atomic_text(path, newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        writer.writerows(rows)
+    return rf.has_record(run_folder(results, run))
 
 
 def _describe(run: dict[str, Any]) -> str:
@@ -163,7 +157,7 @@ def execute_run(run: dict[str, Any], folder: str, progress_every: float | None =
 
         if _STOP.is_set():
             raise RunStoppedError(f"{_describe(run)}: not started, the grid is stopping")
-        checkpoint = path / "checkpoint.zip"
+        checkpoint = path / rf.CHECKPOINT
         if checkpoint.exists():
             model = BA2C.load(checkpoint, log_dir=path, tensorboard=False)
         else:
@@ -179,16 +173,17 @@ def execute_run(run: dict[str, Any], folder: str, progress_every: float | None =
         if model.num_timesteps < spec.steps:
             raise RunStoppedError(f"{_describe(run)}: stopped at step {model.num_timesteps:,} of "
                              f"{spec.steps:,}; its checkpoint is in {checkpoint}")
-        curve, episodes = model.curve[:spec.steps], [r for _, r, _ in model.episodes]
+        curve, episodes = model.curve[:spec.steps], model.episodes
         extra = {"resumed_at": resumed_at}
     else:
         from ..baselines import run_baseline
 
         result = run_baseline(spec.algorithm, spec.env, spec.steps, spec.seed, **spec.overrides)
-        curve, episodes, extra = result.curve, list(result.episode_returns), result.settings
+        curve, episodes, extra = result.curve, result.episodes, result.settings
     return {"run": asdict(spec), "key": spec.key, "curve": np.asarray(curve).tolist(),
-            "episodes": [float(r) for r in episodes],
-            "seconds": time.perf_counter() - started, "extra": extra}
+            "episodes": [(int(step), float(ret), int(length)) for step, ret, length in episodes],
+            "seconds": time.perf_counter() - started, "extra": extra,
+            "provenance": rf.provenance()}
 
 
 def store_result(results: Path, payload: dict[str, Any]) -> None:
@@ -202,20 +197,19 @@ def store_result(results: Path, payload: dict[str, Any]) -> None:
             f"{_describe(payload['run'])}: the curve has {len(curve)} finite values of the "
             f"{steps} steps of the run; not stored as finished")
     folder.mkdir(parents=True, exist_ok=True)
-    _write_csv(folder / "curve.csv", ["env_step", "curve"],
-               zip(range(1, len(curve) + 1), curve, strict=True))
-    _write_csv(folder / "episodes.csv", ["return"], ([r] for r in payload["episodes"]))
-    meta = {key: payload[key] for key in ("run", "key", "seconds", "extra")}
-    meta["config"] = RunSpec(**payload["run"]).full_config()
-    write_atomically(folder / "run.json", json.dumps(meta, indent=1, default=str))
-    (folder / "checkpoint.zip").unlink(missing_ok=True)
+    rf.write_curve(folder, curve)
+    rf.write_episodes(folder, payload["episodes"])
+    rf.write_record(folder, {
+        "run": payload["run"], "key": payload["key"],
+        "config": RunSpec(**payload["run"]).full_config(),
+        "provenance": payload.get("provenance"), "seconds": payload["seconds"],
+        "done": steps, "extra": payload["extra"]})
+    (folder / rf.CHECKPOINT).unlink(missing_ok=True)
 
 
 def load_curve(results: Path, run: RunSpec) -> np.ndarray:
     """The stored curve of a finished run."""
-    data = np.loadtxt(run_folder(results, run) / "curve.csv", delimiter=",", skiprows=1,
-                      ndmin=2)
-    return data[:, 1]
+    return rf.read_curve(run_folder(results, run))
 
 
 def run_grid(
@@ -280,8 +274,8 @@ def run_grid(
         where = ""
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            (folder / "error.txt").write_text("".join(traceback.format_exception(error)))
-            where = f" (traceback in {folder / 'error.txt'})"
+            write_atomically(folder / rf.ERROR, "".join(traceback.format_exception(error)))
+            where = f" (traceback in {folder / rf.ERROR})"
         except OSError:
             pass
         log(f"[{done[0]}/{len(unique)}] {_describe(run)}: FAILED: "

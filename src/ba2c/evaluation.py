@@ -1,0 +1,117 @@
+"""Using a trained run: episode returns of its policies (``ba2c eval``) and videos of it
+(``ba2c render``). Both read the model of a run folder through :mod:`ba2c.run_folder`."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import run_folder as rf
+from .files import atomic_path
+
+
+def _require_positive(**values: int) -> None:
+    """Counts given on the command line must be >= 1 (the error names the flag)."""
+    for name, value in values.items():
+        if value < 1:
+            raise ValueError(f"--{name.replace('_', '-')} {value}: must be >= 1")
+
+
+def run_episodes(
+    model,
+    env,
+    episodes: int,
+    seed: int,
+    deterministic: bool,
+    frames: list | None = None,
+    max_steps: int | None = None,
+) -> list[float]:
+    """Returns of ``episodes`` full episodes of ``model`` in ``env`` (episode ``i`` reset
+    with seed ``seed + i``); ``frames`` collects ``env.render()`` after every step, and
+    ``max_steps`` cuts each episode."""
+    rng = np.random.default_rng(seed)
+    returns = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        total, done, steps = 0.0, False, 0
+        while not done:
+            action, _ = model.predict(obs, deterministic=deterministic, rng=rng)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            steps += 1
+            done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+            if frames is not None:
+                frames.append(env.render())
+        returns.append(total)
+    return returns
+
+
+def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.ndarray]:
+    """Returns of ``episodes`` episodes of the deterministic (mean) and of the stochastic
+    (exploration) policy of the run folder (or model file) ``run``; prints mean, std, min
+    and max of each."""
+    from .agent.ba2c import BA2C
+    from .agent.envs import make_env
+
+    _require_positive(episodes=episodes)
+    model = BA2C.load(rf.model_path(run))
+    env = make_env(model.env_source)
+    print(
+        f"{model.env_id}: {episodes} episodes per policy "
+        f"(model trained for {model.num_timesteps:,} steps)"
+    )
+    results = {}
+    try:
+        for label, deterministic in (("deterministic", True), ("stochastic", False)):
+            returns = np.array(run_episodes(model, env, episodes, seed, deterministic))
+            results[label] = returns
+            print(
+                f"  {label:<13} return {returns.mean():10.2f} +- {returns.std():.2f} "
+                f"(min {returns.min():.2f}, max {returns.max():.2f})"
+            )
+    finally:
+        env.close()
+    return results
+
+
+def render(run: str, out: str, episodes: int = 1, max_steps: int = 1000, fps: int = 30,
+           seed: int = 0, stochastic: bool = False) -> list[float]:
+    """Write a video (``.mp4`` or ``.gif``) of ``episodes`` episodes of the run's policy
+    (the mean, or sampled with ``stochastic``), headless; returns the episode returns."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # headless: no ALSA messages
+    from .agent.ba2c import BA2C
+    from .agent.envs import make_env
+
+    path = Path(out)
+    if path.suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"--out {path}: the file must end in .mp4 or .gif")
+    _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
+    rf.require_writable(path.parent, "--out", out)
+    model = BA2C.load(rf.model_path(run))
+    if model.env_id is None:
+        raise ValueError(
+            "this run was trained on an environment factory; render it from "
+            "Python with the same factory"
+        )
+    env = make_env(model.env_id, render_mode="rgb_array")
+    frames: list = []
+    try:
+        returns = run_episodes(model, env, episodes, seed, not stochastic, frames, max_steps)
+    finally:
+        env.close()
+    import imageio.v2 as imageio
+
+    with atomic_path(path) as temp:
+        if path.suffix.lower() == ".gif":
+            imageio.mimsave(temp, frames, duration=1000 / fps, loop=0)
+        else:
+            imageio.mimsave(temp, frames, fps=fps, macro_block_size=1)
+    print(
+        f"Wrote {path}: {len(frames)} frames, episode returns "
+        + ", ".join(f"{r:.2f}" for r in returns)
+    )
+    return returns

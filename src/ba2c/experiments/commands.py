@@ -1,0 +1,168 @@
+"""What ``ba2c experiment list|run|add`` and ``ba2c report`` do, with the messages and hints
+they print: the command line parses the flags and calls these (the work itself is in
+:mod:`.runner` and :mod:`.report`)."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .. import run_folder as rf
+from ..files import write_atomically
+
+DEFAULT_RESULTS = "results"
+
+
+def check_grid_counts(seeds: int | None = None, steps: int | None = None,
+                      workers: int | None = None, progress_every: float = 0.0) -> None:
+    """--seeds, --steps and --workers of 'experiment run' / 'report' must be >= 1,
+    --progress-every >= 0."""
+    for name, value in (("seeds", seeds), ("steps", steps), ("workers", workers)):
+        if value is not None and value < 1:
+            raise ValueError(f"--{name} {value}: must be >= 1")
+    if progress_every < 0:
+        raise ValueError(f"--progress-every {progress_every}: must be >= 0 (0 turns the "
+                         "progress lines off)")
+
+
+def _grid_flags(seeds: int | None, steps: int | None, results: str) -> str:
+    """The --seeds/--steps/--results flags of an experiment command, to repeat in hints."""
+    flags = [f"--{name} {value}" for name, value in (("seeds", seeds), ("steps", steps))
+             if value is not None]
+    if results != DEFAULT_RESULTS:
+        flags.append(f"--results {shlex.quote(results)}")
+    return "".join(" " + flag for flag in flags)
+
+
+def list_experiments() -> int:
+    """Print every built-in experiment: name, title, configurations and size."""
+    from .specs import EXPERIMENTS
+
+    for spec in EXPERIMENTS.values():
+        envs = spec.envs[0] if len(spec.envs) == 1 else f"{len(spec.envs)} environments"
+        print(f"{spec.name:<7} {spec.title}")
+        print(f"        {len(spec.variants)} configurations x {envs} x {spec.seeds} seeds, "
+              f"{spec.steps:,} steps: " + "; ".join(v.label for v in spec.variants))
+    return 0
+
+
+def run_experiment(name: str, seeds: int | None = None, steps: int | None = None,
+                   workers: int = 1, ray_address: str | None = None,
+                   results: str = DEFAULT_RESULTS, progress_every: float = 60.0) -> int:
+    """Run every unfinished run of experiment ``name`` (built-in or a spec file); returns
+    the exit code (0 all finished, 1 some failed, 130 interrupted)."""
+    from .runner import GridInterruptedError, expand, run_grid
+    from .specs import get_spec
+
+    check_grid_counts(seeds, steps, workers, progress_every)
+    spec = get_spec(name)
+    runs = expand(spec, seeds, steps)
+    folder = Path(results)
+    rf.require_writable(folder, "--results")
+    where = f"Ray at {ray_address}" if ray_address else f"{workers} local worker(s)"
+    print(f"{spec.name}: {len(runs)} runs on {where}; results in {folder}/runs/")
+    # the same command continues the grid; a spec file is named by its path
+    again = f"{shlex.quote(name)}{_grid_flags(seeds, steps, results)}"
+    started = time.perf_counter()
+    try:
+        counts = run_grid(runs, folder, workers=workers, ray_address=ray_address,
+                          progress_every=progress_every or None)
+    except GridInterruptedError as stop:
+        print(f"{spec.name}: interrupted; {stop.counts['ran']} runs finished in this call "
+              f"and every finished run is stored in {folder}/runs/ (unfinished BA2C runs "
+              "keep their last checkpoint). Continue with: ba2c experiment run "
+              f"{again}" + (f" --ray-address {ray_address}" if ray_address else
+                            f" --workers {workers}" if workers != 1 else ""),
+              file=sys.stderr)
+        return 130
+    print(f"{spec.name}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
+          f"{time.perf_counter() - started:.0f} s. Report: ba2c report {again}")
+    if counts["failed"]:
+        print(f"{spec.name}: {counts['failed']} runs failed (see the lines above and the "
+              f"error.txt in their folders); they are not finished: fix the cause and run "
+              f"'ba2c experiment run {again}' again", file=sys.stderr)
+        return 1
+    return 0
+
+
+def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
+    """File the finished ``ba2c train`` run in folder ``run`` into the grid results
+    ``results`` under the key a grid gives the same configuration (algorithm, env, seed,
+    steps, every config field), so that ``ba2c report`` counts it like a grid run and
+    ``ba2c experiment run`` does not run it again. Returns the new run folder."""
+    from ..agent.config import BA2CConfig
+    from ..training import run_identity
+    from .runner import RunSpec, run_folder
+
+    source = Path(run)
+    if not (source / rf.CONFIG).exists():
+        raise FileNotFoundError(f"{source} has no {rf.CONFIG}: give a run folder written by "
+                                "'ba2c train'")
+    saved = rf.read_config(source, action="add")
+    env, total = saved["env"], saved["total_steps"]
+    try:
+        config = BA2CConfig.from_dict({k: v for k, v in saved.items()
+                                       if k not in ("env", "total_steps")})
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"cannot add {source}: {source / rf.CONFIG}: {error}") from error
+    for name in (rf.CURVE, rf.EPISODES):
+        if not (source / name).exists():
+            raise FileNotFoundError(f"cannot add {source}: it has no {name} (training has "
+                                    f"not finished); continue it with: ba2c train --resume "
+                                    f"{source}")
+    curve = rf.read_curve(source)
+    if len(curve) < total or not np.all(np.isfinite(curve[:total])):
+        raise ValueError(f"cannot add {source}: its curve has {len(curve):,} of its "
+                         f"{total:,} steps; finish it first: ba2c train --resume {source}")
+    spec = RunSpec(**run_identity(env, config, total, source.name))
+    target = run_folder(Path(results), spec)
+    if rf.has_record(target):
+        raise FileExistsError(f"{target} already holds a finished run of this configuration "
+                              f"(key {spec.key}); nothing added")
+    rf.require_writable(target, "--results", results)
+    record = rf.read_record(source) if rf.has_record(source) else {}
+    rf.write_curve(target, curve[:total])
+    episodes = rf.read_episodes(source)
+    rf.write_episodes(target, [(int(step), ret, int(length)) for step, ret, length
+                               in episodes])
+    if (source / rf.METRICS).exists():
+        write_atomically(target / rf.METRICS, (source / rf.METRICS).read_bytes())
+    rf.write_record(target, {
+        "run": asdict(spec), "key": spec.key, "config": spec.full_config(),
+        "provenance": record.get("provenance"), "seconds": record.get("seconds"),
+        "done": total, "extra": {**record.get("extra", {}),
+                                 "added_from": str(source.resolve())}})
+    print(f"Added {source} to {results} as {target} (ba2c on {env}, seed {config.seed}, "
+          f"{total:,} steps); 'ba2c report' counts it in every experiment with this "
+          "configuration (give --steps/--seeds as for 'ba2c experiment run')")
+    return target
+
+
+def write_report_command(names: list[str], results: str = DEFAULT_RESULTS,
+                         out: str | None = None, seeds: int | None = None,
+                         steps: int | None = None) -> Path:
+    """Write the report of experiments ``names`` (default: every experiment with finished
+    runs in ``results``) to ``out`` (default ``results/report``)."""
+    from .report import write_report
+    from .runner import expand, is_finished
+    from .specs import EXPERIMENTS, get_spec
+
+    check_grid_counts(seeds, steps)
+    folder = Path(results)
+    names = names or [name for name, spec in EXPERIMENTS.items()
+                      if any(is_finished(folder, r) for r in expand(spec, seeds, steps))]
+    if not names:
+        raise FileNotFoundError(f"no finished experiment runs in {folder}: run "
+                                "'ba2c experiment run NAME' first")
+    for name in names:
+        get_spec(name)
+    target = Path(out) if out else folder / "report"
+    rf.require_writable(target, "--out" if out else "--results")
+    path = write_report(names, folder, target, seeds, steps)
+    print(f"Wrote {path} and {path.with_suffix('.html')} ({', '.join(names)})")
+    return path
