@@ -6,6 +6,8 @@ import csv
 import json
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,3 +85,31 @@ def test_help_of_every_command(command):
         for flag in ("--env", "--steps", "--actor", "--critic", "--seed", "--n-envs",
                      "--pseudo-target", "--bootstrap-on-terminal", "--ignore-std"):
             assert flag in result.stdout
+
+
+def test_a_bug_names_its_traceback_log_and_debug_shows_it(tmp_path, monkeypatch, capsys):
+    import ba2c.evaluation
+
+    def broken(*args, **kwargs):
+        raise TypeError("a bug")
+
+    monkeypatch.setattr(ba2c.evaluation, "evaluate", broken)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "logs"))
+    (tmp_path / "logs").mkdir()
+    assert main(["eval", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("ba2c eval: internal error: TypeError: a bug (the traceback is in ")
+    log = err.split("the traceback is in ")[1].split(";")[0]
+    assert log.startswith(str(tmp_path / "logs" / "ba2c-eval-error-"))
+    text = Path(log).read_text()
+    assert "Traceback" in text and "a bug" in text
+    with pytest.raises(TypeError, match="a bug"):
+        main(["--debug", "eval", str(tmp_path)])
+    with pytest.raises(TypeError, match="a bug"):
+        main(["eval", "--debug", str(tmp_path)])
+
+
+def test_debug_shows_the_traceback_of_a_user_error_too(tmp_path):
+    assert main(["eval", str(tmp_path / "nope")]) == 2
+    with pytest.raises(FileNotFoundError, match="no trained model"):
+        main(["eval", str(tmp_path / "nope"), "--debug"])
