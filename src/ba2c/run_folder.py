@@ -23,8 +23,11 @@ the same files through these functions, and ``ba2c experiment add``, ``ba2c repo
 
 Everything here is written atomically (:mod:`ba2c.files`). Results of older versions still
 read: a grid's ``episodes.csv`` with only a ``return`` column gives NaN steps and lengths.
-The record keeps what a compact export needs (config, provenance, wall time, the curve,
-episode returns and the per-update metrics) in one place.
+A compact export for committing runs (not written yet) takes everything from here:
+``read_record`` (run, key, config, provenance, seconds), ``read_curve`` downsampled to one
+value per 256 env steps, the returns of ``read_episodes`` and the columns of
+``read_metrics`` a figure needs (e.g. the critic's MSE); a grid treats a run as finished by
+its key, so an imported record only has to be found under that key.
 """
 
 from __future__ import annotations
