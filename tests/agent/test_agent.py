@@ -1,16 +1,13 @@
-"""BA2C end to end: approximator combinations, environments, reproducibility, save/load,
-bad input."""
+"""BA2C end to end: approximator combinations, environments, reproducibility, bad input
+(save and load: test_persistence.py)."""
 
 from __future__ import annotations
-
-import json
-import zipfile
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from ba2c import BA2C, BA2CConfig, CorruptRunError, EnvironmentFaultError
+from ba2c import BA2C, BA2CConfig, EnvironmentFaultError
 
 SMALL = {"n_envs": 8, "pre_execution_factor": 1}
 
@@ -68,32 +65,6 @@ def test_same_seed_same_curve_bit_for_bit():
     np.testing.assert_array_equal(curves[0], curves[1])
     other = BA2C("Pendulum-v1", seed=12, **SMALL).learn(8 * 5).curve
     assert not np.array_equal(curves[0], other)
-
-
-@pytest.mark.parametrize(("actor", "critic"), [("fg", "fg"), ("torch", "ivon")])
-def test_save_load_round_trip(tmp_path, actor, critic):
-    model = BA2C("Pendulum-v1", actor=actor, critic=critic, seed=5, **SMALL).learn(8 * 4)
-    obs = np.random.default_rng(0).normal(size=(20, 3))
-    before = model.predict(obs, deterministic=True)[0]
-    path = model.save(tmp_path / "model")
-    assert path.name == "model.zip"
-    loaded = BA2C.load(tmp_path / "model")
-    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], before)
-    np.testing.assert_array_equal(loaded.curve, model.curve)
-    assert loaded.config == model.config
-    loaded.learn(8 * 2)  # continues training
-    assert loaded.num_timesteps == 48 and loaded.curve.shape == (48,)
-    assert not np.array_equal(loaded.predict(obs, deterministic=True)[0], before)
-
-
-def test_corrupt_and_missing_model_files(tmp_path):
-    path = BA2C("Pendulum-v1", seed=0, **SMALL).save(tmp_path / "m.zip")
-    data = path.read_bytes()
-    path.write_bytes(data[: len(data) // 3])
-    with pytest.raises(CorruptRunError, match="m.zip"):
-        BA2C.load(path)
-    with pytest.raises(FileNotFoundError, match="no such model"):
-        BA2C.load(tmp_path / "absent.zip")
 
 
 class _DiscreteEnv(gym.Env):
@@ -171,35 +142,3 @@ def test_unknown_config_field():
 def test_unknown_environment_id():
     with pytest.raises(ValueError, match="cannot create environment 'NoSuchEnv-v0'"):
         BA2C("NoSuchEnv-v0")
-
-
-def test_a_version_1_model_still_loads(tmp_path):
-    """Models saved before the named random streams (format version 1, one generator)
-    load: predictions are the same and training continues."""
-    model = BA2C("Pendulum-v1", seed=0, **SMALL).learn(8 * 2)
-    path = model.save(tmp_path / "new.zip")
-    old = tmp_path / "old.zip"
-    with zipfile.ZipFile(path) as source, zipfile.ZipFile(old, "w") as target:
-        for name in source.namelist():
-            data = source.read(name)
-            if name == "metadata.json":
-                metadata = json.loads(data)
-                states = metadata.pop("rng_states")
-                metadata.pop("env_spec")
-                metadata.update(version=1, rng_state=states["rng"])
-                data = json.dumps(metadata).encode()
-            target.writestr(name, data)
-    loaded = BA2C.load(old)
-    obs = np.random.default_rng(0).normal(size=(4, 3))
-    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0],
-                                  model.predict(obs, deterministic=True)[0])
-    assert loaded.rng.bit_generator.state == model.rng.bit_generator.state
-    loaded.learn(8)
-    assert loaded.num_timesteps == 24
-    metadata["version"] = 7
-    with zipfile.ZipFile(path) as source, zipfile.ZipFile(tmp_path / "future.zip", "w") as f:
-        for name in source.namelist():
-            f.writestr(name, json.dumps(metadata) if name == "metadata.json"
-                       else source.read(name))
-    with pytest.raises(CorruptRunError, match="version 7; this ba2c reads versions 1, 2"):
-        BA2C.load(tmp_path / "future.zip")

@@ -67,3 +67,16 @@ def test_values_at_s_and_next_s_are_separate_predictions():
     assert [call.shape for call in model.critic.calls] == [(6, 3), (6, 3)]
     np.testing.assert_array_equal(model.critic.calls[0], obs)
     assert not np.array_equal(model.critic.calls[1], obs)
+
+
+def test_state_member_round_trip_includes_the_sampling_generator():
+    approximator = IVONApproximator(3, 1, 0.05, seed=0, hidden_sizes=(8,))
+    approximator.train(X, X[:, :1], np.ones((64, 1)))
+    members = approximator.state_members()
+    assert list(members) == ["state.pt"]
+    fresh = IVONApproximator(3, 1, 0.05, seed=3, hidden_sizes=(8,))
+    fresh.load_state_members(members)
+    # posterior samples drawn with the restored generator: the same prediction
+    for a, b in zip(fresh.predict(X), approximator.predict(X), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert fresh.diagnostics() == {}

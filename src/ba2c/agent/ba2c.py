@@ -9,12 +9,8 @@ of the interchangeable approximators (FG-BNN, PyTorch MLP, IVON MLP).
 
 from __future__ import annotations
 
-import io
-import json
 import os
-import pickle
 import time
-import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,40 +19,19 @@ import gymnasium as gym
 import numpy as np
 
 from ..approximators import Approximator, make_approximator
-from ..fg.kernels import FALLBACK_STATS, FLOOR_STATS
-from ..files import write_atomically
+from . import persistence
 from .config import BA2CConfig
 from .curve import LearningCurve, base_case
-from .env_state import EnvStateError, ResumeGuarantee, resume_guarantee
-from .envs import (
-    EnvBatch,
-    EnvSource,
-    SpecFactory,
-    check_spaces,
-    env_id_of,
-    env_source_of,
-    make_env,
-)
+from .env_state import ResumeGuarantee, resume_guarantee
+from .envs import EnvBatch, EnvSource, check_spaces, env_id_of, env_source_of, make_env
 from .metrics import MetricsLogger, summarize
-from .seeding import generator, integer_seed
+from .persistence import CorruptRunError
+from .seeding import generator
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
-MODEL_FORMAT = "ba2c.BA2C"
-#: The LeakyReLU fallbacks of spec §1 (forward: prediction formula; backward: clamped
-#: precision or flat message), counted per update; named beside the FG kernel.
-FALLBACKS = FALLBACK_STATS
-MODEL_VERSION = 2
-#: Version 1 (before the named random streams) still loads: its single generator becomes
-#: the exploration stream, and its environments are started afresh.
-READABLE_VERSIONS = (1, 2)
-#: The agent's own generators (saved with the model), by attribute and stream name.
-AGENT_STREAMS = {"rng": "exploration", "reset_rng": "p_reset", "evaluation_rng": "evaluation"}
+__all__ = ["BA2C", "Callback", "CorruptRunError"]
 
 Callback = Callable[["BA2C", dict[str, Any]], bool | None]
-
-
-class CorruptRunError(ValueError):
-    """A saved model that is truncated, damaged, or of another format or version."""
 
 
 class BA2C:
@@ -113,11 +88,9 @@ class BA2C:
         self.reset_rng = generator(cfg.seed, "p_reset")
         #: Sampled actions of ``predict`` without an ``rng``: never the training streams.
         self.evaluation_rng = generator(cfg.seed, "evaluation")
-        self.actor: Approximator = self._make_approximator(
-            cfg.actor, self.action_dim, cfg.beta_actor, integer_seed(cfg.seed, "actor"),
-            actor=True)
-        self.critic: Approximator = self._make_approximator(
-            cfg.critic, 1, cfg.beta_critic, integer_seed(cfg.seed, "critic"), actor=False)
+        self.actor: Approximator = make_approximator(cfg, "actor", self.obs_dim,
+                                                     self.action_dim)
+        self.critic: Approximator = make_approximator(cfg, "critic", self.obs_dim, 1)
         start = cfg.curve_base if cfg.curve_base is not None else base_case(self.env_id)
         self._curve = LearningCurve(start, cfg.curve_weight)
         self.num_timesteps = 0
@@ -128,21 +101,6 @@ class BA2C:
         self._tensorboard = tensorboard
         self._wandb = wandb
         self.last_metrics: dict[str, float] = {}
-
-    def _make_approximator(self, kind: str, out_dim: int, beta: float, seed: int,
-                           actor: bool) -> Approximator:
-        cfg = self.config
-        return make_approximator(
-            kind, self.obs_dim, out_dim, beta, seed, cfg.hidden_sizes, leak=cfg.leak,
-            num_iterations=cfg.num_iterations, independent=actor and cfg.independent_networks,
-            on_numerical_error=cfg.on_numerical_error,
-            torch_lr=cfg.torch_lr, ivon_lr=cfg.ivon_lr, ivon_ess=cfg.ivon_ess,
-            ivon_train_samples=(cfg.ivon_actor_train_samples if actor
-                                else cfg.ivon_critic_train_samples),
-            ivon_predict_samples=cfg.ivon_predict_samples,
-            # The reference's IVON std: population std for the actor, sample std (n - 1)
-            # for the critic, each plus its beta.
-            ivon_std_ddof=0 if actor else 1)
 
     # ------------------------------------------------------------------ results
     @property
@@ -366,14 +324,8 @@ class BA2C:
             metrics["critic/realised_shift_relative"] = critic_shift / (
                 np.abs(td_mean - v_mean) + 1e-8)
         for name, approximator in (("actor", self.actor), ("critic", self.critic)):
-            counts = getattr(approximator, "last_counts", None)
-            if counts:  # FG-BNN: how hard the approximation worked in this update
-                metrics[f"{name}/fallbacks"] = float(sum(counts[key] for key in FALLBACKS))
-                metrics[f"{name}/precision_floors"] = float(sum(counts[key]
-                                                                for key in FLOOR_STATS))
-                for key, value in counts.items():
-                    metrics[f"{name}/fg/{key}"] = float(value)
-                metrics[f"{name}/skipped_batches"] = float(approximator.skipped_batches)
+            for key, value in approximator.diagnostics().items():
+                metrics[f"{name}/{key}"] = value
         self._curve.extend(rewards)
         for index, ret, length in envs.advance(result):
             self.episodes.append((self.num_timesteps + index + 1, ret, length))
@@ -384,128 +336,29 @@ class BA2C:
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike[str], include_envs: bool = False) -> Path:
-        """Write the model to one ``.zip`` file, atomically (temp file, then rename; an
-        older file at ``path`` stays intact until the new one is complete): config, both
-        approximators' complete state, the curve, episodes, counters and the agent's RNG
-        state. With ``include_envs`` (a checkpoint) also the environments' state where it
-        can be saved (see :attr:`resume_guarantee`), so that :meth:`load` resumes exactly.
-        Returns the path written."""
-        path = Path(path)
-        if path.suffix != ".zip":
-            path = path.with_name(path.name + ".zip")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        metadata = {
-            "format": MODEL_FORMAT, "version": MODEL_VERSION, "config": self.config.to_dict(),
-            # An id only when the environments are made from it (not from an instance's
-            # spec, whose wrappers the id would lose).
-            "env_id": self.env_source if isinstance(self.env_source, str) else None,
-            "env_spec": self._env_spec_json(), "obs_dim": self.obs_dim,
-            "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
-            "num_timesteps": self.num_timesteps, "num_updates": self.num_updates,
-            "curve_start": self._curve.start,
-            "rng_states": {attribute: getattr(self, attribute).bit_generator.state
-                           for attribute in AGENT_STREAMS},
-        }
-        buffer = io.BytesIO()
-        with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-            archive.writestr("metadata.json", json.dumps(metadata, indent=1))
-            archive.writestr("actor.bin", self.actor.to_bytes())
-            archive.writestr("critic.bin", self.critic.to_bytes())
-            arrays = io.BytesIO()
-            np.savez(arrays, curve=self.curve,
-                     episodes=np.array(self.episodes, dtype=np.float64).reshape(-1, 3))
-            archive.writestr("history.npz", arrays.getvalue())
-            if include_envs and self.envs is not None:
-                snapshot = self.envs.snapshot()
-                if snapshot is not None:
-                    archive.writestr("envs.pkl", snapshot)
-        write_atomically(path, buffer.getvalue())
-        return path
-
-    def _env_spec_json(self) -> str | None:
-        """The spec of environments made from an instance's spec, as JSON (None otherwise,
-        or when its arguments cannot be written as JSON: ``load`` then needs ``env``)."""
-        if not isinstance(self.env_source, SpecFactory):
-            return None
-        try:
-            return self.env_source.spec.to_json()
-        except (ValueError, TypeError):
-            return None
+        """Write the model to one ``.zip`` file (members listed in
+        :mod:`ba2c.agent.persistence`), atomically (an older file at ``path`` stays intact
+        until the new one is complete): config, both approximators' complete state, the
+        curve, episodes, counters and the agent's RNG state. With ``include_envs`` (a
+        checkpoint) also the environments' state where it can be saved (see
+        :attr:`resume_guarantee`), so that :meth:`load` resumes exactly. Returns the path
+        written (``.zip`` added if missing)."""
+        return persistence.write_model(path, persistence.capture(self, include_envs))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], env: EnvSource | None = None,
              **kwargs: Any) -> BA2C:
-        """Read a model written by :meth:`save`. ``env`` is needed only when the model was
-        trained on an environment factory (an id is stored). ``kwargs`` go to the
-        constructor (e.g. ``log_dir``). ``predict`` after load equals ``predict`` before
-        save; ``learn`` continues training: with the environments as they were in a
-        checkpoint that holds their state, else with freshly started ones."""
-        path = Path(path)
-        if not path.exists() and path.with_name(path.name + ".zip").exists():
-            path = path.with_name(path.name + ".zip")
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: no such model file")
-        try:
-            with zipfile.ZipFile(path) as archive:
-                metadata = json.loads(archive.read("metadata.json"))
-                actor_state = archive.read("actor.bin")
-                critic_state = archive.read("critic.bin")
-                history = np.load(io.BytesIO(archive.read("history.npz")), allow_pickle=False)
-                curve, episodes = history["curve"], history["episodes"]
-                envs_state = (archive.read("envs.pkl") if "envs.pkl" in archive.namelist()
-                              else None)
-        except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError, ValueError,
-                EOFError) as error:
-            raise CorruptRunError(f"{path}: not a readable BA2C model file (truncated or "
-                                  f"damaged?): {error}") from error
-        if metadata.get("format") != MODEL_FORMAT:
-            raise CorruptRunError(f"{path}: holds {metadata.get('format')!r}, expected a "
-                                  f"{MODEL_FORMAT!r} file")
-        version = metadata.get("version")
-        if version not in READABLE_VERSIONS:
-            raise CorruptRunError(f"{path}: model format version {version!r}; this ba2c reads "
-                                  f"versions {', '.join(map(str, READABLE_VERSIONS))}")
-        source = env
-        if source is None and metadata.get("env_spec"):
-            source = SpecFactory(gym.envs.registration.EnvSpec.from_json(metadata["env_spec"]))
-        elif source is None:
-            source = metadata.get("env_id")
-        if source is None:
-            raise ValueError(f"{path} was trained on environments from a factory (or an "
-                             "instance whose spec is not JSON): pass it again, "
-                             "BA2C.load(path, env=...)")
-        model = cls(source, config=BA2CConfig.from_dict(metadata["config"]), **kwargs)
-        if model.obs_dim != metadata["obs_dim"] or model.action_dim != len(
-                metadata["action_low"]):
-            raise CorruptRunError(
-                f"{path}: the model expects {metadata['obs_dim']} observations and "
-                f"{len(metadata['action_low'])} actions; the environment has "
-                f"{model.obs_dim} and {model.action_dim}")
-        try:
-            model.actor.load_bytes(actor_state)
-            model.critic.load_bytes(critic_state)
-        except Exception as error:
-            raise CorruptRunError(f"{path}: cannot restore the approximators: {error}"
-                                  ) from error
-        states = metadata.get("rng_states") or {"rng": metadata["rng_state"]}
-        for attribute, state in states.items():
-            getattr(model, attribute).bit_generator.state = state
-        model.num_timesteps = int(metadata["num_timesteps"])
-        model.num_updates = int(metadata["num_updates"])
-        model._curve = LearningCurve.from_values(metadata["curve_start"], curve,
-                                                 model.config.curve_weight)
-        model.episodes = [(int(s), float(r), int(n)) for s, r, n in episodes]
-        # else learn() restarts the environments (also for version 1, whose environments
-        # were seeded the old way)
-        if envs_state is not None and version == MODEL_VERSION:
-            cfg = model.config
-            try:
-                model.envs = EnvBatch.restore(envs_state, source, cfg.seed, cfg.p_reset,
-                                              model.reset_rng)
-            except (EnvStateError, pickle.UnpicklingError, EOFError, KeyError, TypeError,
-                    ValueError) as error:
-                raise CorruptRunError(f"{path}: cannot restore the environments' state: "
-                                      f"{error}") from error
+        """Read a model written by :meth:`save` (or by an earlier ba2c: format versions
+        1 and 2). ``env`` is needed only when the model was trained on an environment
+        factory (an id is stored). ``kwargs`` go to the constructor (e.g. ``log_dir``).
+        ``predict`` after load equals ``predict`` before save; ``learn`` continues
+        training: with the environments as they were in a checkpoint that holds their
+        state, else with freshly started ones."""
+        path = persistence.find_model(path)
+        saved = persistence.read_model(path)
+        source = persistence.env_source(saved, env, path)
+        model = cls(source, config=BA2CConfig.from_dict(saved.config), **kwargs)
+        persistence.restore(model, saved, path)
         return model
 
     @property

@@ -1,17 +1,21 @@
 """FG-BNN approximator: :class:`ba2c.fg.FactorGraphNet` behind the agent's interface.
 
 With ``independent=True`` (option ``independent_networks``) every output dimension gets
-its own single-output network, seeded ``seed + j``.
+its own single-output network, seeded ``seed + j``. Its diagnostics are how hard the
+approximation worked in the last update: the LeakyReLU fallbacks and precision floors of
+spec §1 (the counters of :mod:`ba2c.fg.kernels`, each also on its own) and the batches
+skipped after a numerical failure (``on_numerical_error='skip'``). Its saved state is one
+member per network, ``net0.npz``, ``net1.npz``, ... (each the network's own file format).
 """
 
 from __future__ import annotations
 
-import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..fg import FactorGraphNet, LeakyReLU, Linear, Regression
+from ..fg import FactorGraphNet, default_layers
+from ..fg.kernels import FALLBACK_STATS, FLOOR_STATS
 
 
 class FactorGraphApproximator:
@@ -29,16 +33,11 @@ class FactorGraphApproximator:
         self.last_problem: str | None = None
         self.independent = independent
         outputs = [1] * out_dim if independent else [out_dim]
-        self.nets = [FactorGraphNet(in_dim, self._layers(k, beta, hidden_sizes, leak),
+        self.nets = [FactorGraphNet(in_dim, default_layers(k, beta, hidden_sizes, leak),
                                     seed=seed + j) for j, k in enumerate(outputs)]
+        #: The kernel's counters (``stats_to_counts`` names) summed over the nets, of the
+        #: last :meth:`train`.
         self.last_counts: dict[str, int] = {}
-
-    @staticmethod
-    def _layers(out_dim: int, beta: float, hidden_sizes: Sequence[int], leak: float) -> list:
-        layers: list = []
-        for width in hidden_sizes:
-            layers += [Linear(int(width)), LeakyReLU(leak)]
-        return [*layers, Linear(out_dim), Regression(beta)]
 
     def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if len(self.nets) == 1:
@@ -61,17 +60,26 @@ class FactorGraphApproximator:
                 counts[name] = counts.get(name, 0) + value
         self.last_counts = counts
 
-    def to_bytes(self) -> bytes:
-        buffer = io.BytesIO()
-        np.savez(buffer, **{f"net{j}": np.frombuffer(net.to_bytes(), dtype=np.uint8)
-                            for j, net in enumerate(self.nets)})
-        return buffer.getvalue()
+    def diagnostics(self) -> dict[str, float]:
+        if not self.last_counts:  # not trained yet
+            return {}
+        counts = self.last_counts
+        return {
+            "fallbacks": float(sum(counts[key] for key in FALLBACK_STATS)),
+            "precision_floors": float(sum(counts[key] for key in FLOOR_STATS)),
+            **{f"fg/{key}": float(value) for key, value in counts.items()},
+            "skipped_batches": float(self.skipped_batches),
+        }
 
-    def load_bytes(self, data: bytes) -> None:
-        with np.load(io.BytesIO(data), allow_pickle=False) as archive:
-            nets = [FactorGraphNet.from_bytes(archive[f"net{j}"].tobytes(), source=f"net{j}")
-                    for j in range(len(archive.files))]
-        if len(nets) != len(self.nets) or any(
-                a.num_params != b.num_params for a, b in zip(nets, self.nets, strict=True)):
+    def state_members(self) -> dict[str, bytes]:
+        return {f"net{j}.npz": net.to_bytes() for j, net in enumerate(self.nets)}
+
+    def load_state_members(self, members: Mapping[str, bytes]) -> None:
+        names = [f"net{j}.npz" for j in range(len(self.nets))]
+        if sorted(members) != sorted(names):
+            raise ValueError(f"saved FG-BNN state has members {sorted(members)}, this "
+                             f"architecture needs {names}")
+        nets = [FactorGraphNet.from_bytes(members[name], source=name) for name in names]
+        if any(a.num_params != b.num_params for a, b in zip(nets, self.nets, strict=True)):
             raise ValueError("saved FG-BNN state does not match this architecture")
         self.nets = nets

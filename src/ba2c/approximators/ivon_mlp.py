@@ -11,7 +11,7 @@ an almost fixed std."""
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -89,14 +89,17 @@ class IVONApproximator:
 
         self._with_own_rng(update)
 
-    def to_bytes(self) -> bytes:
+    def diagnostics(self) -> dict[str, float]:
+        return {}
+
+    def state_members(self) -> dict[str, bytes]:
         buffer = io.BytesIO()
         torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
                     "rng": self._rng_state}, buffer)
-        return buffer.getvalue()
+        return {"state.pt": buffer.getvalue()}
 
-    def load_bytes(self, data: bytes) -> None:
-        state = torch.load(io.BytesIO(data), weights_only=False)
+    def load_state_members(self, members: Mapping[str, bytes]) -> None:
+        state = torch.load(io.BytesIO(members["state.pt"]), weights_only=False)
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self._rng_state = state["rng"]

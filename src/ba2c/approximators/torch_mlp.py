@@ -6,7 +6,7 @@ networks this small."""
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -55,13 +55,16 @@ class TorchMLPApproximator:
         loss.backward()
         self.optimizer.step()
 
-    def to_bytes(self) -> bytes:
+    def diagnostics(self) -> dict[str, float]:
+        return {}
+
+    def state_members(self) -> dict[str, bytes]:
         buffer = io.BytesIO()
         torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict()},
                    buffer)
-        return buffer.getvalue()
+        return {"state.pt": buffer.getvalue()}
 
-    def load_bytes(self, data: bytes) -> None:
-        state = torch.load(io.BytesIO(data), weights_only=True)
+    def load_state_members(self, members: Mapping[str, bytes]) -> None:
+        state = torch.load(io.BytesIO(members["state.pt"]), weights_only=True)
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])

@@ -8,6 +8,7 @@ LeakyReLU, ending in exactly one Gaussian ``Regression`` likelihood.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -67,7 +68,15 @@ def layer_from_dict(data: dict[str, Any]) -> Layer:
     return kind(**{key: value for key, value in data.items() if key != "type"})
 
 
-def default_layers(out_dim: int, beta: float, hidden: int = 64, alpha: float = 0.1) -> list[Layer]:
-    """The BA2C shape: ``Linear(64) LeakyReLU Linear(64) LeakyReLU Linear(k) Regression``."""
-    return [Linear(hidden), LeakyReLU(alpha), Linear(hidden), LeakyReLU(alpha), Linear(out_dim),
-            Regression(beta)]
+def default_layers(out_dim: int = 1, beta: float = 0.05,
+                   hidden: int | Sequence[int] = (64, 64), alpha: float = 0.1) -> list[Layer]:
+    """The hidden-layer stack of every FG-BNN ba2c builds: ``Linear(w) LeakyReLU(alpha)``
+    per hidden width ``w``, then ``Linear(out_dim) Regression(beta)``. The defaults give
+    the BA2C shape ``Linear(64) LeakyReLU Linear(64) LeakyReLU Linear(1) Regression(0.05)``;
+    ``hidden`` is the widths (``()``: Bayesian linear regression), or one int for two
+    hidden layers of that width."""
+    widths = (hidden, hidden) if isinstance(hidden, int) else tuple(hidden)
+    layers: list[Layer] = []
+    for width in widths:
+        layers += [Linear(int(width)), LeakyReLU(alpha)]
+    return [*layers, Linear(out_dim), Regression(beta)]

@@ -34,7 +34,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from .layers import LeakyReLU, Linear, Regression
+from .layers import default_layers
 from .network import FactorGraphNet, require_finite
 
 NOISE_MODES = ("learned", "fixed")
@@ -113,10 +113,8 @@ class FGRegressor(RegressorMixin, BaseEstimator):
             self.x_scale_ = np.ones(X.shape[1])
             self.y_mean_ = np.zeros(self.n_outputs_)
             self.y_scale_ = np.ones(self.n_outputs_)
-        layers: list = []
-        for width in self.hidden_layer_sizes:
-            layers += [Linear(int(width)), LeakyReLU(self.leak)]
-        layers += [Linear(self.n_outputs_), Regression(self.beta)]
+        layers = default_layers(self.n_outputs_, self.beta, tuple(self.hidden_layer_sizes),
+                                self.leak)
         self.net_ = FactorGraphNet(self.n_features_in_, layers, seed=self.random_state)
         self._batch_messages: list[tuple[np.ndarray, np.ndarray]] = []
         # Learned noise: the variance per output (standardised units) and the rows its

@@ -1,0 +1,271 @@
+"""The saved-model file of a BA2C agent: one zip whose members are plain files.
+
+A model (``BA2C.save``) or a checkpoint (``include_envs=True``) is a zip, readable with
+``unzip -l``::
+
+    metadata.json      format, version, environment (id or spec), spaces, counters,
+                       the curve's start and the agent's random streams
+    config.json        the BA2CConfig (BA2CConfig.to_dict)
+    actor/...          the actor's state members: actor/net0.npz per FG-BNN (each in the
+    critic/...         network's own file format), or actor/state.pt (torch, IVON)
+    curve.npy          the learning curve, one float64 per env step
+    episodes.npy       (n, 3) float64: env step at the end, return, length
+    envs.pkl           checkpoints only: the environments' state (EnvBatch.snapshot)
+
+The members are written by :func:`write_model` and read by :func:`read_model`, which also
+reads the two earlier formats of the same file (version 1, before the named random
+streams, and version 2, which nested the approximators' state as opaque blobs
+``actor.bin`` / ``critic.bin`` and the curve in ``history.npz``). :func:`capture` and
+:func:`restore` move the state between a :class:`~ba2c.agent.ba2c.BA2C` and a
+:class:`SavedModel`.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import pickle
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+import numpy as np
+
+from ..files import write_atomically
+from .curve import LearningCurve
+from .env_state import EnvStateError
+from .envs import EnvBatch, EnvSource, SpecFactory
+
+if TYPE_CHECKING:
+    from .ba2c import BA2C
+
+MODEL_FORMAT = "ba2c.BA2C"
+MODEL_VERSION = 3
+#: Version 1 (before the named random streams) still loads: its single generator becomes
+#: the exploration stream, and its environments are started afresh. Version 2 holds the
+#: same state as version 3 in nested members.
+READABLE_VERSIONS = (1, 2, 3)
+#: The agent's own generators (saved with the model), by attribute and stream name.
+AGENT_STREAMS = {"rng": "exploration", "reset_rng": "p_reset", "evaluation_rng": "evaluation"}
+ROLES = ("actor", "critic")
+ENVS_MEMBER = "envs.pkl"
+
+
+class CorruptRunError(ValueError):
+    """A saved model that is truncated, damaged, or of another format or version."""
+
+
+@dataclass
+class SavedModel:
+    """The content of a saved-model file, member by member."""
+
+    metadata: dict[str, Any]
+    config: dict[str, Any]
+    approximators: dict[str, dict[str, bytes]]
+    """Per role ('actor', 'critic'): the approximator's state members by name."""
+    curve: np.ndarray
+    episodes: np.ndarray
+    envs: bytes | None = None
+    """The environments' state (checkpoints of environments whose state can be saved)."""
+
+
+# ---------------------------------------------------------------------- the file
+def model_path(path: str | os.PathLike[str]) -> Path:
+    """``path`` with the ``.zip`` suffix ``save`` adds when it has none."""
+    path = Path(path)
+    return path if path.suffix == ".zip" else path.with_name(path.name + ".zip")
+
+
+def find_model(path: str | os.PathLike[str]) -> Path:
+    """The saved model at ``path``, or at ``path`` + ``.zip``; ``FileNotFoundError`` if
+    neither exists."""
+    path = Path(path)
+    if not path.exists() and model_path(path).exists():
+        path = model_path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such model file")
+    return path
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, np.ascontiguousarray(array, dtype=np.float64), allow_pickle=False)
+    return buffer.getvalue()
+
+
+def write_model(path: str | os.PathLike[str], saved: SavedModel) -> Path:
+    """Write ``saved`` to ``path`` (``.zip`` added if missing) atomically: an older file
+    there stays intact until the new one is complete. Returns the path written."""
+    path = model_path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("metadata.json", json.dumps(saved.metadata, indent=1))
+        archive.writestr("config.json", json.dumps(saved.config, indent=1))
+        for role in ROLES:
+            for name, data in saved.approximators[role].items():
+                archive.writestr(f"{role}/{name}", data)
+        archive.writestr("curve.npy", _npy(saved.curve))
+        archive.writestr("episodes.npy", _npy(saved.episodes.reshape(-1, 3)))
+        if saved.envs is not None:
+            archive.writestr(ENVS_MEMBER, saved.envs)
+    write_atomically(path, buffer.getvalue())
+    return path
+
+
+def read_model(path: str | os.PathLike[str]) -> SavedModel:
+    """Read a file of :func:`write_model` (or of an earlier version). Raises
+    ``FileNotFoundError`` if it is missing and :class:`CorruptRunError` naming the file
+    if it is truncated, damaged, or of another format or version."""
+    path = find_model(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = {name: archive.read(name) for name in archive.namelist()}
+        metadata = json.loads(members["metadata.json"])
+        if not isinstance(metadata, dict):
+            raise ValueError("metadata.json holds no JSON object")
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError, ValueError,
+            EOFError) as error:
+        raise CorruptRunError(f"{path}: not a readable BA2C model file (truncated or "
+                              f"damaged?): {error}") from error
+    if metadata.get("format") != MODEL_FORMAT:
+        raise CorruptRunError(f"{path}: holds {metadata.get('format')!r}, expected a "
+                              f"{MODEL_FORMAT!r} file")
+    version = metadata.get("version")
+    if version not in READABLE_VERSIONS:
+        raise CorruptRunError(f"{path}: model format version {version!r}; this ba2c reads "
+                              f"versions {', '.join(map(str, READABLE_VERSIONS))}")
+    try:
+        return (_from_members if version == MODEL_VERSION else _from_legacy_members)(
+            metadata, members)
+    except (KeyError, json.JSONDecodeError, OSError, ValueError, EOFError) as error:
+        raise CorruptRunError(f"{path}: not a readable BA2C model file (truncated or "
+                              f"damaged?): {error!r}") from error
+
+
+def _array(data: bytes) -> np.ndarray:
+    return np.load(io.BytesIO(data), allow_pickle=False)
+
+
+def _from_members(metadata: dict[str, Any], members: Mapping[str, bytes]) -> SavedModel:
+    approximators = {role: {name[len(role) + 1:]: data for name, data in members.items()
+                            if name.startswith(role + "/")} for role in ROLES}
+    return SavedModel(metadata, json.loads(members["config.json"]), approximators,
+                      _array(members["curve.npy"]), _array(members["episodes.npy"]),
+                      members.get(ENVS_MEMBER))
+
+
+def _from_legacy_members(metadata: dict[str, Any], members: Mapping[str, bytes]
+                         ) -> SavedModel:
+    """Versions 1 and 2: the config inside the metadata, each approximator's state one
+    blob (FG: an ``.npz`` of the networks' files as uint8 arrays; torch, IVON: the
+    ``torch.save`` file that is now ``state.pt``), curve and episodes in ``history.npz``.
+    Version 1 has one generator (``rng_state``) and environment state that is not
+    restored (its environments were seeded the old way)."""
+    metadata = dict(metadata)
+    config = metadata.pop("config")
+    if "rng_states" not in metadata:
+        metadata["rng_states"] = {"rng": metadata.pop("rng_state")}
+    kinds = {"actor": config.get("actor", "fg"), "critic": config.get("critic", "fg")}
+    approximators = {role: _legacy_state(kinds[role], members[f"{role}.bin"])
+                     for role in ROLES}
+    with np.load(io.BytesIO(members["history.npz"]), allow_pickle=False) as history:
+        curve, episodes = history["curve"], history["episodes"]
+    envs = members.get(ENVS_MEMBER) if metadata["version"] == 2 else None
+    return SavedModel(metadata, config, approximators, curve, episodes, envs)
+
+
+def _legacy_state(kind: str, blob: bytes) -> dict[str, bytes]:
+    """The state members of an approximator saved as one blob (versions 1 and 2)."""
+    if kind != "fg":
+        return {"state.pt": blob}
+    with np.load(io.BytesIO(blob), allow_pickle=False) as archive:
+        return {f"{name}.npz": archive[name].tobytes() for name in archive.files}
+
+
+# ---------------------------------------------------------------------- the agent
+def capture(model: BA2C, include_envs: bool) -> SavedModel:
+    """Everything ``load`` needs to continue ``model``; with ``include_envs`` also the
+    environments' state where it can be saved (None otherwise: a resume restarts them)."""
+    metadata = {
+        "format": MODEL_FORMAT, "version": MODEL_VERSION,
+        # An id only when the environments are made from it (not from an instance's
+        # spec, whose wrappers the id would lose).
+        "env_id": model.env_source if isinstance(model.env_source, str) else None,
+        "env_spec": _env_spec_json(model.env_source), "obs_dim": model.obs_dim,
+        "action_low": model.action_low.tolist(), "action_high": model.action_high.tolist(),
+        "num_timesteps": model.num_timesteps, "num_updates": model.num_updates,
+        "curve_start": model._curve.start,
+        "rng_states": {attribute: getattr(model, attribute).bit_generator.state
+                       for attribute in AGENT_STREAMS},
+    }
+    envs = model.envs.snapshot() if include_envs and model.envs is not None else None
+    return SavedModel(
+        metadata, model.config.to_dict(),
+        {"actor": model.actor.state_members(), "critic": model.critic.state_members()},
+        model.curve, np.array(model.episodes, dtype=np.float64).reshape(-1, 3), envs)
+
+
+def _env_spec_json(source: EnvSource) -> str | None:
+    """The spec of environments made from an instance's spec, as JSON (None otherwise,
+    or when its arguments cannot be written as JSON: ``load`` then needs ``env``)."""
+    if not isinstance(source, SpecFactory):
+        return None
+    try:
+        return source.spec.to_json()
+    except (ValueError, TypeError):
+        return None
+
+
+def env_source(saved: SavedModel, env: EnvSource | None, path: Path) -> EnvSource:
+    """Where the loaded model's environments come from: ``env`` if given, else the saved
+    spec or id; an error asking for ``env`` when the model was trained on a factory."""
+    if env is not None:
+        return env
+    if saved.metadata.get("env_spec"):
+        return SpecFactory(gym.envs.registration.EnvSpec.from_json(saved.metadata["env_spec"]))
+    source = saved.metadata.get("env_id")
+    if source is None:
+        raise ValueError(f"{path} was trained on environments from a factory (or an "
+                         "instance whose spec is not JSON): pass it again, "
+                         "BA2C.load(path, env=...)")
+    return source
+
+
+def restore(model: BA2C, saved: SavedModel, path: Path) -> None:
+    """Write the saved state into ``model``, a new agent built from the saved config and
+    environment. Raises :class:`CorruptRunError` naming ``path`` if it does not fit."""
+    metadata = saved.metadata
+    if model.obs_dim != metadata["obs_dim"] or model.action_dim != len(
+            metadata["action_low"]):
+        raise CorruptRunError(
+            f"{path}: the model expects {metadata['obs_dim']} observations and "
+            f"{len(metadata['action_low'])} actions; the environment has "
+            f"{model.obs_dim} and {model.action_dim}")
+    try:
+        model.actor.load_state_members(saved.approximators["actor"])
+        model.critic.load_state_members(saved.approximators["critic"])
+    except Exception as error:
+        raise CorruptRunError(f"{path}: cannot restore the approximators: {error}"
+                              ) from error
+    for attribute, state in metadata["rng_states"].items():
+        getattr(model, attribute).bit_generator.state = state
+    model.num_timesteps = int(metadata["num_timesteps"])
+    model.num_updates = int(metadata["num_updates"])
+    model._curve = LearningCurve.from_values(metadata["curve_start"], saved.curve,
+                                             model.config.curve_weight)
+    model.episodes = [(int(s), float(r), int(n)) for s, r, n in saved.episodes]
+    # else learn() restarts the environments
+    if saved.envs is not None:
+        cfg = model.config
+        try:
+            model.envs = EnvBatch.restore(saved.envs, model.env_source, cfg.seed, cfg.p_reset,
+                                          model.reset_rng)
+        except (EnvStateError, pickle.UnpicklingError, EOFError, KeyError, TypeError,
+                ValueError) as error:
+            raise CorruptRunError(f"{path}: cannot restore the environments' state: "
+                                  f"{error}") from error
