@@ -7,10 +7,26 @@ environments, and no two runs, share a seed. Pre-execution gives every environme
 different episode phase: env ``i`` takes ``factor * (i + 1)`` uniform random actions,
 resetting when an episode ends. After each step, an environment whose episode ended — or,
 with probability ``p_reset`` (drawn from the ``p_reset`` stream), any environment — is reset.
+
+Everything the batch changes as it runs is one :class:`BatchState` (observations, episode
+returns and lengths, step and fault counters): the constructor makes a fresh one, a
+snapshot saves it and :meth:`EnvBatch.restore` puts it back. What the environments return
+passes one validator (:meth:`EnvBatch._faults`: sizes, non-finite observations and
+rewards), in reset, in pre-execution and in the batch step alike.
+
+Why not Gymnasium's ``SyncVectorEnv`` (with ``autoreset_mode=DISABLED`` and
+``reset(options={"reset_mask": ...})``)? It steps the environments in the same Python
+loop, so it is no faster (it adds a copy into its float32 observation buffer), and it does
+not fit what the batch must do: pre-execution gives each environment a different number of
+steps, a fault policy ``'reset'`` must drop one environment's transition and keep the
+others' (a vector step that raises loses the whole step, with no index of the culprit),
+and checkpoints save the individual environments' state. The batch would reach past the
+vector env into ``.envs[i]`` for all of these, so it keeps its own list.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 import warnings
 from collections.abc import Callable
@@ -27,10 +43,6 @@ EnvSource = str | Callable[[], gym.Env]
 
 #: Version of the environment snapshot (``envs.pkl`` of a checkpoint).
 SNAPSHOT_FORMAT = 2
-#: Batch attributes a snapshot does not hold: the environments (saved by kind), what the
-#: constructor gets again and what it derives from the environments' spaces.
-_NOT_IN_SNAPSHOT = frozenset({"source", "envs", "seed", "p_reset", "rng", "obs_dim", "low",
-                              "high", "action_dim"})
 
 
 class EnvironmentFaultError(RuntimeError):
@@ -49,6 +61,39 @@ class StepResult:
     """False where the environment faulted (``on_error='reset'``): the transition is
     dropped and the environment was reset (``next_obs`` is its new first observation)."""
     faults: list[str]
+
+    @property
+    def dropped(self) -> int:
+        """Transitions dropped for faults."""
+        return int(self.valid.size - self.valid.sum())
+
+    def kept(self, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The rows of ``arrays`` (over the batch) of the valid transitions (the arrays
+        themselves when none was dropped)."""
+        if not self.dropped:
+            return arrays
+        return tuple(array[self.valid] for array in arrays)
+
+
+@dataclass
+class BatchState:
+    """What the batch changes as it runs: saved in a checkpoint, restored on resume."""
+
+    obs: np.ndarray
+    """Current observation of each environment (n, obs_dim)."""
+    episode_return: np.ndarray
+    """Return of each environment's running episode so far (n,)."""
+    episode_length: np.ndarray
+    """Steps of each environment's running episode (n,), pre-execution included."""
+    step_count: int = 0
+    """Batch steps done (named in fault messages)."""
+    fault_count: int = 0
+    """Faults met with ``on_error='reset'``, over the batch's life."""
+
+    @classmethod
+    def fresh(cls, n_envs: int, obs_dim: int) -> BatchState:
+        return cls(np.zeros((n_envs, obs_dim)), np.zeros(n_envs),
+                   np.zeros(n_envs, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -193,40 +238,95 @@ class EnvBatch:
         self.p_reset = p_reset
         self.rng = rng
         self.on_error = on_error
-        self.fault_count = 0
-        self.step_count = 0
-        self.obs = np.zeros((n_envs, self.obs_dim))
-        self.episode_return = np.zeros(n_envs)
-        self.episode_length = np.zeros(n_envs, dtype=np.int64)
+        self.state = BatchState.fresh(n_envs, self.obs_dim)
 
     @property
     def n_envs(self) -> int:
         return len(self.envs)
 
+    @property
+    def obs(self) -> np.ndarray:
+        """Current observation of each environment (n, obs_dim)."""
+        return self.state.obs
+
+    @property
+    def episode_return(self) -> np.ndarray:
+        return self.state.episode_return
+
+    @property
+    def episode_length(self) -> np.ndarray:
+        return self.state.episode_length
+
+    @property
+    def step_count(self) -> int:
+        return self.state.step_count
+
+    @property
+    def fault_count(self) -> int:
+        return self.state.fault_count
+
+    # ------------------------------------------------------------------ validation
     def _observation(self, index: int, obs, where: str) -> np.ndarray:
+        """``obs`` as a flat float64 vector; a fault if it has the wrong size."""
         value = np.asarray(obs, dtype=np.float64).ravel()
         if value.size != self.obs_dim:
             raise EnvironmentFaultError(
                 f"env {index} returned an observation of size {value.size} "
                 f"in {where}, expected {self.obs_dim}"
             )
-        if not np.all(np.isfinite(value)):
-            raise EnvironmentFaultError(
-                f"env {index} returned a non-finite observation in {where} at step "
-                f"{self.step_count}: {value.tolist()}"
-            )
         return value
 
-    def _reset_one(self, index: int, seed: int | None = None) -> None:
+    def _faults(self, indices, obs: np.ndarray, rewards: np.ndarray, where: str
+                ) -> list[tuple[int, str]]:
+        """The one check of what environments return: ``(index, message)`` for each env
+        ``indices[j]`` whose observation ``obs[j]`` or reward ``rewards[j]`` is not finite,
+        in env order (found for the whole batch at once: cheap when there are none)."""
+        faults = []
+        for row in np.flatnonzero(~(np.isfinite(obs).all(axis=1) & np.isfinite(rewards))):
+            index = int(indices[row])
+            if not np.all(np.isfinite(obs[row])):
+                message = (f"env {index} returned a non-finite observation in {where} at "
+                           f"step {self.state.step_count}: {obs[row].tolist()}")
+            else:
+                message = (f"env {index} returned a non-finite reward {rewards[row]} in "
+                           f"{where} at step {self.state.step_count}")
+            faults.append((index, message))
+        return faults
+
+    def _raised(self, index: int, where: str, error: Exception) -> EnvironmentFaultError:
+        return EnvironmentFaultError(
+            f"env {index} raised in {where} at step {self.state.step_count}: {error!r}")
+
+    def _call(self, index: int, where: str, call: Callable[[], tuple]) -> tuple:
+        """``call()`` (a reset or step of env ``index``) with its exception as a fault;
+        the observation (first element) checked for its size."""
         try:
-            obs, _ = self.envs[index].reset(seed=seed)
+            output = call()
         except Exception as error:
-            raise EnvironmentFaultError(
-                f"env {index} raised in reset at step {self.step_count}: {error!r}"
-            ) from error
-        self.obs[index] = self._observation(index, obs, "reset")
-        self.episode_return[index] = 0.0
-        self.episode_length[index] = 0
+            raise self._raised(index, where, error) from error
+        return (self._observation(index, output[0], where), *output[1:])
+
+    def _checked(self, index: int, where: str, call: Callable[[], tuple]) -> tuple:
+        """:meth:`_call` of one environment, with its observation and reward (second
+        element, 0 for a reset) validated: a non-finite value raises
+        :class:`EnvironmentFaultError` naming the env index, the step and the value."""
+        output = self._call(index, where, call)
+        if len(output) == 2:  # reset: (obs, info)
+            reward, checked = 0.0, output
+        else:  # step: (obs, reward, terminated, truncated, info)
+            obs, reward, terminated, truncated, info = output
+            reward = float(reward)
+            checked = (obs, reward, bool(terminated), bool(truncated), info)
+        for _, message in self._faults([index], output[0][None], np.array([reward]), where):
+            raise EnvironmentFaultError(message)
+        return checked
+
+    # ------------------------------------------------------------------ running
+    def _reset_one(self, index: int, seed: int | None = None) -> None:
+        obs, _ = self._checked(index, "reset", lambda: self.envs[index].reset(seed=seed))
+        self.state.obs[index] = obs
+        self.state.episode_return[index] = 0.0
+        self.state.episode_length[index] = 0
 
     def start(
         self,
@@ -244,51 +344,33 @@ class EnvBatch:
         keeps the observations read before pre-execution although the environments moved
         on.
         """
+        state = self.state
         reset_seeds = env_seeds(self.seed, self.n_envs, restart)
         action_seeds = pre_execution_seeds(self.seed, self.n_envs, restart)
         for i, env in enumerate(self.envs):
             env.action_space.seed(action_seeds[i])
             self._reset_one(i, seed=reset_seeds[i])
-        stale = self.obs.copy()
+        stale = state.obs.copy()
         for i, env in enumerate(self.envs):
             for _ in range(pre_execution_factor * (i + 1)):
                 try:
-                    obs, reward, terminated, truncated, _ = self._checked_step(
-                        i, env.action_space.sample(), "pre-execution"
-                    )
+                    obs, reward, terminated, truncated, _ = self._checked(
+                        i, "pre-execution", lambda env=env: env.step(env.action_space.sample()))
                 except EnvironmentFaultError:
                     if self.on_error != "reset":
                         raise
-                    self.fault_count += 1
+                    state.fault_count += 1
                     self._reset_one(i)
                     continue
                 # Episodes begun in pre-execution count from their true start.
-                self.episode_return[i] += reward
-                self.episode_length[i] += 1
+                state.episode_return[i] += reward
+                state.episode_length[i] += 1
                 if terminated or truncated:
                     self._reset_one(i)
                 else:
-                    self.obs[i] = obs
+                    state.obs[i] = obs
         if not observe_after_preexecution:
-            self.obs = stale
-
-    def _checked_step(self, index: int, action, where: str):
-        """``env.step`` with its faults (exceptions, non-finite values) as
-        :class:`EnvironmentFaultError` naming the env index, the step and the value."""
-        try:
-            obs, reward, terminated, truncated, info = self.envs[index].step(action)
-        except Exception as error:
-            raise EnvironmentFaultError(
-                f"env {index} raised in {where} at step {self.step_count}: {error!r}"
-            ) from error
-        obs = self._observation(index, obs, where)
-        reward = float(reward)
-        if not np.isfinite(reward):
-            raise EnvironmentFaultError(
-                f"env {index} returned a non-finite reward {reward} in {where} at step "
-                f"{self.step_count}"
-            )
-        return obs, reward, bool(terminated), bool(truncated), info
+            state.obs = stale
 
     def step(self, actions: np.ndarray) -> StepResult:
         """Step every env with its action; rewards/flags as arrays. Ended episodes are not
@@ -304,51 +386,44 @@ class EnvBatch:
         faults: list[str] = []
         for i, env in enumerate(self.envs):
             try:
-                obs, reward, terminated[i], truncated[i], _ = env.step(actions[i])
-                next_obs[i] = np.asarray(obs, dtype=np.float64).reshape(self.obs_dim)
-                rewards[i] = reward
-            except Exception as error:  # the env raised, or returned something unusable
-                fault = EnvironmentFaultError(
-                    f"env {i} raised in step at step {self.step_count}: {error!r}")
-                if self.on_error != "reset":
-                    raise fault from error
-                self._drop(i, str(fault), valid, faults, next_obs)
-        # Non-finite values are found for the whole batch at once (cheap when there are none).
-        for i in np.flatnonzero(~(np.isfinite(next_obs).all(axis=1) & np.isfinite(rewards))):
-            if not valid[i]:
-                continue
-            if not np.isfinite(rewards[i]):
-                message = (f"env {i} returned a non-finite reward {rewards[i]} in step at step "
-                           f"{self.step_count}")
-            else:
-                message = (f"env {i} returned a non-finite observation in step at step "
-                           f"{self.step_count}: {next_obs[i].tolist()}")
-            if self.on_error != "reset":
-                raise EnvironmentFaultError(message)
-            self._drop(int(i), message, valid, faults, next_obs)
-            rewards[i] = 0.0
-        self.step_count += 1
-        self.episode_return[valid] += rewards[valid]
-        self.episode_length[valid] += 1
+                obs, rewards[i], terminated[i], truncated[i], _ = self._call(
+                    i, "step", lambda env=env, action=actions[i]: env.step(action))
+                next_obs[i] = obs
+            except EnvironmentFaultError as fault:
+                self._fault(i, fault, valid, faults, next_obs)
+            except Exception as error:  # it returned something unusable
+                self._fault(i, self._raised(i, "step", error), valid, faults, next_obs)
+        for i, message in self._faults(range(n), next_obs, rewards, "step"):
+            if valid[i]:
+                self._fault(i, EnvironmentFaultError(message), valid, faults, next_obs)
+                rewards[i] = 0.0
+        state = self.state
+        state.step_count += 1
+        state.episode_return[valid] += rewards[valid]
+        state.episode_length[valid] += 1
         return StepResult(next_obs, rewards, terminated, truncated, valid, faults)
 
-    def _drop(self, index: int, message: str, valid: np.ndarray, faults: list[str],
-              next_obs: np.ndarray) -> None:
-        """``on_error='reset'``: count the fault, reset the env, mark its transition."""
-        faults.append(message)
+    def _fault(self, index: int, fault: EnvironmentFaultError, valid: np.ndarray,
+               faults: list[str], next_obs: np.ndarray) -> None:
+        """The fault policy: raise ``fault``, or with ``on_error='reset'`` count it, reset
+        the env and mark its transition invalid."""
+        if self.on_error != "reset":
+            raise fault
+        faults.append(str(fault))
         valid[index] = False
-        self.fault_count += 1
+        self.state.fault_count += 1
         self._reset_one(index)
-        next_obs[index] = self.obs[index]
+        next_obs[index] = self.state.obs[index]
 
     def advance(self, result: StepResult) -> list[tuple[int, float, int]]:
         """Move to the next observations and reset ended or randomly chosen envs (spec §2
         step 9). Returns ``(env index, return, length)`` of each completed episode."""
-        self.obs = result.next_obs
+        state = self.state
+        state.obs = result.next_obs
         ended = (result.terminated | result.truncated) & result.valid
         random_reset = (self.rng.random(self.n_envs) < self.p_reset) & result.valid
         finished = [
-            (int(i), float(self.episode_return[i]), int(self.episode_length[i]))
+            (int(i), float(state.episode_return[i]), int(state.episode_length[i]))
             for i in np.flatnonzero(ended)
         ]
         for i in np.flatnonzero(ended | random_reset):
@@ -367,8 +442,7 @@ class EnvBatch:
             envs = capture(self.envs, guarantee.kind)
             return pickle.dumps({
                 "format": SNAPSHOT_FORMAT, "kind": guarantee.kind, "envs": envs,
-                "batch": {key: value for key, value in vars(self).items()
-                          if key not in _NOT_IN_SNAPSHOT},
+                "batch": {"on_error": self.on_error, **vars(self.state)},
             })
         except Exception as error:  # never store a partial state: restart on resume
             warnings.warn(f"the environments' state could not be saved ({error}); a resume "
@@ -408,7 +482,8 @@ class EnvBatch:
         except BaseException:
             batch.close()
             raise
-        vars(batch).update(saved)
+        batch.state = BatchState(**{field.name: saved[field.name]
+                                    for field in dataclasses.fields(BatchState)})
         return batch
 
     def close(self) -> None:
