@@ -23,7 +23,15 @@ from . import persistence
 from .config import BA2CConfig
 from .curve import LearningCurve, base_case
 from .env_state import ResumeGuarantee, resume_guarantee
-from .envs import EnvBatch, EnvSource, check_spaces, env_id_of, env_source_of, make_env
+from .envs import (
+    EnvBatch,
+    EnvSource,
+    StepResult,
+    check_spaces,
+    env_id_of,
+    env_source_of,
+    make_env,
+)
 from .metrics import MetricsLogger, summarize
 from .persistence import CorruptRunError
 from .seeding import generator
@@ -258,48 +266,30 @@ class BA2C:
     def _update(self, envs: EnvBatch) -> dict[str, Any]:
         """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
         cfg = self.config
-        step = self.num_updates + 1
-        lr = learning_rate(cfg.alpha, cfg.lr_decay, step, cfg.lr_floor)
-        obs = envs.obs
-        raw_mean, mean, std, exploration_std = self._action_distribution(obs)
+        lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)  # 1
+        raw_mean, mean, std, exploration_std = self._action_distribution(envs.obs)       # 2
         action = np.clip(mean + exploration_std * self.rng.standard_normal(mean.shape),
                          self.action_low, self.action_high)
-        result = envs.step(action)
-        valid = result.valid
-        dropped = int(valid.size - valid.sum())
-        if dropped:  # faulted environments (on_env_error='reset'): drop their transitions
-            obs, raw_mean, mean, std, exploration_std, action = (
-                x[valid] for x in (obs, raw_mean, mean, std, exploration_std, action))
-        rewards, next_obs = result.rewards[valid], result.next_obs[valid]
-        terminated = result.terminated[valid]
-        n = obs.shape[0]
-        if n < 2:  # nothing to learn from (advantages need two transitions)
-            self._curve.extend(rewards)
-            for index, ret, length in envs.advance(result):
-                self.episodes.append((self.num_timesteps + index + 1, ret, length))
-            self.num_timesteps += cfg.n_envs
-            self.num_updates = step
-            return {"env/faults": float(dropped), "env/faults_total": float(envs.fault_count),
-                    "reward/sliding": self._curve.value}
-        # V(s) and V(s') are two predictions: a sampling critic (IVON) draws separate
-        # posterior samples for them, as the reference does.
-        v_mean, v_std = (column[:, 0] for column in self.critic.predict(obs))
-        v_next, v_next_std = (column[:, 0] for column in self.critic.predict(next_obs))
-        if cfg.ignore_std:
-            v_std = np.full_like(v_mean, cfg.beta_critic)
-            v_next_std = np.full_like(v_next, cfg.beta_critic)
+        result = envs.step(action)                                                      # 3
+        # the transitions of faulted environments (on_env_error='reset') are dropped
+        obs, raw_mean, mean, std, exploration_std, action, rewards, next_obs, terminated = \
+            result.kept(envs.obs, raw_mean, mean, std, exploration_std, action,
+                        result.rewards, result.next_obs, result.terminated)
+        if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
+            return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
+        v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)                 # 4
         td_mean, td_std = td_targets(rewards, v_next, v_next_std, terminated, cfg.gamma,
                                      cfg.bootstrap_on_terminal)
         adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
-        scale = advantage_scale(adv_mean, cfg.max_advantage_scale) if cfg.normalize_advantages \
-            else 1.0
+        scale = (advantage_scale(adv_mean, cfg.max_advantage_scale)                     # 5
+                 if cfg.normalize_advantages else 1.0)
         adv_mean, adv_std = adv_mean * scale, adv_std * scale
-        self.critic.train(obs, td_mean[:, None], td_std[:, None])
-        target_mean, target_std, unclipped = pseudo_targets(
+        self.critic.train(obs, td_mean[:, None], td_std[:, None])                       # 6
+        target_mean, target_std, unclipped = pseudo_targets(                            # 7
             action, mean, std, exploration_std, adv_mean, adv_std, lr, cfg.kappa,
             cfg.action_clip, self.action_low, self.action_high, cfg.pseudo_target)
-        self.actor.train(obs, target_mean, target_std)
-        metrics: dict[str, Any] = {
+        self.actor.train(obs, target_mean, target_std)                                  # 8
+        metrics = {
             "action/mean": raw_mean, "action/std": std, "action/deviation": np.abs(action - mean),
             "pseudo_target/mean": target_mean, "pseudo_target/std": target_std,
             "pseudo_target/shift_unclipped": unclipped - mean,
@@ -309,28 +299,61 @@ class BA2C:
             "critic/mse_value_vs_td_target": float(np.mean((v_mean - td_mean) ** 2)),
             "advantage/mean": adv_mean, "advantage/scaling_factor": scale,
             "train/learning_rate": lr, "reward/step": rewards,
-            "env/faults": float(dropped), "env/faults_total": float(envs.fault_count),
+            **self._fault_metrics(envs, result),
+            **(self._realised_shift(obs, mean, target_mean, v_mean, td_mean)
+               if cfg.log_realised_shift else {}),
+            **self._diagnostics(),
         }
-        if cfg.log_realised_shift:
-            new_mean = np.clip(self.actor.predict(obs)[0], cfg.action_clip * self.action_low,
-                               cfg.action_clip * self.action_high)
-            new_value = self.critic.predict(obs)[0][:, 0]
-            actor_shift = np.abs(new_mean - mean)
-            critic_shift = np.abs(new_value - v_mean)
-            metrics["actor/realised_shift"] = actor_shift
-            metrics["actor/realised_shift_relative"] = actor_shift / (
-                np.abs(target_mean - mean) + 1e-8)
-            metrics["critic/realised_shift"] = critic_shift
-            metrics["critic/realised_shift_relative"] = critic_shift / (
-                np.abs(td_mean - v_mean) + 1e-8)
-        for name, approximator in (("actor", self.actor), ("critic", self.critic)):
-            for key, value in approximator.diagnostics().items():
-                metrics[f"{name}/{key}"] = value
+        return self._bookkeeping(envs, result, rewards, metrics)                        # 9
+
+    def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Spec §2 step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'. They are
+        two predictions: a sampling critic (IVON) draws separate posterior samples for
+        them, as the reference does."""
+        v_mean, v_std = (column[:, 0] for column in self.critic.predict(obs))
+        v_next, v_next_std = (column[:, 0] for column in self.critic.predict(next_obs))
+        if self.config.ignore_std:
+            v_std = np.full_like(v_mean, self.config.beta_critic)
+            v_next_std = np.full_like(v_next, self.config.beta_critic)
+        return v_mean, v_std, v_next, v_next_std
+
+    @staticmethod
+    def _fault_metrics(envs: EnvBatch, result: StepResult) -> dict[str, float]:
+        return {"env/faults": float(result.dropped), "env/faults_total": float(envs.fault_count)}
+
+    def _realised_shift(self, obs: np.ndarray, mean: np.ndarray, target_mean: np.ndarray,
+                        v_mean: np.ndarray, td_mean: np.ndarray) -> dict[str, np.ndarray]:
+        """How far the update moved the actor's mean and the critic's value, absolute and
+        relative to the targets' shift (option ``log_realised_shift``)."""
+        cfg = self.config
+        new_mean = np.clip(self.actor.predict(obs)[0], cfg.action_clip * self.action_low,
+                           cfg.action_clip * self.action_high)
+        new_value = self.critic.predict(obs)[0][:, 0]
+        actor_shift = np.abs(new_mean - mean)
+        critic_shift = np.abs(new_value - v_mean)
+        return {
+            "actor/realised_shift": actor_shift,
+            "actor/realised_shift_relative": actor_shift / (np.abs(target_mean - mean) + 1e-8),
+            "critic/realised_shift": critic_shift,
+            "critic/realised_shift_relative": critic_shift / (np.abs(td_mean - v_mean) + 1e-8),
+        }
+
+    def _diagnostics(self) -> dict[str, float]:
+        """The approximators' own metrics of this update (FG-BNN: fallbacks, floors,
+        skipped batches), as ``actor/...`` and ``critic/...``."""
+        return {f"{role}/{key}": value
+                for role, approximator in (("actor", self.actor), ("critic", self.critic))
+                for key, value in approximator.diagnostics().items()}
+
+    def _bookkeeping(self, envs: EnvBatch, result: StepResult, rewards: np.ndarray,
+                     metrics: dict[str, Any]) -> dict[str, Any]:
+        """Spec §2 step 9 and the counters: the rewards into the curve, the ended episodes
+        recorded, ended and randomly chosen environments reset."""
         self._curve.extend(rewards)
         for index, ret, length in envs.advance(result):
             self.episodes.append((self.num_timesteps + index + 1, ret, length))
-        self.num_timesteps += cfg.n_envs
-        self.num_updates = step
+        self.num_timesteps += self.config.n_envs
+        self.num_updates += 1
         metrics["reward/sliding"] = self._curve.value
         return metrics
 
