@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ba2c import BA2C, BA2CConfig, EnvironmentFaultError
+from tests.conftest import DiscreteEnv, NaNEnv
 
 SMALL = {"n_envs": 8, "pre_execution_factor": 1}
 
@@ -67,42 +68,13 @@ def test_same_seed_same_curve_bit_for_bit():
     assert not np.array_equal(curves[0], other)
 
 
-class _DiscreteEnv(gym.Env):
-    observation_space = gym.spaces.Box(-1, 1, (2,))
-    action_space = gym.spaces.Discrete(3)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        return np.zeros(2, dtype=np.float32), {}
-
-    def step(self, action):
-        return np.zeros(2, dtype=np.float32), 0.0, False, False, {}
-
-
-class _NaNEnv(gym.Env):
-    """Returns a NaN observation at its 5th step."""
-
-    observation_space = gym.spaces.Box(-1, 1, (2,))
-    action_space = gym.spaces.Box(-1, 1, (1,))
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.t = 0
-        return np.zeros(2, dtype=np.float32), {}
-
-    def step(self, action):
-        self.t += 1
-        obs = np.full(2, np.nan if self.t == 5 else 0.1, dtype=np.float32)
-        return obs, 1.0, False, False, {}
-
-
 def test_discrete_action_space_is_rejected():
     with pytest.raises(ValueError, match="continuous action space"):
-        BA2C(_DiscreteEnv, **SMALL)
+        BA2C(DiscreteEnv, **SMALL)
 
 
 def test_image_observations_are_rejected():
-    class ImageEnv(_NaNEnv):
+    class ImageEnv(NaNEnv):
         observation_space = gym.spaces.Box(0, 255, (4, 4, 3))
 
     with pytest.raises(ValueError, match="flat vector observations"):
@@ -110,7 +82,7 @@ def test_image_observations_are_rejected():
 
 
 def test_nan_from_environment_names_env_and_step():
-    model = BA2C(_NaNEnv, n_envs=3, pre_execution_factor=0)
+    model = BA2C(NaNEnv, n_envs=3, pre_execution_factor=0)
     with pytest.raises(
         EnvironmentFaultError, match=r"env 0 returned a non-finite observation.*step 4"
     ):

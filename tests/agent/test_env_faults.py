@@ -8,27 +8,7 @@ import numpy as np
 import pytest
 
 from ba2c import BA2C, EnvironmentFaultError
-
-
-class FaultyPendulum(gym.Wrapper):
-    """Pendulum that misbehaves at given step counts of its own: NaN observation, inf
-    reward, or an exception."""
-
-    def __init__(self, mode: str, every: int = 7):
-        super().__init__(gym.make("Pendulum-v1"))
-        self.mode, self.every, self.count = mode, every, 0
-
-    def step(self, action):
-        self.count += 1
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        if self.count % self.every == 0:
-            if self.mode == "nan_obs":
-                obs = np.full_like(obs, np.nan)
-            elif self.mode == "inf_reward":
-                reward = float("inf")
-            else:
-                raise RuntimeError("simulator exploded")
-        return obs, reward, terminated, truncated, info
+from tests.conftest import FaultyPendulum
 
 
 @pytest.mark.parametrize(("mode", "message"), [

@@ -1,18 +1,96 @@
-"""Every option of spec §2 changes what it should."""
+"""Every option of spec §2 changes what it should: beyond "the curve differs", each is
+checked where it acts, on the inputs the actor and critic are given in one update
+(recorded, and recomputed here from the spec's formulas)."""
 
 from __future__ import annotations
 
-import gymnasium as gym
+import copy
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
 from ba2c import BA2C
+from tests.conftest import TerminatingEnv
 
 SMALL = {"n_envs": 8, "pre_execution_factor": 1, "seed": 2}
 
 
 def _run(updates=4, **options):
     return BA2C("Pendulum-v1", **{**SMALL, **options}).learn(8 * updates)
+
+
+class _Recorder:
+    """Wraps an approximator and records what it predicts and what it is trained on."""
+
+    def __init__(self, inner) -> None:
+        self.inner, self.predictions, self.trained = inner, [], []
+
+    def predict(self, X):
+        mean, std = self.inner.predict(X)
+        self.predictions.append((np.array(X), mean.copy(), std.copy()))
+        return mean, std
+
+    def train(self, X, target_mean, target_std):
+        self.trained.append((np.array(X), target_mean.copy(), target_std.copy()))
+        self.inner.train(X, target_mean, target_std)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+@dataclass
+class _Update:
+    """One recorded update: what the actor and critic saw, the action noise, the step."""
+
+    model: BA2C
+    actor: _Recorder
+    critic: _Recorder
+    noise: np.ndarray
+    result: object
+
+
+def _recorded_update(env="Pendulum-v1", updates_before=0, **options) -> _Update:
+    model = BA2C(env, **{**SMALL, "log_realised_shift": False, **options})
+    if updates_before:
+        model.learn(model.config.n_envs * updates_before)
+    envs = model._ensure_envs()
+    model.actor, model.critic = _Recorder(model.actor), _Recorder(model.critic)
+    noise = copy.deepcopy(model.rng).standard_normal((envs.n_envs, model.action_dim))
+    results = []
+    step = envs.step
+    envs.step = lambda action: results.append(step(action)) or results[-1]
+    model.learn(envs.n_envs)
+    return _Update(model, model.actor, model.critic, noise, results[0])
+
+
+def _distribution(update: _Update):
+    """Spec §2 step 2 recomputed from the actor's recorded prediction."""
+    cfg, model = update.model.config, update.model
+    _, raw_mean, std = update.actor.predictions[0]
+    if cfg.ignore_std:
+        std = np.full_like(raw_mean, cfg.beta_actor)
+    mean = np.clip(raw_mean, cfg.action_clip * model.action_low,
+                   cfg.action_clip * model.action_high)
+    exploration = cfg.expansion * std
+    action = np.clip(mean + exploration * update.noise, model.action_low, model.action_high)
+    return mean, std, exploration, action
+
+
+def _advantages(update: _Update):
+    """Spec §2 step 4-5 recomputed from the critic's recorded predictions."""
+    cfg = update.model.config
+    (_, v, v_std), (_, v_next, v_next_std) = update.critic.predictions[:2]
+    v, v_std, v_next, v_next_std = v[:, 0], v_std[:, 0], v_next[:, 0], v_next_std[:, 0]
+    if cfg.ignore_std:
+        v_std, v_next_std = np.full_like(v, cfg.beta_critic), np.full_like(v, cfg.beta_critic)
+    keep = 1.0 if cfg.bootstrap_on_terminal else 1.0 - update.result.terminated
+    td_mean = update.result.rewards + cfg.gamma * keep * v_next
+    td_std = cfg.gamma * keep * v_next_std
+    adv_mean, adv_std = td_mean - v, np.sqrt(td_std**2 + v_std**2)
+    scale = min(1 / (np.std(adv_mean, ddof=1) + 1e-8), 10.0) if cfg.normalize_advantages \
+        else 1.0
+    return td_mean, td_std, adv_mean * scale, adv_std * scale, scale
 
 
 @pytest.fixture(scope="module")
@@ -102,28 +180,121 @@ def test_preexecution_gives_each_env_its_own_phase():
     np.testing.assert_array_equal(run.envs.episode_length, [4, 7, 10, 13])
 
 
-class _TerminatingEnv(gym.Env):
-    """Terminates every 3rd step, reward 1 per step."""
-
-    observation_space = gym.spaces.Box(-1, 1, (2,))
-    action_space = gym.spaces.Box(-1, 1, (1,))
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.t = 0
-        return np.array([0.0, 0.5], dtype=np.float32), {}
-
-    def step(self, action):
-        self.t += 1
-        return (np.array([self.t / 3, float(action[0])], dtype=np.float32), 1.0, self.t == 3,
-                False, {})
-
-
 def test_bootstrap_on_terminal_changes_terminal_td_targets():
     options = {"n_envs": 6, "pre_execution_factor": 0, "p_reset": 0.0, "seed": 0}
-    correct = BA2C(_TerminatingEnv, **options).learn(6 * 3)
-    reference = BA2C(_TerminatingEnv, bootstrap_on_terminal=True, **options).learn(6 * 3)
+    correct = BA2C(TerminatingEnv, **options).learn(6 * 3)
+    reference = BA2C(TerminatingEnv, bootstrap_on_terminal=True, **options).learn(6 * 3)
     # at the third step every env terminates: the correct targets are the reward alone
     assert correct.last_metrics["critic/td_target_mean/p10"] == 1.0
     assert correct.last_metrics["critic/td_target_std/p90"] == 0.0
     assert reference.last_metrics["critic/td_target_std/p10"] > 0.0
+
+
+def test_ignore_std_uses_beta_in_every_step():
+    update = _recorded_update(ignore_std=True, beta_actor=0.07, beta_critic=0.3)
+    model = update.model
+    obs = np.random.default_rng(0).normal(size=(5, 3))
+    _, _, std, exploration = model._action_distribution(obs)
+    np.testing.assert_array_equal(std, np.full((5, 1), 0.07))
+    np.testing.assert_array_equal(exploration, np.full((5, 1), 4.0 * 0.07))
+    # the critic's targets: TD std gamma * beta_critic (Pendulum never terminates)
+    _, _, td_std = update.critic.trained[0]
+    np.testing.assert_array_equal(td_std, np.full((8, 1), 0.9 * 0.3))
+    assert update.actor.predictions[0][2].min() > 0.07  # the predicted std was not beta
+
+
+@pytest.mark.parametrize("variant", ["reference", "paper"])
+def test_pseudo_targets_follow_the_variants_formulas(variant):
+    update = _recorded_update(pseudo_target=variant, updates_before=2)
+    cfg, model = update.model.config, update.model
+    mean, std, exploration, action = _distribution(update)
+    _, _, adv_mean, adv_std, _ = _advantages(update)
+    lr = 0.05 * 0.999**3
+    a_mean, a_std = adv_mean[:, None], adv_std[:, None]
+    if variant == "paper":  # eqs. 11-13: the un-expanded s, 1 / (2 s^2), a variance
+        f = (action - mean) / (2 * std**2)
+        target_std = np.sqrt(std**2 + lr**2 * a_std**2 * f**2)
+    else:
+        f = (action - mean) / exploration**2
+        target_std = exploration + lr * a_std * f
+    target_mean = np.clip(np.clip(mean + lr * a_mean * f, mean - cfg.kappa * exploration,
+                                  mean + cfg.kappa * exploration),
+                          cfg.action_clip * model.action_low, cfg.action_clip * model.action_high)
+    target_std = np.clip(target_std, 0.01, 2.0)
+    _, trained_mean, trained_std = update.actor.trained[0]
+    np.testing.assert_allclose(trained_mean, target_mean, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(trained_std, target_std, rtol=1e-12, atol=1e-15)
+
+
+def test_bootstrap_on_terminal_gives_the_terminal_td_target():
+    options = {"n_envs": 6, "pre_execution_factor": 0, "p_reset": 0.0, "seed": 0}
+    for bootstrap in (False, True):
+        # the third step of every env terminates
+        update = _recorded_update(TerminatingEnv, updates_before=2,
+                                  bootstrap_on_terminal=bootstrap, **options)
+        assert update.result.terminated.all()
+        v_next = update.critic.predictions[1][1][:, 0]
+        _, td_mean, td_std = update.critic.trained[0]
+        if bootstrap:  # the reference: r + gamma V(s') even at termination
+            np.testing.assert_allclose(td_mean[:, 0], 1.0 + 0.9 * v_next, rtol=1e-15)
+            assert np.all(td_std > 0)
+        else:
+            np.testing.assert_array_equal(td_mean[:, 0], 1.0)
+            np.testing.assert_array_equal(td_std[:, 0], 0.0)
+
+
+@pytest.mark.parametrize("normalize", [True, False])
+def test_normalize_advantages_scales_the_advantages(normalize):
+    update = _recorded_update(normalize_advantages=normalize, updates_before=1)
+    td_mean, _, _, _, scale = _advantages(update)
+    np.testing.assert_allclose(update.critic.trained[0][1][:, 0], td_mean, rtol=1e-15)
+    metrics = update.model.last_metrics
+    if normalize:
+        assert scale != 1.0
+        assert metrics["advantage/scaling_factor"] == pytest.approx(scale, rel=1e-12)
+    else:
+        assert metrics["advantage/scaling_factor"] == 1.0
+
+
+def test_lr_floor_is_the_learning_rate_of_late_updates():
+    for floor, expected in ((0.5, 0.5 * 0.05), (0.0, 0.05 * 0.5**4)):
+        update = _recorded_update(lr_decay=0.5, lr_floor=floor, kappa=100.0, updates_before=3,
+                                  action_clip=1.0)
+        mean, _, exploration, action = _distribution(update)
+        _, _, adv_mean, _, _ = _advantages(update)
+        shift = update.actor.trained[0][1] - mean
+        inside = np.abs(mean + shift) < 2.0 - 1e-9  # not clipped to the bounds
+        f = (action - mean) / exploration**2
+        np.testing.assert_allclose(shift[inside], (expected * adv_mean[:, None] * f)[inside],
+                                   rtol=1e-10)
+
+
+def test_independent_networks_gives_one_net_per_action_dimension():
+    model = BA2C("BipedalWalker-v3", seed=0, independent_networks=True, n_envs=4,
+                 pre_execution_factor=1, hidden_sizes=(8,))
+    assert [net.out_dim for net in model.actor.nets] == [1, 1, 1, 1]
+    assert [net.out_dim for net in model.critic.nets] == [1]
+    joint = BA2C("BipedalWalker-v3", seed=0, n_envs=4, hidden_sizes=(8,))
+    assert [net.out_dim for net in joint.actor.nets] == [4]
+
+
+def test_expansion_and_kappa_shape_exploration_and_targets():
+    update = _recorded_update(expansion=2.5, kappa=1e-6, updates_before=1)
+    mean, std, exploration, _ = _distribution(update)
+    np.testing.assert_array_equal(exploration, 2.5 * std)
+    # every shift is far larger than kappa S: each target sits on mu +- kappa S
+    shift = update.actor.trained[0][1] - mean
+    np.testing.assert_allclose(np.abs(shift), 1e-6 * exploration, rtol=1e-6)
+
+
+def test_action_clip_bounds_means_and_targets():
+    update = _recorded_update(action_clip=0.3, updates_before=1)
+    mean, _, _, _ = _distribution(update)
+    assert np.all(np.abs(mean) <= 0.3 * 2.0)
+    assert np.all(np.abs(update.actor.trained[0][1]) <= 0.3 * 2.0 + 1e-12)
+
+
+def test_p_reset_zero_never_resets():
+    run = BA2C("Pendulum-v1", n_envs=4, pre_execution_factor=0, p_reset=0.0, seed=0)
+    run.learn(4 * 5)
+    np.testing.assert_array_equal(run.envs.episode_length, [5, 5, 5, 5])

@@ -34,6 +34,7 @@ from ba2c.fg.factors.leaky_relu import (
     truncated_block,
 )
 from ba2c.fg.gaussian import MIN_PRECISION, floor_precision
+from tests.conftest import host_has_avx2
 
 ALPHA = 0.1
 INFORMATIONAL_NOISE = 1e-6
@@ -468,15 +469,8 @@ def test_check_layer_arguments():
 PACKED = re.compile(r"^\s*v\w+pd\s.*%[yz]mm", re.MULTILINE)
 
 
-def _host_has_avx2() -> bool:
-    import llvmlite.binding as llvm
-
-    llvm.initialize_native_target()
-    return bool(llvm.get_host_cpu_features().get("avx2", False))
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(not _host_has_avx2(), reason="the check looks for AVX2/AVX-512 code")
+@pytest.mark.skipif(not host_has_avx2(), reason="the check looks for AVX2/AVX-512 code")
 @pytest.mark.parametrize("name", ["forward_messages", "backward_messages_floored"])
 def test_main_loops_are_vectorised(name):
     """Recompiled here without the cache (cached code cannot be inspected): the loop over

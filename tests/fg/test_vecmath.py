@@ -17,6 +17,7 @@ from numba import njit
 
 from ba2c.fg import vecmath
 from ba2c.fg.gaussian import normal_cdf, normal_pdf
+from tests.conftest import host_has_avx2
 
 EPS = 2.0**-52
 TINY = 2.2250738585072014e-308  # smallest normal double
@@ -218,13 +219,6 @@ def test_coefficients_reproduce():
 
 # --- vectorisation ---------------------------------------------------------------------------
 PACKED = re.compile(r"^\s*v\w+pd\s.*%[yz]mm", re.MULTILINE)
-
-
-def host_has_avx2() -> bool:
-    import llvmlite.binding as llvm
-
-    llvm.initialize_native_target()
-    return bool(llvm.get_host_cpu_features().get("avx2", False))
 
 
 def packed_and_calls(dispatcher) -> tuple[int, list[str]]:
