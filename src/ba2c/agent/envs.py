@@ -11,17 +11,21 @@ with probability ``p_reset`` (drawn from the ``p_reset`` stream), any environmen
 Everything the batch changes as it runs is one :class:`BatchState` (observations, episode
 returns and lengths, step and fault counters): the constructor makes a fresh one, a
 snapshot saves it and :meth:`EnvBatch.restore` puts it back. What the environments return
-passes one validator (:meth:`EnvBatch._faults`: sizes, non-finite observations and
-rewards), in reset, in pre-execution and in the batch step alike.
+passes one validator (sizes in :meth:`EnvBatch._observation`, non-finite observations and
+rewards in :meth:`EnvBatch._faults`), in reset, in pre-execution and in the batch step
+alike, and one fault policy (:meth:`EnvBatch._fault`).
 
 Why not Gymnasium's ``SyncVectorEnv`` (with ``autoreset_mode=DISABLED`` and
 ``reset(options={"reset_mask": ...})``)? It steps the environments in the same Python
-loop, so it is no faster (it adds a copy into its float32 observation buffer), and it does
-not fit what the batch must do: pre-execution gives each environment a different number of
-steps, a fault policy ``'reset'`` must drop one environment's transition and keep the
-others' (a vector step that raises loses the whole step, with no index of the culprit),
-and checkpoints save the individual environments' state. The batch would reach past the
-vector env into ``.envs[i]`` for all of these, so it keeps its own list.
+loop, so it is no faster: it adds a copy of all observations into its buffer on every
+step and every masked reset, cast to the observation space's dtype (which would also
+change the values of an environment that returns float64 observations in a float32
+space). And it does not fit what the batch must do: pre-execution gives each environment
+a different number of steps, the fault policy ``'reset'`` must drop one environment's
+transition and keep the others' (a vector step that raises loses the whole step and does
+not name the culprit), and checkpoints save the individual environments' state. The
+batch would reach past the vector env into its ``envs[i]`` for all of these, so it keeps
+its own list.
 """
 
 from __future__ import annotations
