@@ -18,11 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from . import run_folder as rf
+from .agent.ba2c import CHECKPOINT_EVERY
 from .agent.config import BA2CConfig
 
 DEFAULT_ENV, DEFAULT_RUNS_DIR = "Pendulum-v1", "runs"
-#: Updates between checkpoints of ``ba2c train`` and of a grid's BA2C runs.
-CHECKPOINT_EVERY = 50
 #: The files of a ``ba2c train`` run folder (besides the checkpoint and tensorboard/).
 RUN_FILES = (rf.CONFIG, rf.MODEL, rf.CURVE, rf.CURVE_PLOT, rf.METRICS, rf.EPISODES,
              rf.RECORD)

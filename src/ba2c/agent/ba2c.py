@@ -40,6 +40,8 @@ from .targets import advantage_scale, advantages, learning_rate, pseudo_targets,
 __all__ = ["BA2C", "Callback", "CorruptRunError"]
 
 Callback = Callable[["BA2C", dict[str, Any]], bool | None]
+#: Updates between checkpoints of :meth:`BA2C.learn` (and of ``ba2c train`` and the grids).
+CHECKPOINT_EVERY = 50
 
 
 class BA2C:
@@ -190,7 +192,7 @@ class BA2C:
         callback: Callback | None = None,
         progress_bar: bool = False,
         checkpoint_path: str | os.PathLike[str] | None = None,
-        checkpoint_every: int = 50,
+        checkpoint_every: int = CHECKPOINT_EVERY,
     ) -> BA2C:
         """Train for ``total_timesteps`` more env steps (rounded up to whole updates of all
         ``n_envs``; default ``num_batches`` updates). Continues from where the model is.

@@ -18,8 +18,8 @@ variance (the weights start strongly regularised and sharpen as the noise is lea
 Why not the variational-EM update ``s2 = mean_i[(y_i - mean_i)^2 + var_i]`` (the Gamma
 posterior of probabilistic backpropagation)? Its fixed point is the evidence maximum for
 exact posteriors, but the factorised posterior's ``var_i`` is too large, so it inflates
-the noise: on the diabetes data it gave predictive stds about 1.4x the test errors
-(``benchmarks/fg_regression.py`` measures the calibration of what is used here).
+the noise and the predictive std comes out wider than the errors (under-confident);
+``benchmarks/fg_regression.py`` measures the test log-likelihood of what is used here.
 ``partial_fit`` estimates ``s2`` on each new batch and averages it with the earlier
 estimate, weighted by the rows seen. ``noise="fixed"`` keeps the spec's fixed noise std
 ``beta``, as BA2C's approximators do.
