@@ -4,7 +4,7 @@
 ``ba2c train``            :func:`ba2c.training.train`
 ``ba2c eval``             :func:`ba2c.evaluation.evaluate`
 ``ba2c render``           :func:`ba2c.evaluation.render`
-``ba2c experiment ...``   :mod:`ba2c.experiments.commands` (list, run, add)
+``ba2c experiment ...``   :mod:`ba2c.experiments.commands` (list, run, add, export)
 ``ba2c report``           :func:`ba2c.experiments.commands.write_report_command`
 ========================  ==============================================================
 
@@ -248,6 +248,10 @@ def _add_experiment_and_report(commands, common) -> None:
                      "for a Ray instance on this machine")
     run.add_argument("--results", default=DEFAULT_RESULTS,
                      help="results folder (default: %(default)s)")
+    run.add_argument("--data", default=None, metavar="DIR",
+                     help="also write each finished run's compact record (<key>.json.gz) "
+                     "to DIR, e.g. docs/results/data; runs with a record in DIR are "
+                     "finished and skipped")
     run.add_argument("--progress-every", type=float, default=60.0, metavar="SECONDS",
                      help="print a progress line of each running run (steps, curve value) "
                      "and, with several workers, of the grid at most every SECONDS; 0 turns "
@@ -263,6 +267,17 @@ def _add_experiment_and_report(commands, common) -> None:
     add.add_argument("--results", default=DEFAULT_RESULTS,
                      help="results folder (default: %(default)s)")
     add.set_defaults(handler=cmd_experiment_add)
+    export = actions.add_parser(
+        "export", parents=[common], help="write compact records of finished runs",
+        description="Write the compact record (<key>.json.gz: config, provenance, wall time, "
+        "the curve every 256 env steps, the episodes, the critic's MSE) of every finished run "
+        "in RESULTS/runs/ into DIR, for committing (docs/results/data); 'ba2c report --data "
+        "DIR' reads them without the run folders.")
+    export.add_argument("--results", default=DEFAULT_RESULTS,
+                        help="results folder (default: %(default)s)")
+    export.add_argument("--data", required=True, metavar="DIR",
+                        help="data folder of the records, e.g. docs/results/data")
+    export.set_defaults(handler=cmd_experiment_export)
 
     report = commands.add_parser(
         "report", parents=[common], help="Markdown/HTML report of finished experiments",
@@ -271,10 +286,15 @@ def _add_experiment_and_report(commands, common) -> None:
         "the paper, for the finished runs of the named experiments.")
     report.add_argument("names", nargs="*", help="experiments (default: every experiment "
                         "with finished runs)")
-    report.add_argument("--results", default=DEFAULT_RESULTS,
-                        help="results folder (default: %(default)s)")
+    report.add_argument("--results", default=None,
+                        help=f"results folder (default: {DEFAULT_RESULTS}, unless --data "
+                        "is given)")
+    report.add_argument("--data", default=None, metavar="DIR",
+                        help="data folder of compact run records (e.g. docs/results/data); "
+                        "a run's record is read in place of its run folder")
     report.add_argument("--out", default=None,
-                        help="output folder (default: RESULTS/report)")
+                        help="output folder (default: RESULTS/report; needed with --data "
+                        "alone)")
     report.add_argument("--seeds", type=int, default=None, help="as given to experiment run")
     report.add_argument("--steps", type=int, default=None, help="as given to experiment run")
     report.set_defaults(handler=cmd_report)
@@ -332,7 +352,7 @@ def cmd_experiment_run(args: argparse.Namespace) -> int:
     from .experiments.commands import run_experiment
 
     return run_experiment(args.name, args.seeds, args.steps, args.workers, args.ray_address,
-                          args.results, args.progress_every)
+                          args.results, args.progress_every, args.data)
 
 
 def cmd_experiment_add(args: argparse.Namespace) -> int:
@@ -342,10 +362,18 @@ def cmd_experiment_add(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_experiment_export(args: argparse.Namespace) -> int:
+    from .experiments.commands import export_command
+
+    export_command(args.results, args.data)
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from .experiments.commands import write_report_command
 
-    write_report_command(args.names, args.results, args.out, args.seeds, args.steps)
+    write_report_command(args.names, args.results, args.out, args.seeds, args.steps,
+                         args.data)
     return 0
 
 

@@ -23,23 +23,49 @@ the same files through these functions, and ``ba2c experiment add``, ``ba2c repo
 
 Everything here is written atomically (:mod:`ba2c.files`). Results of older versions still
 read: a grid's ``episodes.csv`` with only a ``return`` column gives NaN steps and lengths.
-A compact export for committing runs (not written yet) takes everything from here:
-``read_record`` (run, key, config, provenance, seconds), ``read_curve`` downsampled to one
-value per 256 env steps, the returns of ``read_episodes`` and the columns of
-``read_metrics`` a figure needs (e.g. the critic's MSE); a grid treats a run as finished by
-its key, so an imported record only has to be found under that key.
+
+The compact record of a finished run (for committing runs, ``docs/results/data/``): one
+gzip'd JSON file per run, ``<key>.json.gz`` (:func:`export_record`, :func:`write_data`,
+:func:`read_data`; :class:`RunData` is what the report reads, from a record or from a run
+folder alike). Its members (format :data:`DATA_FORMAT`):
+
+- ``format``, ``key``, ``run``, ``config``, ``provenance``, ``seconds`` (wall time),
+  ``done``, ``extra``: as in ``run.json``;
+- ``curve``: ``{"every": 256, "steps": N, "values": [...]}``, the curve's float64 values
+  (shortest text that reads back as the same float) at env steps 256, 512, ... and at the
+  last step N when N is not a multiple of 256 (:func:`downsample`): steps to a level are
+  exact to 256 steps, the final value is the run's;
+- ``initial``: ``{"steps": 2000, "mean_reward": r}``, the mean reward of the first
+  :data:`INITIAL_STEPS` env steps (the untrained policy's level), recovered exactly from the
+  full curve (it cannot be recovered from the downsampled one);
+- ``episodes``: ``{"env_step": [...], "return": [...], "length": [...]}``, as in
+  ``episodes.csv``; returns rounded to float32 (the shortest text of the float32), unknown
+  steps and lengths (older results) null;
+- ``metrics``: per column of :data:`DATA_METRICS` (the critic's MSE to its TD targets, Fig.
+  10 and the ``critic_mse_lower`` claim) ``{"every": 2048, "mean": [...], "count":
+  [...]}``: the mean (float32) and the number of the updates that ended in each 2,048 env
+  steps ``(i * 2048, (i + 1) * 2048]``; the mean over all updates is exact from them.
+
+A Pendulum run of 256k steps (1,280 episodes) takes about 17 KB, a MuJoCo run of 1,000-step
+episodes about 11 KB (:data:`DATA_BYTES_PER_256K` is the bound the tests hold a record to).
+The file is gzip'd with a zero timestamp, so the same run gives the same bytes. A run folder
+is read through the same record (:meth:`RunData.from_folder` builds it in memory), so a
+record and its run folder give the same numbers everywhere.
 """
 
 from __future__ import annotations
 
 import csv
 import functools
+import gzip
 import json
+import math
 import os
 import platform
 import socket
 import subprocess
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -245,3 +271,239 @@ def read_record(folder: Path) -> dict[str, Any]:
 def has_record(folder: Path) -> bool:
     """Whether the run folder holds a record (in a grid: the run is finished)."""
     return (folder / RECORD).exists()
+
+
+# ---------------------------------------------------------------------------- compact record
+#: Version of the compact record's layout (see the module docstring).
+DATA_FORMAT = 1
+DATA_SUFFIX = ".json.gz"
+#: The curve is kept at every CURVE_EVERY-th env step (and at the last one).
+CURVE_EVERY = 256
+#: Per-update metrics are kept as means over bins of METRICS_EVERY env steps.
+METRICS_EVERY = 2048
+#: The untrained policy's level: the mean reward of a run's first INITIAL_STEPS env steps.
+INITIAL_STEPS = 2000
+#: The metrics.csv columns a record keeps (what the figures and claims read).
+DATA_METRICS = ("critic/mse_value_vs_td_target",)
+#: Bytes a record may take per 256k env steps of a Pendulum run (1,280 episodes): what the
+#: format needs (1,000 float64 curve values, 1,280 float32 returns, 125 metric bins, about
+#: 2 KB of config and provenance) with room to spare.
+DATA_BYTES_PER_256K = 20_000
+
+
+def downsample(curve: Sequence[float] | np.ndarray, every: int = CURVE_EVERY
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``(steps, values)``: the curve (one value per env step) at env steps ``every``,
+    ``2 every``, ... and at its last step when its length is not a multiple of ``every``."""
+    values = np.asarray(curve, dtype=np.float64)
+    steps = sample_steps(len(values), every)
+    return steps, values[steps - 1]
+
+
+def sample_steps(length: int, every: int = CURVE_EVERY) -> np.ndarray:
+    """The env steps :func:`downsample` keeps of a curve of ``length`` steps."""
+    steps = np.arange(every, length + 1, every)
+    if length % every:
+        steps = np.append(steps, length)
+    return steps
+
+
+def _floats(values: Iterable[float], float32: bool = False) -> list[float | None]:
+    """JSON-ready floats (None for NaN or infinite); ``float32``: rounded to float32 and
+    written as the shortest text of that float32 (half the bytes, 7 significant digits)."""
+    if float32:
+        return [float(str(np.float32(v))) if math.isfinite(v) else None for v in values]
+    return [float(v) if math.isfinite(v) else None for v in values]
+
+
+def _ints(values: Iterable[float]) -> list[int | None]:
+    return [int(v) if math.isfinite(v) else None for v in values]
+
+
+def _array(values: Sequence[float | None]) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+
+
+def _read_columns(folder: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
+    """The columns ``step`` and ``names`` of metrics.csv (those it has; NaN for empty
+    cells)."""
+    path = folder / METRICS
+    if not path.exists():
+        return {}
+    with open(path, newline="") as handle:
+        reader = csv.reader(handle)
+        header = next(reader, None)
+        if not header or "step" not in header:
+            return {}
+        wanted = {name: header.index(name) for name in ("step", *names) if name in header}
+        columns: dict[str, list[float]] = {name: [] for name in wanted}
+        for row in reader:
+            for name, index in wanted.items():
+                cell = row[index] if index < len(row) else ""
+                columns[name].append(float(cell) if cell else np.nan)
+    return {name: np.array(column) for name, column in columns.items()}
+
+
+def bin_metric(steps: np.ndarray, values: np.ndarray, length: int,
+               every: int = METRICS_EVERY) -> tuple[np.ndarray, np.ndarray]:
+    """``(mean, count)`` per bin of ``every`` env steps ``(i * every, (i + 1) * every]``
+    over a run of ``length`` steps, of the updates (logged at env step ``steps``) with a
+    finite value; NaN where a bin has none."""
+    bins = -(-length // every)
+    keep = np.isfinite(values) & (steps >= 1) & (steps <= length)
+    index = ((steps[keep] - 1) // every).astype(np.int64)
+    count = np.bincount(index, minlength=bins)[:bins]
+    total = np.bincount(index, weights=values[keep], minlength=bins)[:bins]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+    return mean, count
+
+
+def initial_reward(curve: np.ndarray, start: float, steps: int = INITIAL_STEPS) -> float:
+    """The mean reward of the curve's first ``steps`` env steps, recovered from the curve
+    (the EMA inverted; ``start``: the curve's value before the first step)."""
+    from .agent.curve import rewards_from_curve
+
+    return float(rewards_from_curve(np.asarray(curve[:steps]), start).mean())
+
+
+def _curve_start(record: dict[str, Any]) -> float:
+    """The curve's start of a run: its config's ``curve_base`` if set, else its env's base
+    case (as the agent and the baselines start it)."""
+    from .agent.curve import base_case
+
+    settings = (record.get("config") or {}).get("settings") or {}
+    if settings.get("curve_base") is not None:
+        return float(settings["curve_base"])
+    return base_case((record.get("run") or {}).get("env"))
+
+
+def export_record(folder: Path) -> dict[str, Any]:
+    """The compact record (JSON-ready, see the module docstring) of the finished run in
+    ``folder`` (one with ``run.json``)."""
+    record = read_record(folder)
+    curve = read_curve(folder)
+    _, values = downsample(curve)
+    episodes = read_episodes(folder)
+    columns = _read_columns(folder, DATA_METRICS)
+    metrics = {}
+    for name in DATA_METRICS:
+        if name in columns and np.isfinite(columns[name]).any():
+            mean, count = bin_metric(columns["step"], columns[name], len(curve))
+            metrics[name] = {"every": METRICS_EVERY, "mean": _floats(mean, float32=True),
+                             "count": count.tolist()}
+    initial = min(INITIAL_STEPS, len(curve))
+    return {
+        "format": DATA_FORMAT, "key": record.get("key", folder.name), "run": record.get("run"),
+        "config": record.get("config"), "provenance": record.get("provenance"),
+        "seconds": record.get("seconds"), "done": record.get("done", len(curve)),
+        "extra": record.get("extra") or {},
+        "curve": {"every": CURVE_EVERY, "steps": len(curve), "values": _floats(values)},
+        "initial": {"steps": initial, "mean_reward": _floats(
+            [initial_reward(curve, _curve_start(record), initial)])[0] if initial else None},
+        "episodes": {"env_step": _ints(episodes[:, 0]),
+                     "return": _floats(episodes[:, 1], float32=True),
+                     "length": _ints(episodes[:, 2])},
+        "metrics": metrics,
+    }
+
+
+def data_path(data: Path, key: str) -> Path:
+    """Where the compact record of the run ``key`` lives in the data folder ``data``."""
+    return Path(data) / f"{key}{DATA_SUFFIX}"
+
+
+def has_data(data: Path | None, key: str) -> bool:
+    """Whether the data folder holds the record of run ``key`` (the run is finished)."""
+    return data is not None and data_path(data, key).exists()
+
+
+def write_data(data: Path, record: dict[str, Any]) -> Path:
+    """Write a compact record as ``data/<key>.json.gz`` (atomically; same run, same
+    bytes)."""
+    text = json.dumps(record, separators=(",", ":"), allow_nan=False, default=str)
+    Path(data).mkdir(parents=True, exist_ok=True)
+    return write_atomically(data_path(data, record["key"]),
+                            gzip.compress(text.encode(), compresslevel=9, mtime=0))
+
+
+def read_data(path: Path) -> dict[str, Any]:
+    """A compact record file, with a one-line error naming the file when it cannot be
+    read or is of another format."""
+    fix = "delete it and export the run again (ba2c experiment export)"
+    try:
+        record = json.loads(gzip.decompress(Path(path).read_bytes()))
+    except (OSError, EOFError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        reason = getattr(error, "strerror", None) or error
+        raise ValueError(f"cannot read the run record {path}: {reason}; {fix}") from error
+    if not isinstance(record, dict) or record.get("format") != DATA_FORMAT:
+        found = record.get("format") if isinstance(record, dict) else type(record).__name__
+        raise ValueError(f"{path}: run record of format {found!r}, this ba2c reads format "
+                         f"{DATA_FORMAT}; {fix}, or use the ba2c that wrote it")
+    return record
+
+
+def export_run(folder: Path, data: Path, overwrite: bool = False) -> Path | None:
+    """Write the compact record of the finished run in ``folder`` into ``data``; None (and
+    nothing written) when the record is there already and ``overwrite`` is off."""
+    key = read_record(folder).get("key", folder.name)
+    if has_data(data, key) and not overwrite:
+        return None
+    return write_data(data, export_record(folder))
+
+
+@dataclass(frozen=True)
+class RunData:
+    """A finished run as the report and the claims read it, from a compact record or a run
+    folder (through the same record, so both give the same numbers)."""
+
+    key: str
+    run: dict[str, Any]
+    seconds: float | None
+    steps: int
+    """Env steps of the run (the full curve's length)."""
+    curve_steps: np.ndarray
+    """The env step of each value of ``curve``."""
+    curve: np.ndarray
+    initial_reward: float | None
+    """Mean reward of the first ``initial_steps`` env steps."""
+    initial_steps: int
+    episodes: np.ndarray
+    """``(episodes, 3)``: env step, return, length (NaN where unknown)."""
+    metrics: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    """Name -> (mean, count) per bin of ``METRICS_EVERY`` env steps."""
+    record: dict[str, Any] = field(default_factory=dict, repr=False)
+    """The whole record (config, provenance, extra, ...)."""
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any]) -> RunData:
+        curve = record["curve"]
+        steps = int(curve["steps"])
+        episodes = record.get("episodes") or {}
+        table = np.column_stack([_array(episodes.get(name, [])) for name in
+                                 ("env_step", "return", "length")]).reshape(-1, 3)
+        metrics = {name: (_array(value["mean"]), np.asarray(value["count"], dtype=np.int64))
+                   for name, value in (record.get("metrics") or {}).items()}
+        initial = record.get("initial") or {}
+        return cls(record["key"], record.get("run") or {}, record.get("seconds"), steps,
+                   sample_steps(steps, int(curve["every"])), _array(curve["values"]),
+                   initial.get("mean_reward"), int(initial.get("steps", 0)), table, metrics,
+                   record)
+
+    @classmethod
+    def from_folder(cls, folder: Path) -> RunData:
+        """A finished run folder (one with ``run.json``), read as its compact record."""
+        return cls.from_record(export_record(folder))
+
+    @classmethod
+    def read(cls, path: Path) -> RunData:
+        """A compact record file (``<key>.json.gz``)."""
+        return cls.from_record(read_data(path))
+
+    def metric_mean(self, name: str) -> float | None:
+        """The mean of a kept metric over all the run's updates (None if it has none)."""
+        if name not in self.metrics:
+            return None
+        mean, count = self.metrics[name]
+        keep = count > 0
+        return float(np.sum(mean[keep] * count[keep]) / count[keep].sum()) if keep.any() else None

@@ -8,16 +8,18 @@ from __future__ import annotations
 
 import csv
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ba2c import run_folder as rf
 from ba2c.agent.curve import LearningCurve, rewards_from_curve
 from ba2c.experiments import EXPERIMENTS, ExperimentSpec, Variant, get_spec, load_spec_file
 from ba2c.experiments.claims import CLAIMS, VERDICTS
 from ba2c.experiments.report import INITIAL_STEPS, LabelResult, claims_rows, write_report
-from ba2c.experiments.runner import RunSpec, run_folder
+from ba2c.experiments.runner import RunSpec
 
 STEPS = 6000
 ENV = "Pendulum-v1"
@@ -40,7 +42,7 @@ def _label(algorithm: str, first: float, last: float) -> LabelResult:
 def _rows(rllib_last: float) -> dict[str, tuple]:
     fig1d = [_label("ba2c", -6.0, -1.0), _label("sb3", -6.0, -2.0),
              _label("rllib", -6.0, rllib_last), _label("dopamine", -6.0, -6.0)]
-    rows = claims_rows({"fig1d": fig1d}, Path("unused"))
+    rows = claims_rows({"fig1d": fig1d})
     return {row[0]: row for row in rows}
 
 
@@ -63,12 +65,12 @@ def test_a_flat_learner_barely_improves_and_a_learning_one_does_not():
 
 def test_claims_that_were_not_run_say_so():
     fig1d = [_label("ba2c", -6.0, -1.0)]
-    rows = {row[0]: row for row in claims_rows({"fig1d": fig1d}, Path("unused"))}
+    rows = {row[0]: row for row in claims_rows({"fig1d": fig1d})}
     assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
         "no RLlib PPO variant in fig1d", "inconclusive")
     # a variant of the spec without finished runs
     fig1d.append(LabelResult("RLlib PPO", "rllib", {}, "#000000"))
-    rows = {row[0]: row for row in claims_rows({"fig1d": fig1d}, Path("unused"))}
+    rows = {row[0]: row for row in claims_rows({"fig1d": fig1d})}
     assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
         "RLlib PPO not run on Pendulum-v1", "inconclusive")
 
@@ -95,17 +97,16 @@ def _entry(label: str, algorithm: str = "ba2c", curves: np.ndarray | None = None
     return entry
 
 
-def _check(name: str, labels: list[LabelResult], results: Path = Path("unused")
-           ) -> list[tuple[str, str, str, str]]:
+def _check(name: str, labels: list[LabelResult]) -> list[tuple[str, str, str, str]]:
     spec = ExperimentSpec("mine", "mine", tuple(Variant(e.label, e.algorithm, e.overrides)
                                                for e in labels), claims=(name,))
-    rows = claims_rows({"mine": labels}, results, {"mine": spec})
+    rows = claims_rows({"mine": labels}, {"mine": spec})
     assert rows and all(row.verdict in VERDICTS for row in rows)
     return rows
 
 
-def _verdicts(name: str, labels: list[LabelResult], results: Path = Path("unused")) -> list[str]:
-    return [row.verdict for row in _check(name, labels, results)]
+def _verdicts(name: str, labels: list[LabelResult]) -> list[str]:
+    return [row.verdict for row in _check(name, labels)]
 
 
 N = 256_000
@@ -157,36 +158,51 @@ def test_rllib_dopamine_flat_is_inconclusive_when_ba2c_does_not_learn_either():
     assert _verdicts("rllib_dopamine_flat", labels) == ["inconclusive", "inconclusive"]
 
 
-def _write_mse(results: Path, entry: LabelResult, mse: float) -> None:
-    """Two finished-run folders of ``entry`` whose metrics.csv record a critic MSE ~``mse``."""
+def _with_mse(entry: LabelResult, mse: float | None) -> LabelResult:
+    """Give ``entry`` two run records whose metrics.csv logged a critic MSE of ``mse / 2``
+    and ``3 mse / 2`` (per-update means ~``mse``; no MSE column for None), read through
+    the compact record of real run folders."""
     for seed in range(2):
-        run = RunSpec(entry.label, entry.algorithm, ENV, seed, 1000, dict(entry.overrides))
-        folder = run_folder(results, run)
-        folder.mkdir(parents=True)
-        with open(folder / "metrics.csv", "w", newline="") as handle:
+        folder = Path(tempfile.mkdtemp())
+        run = RunSpec(entry.label, entry.algorithm, ENV, seed, 4096, dict(entry.overrides))
+        rf.write_curve(folder, np.linspace(-7.0, -3.0, 4096))
+        rf.write_episodes(folder, [])
+        with open(folder / rf.METRICS, "w", newline="") as handle:
             writer = csv.writer(handle)
-            writer.writerow(["step", "critic/mse_value_vs_td_target"])
-            writer.writerows([[1, mse * 0.5], [2, mse * 1.5]])
-        entry.runs.setdefault(ENV, []).append(run)
+            writer.writerow(["step", "critic/mse_value_vs_td_target" if mse else "other"])
+            # three updates in the first 2048-step bin, one in the second
+            writer.writerows([[8, 0.5 * (mse or 1)], [16, 0.5 * (mse or 1)],
+                              [2048, 1.5 * (mse or 1)], [4096, 1.5 * (mse or 1)]])
+        rf.write_record(folder, {"run": run.__dict__, "key": run.key,
+                                 "config": run.full_config(), "seconds": 1.0})
+        entry.records.setdefault(ENV, []).append(rf.RunData.from_folder(folder))
+    return entry
 
 
-def test_critic_mse_lower(tmp_path):
-    def rows(fg_mse, torch_mse, folder):
-        fg = _entry("FG", curves=_reaching(1000))
-        torch = _entry("PyTorch critic", curves=_reaching(1000), critic="torch")
-        if fg_mse is not None:
-            _write_mse(tmp_path / folder, fg, fg_mse)
-            _write_mse(tmp_path / folder, torch, torch_mse)
-        return _check("critic_mse_lower", [fg, torch], tmp_path / folder)
+def test_critic_mse_lower():
+    def rows(fg_mse, torch_mse):
+        fg = _with_mse(_entry("FG", curves=_reaching(1000)), fg_mse)
+        torch = _with_mse(_entry("PyTorch critic", curves=_reaching(1000), critic="torch"),
+                          torch_mse)
+        return _check("critic_mse_lower", [fg, torch])
 
-    consistent = rows(0.658, 10.5, "a")[0]
+    consistent = rows(0.658, 10.5)[0]
     assert consistent.verdict == "consistent"
     assert consistent.measured == "FG 0.658 vs PyTorch 10.5 (16.0x)"
-    lower = rows(1.0, 3.0, "b")[0]
+    lower = rows(1.0, 3.0)[0]
     assert lower.verdict == "not consistent" and lower.measured.endswith("lower but not 10x")
-    assert rows(1.0, 0.5, "c")[0].verdict == "not consistent"
-    missing = rows(None, None, "d")[0]
+    assert rows(1.0, 0.5)[0].verdict == "not consistent"
+    missing = rows(None, None)[0]
     assert missing.verdict == "inconclusive" and "no critic MSE" in missing.measured
+
+
+def test_the_critic_mse_is_the_mean_over_updates_from_the_bins():
+    record = _with_mse(_entry("FG", curves=_reaching(1000)), 2.0).records[ENV][0]
+    mean, count = record.metrics["critic/mse_value_vs_td_target"]
+    np.testing.assert_array_equal(count, [3, 1])
+    np.testing.assert_allclose(mean, [(1.0 + 1.0 + 3.0) / 3, 3.0], rtol=1e-7)
+    # the mean of the four updates (1, 1, 3, 3), not the mean of the two bins
+    assert record.metric_mean("critic/mse_value_vs_td_target") == pytest.approx(2.0, rel=1e-7)
 
 
 def test_pendulum_fg_faster():
@@ -253,7 +269,7 @@ def test_every_built_in_claim_resolves_and_says_what_is_missing_when_nothing_ran
         assert set(spec.claims) <= set(CLAIMS), spec.name
         labels = [LabelResult(v.label, v.algorithm, dict(v.overrides), "#000000")
                   for v in spec.variants]
-        rows = claims_rows({spec.name: labels}, Path("unused"))
+        rows = claims_rows({spec.name: labels})
         assert len(rows) >= len(spec.claims)
         for row in rows:
             assert row.claim.startswith(f"{spec.name}: ")
@@ -267,10 +283,10 @@ def test_rows_follow_the_order_of_the_specs_claims():
                              (("pendulum_minus4_ratio", "sb3_wins_late"), ("at -4", "wins late"))):
         spec = ExperimentSpec("mine", "mine", (Variant("BA2C"), Variant("SB3", "sb3")),
                               claims=claims)
-        rows = claims_rows({"mine": labels}, Path("unused"), {"mine": spec})
+        rows = claims_rows({"mine": labels}, {"mine": spec})
         assert [text in row.claim for row, text in zip(rows, expected, strict=True)] == [True] * 2
     with pytest.raises(ValueError, match="no spec by that name"):
-        claims_rows({"unknown": labels}, Path("unused"))
+        claims_rows({"unknown": labels})
 
 
 def test_unknown_claim_names_raise_at_spec_construction():

@@ -15,6 +15,10 @@ adds the claim's place in the paper to ``paper``); the verdict is always one of
   was never reached within a run too short for that to contradict the statement. The
   measured column then says what is missing.
 
+The checks read the runs as the report keeps them (:class:`ba2c.run_folder.RunData`):
+curves every 256 env steps (steps to a level exact to 256 steps), the mean reward of each
+run's first 2,000 steps from its record, the critic's MSE from its per-bin means.
+
 Claims are Pendulum claims (the paper states its numbers for Pendulum only). A check finds
 the configurations it compares by what they are (algorithm, actor and critic, see
 :class:`Role`), not by their labels, so a user's grid with other labels can name them too.
@@ -22,15 +26,14 @@ the configurations it compares by what they are (algorithm, actor and critic, se
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..agent.curve import base_case, rewards_from_curve
+from ..agent.curve import base_case
+from ..run_folder import DATA_METRICS, INITIAL_STEPS, RunData, initial_reward
 from .stats import steps_to_level
 
 if TYPE_CHECKING:
@@ -40,9 +43,10 @@ PENDULUM = "Pendulum-v1"
 CONSISTENT, NOT_CONSISTENT, INCONCLUSIVE = "consistent", "not consistent", "inconclusive"
 VERDICTS = (CONSISTENT, NOT_CONSISTENT, INCONCLUSIVE)
 
-#: The untrained policy's level: the mean reward over a run's first env steps (10 episodes
-#: of Pendulum), recovered from the curve; the curve's base case is a fixed number instead.
-INITIAL_STEPS = 2000
+# INITIAL_STEPS (from ba2c.run_folder): the untrained policy's level is the mean reward over
+# a run's first 2,000 env steps (10 episodes of Pendulum), kept in each run's record; the
+# curve's base case is a fixed number instead.
+CRITIC_MSE = DATA_METRICS[0]
 #: "Barely improves": less than this fraction of BA2C's improvement over the same steps.
 BARELY = 0.25
 
@@ -93,7 +97,6 @@ class ClaimContext:
 
     experiment: str
     labels: Sequence[LabelResult]
-    results: Path
     env: str = PENDULUM
 
     def entry(self, role: Role) -> LabelResult | None:
@@ -107,6 +110,17 @@ class ClaimContext:
         """``(seeds, steps)`` curves of ``role`` on the claim's environment, if it ran."""
         entry = self.entry(role)
         return None if entry is None else entry.curves.get(self.env)
+
+    def steps(self, role: Role) -> np.ndarray:
+        """The env step of each column of :meth:`curves` (``role`` must have run)."""
+        return self.entry(role).steps_of(self.env)
+
+    def reached(self, role: Role, level: float) -> tuple[int | None, int]:
+        """Env steps until ``role``'s median curve first reaches ``level`` (None: never)
+        and the length of its runs (``role`` must have run)."""
+        entry = self.entry(role)
+        steps = entry.steps_of(self.env)
+        return steps_to_level(entry.curves[self.env], level, steps), int(steps[-1])
 
     def missing(self, *roles: Role) -> str | None:
         """What keeps ``roles`` from being compared (None: all ran)."""
@@ -156,11 +170,11 @@ def check_claim_names(experiment: str, names: Iterable[str]) -> None:
         seen.add(name)
 
 
-def run_claims(experiment: str, names: Sequence[str], labels: Sequence[LabelResult],
-               results: Path) -> list[ClaimRow]:
+def run_claims(experiment: str, names: Sequence[str], labels: Sequence[LabelResult]
+               ) -> list[ClaimRow]:
     """The rows of the claims ``names`` (in that order) on one experiment's results."""
     check_claim_names(experiment, names)
-    context = ClaimContext(experiment, labels, results)
+    context = ClaimContext(experiment, labels)
     rows: list[ClaimRow] = []
     for name in names:
         claim = CLAIMS[name]
@@ -169,20 +183,11 @@ def run_claims(experiment: str, names: Sequence[str], labels: Sequence[LabelResu
     return rows
 
 
-def critic_mse(results: Path, runs: Sequence) -> float | None:
-    """Mean over updates and seeds of the critic's MSE to its TD targets (BA2C runs)."""
-    from .runner import run_folder  # not at import time: runner -> specs -> claims
-
-    values = []
-    for run in runs:
-        path = run_folder(results, run) / "metrics.csv"
-        if not path.exists():
-            continue
-        with open(path, newline="") as handle:
-            column = [float(row["critic/mse_value_vs_td_target"]) for row in csv.DictReader(handle)
-                      if row.get("critic/mse_value_vs_td_target")]
-        if column:
-            values.append(np.mean(column))
+def critic_mse(records: Sequence[RunData]) -> float | None:
+    """Mean over seeds of each run's mean over updates of the critic's MSE to its TD
+    targets (BA2C runs; None when no run has it)."""
+    values = [mean for mean in (record.metric_mean(CRITIC_MSE) for record in records)
+              if mean is not None]
     return float(np.mean(values)) if values else None
 
 
@@ -228,11 +233,10 @@ def pendulum_minus3(ctx: ClaimContext) -> list[ClaimRow]:
              BA2C_MINUS3_MAX),
             (SB3, "SB3 PPO's median reaches -3 on Pendulum after ~160k steps", "~160k",
              *SB3_MINUS3)):
-        curves = ctx.curves(role)
-        if curves is None:
+        if ctx.curves(role) is None:
             rows.append(ctx.row(claim, f"{paper}", ctx.missing(role), INCONCLUSIVE))
             continue
-        steps, length = steps_to_level(curves, -3.0), curves.shape[1]
+        steps, length = ctx.reached(role, -3.0)
         rows.append(ctx.row(claim, f"{paper}", _k(steps, length),
                             _within(steps, length, low, high)))
     return rows
@@ -250,14 +254,13 @@ def pendulum_minus4_ratio(ctx: ClaimContext) -> list[ClaimRow]:
     missing = ctx.missing(FG_FG, SB3)
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    ba2c, sb3 = ctx.curves(FG_FG), ctx.curves(SB3)
-    b4, s4 = steps_to_level(ba2c, -4.0), steps_to_level(sb3, -4.0)
-    shown = f"(SB3 {_k(s4, sb3.shape[1])} vs BA2C {_k(b4, ba2c.shape[1])})"
+    (b4, ba2c_length), (s4, sb3_length) = ctx.reached(FG_FG, -4.0), ctx.reached(SB3, -4.0)
+    shown = f"(SB3 {_k(s4, sb3_length)} vs BA2C {_k(b4, ba2c_length)})"
     if b4 is None:
         verdict = INCONCLUSIVE if s4 is None else NOT_CONSISTENT
         return [ctx.row(claim, paper, f"BA2C never reaches -4 {shown}", verdict)]
     if s4 is None:
-        return [ctx.row(claim, paper, f"> {sb3.shape[1] / b4:.1f}x {shown}", INCONCLUSIVE)]
+        return [ctx.row(claim, paper, f"> {sb3_length / b4:.1f}x {shown}", INCONCLUSIVE)]
     ratio = s4 / b4
     return [ctx.row(claim, paper, f"{ratio:.1f}x {shown}",
                     CONSISTENT if ratio > 1 else NOT_CONSISTENT)]
@@ -278,11 +281,22 @@ def sb3_wins_late(ctx: ClaimContext) -> list[ClaimRow]:
                     CONSISTENT if fs > fb else NOT_CONSISTENT)]
 
 
-def improvement(curves: np.ndarray, env: str = PENDULUM) -> float:
+def initial_levels(entry: LabelResult, env: str = PENDULUM) -> np.ndarray:
+    """The mean reward of each run's first :data:`INITIAL_STEPS` env steps: from the runs'
+    records, or (curves made in memory, one value per step) recovered from the curves."""
+    if entry.records.get(env):
+        return np.array([np.nan if record.initial_reward is None else record.initial_reward
+                         for record in entry.records[env]])
+    if not np.array_equal(entry.steps_of(env), np.arange(1, entry.curves[env].shape[1] + 1)):
+        raise ValueError(f"{entry.label} on {env}: curves kept every few steps without the "
+                         "runs' records; the initial level needs them")
+    return np.array([initial_reward(curve, base_case(env)) for curve in entry.curves[env]])
+
+
+def improvement(entry: LabelResult, env: str = PENDULUM) -> float:
     """Median final curve value minus the median mean reward of the first
     :data:`INITIAL_STEPS` env steps (the untrained policy's level)."""
-    initial = [rewards_from_curve(c[:INITIAL_STEPS], base_case(env)).mean() for c in curves]
-    return float(np.median(curves[:, -1]) - np.median(initial))
+    return float(np.median(entry.curves[env][:, -1]) - np.median(initial_levels(entry, env)))
 
 
 @_claim("rllib_dopamine_flat", "§5.4, Fig. 1d")
@@ -300,8 +314,8 @@ def rllib_dopamine_flat(ctx: ClaimContext) -> list[ClaimRow]:
         if missing:
             rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
             continue
-        rise, ba2c_rise = improvement(ctx.curves(role), ctx.env), improvement(
-            ctx.curves(FG_FG), ctx.env)
+        rise, ba2c_rise = improvement(ctx.entry(role), ctx.env), improvement(
+            ctx.entry(FG_FG), ctx.env)
         measured = (f"{rise:+.2f} reward per step vs its first {INITIAL_STEPS:,} steps "
                     f"(BA2C {ba2c_rise:+.2f})")
         verdict = (INCONCLUSIVE if ba2c_rise <= 0 else
@@ -322,9 +336,9 @@ def critic_mse_lower(ctx: ClaimContext) -> list[ClaimRow]:
     as critic"; App. E, Fig. 10: "this mean squared error is smaller by an order of magnitude
     for Bayesian critics".
 
-    Mean critic MSE to its TD targets (``metrics.csv``), pooled over the BA2C runs with an
-    FG critic and over those with a PyTorch critic; consistent when the PyTorch critics'
-    is >= 10x the FG critics'."""
+    Mean critic MSE to its TD targets (``metrics.csv``, kept in the runs' records), pooled
+    over the BA2C runs with an FG critic and over those with a PyTorch critic; consistent
+    when the PyTorch critics' is >= 10x the FG critics'."""
     claim = ("FG-BNN critic's MSE to its TD targets an order of magnitude below the PyTorch "
              "critic's")
     paper = ">= 10x lower"
@@ -333,13 +347,13 @@ def critic_mse_lower(ctx: ClaimContext) -> list[ClaimRow]:
         entries = [e for e in ctx.labels if e.algorithm == "ba2c"
                    and e.overrides.get("critic", "fg") == critic]
         ran = [e for e in entries if ctx.env in e.curves]
-        mse = critic_mse(ctx.results, [r for e in ran for r in e.runs.get(ctx.env, [])])
+        mse = critic_mse([r for e in ran for r in e.records.get(ctx.env, [])])
         if not entries:
             problems.append(f"no {name}-critic variant in {ctx.experiment}")
         elif not ran:
             problems.append(f"{name}-critic variants not run on {ctx.env}")
         elif mse is None:
-            problems.append(f"no critic MSE in the metrics.csv of the {name}-critic runs")
+            problems.append(f"no critic MSE in the records of the {name}-critic runs")
         else:
             groups[critic] = mse
     if problems:
@@ -366,9 +380,8 @@ def pendulum_fg_faster(ctx: ClaimContext) -> list[ClaimRow]:
     missing = ctx.missing(FG_FG, TORCH_TORCH)
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    fg, torch = ctx.curves(FG_FG), ctx.curves(TORCH_TORCH)
-    a, b = steps_to_level(fg, -3.0), steps_to_level(torch, -3.0)
-    return [ctx.row(claim, paper, f"FG {_k(a, fg.shape[1])}, PyTorch {_k(b, torch.shape[1])}",
+    (a, fg_length), (b, torch_length) = ctx.reached(FG_FG, -3.0), ctx.reached(TORCH_TORCH, -3.0)
+    return [ctx.row(claim, paper, f"FG {_k(a, fg_length)}, PyTorch {_k(b, torch_length)}",
                     _faster(a, b))]
 
 
@@ -394,15 +407,14 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
     missing = ctx.missing(FG_FG, TORCH_FG)
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    fg, torch = ctx.curves(FG_FG), ctx.curves(TORCH_FG)
-    f, t = steps_to_level(fg, -2.0), steps_to_level(torch, -2.0)
-    shown = f"(PyTorch actor {_k(t, torch.shape[1])} vs FG {_k(f, fg.shape[1])})"
+    (f, fg_length), (t, torch_length) = ctx.reached(FG_FG, -2.0), ctx.reached(TORCH_FG, -2.0)
+    shown = f"(PyTorch actor {_k(t, torch_length)} vs FG {_k(f, fg_length)})"
     low, high = TWICE
     if f is None:
         verdict = INCONCLUSIVE if t is None else NOT_CONSISTENT
         return [ctx.row(claim, paper, f"FG actor never reaches -2 {shown}", verdict)]
     if t is None:
-        bound = torch.shape[1] / f
+        bound = torch_length / f
         return [ctx.row(claim, paper, f"> {bound:.1f}x {shown}",
                         NOT_CONSISTENT if bound > high else INCONCLUSIVE)]
     ratio = t / f

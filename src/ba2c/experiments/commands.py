@@ -1,4 +1,4 @@
-"""What ``ba2c experiment list|run|add`` and ``ba2c report`` do, with the messages and hints
+"""What ``ba2c experiment list|run|add|export`` and ``ba2c report`` do, with the messages and hints
 they print: the command line parses the flags and calls these (the work itself is in
 :mod:`.runner` and :mod:`.report`)."""
 
@@ -30,12 +30,16 @@ def check_grid_counts(seeds: int | None = None, steps: int | None = None,
                          "progress lines off)")
 
 
-def _grid_flags(seeds: int | None, steps: int | None, results: str) -> str:
-    """The --seeds/--steps/--results flags of an experiment command, to repeat in hints."""
+def _grid_flags(seeds: int | None, steps: int | None, results: str,
+                data: str | None = None) -> str:
+    """The --seeds/--steps/--results/--data flags of an experiment command, to repeat in
+    hints."""
     flags = [f"--{name} {value}" for name, value in (("seeds", seeds), ("steps", steps))
              if value is not None]
     if results != DEFAULT_RESULTS:
         flags.append(f"--results {shlex.quote(results)}")
+    if data is not None:
+        flags.append(f"--data {shlex.quote(data)}")
     return "".join(" " + flag for flag in flags)
 
 
@@ -53,9 +57,12 @@ def list_experiments() -> int:
 
 def run_experiment(name: str, seeds: int | None = None, steps: int | None = None,
                    workers: int = 1, ray_address: str | None = None,
-                   results: str = DEFAULT_RESULTS, progress_every: float = 60.0) -> int:
+                   results: str = DEFAULT_RESULTS, progress_every: float = 60.0,
+                   data: str | None = None) -> int:
     """Run every unfinished run of experiment ``name`` (built-in or a spec file); returns
-    the exit code (0 all finished, 1 some failed, 130 interrupted)."""
+    the exit code (0 all finished, 1 some failed, 130 interrupted). ``data``: a data folder
+    that receives each finished run's compact record; runs with a record there are
+    finished."""
     from .runner import GridInterruptedError, expand, run_grid
     from .specs import get_spec
 
@@ -64,14 +71,18 @@ def run_experiment(name: str, seeds: int | None = None, steps: int | None = None
     runs = expand(spec, seeds, steps)
     folder = Path(results)
     rf.require_writable(folder, "--results")
+    if data is not None:
+        rf.require_writable(Path(data), "--data")
     where = f"Ray at {ray_address}" if ray_address else f"{workers} local worker(s)"
-    print(f"{spec.name}: {len(runs)} runs on {where}; results in {folder}/runs/")
+    print(f"{spec.name}: {len(runs)} runs on {where}; results in {folder}/runs/"
+          + (f", run records in {data}/" if data is not None else ""))
     # the same command continues the grid; a spec file is named by its path
-    again = f"{shlex.quote(name)}{_grid_flags(seeds, steps, results)}"
+    again = f"{shlex.quote(name)}{_grid_flags(seeds, steps, results, data)}"
     started = time.perf_counter()
     try:
         counts = run_grid(runs, folder, workers=workers, ray_address=ray_address,
-                          progress_every=progress_every or None)
+                          progress_every=progress_every or None,
+                          data=Path(data) if data is not None else None)
     except GridInterruptedError as stop:
         print(f"{spec.name}: interrupted; {stop.counts['ran']} runs finished in this call "
               f"and every finished run is stored in {folder}/runs/ (unfinished BA2C runs "
@@ -143,26 +154,58 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
     return target
 
 
-def write_report_command(names: list[str], results: str = DEFAULT_RESULTS,
+def export_command(results: str = DEFAULT_RESULTS, data: str | None = None) -> dict[str, int]:
+    """Write the compact record of every finished run of the results folder ``results``
+    into the data folder ``data`` (records already there are kept)."""
+    from .runner import export_results
+
+    folder = Path(results)
+    if data is None:
+        raise ValueError("experiment export: give the data folder with --data DIR (e.g. "
+                         "--data docs/results/data)")
+    if not (folder / "runs").is_dir():
+        raise FileNotFoundError(f"--results {results}: no runs/ folder there; give the "
+                                "results folder of 'ba2c experiment run'")
+    rf.require_writable(Path(data), "--data")
+    counts = export_results(folder, Path(data), log=lambda message: None)
+    print(f"Exported {counts['exported']} finished runs of {folder} to {data} "
+          f"({counts['present']} were there already)")
+    return counts
+
+
+def write_report_command(names: list[str], results: str | None = None,
                          out: str | None = None, seeds: int | None = None,
-                         steps: int | None = None) -> Path:
+                         steps: int | None = None, data: str | None = None) -> Path:
     """Write the report of experiments ``names`` (default: every experiment with finished
-    runs in ``results``) to ``out`` (default ``results/report``)."""
+    runs) from the records in ``data`` and the run folders in ``results`` (default
+    ``results`` when no data folder is given) to ``out`` (default ``RESULTS/report``;
+    needed when only a data folder is given)."""
     from .report import write_report
     from .runner import expand, is_finished
     from .specs import EXPERIMENTS, get_spec
 
     check_grid_counts(seeds, steps)
-    folder = Path(results)
+    if results is None and data is None:
+        results = DEFAULT_RESULTS
+    folder = Path(results) if results is not None else None
+    records = Path(data) if data is not None else None
+    if records is not None and not records.is_dir():
+        raise FileNotFoundError(f"--data {data}: no such folder; give the data folder the "
+                                "runs were exported to (e.g. docs/results/data)")
+    if out is None and folder is None:
+        raise ValueError("report --data without --results: give the output folder with "
+                         "--out DIR (e.g. --out docs/results)")
     names = names or [name for name, spec in EXPERIMENTS.items()
-                      if any(is_finished(folder, r) for r in expand(spec, seeds, steps))]
+                      if any(is_finished(folder, r, records)
+                             for r in expand(spec, seeds, steps))]
     if not names:
-        raise FileNotFoundError(f"no finished experiment runs in {folder}: run "
+        where = " or ".join(str(path) for path in (records, folder) if path is not None)
+        raise FileNotFoundError(f"no finished experiment runs in {where}: run "
                                 "'ba2c experiment run NAME' first")
     for name in names:
         get_spec(name)
     target = Path(out) if out else folder / "report"
     rf.require_writable(target, "--out" if out else "--results")
-    path = write_report(names, folder, target, seeds, steps)
+    path = write_report(names, folder, target, seeds, steps, data=records)
     print(f"Wrote {path} and {path.with_suffix('.html')} ({', '.join(names)})")
     return path

@@ -36,9 +36,11 @@ def colour_of(label: str, algorithm: str, overrides: dict, index: int) -> str:
     return OTHER_COLOURS[index % len(OTHER_COLOURS)]
 
 
-def _draw(axis, curves: np.ndarray, colour: str, label: str) -> None:
-    """The median over seeds of ``curves`` (seeds, steps) and the min-max band."""
-    steps = np.arange(1, curves.shape[1] + 1)
+def _draw(axis, curves: np.ndarray, colour: str, label: str,
+          steps: np.ndarray | None = None) -> None:
+    """The median over seeds of ``curves`` (seeds, points) and the min-max band;
+    ``steps``: the env step of each point (default 1, 2, ...: one per step)."""
+    steps = np.arange(1, curves.shape[1] + 1) if steps is None else np.asarray(steps)
     stride = max(1, len(steps) // 2000)  # keep files small; curves are smooth
     axis.plot(steps[::stride], np.median(curves, axis=0)[::stride], color=colour, label=label,
               linewidth=1.4)
@@ -84,7 +86,8 @@ def plot_run(curve: np.ndarray, title: str, path: Path, label: str = "BA2C",
 
 def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -> list[Path]:
     """One panel per environment; each entry of a panel is
-    ``{"label", "curves" (seeds, steps), "colour"}``. Writes PNG and PDF; returns paths."""
+    ``{"label", "curves" (seeds, points), "colour"}`` and optionally ``"steps"`` (the env
+    step of each point; default one point per step). Writes PNG and PDF; returns paths."""
     plt = _pyplot()
     count = len(panels)
     columns = min(count, 4)
@@ -94,7 +97,7 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -
     for axis, (env, entries) in zip(axes.ravel(), panels.items(), strict=False):
         for entry in entries:
             _draw(axis, np.asarray(entry["curves"]), entry["colour"],
-                  f"{entry['label']} (n={len(entry['curves'])})")
+                  f"{entry['label']} (n={len(entry['curves'])})", entry.get("steps"))
         axis.set_title(env, fontsize=10)
         _label_axes(axis)
     for axis in axes.ravel()[count:]:

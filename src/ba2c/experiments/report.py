@@ -1,12 +1,20 @@
 """The report: figures, tables and a claims check for finished experiment runs.
 
-``write_report`` reads the finished runs of each experiment from the results folder and
-writes ``report.md`` and ``report.html`` with one figure (PNG + PDF) per experiment, a
-table of env steps until the median curve reaches each level, the median curve at fixed
-steps, the IQM of each run's final curve value with a stratified-bootstrap 95% CI, the
-probability that BA2C beats each other label, and a table that sets each claim of the paper
-that an experiment's spec names beside what was measured here (the checks are in
-:mod:`ba2c.experiments.claims`).
+``write_report`` reads the finished runs of each experiment — their compact records in a
+data folder (``docs/results/data``, the committed runs), their run folders in a results
+folder, or both — and writes ``report.md`` and ``report.html`` with one figure (PNG + PDF)
+per experiment, a table of env steps until the median curve reaches each level, the median
+curve at fixed steps, the IQM of each run's final curve value with a stratified-bootstrap
+95% CI, the probability that BA2C beats each other label, and a table that sets each claim
+of the paper that an experiment's spec names beside what was measured here (the checks are
+in :mod:`ba2c.experiments.claims`).
+
+Every run is read as its compact record (:class:`ba2c.run_folder.RunData`; a run folder is
+read through the same record), so the curves are kept at every 256th env step and the
+report of a record and of its run folder are the same: steps to a level are exact to 256
+steps, the curve is tabulated at multiples of 256 steps (:data:`CHECKPOINTS`), finals are
+the runs' last values. Each experiment's section gives its runs' measured wall time (the
+sum of their records' ``seconds``).
 """
 
 from __future__ import annotations
@@ -19,9 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_atomically
+from ..run_folder import CURVE_EVERY, RunData
 from .claims import BARELY, INITIAL_STEPS, ClaimRow, critic_mse, run_claims  # noqa: F401
 from .plots import colour_of, plot_experiment
-from .runner import RunSpec, expand, is_finished, load_curve
+from .runner import RunSpec, expand, is_finished, load_run
 from .specs import EXPERIMENTS, LEVELS, ExperimentSpec, get_spec
 from .stats import (
     iqm,
@@ -31,7 +40,8 @@ from .stats import (
     stratified_bootstrap_ci,
 )
 
-CHECKPOINTS = (25_000, 50_000, 100_000, 256_000)
+#: Env steps at which the median curve is tabulated: multiples of the curve's spacing (256).
+CHECKPOINTS = (25_600, 51_200, 102_400, 256_000)
 
 
 @dataclass
@@ -40,13 +50,28 @@ class LabelResult:
     algorithm: str
     overrides: dict
     colour: str
-    curves: dict[str, np.ndarray] = field(default_factory=dict)  # env -> (seeds, steps)
+    curves: dict[str, np.ndarray] = field(default_factory=dict)  # env -> (seeds, points)
     runs: dict[str, list[RunSpec]] = field(default_factory=dict)
+    steps: dict[str, np.ndarray] = field(default_factory=dict)  # env -> step of each point
+    records: dict[str, list[RunData]] = field(default_factory=dict)  # env -> the runs
+
+    def steps_of(self, env: str) -> np.ndarray:
+        """The env step of each column of ``curves[env]`` (default 1, 2, ...: one value
+        per step, as for curves made in memory)."""
+        if env in self.steps:
+            return self.steps[env]
+        return np.arange(1, self.curves[env].shape[1] + 1)
+
+    def length(self, env: str) -> int:
+        """Env steps of the runs on ``env`` (the last column's step)."""
+        return int(self.steps_of(env)[-1])
 
 
-def collect(spec: ExperimentSpec, results: Path, seeds: int | None = None,
-            steps: int | None = None) -> list[LabelResult]:
-    """Curves of the finished runs of ``spec``, per label and environment."""
+def collect(spec: ExperimentSpec, results: Path | None, seeds: int | None = None,
+            steps: int | None = None, data: Path | None = None) -> list[LabelResult]:
+    """Curves (kept every 256 env steps) and records of the finished runs of ``spec``, per
+    label and environment, from the records in ``data`` and the run folders in
+    ``results`` (a record first)."""
     runs = expand(spec, seeds, steps)
     by_label: dict[str, LabelResult] = {}
     for index, variant in enumerate(spec.variants):
@@ -54,15 +79,17 @@ def collect(spec: ExperimentSpec, results: Path, seeds: int | None = None,
             variant.label, variant.algorithm, dict(variant.overrides),
             colour_of(variant.label, variant.algorithm, dict(variant.overrides), index))
     for run in runs:
-        if not is_finished(results, run):
+        if not is_finished(results, run, data):
             continue
         entry = by_label[run.label]
         entry.runs.setdefault(run.env, []).append(run)
+        entry.records.setdefault(run.env, []).append(load_run(results, run, data))
     for entry in by_label.values():
-        for env, env_runs in entry.runs.items():
-            curves = [load_curve(results, run) for run in env_runs]
-            length = min(len(c) for c in curves)
-            entry.curves[env] = np.stack([c[:length] for c in curves])
+        for env, records in entry.records.items():
+            shortest = min(records, key=lambda record: len(record.curve))
+            length = len(shortest.curve)
+            entry.curves[env] = np.stack([record.curve[:length] for record in records])
+            entry.steps[env] = shortest.curve_steps
     return list(by_label.values())
 
 
@@ -97,12 +124,12 @@ def summary_rows(labels: list[LabelResult], env: str, levels: tuple[float, ...],
     for entry in labels:
         if env not in entry.curves:
             continue
-        curves = entry.curves[env]
+        curves, steps = entry.curves[env], entry.steps_of(env)
         finals = curves[:, -1:]
         low, high = stratified_bootstrap_ci(iqm, finals)
         rows.append(SummaryRow(entry.label, len(curves),
-                               [steps_to_level(curves, level) for level in levels],
-                               [median_value_at(curves, c) for c in checkpoints],
+                               [steps_to_level(curves, level, steps) for level in levels],
+                               [median_value_at(curves, c, steps) for c in checkpoints],
                                float(np.median(finals)), float(iqm(finals)),
                                (float(low), float(high))))
     return rows
@@ -128,6 +155,22 @@ def _fmt_steps(value: int | None) -> str:
     return "never" if value is None else f"{value / 1000:.0f}k"
 
 
+def wall_time(labels: list[LabelResult]) -> tuple[float, int, int]:
+    """``(seconds, runs, runs without a wall time)``: the sum of the recorded wall times of
+    an experiment's finished runs (each run once)."""
+    runs = {record.key: record for entry in labels for records in entry.records.values()
+            for record in records}
+    seconds = [record.seconds for record in runs.values() if record.seconds is not None]
+    return float(sum(seconds)), len(runs), len(runs) - len(seconds)
+
+
+def _fmt_wall_time(labels: list[LabelResult]) -> str:
+    seconds, runs, unknown = wall_time(labels)
+    text = (f"Measured wall time: {seconds:,.0f} s ({seconds / 3600:.2f} h) over {runs} runs "
+            "(the sum of the runs' recorded wall times)")
+    return text + (f"; {unknown} runs recorded none" if unknown else "") + "."
+
+
 def _fmt(value: float | None, digits: int = 2) -> str:
     if value is None or math.isnan(value):
         return "n/a"
@@ -143,29 +186,33 @@ def _render_row(row: SummaryRow) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-def experiment_section(spec: ExperimentSpec, results: Path, figures: Path,
-                       seeds: int | None = None, steps: int | None = None
-                       ) -> tuple[list[str], list[LabelResult]]:
-    """Markdown lines of one experiment (figure and tables) and its collected results."""
-    labels = collect(spec, results, seeds, steps)
+def experiment_section(spec: ExperimentSpec, results: Path | None, figures: Path,
+                       seeds: int | None = None, steps: int | None = None,
+                       data: Path | None = None) -> tuple[list[str], list[LabelResult]]:
+    """Markdown lines of one experiment (figure, wall time and tables) and its collected
+    results."""
+    labels = collect(spec, results, seeds, steps, data)
     lines = [f"## {spec.name}: {spec.title}", ""]
     present = [entry for entry in labels if entry.curves]
     if not present:
         hint = f"No finished runs yet: `ba2c experiment run {spec.name}`."
         return lines + [hint, ""], labels
-    panels = {env: [{"label": e.label, "curves": e.curves[env], "colour": e.colour}
-                    for e in present if env in e.curves] for env in spec.envs}
+    panels = {env: [{"label": e.label, "curves": e.curves[env], "steps": e.steps_of(env),
+                     "colour": e.colour} for e in present if env in e.curves]
+              for env in spec.envs}
     panels = {env: entries for env, entries in panels.items() if entries}
     paths = plot_experiment(spec.title, panels, figures / spec.name)
     lines += [f"![{spec.name}]({paths[0].relative_to(figures.parent).as_posix()}) "
-              f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))", ""]
+              f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))", "",
+              _fmt_wall_time(present), ""]
     checkpoints = [c for c in CHECKPOINTS if c <= (steps or spec.steps)]
     for env in panels:
         levels = LEVELS.get(env, ())
         header = ["label", "seeds", *(f"to {lv:g}" for lv in levels),
-                  *(f"@{c // 1000}k" for c in checkpoints), "final", "IQM final [95% CI]"]
+                  *(f"@{c / 1000:g}k" for c in checkpoints), "final", "IQM final [95% CI]"]
         lines += [f"**{env}** — median over seeds (levels: env steps until the median curve "
-                  "first reaches them)", "", "| " + " | ".join(header) + " |",
+                  f"first reaches them, exact to {CURVE_EVERY} steps)", "",
+                  "| " + " | ".join(header) + " |",
                   "|---" * len(header) + "|"]
         lines += [_render_row(row) for row in summary_rows(present, env, levels, checkpoints)]
         found = improvements(present, env)
@@ -180,7 +227,7 @@ def experiment_section(spec: ExperimentSpec, results: Path, figures: Path,
     return lines, labels
 
 
-def claims_rows(collected: dict[str, list[LabelResult]], results: Path,
+def claims_rows(collected: dict[str, list[LabelResult]],
                 specs: dict[str, ExperimentSpec] | None = None) -> list[ClaimRow]:
     """The paper's claims beside what these runs measured: for each collected experiment
     (in order), the claims its spec names (in order), one or more
@@ -192,15 +239,15 @@ def claims_rows(collected: dict[str, list[LabelResult]], results: Path,
         if spec is None:
             raise ValueError(f"claims of experiment {name!r}: no spec by that name; pass its "
                              "spec in specs={name: spec}")
-        rows += run_claims(spec.name, spec.claims, labels, results)
+        rows += run_claims(spec.name, spec.claims, labels)
     return rows
 
 
-def claims_table(collected: dict[str, list[LabelResult]], results: Path,
+def claims_table(collected: dict[str, list[LabelResult]],
                  specs: dict[str, ExperimentSpec] | None = None) -> list[str]:
     """The claims check as Markdown lines (none when no collected experiment names a
     claim)."""
-    rows = claims_rows(collected, results, specs)
+    rows = claims_rows(collected, specs)
     if not rows:
         return []
     lines = ["## Claims check", "",
@@ -213,23 +260,36 @@ def claims_table(collected: dict[str, list[LabelResult]], results: Path,
     return lines + [""]
 
 
-def write_report(names: list[str], results: Path, out: Path, seeds: int | None = None,
-                 steps: int | None = None, notes: list[str] | None = None) -> Path:
-    """Write ``out/report.md`` and ``out/report.html`` (figures in ``out/figures``)."""
+def _sources(results: Path | None, data: Path | None) -> str:
+    """Where the report's runs come from, for its header line."""
+    found = [f"the run records in `{data}`" if data is not None else "",
+             f"the run folders in `{results}`" if results is not None else ""]
+    return " and ".join(text for text in found if text)
+
+
+def write_report(names: list[str], results: Path | None, out: Path, seeds: int | None = None,
+                 steps: int | None = None, notes: list[str] | None = None,
+                 data: Path | None = None) -> Path:
+    """Write ``out/report.md`` and ``out/report.html`` (figures in ``out/figures``) from
+    the records in ``data`` and the run folders in ``results`` (either may be None)."""
+    if results is None and data is None:
+        raise ValueError("write_report: give a results folder, a data folder or both")
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     lines = ["# BA2C experiment report", "",
-             f"Generated {time.strftime('%Y-%m-%d %H:%M')} from `{results}`.", ""]
+             f"Generated {time.strftime('%Y-%m-%d %H:%M')} from {_sources(results, data)}; "
+             f"curves kept every {CURVE_EVERY} env steps (steps to a level are exact to "
+             f"{CURVE_EVERY} steps).", ""]
     lines += list(notes or [])
     collected: dict[str, list[LabelResult]] = {}
     specs: dict[str, ExperimentSpec] = {}
     sections: list[str] = []
     for name in names:
         spec = get_spec(name)
-        section, labels = experiment_section(spec, results, figures, seeds, steps)
+        section, labels = experiment_section(spec, results, figures, seeds, steps, data)
         collected[spec.name], specs[spec.name] = labels, spec
         sections += section
-    lines += claims_table(collected, results, specs)
+    lines += claims_table(collected, specs)
     lines += sections
     markdown = "\n".join(lines) + "\n"
     write_atomically(out / "report.md", markdown)

@@ -13,6 +13,14 @@ each unfinished run from its checkpoint, not from zero. PPO baselines have no ch
 and restart an unfinished run. A run that fails is logged (its traceback in ``error.txt``
 in its folder) and the grid goes on with the others; Ctrl-C stops the grid
 (:class:`GridInterruptedError`) with every finished run stored.
+
+With a data folder (``data``, ``--data``; the committed one is ``docs/results/data``), each
+run's compact record (``<key>.json.gz``, see :mod:`ba2c.run_folder`) is written there as
+soon as the run is stored, and a run whose record is there counts as finished: the grid
+skips it even when the results folder does not hold it (a fresh clone), and the report
+reads it (:func:`load_run`) without any run folder. A run finished in the results folder
+but not yet in the data folder is exported when the grid meets it;
+:func:`export_results` exports every finished run of a results folder.
 """
 
 from __future__ import annotations
@@ -111,8 +119,36 @@ def run_folder(results: Path, run: RunSpec) -> Path:
     return results / "runs" / run.key
 
 
-def is_finished(results: Path, run: RunSpec) -> bool:
-    return rf.has_record(run_folder(results, run))
+def is_finished(results: Path | None, run: RunSpec, data: Path | None = None) -> bool:
+    """Whether ``run`` is finished: its run folder in ``results`` has its ``run.json``, or
+    the data folder ``data`` has its compact record (either may be None)."""
+    return rf.has_data(data, run.key) or (
+        results is not None and rf.has_record(run_folder(results, run)))
+
+
+def load_run(results: Path | None, run: RunSpec, data: Path | None = None) -> rf.RunData:
+    """A finished run as the report reads it: its compact record in ``data`` if there is
+    one, else its run folder in ``results`` (read as the same record)."""
+    if rf.has_data(data, run.key):
+        return rf.RunData.read(rf.data_path(data, run.key))
+    if results is None:
+        raise FileNotFoundError(f"{_describe(asdict(run))}: no record {run.key}"
+                                f"{rf.DATA_SUFFIX} in {data}")
+    return rf.RunData.from_folder(run_folder(results, run))
+
+
+def export_results(results: Path, data: Path, log: Callable[[str], None] = print
+                   ) -> dict[str, int]:
+    """Write the compact record of every finished run folder of ``results`` into ``data``
+    (those already there are kept); counts of ``exported`` and ``present``."""
+    counts = {"exported": 0, "present": 0}
+    folders = sorted(path.parent for path in (results / "runs").glob(f"*/{rf.RECORD}"))
+    for folder in folders:
+        written = rf.export_run(folder, data)
+        counts["exported" if written else "present"] += 1
+        if written:
+            log(f"exported {folder.name} ({written.stat().st_size / 1000:.1f} KB)")
+    return counts
 
 
 def _describe(run: dict[str, Any]) -> str:
@@ -219,6 +255,7 @@ def run_grid(
     ray_address: str | None = None,
     log: Callable[[str], None] = print,
     progress_every: float | None = None,
+    data: Path | None = None,
 ) -> dict[str, int]:
     """Run every unfinished run; returns counts of ``skipped`` (finished before), ``ran``
     (finished and stored now) and ``failed`` (raised, or gave no complete curve; logged,
@@ -226,7 +263,9 @@ def run_grid(
     ``workers`` processes (1 = in this process), or with ``ray_address`` ('auto', 'local',
     'host:port' or 'ray://host:port') as Ray tasks whose results are gathered and written
     here on the driver. ``progress_every`` seconds: at most that often a progress line of
-    each running BA2C run (and, with several workers or Ray, of the grid).
+    each running BA2C run (and, with several workers or Ray, of the grid). ``data``: a
+    data folder that receives each run's compact record as it is stored (and the records
+    of runs finished before in ``results``); a run with a record there is finished.
 
     Ctrl-C (SIGINT) stops the grid: BA2C runs finish their current update and keep their
     checkpoint (a second Ctrl-C stops at once), a pool's workers are shut down, Ray tasks
@@ -243,7 +282,16 @@ def run_grid(
             count = sum(run.algorithm == algorithm for run in runs)
             log(f"skipping {count} {algorithm} runs: {reason}")
     runs = [run for run in runs if not reasons[run.algorithm]]
-    todo = [run for run in runs if not is_finished(results, run)]
+    if data is not None:
+        data.mkdir(parents=True, exist_ok=True)
+        # finished here before, not yet in the data folder
+        late = {run.key: run for run in runs if not rf.has_data(data, run.key)
+                and is_finished(results, run)}
+        for run in late.values():
+            rf.export_run(run_folder(results, run), data)
+        if late:
+            log(f"{len(late)} runs finished before: records written to {data}")
+    todo = [run for run in runs if not is_finished(results, run, data)]
     skipped = len(runs) - len(todo)
     if skipped:
         log(f"{skipped} of {len(runs)} runs already finished: skipped")
@@ -261,6 +309,8 @@ def run_grid(
         except IncompleteRunError as error:
             failed(payload["run"], error)
             return
+        if data is not None:
+            rf.export_run(results / "runs" / payload["key"], data, overwrite=True)
         counts["ran"] += 1
         done[0] += 1
         curve = payload["curve"]

@@ -1,6 +1,11 @@
 """Statistics of learning curves over seeds (spec §2; rliable's methods, Agarwal et al. 2021).
 
 - Steps until the median curve first reaches a level, and the median curve at given steps.
+  Curves may be kept at some env steps only (``steps``: the env step of each column; the
+  report keeps every 256th, see :func:`ba2c.run_folder.downsample`): the level is then
+  found at the first kept step where the median reaches it (exact to the spacing), and a
+  value is read at a kept step. Finals, IQM and the probability of improvement use the
+  last column, the run's final value.
 - Interquartile mean (IQM) of per-run scores with stratified-bootstrap 95% confidence
   intervals: runs are resampled with replacement within each task (environment).
 - Probability of improvement ``P(X > Y)``: per task the Mann-Whitney statistic
@@ -13,22 +18,43 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..agent.curve import steps_to_reach, value_at
-
 
 def median_curve(curves: np.ndarray) -> np.ndarray:
     """Pointwise median over seeds of curves (seeds, steps)."""
     return np.median(np.asarray(curves, dtype=np.float64), axis=0)
 
 
-def steps_to_level(curves: np.ndarray, level: float) -> int | None:
-    """Env steps until the median curve first reaches ``level`` (None: never)."""
-    return steps_to_reach(median_curve(curves), level)
+def _column_steps(curves: np.ndarray, steps: np.ndarray | None) -> np.ndarray:
+    """The env step of each column of ``curves`` (default: 1, 2, ..., one per step)."""
+    count = np.shape(curves)[-1]
+    if steps is None:
+        return np.arange(1, count + 1)
+    steps = np.asarray(steps)
+    if steps.shape != (count,):
+        raise ValueError(f"steps: {steps.shape[0]} env steps for {count} curve values")
+    return steps
 
 
-def median_value_at(curves: np.ndarray, step: int) -> float | None:
-    """The median curve after ``step`` env steps (None if shorter)."""
-    return value_at(median_curve(curves), step)
+def steps_to_level(curves: np.ndarray, level: float, steps: np.ndarray | None = None
+                   ) -> int | None:
+    """Env steps until the median curve first reaches ``level`` (None: never); with
+    ``steps``, the first of those env steps at which it does."""
+    hits = np.flatnonzero(median_curve(curves) >= level)
+    return int(_column_steps(curves, steps)[hits[0]]) if hits.size else None
+
+
+def median_value_at(curves: np.ndarray, step: int, steps: np.ndarray | None = None
+                    ) -> float | None:
+    """The median curve after ``step`` env steps (None if the runs are shorter); ``step``
+    must be one of ``steps`` (a ValueError names the spacing otherwise)."""
+    columns = _column_steps(curves, steps)
+    if not 0 < step <= columns[-1]:
+        return None
+    where = np.flatnonzero(columns == step)
+    if not where.size:
+        raise ValueError(f"the curves are kept every {columns[0]} env steps, not at step "
+                         f"{step}: ask for a kept step")
+    return float(median_curve(curves)[where[0]])
 
 
 def iqm(scores: np.ndarray) -> float:
