@@ -85,3 +85,77 @@ def test_model_path_and_writable_folder_errors(tmp_path):
 def test_curve_plot_is_a_png(tmp_path):
     path = rf.write_curve_plot(tmp_path, np.linspace(-7, -3, 500), "a run")
     assert path == tmp_path / rf.CURVE_PLOT and path.read_bytes()[:4] == b"\x89PNG"
+
+
+# ---------------------------------------------------------------------------- compact record
+def _finished_run(folder, steps: int, episode_length: int = 200, n_envs: int = 8,
+                  seed: int = 0):
+    """A finished run folder like a Pendulum grid run of ``steps`` env steps: its curve
+    from noisy rewards, one episode per ``episode_length`` steps of each env, one update
+    (critic MSE) per ``n_envs`` steps."""
+    from ba2c.agent.curve import LearningCurve
+    from ba2c.experiments.runner import RunSpec
+
+    rng = np.random.default_rng(seed)
+    rewards = np.linspace(-6.0, -1.0, steps) + rng.normal(0.0, 2.0, steps)
+    curve = LearningCurve(-7.0)
+    curve.extend(rewards)
+    rf.write_curve(folder, curve.values())
+    ends = np.arange(episode_length * n_envs, steps + 1, episode_length * n_envs)
+    rf.write_episodes(folder, [(end - env, rng.normal(-800.0, 300.0), episode_length)
+                               for end in ends for env in range(n_envs)])
+    updates = np.arange(n_envs, steps + 1, n_envs)
+    (folder / rf.METRICS).write_text("step,critic/mse_value_vs_td_target,actor/p50\n" + "".join(
+        f"{step},{mse!r},0.5\n" for step, mse in zip(
+            updates.tolist(), np.exp(rng.normal(0.0, 1.0, len(updates))).tolist(),
+            strict=True)))
+    run = RunSpec("BA2C", "ba2c", "Pendulum-v1", seed, steps, {"n_envs": n_envs})
+    rf.write_record(folder, {"run": run.__dict__, "key": run.key, "config": run.full_config(),
+                             "provenance": rf.provenance(), "seconds": 470.0, "done": steps,
+                             "extra": {"resumed_at": 0}})
+    return curve.values(), run
+
+
+def test_downsample_keeps_every_256th_value_and_the_last():
+    curve = np.arange(1.0, 1001.0)
+    steps, values = rf.downsample(curve)
+    np.testing.assert_array_equal(steps, [256, 512, 768, 1000])
+    np.testing.assert_array_equal(values, [256.0, 512.0, 768.0, 1000.0])
+    steps, values = rf.downsample(curve[:768])
+    np.testing.assert_array_equal(steps, [256, 512, 768])
+    np.testing.assert_array_equal(rf.downsample(curve[:100])[0], [100])
+
+
+def test_a_record_of_256k_steps_is_small(tmp_path):
+    import gzip
+
+    _finished_run(tmp_path, 256_000)
+    path = rf.export_run(tmp_path, tmp_path / "data")
+    size = path.stat().st_size
+    record = rf.read_data(path)
+    assert len(record["curve"]["values"]) == 1000 and len(record["episodes"]["return"]) == 1280
+    assert len(record["metrics"]["critic/mse_value_vs_td_target"]["mean"]) == 125
+    # the bound from the format: the rest of the record (config, provenance) as it
+    # compresses, plus at most 9.5 bytes per float64 curve value (17 significant digits),
+    # 6 per episode (a float32 return of 8 digits; step differences and lengths repeat)
+    # and 6 per metric bin
+    rest = {**record, "curve": {}, "episodes": {}, "metrics": {}}
+    bound = (len(gzip.compress(json.dumps(rest).encode(), 9)) + 9.5 * 1000 + 6 * 1280
+             + 6 * 125)
+    assert size < bound < rf.DATA_BYTES_PER_256K, (size, bound)
+    assert rf.export_run(tmp_path, tmp_path / "data") is None  # already there: kept
+    again = rf.write_data(tmp_path / "again", rf.export_record(tmp_path))
+    assert again.read_bytes() == path.read_bytes()  # the same run gives the same bytes
+    assert not list((tmp_path / "data").glob(".*tmp*"))
+
+
+def test_an_old_run_folder_exports_with_unknown_steps(tmp_path):
+    (tmp_path / rf.CURVE).write_text("env_step,curve\n" + "".join(
+        f"{step},{-7.0 + step / 1000!r}\n" for step in range(1, 601)))
+    (tmp_path / rf.EPISODES).write_text("return\n-100.5\n")
+    (tmp_path / rf.RECORD).write_text(json.dumps({"run": {"env": "Pendulum-v1"},
+                                                  "key": "0123456789abcdef"}))
+    data = rf.RunData.read(rf.export_run(tmp_path, tmp_path / "data"))
+    assert data.seconds is None and data.metrics == {} and data.steps == 600
+    np.testing.assert_array_equal(data.curve_steps, [256, 512, 600])
+    np.testing.assert_array_equal(data.episodes, [[np.nan, -100.5, np.nan]])

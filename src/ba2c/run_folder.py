@@ -38,16 +38,20 @@ folder alike). Its members (format :data:`DATA_FORMAT`):
 - ``initial``: ``{"steps": 2000, "mean_reward": r}``, the mean reward of the first
   :data:`INITIAL_STEPS` env steps (the untrained policy's level), recovered exactly from the
   full curve (it cannot be recovered from the downsampled one);
-- ``episodes``: ``{"env_step": [...], "return": [...], "length": [...]}``, as in
-  ``episodes.csv``; returns rounded to float32 (the shortest text of the float32), unknown
-  steps and lengths (older results) null;
+- ``episodes``: ``{"env_step_diff": [...], "return": [...], "length": [...]}``, the
+  columns of ``episodes.csv``: each episode's env step as the difference from the previous
+  episode's (the first from 0; small repeating numbers, which gzip packs tightly), returns
+  rounded to float32 (the shortest text of the float32), unknown steps and lengths (older
+  results) null;
 - ``metrics``: per column of :data:`DATA_METRICS` (the critic's MSE to its TD targets, Fig.
   10 and the ``critic_mse_lower`` claim) ``{"every": 2048, "mean": [...], "count":
   [...]}``: the mean (float32) and the number of the updates that ended in each 2,048 env
   steps ``(i * 2048, (i + 1) * 2048]``; the mean over all updates is exact from them.
 
-A Pendulum run of 256k steps (1,280 episodes) takes about 17 KB, a MuJoCo run of 1,000-step
-episodes about 11 KB (:data:`DATA_BYTES_PER_256K` is the bound the tests hold a record to).
+A BA2C Pendulum run of 256k steps (1,280 episodes) takes about 18 KB: 9 KB of curve, 6 KB
+of returns, 1 KB of critic MSE, 1 KB of config and provenance; runs with longer episodes
+(MuJoCo's 1,000 steps) or without the MSE (PPO) less. :data:`DATA_BYTES_PER_256K` is the
+bound the tests hold a Pendulum record to.
 The file is gzip'd with a zero timestamp, so the same run gives the same bytes. A run folder
 is read through the same record (:meth:`RunData.from_folder` builds it in memory), so a
 record and its run folder give the same numbers everywhere.
@@ -401,7 +405,7 @@ def export_record(folder: Path) -> dict[str, Any]:
         "curve": {"every": CURVE_EVERY, "steps": len(curve), "values": _floats(values)},
         "initial": {"steps": initial, "mean_reward": _floats(
             [initial_reward(curve, _curve_start(record), initial)])[0] if initial else None},
-        "episodes": {"env_step": _ints(episodes[:, 0]),
+        "episodes": {"env_step_diff": _ints(np.diff(episodes[:, 0], prepend=0.0)),
                      "return": _floats(episodes[:, 1], float32=True),
                      "length": _ints(episodes[:, 2])},
         "metrics": metrics,
@@ -480,8 +484,9 @@ class RunData:
         curve = record["curve"]
         steps = int(curve["steps"])
         episodes = record.get("episodes") or {}
-        table = np.column_stack([_array(episodes.get(name, [])) for name in
-                                 ("env_step", "return", "length")]).reshape(-1, 3)
+        table = np.column_stack([np.cumsum(_array(episodes.get("env_step_diff", []))),
+                                 *(_array(episodes.get(name, [])) for name in
+                                   ("return", "length"))]).reshape(-1, 3)
         metrics = {name: (_array(value["mean"]), np.asarray(value["count"], dtype=np.int64))
                    for name, value in (record.get("metrics") or {}).items()}
         initial = record.get("initial") or {}
