@@ -57,3 +57,19 @@ def test_stratified_bootstrap_ci_brackets_the_estimate_and_resamples_within_task
     # resample is 5 (half the scores are 0, half 10)
     split = np.stack([np.zeros(8), np.full(8, 10.0)], axis=1)
     assert stratified_bootstrap_ci(iqm, split, reps=50) == (5.0, 5.0)
+
+
+def test_curves_kept_every_few_steps_give_the_steps_of_their_columns():
+    full = np.stack([np.linspace(-7.0, -1.0, 1000), np.linspace(-7.0, -2.0, 1000)])
+    steps, kept = np.array([256, 512, 768, 1000]), full[:, [255, 511, 767, 999]]
+    # the full median first reaches -4 at step 546; the kept one at the next kept step
+    assert steps_to_level(full, -4.0) == 546
+    assert steps_to_level(kept, -4.0, steps) == 768
+    assert steps_to_level(kept, 0.0, steps) is None
+    assert median_value_at(kept, 512, steps) == median_value_at(full, 512)
+    assert median_value_at(kept, 1000, steps) == median_value_at(full, 1000)
+    assert median_value_at(kept, 1024, steps) is None
+    with pytest.raises(ValueError, match="kept every 256 env steps, not at step 500"):
+        median_value_at(kept, 500, steps)
+    with pytest.raises(ValueError, match="3 env steps for 4 curve values"):
+        steps_to_level(kept, -4.0, steps[:3])
