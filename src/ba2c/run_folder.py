@@ -48,7 +48,7 @@ folder alike). Its members (format :data:`DATA_FORMAT`):
   [...]}``: the mean (float32) and the number of the updates that ended in each 2,048 env
   steps ``(i * 2048, (i + 1) * 2048]``; the mean over all updates is exact from them.
 
-A BA2C Pendulum run of 256k steps (1,280 episodes) takes about 18 KB: 9 KB of curve, 6 KB
+A BA2C Pendulum run of 256k steps (1,280 episodes) takes about 17 KB: 9 KB of curve, 6 KB
 of returns, 1 KB of critic MSE, 1 KB of config and provenance; runs with longer episodes
 (MuJoCo's 1,000 steps) or without the MSE (PPO) less. :data:`DATA_BYTES_PER_256K` is the
 bound the tests hold a Pendulum record to.
