@@ -133,14 +133,14 @@ def test_a_record_of_256k_steps_is_small(tmp_path):
     path = rf.export_run(tmp_path, tmp_path / "data")
     size = path.stat().st_size
     record = rf.read_data(path)
-    assert len(record["curve"]["values"]) == 1000 and len(record["episodes"]["return"]) == 1280
+    assert len(record["curve"]["delta"]) == 1000 and len(record["episodes"]["return"]) == 1280
     assert len(record["metrics"]["critic/mse_value_vs_td_target"]["mean"]) == 125
     # the bound from the format: the rest of the record (config, provenance) as it
-    # compresses, plus at most 9.5 bytes per float64 curve value (17 significant digits),
-    # 6 per episode (a float32 return of 8 digits; step differences and lengths repeat)
-    # and 6 per metric bin
+    # compresses, plus at most 4 bytes per curve value (a difference of integers of 1e-6),
+    # 5 per episode (a return to 0.01; step differences and lengths repeat) and 6 per
+    # metric bin (a float32)
     rest = {**record, "curve": {}, "episodes": {}, "metrics": {}}
-    bound = (len(gzip.compress(json.dumps(rest).encode(), 9)) + 9.5 * 1000 + 6 * 1280
+    bound = (len(gzip.compress(json.dumps(rest).encode(), 9)) + 4 * 1000 + 5 * 1280
              + 6 * 125)
     assert size < bound < rf.DATA_BYTES_PER_256K, (size, bound)
     assert rf.export_run(tmp_path, tmp_path / "data") is None  # already there: kept

@@ -31,27 +31,27 @@ folder alike). Its members (format :data:`DATA_FORMAT`):
 
 - ``format``, ``key``, ``run``, ``config``, ``provenance``, ``seconds`` (wall time),
   ``done``, ``extra``: as in ``run.json``;
-- ``curve``: ``{"every": 256, "steps": N, "values": [...]}``, the curve's float64 values
-  (shortest text that reads back as the same float) at env steps 256, 512, ... and at the
-  last step N when N is not a multiple of 256 (:func:`downsample`): steps to a level are
-  exact to 256 steps, the final value is the run's;
+- ``curve``: ``{"every": 256, "steps": N, "scale": 1e6, "delta": [...]}``, the curve's
+  values at env steps 256, 512, ... and at the last step N when N is not a multiple of 256
+  (:func:`downsample`), as integers of ``1 / scale`` (1e-6: the learning curve is an
+  average reward, so that is far below any difference a figure or a level shows), each
+  the difference from the previous one (the curve moves slowly: small numbers, which gzip
+  packs tightly); steps to a level are exact to 256 steps;
 - ``initial``: ``{"steps": 2000, "mean_reward": r}``, the mean reward of the first
   :data:`INITIAL_STEPS` env steps (the untrained policy's level), recovered exactly from the
   full curve (it cannot be recovered from the downsampled one);
 - ``episodes``: ``{"env_step_diff": [...], "return": [...], "length": [...]}``, the
   columns of ``episodes.csv``: each episode's env step as the difference from the previous
   episode's (the first from 0; small repeating numbers, which gzip packs tightly), returns
-  rounded to float32 (the shortest text of the float32), unknown steps and lengths (older
-  results) null;
+  rounded to 0.01, unknown steps and lengths (older results) null;
 - ``metrics``: per column of :data:`DATA_METRICS` (the critic's MSE to its TD targets, Fig.
   10 and the ``critic_mse_lower`` claim) ``{"every": 2048, "mean": [...], "count":
   [...]}``: the mean (float32) and the number of the updates that ended in each 2,048 env
   steps ``(i * 2048, (i + 1) * 2048]``; the mean over all updates is exact from them.
 
-A BA2C Pendulum run of 256k steps (1,280 episodes) takes about 17 KB: 9 KB of curve, 6 KB
-of returns, 1 KB of critic MSE, 1 KB of config and provenance; runs with longer episodes
-(MuJoCo's 1,000 steps) or without the MSE (PPO) less. :data:`DATA_BYTES_PER_256K` is the
-bound the tests hold a Pendulum record to.
+The size of a record is dominated by the curve (1,000 values per 256k steps) and
+by the episode returns (environments with short episodes have many);
+:data:`DATA_BYTES_PER_256K` is the bound the tests hold a 256k-step Pendulum record to.
 The file is gzip'd with a zero timestamp, so the same run gives the same bytes. A run folder
 is read through the same record (:meth:`RunData.from_folder` builds it in memory), so a
 record and its run folder give the same numbers everywhere.
@@ -283,6 +283,8 @@ DATA_FORMAT = 1
 DATA_SUFFIX = ".json.gz"
 #: The curve is kept at every CURVE_EVERY-th env step (and at the last one).
 CURVE_EVERY = 256
+#: The curve is kept as integers of 1 / CURVE_SCALE (see the module docstring).
+CURVE_SCALE = 1e6
 #: Per-update metrics are kept as means over bins of METRICS_EVERY env steps.
 METRICS_EVERY = 2048
 #: The untrained policy's level: the mean reward of a run's first INITIAL_STEPS env steps.
@@ -290,9 +292,9 @@ INITIAL_STEPS = 2000
 #: The metrics.csv columns a record keeps (what the figures and claims read).
 DATA_METRICS = ("critic/mse_value_vs_td_target",)
 #: Bytes a record may take per 256k env steps of a Pendulum run (1,280 episodes): what the
-#: format needs (1,000 float64 curve values, 1,280 float32 returns, 125 metric bins, about
+#: format needs (1,000 curve differences, 1,280 returns to 0.01, 125 metric bins, about
 #: 2 KB of config and provenance) with room to spare.
-DATA_BYTES_PER_256K = 20_000
+DATA_BYTES_PER_256K = 12_000
 
 
 def downsample(curve: Sequence[float] | np.ndarray, every: int = CURVE_EVERY
@@ -402,11 +404,14 @@ def export_record(folder: Path) -> dict[str, Any]:
         "config": record.get("config"), "provenance": record.get("provenance"),
         "seconds": record.get("seconds"), "done": record.get("done", len(curve)),
         "extra": record.get("extra") or {},
-        "curve": {"every": CURVE_EVERY, "steps": len(curve), "values": _floats(values)},
+        "curve": {"every": CURVE_EVERY, "steps": len(curve), "scale": CURVE_SCALE,
+                  "delta": np.diff(np.round(values * CURVE_SCALE).astype(np.int64),
+                                   prepend=0).tolist()},
         "initial": {"steps": initial, "mean_reward": _floats(
             [initial_reward(curve, _curve_start(record), initial)])[0] if initial else None},
         "episodes": {"env_step_diff": _ints(np.diff(episodes[:, 0], prepend=0.0)),
-                     "return": _floats(episodes[:, 1], float32=True),
+                     "return": [round(float(v), 2) if math.isfinite(v) else None
+                                for v in episodes[:, 1]],
                      "length": _ints(episodes[:, 2])},
         "metrics": metrics,
     }
@@ -491,7 +496,8 @@ class RunData:
                    for name, value in (record.get("metrics") or {}).items()}
         initial = record.get("initial") or {}
         return cls(record["key"], record.get("run") or {}, record.get("seconds"), steps,
-                   sample_steps(steps, int(curve["every"])), _array(curve["values"]),
+                   sample_steps(steps, int(curve["every"])),
+                   np.cumsum(np.asarray(curve["delta"], dtype=np.int64)) / curve["scale"],
                    initial.get("mean_reward"), int(initial.get("steps", 0)), table, metrics,
                    record)
 

@@ -64,9 +64,10 @@ def test_each_run_has_a_record_that_keeps_what_the_report_needs(grid):
         assert record["seconds"] > 0
         loaded = rf.RunData.read(path)
         curve = load_curve(results, run)
-        # the curve at env steps 256, 512, 768 and the last one (1000), bit for bit
+        # the curve at env steps 256, 512, 768 and the last one (1000), to 1e-6
         np.testing.assert_array_equal(loaded.curve_steps, [256, 512, 768, 1000])
-        np.testing.assert_array_equal(loaded.curve, curve[[255, 511, 767, 999]])
+        np.testing.assert_allclose(loaded.curve, curve[[255, 511, 767, 999]], rtol=0,
+                                   atol=5e-7)
         # the untrained level: the mean of the first 1000 (< 2000) rewards
         assert loaded.initial_steps == STEPS
         assert loaded.initial_reward == pytest.approx(
