@@ -171,3 +171,27 @@ def test_an_unreadable_or_foreign_record_is_a_one_line_error(tmp_path):
     path.write_bytes(gzip.compress(json.dumps({"format": 99, "key": "x"}).encode()))
     with pytest.raises(ValueError, match="run record of format 99, this ba2c reads format 1"):
         rf.read_data(path)
+
+
+def test_a_metric_figure_is_drawn_from_the_records(grid, tmp_path, monkeypatch):
+    """Fig. 10's kind of figure: the critic's MSE per 2,048 env steps, from records alone,
+    with the mean over updates and seeds per label (that of the records' bins)."""
+    import ba2c.experiments.specs as specs
+
+    _, data = grid
+    metric = "critic/mse_value_vs_td_target"
+    spec = ExperimentSpec(SPEC.name, SPEC.title, SPEC.variants, steps=STEPS, seeds=2,
+                          metric_figures=(metric,))
+    monkeypatch.setitem(specs.EXPERIMENTS, spec.name, spec)
+    out = tmp_path / "report"
+    write_report([spec.name], None, out, data=data)
+    text = (out / "report.md").read_text()
+    assert (out / "figures" / "records-critic-mse_value_vs_td_target.png").stat().st_size > 0
+    means = {}
+    for run in expand(spec):
+        means.setdefault(run.label, []).append(
+            rf.RunData.read(rf.data_path(data, run.key)).metric_mean(metric))
+    for label, values in means.items():
+        assert f"| Pendulum-v1 | {label} | 2 | {np.mean(values):.4g} |" in text
+    with pytest.raises(ValueError, match="not kept in run records"):
+        ExperimentSpec("x", "x", SPEC.variants, metric_figures=("actor/fallbacks",))

@@ -43,15 +43,17 @@ def _draw(axis, curves: np.ndarray, colour: str, label: str,
     steps = np.arange(1, curves.shape[1] + 1) if steps is None else np.asarray(steps)
     stride = max(1, len(steps) // 2000)  # keep files small; curves are smooth
     axis.plot(steps[::stride], np.median(curves, axis=0)[::stride], color=colour, label=label,
-              linewidth=1.4)
+              linewidth=1.4, marker="o" if len(steps) <= 50 else None, markersize=3)
     if len(curves) > 1:
         axis.fill_between(steps[::stride], curves.min(axis=0)[::stride],
                           curves.max(axis=0)[::stride], color=colour, alpha=0.18, linewidth=0)
 
 
-def _label_axes(axis) -> None:
+def _label_axes(axis, ylabel: str = "learning curve", log_y: bool = False) -> None:
     axis.set_xlabel("environment steps")
-    axis.set_ylabel("learning curve")
+    axis.set_ylabel(ylabel)
+    if log_y:
+        axis.set_yscale("log")
     axis.grid(alpha=0.3)
 
 
@@ -84,10 +86,12 @@ def plot_run(curve: np.ndarray, title: str, path: Path, label: str = "BA2C",
     return _save(figure, [path], dpi=120)[0]
 
 
-def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -> list[Path]:
+def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path,
+                    ylabel: str = "learning curve", log_y: bool = False) -> list[Path]:
     """One panel per environment; each entry of a panel is
     ``{"label", "curves" (seeds, points), "colour"}`` and optionally ``"steps"`` (the env
-    step of each point; default one point per step). Writes PNG and PDF; returns paths."""
+    step of each point; default one point per step). Writes PNG and PDF; returns paths.
+    ``ylabel`` and ``log_y`` serve the metric figures (e.g. the critic's MSE, Fig. 10)."""
     plt = _pyplot()
     count = len(panels)
     columns = min(count, 4)
@@ -99,7 +103,7 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path) -
             _draw(axis, np.asarray(entry["curves"]), entry["colour"],
                   f"{entry['label']} (n={len(entry['curves'])})", entry.get("steps"))
         axis.set_title(env, fontsize=10)
-        _label_axes(axis)
+        _label_axes(axis, ylabel, log_y)
     for axis in axes.ravel()[count:]:
         axis.set_visible(False)
     handles, labels = axes.ravel()[0].get_legend_handles_labels()

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_atomically
-from ..run_folder import CURVE_EVERY, RunData
+from ..run_folder import CURVE_EVERY, METRICS_EVERY, RunData
 from .claims import BARELY, INITIAL_STEPS, ClaimRow, critic_mse, run_claims  # noqa: F401
 from .plots import colour_of, plot_experiment
 from .runner import RunSpec, expand, is_finished, load_run
@@ -205,6 +205,8 @@ def experiment_section(spec: ExperimentSpec, results: Path | None, figures: Path
     lines += [f"![{spec.name}]({paths[0].relative_to(figures.parent).as_posix()}) "
               f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))", "",
               _fmt_wall_time(present), ""]
+    for metric in spec.metric_figures:
+        lines += metric_section(spec, present, metric, figures)
     checkpoints = [c for c in CHECKPOINTS if c <= (steps or spec.steps)]
     for env in panels:
         levels = LEVELS.get(env, ())
@@ -225,6 +227,48 @@ def experiment_section(spec: ExperimentSpec, results: Path | None, figures: Path
     if missing:
         lines += ["Not run (no finished runs): " + ", ".join(missing), ""]
     return lines, labels
+
+
+def metric_curves(records: list[RunData], metric: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The per-update ``metric`` of ``records`` as (runs, bins) means per
+    :data:`~ba2c.run_folder.METRICS_EVERY` env steps (cut to the shortest run) and the env
+    step at the end of each bin; None when no run kept it."""
+    kept = [record for record in records if metric in record.metrics]
+    if not kept:
+        return None
+    length = min(len(record.metrics[metric][0]) for record in kept)
+    last = min(record.steps for record in kept)  # the last bin ends with the run
+    return (np.stack([record.metrics[metric][0][:length] for record in kept]),
+            np.minimum(METRICS_EVERY * np.arange(1, length + 1), last))
+
+
+def metric_section(spec: ExperimentSpec, labels: list[LabelResult], metric: str,
+                   figures: Path) -> list[str]:
+    """Markdown lines of one metric figure of ``spec`` (median and min-max band over seeds
+    per label, log scale; the paper's Fig. 10 for the critic's MSE) and a table of the
+    metric's mean over all updates and seeds per label."""
+    panels: dict[str, list[dict]] = {}
+    rows: list[str] = []
+    for env in spec.envs:
+        for entry in labels:
+            found = metric_curves(entry.records.get(env, []), metric)
+            if found is None:
+                continue
+            curves, steps = found
+            panels.setdefault(env, []).append({"label": entry.label, "curves": curves,
+                                               "steps": steps, "colour": entry.colour})
+            means = [record.metric_mean(metric) for record in entry.records[env]]
+            means = [value for value in means if value is not None]
+            rows.append(f"| {env} | {entry.label} | {len(means)} | {np.mean(means):.4g} |")
+    if not panels:
+        return [f"No run of {spec.name} kept `{metric}`.", ""]
+    name = metric.replace("/", "-")
+    paths = plot_experiment(f"{spec.title}: {metric}", panels, figures / f"{spec.name}-{name}",
+                            ylabel=metric, log_y=True)
+    return [f"![{spec.name} {metric}]({paths[0].relative_to(figures.parent).as_posix()}) "
+            f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))", "",
+            f"`{metric}`, mean over all updates and seeds:", "",
+            "| environment | label | seeds | mean |", "|---|---|---|---|", *rows, ""]
 
 
 def claims_rows(collected: dict[str, list[LabelResult]],

@@ -21,6 +21,7 @@ from typing import Any
 
 from ..agent.config import BA2CConfig
 from ..agent.curve import BASE_CASES
+from ..run_folder import DATA_METRICS
 from .claims import check_claim_names
 
 ALGORITHMS = ("ba2c", "sb3", "rllib", "dopamine")
@@ -60,7 +61,9 @@ class Variant:
 @dataclass(frozen=True)
 class ExperimentSpec:
     """A grid: every variant on every environment, for ``seeds`` seeds of ``steps``;
-    ``claims`` names the paper's claims the report checks on it, in that order."""
+    ``claims`` names the paper's claims the report checks on it, in that order;
+    ``metric_figures`` names per-update metrics (of those a run record keeps) the report
+    draws over env steps beside the learning curves (Fig. 10: the critic's MSE)."""
 
     name: str
     title: str
@@ -69,6 +72,7 @@ class ExperimentSpec:
     steps: int = 256_000
     seeds: int = 5
     claims: tuple[str, ...] = ()
+    metric_figures: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         labels = [v.label for v in self.variants]
@@ -81,6 +85,14 @@ class ExperimentSpec:
                              f"names, got {self.claims!r}")
         object.__setattr__(self, "claims", tuple(self.claims))
         check_claim_names(self.name, self.claims)
+        if isinstance(self.metric_figures, str):
+            raise ValueError(f"experiment {self.name!r}: metric_figures must be a list of "
+                             f"metric names, got {self.metric_figures!r}")
+        object.__setattr__(self, "metric_figures", tuple(self.metric_figures))
+        unknown = [name for name in self.metric_figures if name not in DATA_METRICS]
+        if unknown:
+            raise ValueError(f"experiment {self.name!r}: metric_figures {unknown} are not "
+                             f"kept in run records; known: {', '.join(DATA_METRICS)}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -141,7 +153,8 @@ def _specs() -> dict[str, ExperimentSpec]:
                              (3.0, 3.5, 4.0, 4.5, 5.0))),
         ExperimentSpec("fig9", "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
                        COMBINATIONS, steps=640_000,
-                       claims=("critic_mse_lower", "pendulum_fg_faster")),
+                       claims=("critic_mse_lower", "pendulum_fg_faster"),
+                       metric_figures=("critic/mse_value_vs_td_target",)),
         ExperimentSpec("fig11", "Combinations on all 8 environments (App. F, Fig. 11)",
                        COMBINATIONS, envs=ALL_ENVS),
         ExperimentSpec("fig12", "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
@@ -170,8 +183,8 @@ def get_spec(name: str) -> ExperimentSpec:
 
 def load_spec_file(path: str | Path) -> ExperimentSpec:
     """Read a user experiment: ``name``, ``title``, ``envs``, ``steps``, ``seeds``, optional
-    ``claims`` (names of claims to check) and a list of ``variants`` (``label``,
-    ``algorithm``, ``overrides``)."""
+    ``claims`` (names of claims to check), optional ``metric_figures`` (per-update metrics to
+    draw) and a list of ``variants`` (``label``, ``algorithm``, ``overrides``)."""
     path = Path(path)
     text = path.read_text()
     try:
@@ -184,7 +197,8 @@ def load_spec_file(path: str | Path) -> ExperimentSpec:
         return ExperimentSpec(
             name=data["name"], title=data.get("title", data["name"]), variants=variants,
             envs=tuple(data.get("envs", [PENDULUM])), steps=int(data.get("steps", 256_000)),
-            seeds=int(data.get("seeds", 5)), claims=tuple(claims))
+            seeds=int(data.get("seeds", 5)), claims=tuple(claims),
+            metric_figures=tuple(data.get("metric_figures", [])))
     except (KeyError, TypeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
         raise ValueError(f"{path}: not a valid experiment spec ({error!r}); see "
                          "'ba2c experiment list' and the README for the format") from error
