@@ -233,10 +233,12 @@ def _add_experiment_and_report(commands, common) -> None:
     listing = actions.add_parser("list", parents=[common], help="the available experiments")
     listing.set_defaults(handler=cmd_experiment_list)
     run = actions.add_parser("run", parents=[common], help="run (or continue) an experiment grid",
-                             description="Run every unfinished run of experiment NAME (a "
-                             "built-in name or a .toml/.json spec file) and store the "
-                             "results in RESULTS/runs/.")
-    run.add_argument("name", help="experiment name (see 'ba2c experiment list') or spec file")
+                             description="Run every unfinished run of the experiments NAME "
+                             "(built-in names, .toml/.json spec files, or 'all' for every "
+                             "built-in experiment: the whole paper) and store the results in "
+                             "RESULTS/runs/. A run that several experiments share runs once.")
+    run.add_argument("names", nargs="+", metavar="NAME",
+                     help="experiment names (see 'ba2c experiment list'), spec files, or all")
     run.add_argument("--seeds", type=int, default=None, help="seeds per configuration "
                      "(default: the experiment's, 5 for the paper's)")
     run.add_argument("--steps", type=int, default=None,
@@ -284,8 +286,8 @@ def _add_experiment_and_report(commands, common) -> None:
         description="Figures (PNG, PDF), tables (steps to levels, curve at fixed steps, IQM "
         "with stratified-bootstrap CIs, probability of improvement) and a claims check of "
         "the paper, for the finished runs of the named experiments.")
-    report.add_argument("names", nargs="*", help="experiments (default: every experiment "
-                        "with finished runs)")
+    report.add_argument("names", nargs="*", help="experiments, or all (default: every "
+                        "experiment with finished runs)")
     report.add_argument("--results", default=None,
                         help=f"results folder (default: {DEFAULT_RESULTS}, unless --data "
                         "is given)")
@@ -351,7 +353,7 @@ def cmd_experiment_list(args: argparse.Namespace) -> int:
 def cmd_experiment_run(args: argparse.Namespace) -> int:
     from .experiments.commands import run_experiment
 
-    return run_experiment(args.name, args.seeds, args.steps, args.workers, args.ray_address,
+    return run_experiment(args.names, args.seeds, args.steps, args.workers, args.ray_address,
                           args.results, args.progress_every, args.data)
 
 

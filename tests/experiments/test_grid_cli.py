@@ -203,3 +203,35 @@ def test_run_json_is_written_only_for_the_runs_requested(tmp_path):
     metas = [json.loads(p.read_text()) for p in (tmp_path / "r").glob("runs/*/run.json")]
     assert sorted(m["run"]["seed"] for m in metas) == [0, 1]
     assert all(m["run"]["steps"] == 16 for m in metas)
+
+
+def test_several_experiments_run_as_one_grid_and_report_together(tmp_path, capsys):
+    """``ba2c experiment run A B``: one grid over both (a shared run runs once), and the
+    printed report hint works as it is."""
+    spec = tmp_path / "one.toml"
+    spec.write_text('name = "one"\nsteps = 64\nseeds = 1\n[[variants]]\nlabel = "a"\n'
+                    'overrides = { n_envs = 8, pre_execution_factor = 1 }\n')
+    other = tmp_path / "two.toml"
+    other.write_text('name = "two"\nsteps = 64\nseeds = 1\n[[variants]]\nlabel = "same"\n'
+                     'overrides = { n_envs = 8, pre_execution_factor = 1 }\n'
+                     '[[variants]]\nlabel = "b"\n'
+                     'overrides = { n_envs = 8, pre_execution_factor = 1, alpha = 0.07 }\n')
+    results = tmp_path / "res"
+    code = main(["experiment", "run", str(spec), str(other), "--results", str(results),
+                 "--progress-every", "0"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "one, two: 3 runs" in out and "2 runs to do" in out
+    assert len(list((results / "runs").iterdir())) == 2
+    hint = out.split("Report: ba2c ")[1].split()
+    assert main(hint) == 0
+    assert "## two" in (results / "report" / "report.md").read_text()
+
+
+def test_all_names_every_built_in_experiment_once():
+    from ba2c.experiments.commands import experiment_names
+    from ba2c.experiments.specs import EXPERIMENTS
+
+    assert experiment_names(["all"]) == list(EXPERIMENTS)
+    assert experiment_names(["fig1d", "all"])[0] == "fig1d"
+    assert len(experiment_names(["fig1d", "all"])) == len(EXPERIMENTS)

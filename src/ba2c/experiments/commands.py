@@ -55,46 +55,60 @@ def list_experiments() -> int:
     return 0
 
 
-def run_experiment(name: str, seeds: int | None = None, steps: int | None = None,
+def experiment_names(names: list[str]) -> list[str]:
+    """``names`` with ``all`` replaced by every built-in experiment, each name once, in
+    order."""
+    from .specs import EXPERIMENTS
+
+    expanded = [name for given in names for name in (EXPERIMENTS if given == "all" else [given])]
+    return list(dict.fromkeys(expanded))
+
+
+def run_experiment(names: str | list[str], seeds: int | None = None, steps: int | None = None,
                    workers: int = 1, ray_address: str | None = None,
                    results: str = DEFAULT_RESULTS, progress_every: float = 60.0,
                    data: str | None = None) -> int:
-    """Run every unfinished run of experiment ``name`` (built-in or a spec file); returns
-    the exit code (0 all finished, 1 some failed, 130 interrupted). ``data``: a data folder
-    that receives each finished run's compact record; runs with a record there are
-    finished."""
+    """Run every unfinished run of the experiments ``names`` (built-in names, spec files,
+    or ``all`` for every built-in experiment) as one grid, in the order given (a run that
+    several of them share runs once); returns the exit code (0 all finished, 1 some
+    failed, 130 interrupted). ``data``: a data folder that receives each finished run's
+    compact record; runs with a record there are finished."""
     from .runner import GridInterruptedError, expand, run_grid
     from .specs import get_spec
 
     check_grid_counts(seeds, steps, workers, progress_every)
-    spec = get_spec(name)
-    runs = expand(spec, seeds, steps)
+    names = [names] if isinstance(names, str) else list(names)
+    specs = [get_spec(name) for name in experiment_names(names)]
+    runs = [run for spec in specs for run in expand(spec, seeds, steps)]
+    title = ", ".join(spec.name for spec in specs) if len(specs) <= 3 else (
+        f"{len(specs)} experiments")
+    name = " ".join(shlex.quote(given) for given in names)
     folder = Path(results)
     rf.require_writable(folder, "--results")
     if data is not None:
         rf.require_writable(Path(data), "--data")
     where = f"Ray at {ray_address}" if ray_address else f"{workers} local worker(s)"
-    print(f"{spec.name}: {len(runs)} runs on {where}; results in {folder}/runs/"
+    print(f"{title}: {len(runs)} runs on {where}; results in {folder}/runs/"
           + (f", run records in {data}/" if data is not None else ""))
     # the same command continues the grid; a spec file is named by its path
-    again = f"{shlex.quote(name)}{_grid_flags(seeds, steps, results, data)}"
+    again = f"{name}{_grid_flags(seeds, steps, results, data)}"
     started = time.perf_counter()
     try:
         counts = run_grid(runs, folder, workers=workers, ray_address=ray_address,
                           progress_every=progress_every or None,
                           data=Path(data) if data is not None else None)
     except GridInterruptedError as stop:
-        print(f"{spec.name}: interrupted; {stop.counts['ran']} runs finished in this call "
+        print(f"{title}: interrupted; {stop.counts['ran']} runs finished in this call "
               f"and every finished run is stored in {folder}/runs/ (unfinished BA2C runs "
               "keep their last checkpoint). Continue with: ba2c experiment run "
               f"{again}" + (f" --ray-address {ray_address}" if ray_address else
                             f" --workers {workers}" if workers != 1 else ""),
               file=sys.stderr)
         return 130
-    print(f"{spec.name}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
+    print(f"{title}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
           f"{time.perf_counter() - started:.0f} s. Report: ba2c report {again}")
     if counts["failed"]:
-        print(f"{spec.name}: {counts['failed']} runs failed (see the lines above and the "
+        print(f"{title}: {counts['failed']} runs failed (see the lines above and the "
               f"error.txt in their folders); they are not finished: fix the cause and run "
               f"'ba2c experiment run {again}' again", file=sys.stderr)
         return 1
@@ -176,10 +190,10 @@ def export_command(results: str = DEFAULT_RESULTS, data: str | None = None) -> d
 def write_report_command(names: list[str], results: str | None = None,
                          out: str | None = None, seeds: int | None = None,
                          steps: int | None = None, data: str | None = None) -> Path:
-    """Write the report of experiments ``names`` (default: every experiment with finished
-    runs) from the records in ``data`` and the run folders in ``results`` (default
-    ``results`` when no data folder is given) to ``out`` (default ``RESULTS/report``;
-    needed when only a data folder is given)."""
+    """Write the report of experiments ``names`` (``all``: every built-in experiment;
+    default: every experiment with finished runs) from the records in ``data`` and the
+    run folders in ``results`` (default ``results`` when no data folder is given) to
+    ``out`` (default ``RESULTS/report``; needed when only a data folder is given)."""
     from .report import write_report
     from .runner import expand, is_finished
     from .specs import EXPERIMENTS, get_spec
@@ -195,7 +209,7 @@ def write_report_command(names: list[str], results: str | None = None,
     if out is None and folder is None:
         raise ValueError("report --data without --results: give the output folder with "
                          "--out DIR (e.g. --out docs/results)")
-    names = names or [name for name, spec in EXPERIMENTS.items()
+    names = experiment_names(names or []) or [name for name, spec in EXPERIMENTS.items()
                       if any(is_finished(folder, r, records)
                              for r in expand(spec, seeds, steps))]
     if not names:
