@@ -492,5 +492,5 @@ def test_main_loops_are_vectorised(name):
     # The loop body over units is one basic block: the largest one, all packed, no calls.
     blocks = re.split(r"\n(?=\.?\w+:)", asm)
     body = max(blocks, key=lambda block: len(PACKED.findall(block)))
-    assert len(PACKED.findall(body)) >= 250
+    assert len(PACKED.findall(body)) >= 240
     assert "call" not in body

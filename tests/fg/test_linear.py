@@ -150,8 +150,9 @@ def test_bias_sweep_matches_the_scalar_form():
     np.testing.assert_array_equal(acc_tau, new[2])
 
 
+@pytest.mark.parametrize("accumulate", [False, True])
 @pytest.mark.parametrize("first_pass", [False, True])
-def test_later_layer_sweeps_match_the_scalar_form(first_pass):
+def test_later_layer_sweeps_match_the_scalar_form(first_pass, accumulate):
     n_in, n_out = 4, 7
     rng, q_tau, q_rho, msg_tau, msg_rho, g_tau, g_rho = _layer(4, n_in, n_out)
     a_mean, a_var = rng.normal(size=n_in), rng.uniform(0.1, 2.0, n_in)
@@ -165,10 +166,11 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
     np.testing.assert_allclose(out_var, second.sum(axis=0) + b_var, rtol=1e-12)
     cache = w_var.copy()
     new = [a.copy() for a in (q_tau, q_rho, msg_tau, msg_rho)]
-    acc_tau, acc_rho = np.zeros_like(q_tau), np.zeros_like(q_tau)
+    acc_tau, acc_rho = np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)
     up_tau, up_rho = np.empty(n_in), np.empty(n_in)
     assert not backward_later(a_mean, a_var, g_tau, g_rho, out_mean, out_var, cache, *new,
-                              acc_tau, acc_rho, up_tau, up_rho, first_pass)
+                              acc_tau, acc_rho, up_tau, up_rho, np.empty(n_out),
+                              np.empty(n_out), first_pass, accumulate)
     expected = np.array([[product_term_messages(a_mean[k], a_var[k], w_mean[k, j],
                                                 w_var[k, j], out_mean[j], out_var[j],
                                                 g_tau[j], g_rho[j])
@@ -179,7 +181,8 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
     old_rho = 0.0 if first_pass else msg_rho
     np.testing.assert_allclose(new[0], q_tau - old_tau + new[2], rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(new[1], q_rho - old_rho + new[3], rtol=1e-13)
-    np.testing.assert_array_equal(acc_tau, new[2])
+    np.testing.assert_array_equal(acc_tau, 0.5 + new[2] if accumulate else 0.5)
+    np.testing.assert_array_equal(acc_rho, 0.25 + new[3] if accumulate else 0.25)
     # The cached variances are those of the updated marginals.
     np.testing.assert_allclose(cache, 1.0 / new[1], rtol=1e-14)
     # The messages to the inputs are the products over the outputs, unfloored.

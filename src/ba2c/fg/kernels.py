@@ -122,8 +122,11 @@ class Scratch(NamedTuple):
     backward sweep (:mod:`.factors.linear.layer`). Per unit (U,): ``out_*`` each layer's
     output moments, ``in_*`` each later layer's input marginal, ``g_*`` the messages
     arriving at each layer's outputs from above, ``up_*`` a later layer's unfloored
-    messages to its inputs. Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU
-    inputs ``f``, ``g`` and outputs ``h``. ``stats`` (NUM_STATS,) int64 counters;
+    messages to its inputs, ``f_*`` each layer's output moments as a message (the
+    LeakyReLU input ``f``, computed in the forward sweep and reused by the backward one).
+    Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU's other input ``g`` and
+    its outputs ``h``; ``col_*`` the per-output terms of
+    :func:`~.factors.linear.backward_later`. ``stats`` (NUM_STATS,) int64 counters;
     ``health`` (4,) int64 ``(status, pass, example, parameter index)``.
     """
 
@@ -137,12 +140,14 @@ class Scratch(NamedTuple):
     g_rho: np.ndarray
     up_tau: np.ndarray
     up_rho: np.ndarray
-    lr_f_tau: np.ndarray
-    lr_f_rho: np.ndarray
+    f_tau: np.ndarray
+    f_rho: np.ndarray
     lr_g_tau: np.ndarray
     lr_g_rho: np.ndarray
     lr_h_tau: np.ndarray
     lr_h_rho: np.ndarray
+    col_one: np.ndarray
+    col_tau: np.ndarray
     stats: np.ndarray
     health: np.ndarray
 
@@ -175,7 +180,7 @@ def allocate_workspace(num_params: int, num_units: int, width: int, num_examples
     params = _aligned_empty((num_examples, 2, stride), 0)
     units = _aligned_empty((num_examples, 2, _row_stride(num_units)), 128)
     arena = _aligned_empty((6, stride), 256)
-    unit_rows = np.empty((8, num_units))
+    unit_rows = np.empty((10, num_units))
     layer_rows = np.empty((6, width))
     scratch = Scratch(arena[4, :num_params], arena[5, :num_params], *unit_rows, *layer_rows,
                       np.zeros(NUM_STATS, dtype=np.int64), np.zeros(4, dtype=np.int64))
@@ -211,11 +216,13 @@ def _first_unhealthy(tau, rho, allow_flat):
 
 
 @njit(**JIT_INLINE)
-def _floor_counted(tau, rho):
-    """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION``, and 1 if it raised the
-    precision (counted in ``stats``), else 0."""
-    tau_f, rho_f = floor_precision(tau, rho, MIN_PRECISION)
-    return tau_f, rho_f, 1 if rho < MIN_PRECISION else 0
+def _floor_where_needed(tau, rho):
+    """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION`` in place, only for the
+    entries it changes: the vector loops store the raw messages and call this only if
+    some need the floor, so the floor's division is not paid for every unit."""
+    for p in range(rho.size):
+        if not rho[p] >= MIN_PRECISION:
+            tau[p], rho[p] = floor_precision(tau[p], rho[p], MIN_PRECISION)
 
 
 @njit(**JIT)
@@ -271,8 +278,8 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         if layer == num_layers - 1:
             break
         alpha = layout.leak[layer]
-        f_tau = sc.lr_f_tau[:n_out]
-        f_rho = sc.lr_f_rho[:n_out]
+        f_tau = sc.f_tau[uo:uo + n_out]
+        f_rho = sc.f_rho[uo:uo + n_out]
         g_tau = sc.lr_g_tau[:n_out]
         g_rho = sc.lr_g_rho[:n_out]
         h_tau = sc.lr_h_tau[:n_out]
@@ -295,13 +302,22 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
                              stats[STAT_FWD_BRANCH:STAT_FWD_BRANCH + 5])
         a_mean = sc.in_mean[uo:uo + n_out]
         a_var = sc.in_var[uo:uo + n_out]
+        # The floor's division is paid only where it applies: a second pass for those.
         num_floored = 0
+        num_to_floor = 0
         for j in range(n_out):
-            a_tau, a_rho, floored = _floor_counted(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j])
-            num_floored += floored
+            a_rho = h_rho[j] + g_rho[j]
+            num_floored += 1 if a_rho < MIN_PRECISION else 0
+            num_to_floor += 0 if a_rho >= MIN_PRECISION else 1
             a_var[j] = 1.0 / a_rho
-            a_mean[j] = a_tau / a_rho
+            a_mean[j] = (h_tau[j] + g_tau[j]) * a_var[j]
         stats[STAT_INPUT_FLOORED] += num_floored
+        if num_to_floor > 0:
+            for j in range(n_out):
+                a_tau, a_rho = floor_precision(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j],
+                                               MIN_PRECISION)
+                a_var[j] = 1.0 / a_rho
+                a_mean[j] = a_tau / a_rho
 
 
 @njit(**JIT)
@@ -364,29 +380,29 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
         ins = slice(ui, ui + n_in)
         suspect |= backward_later(sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u],
                                   sc.out_mean[u], sc.out_var[u], w_var, q_tau, q_rho, w_tau,
-                                  w_rho, acc_tau, acc_rho, sc.up_tau, sc.up_rho, first_pass)
+                                  w_rho, acc_tau, acc_rho, sc.up_tau, sc.up_rho,
+                                  sc.col_one[:n_out], sc.col_tau[:n_out], first_pass, True)
         alpha = layout.leak[layer - 1]
         to_input_tau = back_tau[ins]
         to_input_rho = back_rho[ins]
         num_floored = 0
+        num_to_floor = 0
         for k in range(n_in):
-            t, r, floored = _floor_counted(sc.up_tau[k], sc.up_rho[k])
-            num_floored += floored
-            to_input_tau[k] = t
+            r = sc.up_rho[k]
+            num_floored += 1 if r < MIN_PRECISION else 0
+            num_to_floor += 0 if r >= MIN_PRECISION else 1
+            to_input_tau[k] = sc.up_tau[k]
             to_input_rho[k] = r
         stats[STAT_INPUT_FLOORED] += num_floored
+        if num_to_floor > 0:
+            _floor_where_needed(to_input_tau, to_input_rho)
         if math.isnan(alpha):
             for k in range(n_in):
                 sc.g_tau[ui + k] = to_input_tau[k]
                 sc.g_rho[ui + k] = to_input_rho[k]
         else:
-            f_tau = sc.lr_f_tau[:n_in]
-            f_rho = sc.lr_f_rho[:n_in]
-            for k in range(n_in):
-                f_rho[k] = 1.0 / sc.out_var[ui + k]
-                f_tau[k] = sc.out_mean[ui + k] * f_rho[k]
             stats[STAT_BWD_FLOORED] += backward_messages_floored(
-                f_tau, f_rho, to_input_tau, to_input_rho, alpha, sc.g_tau[ins],
+                sc.f_tau[ins], sc.f_rho[ins], to_input_tau, to_input_rho, alpha, sc.g_tau[ins],
                 sc.g_rho[ins], stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
     return suspect
 

@@ -189,9 +189,65 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
     return probes_suspect(size_sum, negative_sum)
 
 
+@njit(**JIT_VECTOR_INLINE)
+def _backward_later_rows(in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau,
+                         msg_rho, acc_tau, acc_rho, up_tau, up_rho, first_pass, accumulate):
+    """The loops of :func:`backward_later`; ``first_pass`` and ``accumulate`` are constants
+    at every call site, so each of the four variants compiles without their tests (and
+    the first pass without loading the stale messages). ``c_one = 1 + rho_g var p`` and
+    ``c_tau = tau_g - rho_g mean p`` per output. Returns the probe sums."""
+    sum_rho_all = 0.0
+    sum_tau_all = 0.0
+    negative_sum = 0.0
+    for k in range(in_mean.size):
+        a_mean = in_mean[k]
+        a_var = in_var[k]
+        a_mean2 = a_mean * a_mean
+        a_m2 = a_var + a_mean2
+        sum_tau = 0.0
+        sum_rho = 0.0
+        for j in range(g_rho.size):
+            var = w_var[k, j]
+            w_mean = q_tau[k, j] * var
+            w_m2 = var + w_mean * w_mean
+            rg = g_rho[j]
+            d = c_one[j] - rg * (a_var * w_m2 + a_mean2 * var)
+            # The next example's forward message needs the new marginal's variance
+            # 1/q_rho_new, and q_rho_new = cavity + a_m2 rg / d = e / d. Both reciprocals
+            # come from one division: 1/d = e r and 1/q_rho_new = d^2 r with r = 1/(d e)
+            # (d >= 1 and e = d q_rho_new: no overflow for any healthy marginal).
+            cav_rho = q_rho[k, j] if first_pass else q_rho[k, j] - msg_rho[k, j]
+            cav_tau = q_tau[k, j] if first_pass else q_tau[k, j] - msg_tau[k, j]
+            rga = a_m2 * rg
+            e = cav_rho * d + rga
+            r = 1.0 / (d * e)
+            inv_d = e * r
+            tau = (c_tau[j] + rg * (a_mean * w_mean)) * inv_d
+            rho = rg * inv_d
+            new_tau = a_mean * tau
+            new_rho = rga * inv_d
+            q_tau[k, j] = cav_tau + new_tau
+            q_rho[k, j] = cav_rho + new_rho
+            msg_tau[k, j] = new_tau
+            msg_rho[k, j] = new_rho
+            if accumulate:
+                acc_tau[k, j] += new_tau
+                acc_rho[k, j] += new_rho
+            w_var[k, j] = d * (d * r)
+            sum_tau += w_mean * tau
+            sum_rho += w_m2 * rho
+            sum_rho_all += new_rho
+            sum_tau_all += abs(new_tau)
+            negative_sum += new_rho if new_rho < 0.0 else 0.0
+        up_tau[k] = sum_tau
+        up_rho[k] = sum_rho
+    return sum_rho_all + sum_tau_all, negative_sum
+
+
 @njit(**JIT_VECTOR)
 def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-                   msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, first_pass):
+                   msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, c_one, c_tau,
+                   first_pass, accumulate):
     """Later layer (spec §1, "Backward, later linear layer"). Weight arrays are (in, out)
     views.
 
@@ -202,45 +258,32 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
     ``((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
-    Afterwards ``w_var`` holds the variances of the updated marginals. Returns whether a
-    message to the weights may be unhealthy (:func:`health_probes`).
+    The new marginal is the cavity times the new message. Afterwards ``w_var`` holds the
+    variances of the updated marginals. The new messages are added to ``acc_*`` only if
+    ``accumulate``. ``c_one, c_tau`` (out,) are work space. Returns whether a message to
+    the weights may be unhealthy (:func:`probes_suspect`: the sum of ``rho + |tau|`` and
+    the sum of the negative ``rho``, kept as three independent running sums so that no
+    dependency chain of two additions per weight limits the loop).
     """
-    size_sum = 0.0
-    negative_sum = 0.0
-    for k in range(in_mean.size):
-        a_mean = in_mean[k]
-        a_var = in_var[k]
-        a_mean2 = a_mean * a_mean
-        a_m2 = a_var + a_mean2
-        sum_tau = 0.0
-        sum_rho = 0.0
-        for j in range(out_mean.size):
-            var = w_var[k, j]
-            w_mean = q_tau[k, j] * var
-            w_m2 = var + w_mean * w_mean
-            rg = g_rho[j]
-            d = 1.0 + rg * (out_var[j] - (a_var * w_m2 + a_mean2 * var))
-            # The next example's forward message needs the new marginal's variance
-            # 1/q_rho_new, and q_rho_new = q_rho - old_rho + a_m2 rg / d = e / d. Both
-            # reciprocals come from one division: 1/d = e r and 1/q_rho_new = d^2 r with
-            # r = 1/(d e) (d >= 1 and e = d q_rho_new: no overflow for any healthy
-            # marginal). Divisions are what limits this loop.
-            old_rho = 0.0 if first_pass else msg_rho[k, j]
-            e = (q_rho[k, j] - old_rho) * d + a_m2 * rg
-            r = 1.0 / (d * e)
-            inv_d = e * r
-            rho = rg * inv_d
-            tau = (g_tau[j] - rg * (out_mean[j] - a_mean * w_mean)) * inv_d
-            w_tau = a_mean * tau
-            w_rho = a_m2 * rho
-            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), w_tau,
-                           w_rho, first_pass)
-            size, negative = health_probes(w_tau, w_rho)
-            size_sum += size
-            negative_sum += negative
-            w_var[k, j] = d * (d * r)
-            sum_tau += w_mean * tau
-            sum_rho += w_m2 * rho
-        up_tau[k] = sum_tau
-        up_rho[k] = sum_rho
-    return probes_suspect(size_sum, negative_sum)
+    for j in range(g_rho.size):
+        rg = g_rho[j]
+        c_one[j] = 1.0 + rg * out_var[j]
+        c_tau[j] = g_tau[j] - rg * out_mean[j]
+    if first_pass:
+        if accumulate:
+            size_sum, negative = _backward_later_rows(
+                in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
+                acc_tau, acc_rho, up_tau, up_rho, True, True)
+        else:
+            size_sum, negative = _backward_later_rows(
+                in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
+                acc_tau, acc_rho, up_tau, up_rho, True, False)
+    elif accumulate:
+        size_sum, negative = _backward_later_rows(
+            in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
+            acc_tau, acc_rho, up_tau, up_rho, False, True)
+    else:
+        size_sum, negative = _backward_later_rows(
+            in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
+            acc_tau, acc_rho, up_tau, up_rho, False, False)
+    return probes_suspect(size_sum, negative)
