@@ -11,13 +11,15 @@ from ba2c.fg.factors.linear import (
     backward_bias,
     backward_first,
     backward_later,
+    backward_later_transposed,
     cavity_moments,
     exact_input_message,
     forward_first,
     forward_later,
+    forward_later_transposed,
     product_term_messages,
 )
-from ba2c.fg.kernels import _row_stride, allocate_workspace
+from ba2c.fg.kernels import _row_stride, allocate_workspace, kernel_order, transposed_layers
 
 
 def conditioned_message(x, c_mean, c_var, rest_mean, rest_var, g_mean, g_var):
@@ -212,3 +214,58 @@ def test_workspace_streams_do_not_alias_modulo_4k(num_params):
     assert len(set(arena_offsets)) == 6
     assert all(offset % 512 == 256 for offset in arena_offsets)
     assert scratch.moment_mean.ctypes.data == arena[4].ctypes.data
+
+
+@pytest.mark.parametrize("accumulate", [False, True])
+@pytest.mark.parametrize("first_pass", [False, True])
+def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass, accumulate):
+    """A layer stored (out, in) gets the same messages, marginals and input messages."""
+    n_in, n_out = 9, 3
+    rng, q_tau, q_rho, msg_tau, msg_rho, g_tau, g_rho = _layer(6, n_in, n_out)
+    a_mean, a_var = rng.normal(size=n_in), rng.uniform(0.1, 2.0, n_in)
+    w_var = 1.0 / q_rho
+    b_mean, b_var = rng.normal(size=n_out), rng.uniform(0.1, 1.0, n_out)
+    out = [b_mean.copy(), b_var.copy()]
+    out_t = [b_mean.copy(), b_var.copy()]
+    forward_later(a_mean, a_var, q_tau, w_var, *out)
+    forward_later_transposed(a_mean, a_var, q_tau.T.copy(), w_var.T.copy(), *out_t)
+    np.testing.assert_allclose(out_t, out, rtol=1e-14)
+    rows = [a.copy() for a in (w_var, q_tau, q_rho, msg_tau, msg_rho)]
+    rows += [np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)]
+    cols = [a.T.copy() for a in rows]
+    up, up_t = [np.empty(n_in), np.empty(n_in)], [np.full(n_in, 7.0), np.full(n_in, 7.0)]
+    assert not backward_later(a_mean, a_var, g_tau, g_rho, *out, *rows, *up, np.empty(n_out),
+                              np.empty(n_out), first_pass, accumulate)
+    assert not backward_later_transposed(a_mean, a_var, g_tau, g_rho, *out, *cols, *up_t,
+                                         first_pass, accumulate)
+    for got, expected in zip(cols, rows, strict=True):
+        np.testing.assert_allclose(got.T, expected, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(up_t, up, rtol=1e-13, atol=1e-15)
+
+
+def test_transposed_sweep_flags_a_non_finite_message():
+    _, q_tau, q_rho, msg_tau, msg_rho, g_tau, g_rho = _layer(7, 4, 2)
+    g_tau[1] = np.inf
+    w_var = 1.0 / q_rho
+    out_mean, out_var = np.zeros(2), np.ones(2)
+    assert backward_later_transposed(np.ones(4), np.ones(4), g_tau, g_rho, out_mean, out_var,
+                                     *(a.T.copy() for a in (w_var, q_tau, q_rho, msg_tau,
+                                                            msg_rho, q_tau, q_tau)),
+                                     np.empty(4), np.empty(4), False, True)
+
+
+def test_kernel_order_transposes_only_narrow_later_layers():
+    dims = np.array([3, 8, 8, 2])
+    transposed = transposed_layers(dims)
+    assert transposed.tolist() == [0, 0, 1]
+    assert transposed_layers(np.array([3, 64, 64, 1])).tolist() == [0, 0, 1]
+    w_off = np.array([0, 32, 104])
+    order = kernel_order(dims, w_off, transposed, 122)
+    flat = np.arange(122.0)
+    kernel = flat[order]
+    np.testing.assert_array_equal(kernel[:104], flat[:104])
+    np.testing.assert_array_equal(kernel[104:120].reshape(2, 8),
+                                  flat[104:120].reshape(8, 2).T)
+    np.testing.assert_array_equal(kernel[120:], flat[120:])
+    # A single output needs no reordering: (in, 1) and (1, in) are the same memory.
+    assert kernel_order(np.array([3, 8, 1]), np.array([0, 32]), np.array([0, 1]), 41) is None

@@ -36,6 +36,17 @@ def test_non_finite_message_raises_a_diagnostic_and_keeps_the_posterior():
     assert net.num_batches_trained == 0
 
 
+def test_diagnostic_names_the_parameter_of_a_layer_stored_transposed():
+    """The kernel stores a narrow last layer (out, in); the diagnostic still names the
+    parameter by its place in the flat vector."""
+    net = FactorGraphNet(2, [Linear(4), LeakyReLU(0.1), Linear(3), Regression(0.05)], seed=0)
+    X = np.ones((6, 2))
+    Y = np.zeros((6, 3))
+    Y[3, 2] = 1e306  # overflows output 2's messages only
+    with pytest.raises(NumericalHealthError, match=r"example 3 sent the weight W1\[0, 2\]"):
+        net.train_batch(X, Y, order=np.arange(6))
+
+
 def test_skip_option_drops_the_batch():
     net = _net()
     before = net.posterior_natural()

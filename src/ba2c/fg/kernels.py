@@ -10,7 +10,10 @@ plain field loads), so an array cannot be passed in the wrong position:
   every parameter vector (length ``P``); ``unit_off[l]`` the offset of layer ``l``'s
   outputs in every per-unit vector (length ``U``; layer ``l >= 1`` reads its input from
   the units of layer ``l - 1``); ``leak[l]`` the slope of the LeakyReLU after layer ``l``,
-  or ``NaN`` when the layer's output feeds the next layer (or the regression) directly.
+  or ``NaN`` when the layer's output feeds the next layer (or the regression) directly;
+  ``transposed[l]`` is 1 if layer ``l``'s weights are stored ``[out, in]`` instead
+  (:func:`transposed_layers`: later layers with few outputs; :func:`kernel_order` maps
+  the kernel's parameter order to the network's).
 - :class:`Messages`, the per-example state: ``params[i, 0/1]`` (tau/rho) is example ``i``'s
   last message to every parameter, ``units[i, 0/1]`` what each later layer last sent back
   to its input for this example (the ``g`` a LeakyReLU reads in its forward message). In
@@ -40,9 +43,11 @@ from .factors.linear import (
     backward_bias,
     backward_first,
     backward_later,
+    backward_later_transposed,
     cavity_moments,
     forward_first,
     forward_later,
+    forward_later_transposed,
     marginal_variances,
 )
 from .factors.regression import regression_message
@@ -90,6 +95,36 @@ class Layout(NamedTuple):
     b_off: np.ndarray
     unit_off: np.ndarray
     leak: np.ndarray
+    transposed: np.ndarray
+
+
+#: Later layers with fewer outputs than this are stored transposed in the kernel
+#: (:mod:`.factors.linear.layer`: their inner loops then run over the inputs).
+TRANSPOSE_BELOW = 8
+
+
+def transposed_layers(dims: np.ndarray) -> np.ndarray:
+    """``Layout.transposed`` for layer sizes ``dims``: 1 for each later layer with fewer
+    than :data:`TRANSPOSE_BELOW` outputs."""
+    flags = [int(layer > 0 and dims[layer + 1] < TRANSPOSE_BELOW)
+             for layer in range(len(dims) - 1)]
+    return np.asarray(flags, dtype=np.int64)
+
+
+def kernel_order(dims: np.ndarray, w_off: np.ndarray, transposed: np.ndarray,
+                 num_params: int) -> np.ndarray | None:
+    """Where the kernel's parameter ``i`` is in the network's flat order: ``kernel =
+    flat[order]`` and ``flat[order] = kernel``; ``None`` if the orders are the same
+    (no transposed layer has more than one output)."""
+    order = np.arange(num_params)
+    changed = False
+    for layer in range(len(w_off)):
+        n_in, n_out = int(dims[layer]), int(dims[layer + 1])
+        if transposed[layer] and n_out > 1:
+            w = slice(int(w_off[layer]), int(w_off[layer]) + n_in * n_out)
+            order[w] = order[w].reshape(n_in, n_out).T.ravel()
+            changed = True
+    return order if changed else None
 
 
 class Messages(NamedTuple):
@@ -270,6 +305,11 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
                            sc.moment_var[w], first_pass)
             forward_first(x, _weights(sc.moment_mean, w0, n_in, n_out),
                           _weights(sc.moment_var, w0, n_in, n_out), o_mean, o_var)
+        elif layout.transposed[layer]:
+            ui = layout.unit_off[layer - 1]
+            forward_later_transposed(sc.in_mean[ui:ui + n_in], sc.in_var[ui:ui + n_in],
+                                     _weights(q.q_tau, w0, n_out, n_in),
+                                     _weights(sc.moment_var, w0, n_out, n_in), o_mean, o_var)
         else:
             ui = layout.unit_off[layer - 1]
             forward_later(sc.in_mean[ui:ui + n_in], sc.in_var[ui:ui + n_in],
@@ -378,10 +418,19 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
             break
         ui = layout.unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
-        suspect |= backward_later(sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u],
-                                  sc.out_mean[u], sc.out_var[u], w_var, q_tau, q_rho, w_tau,
-                                  w_rho, acc_tau, acc_rho, sc.up_tau, sc.up_rho,
-                                  sc.col_one[:n_out], sc.col_tau[:n_out], first_pass, True)
+        if layout.transposed[layer]:
+            suspect |= backward_later_transposed(
+                sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
+                sc.out_var[u], _weights(sc.moment_var, w0, n_out, n_in),
+                _weights(q.q_tau, w0, n_out, n_in), _weights(q.q_rho, w0, n_out, n_in),
+                _weights(m_tau, w0, n_out, n_in), _weights(m_rho, w0, n_out, n_in),
+                _weights(q.batch_tau, w0, n_out, n_in), _weights(q.batch_rho, w0, n_out, n_in),
+                sc.up_tau, sc.up_rho, first_pass, True)
+        else:
+            suspect |= backward_later(
+                sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
+                sc.out_var[u], w_var, q_tau, q_rho, w_tau, w_rho, acc_tau, acc_rho, sc.up_tau,
+                sc.up_rho, sc.col_one[:n_out], sc.col_tau[:n_out], first_pass, True)
         alpha = layout.leak[layer - 1]
         to_input_tau = back_tau[ins]
         to_input_rho = back_rho[ins]

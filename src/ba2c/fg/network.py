@@ -31,9 +31,11 @@ from .kernels import (
     Messages,
     Scratch,
     allocate_workspace,
+    kernel_order,
     marginals_for,
     stats_to_counts,
     train_batch_kernel,
+    transposed_layers,
 )
 from .layers import Layer, LeakyReLU, Linear, Regression, layer_from_dict, layer_to_dict
 from .prediction import (
@@ -127,7 +129,7 @@ class FactorGraphNet:
 
     # ------------------------------------------------------------------ pickling
     #: Derived state that is rebuilt on demand: left out of pickles.
-    _CACHES = ("_prediction_moments", "_prediction_buffers", "_workspace")
+    _CACHES = ("_prediction_moments", "_prediction_buffers", "_workspace", "_kernel_layout")
 
     def __getstate__(self) -> dict[str, Any]:
         """The net without its caches (layer moments, reused arrays), which are rebuilt."""
@@ -193,7 +195,19 @@ class FactorGraphNet:
     @property
     def _layout(self) -> Layout:
         """The architecture as the training kernel reads it."""
-        return Layout(self._dims, self._w_off, self._b_off, self._unit_off, self._leak)
+        return self._kernel_plan()[0]
+
+    def _kernel_plan(self) -> tuple[Layout, np.ndarray | None]:
+        """The kernel's :class:`~.kernels.Layout` and its parameter order
+        (:func:`~.kernels.kernel_order`: ``None`` if it is the flat order), built once."""
+        plan = getattr(self, "_kernel_layout", None)
+        if plan is None:
+            transposed = transposed_layers(self._dims)
+            plan = (Layout(self._dims, self._w_off, self._b_off, self._unit_off, self._leak,
+                           transposed),
+                    kernel_order(self._dims, self._w_off, transposed, self.num_params))
+            self._kernel_layout = plan
+        return plan
 
     @property
     def num_linear_layers(self) -> int:
@@ -387,24 +401,37 @@ class FactorGraphNet:
             raise ValueError(f"on_numerical_error={on_numerical_error!r}: expected 'raise' or "
                              "'skip'")
         messages, scratch, arena = self._get_workspace(n)
-        marginals = marginals_for(arena, self._post_tau, self._post_rho, int(num_iterations))
+        layout, kernel_params = self._kernel_plan()
+        prior_tau, prior_rho = self._post_tau, self._post_rho
+        if kernel_params is not None:  # some layers are stored transposed in the kernel
+            prior_tau, prior_rho = prior_tau[kernel_params], prior_rho[kernel_params]
+        marginals = marginals_for(arena, prior_tau, prior_rho, int(num_iterations))
         scratch.stats[:] = 0
         scratch.health[:] = 0
         train_batch_kernel(X, Y, Y_std, order, int(num_iterations), self.beta * self.beta,
-                           self._layout, messages, marginals, scratch)
+                           layout, messages, marginals, scratch)
         counts = stats_to_counts(scratch.stats)
         if scratch.health[0] != HEALTH_OK:
-            problem, details = self._diagnose(scratch.health, messages, marginals)
+            problem, details = self._diagnose(scratch.health, messages, marginals,
+                                              kernel_params)
             if on_numerical_error == "raise":
                 raise NumericalHealthError(problem, details)
             return BatchResult(np.zeros(self.num_params), np.zeros(self.num_params),
                                marginals.pass_tau[:0], marginals.pass_rho[:0], counts,
                                skipped=True, problem=problem)
-        # q and the batch message live in the reused workspace: copied out.
-        self._post_tau, self._post_rho = marginals.q_tau.copy(), marginals.q_rho.copy()
+        # q and the batch message live in the reused workspace: copied out (into the flat
+        # order).
+        flat = [marginals.q_tau, marginals.q_rho, marginals.batch_tau, marginals.batch_rho]
+        if kernel_params is None:
+            flat = [array.copy() for array in flat]
+            pass_tau, pass_rho = marginals.pass_tau, marginals.pass_rho
+        else:
+            flat = [_to_flat_order(array, kernel_params) for array in flat]
+            pass_tau = _to_flat_order(marginals.pass_tau, kernel_params)
+            pass_rho = _to_flat_order(marginals.pass_rho, kernel_params)
+        self._post_tau, self._post_rho = flat[0], flat[1]
         self.num_batches_trained += 1
-        return BatchResult(marginals.batch_tau.copy(), marginals.batch_rho.copy(),
-                           marginals.pass_tau, marginals.pass_rho, counts)
+        return BatchResult(flat[2], flat[3], pass_tau, pass_rho, counts)
 
     def locate(self, index: int) -> tuple[int, str, tuple[int, ...]]:
         """``(linear layer, 'W' or 'b', position)`` of a flat parameter index."""
@@ -417,24 +444,26 @@ class FactorGraphNet:
                 return layer, "W", (k, j)
         raise IndexError(index)
 
-    def _diagnose(self, health: np.ndarray, messages: Messages, marginals: Any
-                  ) -> tuple[str, dict[str, Any]]:
-        status, it, example, index = (int(v) for v in health)
+    def _diagnose(self, health: np.ndarray, messages: Messages, marginals: Any,
+                  kernel_params: np.ndarray | None) -> tuple[str, dict[str, Any]]:
+        status, it, example, slot = (int(v) for v in health)
+        # ``slot`` indexes the kernel's arrays, ``index`` the flat parameter vector.
+        index = slot if kernel_params is None else int(kernel_params[slot])
         layer, kind, position = self.locate(index)
         name = f"{'weight' if kind == 'W' else 'bias'} {kind}{layer}{list(position)}"
         details: dict[str, Any] = {"pass": it, "layer": layer, "parameter": kind,
                                    "position": position, "index": index}
         if status == HEALTH_BAD_MESSAGE:
             details.update(example=example,
-                           message_tau=float(messages.params[example, 0, index]),
-                           message_rho=float(messages.params[example, 1, index]))
+                           message_tau=float(messages.params[example, 0, slot]),
+                           message_rho=float(messages.params[example, 1, slot]))
             problem = (f"numerical failure in pass {it}: example {example} sent the "
                        f"{name} of Linear layer {layer} a non-finite or negative-precision "
                        f"message (tau={details['message_tau']!r}, "
                        f"rho={details['message_rho']!r})")
         else:
-            details.update(marginal_tau=float(marginals.q_tau[index]),
-                           marginal_rho=float(marginals.q_rho[index]))
+            details.update(marginal_tau=float(marginals.q_tau[slot]),
+                           marginal_rho=float(marginals.q_rho[slot]))
             problem = (f"numerical failure after pass {it}: the marginal of the {name} of "
                        f"Linear layer {layer} is not a proper Gaussian "
                        f"(tau={details['marginal_tau']!r}, rho={details['marginal_rho']!r})")
@@ -541,6 +570,13 @@ class FactorGraphNet:
             raise CorruptModelFileError(f"{source}: inconsistent FG-BNN file ({error})"
                                         ) from error
         return net
+
+
+def _to_flat_order(kernel_array: np.ndarray, kernel_params: np.ndarray) -> np.ndarray:
+    """A new array with the kernel's parameter axis (the last) in the flat order."""
+    flat = np.empty_like(kernel_array)
+    flat[..., kernel_params] = kernel_array
+    return flat
 
 
 def require_finite(values: np.ndarray, name: str) -> None:

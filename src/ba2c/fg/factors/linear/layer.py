@@ -287,3 +287,102 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
             in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
             acc_tau, acc_rho, up_tau, up_rho, False, False)
     return probes_suspect(size_sum, negative)
+
+
+# --- Layers with few outputs, weights stored (out, in) ----------------------------------
+# With (in, out) storage the inner loops run over the outputs; for a layer with a handful
+# of outputs (a critic's or an actor's last layer) they are too short to vectorise and
+# every weight pays a scalar loop's overhead. The training kernel stores such layers
+# transposed, so that the inner loops run over the inputs instead.
+
+@njit(**JIT_VECTOR)
+def forward_later_transposed(in_mean, in_var, q_tau, w_var, out_mean, out_var):
+    """:func:`forward_later` for weights stored (out, in)."""
+    for j in range(out_mean.size):
+        sum_mean = 0.0
+        sum_var = 0.0
+        for k in range(in_mean.size):
+            a_mean = in_mean[k]
+            var = w_var[j, k]
+            mean = q_tau[j, k] * var
+            sum_mean += a_mean * mean
+            sum_var += in_var[k] * (var + mean * mean) + (a_mean * a_mean) * var
+        out_mean[j] += sum_mean
+        out_var[j] += sum_var
+
+
+@njit(**JIT_VECTOR_INLINE)
+def _backward_later_columns(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau,
+                            q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
+                            first_pass, accumulate):
+    """The loops of :func:`backward_later_transposed` (constants as in
+    :func:`_backward_later_rows`); returns the probe sums."""
+    sum_rho_all = 0.0
+    sum_tau_all = 0.0
+    negative_sum = 0.0
+    for k in range(in_mean.size):
+        up_tau[k] = 0.0
+        up_rho[k] = 0.0
+    for j in range(g_rho.size):
+        rg = g_rho[j]
+        c_one = 1.0 + rg * out_var[j]
+        c_tau = g_tau[j] - rg * out_mean[j]
+        for k in range(in_mean.size):
+            a_mean = in_mean[k]
+            a_var = in_var[k]
+            a_mean2 = a_mean * a_mean
+            a_m2 = a_var + a_mean2
+            var = w_var[j, k]
+            w_mean = q_tau[j, k] * var
+            w_m2 = var + w_mean * w_mean
+            d = c_one - rg * (a_var * w_m2 + a_mean2 * var)
+            cav_rho = q_rho[j, k] if first_pass else q_rho[j, k] - msg_rho[j, k]
+            cav_tau = q_tau[j, k] if first_pass else q_tau[j, k] - msg_tau[j, k]
+            rga = a_m2 * rg
+            e = cav_rho * d + rga
+            r = 1.0 / (d * e)
+            inv_d = e * r
+            tau = (c_tau + rg * (a_mean * w_mean)) * inv_d
+            rho = rg * inv_d
+            new_tau = a_mean * tau
+            new_rho = rga * inv_d
+            q_tau[j, k] = cav_tau + new_tau
+            q_rho[j, k] = cav_rho + new_rho
+            msg_tau[j, k] = new_tau
+            msg_rho[j, k] = new_rho
+            if accumulate:
+                acc_tau[j, k] += new_tau
+                acc_rho[j, k] += new_rho
+            w_var[j, k] = d * (d * r)
+            up_tau[k] += w_mean * tau
+            up_rho[k] += w_m2 * rho
+            sum_rho_all += new_rho
+            sum_tau_all += abs(new_tau)
+            negative_sum += new_rho if new_rho < 0.0 else 0.0
+    return sum_rho_all + sum_tau_all, negative_sum
+
+
+@njit(**JIT_VECTOR)
+def backward_later_transposed(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau,
+                              q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
+                              first_pass, accumulate):
+    """:func:`backward_later` for weight arrays stored (out, in): the same messages, with
+    the sums to the inputs accumulated in ``up_*`` output by output."""
+    if first_pass:
+        if accumulate:
+            size_sum, negative = _backward_later_columns(
+                in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
+                msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, True, True)
+        else:
+            size_sum, negative = _backward_later_columns(
+                in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
+                msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, True, False)
+    elif accumulate:
+        size_sum, negative = _backward_later_columns(
+            in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
+            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, False, True)
+    else:
+        size_sum, negative = _backward_later_columns(
+            in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
+            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, False, False)
+    return probes_suspect(size_sum, negative)
