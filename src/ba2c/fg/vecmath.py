@@ -286,29 +286,35 @@ def erfcx_from_reciprocal(y: float, inv: float) -> float:
     the result is meaningless: callers clamp first (NaN passes through).
     """
     s = fma(y, inv, -_ERFCX_CENTRE)
-    g = _ERFCX_G[0]
-    g = fma(g, s, _ERFCX_G[1])
-    g = fma(g, s, _ERFCX_G[2])
-    g = fma(g, s, _ERFCX_G[3])
-    g = fma(g, s, _ERFCX_G[4])
-    g = fma(g, s, _ERFCX_G[5])
-    g = fma(g, s, _ERFCX_G[6])
-    g = fma(g, s, _ERFCX_G[7])
-    g = fma(g, s, _ERFCX_G[8])
-    g = fma(g, s, _ERFCX_G[9])
-    g = fma(g, s, _ERFCX_G[10])
-    g = fma(g, s, _ERFCX_G[11])
-    g = fma(g, s, _ERFCX_G[12])
-    g = fma(g, s, _ERFCX_G[13])
-    g = fma(g, s, _ERFCX_G[14])
-    g = fma(g, s, _ERFCX_G[15])
-    g = fma(g, s, _ERFCX_G[16])
-    g = fma(g, s, _ERFCX_G[17])
-    g = fma(g, s, _ERFCX_G[18])
-    g = fma(g, s, _ERFCX_G[19])
-    g = fma(g, s, _ERFCX_G[20])
-    g = fma(g, s, _ERFCX_G[21])
-    g = fma(g, s, _ERFCX_G[22])
+    # Estrin's scheme: the same polynomial with a dependency chain of 5 multiply-adds
+    # (after the powers s^2 .. s^16) instead of Horner's 22, whose latency (not the number
+    # of operations) limited the loops that call this.
+    c = _ERFCX_G  # c[22 - i] multiplies s^i
+    s2 = s * s
+    s4 = s2 * s2
+    s8 = s4 * s4
+    s16 = s8 * s8
+    p0 = fma(c[21], s, c[22])
+    p1 = fma(c[19], s, c[20])
+    p2 = fma(c[17], s, c[18])
+    p3 = fma(c[15], s, c[16])
+    p4 = fma(c[13], s, c[14])
+    p5 = fma(c[11], s, c[12])
+    p6 = fma(c[9], s, c[10])
+    p7 = fma(c[7], s, c[8])
+    p8 = fma(c[5], s, c[6])
+    p9 = fma(c[3], s, c[4])
+    p10 = fma(c[1], s, c[2])
+    q0 = fma(p1, s2, p0)
+    q1 = fma(p3, s2, p2)
+    q2 = fma(p5, s2, p4)
+    q3 = fma(p7, s2, p6)
+    q4 = fma(p9, s2, p8)
+    q5 = fma(c[0], s2, p10)
+    r0 = fma(q1, s4, q0)
+    r1 = fma(q3, s4, q2)
+    r2 = fma(q5, s4, q4)
+    g = fma(r2, s16, fma(r1, s8, r0))
     return g * inv
 
 
