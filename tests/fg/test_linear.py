@@ -269,3 +269,31 @@ def test_kernel_order_transposes_only_narrow_later_layers():
     np.testing.assert_array_equal(kernel[120:], flat[120:])
     # A single output needs no reordering: (in, 1) and (1, in) are the same memory.
     assert kernel_order(np.array([3, 8, 1]), np.array([0, 32]), np.array([0, 1]), 41) is None
+
+
+@pytest.mark.parametrize("transposed", [False, True])
+@pytest.mark.parametrize("fault", ["infinite", "negative"])
+def test_later_layer_sweeps_flag_unhealthy_messages(fault, transposed):
+    """The probes flag a non-finite message and a negative precision (an output variance
+    below the term's own makes D negative), and stay quiet otherwise."""
+    n_in, n_out = 4, 3
+    rng, q_tau, q_rho, msg_tau, msg_rho, g_tau, g_rho = _layer(8, n_in, n_out)
+    a_mean, a_var = rng.normal(size=n_in), rng.uniform(0.1, 2.0, n_in)
+    out_mean, out_var = rng.normal(size=n_out), np.full(n_out, 50.0)
+
+    def suspect():
+        arrays = [a.copy() for a in (1.0 / q_rho, q_tau, q_rho, msg_tau, msg_rho, q_tau,
+                                     q_rho)]
+        up = [np.empty(n_in), np.empty(n_in)]
+        if transposed:
+            return backward_later_transposed(a_mean, a_var, g_tau, g_rho, out_mean, out_var,
+                                             *(a.T.copy() for a in arrays), *up, False, True)
+        return backward_later(a_mean, a_var, g_tau, g_rho, out_mean, out_var, *arrays, *up,
+                              np.empty(n_out), np.empty(n_out), False, True)
+
+    assert not suspect()
+    if fault == "infinite":
+        g_tau[1] = np.inf
+    else:
+        out_var[2] = -50.0 / g_rho[2]
+    assert suspect()
