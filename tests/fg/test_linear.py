@@ -152,9 +152,8 @@ def test_bias_sweep_matches_the_scalar_form():
     np.testing.assert_array_equal(acc_tau, new[2])
 
 
-@pytest.mark.parametrize("accumulate", [False, True])
 @pytest.mark.parametrize("first_pass", [False, True])
-def test_later_layer_sweeps_match_the_scalar_form(first_pass, accumulate):
+def test_later_layer_sweeps_match_the_scalar_form(first_pass):
     n_in, n_out = 4, 7
     rng, q_tau, q_rho, msg_tau, msg_rho, g_tau, g_rho = _layer(4, n_in, n_out)
     a_mean, a_var = rng.normal(size=n_in), rng.uniform(0.1, 2.0, n_in)
@@ -172,7 +171,7 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass, accumulate):
     up_tau, up_rho = np.empty(n_in), np.empty(n_in)
     assert not backward_later(a_mean, a_var, g_tau, g_rho, out_mean, out_var, cache, *new,
                               acc_tau, acc_rho, up_tau, up_rho, np.empty(n_out),
-                              np.empty(n_out), first_pass, accumulate)
+                              np.empty(n_out), first_pass)
     expected = np.array([[product_term_messages(a_mean[k], a_var[k], w_mean[k, j],
                                                 w_var[k, j], out_mean[j], out_var[j],
                                                 g_tau[j], g_rho[j])
@@ -183,8 +182,8 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass, accumulate):
     old_rho = 0.0 if first_pass else msg_rho
     np.testing.assert_allclose(new[0], q_tau - old_tau + new[2], rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(new[1], q_rho - old_rho + new[3], rtol=1e-13)
-    np.testing.assert_array_equal(acc_tau, 0.5 + new[2] if accumulate else 0.5)
-    np.testing.assert_array_equal(acc_rho, 0.25 + new[3] if accumulate else 0.25)
+    np.testing.assert_array_equal(acc_tau, 0.5 + new[2])
+    np.testing.assert_array_equal(acc_rho, 0.25 + new[3])
     # The cached variances are those of the updated marginals.
     np.testing.assert_allclose(cache, 1.0 / new[1], rtol=1e-14)
     # The messages to the inputs are the products over the outputs, unfloored.
@@ -216,9 +215,8 @@ def test_workspace_streams_do_not_alias_modulo_4k(num_params):
     assert scratch.moment_mean.ctypes.data == arena[4].ctypes.data
 
 
-@pytest.mark.parametrize("accumulate", [False, True])
 @pytest.mark.parametrize("first_pass", [False, True])
-def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass, accumulate):
+def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass):
     """A layer stored (out, in) gets the same messages, marginals and input messages."""
     n_in, n_out = 9, 3
     rng, q_tau, q_rho, msg_tau, msg_rho, g_tau, g_rho = _layer(6, n_in, n_out)
@@ -235,9 +233,9 @@ def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass, accu
     cols = [a.T.copy() for a in rows]
     up, up_t = [np.empty(n_in), np.empty(n_in)], [np.full(n_in, 7.0), np.full(n_in, 7.0)]
     assert not backward_later(a_mean, a_var, g_tau, g_rho, *out, *rows, *up, np.empty(n_out),
-                              np.empty(n_out), first_pass, accumulate)
+                              np.empty(n_out), first_pass)
     assert not backward_later_transposed(a_mean, a_var, g_tau, g_rho, *out, *cols, *up_t,
-                                         first_pass, accumulate)
+                                         first_pass)
     for got, expected in zip(cols, rows, strict=True):
         np.testing.assert_allclose(got.T, expected, rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(up_t, up, rtol=1e-13, atol=1e-15)
@@ -251,7 +249,7 @@ def test_transposed_sweep_flags_a_non_finite_message():
     assert backward_later_transposed(np.ones(4), np.ones(4), g_tau, g_rho, out_mean, out_var,
                                      *(a.T.copy() for a in (w_var, q_tau, q_rho, msg_tau,
                                                             msg_rho, q_tau, q_tau)),
-                                     np.empty(4), np.empty(4), False, True)
+                                     np.empty(4), np.empty(4), False)
 
 
 def test_kernel_order_transposes_only_narrow_later_layers():
@@ -287,9 +285,9 @@ def test_later_layer_sweeps_flag_unhealthy_messages(fault, transposed):
         up = [np.empty(n_in), np.empty(n_in)]
         if transposed:
             return backward_later_transposed(a_mean, a_var, g_tau, g_rho, out_mean, out_var,
-                                             *(a.T.copy() for a in arrays), *up, False, True)
+                                             *(a.T.copy() for a in arrays), *up, False)
         return backward_later(a_mean, a_var, g_tau, g_rho, out_mean, out_var, *arrays, *up,
-                              np.empty(n_out), np.empty(n_out), False, True)
+                              np.empty(n_out), np.empty(n_out), False)
 
     assert not suspect()
     if fault == "infinite":

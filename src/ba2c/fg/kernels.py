@@ -425,12 +425,12 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
                 _weights(q.q_tau, w0, n_out, n_in), _weights(q.q_rho, w0, n_out, n_in),
                 _weights(m_tau, w0, n_out, n_in), _weights(m_rho, w0, n_out, n_in),
                 _weights(q.batch_tau, w0, n_out, n_in), _weights(q.batch_rho, w0, n_out, n_in),
-                sc.up_tau, sc.up_rho, first_pass, True)
+                sc.up_tau, sc.up_rho, first_pass)
         else:
             suspect |= backward_later(
                 sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
                 sc.out_var[u], w_var, q_tau, q_rho, w_tau, w_rho, acc_tau, acc_rho, sc.up_tau,
-                sc.up_rho, sc.col_one[:n_out], sc.col_tau[:n_out], first_pass, True)
+                sc.up_rho, sc.col_one[:n_out], sc.col_tau[:n_out], first_pass)
         alpha = layout.leak[layer - 1]
         to_input_tau = back_tau[ins]
         to_input_rho = back_rho[ins]

@@ -191,10 +191,10 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
 
 @njit(**JIT_VECTOR_INLINE)
 def _backward_later_rows(in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau,
-                         msg_rho, acc_tau, acc_rho, up_tau, up_rho, first_pass, accumulate):
-    """The loops of :func:`backward_later`; ``first_pass`` and ``accumulate`` are constants
-    at every call site, so each of the four variants compiles without their tests (and
-    the first pass without loading the stale messages). ``c_one = 1 + rho_g var p`` and
+                         msg_rho, acc_tau, acc_rho, up_tau, up_rho, first_pass):
+    """The loops of :func:`backward_later`; ``first_pass`` is a constant at both call
+    sites, so each variant compiles without its test (and the first pass without loading
+    the stale messages). ``c_one = 1 + rho_g var p`` and
     ``c_tau = tau_g - rho_g mean p`` per output. Returns the probe sums."""
     sum_rho_all = 0.0
     sum_tau_all = 0.0
@@ -230,9 +230,8 @@ def _backward_later_rows(in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_r
             q_rho[k, j] = cav_rho + new_rho
             msg_tau[k, j] = new_tau
             msg_rho[k, j] = new_rho
-            if accumulate:
-                acc_tau[k, j] += new_tau
-                acc_rho[k, j] += new_rho
+            acc_tau[k, j] += new_tau
+            acc_rho[k, j] += new_rho
             w_var[k, j] = d * (d * r)
             sum_tau += w_mean * tau
             sum_rho += w_m2 * rho
@@ -247,7 +246,7 @@ def _backward_later_rows(in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_r
 @njit(**JIT_VECTOR)
 def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
                    msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, c_one, c_tau,
-                   first_pass, accumulate):
+                   first_pass):
     """Later layer (spec §1, "Backward, later linear layer"). Weight arrays are (in, out)
     views.
 
@@ -259,33 +258,23 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
     The new marginal is the cavity times the new message. Afterwards ``w_var`` holds the
-    variances of the updated marginals. The new messages are added to ``acc_*`` only if
-    ``accumulate``. ``c_one, c_tau`` (out,) are work space. Returns whether a message to
-    the weights may be unhealthy (:func:`probes_suspect`: the sum of ``rho + |tau|`` and
-    the sum of the negative ``rho``, kept as three independent running sums so that no
-    dependency chain of two additions per weight limits the loop).
+    variances of the updated marginals. ``c_one, c_tau`` (out,) are work space. Returns
+    whether a message to the weights may be unhealthy (:func:`probes_suspect`: the sum of
+    ``rho + |tau|`` and the sum of the negative ``rho``, kept as three independent running
+    sums so that no dependency chain of two additions per weight limits the loop).
     """
     for j in range(g_rho.size):
         rg = g_rho[j]
         c_one[j] = 1.0 + rg * out_var[j]
         c_tau[j] = g_tau[j] - rg * out_mean[j]
     if first_pass:
-        if accumulate:
-            size_sum, negative = _backward_later_rows(
-                in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
-                acc_tau, acc_rho, up_tau, up_rho, True, True)
-        else:
-            size_sum, negative = _backward_later_rows(
-                in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
-                acc_tau, acc_rho, up_tau, up_rho, True, False)
-    elif accumulate:
         size_sum, negative = _backward_later_rows(
             in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
-            acc_tau, acc_rho, up_tau, up_rho, False, True)
+            acc_tau, acc_rho, up_tau, up_rho, True)
     else:
         size_sum, negative = _backward_later_rows(
             in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
-            acc_tau, acc_rho, up_tau, up_rho, False, False)
+            acc_tau, acc_rho, up_tau, up_rho, False)
     return probes_suspect(size_sum, negative)
 
 
@@ -314,8 +303,8 @@ def forward_later_transposed(in_mean, in_var, q_tau, w_var, out_mean, out_var):
 @njit(**JIT_VECTOR_INLINE)
 def _backward_later_columns(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau,
                             q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
-                            first_pass, accumulate):
-    """The loops of :func:`backward_later_transposed` (constants as in
+                            first_pass):
+    """The loops of :func:`backward_later_transposed` (``first_pass`` constant as in
     :func:`_backward_later_rows`); returns the probe sums."""
     sum_rho_all = 0.0
     sum_tau_all = 0.0
@@ -350,9 +339,8 @@ def _backward_later_columns(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_
             q_rho[j, k] = cav_rho + new_rho
             msg_tau[j, k] = new_tau
             msg_rho[j, k] = new_rho
-            if accumulate:
-                acc_tau[j, k] += new_tau
-                acc_rho[j, k] += new_rho
+            acc_tau[j, k] += new_tau
+            acc_rho[j, k] += new_rho
             w_var[j, k] = d * (d * r)
             up_tau[k] += w_mean * tau
             up_rho[k] += w_m2 * rho
@@ -365,24 +353,15 @@ def _backward_later_columns(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_
 @njit(**JIT_VECTOR)
 def backward_later_transposed(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau,
                               q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
-                              first_pass, accumulate):
+                              first_pass):
     """:func:`backward_later` for weight arrays stored (out, in): the same messages, with
     the sums to the inputs accumulated in ``up_*`` output by output."""
     if first_pass:
-        if accumulate:
-            size_sum, negative = _backward_later_columns(
-                in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-                msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, True, True)
-        else:
-            size_sum, negative = _backward_later_columns(
-                in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-                msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, True, False)
-    elif accumulate:
         size_sum, negative = _backward_later_columns(
             in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, False, True)
+            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, True)
     else:
         size_sum, negative = _backward_later_columns(
             in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, False, False)
+            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, False)
     return probes_suspect(size_sum, negative)
