@@ -10,7 +10,10 @@ plain field loads), so an array cannot be passed in the wrong position:
   every parameter vector (length ``P``); ``unit_off[l]`` the offset of layer ``l``'s
   outputs in every per-unit vector (length ``U``; layer ``l >= 1`` reads its input from
   the units of layer ``l - 1``); ``leak[l]`` the slope of the LeakyReLU after layer ``l``,
-  or ``NaN`` when the layer's output feeds the next layer (or the regression) directly.
+  or ``NaN`` when the layer's output feeds the next layer (or the regression) directly;
+  ``transposed[l]`` is 1 if layer ``l``'s weights are stored ``[out, in]`` instead
+  (:func:`transposed_layers`: later layers with few outputs; :func:`kernel_order` maps
+  the kernel's parameter order to the network's).
 - :class:`Messages`, the per-example state: ``params[i, 0/1]`` (tau/rho) is example ``i``'s
   last message to every parameter, ``units[i, 0/1]`` what each later layer last sent back
   to its input for this example (the ``g`` a LeakyReLU reads in its forward message). In
@@ -40,9 +43,11 @@ from .factors.linear import (
     backward_bias,
     backward_first,
     backward_later,
+    backward_later_transposed,
     cavity_moments,
     forward_first,
     forward_later,
+    forward_later_transposed,
     marginal_variances,
 )
 from .factors.regression import regression_message
@@ -90,6 +95,36 @@ class Layout(NamedTuple):
     b_off: np.ndarray
     unit_off: np.ndarray
     leak: np.ndarray
+    transposed: np.ndarray
+
+
+#: Later layers with fewer outputs than this are stored transposed in the kernel
+#: (:mod:`.factors.linear.layer`: their inner loops then run over the inputs).
+TRANSPOSE_BELOW = 8
+
+
+def transposed_layers(dims: np.ndarray) -> np.ndarray:
+    """``Layout.transposed`` for layer sizes ``dims``: 1 for each later layer with fewer
+    than :data:`TRANSPOSE_BELOW` outputs."""
+    flags = [int(layer > 0 and dims[layer + 1] < TRANSPOSE_BELOW)
+             for layer in range(len(dims) - 1)]
+    return np.asarray(flags, dtype=np.int64)
+
+
+def kernel_order(dims: np.ndarray, w_off: np.ndarray, transposed: np.ndarray,
+                 num_params: int) -> np.ndarray | None:
+    """Where the kernel's parameter ``i`` is in the network's flat order: ``kernel =
+    flat[order]`` and ``flat[order] = kernel``; ``None`` if the orders are the same
+    (no transposed layer has more than one output)."""
+    order = np.arange(num_params)
+    changed = False
+    for layer in range(len(w_off)):
+        n_in, n_out = int(dims[layer]), int(dims[layer + 1])
+        if transposed[layer] and n_out > 1:
+            w = slice(int(w_off[layer]), int(w_off[layer]) + n_in * n_out)
+            order[w] = order[w].reshape(n_in, n_out).T.ravel()
+            changed = True
+    return order if changed else None
 
 
 class Messages(NamedTuple):
@@ -122,8 +157,11 @@ class Scratch(NamedTuple):
     backward sweep (:mod:`.factors.linear.layer`). Per unit (U,): ``out_*`` each layer's
     output moments, ``in_*`` each later layer's input marginal, ``g_*`` the messages
     arriving at each layer's outputs from above, ``up_*`` a later layer's unfloored
-    messages to its inputs. Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU
-    inputs ``f``, ``g`` and outputs ``h``. ``stats`` (NUM_STATS,) int64 counters;
+    messages to its inputs, ``f_*`` each layer's output moments as a message (the
+    LeakyReLU input ``f``, computed in the forward sweep and reused by the backward one).
+    Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU's other input ``g`` and
+    its outputs ``h``; ``col_*`` the per-output terms of
+    :func:`~.factors.linear.backward_later`. ``stats`` (NUM_STATS,) int64 counters;
     ``health`` (4,) int64 ``(status, pass, example, parameter index)``.
     """
 
@@ -137,12 +175,14 @@ class Scratch(NamedTuple):
     g_rho: np.ndarray
     up_tau: np.ndarray
     up_rho: np.ndarray
-    lr_f_tau: np.ndarray
-    lr_f_rho: np.ndarray
+    f_tau: np.ndarray
+    f_rho: np.ndarray
     lr_g_tau: np.ndarray
     lr_g_rho: np.ndarray
     lr_h_tau: np.ndarray
     lr_h_rho: np.ndarray
+    col_one: np.ndarray
+    col_tau: np.ndarray
     stats: np.ndarray
     health: np.ndarray
 
@@ -175,7 +215,7 @@ def allocate_workspace(num_params: int, num_units: int, width: int, num_examples
     params = _aligned_empty((num_examples, 2, stride), 0)
     units = _aligned_empty((num_examples, 2, _row_stride(num_units)), 128)
     arena = _aligned_empty((6, stride), 256)
-    unit_rows = np.empty((8, num_units))
+    unit_rows = np.empty((10, num_units))
     layer_rows = np.empty((6, width))
     scratch = Scratch(arena[4, :num_params], arena[5, :num_params], *unit_rows, *layer_rows,
                       np.zeros(NUM_STATS, dtype=np.int64), np.zeros(4, dtype=np.int64))
@@ -211,11 +251,13 @@ def _first_unhealthy(tau, rho, allow_flat):
 
 
 @njit(**JIT_INLINE)
-def _floor_counted(tau, rho):
-    """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION``, and 1 if it raised the
-    precision (counted in ``stats``), else 0."""
-    tau_f, rho_f = floor_precision(tau, rho, MIN_PRECISION)
-    return tau_f, rho_f, 1 if rho < MIN_PRECISION else 0
+def _floor_where_needed(tau, rho):
+    """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION`` in place, only for the
+    entries it changes: the vector loops store the raw messages and call this only if
+    some need the floor, so the floor's division is not paid for every unit."""
+    for p in range(rho.size):
+        if not rho[p] >= MIN_PRECISION:
+            tau[p], rho[p] = floor_precision(tau[p], rho[p], MIN_PRECISION)
 
 
 @njit(**JIT)
@@ -263,6 +305,11 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
                            sc.moment_var[w], first_pass)
             forward_first(x, _weights(sc.moment_mean, w0, n_in, n_out),
                           _weights(sc.moment_var, w0, n_in, n_out), o_mean, o_var)
+        elif layout.transposed[layer]:
+            ui = layout.unit_off[layer - 1]
+            forward_later_transposed(sc.in_mean[ui:ui + n_in], sc.in_var[ui:ui + n_in],
+                                     _weights(q.q_tau, w0, n_out, n_in),
+                                     _weights(sc.moment_var, w0, n_out, n_in), o_mean, o_var)
         else:
             ui = layout.unit_off[layer - 1]
             forward_later(sc.in_mean[ui:ui + n_in], sc.in_var[ui:ui + n_in],
@@ -271,8 +318,8 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         if layer == num_layers - 1:
             break
         alpha = layout.leak[layer]
-        f_tau = sc.lr_f_tau[:n_out]
-        f_rho = sc.lr_f_rho[:n_out]
+        f_tau = sc.f_tau[uo:uo + n_out]
+        f_rho = sc.f_rho[uo:uo + n_out]
         g_tau = sc.lr_g_tau[:n_out]
         g_rho = sc.lr_g_rho[:n_out]
         h_tau = sc.lr_h_tau[:n_out]
@@ -295,13 +342,22 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
                              stats[STAT_FWD_BRANCH:STAT_FWD_BRANCH + 5])
         a_mean = sc.in_mean[uo:uo + n_out]
         a_var = sc.in_var[uo:uo + n_out]
+        # The floor's division is paid only where it applies: a second pass for those.
         num_floored = 0
+        num_to_floor = 0
         for j in range(n_out):
-            a_tau, a_rho, floored = _floor_counted(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j])
-            num_floored += floored
+            a_rho = h_rho[j] + g_rho[j]
+            num_floored += 1 if a_rho < MIN_PRECISION else 0
+            num_to_floor += 0 if a_rho >= MIN_PRECISION else 1
             a_var[j] = 1.0 / a_rho
-            a_mean[j] = a_tau / a_rho
+            a_mean[j] = (h_tau[j] + g_tau[j]) * a_var[j]
         stats[STAT_INPUT_FLOORED] += num_floored
+        if num_to_floor > 0:
+            for j in range(n_out):
+                a_tau, a_rho = floor_precision(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j],
+                                               MIN_PRECISION)
+                a_var[j] = 1.0 / a_rho
+                a_mean[j] = a_tau / a_rho
 
 
 @njit(**JIT)
@@ -362,31 +418,40 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
             break
         ui = layout.unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
-        suspect |= backward_later(sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u],
-                                  sc.out_mean[u], sc.out_var[u], w_var, q_tau, q_rho, w_tau,
-                                  w_rho, acc_tau, acc_rho, sc.up_tau, sc.up_rho, first_pass)
+        if layout.transposed[layer]:
+            suspect |= backward_later_transposed(
+                sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
+                sc.out_var[u], _weights(sc.moment_var, w0, n_out, n_in),
+                _weights(q.q_tau, w0, n_out, n_in), _weights(q.q_rho, w0, n_out, n_in),
+                _weights(m_tau, w0, n_out, n_in), _weights(m_rho, w0, n_out, n_in),
+                _weights(q.batch_tau, w0, n_out, n_in), _weights(q.batch_rho, w0, n_out, n_in),
+                sc.up_tau, sc.up_rho, first_pass)
+        else:
+            suspect |= backward_later(
+                sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
+                sc.out_var[u], w_var, q_tau, q_rho, w_tau, w_rho, acc_tau, acc_rho, sc.up_tau,
+                sc.up_rho, sc.col_one[:n_out], sc.col_tau[:n_out], first_pass)
         alpha = layout.leak[layer - 1]
         to_input_tau = back_tau[ins]
         to_input_rho = back_rho[ins]
         num_floored = 0
+        num_to_floor = 0
         for k in range(n_in):
-            t, r, floored = _floor_counted(sc.up_tau[k], sc.up_rho[k])
-            num_floored += floored
-            to_input_tau[k] = t
+            r = sc.up_rho[k]
+            num_floored += 1 if r < MIN_PRECISION else 0
+            num_to_floor += 0 if r >= MIN_PRECISION else 1
+            to_input_tau[k] = sc.up_tau[k]
             to_input_rho[k] = r
         stats[STAT_INPUT_FLOORED] += num_floored
+        if num_to_floor > 0:
+            _floor_where_needed(to_input_tau, to_input_rho)
         if math.isnan(alpha):
             for k in range(n_in):
                 sc.g_tau[ui + k] = to_input_tau[k]
                 sc.g_rho[ui + k] = to_input_rho[k]
         else:
-            f_tau = sc.lr_f_tau[:n_in]
-            f_rho = sc.lr_f_rho[:n_in]
-            for k in range(n_in):
-                f_rho[k] = 1.0 / sc.out_var[ui + k]
-                f_tau[k] = sc.out_mean[ui + k] * f_rho[k]
             stats[STAT_BWD_FLOORED] += backward_messages_floored(
-                f_tau, f_rho, to_input_tau, to_input_rho, alpha, sc.g_tau[ins],
+                sc.f_tau[ins], sc.f_rho[ins], to_input_tau, to_input_rho, alpha, sc.g_tau[ins],
                 sc.g_rho[ins], stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
     return suspect
 
