@@ -37,7 +37,15 @@ from .kernels import (
     train_batch_kernel,
     transposed_layers,
 )
-from .layers import Layer, LeakyReLU, Linear, Regression, layer_from_dict, layer_to_dict
+from .layers import (
+    Layer,
+    LeakyReLU,
+    Linear,
+    Regression,
+    default_layers,
+    layer_from_dict,
+    layer_to_dict,
+)
 from .prediction import (
     MAX_REUSED_ROWS,
     LayerMoments,
@@ -112,8 +120,7 @@ class FactorGraphNet:
         if not isinstance(in_dim, int | np.integer) or isinstance(in_dim, bool) or in_dim < 1:
             raise ValueError(f"in_dim={in_dim!r}: the input size must be a positive int")
         if layers is None:
-            layers = [Linear(64), LeakyReLU(0.1), Linear(64), LeakyReLU(0.1), Linear(1),
-                      Regression(0.05)]
+            layers = default_layers()
         self.in_dim = int(in_dim)
         self.layers: list[Layer] = list(layers)
         self.seed = seed

@@ -28,17 +28,17 @@ Accuracy (maximum relative error against ``math.exp`` / ``math.erfc`` as measure
 tests on dense grids and random points, in units of ``2**-52``; the references are
 themselves good to about one unit):
 
-- :func:`exp`: below 1 (measured 0.998) for normal results, ``x`` in ``[-708.39,
+- :func:`exp`: below 1 for normal results, ``x`` in ``[-708.39,
   709.78]``. Subnormal results (``x < -708.4``) are rounded once from an accurate value,
   so they are within 1-2 units of the last subnormal place (4.9e-324), not flushed.
   ``exp(x) = inf`` for ``x > 709.782712893384``, 0 for ``x < -745.1332191019412``,
   ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN -> NaN.
-- :func:`erfc`: below 4 (measured 3.3) where the result is at least ``1e-300``; below
+- :func:`erfc`: below 4 where the result is at least ``1e-300``; below
   that the results become subnormal and keep the same relative accuracy until they run
   out of bits (error at most a few units of 4.9e-324). ``erfc(-inf) = 2``,
   ``erfc(inf) = 0``, NaN -> NaN.
-- :func:`erfcx_reduced` on ``[0, 27.5]``: below 3 against a 40-digit evaluation (measured
-  1.9); :func:`normal_pdf_cdf` inherits these (its exponential sees the exact ``t^2/2``).
+- :func:`erfcx_reduced` on ``[0, 27.5]``: below 3 against a 40-digit evaluation;
+  :func:`normal_pdf_cdf` inherits these (its exponential sees the exact ``t^2/2``).
 
 Public functions: :func:`fma`, :func:`exp`, :func:`exp_sum` (``exp`` of a double-double
 argument), :func:`exp_neg_half_square`, :func:`erfc`, :func:`erfcx_reduced` and

@@ -2,9 +2,10 @@
 
 Same messages, fallbacks and branch codes as the scalar functions of :mod:`.scalar`
 (:func:`~.scalar.forward_message`, :func:`~.scalar.backward_message`), applied to
-contiguous arrays of units. Why a second implementation: the scalar functions cost about
-63 ns per message, mostly calls into the C library's ``exp``/``erfc`` and long chains of
-divisions, and LLVM cannot vectorise a loop that calls the C library. Here
+contiguous arrays of units. Why a second implementation: the scalar functions spend their
+time in calls into the C library's ``exp``/``erfc`` and in long chains of divisions, and
+LLVM cannot vectorise a loop that calls the C library (``benchmarks/leaky_relu_speed.py``
+times both forms). Here
 
 - ``exp`` and ``erfcx`` come from :mod:`ba2c.fg.vecmath` (arithmetic only, inlined);
 - every branch of the scalar code becomes a ``select``, and the branch code is a select
@@ -405,7 +406,7 @@ def forward_messages(
     prediction formula for all; otherwise the tilted messages with the fallback units
     marked, then the prediction formula for the marked units. Everything is inlined into
     this one function: a call between compiled functions costs reference-count updates
-    of every array argument, about 3 ns per unit of a 64-unit layer.
+    of every array argument on every call.
     """
     n = f_tau.shape[0]
     bad = 0 if (alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX) else 1
