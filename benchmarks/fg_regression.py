@@ -29,8 +29,7 @@ from ba2c.fg import FGRegressor
 #: Named FGRegressor settings to compare (``default`` is the estimator's defaults).
 CONFIGS: dict[str, dict] = {
     "default": {},
-    "old defaults": {"noise": "fixed", "beta": 0.05, "hidden_layer_sizes": (64, 64),
-                     "epochs": 1},
+    "old defaults": {"noise": "fixed", "beta": 0.05, "hidden_layer_sizes": (64, 64), "epochs": 1},
     "fixed beta 0.05": {"noise": "fixed", "beta": 0.05},
     "learned 64-64 x3": {"hidden_layer_sizes": (64, 64), "epochs": 3},
     "learned 50 x1": {"epochs": 1},
@@ -46,15 +45,17 @@ def gaussian_log_likelihood(y: np.ndarray, mean: np.ndarray, std: np.ndarray) ->
 def evaluate(make, X: np.ndarray, y: np.ndarray, splits: int) -> dict[str, float]:
     rmse, loglik, seconds = [], [], []
     for split in range(splits):
-        X_train, X_test, y_train, y_test = train_test_split(X, y, test_size=0.1,
-                                                            random_state=split)
+        X_train, X_test, y_train, y_test = train_test_split(X, y, test_size=0.1, random_state=split)
         started = time.perf_counter()
         mean, std = make(X_train, y_train, X_test)
         seconds.append(time.perf_counter() - started)
         rmse.append(float(np.sqrt(np.mean((y_test - mean) ** 2))))
         loglik.append(gaussian_log_likelihood(y_test, mean, std))
-    return {"rmse": float(np.mean(rmse)), "loglik": float(np.mean(loglik)),
-            "seconds": float(np.mean(seconds))}
+    return {
+        "rmse": float(np.mean(rmse)),
+        "loglik": float(np.mean(loglik)),
+        "seconds": float(np.mean(seconds)),
+    }
 
 
 def ridge(X_train, y_train, X_test):
@@ -76,29 +77,42 @@ def fg(settings: dict):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--splits", type=int, default=10)
-    parser.add_argument("--configs", default=",".join(CONFIGS),
-                        help="comma-separated names of CONFIGS")
+    parser.add_argument(
+        "--configs", default=",".join(CONFIGS), help="comma-separated names of CONFIGS"
+    )
     args = parser.parse_args()
     X, y = load_diabetes(return_X_y=True)
     fg(CONFIGS["default"])(X[:50], y[:50], X[:5])  # compile the kernels before timing
     reference = evaluate(ridge, X, y, args.splits)
     print(f"diabetes ({len(y)} rows, {X.shape[1]} features), {args.splits} random 90/10 splits")
-    print(f"{'model':<22} {'RMSE':>8} {'x ridge':>8} {'test LL':>9} {'LL - ridge':>11} "
-          f"{'s/split':>8}")
-    print(f"{'ridge (RidgeCV)':<22} {reference['rmse']:8.2f} {1.0:8.3f} "
-          f"{reference['loglik']:9.3f} {0.0:11.3f} {reference['seconds']:8.3f}")
+    print(
+        f"{'model':<22} {'RMSE':>8} {'x ridge':>8} {'test LL':>9} {'LL - ridge':>11} {'s/split':>8}"
+    )
+    print(
+        f"{'ridge (RidgeCV)':<22} {reference['rmse']:8.2f} {1.0:8.3f} "
+        f"{reference['loglik']:9.3f} {0.0:11.3f} {reference['seconds']:8.3f}"
+    )
     for name in args.configs.split(","):
         result = evaluate(fg(CONFIGS[name]), X, y, args.splits)
         ratio = result["rmse"] / reference["rmse"]
         gap = result["loglik"] - reference["loglik"]
-        print(f"{'FG ' + name:<22} {result['rmse']:8.2f} {ratio:8.3f} {result['loglik']:9.3f} "
-              f"{gap:11.3f} {result['seconds']:8.3f}", flush=True)
+        print(
+            f"{'FG ' + name:<22} {result['rmse']:8.2f} {ratio:8.3f} {result['loglik']:9.3f} "
+            f"{gap:11.3f} {result['seconds']:8.3f}",
+            flush=True,
+        )
         if name == "default":
-            verdict = ("meets the goal" if ratio <= 1.0 and gap >= 0 else
-                       "meets the requirement" if ratio <= 1.10 and gap >= 0 else
-                       "DOES NOT MEET the requirement")
-            print(f"  defaults: RMSE {ratio:.3f}x ridge (required <= 1.10, goal <= 1.0), "
-                  f"log-likelihood {gap:+.3f} vs ridge (required >= 0): {verdict}")
+            verdict = (
+                "meets the goal"
+                if ratio <= 1.0 and gap >= 0
+                else "meets the requirement"
+                if ratio <= 1.10 and gap >= 0
+                else "DOES NOT MEET the requirement"
+            )
+            print(
+                f"  defaults: RMSE {ratio:.3f}x ridge (required <= 1.10, goal <= 1.0), "
+                f"log-likelihood {gap:+.3f} vs ridge (required >= 0): {verdict}"
+            )
 
 
 if __name__ == "__main__":

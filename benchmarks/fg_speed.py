@@ -48,9 +48,13 @@ def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) ->
     X = rng.normal(size=(BATCH, in_dim))
     Y = np.tanh(X[:, :1] + X[:, -1:]) * np.ones((1, out_dim))
     Y_std = np.full_like(Y, 0.1)
-    model = torch.nn.Sequential(torch.nn.Linear(in_dim, 64), torch.nn.Tanh(),
-                                torch.nn.Linear(64, 64), torch.nn.Tanh(),
-                                torch.nn.Linear(64, out_dim))
+    model = torch.nn.Sequential(
+        torch.nn.Linear(in_dim, 64),
+        torch.nn.Tanh(),
+        torch.nn.Linear(64, 64),
+        torch.nn.Tanh(),
+        torch.nn.Linear(64, out_dim),
+    )
     optimizer = torch.optim.Adam(model.parameters(), lr=0.003)
     inputs = torch.from_numpy(X.astype(np.float32))
     targets = torch.from_numpy(Y.astype(np.float32))
@@ -81,9 +85,11 @@ def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) ->
         times["forward"].append(_clock(forward, INNER_PREDICT))
     result = {name: 1e3 * statistics.median(values) for name, values in times.items()}
     result["train_ratio"] = statistics.median(
-        a / b for a, b in zip(times["train"], times["adam"], strict=True))
+        a / b for a, b in zip(times["train"], times["adam"], strict=True)
+    )
     result["predict_ratio"] = statistics.median(
-        a / b for a, b in zip(times["predict"], times["forward"], strict=True))
+        a / b for a, b in zip(times["predict"], times["forward"], strict=True)
+    )
     return result
 
 
@@ -99,19 +105,25 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
-    print(f"{'shape':<12}{'train ms':>10}{'Adam ms':>9}{'train/Adam':>12}"
-          f"{'predict ms':>12}{'fwd ms':>8}{'predict/fwd':>13}")
+    print(
+        f"{'shape':<12}{'train ms':>10}{'Adam ms':>9}{'train/Adam':>12}"
+        f"{'predict ms':>12}{'fwd ms':>8}{'predict/fwd':>13}"
+    )
     results = {}
     for in_dim, out_dim in SHAPES:
         r = measure(in_dim, out_dim, args.rounds, rng)
         results[(in_dim, out_dim)] = r
-        print(f"{f'{in_dim}-64-64-{out_dim}':<12}{r['train']:10.2f}{r['adam']:9.3f}"
-              f"{r['train_ratio']:12.1f}{r['predict']:12.3f}{r['forward']:8.3f}"
-              f"{r['predict_ratio']:13.2f}")
+        print(
+            f"{f'{in_dim}-64-64-{out_dim}':<12}{r['train']:10.2f}{r['adam']:9.3f}"
+            f"{r['train_ratio']:12.1f}{r['predict']:12.3f}{r['forward']:8.3f}"
+            f"{r['predict_ratio']:13.2f}"
+        )
     for name in ("train", "predict"):
         worst = max(r[f"{name}_ratio"] for r in results.values())
-        print(f"{name} ratio, worst shape: {worst:.2f} (required <= {REQUIRED[name]}, "
-              f"goal <= {GOAL[name]}): {_status(name, worst)}")
+        print(
+            f"{name} ratio, worst shape: {worst:.2f} (required <= {REQUIRED[name]}, "
+            f"goal <= {GOAL[name]}): {_status(name, worst)}"
+        )
 
 
 if __name__ == "__main__":

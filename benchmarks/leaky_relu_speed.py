@@ -60,8 +60,7 @@ def _scalar_backward(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, counts
 
 
 @njit(error_model="numpy", nogil=True)
-def _scalar_backward_floored(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, counts,
-                             calls):
+def _scalar_backward_floored(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, counts, calls):
     for _ in range(calls):
         for i in range(f_tau.size):
             tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
@@ -82,8 +81,7 @@ def realistic_inputs(units: int, seed: int = 0) -> tuple[np.ndarray, ...]:
     rng = np.random.default_rng(seed)
     f_rho = np.exp(rng.uniform(np.log(0.1), np.log(3.0), units))
     g_rho = np.exp(rng.uniform(np.log(0.05), np.log(3.0), units))
-    return (rng.normal(0.0, 1.5, units) * f_rho, f_rho, rng.normal(0.0, 1.0, units) * g_rho,
-            g_rho)
+    return (rng.normal(0.0, 1.5, units) * f_rho, f_rho, rng.normal(0.0, 1.0, units) * g_rho, g_rho)
 
 
 def ns_per_message(run, units: int, calls: int, repeats: int) -> tuple[float, float]:
@@ -116,30 +114,41 @@ def main() -> None:
         return lambda c: fn(f_tau, f_rho, gt, gr, ALPHA, out_tau, out_rho, counts, c)
 
     def vector(fn, gt, gr):
-        return lambda c: _repeat_layer(fn, f_tau, f_rho, gt, gr, ALPHA, out_tau, out_rho,
-                                       counts, c)
+        return lambda c: _repeat_layer(fn, f_tau, f_rho, gt, gr, ALPHA, out_tau, out_rho, counts, c)
 
     cases = [
-        ("forward", scalar(_scalar_forward, g_tau, g_rho),
-         vector(forward_messages, g_tau, g_rho)),
-        ("forward, flat g", scalar(_scalar_forward, flat_tau, flat_rho),
-         vector(forward_messages, flat_tau, flat_rho)),
-        ("backward (raw)", scalar(_scalar_backward, g_tau, g_rho),
-         vector(backward_messages, g_tau, g_rho)),
-        ("backward, floored", scalar(_scalar_backward_floored, g_tau, g_rho),
-         vector(backward_messages_floored, g_tau, g_rho)),
+        ("forward", scalar(_scalar_forward, g_tau, g_rho), vector(forward_messages, g_tau, g_rho)),
+        (
+            "forward, flat g",
+            scalar(_scalar_forward, flat_tau, flat_rho),
+            vector(forward_messages, flat_tau, flat_rho),
+        ),
+        (
+            "backward (raw)",
+            scalar(_scalar_backward, g_tau, g_rho),
+            vector(backward_messages, g_tau, g_rho),
+        ),
+        (
+            "backward, floored",
+            scalar(_scalar_backward_floored, g_tau, g_rho),
+            vector(backward_messages_floored, g_tau, g_rho),
+        ),
     ]
     fallback = np.zeros(5, np.int64)
     forward_messages(f_tau, f_rho, g_tau, g_rho, ALPHA, out_tau, out_rho, fallback)
-    print(f"LeakyReLU messages, {n} units per layer, ns per message "
-          f"(median / min of {args.repeats} samples of {args.calls} calls)")
+    print(
+        f"LeakyReLU messages, {n} units per layer, ns per message "
+        f"(median / min of {args.repeats} samples of {args.calls} calls)"
+    )
     print(f"forward branch counts of these inputs (codes 0..4): {fallback.tolist()}")
     print(f"{'message':<20} {'scalar':>16} {'layer':>16} {'speed-up':>9}")
     for name, run_scalar, run_vector in cases:
         s_med, s_min = ns_per_message(run_scalar, n, args.calls, args.repeats)
         v_med, v_min = ns_per_message(run_vector, n, args.calls, args.repeats)
-        print(f"{name:<20} {s_med:8.1f} /{s_min:6.1f} {v_med:8.1f} /{v_min:6.1f} "
-              f"{s_med / v_med:8.1f}x")
+        print(
+            f"{name:<20} {s_med:8.1f} /{s_min:6.1f} {v_med:8.1f} /{v_min:6.1f} "
+            f"{s_med / v_med:8.1f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -34,9 +34,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=256_000)
     args = parser.parse_args()
-    header = (f"{'seed':>6}{'to -4':>10}{'to -3':>10}"
-              + "".join(f"{'@' + str(c // 1000) + 'k':>10}" for c in CHECKPOINTS)
-              + f"{'time s':>9}")
+    header = (
+        f"{'seed':>6}{'to -4':>10}{'to -3':>10}"
+        + "".join(f"{'@' + str(c // 1000) + 'k':>10}" for c in CHECKPOINTS)
+        + f"{'time s':>9}"
+    )
     print(header)
     rows = []
     for seed in range(args.seeds):
@@ -45,11 +47,15 @@ def main() -> None:
         curve = model.curve
         model.close()
         row = [steps_to_reach(curve, level) for level in LEVELS] + [
-            value_at(curve, c) for c in CHECKPOINTS]
+            value_at(curve, c) for c in CHECKPOINTS
+        ]
         rows.append(row)
-        print(f"{seed:>6}{fmt(row[0]):>10}{fmt(row[1]):>10}"
-              + "".join(f"{fmt(v, 3):>10}" for v in row[2:])
-              + f"{time.perf_counter() - started:9.1f}", flush=True)
+        print(
+            f"{seed:>6}{fmt(row[0]):>10}{fmt(row[1]):>10}"
+            + "".join(f"{fmt(v, 3):>10}" for v in row[2:])
+            + f"{time.perf_counter() - started:9.1f}",
+            flush=True,
+        )
 
     def median(column: int) -> float | None:
         values = [r[column] for r in rows]
@@ -60,12 +66,16 @@ def main() -> None:
         finite = [v for v in values if v is not None]
         return float(np.median(finite)) if finite else None
 
-    print(f"{'median':>6}{fmt(median(0)):>10}{fmt(median(1)):>10}"
-          + "".join(f"{fmt(median(i), 3):>10}" for i in range(2, 2 + len(CHECKPOINTS))))
+    print(
+        f"{'median':>6}{fmt(median(0)):>10}{fmt(median(1)):>10}"
+        + "".join(f"{fmt(median(i), 3):>10}" for i in range(2, 2 + len(CHECKPOINTS)))
+    )
     to_3 = median(1)
     ok = to_3 is not None and to_3 <= 120_000
-    print(f"median steps to -3: {fmt(to_3)} (required <= 120,000; paper ~80k): "
-          + ("meets requirement" if ok else "NOT MET"))
+    print(
+        f"median steps to -3: {fmt(to_3)} (required <= 120,000; paper ~80k): "
+        + ("meets requirement" if ok else "NOT MET")
+    )
 
 
 if __name__ == "__main__":

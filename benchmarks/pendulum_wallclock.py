@@ -32,8 +32,9 @@ def time_ppo(steps: int, seed: int) -> float:
 
     torch.set_num_threads(1)
     started = time.perf_counter()
-    model = PPO("MlpPolicy", "Pendulum-v1", gamma=0.9, batch_size=256, seed=seed, device="cpu",
-                verbose=0)
+    model = PPO(
+        "MlpPolicy", "Pendulum-v1", gamma=0.9, batch_size=256, seed=seed, device="cpu", verbose=0
+    )
     model.learn(total_timesteps=steps)
     return time.perf_counter() - started
 
@@ -47,11 +48,15 @@ def main() -> None:
 
     FactorGraphNet(3, default_layers(1, 0.05)).train_batch([[0.0, 0.0, 0.0]], [[0.0]])  # JIT
     ba2c_seconds, final = time_ba2c(args.steps, args.seed)
-    print(f"BA2C (fg/fg, 256 envs): {args.steps:,} steps in {ba2c_seconds:.1f} s "
-          f"({args.steps / ba2c_seconds:,.0f} steps/s), final curve {final:.3f}")
+    print(
+        f"BA2C (fg/fg, 256 envs): {args.steps:,} steps in {ba2c_seconds:.1f} s "
+        f"({args.steps / ba2c_seconds:,.0f} steps/s), final curve {final:.3f}"
+    )
     ppo_seconds = time_ppo(args.steps, args.seed)
-    print(f"SB3 PPO (gamma 0.9, batch 256): {args.steps:,} steps in {ppo_seconds:.1f} s "
-          f"({args.steps / ppo_seconds:,.0f} steps/s)")
+    print(
+        f"SB3 PPO (gamma 0.9, batch 256): {args.steps:,} steps in {ppo_seconds:.1f} s "
+        f"({args.steps / ppo_seconds:,.0f} steps/s)"
+    )
     ratio = ba2c_seconds / ppo_seconds
     verdict = "meets goal" if ratio <= 0.5 else "meets requirement" if ratio <= 1.0 else "SLOWER"
     print(f"ratio BA2C/PPO = {ratio:.2f} (required <= 1.0, goal <= 0.5): {verdict}")

@@ -28,15 +28,35 @@ from ba2c.cli import main as cli
 
 RUNS = {
     "pendulum fg/fg": ("Pendulum-v1", {"n_envs": 16, "seed": 0}, 16 * 210),  # with episodes
-    "pendulum torch/ivon": ("Pendulum-v1", {"actor": "torch", "critic": "ivon", "n_envs": 8,
-                                            "seed": 1}, 8 * 10),
-    "pendulum options": ("Pendulum-v1", {"n_envs": 8, "seed": 2, "ignore_std": True,
-                                         "pseudo_target": "paper", "bootstrap_on_terminal": True,
-                                         "lr_floor": 0.0, "normalize_advantages": False},
-                         8 * 10),
-    "bipedal fg/torch independent": ("BipedalWalker-v3", {"critic": "torch", "n_envs": 4,
-                                                          "seed": 3, "pre_execution_factor": 1,
-                                                          "independent_networks": True}, 4 * 8),
+    "pendulum torch/ivon": (
+        "Pendulum-v1",
+        {"actor": "torch", "critic": "ivon", "n_envs": 8, "seed": 1},
+        8 * 10,
+    ),
+    "pendulum options": (
+        "Pendulum-v1",
+        {
+            "n_envs": 8,
+            "seed": 2,
+            "ignore_std": True,
+            "pseudo_target": "paper",
+            "bootstrap_on_terminal": True,
+            "lr_floor": 0.0,
+            "normalize_advantages": False,
+        },
+        8 * 10,
+    ),
+    "bipedal fg/torch independent": (
+        "BipedalWalker-v3",
+        {
+            "critic": "torch",
+            "n_envs": 4,
+            "seed": 3,
+            "pre_execution_factor": 1,
+            "independent_networks": True,
+        },
+        4 * 8,
+    ),
     "inverted pendulum fg/fg": ("InvertedPendulum-v5", {"n_envs": 8, "seed": 4}, 8 * 10),
 }
 
@@ -57,14 +77,19 @@ def model_hashes(model: BA2C) -> dict[str, str]:
     obs = np.random.default_rng(0).normal(size=(32, model.obs_dim))
     actor = model.actor.predict(obs)
     critic = model.critic.predict(obs)
-    return {"curve": digest(model.curve), "metrics": digest(model.last_metrics),
-            "episodes": digest(model.episodes), "actor": digest(*actor),
-            "critic": digest(*critic)}
+    return {
+        "curve": digest(model.curve),
+        "metrics": digest(model.last_metrics),
+        "episodes": digest(model.episodes),
+        "actor": digest(*actor),
+        "critic": digest(*critic),
+    }
 
 
 def file_hashes(folder: Path, names: tuple[str, ...]) -> dict[str, str]:
-    return {name: digest((folder / name).read_bytes()) for name in names
-            if (folder / name).exists()}
+    return {
+        name: digest((folder / name).read_bytes()) for name in names if (folder / name).exists()
+    }
 
 
 def main() -> None:
@@ -77,20 +102,46 @@ def main() -> None:
         model.close()
         lines.append(f"{name}: {json.dumps(model_hashes(model), sort_keys=True)}")
     with tempfile.TemporaryDirectory() as tmp:
-        cli(["train", "--n-envs", "8", "--steps", "80", "--seed", "5", "--no-progress",
-             "--no-tensorboard", "--runs-dir", tmp, "--name", "run"])
-        lines.append("cli train: " + json.dumps(file_hashes(
-            Path(tmp) / "run", ("curve.csv", "metrics.csv", "episodes.csv")), sort_keys=True))
+        cli(
+            [
+                "train",
+                "--n-envs",
+                "8",
+                "--steps",
+                "80",
+                "--seed",
+                "5",
+                "--no-progress",
+                "--no-tensorboard",
+                "--runs-dir",
+                tmp,
+                "--name",
+                "run",
+            ]
+        )
+        lines.append(
+            "cli train: "
+            + json.dumps(
+                file_hashes(Path(tmp) / "run", ("curve.csv", "metrics.csv", "episodes.csv")),
+                sort_keys=True,
+            )
+        )
         spec = Path(tmp) / "grid.toml"
-        spec.write_text('name = "hashes"\nsteps = 64\nseeds = 1\nenvs = ["Pendulum-v1"]\n'
-                        '[[variants]]\nlabel = "small"\n'
-                        'overrides = { n_envs = 8, pre_execution_factor = 1 }\n')
+        spec.write_text(
+            'name = "hashes"\nsteps = 64\nseeds = 1\nenvs = ["Pendulum-v1"]\n'
+            '[[variants]]\nlabel = "small"\n'
+            "overrides = { n_envs = 8, pre_execution_factor = 1 }\n"
+        )
         results = Path(tmp) / "results"
-        cli(["experiment", "run", str(spec), "--results", str(results),
-             "--progress-every", "0"])
+        cli(["experiment", "run", str(spec), "--results", str(results), "--progress-every", "0"])
         for folder in sorted((results / "runs").iterdir()):
-            lines.append("cli grid: " + json.dumps(file_hashes(
-                folder, ("curve.csv", "metrics.csv", "episodes.csv")), sort_keys=True))
+            lines.append(
+                "cli grid: "
+                + json.dumps(
+                    file_hashes(folder, ("curve.csv", "metrics.csv", "episodes.csv")),
+                    sort_keys=True,
+                )
+            )
     text = "\n".join(lines)
     print(text)
     if args.out:

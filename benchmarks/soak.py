@@ -37,8 +37,13 @@ def soak(env_id: str, steps: int, seed: int) -> dict[str, float]:
     skipped = model.actor.skipped_batches + model.critic.skipped_batches
     faults = model.envs.fault_count
     model.close()
-    return {"time": elapsed, "final": model.curve_value, "nonfinite": skipped + faults,
-            "fallbacks": totals["fallbacks"], "floors": totals["floors"]}
+    return {
+        "time": elapsed,
+        "final": model.curve_value,
+        "nonfinite": skipped + faults,
+        "fallbacks": totals["fallbacks"],
+        "floors": totals["floors"],
+    }
 
 
 def main() -> None:
@@ -47,16 +52,24 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--envs", nargs="+", default=list(BASE_CASES))
     args = parser.parse_args()
-    print(f"{'environment':<28}{'wall s':>9}{'final curve':>13}{'non-finite':>12}"
-          f"{'fallbacks':>13}{'floors':>13}", flush=True)
+    print(
+        f"{'environment':<28}{'wall s':>9}{'final curve':>13}{'non-finite':>12}"
+        f"{'fallbacks':>13}{'floors':>13}",
+        flush=True,
+    )
     total_nonfinite = 0
     for env_id in args.envs:
         row = soak(env_id, args.steps, args.seed)
         total_nonfinite += row["nonfinite"]
-        print(f"{env_id:<28}{row['time']:9.1f}{row['final']:13.3f}{row['nonfinite']:12.0f}"
-              f"{row['fallbacks']:13,.0f}{row['floors']:13,.0f}", flush=True)
-    print(f"non-finite events in total: {total_nonfinite:.0f} (must be 0): "
-          + ("OK" if total_nonfinite == 0 else "FAILED"))
+        print(
+            f"{env_id:<28}{row['time']:9.1f}{row['final']:13.3f}{row['nonfinite']:12.0f}"
+            f"{row['fallbacks']:13,.0f}{row['floors']:13,.0f}",
+            flush=True,
+        )
+    print(
+        f"non-finite events in total: {total_nonfinite:.0f} (must be 0): "
+        + ("OK" if total_nonfinite == 0 else "FAILED")
+    )
 
 
 if __name__ == "__main__":

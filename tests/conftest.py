@@ -83,8 +83,13 @@ class TerminatingEnv(gym.Env):
 
     def step(self, action):
         self.t += 1
-        return (np.array([self.t / 3, float(action[0])], dtype=np.float32), 1.0, self.t == 3,
-                False, {})
+        return (
+            np.array([self.t / 3, float(action[0])], dtype=np.float32),
+            1.0,
+            self.t == 3,
+            False,
+            {},
+        )
 
 
 class FaultyPendulum(gym.Wrapper):

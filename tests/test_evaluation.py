@@ -12,8 +12,17 @@ from ba2c.training import train
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
-    assert train(config_changes={"n_envs": 4, "pre_execution_factor": 1}, steps=8, name="e",
-                 runs_dir=str(runs), tensorboard=False, progress=False) == 0
+    assert (
+        train(
+            config_changes={"n_envs": 4, "pre_execution_factor": 1},
+            steps=8,
+            name="e",
+            runs_dir=str(runs),
+            tensorboard=False,
+            progress=False,
+        )
+        == 0
+    )
     return runs / "e"
 
 

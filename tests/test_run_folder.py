@@ -22,17 +22,22 @@ def test_curve_reads_back_bit_for_bit(tmp_path):
 def test_episodes_have_step_return_and_length(tmp_path):
     rf.write_episodes(tmp_path, [(200, -1234.5, 200), (np.int64(390), np.float64(-0.25), 190)])
     assert (tmp_path / rf.EPISODES).read_text().splitlines() == [
-        "env_step,return,length", "200,-1234.5,200", "390,-0.25,190"]
-    np.testing.assert_array_equal(rf.read_episodes(tmp_path),
-                                  [[200, -1234.5, 200], [390, -0.25, 190]])
+        "env_step,return,length",
+        "200,-1234.5,200",
+        "390,-0.25,190",
+    ]
+    np.testing.assert_array_equal(
+        rf.read_episodes(tmp_path), [[200, -1234.5, 200], [390, -0.25, 190]]
+    )
     rf.write_episodes(tmp_path, [])
     assert rf.read_episodes(tmp_path).shape == (0, 3)
 
 
 def test_old_episodes_with_only_returns_read_with_nan_steps(tmp_path):
     (tmp_path / rf.EPISODES).write_text("return\n-3.5\n-2.0\n")
-    np.testing.assert_array_equal(rf.read_episodes(tmp_path),
-                                  [[np.nan, -3.5, np.nan], [np.nan, -2.0, np.nan]])
+    np.testing.assert_array_equal(
+        rf.read_episodes(tmp_path), [[np.nan, -3.5, np.nan], [np.nan, -2.0, np.nan]]
+    )
 
 
 def test_metrics_read_by_column(tmp_path):
@@ -46,8 +51,9 @@ def test_metrics_read_by_column(tmp_path):
 
 def test_record_holds_provenance_and_format(tmp_path):
     assert not rf.has_record(tmp_path)
-    rf.write_record(tmp_path, {"run": {"env": "Pendulum-v1"}, "provenance": rf.provenance(),
-                               "seconds": 1.5})
+    rf.write_record(
+        tmp_path, {"run": {"env": "Pendulum-v1"}, "provenance": rf.provenance(), "seconds": 1.5}
+    )
     record = rf.read_record(tmp_path)
     assert rf.has_record(tmp_path) and record["format"] == rf.RECORD_FORMAT
     provenance = record["provenance"]
@@ -63,7 +69,10 @@ def test_record_holds_provenance_and_format(tmp_path):
 def test_config_errors_name_the_file_and_the_key(tmp_path):
     rf.write_config(tmp_path, "Pendulum-v1", 64, {"seed": 3})
     assert json.loads((tmp_path / rf.CONFIG).read_text()) == {
-        "env": "Pendulum-v1", "total_steps": 64, "seed": 3}
+        "env": "Pendulum-v1",
+        "total_steps": 64,
+        "seed": 3,
+    }
     assert rf.read_config(tmp_path)["seed"] == 3
     (tmp_path / rf.CONFIG).write_text('{"env": "Pendulum-v1"}')
     with pytest.raises(ValueError, match="cannot add .*has no 'total_steps' key"):
@@ -77,8 +86,9 @@ def test_model_path_and_writable_folder_errors(tmp_path):
     assert rf.model_path(tmp_path) == tmp_path / rf.MODEL
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(ValueError, match=f"{blocker} is a file, not a folder; choose a "
-                                         "writable folder with --out"):
+    with pytest.raises(
+        ValueError, match=f"{blocker} is a file, not a folder; choose a writable folder with --out"
+    ):
         rf.require_writable(blocker / "sub", "--out")
 
 
@@ -88,8 +98,7 @@ def test_curve_plot_is_a_png(tmp_path):
 
 
 # ---------------------------------------------------------------------------- compact record
-def _finished_run(folder, steps: int, episode_length: int = 200, n_envs: int = 8,
-                  seed: int = 0):
+def _finished_run(folder, steps: int, episode_length: int = 200, n_envs: int = 8, seed: int = 0):
     """A finished run folder like a Pendulum grid run of ``steps`` env steps: its curve
     from noisy rewards, one episode per ``episode_length`` steps of each env, one update
     (critic MSE) per ``n_envs`` steps."""
@@ -102,17 +111,37 @@ def _finished_run(folder, steps: int, episode_length: int = 200, n_envs: int = 8
     curve.extend(rewards)
     rf.write_curve(folder, curve.values())
     ends = np.arange(episode_length * n_envs, steps + 1, episode_length * n_envs)
-    rf.write_episodes(folder, [(end - env, rng.normal(-800.0, 300.0), episode_length)
-                               for end in ends for env in range(n_envs)])
+    rf.write_episodes(
+        folder,
+        [
+            (end - env, rng.normal(-800.0, 300.0), episode_length)
+            for end in ends
+            for env in range(n_envs)
+        ],
+    )
     updates = np.arange(n_envs, steps + 1, n_envs)
-    (folder / rf.METRICS).write_text("step,critic/mse_value_vs_td_target,actor/p50\n" + "".join(
-        f"{step},{mse!r},0.5\n" for step, mse in zip(
-            updates.tolist(), np.exp(rng.normal(0.0, 1.0, len(updates))).tolist(),
-            strict=True)))
+    (folder / rf.METRICS).write_text(
+        "step,critic/mse_value_vs_td_target,actor/p50\n"
+        + "".join(
+            f"{step},{mse!r},0.5\n"
+            for step, mse in zip(
+                updates.tolist(), np.exp(rng.normal(0.0, 1.0, len(updates))).tolist(), strict=True
+            )
+        )
+    )
     run = RunSpec("BA2C", "ba2c", "Pendulum-v1", seed, steps, {"n_envs": n_envs})
-    rf.write_record(folder, {"run": run.__dict__, "key": run.key, "config": run.full_config(),
-                             "provenance": rf.provenance(), "seconds": 470.0, "done": steps,
-                             "extra": {"resumed_at": 0}})
+    rf.write_record(
+        folder,
+        {
+            "run": run.__dict__,
+            "key": run.key,
+            "config": run.full_config(),
+            "provenance": rf.provenance(),
+            "seconds": 470.0,
+            "done": steps,
+            "extra": {"resumed_at": 0},
+        },
+    )
     return curve.values(), run
 
 
@@ -140,8 +169,7 @@ def test_a_record_of_256k_steps_is_small(tmp_path):
     # 5 per episode (a return to 0.01; step differences and lengths repeat) and 6 per
     # metric bin (a float32)
     rest = {**record, "curve": {}, "episodes": {}, "metrics": {}}
-    bound = (len(gzip.compress(json.dumps(rest).encode(), 9)) + 4 * 1000 + 5 * 1280
-             + 6 * 125)
+    bound = len(gzip.compress(json.dumps(rest).encode(), 9)) + 4 * 1000 + 5 * 1280 + 6 * 125
     assert size < bound < rf.DATA_BYTES_PER_256K, (size, bound)
     assert rf.export_run(tmp_path, tmp_path / "data") is None  # already there: kept
     again = rf.write_data(tmp_path / "again", rf.export_record(tmp_path))
@@ -150,11 +178,13 @@ def test_a_record_of_256k_steps_is_small(tmp_path):
 
 
 def test_an_old_run_folder_exports_with_unknown_steps(tmp_path):
-    (tmp_path / rf.CURVE).write_text("env_step,curve\n" + "".join(
-        f"{step},{-7.0 + step / 1000!r}\n" for step in range(1, 601)))
+    (tmp_path / rf.CURVE).write_text(
+        "env_step,curve\n" + "".join(f"{step},{-7.0 + step / 1000!r}\n" for step in range(1, 601))
+    )
     (tmp_path / rf.EPISODES).write_text("return\n-100.5\n")
-    (tmp_path / rf.RECORD).write_text(json.dumps({"run": {"env": "Pendulum-v1"},
-                                                  "key": "0123456789abcdef"}))
+    (tmp_path / rf.RECORD).write_text(
+        json.dumps({"run": {"env": "Pendulum-v1"}, "key": "0123456789abcdef"})
+    )
     data = rf.RunData.read(rf.export_run(tmp_path, tmp_path / "data"))
     assert data.seconds is None and data.metrics == {} and data.steps == 600
     np.testing.assert_array_equal(data.curve_steps, [256, 512, 600])

@@ -20,8 +20,17 @@ TINY = {"n_envs": 4, "pre_execution_factor": 1}
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
-    assert train(config_changes={**TINY, "seed": 2}, steps=18, name="t", runs_dir=str(runs),
-                 tensorboard=False, progress=False) == 0
+    assert (
+        train(
+            config_changes={**TINY, "seed": 2},
+            steps=18,
+            name="t",
+            runs_dir=str(runs),
+            tensorboard=False,
+            progress=False,
+        )
+        == 0
+    )
     return runs / "t"
 
 
@@ -29,15 +38,23 @@ def test_a_run_folder_and_its_record(folder):
     for name in RUN_FILES:
         assert (folder / name).exists(), name
     record = rf.read_record(folder)
-    assert record["run"] == {"label": "t", "algorithm": "ba2c", "env": "Pendulum-v1",
-                             "seed": 2, "steps": 18, "overrides": TINY}
+    assert record["run"] == {
+        "label": "t",
+        "algorithm": "ba2c",
+        "env": "Pendulum-v1",
+        "seed": 2,
+        "steps": 18,
+        "overrides": TINY,
+    }
     assert record["key"] == RunSpec(**record["run"]).key
     assert record["done"] == 20 and record["seconds"] > 0  # 5 updates of 4 envs
     assert record["provenance"]["libraries"]["numpy"] == np.__version__
     model = BA2C.load(folder / rf.MODEL)
     np.testing.assert_array_equal(rf.read_curve(folder), model.curve)
-    np.testing.assert_array_equal(rf.read_episodes(folder).reshape(-1, 3),
-                                  np.array(model.episodes, dtype=float).reshape(-1, 3))
+    np.testing.assert_array_equal(
+        rf.read_episodes(folder).reshape(-1, 3),
+        np.array(model.episodes, dtype=float).reshape(-1, 3),
+    )
 
 
 def test_run_identity_keeps_only_the_changed_fields():

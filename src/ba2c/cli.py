@@ -39,8 +39,15 @@ from .training import CHECKPOINT_EVERY, DEFAULT_ENV, DEFAULT_RUNS_DIR, RESUME_AP
 #: Config fields without a flag: ``extra`` is free-form, ``num_batches`` is ``--steps``.
 _NOT_FLAGS = ("extra", "num_batches")
 #: Exceptions that are a user's mistake or the environment's, not a bug: one line.
-USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, ImportError, RuntimeError,
-               ConnectionError, OSError)
+USER_ERRORS = (
+    ValueError,
+    FileNotFoundError,
+    FileExistsError,
+    ImportError,
+    RuntimeError,
+    ConnectionError,
+    OSError,
+)
 
 
 # ---------------------------------------------------------------------------- arguments
@@ -97,28 +104,39 @@ def _config_changes(args: argparse.Namespace) -> dict[str, typing.Any]:
 
 def _refused_by_resume(args: argparse.Namespace) -> list[str]:
     """The flags of ``ba2c train`` given on the command line that --resume cannot apply."""
-    given = [_flag(name) for name in ("env", "n_envs", "seed", "name", "runs_dir")
-             if getattr(args, name) is not None]
+    given = [
+        _flag(name)
+        for name in ("env", "n_envs", "seed", "name", "runs_dir")
+        if getattr(args, name) is not None
+    ]
     if args.overwrite:
         given.append("--overwrite")
-    given += [_flag(field.name) for field in dataclasses.fields(BA2CConfig)
-              if field.name not in ("n_envs", "seed", *RESUME_APPLIES)
-              and getattr(args, field.name, None) is not None]
+    given += [
+        _flag(field.name)
+        for field in dataclasses.fields(BA2CConfig)
+        if field.name not in ("n_envs", "seed", *RESUME_APPLIES)
+        and getattr(args, field.name, None) is not None
+    ]
     return given
 
 
 def _debug_flag() -> argparse.ArgumentParser:
     """``--debug``, accepted before and after the command's name."""
     parent = argparse.ArgumentParser(add_help=False)
-    parent.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                        help="show the full traceback of any error")
+    parent.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show the full traceback of any error",
+    )
     return parent
 
 
 def _add_train(commands, common) -> None:
     defaults = BA2CConfig()
     train = commands.add_parser(
-        "train", parents=[common],
+        "train",
+        parents=[common],
         help="train an agent (default: Pendulum-v1 with the paper's settings)",
         description="Train BA2C and write the run to RUNS_DIR/NAME: config.json, model.zip, "
         "curve.csv and curve.png (the paper's learning curve), metrics.csv (per-"
@@ -133,8 +151,7 @@ def _add_train(commands, common) -> None:
         "--steps",
         type=int,
         default=None,
-        help=f"env steps over all environments (default: {defaults.num_batches} updates x "
-        "n-envs)",
+        help=f"env steps over all environments (default: {defaults.num_batches} updates x n-envs)",
     )
     train.add_argument(
         "--name", default=None, help="run name (default: <env>-<actor>-<critic>-s<seed>-<time>)"
@@ -182,7 +199,8 @@ def _add_train(commands, common) -> None:
 
 def _add_eval_and_render(commands, common) -> None:
     evaluate = commands.add_parser(
-        "eval", parents=[common],
+        "eval",
+        parents=[common],
         help="mean and std of episode returns of a trained run",
         description="Run N episodes with the deterministic (mean) policy and N with the "
         "stochastic (exploration) policy, and print mean and std of the returns.",
@@ -197,7 +215,8 @@ def _add_eval_and_render(commands, common) -> None:
     evaluate.set_defaults(handler=cmd_eval)
 
     render = commands.add_parser(
-        "render", parents=[common],
+        "render",
+        parents=[common],
         help="write a video of a trained agent (headless)",
         description="Render episodes of the deterministic policy to an .mp4 or .gif file. "
         "MuJoCo renders with MUJOCO_GL=egl unless set otherwise.",
@@ -224,79 +243,135 @@ def _add_eval_and_render(commands, common) -> None:
 
 def _add_experiment_and_report(commands, common) -> None:
     experiment = commands.add_parser(
-        "experiment", parents=[common],
+        "experiment",
+        parents=[common],
         help="list, run or add to the paper's experiments (resumable grids)",
         description="The paper's experiments as named grids of configurations x environments "
         "x seeds. Finished runs are never run twice; an interrupted grid continues where it "
-        "stopped (BA2C runs from their last checkpoint).")
+        "stopped (BA2C runs from their last checkpoint).",
+    )
     actions = experiment.add_subparsers(dest="action", metavar="action", required=True)
     listing = actions.add_parser("list", parents=[common], help="the available experiments")
     listing.set_defaults(handler=cmd_experiment_list)
-    run = actions.add_parser("run", parents=[common], help="run (or continue) an experiment grid",
-                             description="Run every unfinished run of the experiments NAME "
-                             "(built-in names, .toml/.json spec files, or 'all' for every "
-                             "built-in experiment: the whole paper) and store the results in "
-                             "RESULTS/runs/. A run that several experiments share runs once.")
-    run.add_argument("names", nargs="+", metavar="NAME",
-                     help="experiment names (see 'ba2c experiment list'), spec files, or all")
-    run.add_argument("--seeds", type=int, default=None, help="seeds per configuration "
-                     "(default: the experiment's, 5 for the paper's)")
-    run.add_argument("--steps", type=int, default=None,
-                     help="env steps per run (default: the experiment's)")
-    run.add_argument("--workers", type=int, default=1,
-                     help="local worker processes (default: %(default)s)")
-    run.add_argument("--ray-address", default=None, metavar="ADDR",
-                     help="run each run as a Ray task: 'auto', 'ray://host:port', or 'local' "
-                     "for a Ray instance on this machine")
-    run.add_argument("--results", default=DEFAULT_RESULTS,
-                     help="results folder (default: %(default)s)")
-    run.add_argument("--data", default=None, metavar="DIR",
-                     help="also write each finished run's compact record (<key>.json.gz) "
-                     "to DIR, e.g. docs/results/data; runs with a record in DIR are "
-                     "finished and skipped")
-    run.add_argument("--progress-every", type=float, default=60.0, metavar="SECONDS",
-                     help="print a progress line of each running run (steps, curve value) "
-                     "and, with several workers, of the grid at most every SECONDS; 0 turns "
-                     "them off (default: %(default)s)")
+    run = actions.add_parser(
+        "run",
+        parents=[common],
+        help="run (or continue) an experiment grid",
+        description="Run every unfinished run of the experiments NAME "
+        "(built-in names, .toml/.json spec files, or 'all' for every "
+        "built-in experiment: the whole paper) and store the results in "
+        "RESULTS/runs/. A run that several experiments share runs once.",
+    )
+    run.add_argument(
+        "names",
+        nargs="+",
+        metavar="NAME",
+        help="experiment names (see 'ba2c experiment list'), spec files, or all",
+    )
+    run.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="seeds per configuration (default: the experiment's, 5 for the paper's)",
+    )
+    run.add_argument(
+        "--steps", type=int, default=None, help="env steps per run (default: the experiment's)"
+    )
+    run.add_argument(
+        "--workers", type=int, default=1, help="local worker processes (default: %(default)s)"
+    )
+    run.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="run each run as a Ray task: 'auto', 'ray://host:port', or 'local' "
+        "for a Ray instance on this machine",
+    )
+    run.add_argument(
+        "--results", default=DEFAULT_RESULTS, help="results folder (default: %(default)s)"
+    )
+    run.add_argument(
+        "--data",
+        default=None,
+        metavar="DIR",
+        help="also write each finished run's compact record (<key>.json.gz) "
+        "to DIR, e.g. docs/results/data; runs with a record in DIR are "
+        "finished and skipped",
+    )
+    run.add_argument(
+        "--progress-every",
+        type=float,
+        default=60.0,
+        metavar="SECONDS",
+        help="print a progress line of each running run (steps, curve value) "
+        "and, with several workers, of the grid at most every SECONDS; 0 turns "
+        "them off (default: %(default)s)",
+    )
     run.set_defaults(handler=cmd_experiment_run)
     add = actions.add_parser(
-        "add", parents=[common], help="file a finished 'ba2c train' run into grid results",
+        "add",
+        parents=[common],
+        help="file a finished 'ba2c train' run into grid results",
         description="Copy the finished run in RUN_FOLDER (written by 'ba2c train') into "
         "RESULTS/runs/ under the key a grid gives the same configuration (env, seed, "
         "steps and every config field), so that 'ba2c report' counts it and 'ba2c "
-        "experiment run' does not run it again.")
+        "experiment run' does not run it again.",
+    )
     add.add_argument("run", metavar="RUN_FOLDER", help="a run folder of 'ba2c train'")
-    add.add_argument("--results", default=DEFAULT_RESULTS,
-                     help="results folder (default: %(default)s)")
+    add.add_argument(
+        "--results", default=DEFAULT_RESULTS, help="results folder (default: %(default)s)"
+    )
     add.set_defaults(handler=cmd_experiment_add)
     export = actions.add_parser(
-        "export", parents=[common], help="write compact records of finished runs",
+        "export",
+        parents=[common],
+        help="write compact records of finished runs",
         description="Write the compact record (<key>.json.gz: config, provenance, wall time, "
         "the curve every 256 env steps, the episodes, the critic's MSE) of every finished run "
         "in RESULTS/runs/ into DIR, for committing (docs/results/data); 'ba2c report --data "
-        "DIR' reads them without the run folders.")
-    export.add_argument("--results", default=DEFAULT_RESULTS,
-                        help="results folder (default: %(default)s)")
-    export.add_argument("--data", required=True, metavar="DIR",
-                        help="data folder of the records, e.g. docs/results/data")
+        "DIR' reads them without the run folders.",
+    )
+    export.add_argument(
+        "--results", default=DEFAULT_RESULTS, help="results folder (default: %(default)s)"
+    )
+    export.add_argument(
+        "--data",
+        required=True,
+        metavar="DIR",
+        help="data folder of the records, e.g. docs/results/data",
+    )
     export.set_defaults(handler=cmd_experiment_export)
 
     report = commands.add_parser(
-        "report", parents=[common], help="Markdown/HTML report of finished experiments",
+        "report",
+        parents=[common],
+        help="Markdown/HTML report of finished experiments",
         description="Figures (PNG, PDF), tables (steps to levels, curve at fixed steps, IQM "
         "with stratified-bootstrap CIs, probability of improvement) and a claims check of "
-        "the paper, for the finished runs of the named experiments.")
-    report.add_argument("names", nargs="*", help="experiments, or all (default: every "
-                        "experiment with finished runs)")
-    report.add_argument("--results", default=None,
-                        help=f"results folder (default: {DEFAULT_RESULTS}, unless --data "
-                        "is given)")
-    report.add_argument("--data", default=None, metavar="DIR",
-                        help="data folder of compact run records (e.g. docs/results/data); "
-                        "a run's record is read in place of its run folder")
-    report.add_argument("--out", default=None,
-                        help="output folder (default: RESULTS/report; needed with --data "
-                        "alone)")
+        "the paper, for the finished runs of the named experiments.",
+    )
+    report.add_argument(
+        "names",
+        nargs="*",
+        help="experiments, or all (default: every experiment with finished runs)",
+    )
+    report.add_argument(
+        "--results",
+        default=None,
+        help=f"results folder (default: {DEFAULT_RESULTS}, unless --data is given)",
+    )
+    report.add_argument(
+        "--data",
+        default=None,
+        metavar="DIR",
+        help="data folder of compact run records (e.g. docs/results/data); "
+        "a run's record is read in place of its run folder",
+    )
+    report.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: RESULTS/report; needed with --data alone)",
+    )
     report.add_argument("--seeds", type=int, default=None, help="as given to experiment run")
     report.add_argument("--steps", type=int, default=None, help="as given to experiment run")
     report.set_defaults(handler=cmd_report)
@@ -306,7 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The parser of every ``ba2c`` command."""
     common = _debug_flag()
     parser = argparse.ArgumentParser(
-        prog="ba2c", parents=[common],
+        prog="ba2c",
+        parents=[common],
         description="Bayesian Advantage Actor Critic: continuous control with Bayesian "
         "neural networks trained by expectation propagation.",
         epilog="Run 'ba2c <command> --help' for the options of a command.",
@@ -322,11 +398,20 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_train(args: argparse.Namespace) -> int:
     from .training import train
 
-    return train(config_changes=_config_changes(args), env=args.env, steps=args.steps,
-                 name=args.name, runs_dir=args.runs_dir, overwrite=args.overwrite,
-                 tensorboard=args.tensorboard, wandb=args.wandb, progress=args.progress,
-                 checkpoint_every=args.checkpoint_every, resume=args.resume,
-                 refused=_refused_by_resume(args) if args.resume else ())
+    return train(
+        config_changes=_config_changes(args),
+        env=args.env,
+        steps=args.steps,
+        name=args.name,
+        runs_dir=args.runs_dir,
+        overwrite=args.overwrite,
+        tensorboard=args.tensorboard,
+        wandb=args.wandb,
+        progress=args.progress,
+        checkpoint_every=args.checkpoint_every,
+        resume=args.resume,
+        refused=_refused_by_resume(args) if args.resume else (),
+    )
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -339,8 +424,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     from .evaluation import render
 
-    render(args.run, args.out, args.episodes, args.max_steps, args.fps, args.seed,
-           args.stochastic)
+    render(args.run, args.out, args.episodes, args.max_steps, args.fps, args.seed, args.stochastic)
     return 0
 
 
@@ -353,8 +437,16 @@ def cmd_experiment_list(args: argparse.Namespace) -> int:
 def cmd_experiment_run(args: argparse.Namespace) -> int:
     from .experiments.commands import run_experiment
 
-    return run_experiment(args.names, args.seeds, args.steps, args.workers, args.ray_address,
-                          args.results, args.progress_every, args.data)
+    return run_experiment(
+        args.names,
+        args.seeds,
+        args.steps,
+        args.workers,
+        args.ray_address,
+        args.results,
+        args.progress_every,
+        args.data,
+    )
 
 
 def cmd_experiment_add(args: argparse.Namespace) -> int:
@@ -374,8 +466,7 @@ def cmd_experiment_export(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from .experiments.commands import write_report_command
 
-    write_report_command(args.names, args.results, args.out, args.seeds, args.steps,
-                         args.data)
+    write_report_command(args.names, args.results, args.out, args.seeds, args.steps, args.data)
     return 0
 
 
@@ -388,7 +479,8 @@ def _is_user_error(error: BaseException) -> bool:
 
 def _one_line(error: BaseException) -> str:
     if isinstance(error, OSError) and not isinstance(
-            error, (FileNotFoundError, FileExistsError, ConnectionError)):
+        error, (FileNotFoundError, FileExistsError, ConnectionError)
+    ):
         where = f": {error.filename}" if error.filename else ""
         return f"{error.strerror or error}{where}"
     return str(error)
@@ -397,8 +489,10 @@ def _one_line(error: BaseException) -> str:
 def _log_traceback(command: str, error: BaseException) -> Path | None:
     """Write the traceback of a bug to a log file; its path (None if it cannot be
     written)."""
-    path = (Path(tempfile.gettempdir())
-            / f"ba2c-{command}-error-{time.strftime('%Y%m%d-%H%M%S')}-{id(error):x}.log")
+    path = (
+        Path(tempfile.gettempdir())
+        / f"ba2c-{command}-error-{time.strftime('%Y%m%d-%H%M%S')}-{id(error):x}.log"
+    )
     try:
         write_atomically(path, "".join(traceback.format_exception(error)))
     except OSError:
@@ -421,10 +515,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ba2c {args.command}: error: {_one_line(error)}", file=sys.stderr)
             return 2
         log = _log_traceback(args.command, error)
-        where = (f"the traceback is in {log}" if log is not None
-                 else "run again with --debug for the traceback")
-        print(f"ba2c {args.command}: internal error: {type(error).__name__}: {error} "
-              f"({where}; --debug shows it here). Please report it.", file=sys.stderr)
+        where = (
+            f"the traceback is in {log}"
+            if log is not None
+            else "run again with --debug for the traceback"
+        )
+        print(
+            f"ba2c {args.command}: internal error: {type(error).__name__}: {error} "
+            f"({where}; --debug shows it here). Please report it.",
+            file=sys.stderr,
+        )
         return 1
 
 

@@ -76,8 +76,15 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     return results
 
 
-def render(run: str, out: str, episodes: int = 1, max_steps: int = 1000, fps: int = 30,
-           seed: int = 0, stochastic: bool = False) -> list[float]:
+def render(
+    run: str,
+    out: str,
+    episodes: int = 1,
+    max_steps: int = 1000,
+    fps: int = 30,
+    seed: int = 0,
+    stochastic: bool = False,
+) -> list[float]:
     """Write a video (``.mp4`` or ``.gif``) of ``episodes`` episodes of the run's policy
     (the mean, or sampled with ``stochastic``), headless; returns the episode returns."""
     os.environ.setdefault("MUJOCO_GL", "egl")

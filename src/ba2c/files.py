@@ -40,8 +40,9 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     the format by it) and gets the permissions a new file would get (umask).
     """
     path = Path(path)
-    descriptor, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}",
-                                        dir=path.parent)
+    descriptor, name = tempfile.mkstemp(
+        prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent
+    )
     os.close(descriptor)
     temp = Path(name)
     try:
@@ -70,6 +71,5 @@ def write_atomically(path: str | os.PathLike[str], data: bytes | str) -> Path:
 def atomic_text(path: str | os.PathLike[str], newline: str | None = None) -> Iterator:
     """An open text file whose content replaces ``path`` atomically when the block ends
     without an error (for ``csv`` writers: ``newline=""``)."""
-    with atomic_path(path) as temp, open(temp, "w", newline=newline,
-                                         encoding="utf-8") as handle:
+    with atomic_path(path) as temp, open(temp, "w", newline=newline, encoding="utf-8") as handle:
         yield handle

@@ -78,16 +78,32 @@ import numpy as np
 
 from .files import atomic_text, write_atomically
 
-CONFIG, RECORD, CURVE, EPISODES, METRICS = ("config.json", "run.json", "curve.csv",
-                                            "episodes.csv", "metrics.csv")
+CONFIG, RECORD, CURVE, EPISODES, METRICS = (
+    "config.json",
+    "run.json",
+    "curve.csv",
+    "episodes.csv",
+    "metrics.csv",
+)
 MODEL, CHECKPOINT, CURVE_PLOT, ERROR = "model.zip", "checkpoint.zip", "curve.png", "error.txt"
 CURVE_HEADER = ("env_step", "curve")
 EPISODES_HEADER = ("env_step", "return", "length")
 #: Version of the layout of ``run.json``; records without one are version 0 (older grids).
 RECORD_FORMAT = 1
 #: Libraries whose versions go into a run's provenance (those that shape its numbers).
-PROVENANCE_LIBRARIES = ("numpy", "numba", "torch", "gymnasium", "ivon-opt", "mujoco", "box2d",
-                        "stable-baselines3", "ray", "dopamine-rl", "jax")
+PROVENANCE_LIBRARIES = (
+    "numpy",
+    "numba",
+    "torch",
+    "gymnasium",
+    "ivon-opt",
+    "mujoco",
+    "box2d",
+    "stable-baselines3",
+    "ray",
+    "dopamine-rl",
+    "jax",
+)
 
 
 # ---------------------------------------------------------------------------- folders
@@ -103,17 +119,27 @@ def require_writable(folder: Path, flag: str, given: object = None) -> None:
         probe.unlink()
     except OSError as error:
         reason = error.strerror or str(error)
-        blocker = next((parent for parent in (folder, *folder.parents)
-                        if parent.exists() and not parent.is_dir()), None)
+        blocker = next(
+            (
+                parent
+                for parent in (folder, *folder.parents)
+                if parent.exists() and not parent.is_dir()
+            ),
+            None,
+        )
         if blocker is not None:
             reason = f"{blocker} is a file, not a folder"
         elif error.filename and str(error.filename) != str(folder):
             reason += f" ({error.filename})"
-        what = (" this folder" if given is None or str(given) == str(folder)
-                else f" the folder {folder}")
-        raise ValueError(f"{flag} {given if given is not None else folder}: cannot create or "
-                         f"write{what}: {reason}; choose a writable folder with {flag}"
-                         ) from error
+        what = (
+            " this folder"
+            if given is None or str(given) == str(folder)
+            else f" the folder {folder}"
+        )
+        raise ValueError(
+            f"{flag} {given if given is not None else folder}: cannot create or "
+            f"write{what}: {reason}; choose a writable folder with {flag}"
+        ) from error
 
 
 def model_path(run: str | os.PathLike[str]) -> Path:
@@ -141,8 +167,7 @@ def _write_csv(path: Path, header: Iterable[str], rows: Iterable[Iterable]) -> N
 def write_curve(folder: Path, curve: Sequence[float] | np.ndarray) -> Path:
     """``curve.csv``: one row per env step at full precision."""
     values = np.asarray(curve, dtype=np.float64).tolist()
-    _write_csv(folder / CURVE, CURVE_HEADER, zip(range(1, len(values) + 1), values,
-                                                 strict=True))
+    _write_csv(folder / CURVE, CURVE_HEADER, zip(range(1, len(values) + 1), values, strict=True))
     return folder / CURVE
 
 
@@ -154,8 +179,11 @@ def read_curve(folder: Path) -> np.ndarray:
 
 def write_episodes(folder: Path, episodes: Iterable[Sequence]) -> Path:
     """``episodes.csv``: ``(env_step, return, length)`` per finished episode."""
-    _write_csv(folder / EPISODES, EPISODES_HEADER,
-               ((int(step), float(ret), int(length)) for step, ret, length in episodes))
+    _write_csv(
+        folder / EPISODES,
+        EPISODES_HEADER,
+        ((int(step), float(ret), int(length)) for step, ret, length in episodes),
+    )
     return folder / EPISODES
 
 
@@ -184,8 +212,12 @@ def read_metrics(folder: Path) -> dict[str, np.ndarray]:
         rows = list(csv.DictReader(handle))
     if not rows:
         return {}
-    return {name: np.array([float(row[name]) if row[name] not in ("", None) else np.nan
-                            for row in rows]) for name in rows[0]}
+    return {
+        name: np.array(
+            [float(row[name]) if row[name] not in ("", None) else np.nan for row in rows]
+        )
+        for name in rows[0]
+    }
 
 
 def write_curve_plot(folder: Path, curve: np.ndarray, title: str) -> Path:
@@ -199,8 +231,9 @@ def write_curve_plot(folder: Path, curve: np.ndarray, title: str) -> Path:
 # ---------------------------------------------------------------------------- config
 def write_config(folder: Path, env: str, total_steps: int, config: dict[str, Any]) -> Path:
     """``config.json`` of a ``ba2c train`` run: env, total_steps and the config fields."""
-    return write_atomically(folder / CONFIG, json.dumps(
-        {"env": env, "total_steps": total_steps, **config}, indent=2))
+    return write_atomically(
+        folder / CONFIG, json.dumps({"env": env, "total_steps": total_steps, **config}, indent=2)
+    )
 
 
 def read_config(folder: Path, action: str = "resume") -> dict[str, Any]:
@@ -211,20 +244,27 @@ def read_config(folder: Path, action: str = "resume") -> dict[str, Any]:
     try:
         saved = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError) as error:
-        raise ValueError(f"cannot {action} {folder}: cannot read {path}: "
-                         f"{getattr(error, 'strerror', None) or error}; {fix}") from error
+        raise ValueError(
+            f"cannot {action} {folder}: cannot read {path}: "
+            f"{getattr(error, 'strerror', None) or error}; {fix}"
+        ) from error
     except json.JSONDecodeError as error:
-        raise ValueError(f"cannot {action} {folder}: {path} is not valid JSON ({error}); "
-                         f"{fix}") from error
+        raise ValueError(
+            f"cannot {action} {folder}: {path} is not valid JSON ({error}); {fix}"
+        ) from error
     if not isinstance(saved, dict):
-        raise ValueError(f"cannot {action} {folder}: {path} holds {type(saved).__name__}, "
-                         f"expected a JSON object; {fix}")
+        raise ValueError(
+            f"cannot {action} {folder}: {path} holds {type(saved).__name__}, "
+            f"expected a JSON object; {fix}"
+        )
     for key, kind in (("env", str), ("total_steps", int)):
         if key not in saved:
             raise ValueError(f"cannot {action} {folder}: {path} has no {key!r} key; {fix}")
         if not isinstance(saved[key], kind) or isinstance(saved[key], bool):
-            raise ValueError(f"cannot {action} {folder}: {path} has {key}={saved[key]!r}, "
-                             f"expected {'a string' if kind is str else 'an integer'}; {fix}")
+            raise ValueError(
+                f"cannot {action} {folder}: {path} has {key}={saved[key]!r}, "
+                f"expected {'a string' if kind is str else 'an integer'}; {fix}"
+            )
     return saved
 
 
@@ -235,11 +275,20 @@ def _git_commit() -> dict[str, Any]:
     and whether tracked files differ from it."""
     where = Path(__file__).resolve().parent
     try:
-        commit = subprocess.run(["git", "-C", str(where), "rev-parse", "HEAD"],
-                                capture_output=True, text=True, timeout=10, check=True)
-        status = subprocess.run(["git", "-C", str(where), "status", "--porcelain",
-                                 "--untracked-files=no"], capture_output=True, text=True,
-                                timeout=10, check=True)
+        commit = subprocess.run(
+            ["git", "-C", str(where), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+        status = subprocess.run(
+            ["git", "-C", str(where), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
     except (OSError, subprocess.SubprocessError):
         return {"git_commit": None, "git_dirty": None}
     return {"git_commit": commit.stdout.strip(), "git_dirty": bool(status.stdout.strip())}
@@ -256,15 +305,21 @@ def provenance() -> dict[str, Any]:
             libraries[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             continue
-    return {"ba2c": __version__, **_git_commit(), "python": platform.python_version(),
-            "libraries": libraries, "platform": platform.platform(),
-            "host": socket.gethostname()}
+    return {
+        "ba2c": __version__,
+        **_git_commit(),
+        "python": platform.python_version(),
+        "libraries": libraries,
+        "platform": platform.platform(),
+        "host": socket.gethostname(),
+    }
 
 
 def write_record(folder: Path, record: dict[str, Any]) -> Path:
     """``run.json``: the run's record (see the module docstring); write it last."""
-    return write_atomically(folder / RECORD, json.dumps(
-        {"format": RECORD_FORMAT, **record}, indent=1, default=str))
+    return write_atomically(
+        folder / RECORD, json.dumps({"format": RECORD_FORMAT, **record}, indent=1, default=str)
+    )
 
 
 def read_record(folder: Path) -> dict[str, Any]:
@@ -297,8 +352,9 @@ DATA_METRICS = ("critic/mse_value_vs_td_target",)
 DATA_BYTES_PER_256K = 12_000
 
 
-def downsample(curve: Sequence[float] | np.ndarray, every: int = CURVE_EVERY
-               ) -> tuple[np.ndarray, np.ndarray]:
+def downsample(
+    curve: Sequence[float] | np.ndarray, every: int = CURVE_EVERY
+) -> tuple[np.ndarray, np.ndarray]:
     """``(steps, values)``: the curve (one value per env step) at env steps ``every``,
     ``2 every``, ... and at its last step when its length is not a multiple of ``every``."""
     values = np.asarray(curve, dtype=np.float64)
@@ -350,8 +406,9 @@ def _read_columns(folder: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
     return {name: np.array(column) for name, column in columns.items()}
 
 
-def bin_metric(steps: np.ndarray, values: np.ndarray, length: int,
-               every: int = METRICS_EVERY) -> tuple[np.ndarray, np.ndarray]:
+def bin_metric(
+    steps: np.ndarray, values: np.ndarray, length: int, every: int = METRICS_EVERY
+) -> tuple[np.ndarray, np.ndarray]:
     """``(mean, count)`` per bin of ``every`` env steps ``(i * every, (i + 1) * every]``
     over a run of ``length`` steps, of the updates (logged at env step ``steps``) with a
     finite value; NaN where a bin has none."""
@@ -396,23 +453,38 @@ def export_record(folder: Path) -> dict[str, Any]:
     for name in DATA_METRICS:
         if name in columns and np.isfinite(columns[name]).any():
             mean, count = bin_metric(columns["step"], columns[name], len(curve))
-            metrics[name] = {"every": METRICS_EVERY, "mean": _floats(mean, float32=True),
-                             "count": count.tolist()}
+            metrics[name] = {
+                "every": METRICS_EVERY,
+                "mean": _floats(mean, float32=True),
+                "count": count.tolist(),
+            }
     initial = min(INITIAL_STEPS, len(curve))
     return {
-        "format": DATA_FORMAT, "key": record.get("key", folder.name), "run": record.get("run"),
-        "config": record.get("config"), "provenance": record.get("provenance"),
-        "seconds": record.get("seconds"), "done": record.get("done", len(curve)),
+        "format": DATA_FORMAT,
+        "key": record.get("key", folder.name),
+        "run": record.get("run"),
+        "config": record.get("config"),
+        "provenance": record.get("provenance"),
+        "seconds": record.get("seconds"),
+        "done": record.get("done", len(curve)),
         "extra": record.get("extra") or {},
-        "curve": {"every": CURVE_EVERY, "steps": len(curve), "scale": CURVE_SCALE,
-                  "delta": np.diff(np.round(values * CURVE_SCALE).astype(np.int64),
-                                   prepend=0).tolist()},
-        "initial": {"steps": initial, "mean_reward": _floats(
-            [initial_reward(curve, _curve_start(record), initial)])[0] if initial else None},
-        "episodes": {"env_step_diff": _ints(np.diff(episodes[:, 0], prepend=0.0)),
-                     "return": [round(float(v), 2) if math.isfinite(v) else None
-                                for v in episodes[:, 1]],
-                     "length": _ints(episodes[:, 2])},
+        "curve": {
+            "every": CURVE_EVERY,
+            "steps": len(curve),
+            "scale": CURVE_SCALE,
+            "delta": np.diff(np.round(values * CURVE_SCALE).astype(np.int64), prepend=0).tolist(),
+        },
+        "initial": {
+            "steps": initial,
+            "mean_reward": _floats([initial_reward(curve, _curve_start(record), initial)])[0]
+            if initial
+            else None,
+        },
+        "episodes": {
+            "env_step_diff": _ints(np.diff(episodes[:, 0], prepend=0.0)),
+            "return": [round(float(v), 2) if math.isfinite(v) else None for v in episodes[:, 1]],
+            "length": _ints(episodes[:, 2]),
+        },
         "metrics": metrics,
     }
 
@@ -432,8 +504,9 @@ def write_data(data: Path, record: dict[str, Any]) -> Path:
     bytes)."""
     text = json.dumps(record, separators=(",", ":"), allow_nan=False, default=str)
     Path(data).mkdir(parents=True, exist_ok=True)
-    return write_atomically(data_path(data, record["key"]),
-                            gzip.compress(text.encode(), compresslevel=9, mtime=0))
+    return write_atomically(
+        data_path(data, record["key"]), gzip.compress(text.encode(), compresslevel=9, mtime=0)
+    )
 
 
 def read_data(path: Path) -> dict[str, Any]:
@@ -447,8 +520,10 @@ def read_data(path: Path) -> dict[str, Any]:
         raise ValueError(f"cannot read the run record {path}: {reason}; {fix}") from error
     if not isinstance(record, dict) or record.get("format") != DATA_FORMAT:
         found = record.get("format") if isinstance(record, dict) else type(record).__name__
-        raise ValueError(f"{path}: run record of format {found!r}, this ba2c reads format "
-                         f"{DATA_FORMAT}; {fix}, or use the ba2c that wrote it")
+        raise ValueError(
+            f"{path}: run record of format {found!r}, this ba2c reads format "
+            f"{DATA_FORMAT}; {fix}, or use the ba2c that wrote it"
+        )
     return record
 
 
@@ -489,17 +564,30 @@ class RunData:
         curve = record["curve"]
         steps = int(curve["steps"])
         episodes = record.get("episodes") or {}
-        table = np.column_stack([np.cumsum(_array(episodes.get("env_step_diff", []))),
-                                 *(_array(episodes.get(name, [])) for name in
-                                   ("return", "length"))]).reshape(-1, 3)
-        metrics = {name: (_array(value["mean"]), np.asarray(value["count"], dtype=np.int64))
-                   for name, value in (record.get("metrics") or {}).items()}
+        table = np.column_stack(
+            [
+                np.cumsum(_array(episodes.get("env_step_diff", []))),
+                *(_array(episodes.get(name, [])) for name in ("return", "length")),
+            ]
+        ).reshape(-1, 3)
+        metrics = {
+            name: (_array(value["mean"]), np.asarray(value["count"], dtype=np.int64))
+            for name, value in (record.get("metrics") or {}).items()
+        }
         initial = record.get("initial") or {}
-        return cls(record["key"], record.get("run") or {}, record.get("seconds"), steps,
-                   sample_steps(steps, int(curve["every"])),
-                   np.cumsum(np.asarray(curve["delta"], dtype=np.int64)) / curve["scale"],
-                   initial.get("mean_reward"), int(initial.get("steps", 0)), table, metrics,
-                   record)
+        return cls(
+            record["key"],
+            record.get("run") or {},
+            record.get("seconds"),
+            steps,
+            sample_steps(steps, int(curve["every"])),
+            np.cumsum(np.asarray(curve["delta"], dtype=np.int64)) / curve["scale"],
+            initial.get("mean_reward"),
+            int(initial.get("steps", 0)),
+            table,
+            metrics,
+            record,
+        )
 
     @classmethod
     def from_folder(cls, folder: Path) -> RunData:

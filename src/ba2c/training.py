@@ -23,8 +23,7 @@ from .agent.config import BA2CConfig
 
 DEFAULT_ENV, DEFAULT_RUNS_DIR = "Pendulum-v1", "runs"
 #: The files of a ``ba2c train`` run folder (besides the checkpoint and tensorboard/).
-RUN_FILES = (rf.CONFIG, rf.MODEL, rf.CURVE, rf.CURVE_PLOT, rf.METRICS, rf.EPISODES,
-             rf.RECORD)
+RUN_FILES = (rf.CONFIG, rf.MODEL, rf.CURVE, rf.CURVE_PLOT, rf.METRICS, rf.EPISODES, rf.RECORD)
 #: Settings of ``ba2c train`` that ``--resume`` applies (the run's own config.json decides
 #: the rest).
 RESUME_APPLIES = ("steps", "tensorboard", "wandb", "progress", "checkpoint_every")
@@ -36,15 +35,23 @@ def default_name(env: str, config: BA2CConfig) -> str:
     return f"{env}-{config.actor}-{config.critic}-s{config.seed}-{stamp}"
 
 
-def run_identity(env: str, config: BA2CConfig, total_steps: int, label: str
-                 ) -> dict[str, Any]:
+def run_identity(env: str, config: BA2CConfig, total_steps: int, label: str) -> dict[str, Any]:
     """The ``run`` entry of a BA2C run's record: as a grid would describe the same run
     (the overrides are the fields that differ from the defaults, the seed aside)."""
     defaults = BA2CConfig().to_dict()
-    overrides = {name: value for name, value in config.to_dict().items()
-                 if name != "seed" and value != defaults[name]}
-    return {"label": label, "algorithm": "ba2c", "env": env, "seed": config.seed,
-            "steps": total_steps, "overrides": overrides}
+    overrides = {
+        name: value
+        for name, value in config.to_dict().items()
+        if name != "seed" and value != defaults[name]
+    }
+    return {
+        "label": label,
+        "algorithm": "ba2c",
+        "env": env,
+        "seed": config.seed,
+        "steps": total_steps,
+        "overrides": overrides,
+    }
 
 
 class _StopOnSignal:
@@ -65,8 +72,10 @@ class _StopOnSignal:
     def _handle(self, signum, frame) -> None:
         if self._saving:
             self.late_signal = signum
-            print(f"\n{signal.Signals(signum).name}: writing the run's files first, then "
-                  "stopping", file=sys.stderr)
+            print(
+                f"\n{signal.Signals(signum).name}: writing the run's files first, then stopping",
+                file=sys.stderr,
+            )
             return
         if self.model.stop_requested and signum == signal.SIGINT:
             raise KeyboardInterrupt
@@ -87,8 +96,9 @@ class _StopOnSignal:
             signal.signal(signum, handler)
 
 
-def _resume_run(folder: Path, steps: int | None, tensorboard: bool, wandb: bool,
-                refused: Sequence[str]):
+def _resume_run(
+    folder: Path, steps: int | None, tensorboard: bool, wandb: bool, refused: Sequence[str]
+):
     """The checkpointed model of ``resume``; refuses the flags it would ignore."""
     from .agent.ba2c import BA2C
 
@@ -114,15 +124,29 @@ def _resume_run(folder: Path, steps: int | None, tensorboard: bool, wandb: bool,
     total = saved["total_steps"] if steps is None else steps
     if total > saved["total_steps"] and model.num_timesteps < total:
         rf.require_writable(folder, "--resume")
-        rf.write_config(folder, saved["env"], total,
-                        {k: v for k, v in saved.items() if k not in ("env", "total_steps")})
-        print(f"--steps {total:,} raises the run's total from {saved['total_steps']:,} "
-              f"(written to {config_path})")
+        rf.write_config(
+            folder,
+            saved["env"],
+            total,
+            {k: v for k, v in saved.items() if k not in ("env", "total_steps")},
+        )
+        print(
+            f"--steps {total:,} raises the run's total from {saved['total_steps']:,} "
+            f"(written to {config_path})"
+        )
     return model, saved["env"], model.config, total
 
 
-def _start_run(env: str | None, config: BA2CConfig, steps: int | None, name: str | None,
-               runs_dir: str | None, overwrite: bool, tensorboard: bool, wandb: bool):
+def _start_run(
+    env: str | None,
+    config: BA2CConfig,
+    steps: int | None,
+    name: str | None,
+    runs_dir: str | None,
+    overwrite: bool,
+    tensorboard: bool,
+    wandb: bool,
+):
     """A new run folder and model.
 
     The run is checked completely and its model built before anything of an old run is
@@ -135,8 +159,9 @@ def _start_run(env: str | None, config: BA2CConfig, steps: int | None, name: str
     parent = Path(runs_dir if runs_dir is not None else DEFAULT_RUNS_DIR)
     folder = parent / name
     if folder.exists() and not folder.is_dir():
-        raise FileExistsError(f"{folder} exists and is not a run folder; choose another "
-                              "--name or --runs-dir")
+        raise FileExistsError(
+            f"{folder} exists and is not a run folder; choose another --name or --runs-dir"
+        )
     old_run = folder.is_dir() and any(folder.iterdir())
     if old_run and not overwrite:
         raise FileExistsError(
@@ -156,30 +181,53 @@ def _start_run(env: str | None, config: BA2CConfig, steps: int | None, name: str
     return folder, model, env, total
 
 
-def write_run_files(folder: Path, model, env_id: str, total: int, seconds: float,
-                    resumed_at: int) -> None:
+def write_run_files(
+    folder: Path, model, env_id: str, total: int, seconds: float, resumed_at: int
+) -> None:
     """The run folder's results after training: model, curve (CSV and plot), episodes and,
     last, the record."""
     config = model.config
     model.save(folder / rf.MODEL)
     rf.write_curve(folder, model.curve)
-    rf.write_curve_plot(folder, model.curve, f"BA2C on {env_id} ({config.actor}/"
-                        f"{config.critic}, seed {config.seed})")
+    rf.write_curve_plot(
+        folder,
+        model.curve,
+        f"BA2C on {env_id} ({config.actor}/{config.critic}, seed {config.seed})",
+    )
     rf.write_episodes(folder, model.episodes)
     from .experiments.runner import RunSpec
 
     run = run_identity(env_id, config, total, folder.name)
     spec = RunSpec(**run)
-    rf.write_record(folder, {"run": run, "key": spec.key, "config": spec.full_config(),
-                             "provenance": rf.provenance(), "seconds": seconds,
-                             "done": model.num_timesteps, "extra": {"resumed_at": resumed_at}})
+    rf.write_record(
+        folder,
+        {
+            "run": run,
+            "key": spec.key,
+            "config": spec.full_config(),
+            "provenance": rf.provenance(),
+            "seconds": seconds,
+            "done": model.num_timesteps,
+            "extra": {"resumed_at": resumed_at},
+        },
+    )
 
 
-def train(*, config_changes: dict[str, Any], env: str | None = None, steps: int | None = None,
-          name: str | None = None, runs_dir: str | None = None, overwrite: bool = False,
-          tensorboard: bool = True, wandb: bool = False, progress: bool = True,
-          checkpoint_every: int = CHECKPOINT_EVERY, resume: str | None = None,
-          refused: Sequence[str] = ()) -> int:
+def train(
+    *,
+    config_changes: dict[str, Any],
+    env: str | None = None,
+    steps: int | None = None,
+    name: str | None = None,
+    runs_dir: str | None = None,
+    overwrite: bool = False,
+    tensorboard: bool = True,
+    wandb: bool = False,
+    progress: bool = True,
+    checkpoint_every: int = CHECKPOINT_EVERY,
+    resume: str | None = None,
+    refused: Sequence[str] = (),
+) -> int:
     """Train a new run (``config_changes``: the configuration fields that differ from
     :class:`BA2CConfig`'s defaults) or continue the run in folder ``resume``
     (``refused``: the flags given that a resume cannot apply; not empty is an error).
@@ -193,13 +241,16 @@ def train(*, config_changes: dict[str, Any], env: str | None = None, steps: int 
         model, env_id, config, total = _resume_run(folder, steps, tensorboard, wandb, refused)
     else:
         config = BA2CConfig().replace(**config_changes)
-        folder, model, env_id, total = _start_run(env, config, steps, name, runs_dir,
-                                                  overwrite, tensorboard, wandb)
+        folder, model, env_id, total = _start_run(
+            env, config, steps, name, runs_dir, overwrite, tensorboard, wandb
+        )
     if resume and model.num_timesteps >= total:
         model.close()
-        print(f"{folder} is complete: it has {model.num_timesteps:,} steps of the {total:,} "
-              f"asked for, so there is nothing to do and the run is left as it is. Pass a "
-              f"larger --steps (more than {model.num_timesteps}) to continue it.")
+        print(
+            f"{folder} is complete: it has {model.num_timesteps:,} steps of the {total:,} "
+            f"asked for, so there is nothing to do and the run is left as it is. Pass a "
+            f"larger --steps (more than {model.num_timesteps}) to continue it."
+        )
         return 0
     resumed_at = model.num_timesteps
     remaining = max(0, total - model.num_timesteps)
@@ -223,8 +274,7 @@ def train(*, config_changes: dict[str, Any], env: str | None = None, steps: int 
                 checkpoint_every=checkpoint_every or 1,
             )
             guard.saving()
-            write_run_files(folder, model, env_id, total, time.perf_counter() - started,
-                            resumed_at)
+            write_run_files(folder, model, env_id, total, time.perf_counter() - started, resumed_at)
     except KeyboardInterrupt:
         model.close()
         where = f"; the last checkpoint is in {checkpoint}" if checkpoint else ""
@@ -258,7 +308,10 @@ def train(*, config_changes: dict[str, Any], env: str | None = None, steps: int 
     if stopped:
         print(f"Continue with: ba2c train --resume {folder}")
     if guard.late_signal is not None:
-        print(f"{signal.Signals(guard.late_signal).name} came while the run's files were "
-              "written; they were finished first and are complete.", file=sys.stderr)
+        print(
+            f"{signal.Signals(guard.late_signal).name} came while the run's files were "
+            "written; they were finished first and are complete.",
+            file=sys.stderr,
+        )
         return 130
     return 130 if stopped else 0

@@ -22,8 +22,23 @@ TINY = ["--n-envs", "4", "--steps", "16", "--pre-execution-factor", "1", "--no-p
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
-    assert main(["train", *TINY, "--runs-dir", str(runs), "--name", "tiny", "--seed", "3",
-                 "--kappa", "1.0"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                *TINY,
+                "--runs-dir",
+                str(runs),
+                "--name",
+                "tiny",
+                "--seed",
+                "3",
+                "--kappa",
+                "1.0",
+            ]
+        )
+        == 0
+    )
     return runs / "tiny"
 
 
@@ -78,12 +93,25 @@ def test_bad_config_flag_value_is_a_clear_error(tmp_path, capsys):
 
 @pytest.mark.parametrize("command", [[], ["train"], ["eval"], ["render"]])
 def test_help_of_every_command(command):
-    result = subprocess.run([sys.executable, "-m", "ba2c", *command, "--help"],
-                            capture_output=True, text=True, check=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "ba2c", *command, "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert "usage: ba2c" in result.stdout
     if command == ["train"]:
-        for flag in ("--env", "--steps", "--actor", "--critic", "--seed", "--n-envs",
-                     "--pseudo-target", "--bootstrap-on-terminal", "--ignore-std"):
+        for flag in (
+            "--env",
+            "--steps",
+            "--actor",
+            "--critic",
+            "--seed",
+            "--n-envs",
+            "--pseudo-target",
+            "--bootstrap-on-terminal",
+            "--ignore-std",
+        ):
             assert flag in result.stdout
 
 

@@ -17,8 +17,9 @@ TINY = ["--n-envs", "4", "--steps", "16", "--pre-execution-factor", "1", "--no-p
 
 
 def _files(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
-            if p.is_file()}
+    return {
+        str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
 
 
 @pytest.fixture
@@ -27,11 +28,14 @@ def run(tmp_path) -> Path:
     return tmp_path / "runs" / "old"
 
 
-@pytest.mark.parametrize(("flags", "message"), [
-    (["--env", "NoSuchEnv-v1"], "cannot create environment 'NoSuchEnv-v1'"),
-    (["--gamma", "2"], "gamma=2.0 is invalid"),
-    (["--steps", "0"], "--steps 0: must be >= 1"),
-])
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--env", "NoSuchEnv-v1"], "cannot create environment 'NoSuchEnv-v1'"),
+        (["--gamma", "2"], "gamma=2.0 is invalid"),
+        (["--steps", "0"], "--steps 0: must be >= 1"),
+    ],
+)
 def test_failing_overwrite_keeps_the_old_run(run, flags, message, capsys):
     before = _files(run)
     args = ["train", *TINY, "--runs-dir", str(run.parent), "--name", "old", "--overwrite"]
@@ -44,8 +48,22 @@ def test_failing_overwrite_keeps_the_old_run(run, flags, message, capsys):
 def test_overwrite_replaces_the_run_and_its_tensorboard_logs(run):
     old_events = {p.name for p in (run / "tensorboard").iterdir()}
     assert old_events
-    assert main(["train", *TINY, "--runs-dir", str(run.parent), "--name", "old", "--overwrite",
-                 "--seed", "7"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                *TINY,
+                "--runs-dir",
+                str(run.parent),
+                "--name",
+                "old",
+                "--overwrite",
+                "--seed",
+                "7",
+            ]
+        )
+        == 0
+    )
     new_events = {p.name for p in (run / "tensorboard").iterdir()}
     assert len(new_events) == 1 and not new_events & old_events
     assert json.loads((run / "config.json").read_text())["seed"] == 7
@@ -58,8 +76,27 @@ def test_existing_run_error_names_the_resume_command(run, capsys):
 
 def test_resume_refuses_flags_it_would_ignore(run, capsys):
     before = _files(run)
-    assert main(["train", "--resume", str(run), "--env", "HalfCheetah-v5", "--seed", "3",
-                 "--n-envs", "8", "--alpha", "0.1", "--name", "x", "--overwrite"]) == 2
+    assert (
+        main(
+            [
+                "train",
+                "--resume",
+                str(run),
+                "--env",
+                "HalfCheetah-v5",
+                "--seed",
+                "3",
+                "--n-envs",
+                "8",
+                "--alpha",
+                "0.1",
+                "--name",
+                "x",
+                "--overwrite",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     for flag in ("--env", "--seed", "--n-envs", "--alpha", "--name", "--overwrite"):
@@ -85,13 +122,16 @@ def test_resume_with_more_steps_raises_the_stored_total(run, capsys):
     assert len((run / "curve.csv").read_text().splitlines()) == 25
 
 
-@pytest.mark.parametrize(("content", "message"), [
-    ('{"env": "Pendulum-v1"', "config.json is not valid JSON"),
-    ('{"env": "Pendulum-v1"}', "config.json has no 'total_steps' key"),
-    ('{"total_steps": 16}', "config.json has no 'env' key"),
-    ('{"env": "Pendulum-v1", "total_steps": "many"}', "config.json has total_steps='many'"),
-    ('[1, 2]', "holds list, expected a JSON object"),
-])
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ('{"env": "Pendulum-v1"', "config.json is not valid JSON"),
+        ('{"env": "Pendulum-v1"}', "config.json has no 'total_steps' key"),
+        ('{"total_steps": 16}', "config.json has no 'env' key"),
+        ('{"env": "Pendulum-v1", "total_steps": "many"}', "config.json has total_steps='many'"),
+        ("[1, 2]", "holds list, expected a JSON object"),
+    ],
+)
 def test_resume_with_a_bad_config_json_names_file_and_key(run, content, message, capsys):
     (run / "config.json").write_text(content)
     before = _files(run)
@@ -106,8 +146,9 @@ def test_folder_below_a_file_is_a_clear_error(run, tmp_path, capsys):
     blocker.write_text("x")
     assert main(["train", *TINY, "--runs-dir", str(blocker / "runs")]) == 2
     assert main(["render", str(run), "--out", str(blocker / "v.gif")]) == 2
-    assert main(["experiment", "run", "fig1a", "--steps", "8", "--results",
-                 str(blocker / "res")]) == 2
+    assert (
+        main(["experiment", "run", "fig1a", "--steps", "8", "--results", str(blocker / "res")]) == 2
+    )
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 3
     for line, flag in zip(lines, ("--runs-dir", "--out", "--results"), strict=True):
@@ -133,9 +174,16 @@ def test_read_only_folder_is_a_clear_error(run, tmp_path, monkeypatch, capsys):
     assert not read_only.exists()
 
 
-@pytest.mark.parametrize("args", [["eval", "--episodes", "0"], ["render", "--episodes", "0"],
-                                  ["render", "--fps", "0"], ["render", "--fps", "-5"],
-                                  ["render", "--max-steps", "0"]])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["eval", "--episodes", "0"],
+        ["render", "--episodes", "0"],
+        ["render", "--fps", "0"],
+        ["render", "--fps", "-5"],
+        ["render", "--max-steps", "0"],
+    ],
+)
 def test_counts_below_one_are_clear_errors(run, tmp_path, args, capsys):
     out = tmp_path / "v.gif"
     command, flag, value = args
@@ -145,8 +193,7 @@ def test_counts_below_one_are_clear_errors(run, tmp_path, args, capsys):
     assert not out.exists()
 
 
-def test_ctrl_c_while_the_final_files_are_written_finishes_them(tmp_path, monkeypatch,
-                                                                capsys):
+def test_ctrl_c_while_the_final_files_are_written_finishes_them(tmp_path, monkeypatch, capsys):
     real = run_folder.write_curve
 
     def interrupted_write(*args, **kwargs):

@@ -11,11 +11,14 @@ from ba2c import BA2C, EnvironmentFaultError
 from tests.conftest import FaultyPendulum
 
 
-@pytest.mark.parametrize(("mode", "message"), [
-    ("nan_obs", r"env 0 returned a non-finite observation in step at step 6"),
-    ("inf_reward", r"env 0 returned a non-finite reward inf in step at step 6"),
-    ("raise", r"env 0 raised in step at step 6: RuntimeError\('simulator exploded'\)"),
-])
+@pytest.mark.parametrize(
+    ("mode", "message"),
+    [
+        ("nan_obs", r"env 0 returned a non-finite observation in step at step 6"),
+        ("inf_reward", r"env 0 returned a non-finite reward inf in step at step 6"),
+        ("raise", r"env 0 raised in step at step 6: RuntimeError\('simulator exploded'\)"),
+    ],
+)
 def test_default_is_a_clear_error(mode, message):
     model = BA2C(lambda: FaultyPendulum(mode), n_envs=3, pre_execution_factor=0, seed=0)
     with pytest.raises(EnvironmentFaultError, match=message):
@@ -24,8 +27,13 @@ def test_default_is_a_clear_error(mode, message):
 
 @pytest.mark.parametrize("mode", ["nan_obs", "inf_reward", "raise"])
 def test_reset_mode_drops_and_counts(mode):
-    model = BA2C(lambda: FaultyPendulum(mode, every=5), n_envs=4, pre_execution_factor=1,
-                 seed=0, on_env_error="reset")
+    model = BA2C(
+        lambda: FaultyPendulum(mode, every=5),
+        n_envs=4,
+        pre_execution_factor=1,
+        seed=0,
+        on_env_error="reset",
+    )
     faults = []
     model.learn(4 * 12, callback=lambda m, info: faults.append(m.last_metrics["env/faults"]))
     assert model.num_updates == 12

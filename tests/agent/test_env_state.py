@@ -20,10 +20,21 @@ from ba2c.agent.env_state import MUJOCO, NONE, PICKLE, EnvStateError, resume_gua
 from ba2c.agent.envs import EnvBatch
 from ba2c.cli import main
 
-PAPER_MUJOCO = ["Swimmer-v5", "InvertedPendulum-v5", "InvertedDoublePendulum-v5",
-                "HalfCheetah-v5", "Reacher-v5"]
-OTHER_MUJOCO = ["Ant-v5", "Humanoid-v5", "HumanoidStandup-v5", "Hopper-v5", "Walker2d-v5",
-                "Pusher-v5"]
+PAPER_MUJOCO = [
+    "Swimmer-v5",
+    "InvertedPendulum-v5",
+    "InvertedDoublePendulum-v5",
+    "HalfCheetah-v5",
+    "Reacher-v5",
+]
+OTHER_MUJOCO = [
+    "Ant-v5",
+    "Humanoid-v5",
+    "HumanoidStandup-v5",
+    "Hopper-v5",
+    "Walker2d-v5",
+    "Pusher-v5",
+]
 
 
 def _make(env_id: str) -> gym.Env:
@@ -34,11 +45,11 @@ def _make(env_id: str) -> gym.Env:
 
 def _same_info(first: dict, second: dict) -> bool:
     return set(first) == set(second) and all(
-        np.asarray(first[key]).tobytes() == np.asarray(second[key]).tobytes() for key in first)
+        np.asarray(first[key]).tobytes() == np.asarray(second[key]).tobytes() for key in first
+    )
 
 
-def _compare(original: gym.Env, restored: gym.Env, rng: np.random.Generator, steps: int
-             ) -> int:
+def _compare(original: gym.Env, restored: gym.Env, rng: np.random.Generator, steps: int) -> int:
     """Step both with the same actions (resetting both at episode ends) and require
     bit-identical observations, rewards, flags and infos; returns the number of resets."""
     space = original.action_space
@@ -62,7 +73,8 @@ def _played(env_id: str, seed: int, steps: int, rng: np.random.Generator) -> gym
     space = env.action_space
     for _ in range(steps):
         _, _, terminated, truncated, _ = env.step(
-            rng.uniform(space.low, space.high).astype(space.dtype))
+            rng.uniform(space.low, space.high).astype(space.dtype)
+        )
         if terminated or truncated:
             env.reset()
     return env
@@ -118,10 +130,15 @@ def test_wrapper_state_is_restored():
 
 @pytest.mark.parametrize(
     ("env_id", "kind", "family"),
-    [("Pendulum-v1", PICKLE, "classic control"),
-     ("MountainCarContinuous-v0", PICKLE, "classic control"),
-     ("Reacher-v5", MUJOCO, "MuJoCo"), ("HalfCheetah-v5", MUJOCO, "MuJoCo"),
-     ("BipedalWalker-v3", NONE, "Box2D"), ("LunarLanderContinuous-v3", NONE, "Box2D")])
+    [
+        ("Pendulum-v1", PICKLE, "classic control"),
+        ("MountainCarContinuous-v0", PICKLE, "classic control"),
+        ("Reacher-v5", MUJOCO, "MuJoCo"),
+        ("HalfCheetah-v5", MUJOCO, "MuJoCo"),
+        ("BipedalWalker-v3", NONE, "Box2D"),
+        ("LunarLanderContinuous-v3", NONE, "Box2D"),
+    ],
+)
 def test_each_family_has_its_guarantee(env_id, kind, family):
     guarantee = resume_guarantee(env_id)
     assert (guarantee.kind, guarantee.family) == (kind, family)
@@ -162,12 +179,15 @@ def _wrapped(env_class: type) -> gym.Env:
     return gym.wrappers.TimeLimit(env_class(), 200)
 
 
-@pytest.mark.parametrize(("factory", "message"), [
-    (lambda: _wrapped(RebuiltPendulum), "RebuiltPendulum pickles by rebuilding itself"),
-    (lambda: _wrapped(ForgetfulPendulum), "steps differently"),
-    (lambda: _wrapped(BrokenPendulum), "a restored copy fails"),
-    (lambda: gym.wrappers.RescaleAction(_make("Reacher-v5"), -0.5, 0.5), "wrapper"),
-])
+@pytest.mark.parametrize(
+    ("factory", "message"),
+    [
+        (lambda: _wrapped(RebuiltPendulum), "RebuiltPendulum pickles by rebuilding itself"),
+        (lambda: _wrapped(ForgetfulPendulum), "steps differently"),
+        (lambda: _wrapped(BrokenPendulum), "a restored copy fails"),
+        (lambda: gym.wrappers.RescaleAction(_make("Reacher-v5"), -0.5, 0.5), "wrapper"),
+    ],
+)
 def test_envs_that_would_be_saved_wrongly_are_unsaveable(factory, message):
     guarantee = resume_guarantee(factory)
     assert guarantee.kind == NONE
@@ -200,10 +220,18 @@ def _run(batch: EnvBatch, actions: np.ndarray) -> list[tuple]:
     out = []
     for action in actions:
         result = batch.step(action)
-        out.append((result.next_obs.tobytes(), result.rewards.tobytes(),
-                    result.terminated.tobytes(), result.truncated.tobytes(),
-                    tuple(batch.advance(result)), batch.obs.tobytes(),
-                    batch.episode_length.tobytes(), batch.step_count))
+        out.append(
+            (
+                result.next_obs.tobytes(),
+                result.rewards.tobytes(),
+                result.terminated.tobytes(),
+                result.truncated.tobytes(),
+                tuple(batch.advance(result)),
+                batch.obs.tobytes(),
+                batch.episode_length.tobytes(),
+                batch.step_count,
+            )
+        )
     return out
 
 
@@ -215,8 +243,9 @@ def test_env_batch_restore_continues_exactly(env_id):
     _run(batch, rng.uniform(low, high, size=(20, 3, low.size)))
     data = batch.snapshot()
     assert data is not None
-    restored = EnvBatch.restore(data, env_id, 11, 0.2,
-                                np.random.Generator(type(batch.rng.bit_generator)()))
+    restored = EnvBatch.restore(
+        data, env_id, 11, 0.2, np.random.Generator(type(batch.rng.bit_generator)())
+    )
     restored.rng.bit_generator.state = batch.rng.bit_generator.state
     assert restored.step_count == batch.step_count == 20
     actions = rng.uniform(low, high, size=(60, 3, low.size))
@@ -231,24 +260,33 @@ def test_box2d_batch_has_no_snapshot():
 
 def _legacy_snapshot(batch: EnvBatch) -> bytes:
     """``envs.pkl`` as ba2c wrote it before the snapshot format had a version."""
-    return pickle.dumps({"envs": batch.envs, "obs": batch.obs,
-                         "episode_return": batch.episode_return,
-                         "episode_length": batch.episode_length,
-                         "step_count": batch.step_count, "on_error": batch.on_error,
-                         "fault_count": batch.fault_count})
+    return pickle.dumps(
+        {
+            "envs": batch.envs,
+            "obs": batch.obs,
+            "episode_return": batch.episode_return,
+            "episode_length": batch.episode_length,
+            "step_count": batch.step_count,
+            "on_error": batch.on_error,
+            "fault_count": batch.fault_count,
+        }
+    )
 
 
 def test_legacy_snapshot_of_rebuilt_envs_is_discarded():
     batch = _batch("Reacher-v5")
-    assert EnvBatch.restore(_legacy_snapshot(batch), "Reacher-v5", 11, 0.2,
-                            np.random.default_rng(0)) is None
+    assert (
+        EnvBatch.restore(_legacy_snapshot(batch), "Reacher-v5", 11, 0.2, np.random.default_rng(0))
+        is None
+    )
 
 
 def test_legacy_pickled_snapshot_still_restores():
     batch = _batch("Pendulum-v1")
     rng = np.random.default_rng(3)
-    restored = EnvBatch.restore(_legacy_snapshot(batch), "Pendulum-v1", 11, 0.2,
-                                np.random.default_rng(3))
+    restored = EnvBatch.restore(
+        _legacy_snapshot(batch), "Pendulum-v1", 11, 0.2, np.random.default_rng(3)
+    )
     batch.rng = np.random.default_rng(3)
     actions = rng.uniform(-2, 2, size=(30, 3, 1))
     assert _run(restored, actions) == _run(batch, actions)
@@ -263,8 +301,9 @@ def test_snapshot_of_another_kind_restarts_with_a_warning():
 SMALL = {"n_envs": 4, "pre_execution_factor": 1, "hidden_sizes": (8,)}
 
 
-@pytest.mark.parametrize(("env_id", "exact"), [("Pendulum-v1", True), ("Reacher-v5", True),
-                                               ("BipedalWalker-v3", False)])
+@pytest.mark.parametrize(
+    ("env_id", "exact"), [("Pendulum-v1", True), ("Reacher-v5", True), ("BipedalWalker-v3", False)]
+)
 def test_model_knows_its_guarantee_before_its_envs_exist(env_id, exact):
     model = BA2C(env_id, seed=0, **SMALL)
     assert model.envs is None
@@ -299,12 +338,35 @@ def test_damaged_env_state_is_a_corrupt_run(tmp_path):
         BA2C.load(path)
 
 
-@pytest.mark.parametrize(("env_id", "note"), [("Pendulum-v1", False), ("Reacher-v5", False),
-                                              ("LunarLanderContinuous-v3", True)])
+@pytest.mark.parametrize(
+    ("env_id", "note"),
+    [("Pendulum-v1", False), ("Reacher-v5", False), ("LunarLanderContinuous-v3", True)],
+)
 def test_train_notes_only_unsaveable_environments(env_id, note, tmp_path, capsys):
-    assert main(["train", "--env", env_id, "--n-envs", "2", "--steps", "4",
-                 "--pre-execution-factor", "1", "--hidden-sizes", "8", "--no-progress",
-                 "--no-tensorboard", "--runs-dir", str(tmp_path), "--name", "r"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                env_id,
+                "--n-envs",
+                "2",
+                "--steps",
+                "4",
+                "--pre-execution-factor",
+                "1",
+                "--hidden-sizes",
+                "8",
+                "--no-progress",
+                "--no-tensorboard",
+                "--runs-dir",
+                str(tmp_path),
+                "--name",
+                "r",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert ("Note: the state of" in out) is note
     if note:

@@ -52,36 +52,56 @@ def test_the_state_is_one_object_that_the_snapshot_holds():
     assert batch.step_count == 1 and batch.obs is batch.state.obs
     saved = pickle.loads(batch.snapshot())["batch"]
     assert set(saved) == {"on_error"} | {f.name for f in dataclasses.fields(BatchState)}
-    restored = EnvBatch.restore(batch.snapshot(), "Pendulum-v1", 0, 0.0,
-                                np.random.default_rng(0))
+    restored = EnvBatch.restore(batch.snapshot(), "Pendulum-v1", 0, 0.0, np.random.default_rng(0))
     for field in dataclasses.fields(BatchState):
-        np.testing.assert_array_equal(getattr(restored.state, field.name),
-                                      getattr(batch.state, field.name))
+        np.testing.assert_array_equal(
+            getattr(restored.state, field.name), getattr(batch.state, field.name)
+        )
 
 
-@pytest.mark.parametrize(("script", "where", "message"), [
-    ({("reset", 1): np.zeros(3)}, "reset", "env 0 returned an observation of size 3 in reset, "
-                                           "expected 2"),
-    ({("reset", 1): np.array([0.0, np.inf])}, "reset",
-     r"env 0 returned a non-finite observation in reset at step 0: \[0.0, inf\]"),
-    ({2: (np.zeros(2), np.nan)}, "pre-execution",
-     "env 0 returned a non-finite reward nan in pre-execution at step 0"),
-    ({1: (np.array([np.nan, 0.0]), 1.0)}, "pre-execution",
-     r"env 0 returned a non-finite observation in pre-execution at step 0: \[nan, 0.0\]"),
-])
+@pytest.mark.parametrize(
+    ("script", "where", "message"),
+    [
+        (
+            {("reset", 1): np.zeros(3)},
+            "reset",
+            "env 0 returned an observation of size 3 in reset, expected 2",
+        ),
+        (
+            {("reset", 1): np.array([0.0, np.inf])},
+            "reset",
+            r"env 0 returned a non-finite observation in reset at step 0: \[0.0, inf\]",
+        ),
+        (
+            {2: (np.zeros(2), np.nan)},
+            "pre-execution",
+            "env 0 returned a non-finite reward nan in pre-execution at step 0",
+        ),
+        (
+            {1: (np.array([np.nan, 0.0]), 1.0)},
+            "pre-execution",
+            r"env 0 returned a non-finite observation in pre-execution at step 0: \[nan, 0.0\]",
+        ),
+    ],
+)
 def test_reset_and_pre_execution_faults_name_env_place_and_value(script, where, message):
     batch = _batch(_scripted(script), n=1)
     with pytest.raises(EnvironmentFaultError, match=message):
         batch.start(3)
 
 
-@pytest.mark.parametrize(("script", "message"), [
-    ({1: (np.zeros(2), np.inf)}, "env 1 returned a non-finite reward inf in step at step 0"),
-    ({1: (np.array([0.0, np.nan]), 0.0)},
-     r"env 1 returned a non-finite observation in step at step 0: \[0.0, nan\]"),
-    ({1: (np.zeros(4), 0.0)}, "env 1 returned an observation of size 4 in step, expected 2"),
-    ({1: (np.zeros(2), "much")}, r"env 1 raised in step at step 0: ValueError"),
-])
+@pytest.mark.parametrize(
+    ("script", "message"),
+    [
+        ({1: (np.zeros(2), np.inf)}, "env 1 returned a non-finite reward inf in step at step 0"),
+        (
+            {1: (np.array([0.0, np.nan]), 0.0)},
+            r"env 1 returned a non-finite observation in step at step 0: \[0.0, nan\]",
+        ),
+        ({1: (np.zeros(4), 0.0)}, "env 1 returned an observation of size 4 in step, expected 2"),
+        ({1: (np.zeros(2), "much")}, r"env 1 raised in step at step 0: ValueError"),
+    ],
+)
 def test_step_faults_use_the_same_validator(script, message):
     class Second(gym.Wrapper):  # only env 1 of the batch misbehaves
         count = 0

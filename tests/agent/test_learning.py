@@ -12,8 +12,9 @@ from ba2c import BA2C
 def test_pendulum_fg_fg_learns():
     rewards: list[float] = []
     model = BA2C("Pendulum-v1", seed=0, n_envs=64)
-    model.learn(64 * 600, callback=lambda m, info: rewards.append(
-        m.last_metrics["reward/step/mean"]))
+    model.learn(
+        64 * 600, callback=lambda m, info: rewards.append(m.last_metrics["reward/step/mean"])
+    )
     rewards = np.asarray(rewards)
     early, late = rewards[:50].mean(), rewards[-50:].mean()
     # A random policy earns about -6.2 per step. Measured over seeds 0-4 (600 updates of

@@ -25,8 +25,9 @@ def test_csv_and_tensorboard_sinks(tmp_path):
     with open(tmp_path / "metrics.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert [r["step"] for r in rows] == ["8", "16"] and rows[1]["x/mean"] == "2.0"
-    assert any(p.name.startswith("events.out.tfevents")
-               for p in (tmp_path / "tensorboard").iterdir())
+    assert any(
+        p.name.startswith("events.out.tfevents") for p in (tmp_path / "tensorboard").iterdir()
+    )
 
 
 @pytest.mark.slow
@@ -34,8 +35,9 @@ def test_wandb_sink_offline(tmp_path, monkeypatch):
     pytest.importorskip("wandb")
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
-    logger = MetricsLogger(tmp_path, tensorboard=False, wandb=True, run_name="t",
-                           config={"alpha": 0.05})
+    logger = MetricsLogger(
+        tmp_path, tensorboard=False, wandb=True, run_name="t", config={"alpha": 0.05}
+    )
     logger.log(8, {"x/mean": 1.0})
     logger.close()
     runs = list((tmp_path / "wandb").glob("offline-run-*"))

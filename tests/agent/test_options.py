@@ -70,8 +70,9 @@ def _distribution(update: _Update):
     _, raw_mean, std = update.actor.predictions[0]
     if cfg.ignore_std:
         std = np.full_like(raw_mean, cfg.beta_actor)
-    mean = np.clip(raw_mean, cfg.action_clip * model.action_low,
-                   cfg.action_clip * model.action_high)
+    mean = np.clip(
+        raw_mean, cfg.action_clip * model.action_low, cfg.action_clip * model.action_high
+    )
     exploration = cfg.expansion * std
     action = np.clip(mean + exploration * update.noise, model.action_low, model.action_high)
     return mean, std, exploration, action
@@ -88,8 +89,7 @@ def _advantages(update: _Update):
     td_mean = update.result.rewards + cfg.gamma * keep * v_next
     td_std = cfg.gamma * keep * v_next_std
     adv_mean, adv_std = td_mean - v, np.sqrt(td_std**2 + v_std**2)
-    scale = min(1 / (np.std(adv_mean, ddof=1) + 1e-8), 10.0) if cfg.normalize_advantages \
-        else 1.0
+    scale = min(1 / (np.std(adv_mean, ddof=1) + 1e-8), 10.0) if cfg.normalize_advantages else 1.0
     return td_mean, td_std, adv_mean * scale, adv_std * scale, scale
 
 
@@ -98,20 +98,34 @@ def baseline():
     return _run()
 
 
-@pytest.mark.parametrize("options", [
-    {"ignore_std": True}, {"pseudo_target": "paper"},
-    {"normalize_advantages": False}, {"lr_decay": 1.0}, {"expansion": 3.0}, {"kappa": 1e-4},
-    {"action_clip": 0.001}, {"p_reset": 0.2}, {"num_iterations": 1}, {"beta_actor": 0.1},
-    {"beta_critic": 0.2}, {"gamma": 0.99}, {"alpha": 0.07}, {"lr_floor": 0.0, "lr_decay": 0.5},
-    {"observe_after_preexecution": False},
-    {"actor": "torch", "torch_lr": 0.01}, {"actor": "ivon", "ivon_lr": 0.05},
-])
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"ignore_std": True},
+        {"pseudo_target": "paper"},
+        {"normalize_advantages": False},
+        {"lr_decay": 1.0},
+        {"expansion": 3.0},
+        {"kappa": 1e-4},
+        {"action_clip": 0.001},
+        {"p_reset": 0.2},
+        {"num_iterations": 1},
+        {"beta_actor": 0.1},
+        {"beta_critic": 0.2},
+        {"gamma": 0.99},
+        {"alpha": 0.07},
+        {"lr_floor": 0.0, "lr_decay": 0.5},
+        {"observe_after_preexecution": False},
+        {"actor": "torch", "torch_lr": 0.01},
+        {"actor": "ivon", "ivon_lr": 0.05},
+    ],
+)
 def test_option_changes_the_run(baseline, options):
     run = _run(**options)
     obs = np.random.default_rng(1).normal(size=(16, 3))
-    changed = (not np.array_equal(run.curve, baseline.curve)
-               or not np.array_equal(run.predict(obs, deterministic=True)[0],
-                                     baseline.predict(obs, deterministic=True)[0]))
+    changed = not np.array_equal(run.curve, baseline.curve) or not np.array_equal(
+        run.predict(obs, deterministic=True)[0], baseline.predict(obs, deterministic=True)[0]
+    )
     assert changed, options
 
 
@@ -120,8 +134,9 @@ def test_torch_and_ivon_learning_rates_matter():
     for kind, field in (("torch", "torch_lr"), ("ivon", "ivon_lr")):
         a = _run(actor=kind, critic=kind)
         b = _run(actor=kind, critic=kind, **{field: 0.5})
-        assert not np.array_equal(a.predict(obs, deterministic=True)[0],
-                                  b.predict(obs, deterministic=True)[0]), field
+        assert not np.array_equal(
+            a.predict(obs, deterministic=True)[0], b.predict(obs, deterministic=True)[0]
+        ), field
 
 
 def test_ignore_std_uses_the_betas():
@@ -133,16 +148,17 @@ def test_ignore_std_uses_the_betas():
 
 def test_action_clip_bounds_the_action_means():
     run = _run(action_clip=0.25, updates=6)
-    actions, _ = run.predict(np.random.default_rng(0).normal(size=(200, 3)) * 5,
-                             deterministic=True)
+    actions, _ = run.predict(np.random.default_rng(0).normal(size=(200, 3)) * 5, deterministic=True)
     assert np.all(np.abs(actions) <= 0.25 * 2.0 + 1e-12)
 
 
 def test_expansion_scales_exploration():
     narrow = _run(expansion=1.0, ignore_std=True, beta_actor=0.1)
     wide = _run(expansion=8.0, ignore_std=True, beta_actor=0.1)
-    assert wide.last_metrics["action/deviation/mean"] > 3 * narrow.last_metrics[
-        "action/deviation/mean"]
+    assert (
+        wide.last_metrics["action/deviation/mean"]
+        > 3 * narrow.last_metrics["action/deviation/mean"]
+    )
 
 
 def test_p_reset_one_resets_every_step():
@@ -217,9 +233,13 @@ def test_pseudo_targets_follow_the_variants_formulas(variant):
     else:
         f = (action - mean) / exploration**2
         target_std = exploration + lr * a_std * f
-    target_mean = np.clip(np.clip(mean + lr * a_mean * f, mean - cfg.kappa * exploration,
-                                  mean + cfg.kappa * exploration),
-                          cfg.action_clip * model.action_low, cfg.action_clip * model.action_high)
+    target_mean = np.clip(
+        np.clip(
+            mean + lr * a_mean * f, mean - cfg.kappa * exploration, mean + cfg.kappa * exploration
+        ),
+        cfg.action_clip * model.action_low,
+        cfg.action_clip * model.action_high,
+    )
     target_std = np.clip(target_std, 0.01, 2.0)
     _, trained_mean, trained_std = update.actor.trained[0]
     np.testing.assert_allclose(trained_mean, target_mean, rtol=1e-12, atol=1e-15)
@@ -230,8 +250,9 @@ def test_bootstrap_on_terminal_gives_the_terminal_td_target():
     options = {"n_envs": 6, "pre_execution_factor": 0, "p_reset": 0.0, "seed": 0}
     for bootstrap in (False, True):
         # the third step of every env terminates
-        update = _recorded_update(TerminatingEnv, updates_before=2,
-                                  bootstrap_on_terminal=bootstrap, **options)
+        update = _recorded_update(
+            TerminatingEnv, updates_before=2, bootstrap_on_terminal=bootstrap, **options
+        )
         assert update.result.terminated.all()
         v_next = update.critic.predictions[1][1][:, 0]
         _, td_mean, td_std = update.critic.trained[0]
@@ -258,20 +279,28 @@ def test_normalize_advantages_scales_the_advantages(normalize):
 
 def test_lr_floor_is_the_learning_rate_of_late_updates():
     for floor, expected in ((0.5, 0.5 * 0.05), (0.0, 0.05 * 0.5**4)):
-        update = _recorded_update(lr_decay=0.5, lr_floor=floor, kappa=100.0, updates_before=3,
-                                  action_clip=1.0)
+        update = _recorded_update(
+            lr_decay=0.5, lr_floor=floor, kappa=100.0, updates_before=3, action_clip=1.0
+        )
         mean, _, exploration, action = _distribution(update)
         _, _, adv_mean, _, _ = _advantages(update)
         shift = update.actor.trained[0][1] - mean
         inside = np.abs(mean + shift) < 2.0 - 1e-9  # not clipped to the bounds
         f = (action - mean) / exploration**2
-        np.testing.assert_allclose(shift[inside], (expected * adv_mean[:, None] * f)[inside],
-                                   rtol=1e-10)
+        np.testing.assert_allclose(
+            shift[inside], (expected * adv_mean[:, None] * f)[inside], rtol=1e-10
+        )
 
 
 def test_independent_networks_gives_one_net_per_action_dimension():
-    model = BA2C("BipedalWalker-v3", seed=0, independent_networks=True, n_envs=4,
-                 pre_execution_factor=1, hidden_sizes=(8,))
+    model = BA2C(
+        "BipedalWalker-v3",
+        seed=0,
+        independent_networks=True,
+        n_envs=4,
+        pre_execution_factor=1,
+        hidden_sizes=(8,),
+    )
     assert [net.out_dim for net in model.actor.nets] == [1, 1, 1, 1]
     assert [net.out_dim for net in model.critic.nets] == [1]
     joint = BA2C("BipedalWalker-v3", seed=0, n_envs=4, hidden_sizes=(8,))

@@ -60,8 +60,15 @@ def test_the_file_is_a_zip_of_plain_members(tmp_path):
     path = model.save(tmp_path / "checkpoint.zip", include_envs=True)
     with zipfile.ZipFile(path) as archive:
         names = set(archive.namelist())
-        assert names == {"metadata.json", "config.json", "actor/net0.npz", "critic/state.pt",
-                         "curve.npy", "episodes.npy", "envs.pkl"}
+        assert names == {
+            "metadata.json",
+            "config.json",
+            "actor/net0.npz",
+            "critic/state.pt",
+            "curve.npy",
+            "episodes.npy",
+            "envs.pkl",
+        }
         metadata = json.loads(archive.read("metadata.json"))
         config = json.loads(archive.read("config.json"))
         curve = np.load(io.BytesIO(archive.read("curve.npy")))
@@ -78,11 +85,13 @@ def test_one_member_per_independent_network(tmp_path):
     path = model.save(tmp_path / "m")
     with zipfile.ZipFile(path) as archive:
         assert sorted(n for n in archive.namelist() if n.startswith("actor/")) == [
-            f"actor/net{j}.npz" for j in range(4)]
+            f"actor/net{j}.npz" for j in range(4)
+        ]
     loaded = BA2C.load(path)
     obs = np.random.default_rng(0).normal(size=(3, 24))
-    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0],
-                                  model.predict(obs, deterministic=True)[0])
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
 
 
 def test_corrupt_and_missing_model_files(tmp_path):
@@ -99,8 +108,10 @@ def test_a_missing_member_is_a_corrupt_run(tmp_path):
     path = BA2C("Pendulum-v1", seed=0, **TINY).save(tmp_path / "m.zip")
     with zipfile.ZipFile(path) as archive:
         entries = {name: archive.read(name) for name in archive.namelist()}
-    for missing, message in (("curve.npy", "truncated or damaged"),
-                             ("critic/net0.npz", "cannot restore the approximators")):
+    for missing, message in (
+        ("curve.npy", "truncated or damaged"),
+        ("critic/net0.npz", "cannot restore the approximators"),
+    ):
         with zipfile.ZipFile(tmp_path / "broken.zip", "w") as archive:
             for name, data in entries.items():
                 if name != missing:
@@ -113,15 +124,24 @@ def test_a_missing_member_is_a_corrupt_run(tmp_path):
 def test_a_version_2_model_loads_as_it_was_saved(name, expected):
     loaded = BA2C.load(DATA / f"{name}.zip")
     # the ba2c that wrote the file predicted these (the same kernels: equal to rounding)
-    np.testing.assert_allclose(loaded.predict(expected["obs"], deterministic=True)[0],
-                               expected[f"{name}/action"], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(np.stack(loaded.critic.predict(expected["obs"])),
-                               expected[f"{name}/value"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        loaded.predict(expected["obs"], deterministic=True)[0],
+        expected[f"{name}/action"],
+        rtol=1e-12,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        np.stack(loaded.critic.predict(expected["obs"])),
+        expected[f"{name}/value"],
+        rtol=1e-12,
+        atol=1e-12,
+    )
     assert loaded.num_updates == 2 and loaded.curve.shape == (8,)
     assert (loaded.envs is not None) is (name == "model_v2")  # the checkpoint's envs
     loaded.learn(4 * 2)
-    np.testing.assert_allclose(loaded.curve, expected[f"{name}/continued_curve"],
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        loaded.curve, expected[f"{name}/continued_curve"], rtol=1e-12, atol=1e-12
+    )
 
 
 def test_a_version_2_model_saved_again_is_version_3(tmp_path):
@@ -149,8 +169,9 @@ def test_a_version_1_model_still_loads(tmp_path):
     _rewrite(DATA / "model_v2.zip", old, to_version_1)
     loaded = BA2C.load(old)
     obs = np.random.default_rng(0).normal(size=(4, 3))
-    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0],
-                                  model.predict(obs, deterministic=True)[0])
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
     assert loaded.rng.bit_generator.state == model.rng.bit_generator.state
     assert loaded.envs is None  # version 1 environments are started afresh
     loaded.learn(4)
@@ -159,8 +180,11 @@ def test_a_version_1_model_still_loads(tmp_path):
 
 @pytest.mark.parametrize("source", ["new", "model_v2"])
 def test_a_future_version_is_a_clear_error(tmp_path, source):
-    path = (BA2C("Pendulum-v1", seed=0, **TINY).save(tmp_path / "new.zip") if source == "new"
-            else shutil.copy(DATA / "model_v2.zip", tmp_path / "old.zip"))
+    path = (
+        BA2C("Pendulum-v1", seed=0, **TINY).save(tmp_path / "new.zip")
+        if source == "new"
+        else shutil.copy(DATA / "model_v2.zip", tmp_path / "old.zip")
+    )
     _rewrite(path, tmp_path / "future.zip", lambda metadata: {**metadata, "version": 7})
     with pytest.raises(CorruptRunError, match="version 7; this ba2c reads versions 1, 2"):
         BA2C.load(tmp_path / "future.zip")

@@ -19,8 +19,20 @@ import pytest
 from ba2c import BA2C
 from ba2c.cli import main
 
-ARGS = ["--n-envs", "16", "--steps", str(16 * 300), "--pre-execution-factor", "1",
-        "--checkpoint-every", "10", "--no-progress", "--no-tensorboard", "--seed", "4"]
+ARGS = [
+    "--n-envs",
+    "16",
+    "--steps",
+    str(16 * 300),
+    "--pre-execution-factor",
+    "1",
+    "--checkpoint-every",
+    "10",
+    "--no-progress",
+    "--no-tensorboard",
+    "--seed",
+    "4",
+]
 
 
 def _updates_in_checkpoint(path: Path) -> int:
@@ -32,9 +44,12 @@ def _updates_in_checkpoint(path: Path) -> int:
 
 
 def _start(runs: Path, name: str, args: list[str] = ARGS) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "ba2c", "train", *args, "--runs-dir",
-                             str(runs), "--name", name],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "ba2c", "train", *args, "--runs-dir", str(runs), "--name", name],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _wait_for_checkpoint(process: subprocess.Popen, path: Path, updates: int) -> int:
@@ -50,8 +65,9 @@ def _wait_for_checkpoint(process: subprocess.Popen, path: Path, updates: int) ->
 
 
 def _train(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ba2c", "train", *args], capture_output=True,
-                          text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "ba2c", "train", *args], capture_output=True, text=True, timeout=600
+    )
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +77,18 @@ def uninterrupted(tmp_path_factory) -> Path:
     the cache (a process that compiles a kernel itself, rather than loading it, can differ
     from one that loads it in the last bits; see the README)."""
     runs = tmp_path_factory.mktemp("full")
-    warm = _train("--n-envs", "4", "--steps", "8", "--no-progress", "--no-tensorboard",
-                  "--runs-dir", str(runs), "--name", "warm-up")
+    warm = _train(
+        "--n-envs",
+        "4",
+        "--steps",
+        "8",
+        "--no-progress",
+        "--no-tensorboard",
+        "--runs-dir",
+        str(runs),
+        "--name",
+        "warm-up",
+    )
     assert warm.returncode == 0, warm.stderr
     done = _train(*ARGS, "--runs-dir", str(runs), "--name", "run")
     assert done.returncode == 0, done.stderr
@@ -89,8 +115,10 @@ def test_sigkill_then_resume_equals_uninterrupted_run(uninterrupted, tmp_path):
     assert _read(folder / "episodes.csv") == _read(uninterrupted / "episodes.csv")
     assert _read(folder / "metrics.csv") == _read(uninterrupted / "metrics.csv")
     obs = np.random.default_rng(0).normal(size=(32, 3))
-    np.testing.assert_array_equal(BA2C.load(folder / "model.zip").predict(obs)[0],
-                                  BA2C.load(uninterrupted / "model.zip").predict(obs)[0])
+    np.testing.assert_array_equal(
+        BA2C.load(folder / "model.zip").predict(obs)[0],
+        BA2C.load(uninterrupted / "model.zip").predict(obs)[0],
+    )
 
 
 @pytest.mark.slow
@@ -113,9 +141,28 @@ def test_ctrl_c_saves_a_loadable_run_that_resumes(uninterrupted, tmp_path):
 
 @pytest.fixture
 def run_with_checkpoint(tmp_path) -> Path:
-    assert main(["train", "--n-envs", "4", "--steps", "40", "--pre-execution-factor", "0",
-                 "--checkpoint-every", "5", "--no-progress", "--no-tensorboard",
-                 "--runs-dir", str(tmp_path), "--name", "r"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--n-envs",
+                "4",
+                "--steps",
+                "40",
+                "--pre-execution-factor",
+                "0",
+                "--checkpoint-every",
+                "5",
+                "--no-progress",
+                "--no-tensorboard",
+                "--runs-dir",
+                str(tmp_path),
+                "--name",
+                "r",
+            ]
+        )
+        == 0
+    )
     return tmp_path / "r"
 
 
@@ -136,16 +183,23 @@ def _damage(path: Path, how: str) -> None:
                 archive.writestr(name, content)
 
 
-@pytest.mark.parametrize(("how", "message"), [("truncated", "truncated or damaged"),
-                                              ("random", "truncated or damaged"),
-                                              ("version", "version 999")])
-def test_damaged_checkpoint_is_a_clear_error_and_untouched(run_with_checkpoint, how, message,
-                                                          capsys):
+@pytest.mark.parametrize(
+    ("how", "message"),
+    [
+        ("truncated", "truncated or damaged"),
+        ("random", "truncated or damaged"),
+        ("version", "version 999"),
+    ],
+)
+def test_damaged_checkpoint_is_a_clear_error_and_untouched(
+    run_with_checkpoint, how, message, capsys
+):
     checkpoint = run_with_checkpoint / "checkpoint.zip"
     _damage(checkpoint, how)
     before = {p.name: p.read_bytes() for p in run_with_checkpoint.iterdir() if p.is_file()}
-    assert main(["train", "--resume", str(run_with_checkpoint), "--steps", "80",
-                 "--no-progress"]) == 2
+    assert (
+        main(["train", "--resume", str(run_with_checkpoint), "--steps", "80", "--no-progress"]) == 2
+    )
     err = capsys.readouterr().err
     assert "checkpoint.zip" in err and message in err
     after = {p.name: p.read_bytes() for p in run_with_checkpoint.iterdir() if p.is_file()}
@@ -166,19 +220,61 @@ def test_resume_without_checkpoint(tmp_path, capsys):
 
 
 def test_resume_raises_the_total(run_with_checkpoint):
-    assert main(["train", "--resume", str(run_with_checkpoint), "--steps", "80",
-                 "--no-progress", "--no-tensorboard"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--resume",
+                str(run_with_checkpoint),
+                "--steps",
+                "80",
+                "--no-progress",
+                "--no-tensorboard",
+            ]
+        )
+        == 0
+    )
     assert BA2C.load(run_with_checkpoint / "model.zip").num_timesteps == 80
 
 
 # One environment of each other family, in real processes killed with SIGKILL. A small
 # network keeps the updates fast; the kernels come from the cache the reference run filled.
-MUJOCO_ARGS = ["--env", "Reacher-v5", "--n-envs", "8", "--steps", str(8 * 300),
-               "--pre-execution-factor", "1", "--hidden-sizes", "16", "--checkpoint-every",
-               "10", "--no-progress", "--no-tensorboard", "--seed", "5"]
-BOX2D_ARGS = ["--env", "LunarLanderContinuous-v3", "--n-envs", "8", "--steps", str(8 * 300),
-              "--pre-execution-factor", "1", "--hidden-sizes", "16", "--checkpoint-every",
-              "10", "--no-progress", "--no-tensorboard", "--seed", "5"]
+MUJOCO_ARGS = [
+    "--env",
+    "Reacher-v5",
+    "--n-envs",
+    "8",
+    "--steps",
+    str(8 * 300),
+    "--pre-execution-factor",
+    "1",
+    "--hidden-sizes",
+    "16",
+    "--checkpoint-every",
+    "10",
+    "--no-progress",
+    "--no-tensorboard",
+    "--seed",
+    "5",
+]
+BOX2D_ARGS = [
+    "--env",
+    "LunarLanderContinuous-v3",
+    "--n-envs",
+    "8",
+    "--steps",
+    str(8 * 300),
+    "--pre-execution-factor",
+    "1",
+    "--hidden-sizes",
+    "16",
+    "--checkpoint-every",
+    "10",
+    "--no-progress",
+    "--no-tensorboard",
+    "--seed",
+    "5",
+]
 
 
 def _kill_after_checkpoint(runs: Path, args: list[str], updates: int = 20) -> Path:
@@ -216,8 +312,10 @@ def test_mujoco_sigkill_then_resume_equals_uninterrupted_run(uninterrupted, tmp_
     for name in ("curve.csv", "episodes.csv", "metrics.csv"):
         assert _read(folder / name) == _read(full / name), name
     obs = np.random.default_rng(0).normal(size=(32, 10))
-    np.testing.assert_array_equal(BA2C.load(folder / "model.zip").predict(obs)[0],
-                                  BA2C.load(full / "model.zip").predict(obs)[0])
+    np.testing.assert_array_equal(
+        BA2C.load(folder / "model.zip").predict(obs)[0],
+        BA2C.load(full / "model.zip").predict(obs)[0],
+    )
 
 
 @pytest.mark.slow
@@ -235,5 +333,7 @@ def test_box2d_sigkill_then_resume_works_and_is_reproducible(uninterrupted, tmp_
     for name in ("curve.csv", "episodes.csv", "metrics.csv"):
         assert _read(folder / name) == _read(copy / name), name
     obs = np.random.default_rng(0).normal(size=(32, 8))
-    np.testing.assert_array_equal(BA2C.load(folder / "model.zip").predict(obs)[0],
-                                  BA2C.load(copy / "model.zip").predict(obs)[0])
+    np.testing.assert_array_equal(
+        BA2C.load(folder / "model.zip").predict(obs)[0],
+        BA2C.load(copy / "model.zip").predict(obs)[0],
+    )

@@ -24,8 +24,9 @@ def model() -> BA2C:
 
 def test_predict_has_sb3s_signature_and_shapes(model):
     state = (np.zeros(2),)
-    action, returned = model.predict(np.zeros(3), state=state, episode_start=np.ones(1),
-                                     deterministic=True)
+    action, returned = model.predict(
+        np.zeros(3), state=state, episode_start=np.ones(1), deterministic=True
+    )
     assert action.shape == (1,) and returned is state
     actions, returned = model.predict(np.zeros((5, 3)), None, np.ones(5), True)
     assert actions.shape == (5, 1) and returned is None
@@ -39,15 +40,17 @@ def test_evaluate_policy_on_a_gym_env(model):
     env = gym.make("Pendulum-v1")
     mean, std = evaluate_policy(model, env, n_eval_episodes=2, deterministic=True, warn=False)
     assert -2000 < mean < 0 and std >= 0
-    returns, lengths = evaluate_policy(model, env, n_eval_episodes=2, warn=False,
-                                       return_episode_rewards=True)
+    returns, lengths = evaluate_policy(
+        model, env, n_eval_episodes=2, warn=False, return_episode_rewards=True
+    )
     assert lengths == [200, 200] and len(returns) == 2
 
 
 def test_evaluate_policy_on_a_vec_env(model):
     vec_env = make_vec_env("Pendulum-v1", n_envs=3, seed=0)
-    returns, lengths = evaluate_policy(model, vec_env, n_eval_episodes=3, warn=False,
-                                       return_episode_rewards=True)
+    returns, lengths = evaluate_policy(
+        model, vec_env, n_eval_episodes=3, warn=False, return_episode_rewards=True
+    )
     assert len(returns) == 3 and set(lengths) == {200}
     vec_env.close()
 

@@ -15,15 +15,20 @@ SMALL = {"n_envs": 8, "pre_execution_factor": 1}
 def test_streams_are_the_spawned_children_of_the_run_seed():
     for index, name in enumerate(seeding.STREAMS):
         child = np.random.SeedSequence(7).spawn(len(seeding.STREAMS))[index]
-        assert seeding.stream(7, name).generate_state(4).tolist() == \
-            child.generate_state(4).tolist()
+        assert (
+            seeding.stream(7, name).generate_state(4).tolist() == child.generate_state(4).tolist()
+        )
     with pytest.raises(ValueError, match="unknown random stream 'noise'"):
         seeding.stream(0, "noise")
 
 
 def test_five_seeds_share_no_environment_seed():
-    seeds = [seed for run in range(5) for restart in (0, 50)
-             for seed in seeding.env_seeds(run, 256, restart)]
+    seeds = [
+        seed
+        for run in range(5)
+        for restart in (0, 50)
+        for seed in seeding.env_seeds(run, 256, restart)
+    ]
     assert len(set(seeds)) == len(seeds) == 5 * 2 * 256
     # the reset seeds and the pre-execution seeds are separate streams too
     assert not set(seeding.env_seeds(0, 256)) & set(seeding.pre_execution_seeds(0, 256))
@@ -61,8 +66,9 @@ def test_stochastic_predict_between_learn_calls_leaves_the_curve_unchanged():
     assert not np.array_equal(sampled[0], sampled[1])  # really sampled
     evaluated.learn(8 * 3)
     np.testing.assert_array_equal(plain.curve, evaluated.curve)
-    np.testing.assert_array_equal(plain.predict(obs, deterministic=True)[0],
-                                  evaluated.predict(obs, deterministic=True)[0])
+    np.testing.assert_array_equal(
+        plain.predict(obs, deterministic=True)[0], evaluated.predict(obs, deterministic=True)[0]
+    )
 
 
 def test_predict_with_an_explicit_rng_is_reproducible():

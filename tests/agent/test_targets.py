@@ -43,8 +43,9 @@ def test_td_targets_terminal_modes():
 
 
 def test_advantages_and_normalisation():
-    mean, std = advantages(np.array([3.0, 1.0]), np.array([0.3, 0.4]),
-                           np.array([1.0, 2.0]), np.array([0.4, 0.3]))
+    mean, std = advantages(
+        np.array([3.0, 1.0]), np.array([0.3, 0.4]), np.array([1.0, 2.0]), np.array([0.4, 0.3])
+    )
     np.testing.assert_allclose(mean, [2.0, -1.0])
     np.testing.assert_allclose(std, [0.5, 0.5])
     # sample std (n - 1) of [2, -1] is 3/sqrt(2)
@@ -58,9 +59,19 @@ BOUNDS = (np.array([-2.0]), np.array([2.0]))
 
 def _reference(action, mean, s, expansion, adv, adv_std, lr=0.1, kappa=1.25, clip=0.9):
     S = expansion * s
-    return pseudo_targets(np.array([[action]]), np.array([[mean]]), np.array([[s]]),
-                          np.array([[S]]), np.array([adv]), np.array([adv_std]), lr, kappa,
-                          clip, *BOUNDS, variant="reference")
+    return pseudo_targets(
+        np.array([[action]]),
+        np.array([[mean]]),
+        np.array([[s]]),
+        np.array([[S]]),
+        np.array([adv]),
+        np.array([adv_std]),
+        lr,
+        kappa,
+        clip,
+        *BOUNDS,
+        variant="reference",
+    )
 
 
 def test_reference_pseudo_target_unclipped_case():
@@ -100,9 +111,19 @@ def test_pseudo_target_std_clipping_both_ends():
 def test_paper_pseudo_target_variant():
     """R-4, eqs. 11-13: f = (a - mu) / (2 s^2) with the un-expanded s, variance form."""
     action, mu, s, S = 0.5, 0.3, 0.2, 0.8
-    mean, std, raw = pseudo_targets(np.array([[action]]), np.array([[mu]]), np.array([[s]]),
-                                    np.array([[S]]), np.array([2.0]), np.array([0.5]), 0.1,
-                                    1.25, 0.9, *BOUNDS, variant="paper")
+    mean, std, raw = pseudo_targets(
+        np.array([[action]]),
+        np.array([[mu]]),
+        np.array([[s]]),
+        np.array([[S]]),
+        np.array([2.0]),
+        np.array([0.5]),
+        0.1,
+        1.25,
+        0.9,
+        *BOUNDS,
+        variant="paper",
+    )
     f = (action - mu) / (2 * s**2)  # 2.5
     assert raw[0, 0] == pytest.approx(mu + 0.1 * 2.0 * f)
     assert mean[0, 0] == pytest.approx(0.8)
@@ -114,8 +135,9 @@ def test_pseudo_targets_per_dimension_bounds():
     action = np.array([[0.9, 9.5]])
     mean = np.array([[0.85, 8.9]])
     std = np.array([[0.05, 0.5]])
-    target_mean, target_std, _ = pseudo_targets(action, mean, std, 4 * std, np.array([3.0]),
-                                                np.array([0.0]), 0.5, 1.25, 0.9, low, high)
+    target_mean, target_std, _ = pseudo_targets(
+        action, mean, std, 4 * std, np.array([3.0]), np.array([0.0]), 0.5, 1.25, 0.9, low, high
+    )
     assert target_mean[0, 0] == pytest.approx(0.9)  # 0.9 * high of dimension 0
     assert target_mean[0, 1] == pytest.approx(9.0)  # 0.9 * high of dimension 1
     np.testing.assert_allclose(target_std, 4 * std)  # advantage std 0: the std stays S
@@ -124,5 +146,6 @@ def test_pseudo_targets_per_dimension_bounds():
 def test_unknown_variant():
     with pytest.raises(ValueError, match="variant"):
         _reference_args = (np.zeros((1, 1)),) * 4
-        pseudo_targets(*_reference_args, np.zeros(1), np.zeros(1), 0.1, 1.0, 0.9, *BOUNDS,
-                       variant="other")
+        pseudo_targets(
+            *_reference_args, np.zeros(1), np.zeros(1), 0.1, 1.0, 0.9, *BOUNDS, variant="other"
+        )

@@ -42,8 +42,9 @@ def test_resumed_run_has_each_step_once_in_tensorboard(tmp_path):
     model = BA2C("Pendulum-v1", log_dir=tmp_path, **settings)
     checkpoint = tmp_path / "checkpoint.zip"
     with pytest.raises(CrashError):
-        model.learn(4 * 6, callback=crash_after_five, checkpoint_path=checkpoint,
-                    checkpoint_every=2)
+        model.learn(
+            4 * 6, callback=crash_after_five, checkpoint_path=checkpoint, checkpoint_every=2
+        )
     resumed = BA2C.load(checkpoint, log_dir=tmp_path)
     assert resumed.num_timesteps == 16
     resumed.learn(4 * 6 - resumed.num_timesteps)

@@ -16,10 +16,22 @@ S = np.full((16, 2), 0.3)
 
 
 def test_default_layers_is_the_one_stack_builder():
-    assert default_layers() == [Linear(64), LeakyReLU(0.1), Linear(64), LeakyReLU(0.1),
-                                Linear(1), Regression(0.05)]
-    assert default_layers(2, 0.4, (8, 4), 0.2) == [Linear(8), LeakyReLU(0.2), Linear(4),
-                                                   LeakyReLU(0.2), Linear(2), Regression(0.4)]
+    assert default_layers() == [
+        Linear(64),
+        LeakyReLU(0.1),
+        Linear(64),
+        LeakyReLU(0.1),
+        Linear(1),
+        Regression(0.05),
+    ]
+    assert default_layers(2, 0.4, (8, 4), 0.2) == [
+        Linear(8),
+        LeakyReLU(0.2),
+        Linear(4),
+        LeakyReLU(0.2),
+        Linear(2),
+        Regression(0.4),
+    ]
     assert default_layers(1, 0.05, 16) == default_layers(1, 0.05, (16, 16))
     assert default_layers(3, 0.1, ()) == [Linear(3), Regression(0.1)]
     approximator = FactorGraphApproximator(3, 2, 0.05, 0, (8,), leak=0.3)
@@ -33,8 +45,12 @@ def test_diagnostics_name_the_kernel_statistics():
     diagnostics = approximator.diagnostics()
     counts = approximator.last_counts
     assert set(counts) == set(STAT_NAMES)
-    assert list(diagnostics) == ["fallbacks", "precision_floors",
-                                 *(f"fg/{name}" for name in counts), "skipped_batches"]
+    assert list(diagnostics) == [
+        "fallbacks",
+        "precision_floors",
+        *(f"fg/{name}" for name in counts),
+        "skipped_batches",
+    ]
     assert diagnostics["fallbacks"] == sum(counts[name] for name in FALLBACK_STATS)
     assert diagnostics["precision_floors"] == sum(counts[name] for name in FLOOR_STATS)
     # every example passes the 8 LeakyReLUs of the forward sweep, 3 EP passes
@@ -50,8 +66,10 @@ def test_independent_nets_sum_their_counts():
     assert len(independent.nets) == 2
     joint.train(X, Y, S)
     independent.train(X, Y, S)
-    forward = [sum(a.last_counts[n] for n in STAT_NAMES if n.startswith("fwd_"))
-               for a in (joint, independent)]
+    forward = [
+        sum(a.last_counts[n] for n in STAT_NAMES if n.startswith("fwd_"))
+        for a in (joint, independent)
+    ]
     assert forward[1] == 2 * forward[0]
 
 
@@ -78,9 +96,11 @@ def test_state_members_round_trip():
 
 def test_state_members_of_another_architecture_are_refused():
     members = FactorGraphApproximator(3, 2, 0.05, 0, (8,)).state_members()
-    with pytest.raises(ValueError, match=r"has members \['net0.npz'\], this architecture "
-                                         r"needs \['net0.npz', 'net1.npz'\]"):
-        FactorGraphApproximator(3, 2, 0.05, 0, (8,), independent=True).load_state_members(
-            members)
+    with pytest.raises(
+        ValueError,
+        match=r"has members \['net0.npz'\], this architecture "
+        r"needs \['net0.npz', 'net1.npz'\]",
+    ):
+        FactorGraphApproximator(3, 2, 0.05, 0, (8,), independent=True).load_state_members(members)
     with pytest.raises(ValueError, match="does not match this architecture"):
         FactorGraphApproximator(3, 2, 0.05, 0, (4,)).load_state_members(members)

@@ -15,12 +15,14 @@ from ba2c.approximators.torch_mlp import TorchMLPApproximator
 X = np.random.default_rng(0).normal(size=(5, 3))
 
 
-@pytest.mark.parametrize(("kind", "cls"), [("fg", FactorGraphApproximator),
-                                           ("torch", TorchMLPApproximator),
-                                           ("ivon", IVONApproximator)])
+@pytest.mark.parametrize(
+    ("kind", "cls"),
+    [("fg", FactorGraphApproximator), ("torch", TorchMLPApproximator), ("ivon", IVONApproximator)],
+)
 def test_each_kind_in_each_role(kind, cls):
-    config = BA2CConfig(actor=kind, critic=kind, hidden_sizes=(8,), beta_actor=0.07,
-                        beta_critic=0.3)
+    config = BA2CConfig(
+        actor=kind, critic=kind, hidden_sizes=(8,), beta_actor=0.07, beta_critic=0.3
+    )
     actor = make_approximator(config, "actor", 3, 2)
     critic = make_approximator(config, "critic", 3, 1)
     for approximator, out_dim, beta in ((actor, 2, 0.07), (critic, 1, 0.3)):
@@ -31,8 +33,14 @@ def test_each_kind_in_each_role(kind, cls):
 
 
 def test_the_roles_get_their_options():
-    config = BA2CConfig(actor="ivon", critic="ivon", ivon_actor_train_samples=2,
-                        ivon_critic_train_samples=5, ivon_predict_samples=4, hidden_sizes=(8,))
+    config = BA2CConfig(
+        actor="ivon",
+        critic="ivon",
+        ivon_actor_train_samples=2,
+        ivon_critic_train_samples=5,
+        ivon_predict_samples=4,
+        hidden_sizes=(8,),
+    )
     actor, critic = (make_approximator(config, role, 3, 1) for role in ("actor", "critic"))
     assert (actor.train_samples, actor.std_ddof) == (2, 0)
     assert (critic.train_samples, critic.std_ddof) == (5, 1)

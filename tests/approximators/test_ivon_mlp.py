@@ -14,8 +14,7 @@ X = np.random.default_rng(0).normal(size=(64, 3))
 
 def _spread(beta: float, ddof: int, samples: int = 10) -> np.ndarray:
     """The predicted std minus beta of a fresh approximator (same seed: same samples)."""
-    approximator = IVONApproximator(3, 1, beta, seed=0, std_ddof=ddof,
-                                    predict_samples=samples)
+    approximator = IVONApproximator(3, 1, beta, seed=0, std_ddof=ddof, predict_samples=samples)
     return approximator.predict(X)[1] - beta
 
 
@@ -58,8 +57,14 @@ class _RecordingCritic:
 
 
 def test_values_at_s_and_next_s_are_separate_predictions():
-    model = BA2C("Pendulum-v1", critic="ivon", n_envs=6, seed=0, pre_execution_factor=0,
-                 log_realised_shift=False)
+    model = BA2C(
+        "Pendulum-v1",
+        critic="ivon",
+        n_envs=6,
+        seed=0,
+        pre_execution_factor=0,
+        log_realised_shift=False,
+    )
     envs = model._ensure_envs()
     obs = envs.obs.copy()
     model.critic = _RecordingCritic(model.critic)

@@ -61,11 +61,14 @@ def test_unknown_baseline_is_a_clear_error():
     assert unavailable_reason("ba2c") is None
 
 
-@pytest.mark.parametrize(("library", "command"), [
-    ("sb3", "pip install 'ba2c[sb3]'"),
-    ("rllib", "pip install 'ba2c[rllib]'"),
-    ("dopamine", "./scripts/setup.sh --baselines"),
-])
+@pytest.mark.parametrize(
+    ("library", "command"),
+    [
+        ("sb3", "pip install 'ba2c[sb3]'"),
+        ("rllib", "pip install 'ba2c[rllib]'"),
+        ("dopamine", "./scripts/setup.sh --baselines"),
+    ],
+)
 def test_a_missing_library_names_its_install_command(monkeypatch, library, command):
     def refuse(name):
         raise ImportError(f"No module named {name!r}")

@@ -40,8 +40,12 @@ def _label(algorithm: str, first: float, last: float) -> LabelResult:
 
 
 def _rows(rllib_last: float) -> dict[str, tuple]:
-    fig1d = [_label("ba2c", -6.0, -1.0), _label("sb3", -6.0, -2.0),
-             _label("rllib", -6.0, rllib_last), _label("dopamine", -6.0, -6.0)]
+    fig1d = [
+        _label("ba2c", -6.0, -1.0),
+        _label("sb3", -6.0, -2.0),
+        _label("rllib", -6.0, rllib_last),
+        _label("dopamine", -6.0, -6.0),
+    ]
     rows = claims_rows({"fig1d": fig1d})
     return {row[0]: row for row in rows}
 
@@ -67,30 +71,35 @@ def test_claims_that_were_not_run_say_so():
     fig1d = [_label("ba2c", -6.0, -1.0)]
     rows = {row[0]: row for row in claims_rows({"fig1d": fig1d})}
     assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
-        "no RLlib PPO variant in fig1d", "inconclusive")
+        "no RLlib PPO variant in fig1d",
+        "inconclusive",
+    )
     # a variant of the spec without finished runs
     fig1d.append(LabelResult("RLlib PPO", "rllib", {}, "#000000"))
     rows = {row[0]: row for row in claims_rows({"fig1d": fig1d})}
     assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
-        "RLlib PPO not run on Pendulum-v1", "inconclusive")
+        "RLlib PPO not run on Pendulum-v1",
+        "inconclusive",
+    )
 
 
 # --- synthetic curves that reach given levels at given steps --------------------------------
 
-def _reaching(length: int, seeds: int = 3, final: float | None = None,
-              **levels: int) -> np.ndarray:
+
+def _reaching(length: int, seeds: int = 3, final: float | None = None, **levels: int) -> np.ndarray:
     """Curves ``(seeds, length)`` at -7 that first reach each level (``m4=40_000``: -4 at
     40k steps, ``m3``: -3, ``m2``: -2) at the given env step; ``final`` sets the last value."""
     curve = np.full(length, -7.0)
     for key, step in levels.items():
-        curve[step - 1:] = np.maximum(curve[step - 1:], -int(key[1:]) + 0.01)
+        curve[step - 1 :] = np.maximum(curve[step - 1 :], -int(key[1:]) + 0.01)
     if final is not None:
         curve[-1] = final
     return np.stack([curve] * seeds)
 
 
-def _entry(label: str, algorithm: str = "ba2c", curves: np.ndarray | None = None,
-           **overrides) -> LabelResult:
+def _entry(
+    label: str, algorithm: str = "ba2c", curves: np.ndarray | None = None, **overrides
+) -> LabelResult:
     entry = LabelResult(label, algorithm, overrides, "#000000")
     if curves is not None:
         entry.curves[ENV] = curves
@@ -98,8 +107,12 @@ def _entry(label: str, algorithm: str = "ba2c", curves: np.ndarray | None = None
 
 
 def _check(name: str, labels: list[LabelResult]) -> list[tuple[str, str, str, str]]:
-    spec = ExperimentSpec("mine", "mine", tuple(Variant(e.label, e.algorithm, e.overrides)
-                                               for e in labels), claims=(name,))
+    spec = ExperimentSpec(
+        "mine",
+        "mine",
+        tuple(Variant(e.label, e.algorithm, e.overrides) for e in labels),
+        claims=(name,),
+    )
     rows = claims_rows({"mine": labels}, {"mine": spec})
     assert rows and all(row.verdict in VERDICTS for row in rows)
     return rows
@@ -114,25 +127,35 @@ N = 256_000
 
 def test_pendulum_minus3():
     def verdicts(ba2c, sb3, length=N):
-        return _verdicts("pendulum_minus3", [
-            _entry("BA2C", curves=_reaching(length, **({"m3": ba2c} if ba2c else {}))),
-            _entry("SB3", "sb3", _reaching(length, **({"m3": sb3} if sb3 else {})))])
+        return _verdicts(
+            "pendulum_minus3",
+            [
+                _entry("BA2C", curves=_reaching(length, **({"m3": ba2c} if ba2c else {}))),
+                _entry("SB3", "sb3", _reaching(length, **({"m3": sb3} if sb3 else {}))),
+            ],
+        )
 
     assert verdicts(80_000, 160_000) == ["consistent", "consistent"]
     assert verdicts(150_000, 50_000) == ["not consistent", "not consistent"]
     assert verdicts(None, None) == ["not consistent", "not consistent"]  # never within 256k
     # never within a 100k run contradicts neither "by 120k" nor "by 240k"
     assert verdicts(None, None, length=100_000) == ["inconclusive", "inconclusive"]
-    rows = _check("pendulum_minus3", [_entry("BA2C", curves=_reaching(N, m3=57_000)),
-                                      _entry("SB3", "sb3", _reaching(N))])
+    rows = _check(
+        "pendulum_minus3",
+        [_entry("BA2C", curves=_reaching(N, m3=57_000)), _entry("SB3", "sb3", _reaching(N))],
+    )
     assert [row.measured for row in rows] == ["57k", "never within 256k"]
 
 
 def test_pendulum_minus4_ratio():
     def rows(ba2c, sb3):
-        return _check("pendulum_minus4_ratio", [
-            _entry("BA2C", curves=_reaching(N, **({"m4": ba2c} if ba2c else {}))),
-            _entry("SB3", "sb3", _reaching(N, **({"m4": sb3} if sb3 else {})))])
+        return _check(
+            "pendulum_minus4_ratio",
+            [
+                _entry("BA2C", curves=_reaching(N, **({"m4": ba2c} if ba2c else {}))),
+                _entry("SB3", "sb3", _reaching(N, **({"m4": sb3} if sb3 else {}))),
+            ],
+        )
 
     consistent = rows(48_000, 138_000)[0]
     assert consistent.verdict == "consistent" and consistent.measured.startswith("2.9x")
@@ -144,17 +167,24 @@ def test_pendulum_minus4_ratio():
 
 def test_sb3_wins_late():
     def verdict(ba2c_final, sb3_final):
-        return _verdicts("sb3_wins_late", [
-            _entry("BA2C", curves=_reaching(1000, final=ba2c_final)),
-            _entry("SB3", "sb3", _reaching(1000, final=sb3_final))])
+        return _verdicts(
+            "sb3_wins_late",
+            [
+                _entry("BA2C", curves=_reaching(1000, final=ba2c_final)),
+                _entry("SB3", "sb3", _reaching(1000, final=sb3_final)),
+            ],
+        )
 
     assert verdict(-1.77, -0.98) == ["consistent"]
     assert verdict(-0.98, -1.77) == ["not consistent"]
 
 
 def test_rllib_dopamine_flat_is_inconclusive_when_ba2c_does_not_learn_either():
-    labels = [_label("ba2c", -6.0, -6.0), _label("rllib", -6.0, -6.0),
-              _label("dopamine", -6.0, -6.0)]
+    labels = [
+        _label("ba2c", -6.0, -6.0),
+        _label("rllib", -6.0, -6.0),
+        _label("dopamine", -6.0, -6.0),
+    ]
     assert _verdicts("rllib_dopamine_flat", labels) == ["inconclusive", "inconclusive"]
 
 
@@ -171,10 +201,18 @@ def _with_mse(entry: LabelResult, mse: float | None) -> LabelResult:
             writer = csv.writer(handle)
             writer.writerow(["step", "critic/mse_value_vs_td_target" if mse else "other"])
             # three updates in the first 2048-step bin, one in the second
-            writer.writerows([[8, 0.5 * (mse or 1)], [16, 0.5 * (mse or 1)],
-                              [2048, 1.5 * (mse or 1)], [4096, 1.5 * (mse or 1)]])
-        rf.write_record(folder, {"run": run.__dict__, "key": run.key,
-                                 "config": run.full_config(), "seconds": 1.0})
+            writer.writerows(
+                [
+                    [8, 0.5 * (mse or 1)],
+                    [16, 0.5 * (mse or 1)],
+                    [2048, 1.5 * (mse or 1)],
+                    [4096, 1.5 * (mse or 1)],
+                ]
+            )
+        rf.write_record(
+            folder,
+            {"run": run.__dict__, "key": run.key, "config": run.full_config(), "seconds": 1.0},
+        )
         entry.records.setdefault(ENV, []).append(rf.RunData.from_folder(folder))
     return entry
 
@@ -182,8 +220,9 @@ def _with_mse(entry: LabelResult, mse: float | None) -> LabelResult:
 def test_critic_mse_lower():
     def rows(fg_mse, torch_mse):
         fg = _with_mse(_entry("FG", curves=_reaching(1000)), fg_mse)
-        torch = _with_mse(_entry("PyTorch critic", curves=_reaching(1000), critic="torch"),
-                          torch_mse)
+        torch = _with_mse(
+            _entry("PyTorch critic", curves=_reaching(1000), critic="torch"), torch_mse
+        )
         return _check("critic_mse_lower", [fg, torch])
 
     consistent = rows(0.658, 10.5)[0]
@@ -207,10 +246,18 @@ def test_the_critic_mse_is_the_mean_over_updates_from_the_bins():
 
 def test_pendulum_fg_faster():
     def verdict(fg, torch):
-        return _verdicts("pendulum_fg_faster", [
-            _entry("FG", curves=_reaching(N, **({"m3": fg} if fg else {}))),
-            _entry("Torch", curves=_reaching(N, **({"m3": torch} if torch else {})),
-                   actor="torch", critic="torch")])
+        return _verdicts(
+            "pendulum_fg_faster",
+            [
+                _entry("FG", curves=_reaching(N, **({"m3": fg} if fg else {}))),
+                _entry(
+                    "Torch",
+                    curves=_reaching(N, **({"m3": torch} if torch else {})),
+                    actor="torch",
+                    critic="torch",
+                ),
+            ],
+        )
 
     assert verdict(57_000, 150_000) == ["consistent"]
     assert verdict(57_000, None) == ["consistent"]
@@ -221,20 +268,28 @@ def test_pendulum_fg_faster():
 
 def test_pendulum_torch_actor_twice():
     def rows(fg, torch, length=N):
-        return _check("pendulum_torch_actor_twice", [
-            _entry("FG", curves=_reaching(length, **({"m2": fg} if fg else {}))),
-            # the PyTorch pair must not be taken for the PyTorch actor with the FG critic
-            _entry("Torch pair", curves=_reaching(length, m2=1000), actor="torch",
-                   critic="torch"),
-            _entry("Torch actor", curves=_reaching(length, **({"m2": torch} if torch else {})),
-                   actor="torch")])
+        return _check(
+            "pendulum_torch_actor_twice",
+            [
+                _entry("FG", curves=_reaching(length, **({"m2": fg} if fg else {}))),
+                # the PyTorch pair must not be taken for the PyTorch actor with the FG critic
+                _entry(
+                    "Torch pair", curves=_reaching(length, m2=1000), actor="torch", critic="torch"
+                ),
+                _entry(
+                    "Torch actor",
+                    curves=_reaching(length, **({"m2": torch} if torch else {})),
+                    actor="torch",
+                ),
+            ],
+        )
 
     twice = rows(90_000, 180_000)[0]
     assert twice.verdict == "consistent"
     assert twice.measured == "2.0x (PyTorch actor 180k vs FG 90k)"
-    assert rows(90_000, 100_000)[0].verdict == "not consistent"   # 1.1x: about the same
-    assert rows(40_000, 200_000)[0].verdict == "not consistent"   # 5x: far more than double
-    assert rows(200_000, 90_000)[0].verdict == "not consistent"   # PyTorch actor faster
+    assert rows(90_000, 100_000)[0].verdict == "not consistent"  # 1.1x: about the same
+    assert rows(40_000, 200_000)[0].verdict == "not consistent"  # 5x: far more than double
+    assert rows(200_000, 90_000)[0].verdict == "not consistent"  # PyTorch actor faster
     assert rows(None, 90_000)[0].verdict == "not consistent"
     # the PyTorch actor never reaches -2: at least 256k/50k = 5.1x, more than "about twice"
     assert rows(50_000, None)[0].verdict == "not consistent"
@@ -246,10 +301,17 @@ def test_pendulum_torch_actor_twice():
 
 # --- the registry and the specs -------------------------------------------------------------
 
+
 def test_every_claim_is_documented_with_the_papers_statement_and_place():
-    assert set(CLAIMS) >= {"pendulum_minus3", "pendulum_minus4_ratio", "sb3_wins_late",
-                           "rllib_dopamine_flat", "critic_mse_lower", "pendulum_fg_faster",
-                           "pendulum_torch_actor_twice"}
+    assert set(CLAIMS) >= {
+        "pendulum_minus3",
+        "pendulum_minus4_ratio",
+        "sb3_wins_late",
+        "rllib_dopamine_flat",
+        "critic_mse_lower",
+        "pendulum_fg_faster",
+        "pendulum_torch_actor_twice",
+    }
     for claim in CLAIMS.values():
         doc = claim.check.__doc__ or ""
         assert "§" in claim.where or "App." in claim.where, claim.name
@@ -257,18 +319,26 @@ def test_every_claim_is_documented_with_the_papers_statement_and_place():
 
 
 def test_built_in_specs_name_the_claims_the_old_report_checked():
-    assert EXPERIMENTS["fig1d"].claims == ("pendulum_minus3", "pendulum_minus4_ratio",
-                                           "sb3_wins_late", "rllib_dopamine_flat")
-    assert EXPERIMENTS["fig1a"].claims == ("critic_mse_lower", "pendulum_fg_faster",
-                                           "pendulum_torch_actor_twice")
+    assert EXPERIMENTS["fig1d"].claims == (
+        "pendulum_minus3",
+        "pendulum_minus4_ratio",
+        "sb3_wins_late",
+        "rllib_dopamine_flat",
+    )
+    assert EXPERIMENTS["fig1a"].claims == (
+        "critic_mse_lower",
+        "pendulum_fg_faster",
+        "pendulum_torch_actor_twice",
+    )
     assert EXPERIMENTS["fig9"].claims == ("critic_mse_lower", "pendulum_fg_faster")
 
 
 def test_every_built_in_claim_resolves_and_says_what_is_missing_when_nothing_ran():
     for spec in EXPERIMENTS.values():
         assert set(spec.claims) <= set(CLAIMS), spec.name
-        labels = [LabelResult(v.label, v.algorithm, dict(v.overrides), "#000000")
-                  for v in spec.variants]
+        labels = [
+            LabelResult(v.label, v.algorithm, dict(v.overrides), "#000000") for v in spec.variants
+        ]
         rows = claims_rows({spec.name: labels})
         assert len(rows) >= len(spec.claims)
         for row in rows:
@@ -277,12 +347,17 @@ def test_every_built_in_claim_resolves_and_says_what_is_missing_when_nothing_ran
 
 
 def test_rows_follow_the_order_of_the_specs_claims():
-    labels = [_entry("BA2C", curves=_reaching(N, m4=40_000, m3=60_000)),
-              _entry("SB3", "sb3", _reaching(N, m4=100_000, m3=150_000))]
-    for claims, expected in ((("sb3_wins_late", "pendulum_minus4_ratio"), ("wins late", "at -4")),
-                             (("pendulum_minus4_ratio", "sb3_wins_late"), ("at -4", "wins late"))):
-        spec = ExperimentSpec("mine", "mine", (Variant("BA2C"), Variant("SB3", "sb3")),
-                              claims=claims)
+    labels = [
+        _entry("BA2C", curves=_reaching(N, m4=40_000, m3=60_000)),
+        _entry("SB3", "sb3", _reaching(N, m4=100_000, m3=150_000)),
+    ]
+    for claims, expected in (
+        (("sb3_wins_late", "pendulum_minus4_ratio"), ("wins late", "at -4")),
+        (("pendulum_minus4_ratio", "sb3_wins_late"), ("at -4", "wins late")),
+    ):
+        spec = ExperimentSpec(
+            "mine", "mine", (Variant("BA2C"), Variant("SB3", "sb3")), claims=claims
+        )
         rows = claims_rows({"mine": labels}, {"mine": spec})
         assert [text in row.claim for row, text in zip(rows, expected, strict=True)] == [True] * 2
     with pytest.raises(ValueError, match="no spec by that name"):
@@ -290,47 +365,59 @@ def test_rows_follow_the_order_of_the_specs_claims():
 
 
 def test_unknown_claim_names_raise_at_spec_construction():
-    with pytest.raises(ValueError, match="unknown claim 'pendulum_fastest'; known claims: "
-                                         "pendulum_minus3, "):
+    with pytest.raises(
+        ValueError, match="unknown claim 'pendulum_fastest'; known claims: pendulum_minus3, "
+    ):
         ExperimentSpec("mine", "mine", (Variant("BA2C"),), claims=("pendulum_fastest",))
     with pytest.raises(ValueError, match="listed twice"):
-        ExperimentSpec("mine", "mine", (Variant("BA2C"),),
-                       claims=("sb3_wins_late", "sb3_wins_late"))
+        ExperimentSpec(
+            "mine", "mine", (Variant("BA2C"),), claims=("sb3_wins_late", "sb3_wins_late")
+        )
     with pytest.raises(ValueError, match="claims must be a list"):
         ExperimentSpec("mine", "mine", (Variant("BA2C"),), claims="sb3_wins_late")
 
 
 def test_spec_files_with_claims(tmp_path):
     path = tmp_path / "mine.toml"
-    path.write_text('name = "mine"\nsteps = 1000\nseeds = 2\n'
-                    'claims = ["pendulum_fg_faster", "critic_mse_lower"]\n'
-                    '[[variants]]\nlabel = "FG"\n'
-                    '[[variants]]\nlabel = "Torch"\noverrides = {actor = "torch", '
-                    'critic = "torch"}\n')
+    path.write_text(
+        'name = "mine"\nsteps = 1000\nseeds = 2\n'
+        'claims = ["pendulum_fg_faster", "critic_mse_lower"]\n'
+        '[[variants]]\nlabel = "FG"\n'
+        '[[variants]]\nlabel = "Torch"\noverrides = {actor = "torch", '
+        'critic = "torch"}\n'
+    )
     spec = get_spec(str(path))
     assert spec.claims == ("pendulum_fg_faster", "critic_mse_lower")
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"name": "x", "claims": ["fg_fastest"],
-                               "variants": [{"label": "a"}]}))
-    with pytest.raises(ValueError, match=r"bad\.json: experiment 'x': unknown claim "
-                                         r"'fg_fastest'; known claims: "):
+    bad.write_text(
+        json.dumps({"name": "x", "claims": ["fg_fastest"], "variants": [{"label": "a"}]})
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"bad\.json: experiment 'x': unknown claim "
+        r"'fg_fastest'; known claims: ",
+    ):
         load_spec_file(bad)
-    bad.write_text(json.dumps({"name": "x", "claims": "sb3_wins_late",
-                               "variants": [{"label": "a"}]}))
+    bad.write_text(
+        json.dumps({"name": "x", "claims": "sb3_wins_late", "variants": [{"label": "a"}]})
+    )
     with pytest.raises(ValueError, match="claims must be a list"):
         load_spec_file(bad)
 
 
 def test_the_report_checks_a_spec_files_claims(tmp_path):
     path = tmp_path / "mine.toml"
-    path.write_text('name = "mine"\nsteps = 1000\nseeds = 1\nclaims = ["pendulum_fg_faster"]\n'
-                    '[[variants]]\nlabel = "FG"\n'
-                    '[[variants]]\nlabel = "Torch"\noverrides = {actor = "torch", '
-                    'critic = "torch"}\n')
+    path.write_text(
+        'name = "mine"\nsteps = 1000\nseeds = 1\nclaims = ["pendulum_fg_faster"]\n'
+        '[[variants]]\nlabel = "FG"\n'
+        '[[variants]]\nlabel = "Torch"\noverrides = {actor = "torch", '
+        'critic = "torch"}\n'
+    )
     report = write_report([str(path)], tmp_path / "results", tmp_path / "out")
     text = report.read_text()
-    assert ("| mine: FG actor and critic reach -3 on Pendulum before PyTorch actor and critic "
-            "| FG faster (§5.1, Fig. 1a; App. E, Fig. 9) | BA2C (FG actor, FG critic) not run on "
-            "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 | inconclusive |"
-            ) in text
+    assert (
+        "| mine: FG actor and critic reach -3 on Pendulum before PyTorch actor and critic "
+        "| FG faster (§5.1, Fig. 1a; App. E, Fig. 9) | BA2C (FG actor, FG critic) not run on "
+        "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 | inconclusive |"
+    ) in text
     assert "<td>inconclusive</td>" in (tmp_path / "out" / "report.html").read_text()

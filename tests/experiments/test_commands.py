@@ -15,10 +15,23 @@ from ba2c.cli import main
 from ba2c.experiments import expand, load_spec_file, run_grid
 from ba2c.experiments.runner import is_finished, run_folder
 
-TRAIN = ["train", "--n-envs", "8", "--steps", "16", "--pre-execution-factor", "1",
-         "--no-progress", "--no-tensorboard", "--seed", "1"]
-SPEC = ('name = "by-hand"\nsteps = 16\nseeds = 2\n[[variants]]\nlabel = "BA2C"\n'
-        'overrides = { n_envs = 8, pre_execution_factor = 1 }\n')
+TRAIN = [
+    "train",
+    "--n-envs",
+    "8",
+    "--steps",
+    "16",
+    "--pre-execution-factor",
+    "1",
+    "--no-progress",
+    "--no-tensorboard",
+    "--seed",
+    "1",
+]
+SPEC = (
+    'name = "by-hand"\nsteps = 16\nseeds = 2\n[[variants]]\nlabel = "BA2C"\n'
+    "overrides = { n_envs = 8, pre_execution_factor = 1 }\n"
+)
 
 
 @pytest.fixture(scope="module")
@@ -41,8 +54,20 @@ def test_a_hand_run_is_filed_where_the_grid_looks_and_reported(hand_run, tmp_pat
     assert record["key"] == runs[1].key and record["provenance"]["ba2c"]
     assert record["extra"]["added_from"] == str(hand_run.resolve())
     # the grid skips the filed run and runs the other seed
-    assert main(["experiment", "run", str(spec_path), "--results", str(results),
-                 "--progress-every", "0"]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "run",
+                str(spec_path),
+                "--results",
+                str(results),
+                "--progress-every",
+                "0",
+            ]
+        )
+        == 0
+    )
     assert "ran 1, skipped 1 finished" in capsys.readouterr().out
     # the filed run is the run the grid would have made
     reference = tmp_path / "reference"
@@ -86,13 +111,14 @@ def test_report_reads_old_grid_results(tmp_path, monkeypatch):
         folder = run_folder(tmp_path, run)
         folder.mkdir(parents=True)
         curve = np.linspace(-7.0, -6.0, 16) + run.seed
-        (folder / "curve.csv").write_text("env_step,curve\n" + "".join(
-            f"{step},{value!r}\n" for step, value in enumerate(curve.tolist(), 1)))
+        (folder / "curve.csv").write_text(
+            "env_step,curve\n"
+            + "".join(f"{step},{value!r}\n" for step, value in enumerate(curve.tolist(), 1))
+        )
         (folder / "episodes.csv").write_text("return\n-100.5\n")
         (folder / "run.json").write_text(json.dumps({"run": run.__dict__, "key": run.key}))
         np.testing.assert_array_equal(rf.read_curve(folder), curve)
-        np.testing.assert_array_equal(rf.read_episodes(folder),
-                                      [[np.nan, -100.5, np.nan]])
+        np.testing.assert_array_equal(rf.read_episodes(folder), [[np.nan, -100.5, np.nan]])
     text = write_report(["old"], tmp_path, tmp_path / "report").read_text()
     assert "| BA2C | 2 |" in text and "-5.50" in text  # median final of -6 and -5
 

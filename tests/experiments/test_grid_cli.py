@@ -31,14 +31,17 @@ TINY = {"n_envs": 8, "pre_execution_factor": 1}
 
 def _spec_file(folder: Path, steps: int, seeds: int = 1, name: str = "mine") -> Path:
     path = folder / f"{name}.toml"
-    path.write_text(f'name = "{name}"\nsteps = {steps}\nseeds = {seeds}\n'
-                    '[[variants]]\nlabel = "BA2C"\n'
-                    'overrides = { n_envs = 8, pre_execution_factor = 1 }\n')
+    path.write_text(
+        f'name = "{name}"\nsteps = {steps}\nseeds = {seeds}\n'
+        '[[variants]]\nlabel = "BA2C"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1 }\n"
+    )
     return path
 
 
-@pytest.mark.parametrize(("flag", "value"), [("--steps", "-5"), ("--steps", "0"),
-                                             ("--seeds", "0"), ("--workers", "0")])
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--steps", "-5"), ("--steps", "0"), ("--seeds", "0"), ("--workers", "0")]
+)
 def test_counts_below_one_are_refused(tmp_path, flag, value, capsys):
     results = tmp_path / "results"
     assert main(["experiment", "run", "fig1a", flag, value, "--results", str(results)]) == 2
@@ -70,24 +73,47 @@ def test_an_incomplete_curve_is_never_stored_as_finished(tmp_path):
 
 
 def test_a_failing_run_is_an_error_for_that_run_only(tmp_path):
-    spec = ExperimentSpec("s", "s", (Variant("BA2C", "ba2c", TINY),), envs=("Pendulum-v1",
-                                                                          "NoSuchEnv-v1"),
-                          steps=16, seeds=1)
+    spec = ExperimentSpec(
+        "s",
+        "s",
+        (Variant("BA2C", "ba2c", TINY),),
+        envs=("Pendulum-v1", "NoSuchEnv-v1"),
+        steps=16,
+        seeds=1,
+    )
     messages: list[str] = []
     good, bad = expand(spec)
     counts = run_grid([good, bad], tmp_path, log=messages.append)
     assert counts == {"skipped": 0, "ran": 1, "failed": 1}
     assert is_finished(tmp_path, good) and not is_finished(tmp_path, bad)
-    assert any("NoSuchEnv-v1 | seed 0: FAILED: ValueError: cannot create environment" in m
-               for m in messages)
+    assert any(
+        "NoSuchEnv-v1 | seed 0: FAILED: ValueError: cannot create environment" in m
+        for m in messages
+    )
     assert "Traceback" in (run_folder(tmp_path, bad) / "error.txt").read_text()
 
 
 def test_the_report_hint_repeats_the_flags_and_names_the_spec_file(tmp_path, capsys):
     spec = _spec_file(tmp_path, steps=400)
     results = tmp_path / "my results"
-    assert main(["experiment", "run", str(spec), "--steps", "24", "--seeds", "2",
-                 "--results", str(results), "--progress-every", "0"]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "run",
+                str(spec),
+                "--steps",
+                "24",
+                "--seeds",
+                "2",
+                "--results",
+                str(results),
+                "--progress-every",
+                "0",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     hint = out.split("Report: ")[1].strip()
     assert hint.startswith(f"ba2c report {spec} --seeds 2 --steps 24 --results ")
@@ -98,10 +124,25 @@ def test_the_report_hint_repeats_the_flags_and_names_the_spec_file(tmp_path, cap
 
 def test_progress_lines_show_steps_and_curve(tmp_path, capsys):
     spec = _spec_file(tmp_path, steps=8 * 30)
-    assert main(["experiment", "run", str(spec), "--results", str(tmp_path / "r"),
-                 "--progress-every", "0.000001"]) == 0
-    lines = [line for line in capsys.readouterr().out.splitlines()
-             if line.startswith("  BA2C | Pendulum-v1 | seed 0: ")]
+    assert (
+        main(
+            [
+                "experiment",
+                "run",
+                str(spec),
+                "--results",
+                str(tmp_path / "r"),
+                "--progress-every",
+                "0.000001",
+            ]
+        )
+        == 0
+    )
+    lines = [
+        line
+        for line in capsys.readouterr().out.splitlines()
+        if line.startswith("  BA2C | Pendulum-v1 | seed 0: ")
+    ]
     assert len(lines) >= 10
     assert "/240 steps (" in lines[-1] and ", curve -" in lines[-1]
 
@@ -109,10 +150,24 @@ def test_progress_lines_show_steps_and_curve(tmp_path, capsys):
 def _start_grid(spec: Path, results: Path, *flags: str) -> tuple[subprocess.Popen, str]:
     marker = uuid.uuid4().hex
     env = {**os.environ, "BA2C_TEST_MARKER": marker}
-    process = subprocess.Popen([sys.executable, "-m", "ba2c", "experiment", "run", str(spec),
-                                "--results", str(results), *flags], env=env,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ba2c",
+            "experiment",
+            "run",
+            str(spec),
+            "--results",
+            str(results),
+            *flags,
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     return process, marker
 
 
@@ -198,8 +253,20 @@ def test_a_ray_address_without_a_cluster_fails_fast(tmp_path, address):
 
 def test_run_json_is_written_only_for_the_runs_requested(tmp_path):
     spec = _spec_file(tmp_path, steps=16, seeds=2)
-    assert main(["experiment", "run", str(spec), "--results", str(tmp_path / "r"),
-                 "--progress-every", "0"]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "run",
+                str(spec),
+                "--results",
+                str(tmp_path / "r"),
+                "--progress-every",
+                "0",
+            ]
+        )
+        == 0
+    )
     metas = [json.loads(p.read_text()) for p in (tmp_path / "r").glob("runs/*/run.json")]
     assert sorted(m["run"]["seed"] for m in metas) == [0, 1]
     assert all(m["run"]["steps"] == 16 for m in metas)
@@ -209,16 +276,30 @@ def test_several_experiments_run_as_one_grid_and_report_together(tmp_path, capsy
     """``ba2c experiment run A B``: one grid over both (a shared run runs once), and the
     printed report hint works as it is."""
     spec = tmp_path / "one.toml"
-    spec.write_text('name = "one"\nsteps = 64\nseeds = 1\n[[variants]]\nlabel = "a"\n'
-                    'overrides = { n_envs = 8, pre_execution_factor = 1 }\n')
+    spec.write_text(
+        'name = "one"\nsteps = 64\nseeds = 1\n[[variants]]\nlabel = "a"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1 }\n"
+    )
     other = tmp_path / "two.toml"
-    other.write_text('name = "two"\nsteps = 64\nseeds = 1\n[[variants]]\nlabel = "same"\n'
-                     'overrides = { n_envs = 8, pre_execution_factor = 1 }\n'
-                     '[[variants]]\nlabel = "b"\n'
-                     'overrides = { n_envs = 8, pre_execution_factor = 1, alpha = 0.07 }\n')
+    other.write_text(
+        'name = "two"\nsteps = 64\nseeds = 1\n[[variants]]\nlabel = "same"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1 }\n"
+        '[[variants]]\nlabel = "b"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1, alpha = 0.07 }\n"
+    )
     results = tmp_path / "res"
-    code = main(["experiment", "run", str(spec), str(other), "--results", str(results),
-                 "--progress-every", "0"])
+    code = main(
+        [
+            "experiment",
+            "run",
+            str(spec),
+            str(other),
+            "--results",
+            str(results),
+            "--progress-every",
+            "0",
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 0
     assert "one, two: 3 runs" in out and "2 runs to do" in out

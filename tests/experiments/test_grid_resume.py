@@ -25,8 +25,20 @@ overrides = {n_envs = 4, pre_execution_factor = 1, hidden_sizes = [16]}
 
 
 def _experiment(spec: Path, results: Path) -> list[str]:
-    return [sys.executable, "-m", "ba2c", "experiment", "run", str(spec), "--steps",
-            str(STEPS), "--seeds", "1", "--results", str(results)]
+    return [
+        sys.executable,
+        "-m",
+        "ba2c",
+        "experiment",
+        "run",
+        str(spec),
+        "--steps",
+        str(STEPS),
+        "--seeds",
+        "1",
+        "--results",
+        str(results),
+    ]
 
 
 def _checkpointed_updates(results: Path) -> int:
@@ -53,8 +65,9 @@ def _runs(results: Path) -> dict[str, dict]:
 def test_grid_with_a_box2d_run_finishes_after_sigkill(tmp_path):
     spec, results = tmp_path / "grid.toml", tmp_path / "results"
     spec.write_text(SPEC)
-    process = subprocess.Popen(_experiment(spec, results), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        _experiment(spec, results), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     deadline = time.monotonic() + 120
     while _checkpointed_updates(results) < 50:
         if process.poll() is not None:
@@ -66,8 +79,7 @@ def test_grid_with_a_box2d_run_finishes_after_sigkill(tmp_path):
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert "BipedalWalker-v3" not in _runs(results)  # killed before it finished
-    rerun = subprocess.run(_experiment(spec, results), capture_output=True, text=True,
-                           timeout=300)
+    rerun = subprocess.run(_experiment(spec, results), capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     assert "1 of 2 runs already finished: skipped" in rerun.stdout
     runs = _runs(results)

@@ -13,15 +13,18 @@ def test_paper_colours_by_configuration():
     assert colour_of("x", "ba2c", {"actor": "torch", "critic": "torch"}, 0) == "#2ca02c"
     assert colour_of("x", "ba2c", {"actor": "ivon", "critic": "ivon"}, 0) == "#17becf"
     assert colour_of("x", "ba2c", {"ignore_std": True}, 0) == PAPER_COLOURS["sb3"]
-    assert colour_of("a", "ba2c", {"alpha": 0.1}, 0) != colour_of("b", "ba2c",
-                                                                   {"alpha": 0.2}, 1)
+    assert colour_of("a", "ba2c", {"alpha": 0.1}, 0) != colour_of("b", "ba2c", {"alpha": 0.2}, 1)
 
 
 def test_experiment_figure_as_png_and_pdf(tmp_path):
     curves = np.cumsum(np.random.default_rng(0).normal(size=(3, 5000)), axis=1)
-    panels = {env: [{"label": "BA2C", "curves": curves, "colour": "#1f77b4"},
-                    {"label": "one seed", "curves": curves[:1], "colour": "#d62728"}]
-              for env in ("Pendulum-v1", "Swimmer-v5")}
+    panels = {
+        env: [
+            {"label": "BA2C", "curves": curves, "colour": "#1f77b4"},
+            {"label": "one seed", "curves": curves[:1], "colour": "#d62728"},
+        ]
+        for env in ("Pendulum-v1", "Swimmer-v5")
+    }
     paths = plot_experiment("title", panels, tmp_path / "fig")
     assert [p.name for p in paths] == ["fig.png", "fig.pdf"]
     assert paths[0].read_bytes()[:4] == b"\x89PNG" and paths[1].read_bytes()[:4] == b"%PDF"

@@ -22,10 +22,16 @@ from ba2c.experiments.runner import is_finished, load_curve, run_folder
 
 TINY = {"n_envs": 8, "pre_execution_factor": 1}
 STEPS = 1000  # not a multiple of 256: the last value is kept too
-SPEC = ExperimentSpec("records", "Records grid",
-                      (Variant("BA2C", "ba2c", TINY),
-                       Variant("BA2C torch critic", "ba2c", {**TINY, "critic": "torch"})),
-                      steps=STEPS, seeds=2)
+SPEC = ExperimentSpec(
+    "records",
+    "Records grid",
+    (
+        Variant("BA2C", "ba2c", TINY),
+        Variant("BA2C torch critic", "ba2c", {**TINY, "critic": "torch"}),
+    ),
+    steps=STEPS,
+    seeds=2,
+)
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +53,7 @@ def registered(monkeypatch):
 
 def _tables(report: Path) -> list[str]:
     """The report's lines without its header line (date and sources)."""
-    return [line for line in report.read_text().splitlines()
-            if not line.startswith("Generated ")]
+    return [line for line in report.read_text().splitlines() if not line.startswith("Generated ")]
 
 
 def test_each_run_has_a_record_that_keeps_what_the_report_needs(grid):
@@ -66,25 +71,27 @@ def test_each_run_has_a_record_that_keeps_what_the_report_needs(grid):
         curve = load_curve(results, run)
         # the curve at env steps 256, 512, 768 and the last one (1000), to 1e-6
         np.testing.assert_array_equal(loaded.curve_steps, [256, 512, 768, 1000])
-        np.testing.assert_allclose(loaded.curve, curve[[255, 511, 767, 999]], rtol=0,
-                                   atol=5e-7)
+        np.testing.assert_allclose(loaded.curve, curve[[255, 511, 767, 999]], rtol=0, atol=5e-7)
         # the untrained level: the mean of the first 1000 (< 2000) rewards
         assert loaded.initial_steps == STEPS
         assert loaded.initial_reward == pytest.approx(
-            rewards_from_curve(curve, base_case("Pendulum-v1")).mean(), abs=1e-9)
+            rewards_from_curve(curve, base_case("Pendulum-v1")).mean(), abs=1e-9
+        )
         episodes = rf.read_episodes(folder)
         np.testing.assert_array_equal(loaded.episodes[:, [0, 2]], episodes[:, [0, 2]])
         np.testing.assert_allclose(loaded.episodes[:, 1], episodes[:, 1], rtol=1e-7)
         _, count = loaded.metrics["critic/mse_value_vs_td_target"]
         assert count.sum() == len(rf.read_metrics(folder)["step"]) == STEPS // 8
         assert loaded.metric_mean("critic/mse_value_vs_td_target") == pytest.approx(
-            rf.read_metrics(folder)["critic/mse_value_vs_td_target"].mean(), rel=1e-6)
+            rf.read_metrics(folder)["critic/mse_value_vs_td_target"].mean(), rel=1e-6
+        )
         # a run folder read as its record gives the same record
         assert rf.export_record(folder) == record
 
 
 def test_the_report_from_the_records_alone_equals_the_report_from_the_run_folders(
-        grid, tmp_path, registered):
+    grid, tmp_path, registered
+):
     results, data = grid
     from_folders = write_report([SPEC.name], results, tmp_path / "folders")
     records = tmp_path / "data"
@@ -120,20 +127,18 @@ def test_a_grid_run_with_data_exports_the_runs_finished_before(grid, tmp_path):
     assert run_grid(expand(SPEC), results, log=messages.append, data=data)["skipped"] == 4
     assert "4 runs finished before: records written to" in messages[0]
     assert sorted(p.name for p in data.iterdir()) == sorted(
-        f"{run.key}.json.gz" for run in expand(SPEC))
+        f"{run.key}.json.gz" for run in expand(SPEC)
+    )
 
 
-def test_the_command_line_exports_and_reports_from_the_records(grid, tmp_path, registered,
-                                                               capsys):
+def test_the_command_line_exports_and_reports_from_the_records(grid, tmp_path, registered, capsys):
     results, data = grid
     exported = tmp_path / "exported"
-    assert main(["experiment", "export", "--results", str(results), "--data",
-                 str(exported)]) == 0
+    assert main(["experiment", "export", "--results", str(results), "--data", str(exported)]) == 0
     assert "Exported 4 finished runs" in capsys.readouterr().out
     for path in exported.iterdir():  # the same run gives the same bytes
         assert path.read_bytes() == (data / path.name).read_bytes()
-    assert main(["experiment", "export", "--results", str(results), "--data",
-                 str(exported)]) == 0
+    assert main(["experiment", "export", "--results", str(results), "--data", str(exported)]) == 0
     assert "Exported 0 finished runs" in capsys.readouterr().out
     out = tmp_path / "report"
     assert main(["report", SPEC.name, "--data", str(exported), "--out", str(out)]) == 0
@@ -148,15 +153,31 @@ def test_the_command_line_exports_and_reports_from_the_records(grid, tmp_path, r
 def test_experiment_run_with_data_skips_recorded_runs(grid, tmp_path, capsys):
     _, data = grid
     spec_path = tmp_path / "records.toml"
-    spec_path.write_text('name = "records"\nsteps = 1000\nseeds = 2\n'
-                         '[[variants]]\nlabel = "BA2C"\n'
-                         'overrides = { n_envs = 8, pre_execution_factor = 1 }\n'
-                         '[[variants]]\nlabel = "BA2C torch critic"\n'
-                         'overrides = { n_envs = 8, pre_execution_factor = 1, '
-                         'critic = "torch" }\n')
+    spec_path.write_text(
+        'name = "records"\nsteps = 1000\nseeds = 2\n'
+        '[[variants]]\nlabel = "BA2C"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1 }\n"
+        '[[variants]]\nlabel = "BA2C torch critic"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1, "
+        'critic = "torch" }\n'
+    )
     results = tmp_path / "results"
-    assert main(["experiment", "run", str(spec_path), "--results", str(results), "--data",
-                 str(data), "--progress-every", "0"]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "run",
+                str(spec_path),
+                "--results",
+                str(results),
+                "--data",
+                str(data),
+                "--progress-every",
+                "0",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "ran 0, skipped 4 finished" in out
     assert f"--data {data}" in out.split("Report: ")[1]
@@ -165,8 +186,11 @@ def test_experiment_run_with_data_skips_recorded_runs(grid, tmp_path, capsys):
 def test_an_unreadable_or_foreign_record_is_a_one_line_error(tmp_path):
     path = tmp_path / "0123456789abcdef.json.gz"
     path.write_bytes(b"not gzip")
-    with pytest.raises(ValueError, match=r"cannot read the run record .*; delete it and "
-                                         r"export the run again"):
+    with pytest.raises(
+        ValueError,
+        match=r"cannot read the run record .*; delete it and "
+        r"export the run again",
+    ):
         rf.RunData.read(path)
     path.write_bytes(gzip.compress(json.dumps({"format": 99, "key": "x"}).encode()))
     with pytest.raises(ValueError, match="run record of format 99, this ba2c reads format 1"):
@@ -180,8 +204,9 @@ def test_a_metric_figure_is_drawn_from_the_records(grid, tmp_path, monkeypatch):
 
     _, data = grid
     metric = "critic/mse_value_vs_td_target"
-    spec = ExperimentSpec(SPEC.name, SPEC.title, SPEC.variants, steps=STEPS, seeds=2,
-                          metric_figures=(metric,))
+    spec = ExperimentSpec(
+        SPEC.name, SPEC.title, SPEC.variants, steps=STEPS, seeds=2, metric_figures=(metric,)
+    )
     monkeypatch.setitem(specs.EXPERIMENTS, spec.name, spec)
     out = tmp_path / "report"
     write_report([spec.name], None, out, data=data)
@@ -190,7 +215,8 @@ def test_a_metric_figure_is_drawn_from_the_records(grid, tmp_path, monkeypatch):
     means = {}
     for run in expand(spec):
         means.setdefault(run.label, []).append(
-            rf.RunData.read(rf.data_path(data, run.key)).metric_mean(metric))
+            rf.RunData.read(rf.data_path(data, run.key)).metric_mean(metric)
+        )
     for label, values in means.items():
         assert f"| Pendulum-v1 | {label} | 2 | {np.mean(values):.4g} |" in text
     with pytest.raises(ValueError, match="not kept in run records"):

@@ -37,8 +37,9 @@ def test_summary_rows_hold_numbers_and_none():
 
 
 def test_html_from_markdown():
-    page = markdown_to_html("# T\n\n**bold** `x` ![f](figures/a.png)\n\n| a | b |\n"
-                            "|---|---|\n| 1 | 2 |\n\n- item\n")
+    page = markdown_to_html(
+        "# T\n\n**bold** `x` ![f](figures/a.png)\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n- item\n"
+    )
     assert page.startswith("<!DOCTYPE html>") and "<h1>T</h1>" in page
     assert "<strong>bold</strong>" in page and "<code>x</code>" in page
     assert 'src="figures/a.png"' in page and page.count("<td>") == 2

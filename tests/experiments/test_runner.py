@@ -18,11 +18,17 @@ from ba2c.experiments.report import write_report
 from ba2c.experiments.runner import execute_run, load_curve, run_folder
 
 TINY = {"n_envs": 8, "pre_execution_factor": 1}
-SPEC = ExperimentSpec("tiny", "Tiny grid", (Variant("BA2C", "ba2c", TINY),
-                                           Variant("BA2C torch", "ba2c",
-                                                   {**TINY, "actor": "torch", "critic": "torch"}),
-                                           Variant("SB3 PPO", "sb3")),
-                      steps=400, seeds=2)
+SPEC = ExperimentSpec(
+    "tiny",
+    "Tiny grid",
+    (
+        Variant("BA2C", "ba2c", TINY),
+        Variant("BA2C torch", "ba2c", {**TINY, "actor": "torch", "critic": "torch"}),
+        Variant("SB3 PPO", "sb3"),
+    ),
+    steps=400,
+    seeds=2,
+)
 
 
 def test_grid_runs_then_skips_finished_runs(tmp_path):
@@ -34,12 +40,12 @@ def test_grid_runs_then_skips_finished_runs(tmp_path):
         meta = json.loads((run_folder(tmp_path, run) / "run.json").read_text())
         assert meta["key"] == run.key and meta["run"]["seed"] == run.seed
         assert load_curve(tmp_path, run).shape == (400,)
-    stamps = {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns
-              for run in runs}
+    stamps = {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns for run in runs}
     second = run_grid(runs, tmp_path, log=messages.append)
     assert second == {"skipped": 6, "ran": 0, "failed": 0}
-    assert stamps == {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns
-                      for run in runs}
+    assert stamps == {
+        run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns for run in runs
+    }
     assert any("6 of 6 runs already finished" in m for m in messages)
 
 
@@ -65,9 +71,13 @@ def _run_and_die(job: dict, folder: str) -> None:  # in a child process
 
 @pytest.mark.slow
 def test_killed_ba2c_run_restarts_from_its_checkpoint(tmp_path):
-    spec = ExperimentSpec("long", "One longer run",
-                          (Variant("BA2C", "ba2c", {**TINY, "n_envs": 16}),), steps=16 * 400,
-                          seeds=1)
+    spec = ExperimentSpec(
+        "long",
+        "One longer run",
+        (Variant("BA2C", "ba2c", {**TINY, "n_envs": 16}),),
+        steps=16 * 400,
+        seeds=1,
+    )
     run = expand(spec)[0]
     folder = run_folder(tmp_path, run)
     context = multiprocessing.get_context("spawn")
@@ -90,8 +100,9 @@ def test_killed_ba2c_run_restarts_from_its_checkpoint(tmp_path):
     # documented tolerance
     reference = tmp_path / "reference"
     assert run_grid([run], reference, log=lambda m: None)["ran"] == 1
-    np.testing.assert_allclose(load_curve(tmp_path, run), load_curve(reference, run),
-                               rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(
+        load_curve(tmp_path, run), load_curve(reference, run), rtol=1e-6, atol=1e-9
+    )
 
 
 @pytest.mark.slow

@@ -9,14 +9,23 @@ import pytest
 from ba2c.experiments import EXPERIMENTS, expand, get_spec, load_spec_file
 from ba2c.experiments.specs import ALL_ENVS
 
-PAPER_ENVS = {"Pendulum-v1", "MountainCarContinuous-v0", "BipedalWalker-v3", "Swimmer-v5",
-              "InvertedPendulum-v5", "InvertedDoublePendulum-v5", "HalfCheetah-v5",
-              "Reacher-v5"}
+PAPER_ENVS = {
+    "Pendulum-v1",
+    "MountainCarContinuous-v0",
+    "BipedalWalker-v3",
+    "Swimmer-v5",
+    "InvertedPendulum-v5",
+    "InvertedDoublePendulum-v5",
+    "HalfCheetah-v5",
+    "Reacher-v5",
+}
 
 
 def _combos(spec):
-    return {(v.algorithm, v.overrides.get("actor", "fg"), v.overrides.get("critic", "fg"))
-            for v in spec.variants}
+    return {
+        (v.algorithm, v.overrides.get("actor", "fg"), v.overrides.get("critic", "fg"))
+        for v in spec.variants
+    }
 
 
 def test_all_paper_experiments_exist():
@@ -25,15 +34,25 @@ def test_all_paper_experiments_exist():
 
 
 def test_fig1_specs():
-    assert _combos(EXPERIMENTS["fig1a"]) == {("ba2c", "fg", "fg"), ("ba2c", "torch", "fg"),
-                                             ("ba2c", "fg", "torch"),
-                                             ("ba2c", "torch", "torch")}
+    assert _combos(EXPERIMENTS["fig1a"]) == {
+        ("ba2c", "fg", "fg"),
+        ("ba2c", "torch", "fg"),
+        ("ba2c", "fg", "torch"),
+        ("ba2c", "torch", "torch"),
+    }
     b = EXPERIMENTS["fig1b"].variants
-    assert [v.overrides for v in b] == [{}, {"ignore_std": True},
-                                        {"actor": "torch", "critic": "torch"}]
+    assert [v.overrides for v in b] == [
+        {},
+        {"ignore_std": True},
+        {"actor": "torch", "critic": "torch"},
+    ]
     assert ("ba2c", "ivon", "ivon") in _combos(EXPERIMENTS["fig1c"])
-    assert [v.algorithm for v in EXPERIMENTS["fig1d"].variants] == ["ba2c", "sb3", "rllib",
-                                                                    "dopamine"]
+    assert [v.algorithm for v in EXPERIMENTS["fig1d"].variants] == [
+        "ba2c",
+        "sb3",
+        "rllib",
+        "dopamine",
+    ]
     for name in ("fig1a", "fig1b", "fig1c", "fig1d"):
         spec = EXPERIMENTS[name]
         assert spec.envs == ("Pendulum-v1",) and spec.steps == 256_000 and spec.seeds == 5
@@ -50,7 +69,9 @@ def test_appendix_d_ablations():
     assert all(v.overrides["actor"] == "torch" for v in EXPERIMENTS["fig4"].variants)
     assert all(v.overrides["actor"] == "ivon" for v in EXPERIMENTS["fig5"].variants)
     assert [v.overrides for v in EXPERIMENTS["fig6"].variants] == [
-        {}, {"normalize_advantages": False}]
+        {},
+        {"normalize_advantages": False},
+    ]
     assert min(values("fig7", "beta_actor")) == 0.025 and max(values("fig7", "beta_actor")) == 0.07
     assert values("fig8", "expansion") == [3.0, 3.5, 4.0, 4.5, 5.0]
 
@@ -67,10 +88,20 @@ def test_appendix_d_grids_as_the_reference_ran_them():
     assert all(v.overrides["critic"] == "torch" for v in EXPERIMENTS["fig4"].variants)
     assert all(v.overrides["critic"] == "ivon" for v in EXPERIMENTS["fig5"].variants)
     assert [v.label for v in EXPERIMENTS["fig4"].variants] == [
-        "Adam lr 0.0001", "Adam lr 0.0003", "Adam lr 0.001", "Adam lr 0.003", "Adam lr 0.01",
-        "Adam lr 0.03", "Adam lr 0.1", "Adam lr 0.3", "Adam lr 1"]
-    assert [v.label for v in EXPERIMENTS["fig5"].variants][:2] == ["IVON lr 0.0001",
-                                                                  "IVON lr 0.0003"]
+        "Adam lr 0.0001",
+        "Adam lr 0.0003",
+        "Adam lr 0.001",
+        "Adam lr 0.003",
+        "Adam lr 0.01",
+        "Adam lr 0.03",
+        "Adam lr 0.1",
+        "Adam lr 0.3",
+        "Adam lr 1",
+    ]
+    assert [v.label for v in EXPERIMENTS["fig5"].variants][:2] == [
+        "IVON lr 0.0001",
+        "IVON lr 0.0003",
+    ]
     assert values("fig7", "beta_actor") == [0.025, 0.03, 0.04, 0.05, 0.06, 0.07]
     assert [v.label for v in EXPERIMENTS["fig7"].variants][1] == "beta_actor 0.03"
     for name in ("fig3", "fig4", "fig5", "fig6", "fig9"):
@@ -82,10 +113,15 @@ def test_appendix_d_grids_as_the_reference_ran_them():
 def test_fig3_runs_without_the_learning_rate_floor_and_says_so():
     spec = EXPERIMENTS["fig3"]
     assert [v.overrides for v in spec.variants] == [
-        {"lr_decay": d, "lr_floor": 0.0} for d in (0.99, 0.999, 0.9999, 1.0)]
+        {"lr_decay": d, "lr_floor": 0.0} for d in (0.99, 0.999, 0.9999, 1.0)
+    ]
     assert "lr_floor=0, as the reference" in spec.title
-    assert [v.label for v in spec.variants] == ["decay 0.99", "decay 0.999", "decay 0.9999",
-                                                "no decay"]
+    assert [v.label for v in spec.variants] == [
+        "decay 0.99",
+        "decay 0.999",
+        "decay 0.9999",
+        "no decay",
+    ]
     # the floor is in the run's configuration, so these are not the default-floor runs
     default = expand(EXPERIMENTS["fig9"])[0]
     decay = next(r for r in expand(spec) if r.overrides["lr_decay"] == 0.999)
@@ -95,8 +131,12 @@ def test_fig3_runs_without_the_learning_rate_floor_and_says_so():
 
 def test_appendix_f_repeats_fig1_on_all_eight_environments():
     assert set(ALL_ENVS) == PAPER_ENVS
-    for name, base in (("fig11", "fig1a"), ("fig12", "fig1b"), ("fig13", "fig1c"),
-                       ("fig14", "fig1d")):
+    for name, base in (
+        ("fig11", "fig1a"),
+        ("fig12", "fig1b"),
+        ("fig13", "fig1c"),
+        ("fig14", "fig1d"),
+    ):
         assert set(EXPERIMENTS[name].envs) == PAPER_ENVS
         assert EXPERIMENTS[name].variants == EXPERIMENTS[base].variants
 
@@ -111,14 +151,17 @@ def test_expand_and_keys():
 
 def test_user_spec_file(tmp_path):
     path = tmp_path / "mine.toml"
-    path.write_text('name = "mine"\nsteps = 1000\nseeds = 2\nenvs = ["Pendulum-v1"]\n'
-                    '[[variants]]\nlabel = "fast"\noverrides = {alpha = 0.07}\n'
-                    '[[variants]]\nlabel = "ppo"\nalgorithm = "sb3"\n')
+    path.write_text(
+        'name = "mine"\nsteps = 1000\nseeds = 2\nenvs = ["Pendulum-v1"]\n'
+        '[[variants]]\nlabel = "fast"\noverrides = {alpha = 0.07}\n'
+        '[[variants]]\nlabel = "ppo"\nalgorithm = "sb3"\n'
+    )
     spec = get_spec(str(path))
     assert spec.name == "mine" and [v.label for v in spec.variants] == ["fast", "ppo"]
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"name": "x", "variants": [{"label": "a",
-                                                          "overrides": {"gama": 1}}]}))
+    bad.write_text(
+        json.dumps({"name": "x", "variants": [{"label": "a", "overrides": {"gama": 1}}]})
+    )
     with pytest.raises(ValueError, match="unknown config field"):
         load_spec_file(bad)
     with pytest.raises(ValueError, match="unknown experiment"):

@@ -16,9 +16,9 @@ from ba2c.experiments.stats import (
 
 
 def test_median_curve_and_steps_to_level():
-    curves = np.array([[-7.0, -5.0, -3.5, -2.9],
-                       [-7.0, -6.0, -4.0, -3.0],
-                       [-7.0, -4.0, -2.0, -1.0]])
+    curves = np.array(
+        [[-7.0, -5.0, -3.5, -2.9], [-7.0, -6.0, -4.0, -3.0], [-7.0, -4.0, -2.0, -1.0]]
+    )
     np.testing.assert_array_equal(median_curve(curves), [-7.0, -5.0, -3.5, -2.9])
     assert steps_to_level(curves, -4.0) == 3
     assert steps_to_level(curves, -3.0) == 4

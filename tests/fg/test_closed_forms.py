@@ -41,8 +41,12 @@ def _tilted_moments(f, g, of_output: bool):
         def integrand(z):
             value = _lrelu(z) if of_output else z
             return value**power * _density(z, *f) * _density(_lrelu(z), *g)
-        return sum(integrate.quad(integrand, a, b, epsabs=0, epsrel=1e-12, limit=200)[0]
-                   for a, b in itertools.pairwise(points) if b > a)
+
+        return sum(
+            integrate.quad(integrand, a, b, epsabs=0, epsrel=1e-12, limit=200)[0]
+            for a, b in itertools.pairwise(points)
+            if b > a
+        )
 
     m0, m1, m2 = moment(0), moment(1), moment(2)
     mean = m1 / m0
@@ -57,8 +61,10 @@ def _cases():
         f = (f[0] * f[1], f[1])
         g = (rng.normal() * 2, float(np.exp(rng.uniform(-1.5, 1.5))))
         g = (g[0] * g[1], g[1])
-        if (forward_message(*f, *g, ALPHA)[2] == FWD_TILTED
-                and backward_message(*f, *g, ALPHA)[2] == BWD_NORMAL):
+        if (
+            forward_message(*f, *g, ALPHA)[2] == FWD_TILTED
+            and backward_message(*f, *g, ALPHA)[2] == BWD_NORMAL
+        ):
             cases.append((f, g))
     return cases
 
@@ -89,9 +95,13 @@ def test_predict_message_matches_integral(mean, var):
     pts = (mean - 12 * std, min(max(0.0, mean - 12 * std), mean + 12 * std), mean + 12 * std)
 
     def moment(power):
-        return sum(integrate.quad(lambda z: _lrelu(z) ** power * _density(z, *f), a, b,
-                                  epsabs=0, epsrel=1e-12)[0]
-                   for a, b in itertools.pairwise(pts) if b > a)
+        return sum(
+            integrate.quad(
+                lambda z: _lrelu(z) ** power * _density(z, *f), a, b, epsabs=0, epsrel=1e-12
+            )[0]
+            for a, b in itertools.pairwise(pts)
+            if b > a
+        )
 
     m1, m2 = moment(1), moment(2)
     out_var = m2 - m1 * m1
@@ -150,8 +160,9 @@ def test_sine_fit_is_accurate_in_range_and_uncertain_outside():
     predictive std at |x| >= 6 at least 1.5x the std inside the data."""
     for seed in (0, 1, 2):
         rng = np.random.default_rng(100 + seed)
-        model = FGRegressor(hidden_layer_sizes=(64, 64), noise="fixed", standardize=False,
-                            random_state=seed)
+        model = FGRegressor(
+            hidden_layer_sizes=(64, 64), noise="fixed", standardize=False, random_state=seed
+        )
         for _ in range(20):
             x = rng.uniform(-3, 3, size=(256, 1))
             model.partial_fit(x, np.sin(x[:, 0]) + 0.05 * rng.normal(size=256))

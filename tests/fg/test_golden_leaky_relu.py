@@ -33,8 +33,12 @@ def table(golden_dir):
 
 def computed(table, i):
     alpha = float(table["leak"])
-    args = (table["in_fwd_tau"][i], table["in_fwd_rho"][i], table["in_bwd_tau"][i],
-            table["in_bwd_rho"][i])
+    args = (
+        table["in_fwd_tau"][i],
+        table["in_fwd_rho"][i],
+        table["in_bwd_tau"][i],
+        table["in_bwd_rho"][i],
+    )
     pred = predict_message(args[0], args[1], alpha)
     fwd = forward_message(*args, alpha)
     bwd_raw = backward_message(*args, alpha)

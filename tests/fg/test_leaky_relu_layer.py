@@ -47,11 +47,13 @@ GOLDEN_TABLE = GOLDEN_DIR / "leaky_relu_messages.npz"
 # --- helpers ---------------------------------------------------------------------------------
 def pair_err(tau, rho, tau0, rho0) -> np.ndarray:
     """Golden README §5 error, elementwise; a flat golden pair (rho0 == 0) must match exactly."""
-    tau, rho, tau0, rho0 = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, float)) for v
-                                                 in (tau, rho, tau0, rho0)))
+    tau, rho, tau0, rho0 = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(v, float)) for v in (tau, rho, tau0, rho0))
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
-        err = np.maximum(np.abs(tau - tau0) / (np.abs(tau0) + np.sqrt(rho0)),
-                         np.abs(rho - rho0) / rho0)
+        err = np.maximum(
+            np.abs(tau - tau0) / (np.abs(tau0) + np.sqrt(rho0)), np.abs(rho - rho0) / rho0
+        )
     flat = rho0 == 0.0
     err[flat] = np.where((tau[flat] == tau0[flat]) & (rho[flat] == rho0[flat]), 0.0, np.inf)
     return err
@@ -66,11 +68,11 @@ def scalar_messages(f_tau, f_rho, g_tau, g_rho, alpha, backward):
     code = np.empty(n, np.int64)
     for i in range(n):
         if backward:
-            tau[i], rho[i], code[i] = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
-                                                       alpha)
+            tau[i], rho[i], code[i] = backward_message(
+                f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha
+            )
         else:
-            tau[i], rho[i], code[i] = forward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
-                                                      alpha)
+            tau[i], rho[i], code[i] = forward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
     return tau, rho, code
 
 
@@ -101,8 +103,11 @@ def scalar_internals(f_tau, f_rho, g_tau, g_rho, alpha, backward):
 def layer_messages(which: str, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA, units: int = 64):
     """Run a layer function over the arrays in layers of ``units``; returns
     (tau, rho, branch_counts, floored)."""
-    fn = {"fwd": layer.forward_messages, "bwd": layer.backward_messages,
-          "bwd_floored": layer.backward_messages_floored}[which]
+    fn = {
+        "fwd": layer.forward_messages,
+        "bwd": layer.backward_messages,
+        "bwd_floored": layer.backward_messages_floored,
+    }[which]
     n = len(f_tau)
     tau = np.empty(n)
     rho = np.empty(n)
@@ -124,8 +129,9 @@ def unit_codes(which: str, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA) -> np.ndarra
     """Branch code of each unit, from one-unit layer calls."""
     codes = np.empty(len(f_tau), np.int64)
     for i in range(len(f_tau)):
-        counts = layer_messages(which, f_tau[i:i + 1], f_rho[i:i + 1], g_tau[i:i + 1],
-                                g_rho[i:i + 1], alpha)[2]
+        counts = layer_messages(
+            which, f_tau[i : i + 1], f_rho[i : i + 1], g_tau[i : i + 1], g_rho[i : i + 1], alpha
+        )[2]
         assert counts.sum() == 1
         codes[i] = int(np.argmax(counts))
     return codes
@@ -147,8 +153,9 @@ def rounding_fragile(which: str, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA) -> np.
     return near | cancelled | ~(m0 >= 1e-290)
 
 
-def output_conditioning(which: str, tau, rho, f_tau, f_rho, g_tau, g_rho,
-                        alpha=ALPHA) -> np.ndarray:
+def output_conditioning(
+    which: str, tau, rho, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA
+) -> np.ndarray:
     """Rough condition number of a message: cancellation of the variance
     (``1 + mean^2 rho``, from the scalar output) times that of the division by ``f`` (or
     ``g``) times that of the truncated moments ``s phi(t) + mean Phi(t)`` of a block deep
@@ -158,8 +165,9 @@ def output_conditioning(which: str, tau, rho, f_tau, f_rho, g_tau, g_rho,
     rho_m = rho + base_rho
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         variance = 1.0 + tau_m**2 / np.abs(rho_m)
-        division = np.maximum(np.abs(rho_m / rho),
-                              (np.abs(tau_m) + np.abs(base_tau)) / (np.abs(tau) + np.sqrt(rho)))
+        division = np.maximum(
+            np.abs(rho_m / rho), (np.abs(tau_m) + np.abs(base_tau)) / (np.abs(tau) + np.sqrt(rho))
+        )
         t1 = (f_tau + g_tau) / np.sqrt(f_rho + g_rho)
         if which == "fwd":
             t2 = -(g_tau + f_tau / alpha) / np.sqrt(g_rho + f_rho / alpha**2)
@@ -171,8 +179,12 @@ def output_conditioning(which: str, tau, rho, f_tau, f_rho, g_tau, g_rho,
 
 def moderate_inputs(rng, n):
     """Messages like the ones training produces (golden ``network_*`` cases)."""
-    return (rng.normal(0.0, 1.5, n), np.exp(rng.uniform(np.log(0.1), np.log(3.0), n)),
-            rng.normal(0.0, 1.0, n), np.exp(rng.uniform(np.log(0.05), np.log(3.0), n)))
+    return (
+        rng.normal(0.0, 1.5, n),
+        np.exp(rng.uniform(np.log(0.1), np.log(3.0), n)),
+        rng.normal(0.0, 1.0, n),
+        np.exp(rng.uniform(np.log(0.05), np.log(3.0), n)),
+    )
 
 
 def extreme_inputs(rng, n):
@@ -194,13 +206,13 @@ def golden():
 
 
 def golden_inputs(table, index=slice(None)):
-    return tuple(table[k][index] for k in ("in_fwd_tau", "in_fwd_rho", "in_bwd_tau",
-                                           "in_bwd_rho"))
+    return tuple(table[k][index] for k in ("in_fwd_tau", "in_fwd_rho", "in_bwd_tau", "in_bwd_rho"))
 
 
 @pytest.mark.parametrize("units", [1, 64])
-@pytest.mark.parametrize(("function", "which"),
-                         [("fwd", "fwd"), ("bwd_raw", "bwd"), ("bwd", "bwd_floored")])
+@pytest.mark.parametrize(
+    ("function", "which"), [("fwd", "fwd"), ("bwd_raw", "bwd"), ("bwd", "bwd_floored")]
+)
 def test_golden_within_case_tolerance(golden, function, which, units):
     """Each case alone (units=1), and the table in layers of 64 units. A layer holding a
     unit outside the safe domain (e.g. a flat g in the backward message) is computed by the
@@ -312,8 +324,9 @@ def test_accuracy_against_60_digit_evaluation(which, kind):
     keep = ~rounding_fragile(which, *inputs)
     if not backward:
         keep &= code0 == FWD_TILTED
-    truth = np.array([_exact_message(mp, backward, *(float(a[i]) for a in inputs))
-                      for i in np.flatnonzero(keep)])
+    truth = np.array(
+        [_exact_message(mp, backward, *(float(a[i]) for a in inputs)) for i in np.flatnonzero(keep)]
+    )
     err_scalar = pair_err(tau0[keep], rho0[keep], truth[:, 0], truth[:, 1])
     err_layer = pair_err(tau[keep], rho[keep], truth[:, 0], truth[:, 1])
     err_between = pair_err(tau[keep], rho[keep], tau0[keep], rho0[keep])
@@ -414,8 +427,9 @@ def test_floored_variant_is_the_floor_of_the_raw_message():
     tau, rho, counts, floored = layer_messages("bwd_floored", *inputs, units=1000)
     assert np.array_equal(counts, raw_counts)
     assert floored == np.sum(raw_rho < MIN_PRECISION) > 0
-    expected = np.array([floor_precision(t, r, MIN_PRECISION) for t, r in
-                         zip(raw_tau, raw_rho, strict=True)])
+    expected = np.array(
+        [floor_precision(t, r, MIN_PRECISION) for t, r in zip(raw_tau, raw_rho, strict=True)]
+    )
     assert np.array_equal(tau, expected[:, 0]) and np.array_equal(rho, expected[:, 1])
     assert np.all(rho >= MIN_PRECISION)
 

@@ -36,8 +36,15 @@ def conditioned_message(x, c_mean, c_var, rest_mean, rest_var, g_mean, g_var):
 def _cases(seed, count):
     rng = np.random.default_rng(seed)
     for _ in range(count):
-        yield (rng.normal() * 2, rng.normal(), rng.uniform(0.05, 2.0), rng.normal(),
-               rng.uniform(0.1, 5.0), rng.normal(), rng.uniform(0.01, 3.0))
+        yield (
+            rng.normal() * 2,
+            rng.normal(),
+            rng.uniform(0.05, 2.0),
+            rng.normal(),
+            rng.uniform(0.1, 5.0),
+            rng.normal(),
+            rng.uniform(0.01, 3.0),
+        )
 
 
 @pytest.mark.parametrize("case", list(_cases(0, 20)))
@@ -45,8 +52,7 @@ def test_exact_input_message_is_gaussian_conditioning(case):
     x, c_mean, c_var, rest_mean, rest_var, g_mean, g_var = case
     out_mean = x * c_mean + rest_mean
     out_var = x * x * c_var + rest_var
-    tau, rho = exact_input_message(x, c_mean, c_var, out_mean, out_var, g_mean / g_var,
-                                   1.0 / g_var)
+    tau, rho = exact_input_message(x, c_mean, c_var, out_mean, out_var, g_mean / g_var, 1.0 / g_var)
     tau0, rho0 = conditioned_message(x, c_mean, c_var, rest_mean, rest_var, g_mean, g_var)
     assert rho == pytest.approx(rho0, rel=1e-11)
     assert tau == pytest.approx(tau0, rel=1e-11, abs=1e-12)
@@ -72,7 +78,8 @@ def test_product_term_messages(case):
     v = (a_var + a_mean**2) * (w_var + w_mean**2) - e * e
     out_mean, out_var = e + rest_mean, v + rest_var
     w_tau, w_rho, a_tau, a_rho = product_term_messages(
-        a_mean, a_var, w_mean, w_var, out_mean, out_var, g_mean / g_var, 1.0 / g_var)
+        a_mean, a_var, w_mean, w_var, out_mean, out_var, g_mean / g_var, 1.0 / g_var
+    )
     t_tau, t_rho = conditioned_message(1.0, e, v, rest_mean, rest_var, g_mean, g_var)
     assert w_tau == pytest.approx(a_mean * t_tau, rel=1e-10, abs=1e-12)
     assert w_rho == pytest.approx((a_var + a_mean**2) * t_rho, rel=1e-10)
@@ -104,8 +111,15 @@ def test_first_layer_sweeps_match_the_scalar_form(first_pass):
     c_mean = (q_tau - old_tau) * c_var
     moment_mean = np.empty_like(q_tau)
     moment_var = np.empty_like(q_tau)
-    cavity_moments(q_tau.ravel(), q_rho.ravel(), msg_tau.ravel(), msg_rho.ravel(),
-                   moment_mean.ravel(), moment_var.ravel(), first_pass)
+    cavity_moments(
+        q_tau.ravel(),
+        q_rho.ravel(),
+        msg_tau.ravel(),
+        msg_rho.ravel(),
+        moment_mean.ravel(),
+        moment_var.ravel(),
+        first_pass,
+    )
     np.testing.assert_allclose(moment_var, c_var, rtol=1e-15)
     np.testing.assert_allclose(moment_mean, c_mean, rtol=1e-15)
     bias_mean, bias_var = rng.normal(size=5), rng.uniform(0.1, 1.0, 5)
@@ -116,18 +130,38 @@ def test_first_layer_sweeps_match_the_scalar_form(first_pass):
     new_q_tau, new_q_rho = q_tau.copy(), q_rho.copy()
     new_msg_tau, new_msg_rho = msg_tau.copy(), msg_rho.copy()
     acc_tau, acc_rho = np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)
-    suspect = backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var,
-                             new_q_tau, new_q_rho, new_msg_tau, new_msg_rho, acc_tau, acc_rho,
-                             first_pass)
+    suspect = backward_first(
+        x,
+        g_tau,
+        g_rho,
+        out_mean,
+        out_var,
+        moment_mean,
+        moment_var,
+        new_q_tau,
+        new_q_rho,
+        new_msg_tau,
+        new_msg_rho,
+        acc_tau,
+        acc_rho,
+        first_pass,
+    )
     assert not suspect
-    expected = np.array([[exact_input_message(x[k], c_mean[k, j], c_var[k, j], out_mean[j],
-                                              out_var[j], g_tau[j], g_rho[j])
-                          for j in range(5)] for k in range(3)])
+    expected = np.array(
+        [
+            [
+                exact_input_message(
+                    x[k], c_mean[k, j], c_var[k, j], out_mean[j], out_var[j], g_tau[j], g_rho[j]
+                )
+                for j in range(5)
+            ]
+            for k in range(3)
+        ]
+    )
     np.testing.assert_allclose(new_msg_tau, expected[..., 0], rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(new_msg_rho, expected[..., 1], rtol=1e-13, atol=1e-15)
     assert np.all(new_msg_rho[1] == 0.0) and np.all(new_msg_tau[1] == 0.0)
-    np.testing.assert_allclose(new_q_tau, q_tau - old_tau + new_msg_tau, rtol=1e-14,
-                               atol=1e-14)
+    np.testing.assert_allclose(new_q_tau, q_tau - old_tau + new_msg_tau, rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(new_q_rho, q_rho - old_rho + new_msg_rho, rtol=1e-14)
     np.testing.assert_array_equal(acc_tau, 0.5 + new_msg_tau)
     np.testing.assert_array_equal(acc_rho, 0.25 + new_msg_rho)
@@ -142,11 +176,17 @@ def test_bias_sweep_matches_the_scalar_form():
     out_var = c_var + rng.uniform(0.5, 2.0, 6)
     new = [a.copy() for a in (q_tau, q_rho, msg_tau, msg_rho)]
     acc_tau, acc_rho = np.zeros(6), np.zeros(6)
-    assert not backward_bias(g_tau, g_rho, out_mean, out_var, c_mean, c_var, *new, acc_tau,
-                             acc_rho, False)
-    expected = np.array([exact_input_message(1.0, c_mean[j], c_var[j], out_mean[j],
-                                             out_var[j], g_tau[j], g_rho[j])
-                         for j in range(6)])
+    assert not backward_bias(
+        g_tau, g_rho, out_mean, out_var, c_mean, c_var, *new, acc_tau, acc_rho, False
+    )
+    expected = np.array(
+        [
+            exact_input_message(
+                1.0, c_mean[j], c_var[j], out_mean[j], out_var[j], g_tau[j], g_rho[j]
+            )
+            for j in range(6)
+        ]
+    )
     np.testing.assert_allclose(new[2], expected[:, 0], rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(new[3], expected[:, 1], rtol=1e-13)
     np.testing.assert_array_equal(acc_tau, new[2])
@@ -163,19 +203,47 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
     out_mean, out_var = b_mean.copy(), b_var.copy()
     forward_later(a_mean, a_var, q_tau, w_var.copy(), out_mean, out_var)
     np.testing.assert_allclose(out_mean, a_mean @ w_mean + b_mean, rtol=1e-13)
-    second = (a_var + a_mean**2)[:, None] * (w_var + w_mean**2) - (a_mean[:, None] * w_mean)**2
+    second = (a_var + a_mean**2)[:, None] * (w_var + w_mean**2) - (a_mean[:, None] * w_mean) ** 2
     np.testing.assert_allclose(out_var, second.sum(axis=0) + b_var, rtol=1e-12)
     cache = w_var.copy()
     new = [a.copy() for a in (q_tau, q_rho, msg_tau, msg_rho)]
     acc_tau, acc_rho = np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)
     up_tau, up_rho = np.empty(n_in), np.empty(n_in)
-    assert not backward_later(a_mean, a_var, g_tau, g_rho, out_mean, out_var, cache, *new,
-                              acc_tau, acc_rho, up_tau, up_rho, np.empty(n_out),
-                              np.empty(n_out), first_pass)
-    expected = np.array([[product_term_messages(a_mean[k], a_var[k], w_mean[k, j],
-                                                w_var[k, j], out_mean[j], out_var[j],
-                                                g_tau[j], g_rho[j])
-                          for j in range(n_out)] for k in range(n_in)])
+    assert not backward_later(
+        a_mean,
+        a_var,
+        g_tau,
+        g_rho,
+        out_mean,
+        out_var,
+        cache,
+        *new,
+        acc_tau,
+        acc_rho,
+        up_tau,
+        up_rho,
+        np.empty(n_out),
+        np.empty(n_out),
+        first_pass,
+    )
+    expected = np.array(
+        [
+            [
+                product_term_messages(
+                    a_mean[k],
+                    a_var[k],
+                    w_mean[k, j],
+                    w_var[k, j],
+                    out_mean[j],
+                    out_var[j],
+                    g_tau[j],
+                    g_rho[j],
+                )
+                for j in range(n_out)
+            ]
+            for k in range(n_in)
+        ]
+    )
     np.testing.assert_allclose(new[2], expected[..., 0], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(new[3], expected[..., 1], rtol=1e-12)
     old_tau = 0.0 if first_pass else msg_tau
@@ -196,9 +264,22 @@ def test_sweeps_flag_a_non_finite_message():
     g_tau[1] = np.inf
     moment_mean, moment_var = q_tau / q_rho, 1.0 / q_rho
     out_mean, out_var = moment_mean.sum(axis=0), moment_var.sum(axis=0)
-    assert backward_first(np.array([1.0, -2.0]), g_tau, g_rho, out_mean, out_var,
-                          moment_mean, moment_var, q_tau, q_rho, msg_tau, msg_rho,
-                          np.zeros_like(q_tau), np.zeros_like(q_tau), False)
+    assert backward_first(
+        np.array([1.0, -2.0]),
+        g_tau,
+        g_rho,
+        out_mean,
+        out_var,
+        moment_mean,
+        moment_var,
+        q_tau,
+        q_rho,
+        msg_tau,
+        msg_rho,
+        np.zeros_like(q_tau),
+        np.zeros_like(q_tau),
+        False,
+    )
 
 
 @pytest.mark.parametrize("num_params", [1, 64, 448, 512, 4481, 4096])
@@ -232,10 +313,12 @@ def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass):
     rows += [np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)]
     cols = [a.T.copy() for a in rows]
     up, up_t = [np.empty(n_in), np.empty(n_in)], [np.full(n_in, 7.0), np.full(n_in, 7.0)]
-    assert not backward_later(a_mean, a_var, g_tau, g_rho, *out, *rows, *up, np.empty(n_out),
-                              np.empty(n_out), first_pass)
-    assert not backward_later_transposed(a_mean, a_var, g_tau, g_rho, *out, *cols, *up_t,
-                                         first_pass)
+    assert not backward_later(
+        a_mean, a_var, g_tau, g_rho, *out, *rows, *up, np.empty(n_out), np.empty(n_out), first_pass
+    )
+    assert not backward_later_transposed(
+        a_mean, a_var, g_tau, g_rho, *out, *cols, *up_t, first_pass
+    )
     for got, expected in zip(cols, rows, strict=True):
         np.testing.assert_allclose(got.T, expected, rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(up_t, up, rtol=1e-13, atol=1e-15)
@@ -246,10 +329,18 @@ def test_transposed_sweep_flags_a_non_finite_message():
     g_tau[1] = np.inf
     w_var = 1.0 / q_rho
     out_mean, out_var = np.zeros(2), np.ones(2)
-    assert backward_later_transposed(np.ones(4), np.ones(4), g_tau, g_rho, out_mean, out_var,
-                                     *(a.T.copy() for a in (w_var, q_tau, q_rho, msg_tau,
-                                                            msg_rho, q_tau, q_tau)),
-                                     np.empty(4), np.empty(4), False)
+    assert backward_later_transposed(
+        np.ones(4),
+        np.ones(4),
+        g_tau,
+        g_rho,
+        out_mean,
+        out_var,
+        *(a.T.copy() for a in (w_var, q_tau, q_rho, msg_tau, msg_rho, q_tau, q_tau)),
+        np.empty(4),
+        np.empty(4),
+        False,
+    )
 
 
 def test_kernel_order_transposes_only_narrow_later_layers():
@@ -262,8 +353,7 @@ def test_kernel_order_transposes_only_narrow_later_layers():
     flat = np.arange(122.0)
     kernel = flat[order]
     np.testing.assert_array_equal(kernel[:104], flat[:104])
-    np.testing.assert_array_equal(kernel[104:120].reshape(2, 8),
-                                  flat[104:120].reshape(8, 2).T)
+    np.testing.assert_array_equal(kernel[104:120].reshape(2, 8), flat[104:120].reshape(8, 2).T)
     np.testing.assert_array_equal(kernel[120:], flat[120:])
     # A single output needs no reordering: (in, 1) and (1, in) are the same memory.
     assert kernel_order(np.array([3, 8, 1]), np.array([0, 32]), np.array([0, 1]), 41) is None
@@ -280,14 +370,33 @@ def test_later_layer_sweeps_flag_unhealthy_messages(fault, transposed):
     out_mean, out_var = rng.normal(size=n_out), np.full(n_out, 50.0)
 
     def suspect():
-        arrays = [a.copy() for a in (1.0 / q_rho, q_tau, q_rho, msg_tau, msg_rho, q_tau,
-                                     q_rho)]
+        arrays = [a.copy() for a in (1.0 / q_rho, q_tau, q_rho, msg_tau, msg_rho, q_tau, q_rho)]
         up = [np.empty(n_in), np.empty(n_in)]
         if transposed:
-            return backward_later_transposed(a_mean, a_var, g_tau, g_rho, out_mean, out_var,
-                                             *(a.T.copy() for a in arrays), *up, False)
-        return backward_later(a_mean, a_var, g_tau, g_rho, out_mean, out_var, *arrays, *up,
-                              np.empty(n_out), np.empty(n_out), False)
+            return backward_later_transposed(
+                a_mean,
+                a_var,
+                g_tau,
+                g_rho,
+                out_mean,
+                out_var,
+                *(a.T.copy() for a in arrays),
+                *up,
+                False,
+            )
+        return backward_later(
+            a_mean,
+            a_var,
+            g_tau,
+            g_rho,
+            out_mean,
+            out_var,
+            *arrays,
+            *up,
+            np.empty(n_out),
+            np.empty(n_out),
+            False,
+        )
 
     assert not suspect()
     if fault == "infinite":

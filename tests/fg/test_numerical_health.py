@@ -24,8 +24,11 @@ def test_non_finite_message_raises_a_diagnostic_and_keeps_the_posterior():
     net = _net()
     before = net.posterior_natural()
     X, Y = _overflowing_batch()
-    with pytest.raises(NumericalHealthError, match=r"example 3 sent the .* of Linear layer 1"
-                                                    r".*posterior was left as before") as info:
+    with pytest.raises(
+        NumericalHealthError,
+        match=r"example 3 sent the .* of Linear layer 1"
+        r".*posterior was left as before",
+    ) as info:
         net.train_batch(X, Y, order=np.arange(6))
     details = info.value.details
     assert details["example"] == 3 and details["layer"] == 1 and details["pass"] == 0
@@ -76,8 +79,11 @@ def test_locate_maps_flat_indices_to_parameters():
 
 def test_fallbacks_and_floors_are_counted():
     rng = np.random.default_rng(0)
-    net = FactorGraphNet(3, [Linear(16), LeakyReLU(0.1), Linear(16), LeakyReLU(0.1), Linear(1),
-                             Regression(0.05)], seed=0)
+    net = FactorGraphNet(
+        3,
+        [Linear(16), LeakyReLU(0.1), Linear(16), LeakyReLU(0.1), Linear(1), Regression(0.05)],
+        seed=0,
+    )
     X = rng.normal(size=(64, 3)) * 3
     result = net.train_batch(X, np.sin(X[:, :1]) * 5, num_iterations=3)
     counts = result.counts

@@ -17,8 +17,10 @@ def reference_predict(net: FactorGraphNet, X: np.ndarray) -> tuple[np.ndarray, n
     mean, var = X, np.zeros_like(X)
     for layer, moments in enumerate(net.posterior()):
         w_mean, w_var = moments["W_mean"], moments["W_var"]
-        mean, var = (mean @ w_mean + moments["b_mean"],
-                     var @ (w_var + w_mean**2) + mean**2 @ w_var + moments["b_var"])
+        mean, var = (
+            mean @ w_mean + moments["b_mean"],
+            var @ (w_var + w_mean**2) + mean**2 @ w_var + moments["b_var"],
+        )
         alpha = net._leak[layer]
         if not math.isnan(alpha):
             s = np.sqrt(var)
@@ -46,8 +48,11 @@ def assert_predicts_posterior(net: FactorGraphNet, X: np.ndarray) -> None:
 @pytest.fixture
 def net_and_data():
     rng = np.random.default_rng(3)
-    net = FactorGraphNet(3, [Linear(16), LeakyReLU(0.1), Linear(16), LeakyReLU(0.2),
-                             Linear(2), Regression(0.1)], seed=5)
+    net = FactorGraphNet(
+        3,
+        [Linear(16), LeakyReLU(0.1), Linear(16), LeakyReLU(0.2), Linear(2), Regression(0.1)],
+        seed=5,
+    )
     X = rng.normal(size=(40, 3))
     Y = np.stack([np.sin(X[:, 0]), X[:, 1] * X[:, 2]], axis=1)
     return net, X, Y
@@ -70,8 +75,10 @@ def test_predictions_follow_set_prior(net_and_data):
     net, X, Y = net_and_data
     net.train_batch(X, Y)
     net.predict(X)
-    prior = [{key: value * 0.5 if key.endswith("mean") else value * 2.0
-              for key, value in layer.items()} for layer in net.posterior()]
+    prior = [
+        {key: value * 0.5 if key.endswith("mean") else value * 2.0 for key, value in layer.items()}
+        for layer in net.posterior()
+    ]
     net.set_prior(prior)
     assert_predicts_posterior(net, X)
     np.testing.assert_allclose(net.posterior()[1]["W_var"], prior[1]["W_var"], rtol=1e-12)

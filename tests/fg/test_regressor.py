@@ -47,7 +47,7 @@ def test_epochs_replace_batch_messages_instead_of_counting_data_twice():
     # Training the same batches again as new data does count them again.
     again = FGRegressor(epochs=1, **fixed).fit(X, y)
     for start in range(0, 512, 256):
-        again.partial_fit(X[start:start + 256], y[start:start + 256])
+        again.partial_fit(X[start : start + 256], y[start : start + 256])
     assert np.all(again.net_.posterior_natural()[1] > 1.5 * rho_one)
 
 
@@ -56,7 +56,7 @@ def test_partial_fit_learns_incrementally():
     model = FGRegressor(random_state=0)
     scores = []
     for start in range(0, 2048, 256):
-        model.partial_fit(X[start:start + 256], y[start:start + 256])
+        model.partial_fit(X[start : start + 256], y[start : start + 256])
         scores.append(model.score(X, y))
     assert scores[-1] > 0.95
     assert scores[-1] > scores[0]

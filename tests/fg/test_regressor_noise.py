@@ -69,16 +69,18 @@ def test_defaults_beat_ridge_on_diabetes():
     X, y = load_diabetes(return_X_y=True)
     ours, ridge = [], []
     for split in range(10):
-        X_train, X_test, y_train, y_test = train_test_split(X, y, test_size=0.1,
-                                                            random_state=split)
+        X_train, X_test, y_train, y_test = train_test_split(X, y, test_size=0.1, random_state=split)
         mean, std = FGRegressor().fit(X_train, y_train).predict(X_test, return_std=True)
         model = RidgeCV(alphas=np.logspace(-3, 3, 13)).fit(X_train, y_train)
         residual = y_train - model.predict(X_train)
         ridge_std = math.sqrt(np.sum(residual**2) / (len(y_train) - X.shape[1] - 1))
         for store, m, s in ((ours, mean, std), (ridge, model.predict(X_test), ridge_std)):
-            store.append((np.sqrt(np.mean((y_test - m) ** 2)),
-                          np.mean(-0.5 * np.log(2 * math.pi * s**2)
-                                  - 0.5 * ((y_test - m) / s) ** 2)))
+            store.append(
+                (
+                    np.sqrt(np.mean((y_test - m) ** 2)),
+                    np.mean(-0.5 * np.log(2 * math.pi * s**2) - 0.5 * ((y_test - m) / s) ** 2),
+                )
+            )
     (rmse, loglik), (ridge_rmse, ridge_loglik) = np.mean(ours, axis=0), np.mean(ridge, axis=0)
     assert rmse <= 1.10 * ridge_rmse, (rmse, ridge_rmse)
     assert loglik >= ridge_loglik, (loglik, ridge_loglik)

@@ -42,7 +42,8 @@ def test_a_pickled_regressor_predicts_the_same():
     X, y = _data()
     model = FGRegressor().fit(X, y)
     copy = pickle.loads(pickle.dumps(model))
-    for got, expected in zip(copy.predict(X, return_std=True), model.predict(X, return_std=True),
-                             strict=True):
+    for got, expected in zip(
+        copy.predict(X, return_std=True), model.predict(X, return_std=True), strict=True
+    ):
         np.testing.assert_array_equal(got, expected)
     copy.partial_fit(X[:50], y[:50])  # still trainable

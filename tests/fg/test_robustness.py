@@ -18,8 +18,11 @@ log_stds = arrays(np.float64, (N, K), elements=st.floats(-6, 3))
 
 
 def _net(seed: int) -> FactorGraphNet:
-    return FactorGraphNet(D, [Linear(8), LeakyReLU(0.1), Linear(8), LeakyReLU(0.1), Linear(K),
-                              Regression(0.05)], seed=seed)
+    return FactorGraphNet(
+        D,
+        [Linear(8), LeakyReLU(0.1), Linear(8), LeakyReLU(0.1), Linear(K), Regression(0.05)],
+        seed=seed,
+    )
 
 
 def _assert_healthy(net: FactorGraphNet, result, X_test: np.ndarray) -> None:
@@ -42,8 +45,12 @@ def test_extreme_batches_stay_finite(X, Y, log_std, seed):
 
 
 @settings(max_examples=25, deadline=None)
-@given(scale=st.floats(1e-3, 1e3), target_scale=st.floats(1e-3, 1e3),
-       log_std=st.floats(-6, 3), seed=st.integers(0, 2**16))
+@given(
+    scale=st.floats(1e-3, 1e3),
+    target_scale=st.floats(1e-3, 1e3),
+    log_std=st.floats(-6, 3),
+    seed=st.integers(0, 2**16),
+)
 def test_scaled_smooth_data_stays_finite_over_many_batches(scale, target_scale, log_std, seed):
     rng = np.random.default_rng(seed)
     net = _net(seed)

@@ -8,11 +8,14 @@ import sys
 
 
 def test_import_ba2c_fg_loads_no_rl_dependencies():
-    code = ("import sys, ba2c.fg\n"
-            "print(sorted(m for m in ('gymnasium', 'torch', 'ba2c.agent', 'ba2c.approximators')"
-            " if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
+    code = (
+        "import sys, ba2c.fg\n"
+        "print(sorted(m for m in ('gymnasium', 'torch', 'ba2c.agent', 'ba2c.approximators')"
+        " if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     assert out.strip() == "[]"
 
 

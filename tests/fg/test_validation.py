@@ -55,8 +55,10 @@ def test_bad_order_and_iterations(net):
         ([Linear(4), LeakyReLU(0.1), Linear(1)], "must end in Regression"),
         ([Linear(4), Regression(0.1), Linear(1), Regression(0.1)], "exactly one Regression"),
         ([LeakyReLU(0.1), Linear(1), Regression(0.1)], "first layer must be Linear"),
-        ([Linear(4), LeakyReLU(0.1), LeakyReLU(0.1), Linear(1), Regression(0.1)],
-         "two activations in a row"),
+        (
+            [Linear(4), LeakyReLU(0.1), LeakyReLU(0.1), Linear(1), Regression(0.1)],
+            "two activations in a row",
+        ),
     ],
 )
 def test_bad_architectures(layers, message):

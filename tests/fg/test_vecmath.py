@@ -95,13 +95,15 @@ RNG = np.random.default_rng(20261214)
 
 
 def test_exp_accuracy_over_the_whole_range():
-    x = np.concatenate([
-        np.linspace(-745.2, 709.79, 400_001),
-        RNG.uniform(-745.2, 709.79, 100_000),
-        RNG.uniform(-1.0, 1.0, 50_000),
-        RNG.normal(0.0, 1e-8, 1000),
-        np.linspace(-0.3466, 0.3466, 10_001),  # the reduced range itself
-    ])
+    x = np.concatenate(
+        [
+            np.linspace(-745.2, 709.79, 400_001),
+            RNG.uniform(-745.2, 709.79, 100_000),
+            RNG.uniform(-1.0, 1.0, 50_000),
+            RNG.normal(0.0, 1e-8, 1000),
+            np.linspace(-0.3466, 0.3466, 10_001),  # the reduced range itself
+        ]
+    )
     got = _map_exp(x)
     ref = _libm_reference(x)[0]
     normal = (ref >= TINY) & np.isfinite(ref)
@@ -116,12 +118,19 @@ def test_exp_accuracy_over_the_whole_range():
 
 def test_exp_special_values():
     cases = [
-        (math.inf, math.inf), (-math.inf, 0.0), (0.0, 1.0), (-0.0, 1.0), (1e-300, 1.0),
+        (math.inf, math.inf),
+        (-math.inf, 0.0),
+        (0.0, 1.0),
+        (-0.0, 1.0),
+        (1e-300, 1.0),
         (709.782712893384, 1.7976931348622732e308),  # largest finite result
         (709.7827128933841, math.inf),
         (-745.1332191019411, 5e-324),  # smallest subnormal result
         (-745.1332191019412, 0.0),
-        (1e300, math.inf), (-1e300, 0.0), (710.0, math.inf), (-750.0, 0.0),
+        (1e300, math.inf),
+        (-1e300, 0.0),
+        (710.0, math.inf),
+        (-750.0, 0.0),
     ]
     got = _map_exp(np.array([x for x, _ in cases]))
     for (value, expected), result in zip(cases, got, strict=True):
@@ -142,12 +151,14 @@ def test_exp_sum_keeps_the_low_part():
 
 
 def test_erfc_accuracy():
-    x = np.concatenate([
-        np.linspace(-8.0, 27.3, 400_001),
-        RNG.uniform(-3.0, 3.0, 100_000),
-        RNG.uniform(0.0, 1.0, 50_000) ** 4 * 26.5,
-        RNG.normal(0.0, 1e-6, 1000),
-    ])
+    x = np.concatenate(
+        [
+            np.linspace(-8.0, 27.3, 400_001),
+            RNG.uniform(-3.0, 3.0, 100_000),
+            RNG.uniform(0.0, 1.0, 50_000) ** 4 * 26.5,
+            RNG.normal(0.0, 1e-6, 1000),
+        ]
+    )
     got = _map_erfc(x)
     ref = _libm_reference(x)[1]
     big = ref >= 1e-300
@@ -159,8 +170,9 @@ def test_erfc_accuracy():
 
 
 def test_erfc_special_values():
-    x = np.array([math.inf, -math.inf, 0.0, -0.0, 5e-324, -5e-324, 27.5, 30.0, -30.0, 1e300,
-                  -1e300, 27.2])
+    x = np.array(
+        [math.inf, -math.inf, 0.0, -0.0, 5e-324, -5e-324, 27.5, 30.0, -30.0, 1e300, -1e300, 27.2]
+    )
     got = _map_erfc(x)
     expected = [0.0, 2.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 2.0, 0.0, 2.0, math.erfc(27.2)]
     assert got.tolist() == expected

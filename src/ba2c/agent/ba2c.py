@@ -80,8 +80,11 @@ class BA2C:
         **overrides: Any,
     ) -> None:
         config = config or BA2CConfig()
-        changes = {name: value for name, value in
-                   (("actor", actor), ("critic", critic), ("seed", seed)) if value is not None}
+        changes = {
+            name: value
+            for name, value in (("actor", actor), ("critic", critic), ("seed", seed))
+            if value is not None
+        }
         self.config = config.replace(**changes, **overrides)
         self.env_source = env_source_of(env)
         self.env_id = env_id_of(self.env_source)
@@ -98,8 +101,7 @@ class BA2C:
         self.reset_rng = generator(cfg.seed, "p_reset")
         #: Sampled actions of ``predict`` without an ``rng``: never the training streams.
         self.evaluation_rng = generator(cfg.seed, "evaluation")
-        self.actor: Approximator = make_approximator(cfg, "actor", self.obs_dim,
-                                                     self.action_dim)
+        self.actor: Approximator = make_approximator(cfg, "actor", self.obs_dim, self.action_dim)
         self.critic: Approximator = make_approximator(cfg, "critic", self.obs_dim, 1)
         start = cfg.curve_base if cfg.curve_base is not None else base_case(self.env_id)
         self._curve = LearningCurve(start, cfg.curve_weight)
@@ -129,15 +131,17 @@ class BA2C:
         return np.array([ret for _, ret, _ in self.episodes], dtype=np.float64)
 
     # ------------------------------------------------------------------ acting
-    def _action_distribution(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                             np.ndarray, np.ndarray]:
+    def _action_distribution(
+        self, obs: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Spec §2 step 2: ``(raw mean, clipped mean mu, std s, exploration std S)``."""
         cfg = self.config
         raw_mean, std = self.actor.predict(obs)
         if cfg.ignore_std:
             std = np.full_like(raw_mean, cfg.beta_actor)
-        mean = np.clip(raw_mean, cfg.action_clip * self.action_low,
-                       cfg.action_clip * self.action_high)
+        mean = np.clip(
+            raw_mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high
+        )
         return raw_mean, mean, std, cfg.expansion * std
 
     def predict(
@@ -164,8 +168,10 @@ class BA2C:
         single = obs.ndim == 1
         batch = obs[None] if single else obs
         if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
-            raise ValueError(f"observation has shape {obs.shape}, expected ({self.obs_dim},) "
-                             f"or (n, {self.obs_dim})")
+            raise ValueError(
+                f"observation has shape {obs.shape}, expected ({self.obs_dim},) "
+                f"or (n, {self.obs_dim})"
+            )
         _, mean, _, exploration_std = self._action_distribution(batch)
         if deterministic:
             action = mean
@@ -178,12 +184,19 @@ class BA2C:
     def _ensure_envs(self) -> EnvBatch:
         if self.envs is None:
             cfg = self.config
-            self.envs = EnvBatch(self.env_source, cfg.n_envs, cfg.seed, cfg.p_reset,
-                                 self.reset_rng, on_error=cfg.on_env_error)
+            self.envs = EnvBatch(
+                self.env_source,
+                cfg.n_envs,
+                cfg.seed,
+                cfg.p_reset,
+                self.reset_rng,
+                on_error=cfg.on_env_error,
+            )
             # A fresh start (also after load): the seeds are keyed by the updates done so
             # far, so a continued run does not replay the episodes it began with.
-            self.envs.start(cfg.pre_execution_factor, cfg.observe_after_preexecution,
-                            restart=self.num_updates)
+            self.envs.start(
+                cfg.pre_execution_factor, cfg.observe_after_preexecution, restart=self.num_updates
+            )
         return self.envs
 
     def learn(
@@ -214,15 +227,25 @@ class BA2C:
             raise ValueError(f"checkpoint_every={checkpoint_every!r}: must be >= 1")
         self._stop_requested = False
         envs = self._ensure_envs()
-        logger = MetricsLogger(self.log_dir, tensorboard=self._tensorboard, wandb=self._wandb,
-                               run_name=self.log_dir.name if self.log_dir else None,
-                               config=cfg.to_dict(), resume_step=self.num_timesteps)
+        logger = MetricsLogger(
+            self.log_dir,
+            tensorboard=self._tensorboard,
+            wandb=self._wandb,
+            run_name=self.log_dir.name if self.log_dir else None,
+            config=cfg.to_dict(),
+            resume_step=self.num_timesteps,
+        )
         bar = None
         if progress_bar:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=updates * cfg.n_envs, unit="step", unit_scale=True,
-                       dynamic_ncols=True, desc="BA2C")
+            bar = tqdm(
+                total=updates * cfg.n_envs,
+                unit="step",
+                unit_scale=True,
+                dynamic_ncols=True,
+                desc="BA2C",
+            )
         started = time.perf_counter()
         try:
             for _ in range(updates):
@@ -235,12 +258,17 @@ class BA2C:
                     bar.set_postfix(reward=f"{self._curve.value:.3f}", refresh=False)
                 stop = self._stop_requested
                 if callback is not None:
-                    info = {"update": self.num_updates, "timesteps": self.num_timesteps,
-                            "curve": self._curve.value, "metrics": row,
-                            "elapsed": time.perf_counter() - started}
+                    info = {
+                        "update": self.num_updates,
+                        "timesteps": self.num_timesteps,
+                        "curve": self._curve.value,
+                        "metrics": row,
+                        "elapsed": time.perf_counter() - started,
+                    }
                     stop = callback(self, info) is False or stop
                 if checkpoint_path is not None and (
-                        stop or self.num_updates % checkpoint_every == 0):
+                    stop or self.num_updates % checkpoint_every == 0
+                ):
                     logger.flush()
                     self.save(checkpoint_path, include_envs=True)
                 if stop:
@@ -269,44 +297,82 @@ class BA2C:
         """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
         cfg = self.config
         lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)  # 1
-        raw_mean, mean, std, exploration_std = self._action_distribution(envs.obs)       # 2
-        action = np.clip(mean + exploration_std * self.rng.standard_normal(mean.shape),
-                         self.action_low, self.action_high)
-        result = envs.step(action)                                                      # 3
+        raw_mean, mean, std, exploration_std = self._action_distribution(envs.obs)  # 2
+        action = np.clip(
+            mean + exploration_std * self.rng.standard_normal(mean.shape),
+            self.action_low,
+            self.action_high,
+        )
+        result = envs.step(action)  # 3
         # the transitions of faulted environments (on_env_error='reset') are dropped
-        obs, raw_mean, mean, std, exploration_std, action, rewards, next_obs, terminated = \
-            result.kept(envs.obs, raw_mean, mean, std, exploration_std, action,
-                        result.rewards, result.next_obs, result.terminated)
+        obs, raw_mean, mean, std, exploration_std, action, rewards, next_obs, terminated = (
+            result.kept(
+                envs.obs,
+                raw_mean,
+                mean,
+                std,
+                exploration_std,
+                action,
+                result.rewards,
+                result.next_obs,
+                result.terminated,
+            )
+        )
         if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
             return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
-        v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)                 # 4
-        td_mean, td_std = td_targets(rewards, v_next, v_next_std, terminated, cfg.gamma,
-                                     cfg.bootstrap_on_terminal)
+        v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)  # 4
+        td_mean, td_std = td_targets(
+            rewards, v_next, v_next_std, terminated, cfg.gamma, cfg.bootstrap_on_terminal
+        )
         adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
-        scale = (advantage_scale(adv_mean, cfg.max_advantage_scale)                     # 5
-                 if cfg.normalize_advantages else 1.0)
+        scale = (
+            advantage_scale(adv_mean, cfg.max_advantage_scale)  # 5
+            if cfg.normalize_advantages
+            else 1.0
+        )
         adv_mean, adv_std = adv_mean * scale, adv_std * scale
-        self.critic.train(obs, td_mean[:, None], td_std[:, None])                       # 6
-        target_mean, target_std, unclipped = pseudo_targets(                            # 7
-            action, mean, std, exploration_std, adv_mean, adv_std, lr, cfg.kappa,
-            cfg.action_clip, self.action_low, self.action_high, cfg.pseudo_target)
-        self.actor.train(obs, target_mean, target_std)                                  # 8
+        self.critic.train(obs, td_mean[:, None], td_std[:, None])  # 6
+        target_mean, target_std, unclipped = pseudo_targets(  # 7
+            action,
+            mean,
+            std,
+            exploration_std,
+            adv_mean,
+            adv_std,
+            lr,
+            cfg.kappa,
+            cfg.action_clip,
+            self.action_low,
+            self.action_high,
+            cfg.pseudo_target,
+        )
+        self.actor.train(obs, target_mean, target_std)  # 8
         metrics = {
-            "action/mean": raw_mean, "action/std": std, "action/deviation": np.abs(action - mean),
-            "pseudo_target/mean": target_mean, "pseudo_target/std": target_std,
+            "action/mean": raw_mean,
+            "action/std": std,
+            "action/deviation": np.abs(action - mean),
+            "pseudo_target/mean": target_mean,
+            "pseudo_target/std": target_std,
             "pseudo_target/shift_unclipped": unclipped - mean,
             "pseudo_target/shift_clipped": target_mean - mean,
-            "critic/td_target_mean": td_mean, "critic/td_target_std": td_std,
-            "critic/value_mean": v_mean, "critic/value_std": v_std,
+            "critic/td_target_mean": td_mean,
+            "critic/td_target_std": td_std,
+            "critic/value_mean": v_mean,
+            "critic/value_std": v_std,
             "critic/mse_value_vs_td_target": float(np.mean((v_mean - td_mean) ** 2)),
-            "advantage/mean": adv_mean, "advantage/scaling_factor": scale,
-            "train/learning_rate": lr, "reward/step": rewards,
+            "advantage/mean": adv_mean,
+            "advantage/scaling_factor": scale,
+            "train/learning_rate": lr,
+            "reward/step": rewards,
             **self._fault_metrics(envs, result),
-            **(self._realised_shift(obs, mean, target_mean, v_mean, td_mean)
-               if cfg.log_realised_shift else {}),
+            **(
+                self._realised_shift(obs, mean, target_mean, v_mean, td_mean)
+                if cfg.log_realised_shift
+                else {}
+            ),
             **self._diagnostics(),
         }
-        return self._bookkeeping(envs, result, rewards, metrics)                        # 9
+        return self._bookkeeping(envs, result, rewards, metrics)  # 9
 
     def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Spec §2 step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'. They are
@@ -323,13 +389,22 @@ class BA2C:
     def _fault_metrics(envs: EnvBatch, result: StepResult) -> dict[str, float]:
         return {"env/faults": float(result.dropped), "env/faults_total": float(envs.fault_count)}
 
-    def _realised_shift(self, obs: np.ndarray, mean: np.ndarray, target_mean: np.ndarray,
-                        v_mean: np.ndarray, td_mean: np.ndarray) -> dict[str, np.ndarray]:
+    def _realised_shift(
+        self,
+        obs: np.ndarray,
+        mean: np.ndarray,
+        target_mean: np.ndarray,
+        v_mean: np.ndarray,
+        td_mean: np.ndarray,
+    ) -> dict[str, np.ndarray]:
         """How far the update moved the actor's mean and the critic's value, absolute and
         relative to the targets' shift (option ``log_realised_shift``)."""
         cfg = self.config
-        new_mean = np.clip(self.actor.predict(obs)[0], cfg.action_clip * self.action_low,
-                           cfg.action_clip * self.action_high)
+        new_mean = np.clip(
+            self.actor.predict(obs)[0],
+            cfg.action_clip * self.action_low,
+            cfg.action_clip * self.action_high,
+        )
         new_value = self.critic.predict(obs)[0][:, 0]
         actor_shift = np.abs(new_mean - mean)
         critic_shift = np.abs(new_value - v_mean)
@@ -343,12 +418,15 @@ class BA2C:
     def _diagnostics(self) -> dict[str, float]:
         """The approximators' own metrics of this update (FG-BNN: fallbacks, floors,
         skipped batches), as ``actor/...`` and ``critic/...``."""
-        return {f"{role}/{key}": value
-                for role, approximator in (("actor", self.actor), ("critic", self.critic))
-                for key, value in approximator.diagnostics().items()}
+        return {
+            f"{role}/{key}": value
+            for role, approximator in (("actor", self.actor), ("critic", self.critic))
+            for key, value in approximator.diagnostics().items()
+        }
 
-    def _bookkeeping(self, envs: EnvBatch, result: StepResult, rewards: np.ndarray,
-                     metrics: dict[str, Any]) -> dict[str, Any]:
+    def _bookkeeping(
+        self, envs: EnvBatch, result: StepResult, rewards: np.ndarray, metrics: dict[str, Any]
+    ) -> dict[str, Any]:
         """Spec §2 step 9 and the counters: the rewards into the curve, the ended episodes
         recorded, ended and randomly chosen environments reset."""
         self._curve.extend(rewards)
@@ -371,8 +449,9 @@ class BA2C:
         return persistence.write_model(path, persistence.capture(self, include_envs))
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str], env: EnvSource | None = None,
-             **kwargs: Any) -> BA2C:
+    def load(
+        cls, path: str | os.PathLike[str], env: EnvSource | None = None, **kwargs: Any
+    ) -> BA2C:
         """Read a model written by :meth:`save` (or by an earlier ba2c: format versions
         1 and 2). ``env`` is needed only when the model was trained on an environment
         factory (an id is stored). ``kwargs`` go to the constructor (e.g. ``log_dir``).

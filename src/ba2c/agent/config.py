@@ -119,53 +119,96 @@ class BA2CConfig:
 
     def validate(self) -> BA2CConfig:
         """Raise ``ValueError`` naming the field, the value and the allowed range."""
+
         def check(name: str, ok: bool, allowed: str) -> None:
             if not ok:
-                raise ValueError(f"config field {name}={getattr(self, name)!r} is invalid: "
-                                 f"allowed {allowed}")
+                raise ValueError(
+                    f"config field {name}={getattr(self, name)!r} is invalid: allowed {allowed}"
+                )
 
         def is_int(value: Any) -> bool:
             return isinstance(value, int) and not isinstance(value, bool)
 
         def is_real(value: Any) -> bool:
-            return (isinstance(value, int | float) and not isinstance(value, bool)
-                    and math.isfinite(value))
+            return (
+                isinstance(value, int | float)
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+            )
 
-        for name in ("n_envs", "num_batches", "num_iterations", "ivon_actor_train_samples",
-                     "ivon_critic_train_samples", "ivon_predict_samples"):
+        for name in (
+            "n_envs",
+            "num_batches",
+            "num_iterations",
+            "ivon_actor_train_samples",
+            "ivon_critic_train_samples",
+            "ivon_predict_samples",
+        ):
             check(name, is_int(getattr(self, name)) and getattr(self, name) >= 1, "an int >= 1")
         check("n_envs", self.n_envs >= 2, "an int >= 2 (advantages are normalised over them)")
-        check("pre_execution_factor", is_int(self.pre_execution_factor)
-              and self.pre_execution_factor >= 0, "an int >= 0")
+        check(
+            "pre_execution_factor",
+            is_int(self.pre_execution_factor) and self.pre_execution_factor >= 0,
+            "an int >= 0",
+        )
         for name in ("p_reset",):
             check(name, is_real(getattr(self, name)) and 0 <= getattr(self, name) <= 1, "[0, 1]")
         check("gamma", is_real(self.gamma) and 0 <= self.gamma <= 1, "[0, 1]")
         check("lr_decay", is_real(self.lr_decay) and 0 < self.lr_decay <= 1, "(0, 1]")
         check("lr_floor", is_real(self.lr_floor) and 0 <= self.lr_floor <= 1, "[0, 1]")
         check("action_clip", is_real(self.action_clip) and 0 < self.action_clip <= 1, "(0, 1]")
-        for name in ("alpha", "expansion", "kappa", "beta_actor", "beta_critic", "torch_lr",
-                     "ivon_lr", "ivon_ess", "max_advantage_scale", "curve_weight"):
-            check(name, is_real(getattr(self, name)) and getattr(self, name) > 0,
-                  "a finite number > 0")
+        for name in (
+            "alpha",
+            "expansion",
+            "kappa",
+            "beta_actor",
+            "beta_critic",
+            "torch_lr",
+            "ivon_lr",
+            "ivon_ess",
+            "max_advantage_scale",
+            "curve_weight",
+        ):
+            check(
+                name,
+                is_real(getattr(self, name)) and getattr(self, name) > 0,
+                "a finite number > 0",
+            )
         check("curve_weight", self.curve_weight < 1, "(0, 1)")
         check("leak", is_real(self.leak) and 0 < self.leak < 1, "(0, 1)")
         check("actor", self.actor in APPROXIMATORS, f"one of {APPROXIMATORS}")
         check("critic", self.critic in APPROXIMATORS, f"one of {APPROXIMATORS}")
         check("on_env_error", self.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
-        check("on_numerical_error", self.on_numerical_error in ("raise", "skip"),
-              "'raise' or 'skip'")
-        check("pseudo_target", self.pseudo_target in ("reference", "paper"),
-              "'reference' or 'paper'")
-        check("hidden_sizes", isinstance(self.hidden_sizes, tuple | list)
-              and all(is_int(w) and w >= 1 for w in self.hidden_sizes),
-              "a sequence of ints >= 1")
-        check("curve_base", self.curve_base is None or is_real(self.curve_base),
-              "None or a finite number")
-        check("independent_networks", not self.independent_networks or self.actor == "fg",
-              "True only with actor='fg' (one FG-BNN per action dimension)")
-        for name in ("observe_after_preexecution", "bootstrap_on_terminal",
-                     "normalize_advantages", "ignore_std", "independent_networks",
-                     "log_realised_shift"):
+        check(
+            "on_numerical_error", self.on_numerical_error in ("raise", "skip"), "'raise' or 'skip'"
+        )
+        check(
+            "pseudo_target", self.pseudo_target in ("reference", "paper"), "'reference' or 'paper'"
+        )
+        check(
+            "hidden_sizes",
+            isinstance(self.hidden_sizes, tuple | list)
+            and all(is_int(w) and w >= 1 for w in self.hidden_sizes),
+            "a sequence of ints >= 1",
+        )
+        check(
+            "curve_base",
+            self.curve_base is None or is_real(self.curve_base),
+            "None or a finite number",
+        )
+        check(
+            "independent_networks",
+            not self.independent_networks or self.actor == "fg",
+            "True only with actor='fg' (one FG-BNN per action dimension)",
+        )
+        for name in (
+            "observe_after_preexecution",
+            "bootstrap_on_terminal",
+            "normalize_advantages",
+            "ignore_std",
+            "independent_networks",
+            "log_realised_shift",
+        ):
             check(name, isinstance(getattr(self, name), bool), "True or False")
         check("seed", is_int(self.seed) and self.seed >= 0, "an int >= 0")
         self.hidden_sizes = tuple(self.hidden_sizes)
@@ -204,7 +247,11 @@ def field_docs() -> dict[str, str]:
     docs: dict[str, str] = {}
     body = tree.body[0].body  # type: ignore[attr-defined]
     for node, following in itertools.pairwise(body):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(following, ast.Expr)
+            and isinstance(following.value, ast.Constant)
+        ):
             docs[node.target.id] = " ".join(str(following.value.value).split())
     return docs

@@ -39,8 +39,7 @@ def _ema(start: float, rewards: np.ndarray, weight: float, out: np.ndarray) -> f
     return value
 
 
-def rewards_from_curve(curve: np.ndarray, start: float, weight: float = CURVE_WEIGHT
-                       ) -> np.ndarray:
+def rewards_from_curve(curve: np.ndarray, start: float, weight: float = CURVE_WEIGHT) -> np.ndarray:
     """The rewards a curve was made of: the EMA inverted, ``r_t = (L_t - (1 - w) L_{t-1}) / w``
     with ``L_0 = start``. Rounding in the stored curve is amplified by ``1 / w``, so the
     rewards are exact to about 1e-12 of the curve's scale (enough for averages)."""
@@ -78,8 +77,9 @@ class LearningCurve:
         return sum(chunk.size for chunk in self._chunks)
 
     @classmethod
-    def from_values(cls, start: float, values: np.ndarray, weight: float = CURVE_WEIGHT
-                    ) -> LearningCurve:
+    def from_values(
+        cls, start: float, values: np.ndarray, weight: float = CURVE_WEIGHT
+    ) -> LearningCurve:
         """Rebuild a curve from saved values (continues from the last one)."""
         curve = cls(start, weight)
         values = np.asarray(values, dtype=np.float64).ravel()

@@ -51,8 +51,9 @@ KNOWN_WRAPPERS: tuple[type, ...] = (TimeLimit, OrderEnforcing, PassiveEnvChecker
 #: Attributes of a MujocoEnv that are not saved as attributes: the simulator (saved
 #: through MuJoCo's own state functions), the renderer (no simulation state) and what
 #: the constructor rebuilds identically (spec, constructor arguments).
-_MUJOCO_SKIPPED = frozenset({"model", "data", "mujoco_renderer", "spec", "_ezpickle_args",
-                             "_ezpickle_kwargs"})
+_MUJOCO_SKIPPED = frozenset(
+    {"model", "data", "mujoco_renderer", "spec", "_ezpickle_args", "_ezpickle_kwargs"}
+)
 
 
 class EnvStateError(RuntimeError):
@@ -81,12 +82,16 @@ class ResumeGuarantee:
     def describe(self, name: str = "this environment") -> str:
         """One sentence on what a resume of ``name`` gives."""
         if self.exact:
-            return (f"the state of {name} ({self.family}) is saved in every checkpoint; a "
-                    "resumed run is bit-identical to an uninterrupted one.")
-        return (f"the state of {name} ({self.family}) cannot be saved: {self.reason}. A "
-                "resumed run restarts its environments, re-seeded from the seed and the "
-                "update count: reproducible (the same checkpoint always resumes to the "
-                "same run), but not identical to an uninterrupted run.")
+            return (
+                f"the state of {name} ({self.family}) is saved in every checkpoint; a "
+                "resumed run is bit-identical to an uninterrupted one."
+            )
+        return (
+            f"the state of {name} ({self.family}) cannot be saved: {self.reason}. A "
+            "resumed run restarts its environments, re-seeded from the seed and the "
+            "update count: reproducible (the same checkpoint always resumes to the "
+            "same run), but not identical to an uninterrupted run."
+        )
 
 
 def _chain(env: gym.Env) -> list[gym.Env]:
@@ -149,7 +154,8 @@ def genuine_dumps(obj: Any) -> bytes:
     except _RebuiltOnLoadError as error:
         raise EnvStateError(
             f"{error} pickles by rebuilding itself from its constructor arguments "
-            "(EzPickle), which loses its state") from None
+            "(EzPickle), which loses its state"
+        ) from None
     except Exception as error:
         raise EnvStateError(f"it cannot be pickled: {error!r}") from error
     return buffer.getvalue()
@@ -159,9 +165,19 @@ def genuine_dumps(obj: Any) -> bytes:
 def _is_plain(value: Any) -> bool:
     """Data whose pickle is its complete state (numbers, strings, arrays that own their
     memory, RNGs, Gymnasium spaces, and containers of these)."""
-    if value is None or isinstance(value, bool | int | float | complex | str | bytes
-                                   | np.generic | np.random.Generator | gym.spaces.Space
-                                   | EnvSpec):
+    if value is None or isinstance(
+        value,
+        bool
+        | int
+        | float
+        | complex
+        | str
+        | bytes
+        | np.generic
+        | np.random.Generator
+        | gym.spaces.Space
+        | EnvSpec,
+    ):
         return True
     if isinstance(value, np.ndarray):
         return value.dtype != object and value.base is None
@@ -178,8 +194,10 @@ def _wrapper_state(wrapper: gym.Wrapper) -> dict[str, Any]:
     state = {key: value for key, value in vars(wrapper).items() if key != "env"}
     for key, value in state.items():
         if not _is_plain(value):
-            raise EnvStateError(f"its wrapper {type(wrapper).__name__} holds {key} of type "
-                                f"{type(value).__name__}, whose state is not known")
+            raise EnvStateError(
+                f"its wrapper {type(wrapper).__name__} holds {key} of type "
+                f"{type(value).__name__}, whose state is not known"
+            )
     return state
 
 
@@ -199,8 +217,12 @@ def _derived_arrays(model: Any, data: Any) -> dict[str, np.ndarray]:
             value, reference = getattr(data, name), getattr(fresh, name)
         except Exception:  # a property that is not data
             continue
-        if (isinstance(value, np.ndarray) and isinstance(reference, np.ndarray)
-                and value.size and value.shape == reference.shape):
+        if (
+            isinstance(value, np.ndarray)
+            and isinstance(reference, np.ndarray)
+            and value.size
+            and value.shape == reference.shape
+        ):
             arrays[name] = np.array(value)
     return arrays
 
@@ -216,8 +238,10 @@ def _capture_mujoco(env: gym.Env) -> dict[str, Any]:
         if key in _MUJOCO_SKIPPED:
             continue
         if not _is_plain(value):
-            raise EnvStateError(f"{type(base).__name__}.{key} is of type "
-                                f"{type(value).__name__}, whose state is not known")
+            raise EnvStateError(
+                f"{type(base).__name__}.{key} is of type "
+                f"{type(value).__name__}, whose state is not known"
+            )
         attributes[key] = value
     model, data = base.model, base.data
     integration = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
@@ -239,14 +263,18 @@ def _apply_mujoco(env: gym.Env, state: dict[str, Any]) -> None:
     *wrappers, base = _chain(env)
     chain = [_name(link) for link in (*wrappers, base)]
     if chain != state["chain"]:
-        raise EnvStateError(f"the saved environment was {' > '.join(state['chain'])}, "
-                            f"this one is {' > '.join(chain)}")
+        raise EnvStateError(
+            f"the saved environment was {' > '.join(state['chain'])}, "
+            f"this one is {' > '.join(chain)}"
+        )
     model, data = base.model, base.data
     integration = np.asarray(state["integration"], dtype=np.float64)
     signature = mujoco.mjtState.mjSTATE_INTEGRATION
     if integration.size != mujoco.mj_stateSize(model, signature):
-        raise EnvStateError(f"the saved MuJoCo state has {integration.size} numbers, this "
-                            f"model's has {mujoco.mj_stateSize(model, signature)}")
+        raise EnvStateError(
+            f"the saved MuJoCo state has {integration.size} numbers, this "
+            f"model's has {mujoco.mj_stateSize(model, signature)}"
+        )
     for wrapper, saved in zip(wrappers, state["wrappers"], strict=True):
         vars(wrapper).update(saved)
     for key, value in state["attributes"].items():
@@ -281,15 +309,17 @@ def apply(fresh: list[gym.Env], state: Any, kind: str) -> list[gym.Env]:
         # Only checkpoints this program wrote are loaded (pickle runs code: trust needed).
         envs = pickle.loads(state)
         if len(envs) != len(fresh):
-            raise EnvStateError(f"the saved state holds {len(envs)} environments, "
-                                f"expected {len(fresh)}")
+            raise EnvStateError(
+                f"the saved state holds {len(envs)} environments, expected {len(fresh)}"
+            )
         for env in fresh:
             env.close()
         return envs
     if kind == MUJOCO:
         if len(state) != len(fresh):
-            raise EnvStateError(f"the saved state holds {len(state)} environments, "
-                                f"expected {len(fresh)}")
+            raise EnvStateError(
+                f"the saved state holds {len(state)} environments, expected {len(fresh)}"
+            )
         for env, saved in zip(fresh, state, strict=True):
             _apply_mujoco(env, saved)
         return fresh
@@ -308,15 +338,21 @@ def _candidate_kind(env: gym.Env) -> str:
 
 def _same_obs(first: Any, second: Any) -> bool:
     first, second = np.asarray(first), np.asarray(second)
-    return (first.dtype == second.dtype and first.shape == second.shape
-            and first.tobytes() == second.tobytes())
+    return (
+        first.dtype == second.dtype
+        and first.shape == second.shape
+        and first.tobytes() == second.tobytes()
+    )
 
 
 def _same_step(first: tuple, second: tuple) -> bool:
     """Bit-identical observations and rewards, equal flags (``info`` is not compared)."""
-    return (_same_obs(first[0], second[0])
-            and np.float64(first[1]).tobytes() == np.float64(second[1]).tobytes()
-            and bool(first[2]) == bool(second[2]) and bool(first[3]) == bool(second[3]))
+    return (
+        _same_obs(first[0], second[0])
+        and np.float64(first[1]).tobytes() == np.float64(second[1]).tobytes()
+        and bool(first[2]) == bool(second[2])
+        and bool(first[3]) == bool(second[3])
+    )
 
 
 def _verify(make: Callable[[], gym.Env], kind: str, before: int = 5, after: int = 12) -> None:
@@ -344,8 +380,10 @@ def _verify(make: Callable[[], gym.Env], kind: str, before: int = 5, after: int 
             act = action()
             first, second = probe.step(act), copy.step(act)
             if not _same_step(first, second):
-                raise EnvStateError(f"a restored copy steps differently from the original "
-                                    f"({step + 1} steps after restoring)")
+                raise EnvStateError(
+                    f"a restored copy steps differently from the original "
+                    f"({step + 1} steps after restoring)"
+                )
             if (first[2] or first[3]) and not _same_obs(probe.reset()[0], copy.reset()[0]):
                 raise EnvStateError("a restored copy resets differently from the original")
     except EnvStateError:

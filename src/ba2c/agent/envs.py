@@ -96,8 +96,7 @@ class BatchState:
 
     @classmethod
     def fresh(cls, n_envs: int, obs_dim: int) -> BatchState:
-        return cls(np.zeros((n_envs, obs_dim)), np.zeros(n_envs),
-                   np.zeros(n_envs, dtype=np.int64))
+        return cls(np.zeros((n_envs, obs_dim)), np.zeros(n_envs), np.zeros(n_envs, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -280,8 +279,9 @@ class EnvBatch:
             )
         return value
 
-    def _faults(self, indices, obs: np.ndarray, rewards: np.ndarray, where: str
-                ) -> list[tuple[int, str]]:
+    def _faults(
+        self, indices, obs: np.ndarray, rewards: np.ndarray, where: str
+    ) -> list[tuple[int, str]]:
         """The one check of what environments return: ``(index, message)`` for each env
         ``indices[j]`` whose observation ``obs[j]`` or reward ``rewards[j]`` is not finite,
         in env order (found for the whole batch at once: cheap when there are none)."""
@@ -289,17 +289,22 @@ class EnvBatch:
         for row in np.flatnonzero(~(np.isfinite(obs).all(axis=1) & np.isfinite(rewards))):
             index = int(indices[row])
             if not np.all(np.isfinite(obs[row])):
-                message = (f"env {index} returned a non-finite observation in {where} at "
-                           f"step {self.state.step_count}: {obs[row].tolist()}")
+                message = (
+                    f"env {index} returned a non-finite observation in {where} at "
+                    f"step {self.state.step_count}: {obs[row].tolist()}"
+                )
             else:
-                message = (f"env {index} returned a non-finite reward {rewards[row]} in "
-                           f"{where} at step {self.state.step_count}")
+                message = (
+                    f"env {index} returned a non-finite reward {rewards[row]} in "
+                    f"{where} at step {self.state.step_count}"
+                )
             faults.append((index, message))
         return faults
 
     def _raised(self, index: int, where: str, error: Exception) -> EnvironmentFaultError:
         return EnvironmentFaultError(
-            f"env {index} raised in {where} at step {self.state.step_count}: {error!r}")
+            f"env {index} raised in {where} at step {self.state.step_count}: {error!r}"
+        )
 
     def _call(self, index: int, where: str, call: Callable[[], tuple]) -> tuple:
         """``call()`` (a reset or step of env ``index``) with its exception as a fault;
@@ -359,7 +364,8 @@ class EnvBatch:
             for _ in range(pre_execution_factor * (i + 1)):
                 try:
                     obs, reward, terminated, truncated, _ = self._checked(
-                        i, "pre-execution", lambda env=env: env.step(env.action_space.sample()))
+                        i, "pre-execution", lambda env=env: env.step(env.action_space.sample())
+                    )
                 except EnvironmentFaultError:
                     if self.on_error != "reset":
                         raise
@@ -391,7 +397,8 @@ class EnvBatch:
         for i, env in enumerate(self.envs):
             try:
                 obs, rewards[i], terminated[i], truncated[i], _ = self._call(
-                    i, "step", lambda env=env, action=actions[i]: env.step(action))
+                    i, "step", lambda env=env, action=actions[i]: env.step(action)
+                )
                 next_obs[i] = obs
             except EnvironmentFaultError as fault:
                 self._fault(i, fault, valid, faults, next_obs)
@@ -407,8 +414,14 @@ class EnvBatch:
         state.episode_length[valid] += 1
         return StepResult(next_obs, rewards, terminated, truncated, valid, faults)
 
-    def _fault(self, index: int, fault: EnvironmentFaultError, valid: np.ndarray,
-               faults: list[str], next_obs: np.ndarray) -> None:
+    def _fault(
+        self,
+        index: int,
+        fault: EnvironmentFaultError,
+        valid: np.ndarray,
+        faults: list[str],
+        next_obs: np.ndarray,
+    ) -> None:
         """The fault policy: raise ``fault``, or with ``on_error='reset'`` count it, reset
         the env and mark its transition invalid."""
         if self.on_error != "reset":
@@ -444,13 +457,21 @@ class EnvBatch:
             return None
         try:
             envs = capture(self.envs, guarantee.kind)
-            return pickle.dumps({
-                "format": SNAPSHOT_FORMAT, "kind": guarantee.kind, "envs": envs,
-                "batch": {"on_error": self.on_error, **vars(self.state)},
-            })
+            return pickle.dumps(
+                {
+                    "format": SNAPSHOT_FORMAT,
+                    "kind": guarantee.kind,
+                    "envs": envs,
+                    "batch": {"on_error": self.on_error, **vars(self.state)},
+                }
+            )
         except Exception as error:  # never store a partial state: restart on resume
-            warnings.warn(f"the environments' state could not be saved ({error}); a resume "
-                          "from this checkpoint restarts them", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"the environments' state could not be saved ({error}); a resume "
+                "from this checkpoint restarts them",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             return None
 
     @classmethod
@@ -468,15 +489,25 @@ class EnvBatch:
         if "format" not in state:  # written before the format had a version
             if guarantee.kind != PICKLE:
                 return None
-            state = {"format": SNAPSHOT_FORMAT, "kind": PICKLE,
-                     "envs": pickle.dumps(state.pop("envs")), "batch": state}
+            state = {
+                "format": SNAPSHOT_FORMAT,
+                "kind": PICKLE,
+                "envs": pickle.dumps(state.pop("envs")),
+                "batch": state,
+            }
         if state["format"] != SNAPSHOT_FORMAT:
-            raise EnvStateError(f"environment state format {state['format']!r}; this ba2c "
-                                f"reads format {SNAPSHOT_FORMAT}")
+            raise EnvStateError(
+                f"environment state format {state['format']!r}; this ba2c "
+                f"reads format {SNAPSHOT_FORMAT}"
+            )
         if state["kind"] != guarantee.kind:  # e.g. another Gymnasium: restart, say so
-            warnings.warn(f"the checkpoint holds environment state of kind {state['kind']}, "
-                          f"but {source!r} is now of kind {guarantee.kind}: the resumed run "
-                          "restarts its environments", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"the checkpoint holds environment state of kind {state['kind']}, "
+                f"but {source!r} is now of kind {guarantee.kind}: the resumed run "
+                "restarts its environments",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             return None
         saved = state["batch"]
         n_envs = len(saved["obs"])
@@ -486,8 +517,9 @@ class EnvBatch:
         except BaseException:
             batch.close()
             raise
-        batch.state = BatchState(**{field.name: saved[field.name]
-                                    for field in dataclasses.fields(BatchState)})
+        batch.state = BatchState(
+            **{field.name: saved[field.name] for field in dataclasses.fields(BatchState)}
+        )
         return batch
 
     def close(self) -> None:

@@ -45,9 +45,15 @@ class MetricsLogger:
     and the TensorBoard events a killed run logged after it are dropped (TensorBoard's
     ``purge_step``), so that every step appears once."""
 
-    def __init__(self, folder: str | os.PathLike[str] | None, tensorboard: bool = True,
-                 wandb: bool = False, run_name: str | None = None,
-                 config: dict[str, Any] | None = None, resume_step: int | None = None) -> None:
+    def __init__(
+        self,
+        folder: str | os.PathLike[str] | None,
+        tensorboard: bool = True,
+        wandb: bool = False,
+        run_name: str | None = None,
+        config: dict[str, Any] | None = None,
+        resume_step: int | None = None,
+    ) -> None:
         self.folder = Path(folder) if folder is not None else None
         self._csv_file = None
         self._csv_writer: csv.DictWriter | None = None
@@ -63,9 +69,11 @@ class MetricsLogger:
             try:
                 from torch.utils.tensorboard import SummaryWriter
             except ImportError as error:
-                raise ImportError("TensorBoard logging needs the tensorboard package "
-                                  "(pip install tensorboard), or turn it off "
-                                  "(--no-tensorboard / tensorboard=False)") from error
+                raise ImportError(
+                    "TensorBoard logging needs the tensorboard package "
+                    "(pip install tensorboard), or turn it off "
+                    "(--no-tensorboard / tensorboard=False)"
+                ) from error
             # on resume, hide the events a killed run logged after its checkpoint (the
             # steps after resume_step are logged again), so each step is there once
             purge = resume_step + 1 if resume_step else None
@@ -100,8 +108,9 @@ class MetricsLogger:
             self._columns = ["step", *row.keys()]
             exists = self.csv_path.exists() and self.csv_path.stat().st_size > 0
             self._csv_file = open(self.csv_path, "a", newline="")  # noqa: SIM115
-            self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=self._columns,
-                                              extrasaction="ignore")
+            self._csv_writer = csv.DictWriter(
+                self._csv_file, fieldnames=self._columns, extrasaction="ignore"
+            )
             if not exists:
                 self._csv_writer.writeheader()
         self._csv_writer.writerow({"step": step, **row})
@@ -140,8 +149,13 @@ def _start_wandb(folder: Path, run_name: str | None, config: dict[str, Any]):
     mode = os.environ.get("WANDB_MODE")
     if mode is None:
         mode = "online" if _wandb_logged_in() else "offline"
-    return wandb.init(project=os.environ.get("WANDB_PROJECT", "ba2c"), name=run_name,
-                      config=config, dir=str(folder), mode=mode)
+    return wandb.init(
+        project=os.environ.get("WANDB_PROJECT", "ba2c"),
+        name=run_name,
+        config=config,
+        dir=str(folder),
+        mode=mode,
+    )
 
 
 def _wandb_logged_in() -> bool:

@@ -128,23 +128,35 @@ def read_model(path: str | os.PathLike[str]) -> SavedModel:
         metadata = json.loads(members["metadata.json"])
         if not isinstance(metadata, dict):
             raise ValueError("metadata.json holds no JSON object")
-    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError, ValueError,
-            EOFError) as error:
-        raise CorruptRunError(f"{path}: not a readable BA2C model file (truncated or "
-                              f"damaged?): {error}") from error
+    except (
+        zipfile.BadZipFile,
+        KeyError,
+        json.JSONDecodeError,
+        OSError,
+        ValueError,
+        EOFError,
+    ) as error:
+        raise CorruptRunError(
+            f"{path}: not a readable BA2C model file (truncated or damaged?): {error}"
+        ) from error
     if metadata.get("format") != MODEL_FORMAT:
-        raise CorruptRunError(f"{path}: holds {metadata.get('format')!r}, expected a "
-                              f"{MODEL_FORMAT!r} file")
+        raise CorruptRunError(
+            f"{path}: holds {metadata.get('format')!r}, expected a {MODEL_FORMAT!r} file"
+        )
     version = metadata.get("version")
     if version not in READABLE_VERSIONS:
-        raise CorruptRunError(f"{path}: model format version {version!r}; this ba2c reads "
-                              f"versions {', '.join(map(str, READABLE_VERSIONS))}")
+        raise CorruptRunError(
+            f"{path}: model format version {version!r}; this ba2c reads "
+            f"versions {', '.join(map(str, READABLE_VERSIONS))}"
+        )
     try:
         return (_from_members if version == MODEL_VERSION else _from_legacy_members)(
-            metadata, members)
+            metadata, members
+        )
     except (KeyError, json.JSONDecodeError, OSError, ValueError, EOFError) as error:
-        raise CorruptRunError(f"{path}: not a readable BA2C model file (truncated or "
-                              f"damaged?): {error!r}") from error
+        raise CorruptRunError(
+            f"{path}: not a readable BA2C model file (truncated or damaged?): {error!r}"
+        ) from error
 
 
 def _array(data: bytes) -> np.ndarray:
@@ -152,15 +164,25 @@ def _array(data: bytes) -> np.ndarray:
 
 
 def _from_members(metadata: dict[str, Any], members: Mapping[str, bytes]) -> SavedModel:
-    approximators = {role: {name[len(role) + 1:]: data for name, data in members.items()
-                            if name.startswith(role + "/")} for role in ROLES}
-    return SavedModel(metadata, json.loads(members["config.json"]), approximators,
-                      _array(members["curve.npy"]), _array(members["episodes.npy"]),
-                      members.get(ENVS_MEMBER))
+    approximators = {
+        role: {
+            name[len(role) + 1 :]: data
+            for name, data in members.items()
+            if name.startswith(role + "/")
+        }
+        for role in ROLES
+    }
+    return SavedModel(
+        metadata,
+        json.loads(members["config.json"]),
+        approximators,
+        _array(members["curve.npy"]),
+        _array(members["episodes.npy"]),
+        members.get(ENVS_MEMBER),
+    )
 
 
-def _from_legacy_members(metadata: dict[str, Any], members: Mapping[str, bytes]
-                         ) -> SavedModel:
+def _from_legacy_members(metadata: dict[str, Any], members: Mapping[str, bytes]) -> SavedModel:
     """Versions 1 and 2: the config inside the metadata, each approximator's state one
     blob (FG: an ``.npz`` of the networks' files as uint8 arrays; torch, IVON: the
     ``torch.save`` file that is now ``state.pt``), curve and episodes in ``history.npz``.
@@ -171,8 +193,7 @@ def _from_legacy_members(metadata: dict[str, Any], members: Mapping[str, bytes]
     if "rng_states" not in metadata:
         metadata["rng_states"] = {"rng": metadata.pop("rng_state")}
     kinds = {"actor": config.get("actor", "fg"), "critic": config.get("critic", "fg")}
-    approximators = {role: _legacy_state(kinds[role], members[f"{role}.bin"])
-                     for role in ROLES}
+    approximators = {role: _legacy_state(kinds[role], members[f"{role}.bin"]) for role in ROLES}
     with np.load(io.BytesIO(members["history.npz"]), allow_pickle=False) as history:
         curve, episodes = history["curve"], history["episodes"]
     envs = members.get(ENVS_MEMBER) if metadata["version"] == 2 else None
@@ -192,22 +213,31 @@ def capture(model: BA2C, include_envs: bool) -> SavedModel:
     """Everything ``load`` needs to continue ``model``; with ``include_envs`` also the
     environments' state where it can be saved (None otherwise: a resume restarts them)."""
     metadata = {
-        "format": MODEL_FORMAT, "version": MODEL_VERSION,
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
         # An id only when the environments are made from it (not from an instance's
         # spec, whose wrappers the id would lose).
         "env_id": model.env_source if isinstance(model.env_source, str) else None,
-        "env_spec": _env_spec_json(model.env_source), "obs_dim": model.obs_dim,
-        "action_low": model.action_low.tolist(), "action_high": model.action_high.tolist(),
-        "num_timesteps": model.num_timesteps, "num_updates": model.num_updates,
+        "env_spec": _env_spec_json(model.env_source),
+        "obs_dim": model.obs_dim,
+        "action_low": model.action_low.tolist(),
+        "action_high": model.action_high.tolist(),
+        "num_timesteps": model.num_timesteps,
+        "num_updates": model.num_updates,
         "curve_start": model._curve.start,
-        "rng_states": {attribute: getattr(model, attribute).bit_generator.state
-                       for attribute in AGENT_STREAMS},
+        "rng_states": {
+            attribute: getattr(model, attribute).bit_generator.state for attribute in AGENT_STREAMS
+        },
     }
     envs = model.envs.snapshot() if include_envs and model.envs is not None else None
     return SavedModel(
-        metadata, model.config.to_dict(),
+        metadata,
+        model.config.to_dict(),
         {"actor": model.actor.state_members(), "critic": model.critic.state_members()},
-        model.curve, np.array(model.episodes, dtype=np.float64).reshape(-1, 3), envs)
+        model.curve,
+        np.array(model.episodes, dtype=np.float64).reshape(-1, 3),
+        envs,
+    )
 
 
 def _env_spec_json(source: EnvSource) -> str | None:
@@ -230,9 +260,11 @@ def env_source(saved: SavedModel, env: EnvSource | None, path: Path) -> EnvSourc
         return SpecFactory(gym.envs.registration.EnvSpec.from_json(saved.metadata["env_spec"]))
     source = saved.metadata.get("env_id")
     if source is None:
-        raise ValueError(f"{path} was trained on environments from a factory (or an "
-                         "instance whose spec is not JSON): pass it again, "
-                         "BA2C.load(path, env=...)")
+        raise ValueError(
+            f"{path} was trained on environments from a factory (or an "
+            "instance whose spec is not JSON): pass it again, "
+            "BA2C.load(path, env=...)"
+        )
     return source
 
 
@@ -240,32 +272,40 @@ def restore(model: BA2C, saved: SavedModel, path: Path) -> None:
     """Write the saved state into ``model``, a new agent built from the saved config and
     environment. Raises :class:`CorruptRunError` naming ``path`` if it does not fit."""
     metadata = saved.metadata
-    if model.obs_dim != metadata["obs_dim"] or model.action_dim != len(
-            metadata["action_low"]):
+    if model.obs_dim != metadata["obs_dim"] or model.action_dim != len(metadata["action_low"]):
         raise CorruptRunError(
             f"{path}: the model expects {metadata['obs_dim']} observations and "
             f"{len(metadata['action_low'])} actions; the environment has "
-            f"{model.obs_dim} and {model.action_dim}")
+            f"{model.obs_dim} and {model.action_dim}"
+        )
     try:
         model.actor.load_state_members(saved.approximators["actor"])
         model.critic.load_state_members(saved.approximators["critic"])
     except Exception as error:
-        raise CorruptRunError(f"{path}: cannot restore the approximators: {error}"
-                              ) from error
+        raise CorruptRunError(f"{path}: cannot restore the approximators: {error}") from error
     for attribute, state in metadata["rng_states"].items():
         getattr(model, attribute).bit_generator.state = state
     model.num_timesteps = int(metadata["num_timesteps"])
     model.num_updates = int(metadata["num_updates"])
-    model._curve = LearningCurve.from_values(metadata["curve_start"], saved.curve,
-                                             model.config.curve_weight)
+    model._curve = LearningCurve.from_values(
+        metadata["curve_start"], saved.curve, model.config.curve_weight
+    )
     model.episodes = [(int(s), float(r), int(n)) for s, r, n in saved.episodes]
     # else learn() restarts the environments
     if saved.envs is not None:
         cfg = model.config
         try:
-            model.envs = EnvBatch.restore(saved.envs, model.env_source, cfg.seed, cfg.p_reset,
-                                          model.reset_rng)
-        except (EnvStateError, pickle.UnpicklingError, EOFError, KeyError, TypeError,
-                ValueError) as error:
-            raise CorruptRunError(f"{path}: cannot restore the environments' state: "
-                                  f"{error}") from error
+            model.envs = EnvBatch.restore(
+                saved.envs, model.env_source, cfg.seed, cfg.p_reset, model.reset_rng
+            )
+        except (
+            EnvStateError,
+            pickle.UnpicklingError,
+            EOFError,
+            KeyError,
+            TypeError,
+            ValueError,
+        ) as error:
+            raise CorruptRunError(
+                f"{path}: cannot restore the environments' state: {error}"
+            ) from error

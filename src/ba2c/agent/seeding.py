@@ -30,8 +30,15 @@ from __future__ import annotations
 import numpy as np
 
 #: The named streams, in spawn-key order (never reorder: it would change every run).
-STREAMS = ("actor", "critic", "exploration", "environments", "pre_execution", "p_reset",
-           "evaluation")
+STREAMS = (
+    "actor",
+    "critic",
+    "exploration",
+    "environments",
+    "pre_execution",
+    "p_reset",
+    "evaluation",
+)
 
 
 def stream(seed: int, name: str, *keys: int) -> np.random.SeedSequence:

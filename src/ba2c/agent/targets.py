@@ -99,7 +99,8 @@ def pseudo_targets(
     bound = np.maximum(np.abs(low), np.abs(high))
     target_std = np.clip(target_std, MIN_TARGET_STD, bound)
     unclipped = target_mean
-    target_mean = np.clip(target_mean, mean - kappa * exploration_std,
-                          mean + kappa * exploration_std)
+    target_mean = np.clip(
+        target_mean, mean - kappa * exploration_std, mean + kappa * exploration_std
+    )
     target_mean = np.clip(target_mean, action_clip * low, action_clip * high)
     return target_mean, target_std, unclipped

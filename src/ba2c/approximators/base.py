@@ -45,8 +45,7 @@ class Approximator(Protocol):
         ...
 
 
-def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int
-                      ) -> Approximator:
+def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int) -> Approximator:
     """The approximator of ``role`` ('actor' or 'critic') for ``in_dim -> out_dim``, of the
     kind ``config.actor`` / ``config.critic`` ('fg', 'torch' or 'ivon'), with that role's
     beta, its seed (stream ``role`` of the run's seed) and its options."""
@@ -62,25 +61,39 @@ def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int
         from .factor_graph import FactorGraphApproximator
 
         return FactorGraphApproximator(
-            in_dim, out_dim, beta, seed, config.hidden_sizes, leak=config.leak,
+            in_dim,
+            out_dim,
+            beta,
+            seed,
+            config.hidden_sizes,
+            leak=config.leak,
             num_iterations=config.num_iterations,
             independent=actor and config.independent_networks,
-            on_numerical_error=config.on_numerical_error)
+            on_numerical_error=config.on_numerical_error,
+        )
     if kind == "torch":
         from .torch_mlp import TorchMLPApproximator
 
-        return TorchMLPApproximator(in_dim, out_dim, beta, seed, config.hidden_sizes,
-                                    lr=config.torch_lr)
+        return TorchMLPApproximator(
+            in_dim, out_dim, beta, seed, config.hidden_sizes, lr=config.torch_lr
+        )
     if kind == "ivon":
         from .ivon_mlp import IVONApproximator
 
         return IVONApproximator(
-            in_dim, out_dim, beta, seed, config.hidden_sizes, lr=config.ivon_lr,
+            in_dim,
+            out_dim,
+            beta,
+            seed,
+            config.hidden_sizes,
+            lr=config.ivon_lr,
             ess=config.ivon_ess,
-            train_samples=(config.ivon_actor_train_samples if actor
-                           else config.ivon_critic_train_samples),
+            train_samples=(
+                config.ivon_actor_train_samples if actor else config.ivon_critic_train_samples
+            ),
             predict_samples=config.ivon_predict_samples,
             # The reference's IVON std: population std for the actor, sample std (n - 1)
             # for the critic, each plus its beta.
-            std_ddof=0 if actor else 1)
+            std_ddof=0 if actor else 1,
+        )
     raise ValueError(f"unknown approximator {kind!r}: expected 'fg', 'torch' or 'ivon'")

@@ -20,8 +20,9 @@ from .torch_mlp import build_mlp, torch
 try:
     import ivon
 except ImportError as error:  # pragma: no cover - exercised only without ivon-opt
-    raise ImportError("the 'ivon' approximator needs the ivon-opt package: "
-                      "pip install ivon-opt") from error
+    raise ImportError(
+        "the 'ivon' approximator needs the ivon-opt package: pip install ivon-opt"
+    ) from error
 
 
 class IVONApproximator:
@@ -29,10 +30,20 @@ class IVONApproximator:
 
     kind = "ivon"
 
-    def __init__(self, in_dim: int, out_dim: int, beta: float, seed: int,
-                 hidden_sizes: Sequence[int] = (64, 64), *, lr: float = 0.1,
-                 ess: float = 256000.0, train_samples: int = 1,
-                 predict_samples: int = 10, std_ddof: int = 0) -> None:
+    def __init__(
+        self,
+        in_dim: int,
+        out_dim: int,
+        beta: float,
+        seed: int,
+        hidden_sizes: Sequence[int] = (64, 64),
+        *,
+        lr: float = 0.1,
+        ess: float = 256000.0,
+        train_samples: int = 1,
+        predict_samples: int = 10,
+        std_ddof: int = 0,
+    ) -> None:
         torch.set_num_threads(1)
         self.beta = float(beta)
         self.train_samples = train_samples
@@ -41,7 +52,8 @@ class IVONApproximator:
         self.seed = seed
         init_seed, sampling_seed = (
             int(child.generate_state(1, dtype=np.uint64)[0])
-            for child in np.random.SeedSequence(seed).spawn(2))
+            for child in np.random.SeedSequence(seed).spawn(2)
+        )
         with torch.random.fork_rng():
             torch.manual_seed(init_seed)
             self.model = build_mlp(in_dim, out_dim, hidden_sizes)
@@ -71,8 +83,11 @@ class IVONApproximator:
             return np.stack(outputs)
 
         samples = self._with_own_rng(sample)
-        spread = (samples.std(axis=0, ddof=self.std_ddof)
-                  if self.predict_samples > self.std_ddof else np.zeros(samples.shape[1:]))
+        spread = (
+            samples.std(axis=0, ddof=self.std_ddof)
+            if self.predict_samples > self.std_ddof
+            else np.zeros(samples.shape[1:])
+        )
         return samples.mean(axis=0), spread + self.beta
 
     def train(self, X: np.ndarray, target_mean: np.ndarray, target_std: np.ndarray) -> None:
@@ -94,8 +109,14 @@ class IVONApproximator:
 
     def state_members(self) -> dict[str, bytes]:
         buffer = io.BytesIO()
-        torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
-                    "rng": self._rng_state}, buffer)
+        torch.save(
+            {
+                "model": self.model.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "rng": self._rng_state,
+            },
+            buffer,
+        )
         return {"state.pt": buffer.getvalue()}
 
     def load_state_members(self, members: Mapping[str, bytes]) -> None:

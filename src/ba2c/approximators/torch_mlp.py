@@ -13,8 +13,9 @@ import numpy as np
 try:
     import torch
 except ImportError as error:  # pragma: no cover - exercised only without torch
-    raise ImportError("the 'torch' and 'ivon' approximators need PyTorch: "
-                      "pip install torch==2.13.0 (see README)") from error
+    raise ImportError(
+        "the 'torch' and 'ivon' approximators need PyTorch: pip install torch==2.13.0 (see README)"
+    ) from error
 
 
 def build_mlp(in_dim: int, out_dim: int, hidden_sizes: Sequence[int]) -> torch.nn.Sequential:
@@ -33,8 +34,16 @@ class TorchMLPApproximator:
 
     kind = "torch"
 
-    def __init__(self, in_dim: int, out_dim: int, beta: float, seed: int,
-                 hidden_sizes: Sequence[int] = (64, 64), *, lr: float = 0.003) -> None:
+    def __init__(
+        self,
+        in_dim: int,
+        out_dim: int,
+        beta: float,
+        seed: int,
+        hidden_sizes: Sequence[int] = (64, 64),
+        *,
+        lr: float = 0.003,
+    ) -> None:
         torch.set_num_threads(1)
         self.beta = float(beta)
         with torch.random.fork_rng():
@@ -60,8 +69,9 @@ class TorchMLPApproximator:
 
     def state_members(self) -> dict[str, bytes]:
         buffer = io.BytesIO()
-        torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict()},
-                   buffer)
+        torch.save(
+            {"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict()}, buffer
+        )
         return {"state.pt": buffer.getvalue()}
 
     def load_state_members(self, members: Mapping[str, bytes]) -> None:

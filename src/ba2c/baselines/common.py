@@ -54,7 +54,8 @@ class RewardTape:
         if not np.isfinite(reward):
             raise EnvironmentFaultError(
                 f"{self.env_id} returned the reward {reward} at env step {self.steps + 1}; "
-                f"the baseline cannot learn from it (fix or wrap the environment)")
+                f"the baseline cannot learn from it (fix or wrap the environment)"
+            )
         self.rewards.append(reward)
         self._episode_return += reward
         if episode_over:
@@ -65,16 +66,19 @@ class RewardTape:
     def result(self, steps: int, settings: dict) -> BaselineResult:
         """The curve of the first ``steps`` rewards and the returns of episodes in them."""
         if self.steps < steps:
-            raise RuntimeError(f"the baseline recorded {self.steps} env steps, fewer than "
-                               f"the {steps} requested")
+            raise RuntimeError(
+                f"the baseline recorded {self.steps} env steps, fewer than the {steps} requested"
+            )
         curve = LearningCurve(base_case(self.env_id), CURVE_WEIGHT)
         curve.extend(np.asarray(self.rewards[:steps], dtype=np.float64))
         within = np.asarray(self._episode_ends, dtype=np.int64) <= steps
         returns = np.asarray(self.episode_returns, dtype=np.float64)[within]
-        ends = self._episode_ends[:int(within.sum())]
-        starts = [0, *ends][:len(ends)]
-        episodes = [(end, float(ret), end - start) for start, end, ret
-                    in zip(starts, ends, returns, strict=True)]
+        ends = self._episode_ends[: int(within.sum())]
+        starts = [0, *ends][: len(ends)]
+        episodes = [
+            (end, float(ret), end - start)
+            for start, end, ret in zip(starts, ends, returns, strict=True)
+        ]
         return BaselineResult(curve.values(), returns, settings, episodes)
 
 
@@ -102,8 +106,10 @@ BASELINES = {"sb3": _sb3, "rllib": _rllib, "dopamine": _dopamine}
 _REQUIREMENTS = {
     "sb3": (("stable_baselines3",), "pip install 'ba2c[sb3]'"),
     "rllib": (("ray.rllib",), "pip install 'ba2c[rllib]'"),
-    "dopamine": (("dopamine.jax.agents.ppo.ppo_agent", "jax", "gin"),
-                 "./scripts/setup.sh --baselines"),
+    "dopamine": (
+        ("dopamine.jax.agents.ppo.ppo_agent", "jax", "gin"),
+        "./scripts/setup.sh --baselines",
+    ),
 }
 
 
@@ -140,8 +146,9 @@ def unavailable_reason(algorithm: str) -> str | None:
 def run_baseline(library: str, env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
     """Run PPO of ``library`` with the paper's settings (``settings`` override them)."""
     if library not in BASELINES:
-        raise ValueError(f"unknown PPO baseline {library!r}; available: "
-                         f"{', '.join(sorted(BASELINES))}")
+        raise ValueError(
+            f"unknown PPO baseline {library!r}; available: {', '.join(sorted(BASELINES))}"
+        )
     reason = unavailable_reason(library)
     if reason is not None:
         raise ImportError(reason)

@@ -34,8 +34,10 @@ try:
     import jax
     from dopamine.jax.agents.ppo import ppo_agent
 except ImportError as error:  # pragma: no cover - exercised only without the extra
-    raise ImportError("the Dopamine baseline needs dopamine-rl with its JAX pins: run "
-                      "'./scripts/setup.sh --baselines'") from error
+    raise ImportError(
+        "the Dopamine baseline needs dopamine-rl with its JAX pins: run "
+        "'./scripts/setup.sh --baselines'"
+    ) from error
 
 #: Rollout length of Dopamine's PPO agent (``PPOAgent.update_period``, its default).
 ROLLOUT = 2048
@@ -94,23 +96,29 @@ def _make_env(env_id: str, tape: RewardTape, gamma: float, preprocessing: bool) 
     base = gym.make(env_id)
     if not isinstance(base.action_space, gym.spaces.Box):
         base.close()
-        raise ValueError(f"Dopamine's PPO agent needs a continuous (Box) action space; "
-                         f"{env_id} has {base.action_space}")
+        raise ValueError(
+            f"Dopamine's PPO agent needs a continuous (Box) action space; "
+            f"{env_id} has {base.action_space}"
+        )
     env = _RecordRewards(base, tape)
     if not preprocessing:
         return env
     env = wrappers.ClipAction(env)
     env = wrappers.NormalizeObservation(env)
     env = wrappers.TransformObservation(
-        env, lambda obs: np.clip(obs, -PREPROCESSING_CLIP, PREPROCESSING_CLIP),
-        env.observation_space)
+        env,
+        lambda obs: np.clip(obs, -PREPROCESSING_CLIP, PREPROCESSING_CLIP),
+        env.observation_space,
+    )
     env = wrappers.NormalizeReward(env, gamma=gamma)
     return wrappers.TransformReward(
-        env, lambda reward: float(np.clip(reward, -PREPROCESSING_CLIP, PREPROCESSING_CLIP)))
+        env, lambda reward: float(np.clip(reward, -PREPROCESSING_CLIP, PREPROCESSING_CLIP))
+    )
 
 
-def run_dopamine_ppo(env_id: str, steps: int, seed: int, configuration: str = "defaults",
-                     **settings) -> BaselineResult:
+def run_dopamine_ppo(
+    env_id: str, steps: int, seed: int, configuration: str = "defaults", **settings
+) -> BaselineResult:
     """Dopamine's PPO agent on one ``env_id`` environment for ``steps`` env steps.
 
     ``configuration`` is ``"defaults"`` (the paper's reading: library defaults) or
@@ -119,15 +127,20 @@ def run_dopamine_ppo(env_id: str, steps: int, seed: int, configuration: str = "d
     ``{"PPOAgent.num_epochs": 5}``.
     """
     if configuration not in CONFIGURATIONS:
-        raise ValueError(f"unknown Dopamine configuration {configuration!r}; choose one of "
-                         f"{', '.join(CONFIGURATIONS)}")
+        raise ValueError(
+            f"unknown Dopamine configuration {configuration!r}; choose one of "
+            f"{', '.join(CONFIGURATIONS)}"
+        )
     base_bindings, preprocessing = CONFIGURATIONS[configuration]
     options = {**PAPER_PPO_SETTINGS, **settings}
     gamma = float(options["gamma"])
-    bindings = {**base_bindings, "PPOAgent.gamma": gamma,
-                "PPOAgent.batch_size": int(options["batch_size"]), "PPOAgent.seed": seed,
-                **{key: value for key, value in options.items()
-                   if key not in PAPER_PPO_SETTINGS}}
+    bindings = {
+        **base_bindings,
+        "PPOAgent.gamma": gamma,
+        "PPOAgent.batch_size": int(options["batch_size"]),
+        "PPOAgent.seed": seed,
+        **{key: value for key, value in options.items() if key not in PAPER_PPO_SETTINGS},
+    }
     tape = RewardTape(env_id)
     env = _make_env(env_id, tape, gamma, preprocessing)
     space = env.unwrapped.action_space  # ClipAction widens the wrapper's space to +-inf
@@ -135,9 +148,11 @@ def run_dopamine_ppo(env_id: str, steps: int, seed: int, configuration: str = "d
     try:
         for name, value in bindings.items():
             gin.bind_parameter(name, value)
-        agent = ppo_agent.PPOAgent(action_shape=space.shape,
-                                   observation_shape=env.observation_space.shape,
-                                   action_limits=(space.low, space.high))
+        agent = ppo_agent.PPOAgent(
+            action_shape=space.shape,
+            observation_shape=env.observation_space.shape,
+            action_limits=(space.low, space.high),
+        )
         observation, _ = env.reset(seed=seed)
         space.seed(seed)
         action = agent.begin_episode(observation)
@@ -152,6 +167,13 @@ def run_dopamine_ppo(env_id: str, steps: int, seed: int, configuration: str = "d
     finally:
         gin.clear_config()
         env.close()
-    return tape.result(steps, {"library": "dopamine-rl", "version": version("dopamine-rl"),
-                               "jax": jax.__version__, "configuration": configuration,
-                               **options})
+    return tape.result(
+        steps,
+        {
+            "library": "dopamine-rl",
+            "version": version("dopamine-rl"),
+            "jax": jax.__version__,
+            "configuration": configuration,
+            **options,
+        },
+    )

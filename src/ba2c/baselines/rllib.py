@@ -68,28 +68,39 @@ def run_rllib_ppo(env_id: str, steps: int, seed: int, **settings) -> BaselineRes
     tape = _TAPES[token] = RewardTape(env_id)
     started_ray = not ray.is_initialized()
     if started_ray:
-        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False,
-                 configure_logging=False)
+        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False, configure_logging=False)
     register_env(RECORDING_ENV, _make_recorded_env)
-    config = (PPOConfig()
-              .framework("torch")
-              .environment(RECORDING_ENV, env_config={"env_id": env_id, "token": token})
-              .env_runners(num_env_runners=0, num_envs_per_env_runner=1)
-              .learners(num_learners=0)
-              .training(**training)
-              .debugging(seed=seed, log_level="ERROR"))
+    config = (
+        PPOConfig()
+        .framework("torch")
+        .environment(RECORDING_ENV, env_config={"env_id": env_id, "token": token})
+        .env_runners(num_env_runners=0, num_envs_per_env_runner=1)
+        .learners(num_learners=0)
+        .training(**training)
+        .debugging(seed=seed, log_level="ERROR")
+    )
     algorithm = config.build_algo()
     try:
         while tape.steps < steps:
             before = tape.steps
             algorithm.train()
             if tape.steps == before:
-                raise RuntimeError("RLlib sampled no steps through the recording wrapper: "
-                                   "its env runner must run in this process")
+                raise RuntimeError(
+                    "RLlib sampled no steps through the recording wrapper: "
+                    "its env runner must run in this process"
+                )
     finally:
         algorithm.stop()
         del _TAPES[token]
         if started_ray:
             ray.shutdown()
-    return tape.result(steps, {"library": "ray[rllib]", "version": ray.__version__,
-                               "api_stack": "new", "framework": "torch", **options})
+    return tape.result(
+        steps,
+        {
+            "library": "ray[rllib]",
+            "version": ray.__version__,
+            "api_stack": "new",
+            "framework": "torch",
+            **options,
+        },
+    )

@@ -10,8 +10,9 @@ try:
     import stable_baselines3
     from stable_baselines3.common.callbacks import BaseCallback
 except ImportError as error:  # pragma: no cover - exercised only without the extra
-    raise ImportError("the SB3 baseline needs Stable-Baselines3: pip install 'ba2c[sb3]'"
-                      ) from error
+    raise ImportError(
+        "the SB3 baseline needs Stable-Baselines3: pip install 'ba2c[sb3]'"
+    ) from error
 
 
 class _TapeCallback(BaseCallback):
@@ -37,9 +38,11 @@ def run_sb3_ppo(env_id: str, steps: int, seed: int, **settings) -> BaselineResul
     torch.set_num_threads(1)
     options = {**PAPER_PPO_SETTINGS, **settings}
     tape = RewardTape(env_id)
-    model = stable_baselines3.PPO("MlpPolicy", env_id, seed=seed, device="cpu", verbose=0,
-                                  **options)
+    model = stable_baselines3.PPO(
+        "MlpPolicy", env_id, seed=seed, device="cpu", verbose=0, **options
+    )
     model.learn(total_timesteps=steps, callback=_TapeCallback(tape))
     model.get_env().close()
-    return tape.result(steps, {"library": "stable-baselines3",
-                               "version": stable_baselines3.__version__, **options})
+    return tape.result(
+        steps, {"library": "stable-baselines3", "version": stable_baselines3.__version__, **options}
+    )

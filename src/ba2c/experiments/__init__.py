@@ -7,5 +7,13 @@ Ray), statistics, plots and the report.
 from .runner import RunSpec, expand, run_grid
 from .specs import EXPERIMENTS, ExperimentSpec, Variant, get_spec, load_spec_file
 
-__all__ = ["EXPERIMENTS", "ExperimentSpec", "RunSpec", "Variant", "expand", "get_spec",
-           "load_spec_file", "run_grid"]
+__all__ = [
+    "EXPERIMENTS",
+    "ExperimentSpec",
+    "RunSpec",
+    "Variant",
+    "expand",
+    "get_spec",
+    "load_spec_file",
+    "run_grid",
+]

@@ -78,7 +78,8 @@ class Role:
         if entry.algorithm != self.algorithm:
             return False
         return self.algorithm != "ba2c" or (
-            entry.overrides.get("actor", "fg"), entry.overrides.get("critic", "fg")
+            entry.overrides.get("actor", "fg"),
+            entry.overrides.get("critic", "fg"),
         ) == (self.actor, self.critic)
 
 
@@ -103,8 +104,9 @@ class ClaimContext:
         """The variant playing ``role``: of those that match, the one with the fewest other
         overrides (the plain configuration), the first in the spec on a tie."""
         matching = [e for e in self.labels if role.matches(e)]
-        return min(matching, key=lambda e: len(set(e.overrides) - {"actor", "critic"}),
-                   default=None)
+        return min(
+            matching, key=lambda e: len(set(e.overrides) - {"actor", "critic"}), default=None
+        )
 
     def curves(self, role: Role) -> np.ndarray | None:
         """``(seeds, steps)`` curves of ``role`` on the claim's environment, if it ran."""
@@ -149,12 +151,15 @@ class Claim:
 CLAIMS: dict[str, Claim] = {}
 
 
-def _claim(name: str, where: str) -> Callable[[Callable[[ClaimContext], list[ClaimRow]]],
-                                              Callable[[ClaimContext], list[ClaimRow]]]:
-    def register(check: Callable[[ClaimContext], list[ClaimRow]]
-                 ) -> Callable[[ClaimContext], list[ClaimRow]]:
+def _claim(
+    name: str, where: str
+) -> Callable[[Callable[[ClaimContext], list[ClaimRow]]], Callable[[ClaimContext], list[ClaimRow]]]:
+    def register(
+        check: Callable[[ClaimContext], list[ClaimRow]],
+    ) -> Callable[[ClaimContext], list[ClaimRow]]:
         CLAIMS[name] = Claim(name, where, check)
         return check
+
     return register
 
 
@@ -163,31 +168,34 @@ def check_claim_names(experiment: str, names: Iterable[str]) -> None:
     seen: set[str] = set()
     for name in names:
         if name not in CLAIMS:
-            raise ValueError(f"experiment {experiment!r}: unknown claim {name!r}; known claims: "
-                             f"{', '.join(CLAIMS)}")
+            raise ValueError(
+                f"experiment {experiment!r}: unknown claim {name!r}; known claims: "
+                f"{', '.join(CLAIMS)}"
+            )
         if name in seen:
             raise ValueError(f"experiment {experiment!r}: claim {name!r} is listed twice")
         seen.add(name)
 
 
-def run_claims(experiment: str, names: Sequence[str], labels: Sequence[LabelResult]
-               ) -> list[ClaimRow]:
+def run_claims(
+    experiment: str, names: Sequence[str], labels: Sequence[LabelResult]
+) -> list[ClaimRow]:
     """The rows of the claims ``names`` (in that order) on one experiment's results."""
     check_claim_names(experiment, names)
     context = ClaimContext(experiment, labels)
     rows: list[ClaimRow] = []
     for name in names:
         claim = CLAIMS[name]
-        rows += [row._replace(paper=f"{row.paper} ({claim.where})")
-                 for row in claim.check(context)]
+        rows += [row._replace(paper=f"{row.paper} ({claim.where})") for row in claim.check(context)]
     return rows
 
 
 def critic_mse(records: Sequence[RunData]) -> float | None:
     """Mean over seeds of each run's mean over updates of the critic's MSE to its TD
     targets (BA2C runs; None when no run has it)."""
-    values = [mean for mean in (record.metric_mean(CRITIC_MSE) for record in records)
-              if mean is not None]
+    values = [
+        mean for mean in (record.metric_mean(CRITIC_MSE) for record in records) if mean is not None
+    ]
     return float(np.mean(values)) if values else None
 
 
@@ -229,16 +237,22 @@ def pendulum_minus3(ctx: ClaimContext) -> list[ClaimRow]:
     that bound, else "inconclusive"."""
     rows = []
     for role, claim, paper, low, high in (
-            (FG_FG, "BA2C's median reaches -3 on Pendulum after ~80k steps", "~80k", 0,
-             BA2C_MINUS3_MAX),
-            (SB3, "SB3 PPO's median reaches -3 on Pendulum after ~160k steps", "~160k",
-             *SB3_MINUS3)):
+        (
+            FG_FG,
+            "BA2C's median reaches -3 on Pendulum after ~80k steps",
+            "~80k",
+            0,
+            BA2C_MINUS3_MAX,
+        ),
+        (SB3, "SB3 PPO's median reaches -3 on Pendulum after ~160k steps", "~160k", *SB3_MINUS3),
+    ):
         if ctx.curves(role) is None:
             rows.append(ctx.row(claim, f"{paper}", ctx.missing(role), INCONCLUSIVE))
             continue
         steps, length = ctx.reached(role, -3.0)
-        rows.append(ctx.row(claim, f"{paper}", _k(steps, length),
-                            _within(steps, length, low, high)))
+        rows.append(
+            ctx.row(claim, f"{paper}", _k(steps, length), _within(steps, length, low, high))
+        )
     return rows
 
 
@@ -262,8 +276,9 @@ def pendulum_minus4_ratio(ctx: ClaimContext) -> list[ClaimRow]:
     if s4 is None:
         return [ctx.row(claim, paper, f"> {sb3_length / b4:.1f}x {shown}", INCONCLUSIVE)]
     ratio = s4 / b4
-    return [ctx.row(claim, paper, f"{ratio:.1f}x {shown}",
-                    CONSISTENT if ratio > 1 else NOT_CONSISTENT)]
+    return [
+        ctx.row(claim, paper, f"{ratio:.1f}x {shown}", CONSISTENT if ratio > 1 else NOT_CONSISTENT)
+    ]
 
 
 @_claim("sb3_wins_late", "§5.4, Fig. 1d")
@@ -277,19 +292,28 @@ def sb3_wins_late(ctx: ClaimContext) -> list[ClaimRow]:
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
     fb, fs = np.median(ctx.curves(FG_FG)[:, -1]), np.median(ctx.curves(SB3)[:, -1])
-    return [ctx.row(claim, paper, f"SB3 {fs:.2f}, BA2C {fb:.2f}",
-                    CONSISTENT if fs > fb else NOT_CONSISTENT)]
+    return [
+        ctx.row(
+            claim, paper, f"SB3 {fs:.2f}, BA2C {fb:.2f}", CONSISTENT if fs > fb else NOT_CONSISTENT
+        )
+    ]
 
 
 def initial_levels(entry: LabelResult, env: str = PENDULUM) -> np.ndarray:
     """The mean reward of each run's first :data:`INITIAL_STEPS` env steps: from the runs'
     records, or (curves made in memory, one value per step) recovered from the curves."""
     if entry.records.get(env):
-        return np.array([np.nan if record.initial_reward is None else record.initial_reward
-                         for record in entry.records[env]])
+        return np.array(
+            [
+                np.nan if record.initial_reward is None else record.initial_reward
+                for record in entry.records[env]
+            ]
+        )
     if not np.array_equal(entry.steps_of(env), np.arange(1, entry.curves[env].shape[1] + 1)):
-        raise ValueError(f"{entry.label} on {env}: curves kept every few steps without the "
-                         "runs' records; the initial level needs them")
+        raise ValueError(
+            f"{entry.label} on {env}: curves kept every few steps without the "
+            "runs' records; the initial level needs them"
+        )
     return np.array([initial_reward(curve, base_case(env)) for curve in entry.curves[env]])
 
 
@@ -314,12 +338,21 @@ def rllib_dopamine_flat(ctx: ClaimContext) -> list[ClaimRow]:
         if missing:
             rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
             continue
-        rise, ba2c_rise = improvement(ctx.entry(role), ctx.env), improvement(
-            ctx.entry(FG_FG), ctx.env)
-        measured = (f"{rise:+.2f} reward per step vs its first {INITIAL_STEPS:,} steps "
-                    f"(BA2C {ba2c_rise:+.2f})")
-        verdict = (INCONCLUSIVE if ba2c_rise <= 0 else
-                   CONSISTENT if rise < BARELY * ba2c_rise else NOT_CONSISTENT)
+        rise, ba2c_rise = (
+            improvement(ctx.entry(role), ctx.env),
+            improvement(ctx.entry(FG_FG), ctx.env),
+        )
+        measured = (
+            f"{rise:+.2f} reward per step vs its first {INITIAL_STEPS:,} steps "
+            f"(BA2C {ba2c_rise:+.2f})"
+        )
+        verdict = (
+            INCONCLUSIVE
+            if ba2c_rise <= 0
+            else CONSISTENT
+            if rise < BARELY * ba2c_rise
+            else NOT_CONSISTENT
+        )
         rows.append(ctx.row(claim, paper, measured, verdict))
     return rows
 
@@ -339,13 +372,15 @@ def critic_mse_lower(ctx: ClaimContext) -> list[ClaimRow]:
     Mean critic MSE to its TD targets (``metrics.csv``, kept in the runs' records), pooled
     over the BA2C runs with an FG critic and over those with a PyTorch critic; consistent
     when the PyTorch critics' is >= 10x the FG critics'."""
-    claim = ("FG-BNN critic's MSE to its TD targets an order of magnitude below the PyTorch "
-             "critic's")
+    claim = "FG-BNN critic's MSE to its TD targets an order of magnitude below the PyTorch critic's"
     paper = ">= 10x lower"
     groups, problems = {}, []
     for critic, name in (("fg", "FG"), ("torch", "PyTorch")):
-        entries = [e for e in ctx.labels if e.algorithm == "ba2c"
-                   and e.overrides.get("critic", "fg") == critic]
+        entries = [
+            e
+            for e in ctx.labels
+            if e.algorithm == "ba2c" and e.overrides.get("critic", "fg") == critic
+        ]
         ran = [e for e in entries if ctx.env in e.curves]
         mse = critic_mse([r for e in ran for r in e.records.get(ctx.env, [])])
         if not entries:
@@ -362,8 +397,9 @@ def critic_mse_lower(ctx: ClaimContext) -> list[ClaimRow]:
     measured = f"FG {fg:.3g} vs PyTorch {torch:.3g} ({torch / fg:.1f}x)"
     if fg < torch < MSE_FACTOR * fg:
         measured += ", lower but not 10x"
-    return [ctx.row(claim, paper, measured,
-                    CONSISTENT if torch >= MSE_FACTOR * fg else NOT_CONSISTENT)]
+    return [
+        ctx.row(claim, paper, measured, CONSISTENT if torch >= MSE_FACTOR * fg else NOT_CONSISTENT)
+    ]
 
 
 @_claim("pendulum_fg_faster", "§5.1, Fig. 1a; App. E, Fig. 9")
@@ -381,8 +417,11 @@ def pendulum_fg_faster(ctx: ClaimContext) -> list[ClaimRow]:
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
     (a, fg_length), (b, torch_length) = ctx.reached(FG_FG, -3.0), ctx.reached(TORCH_TORCH, -3.0)
-    return [ctx.row(claim, paper, f"FG {_k(a, fg_length)}, PyTorch {_k(b, torch_length)}",
-                    _faster(a, b))]
+    return [
+        ctx.row(
+            claim, paper, f"FG {_k(a, fg_length)}, PyTorch {_k(b, torch_length)}", _faster(a, b)
+        )
+    ]
 
 
 #: "Around the double amount of samples": the ratio is consistent within 1.5..3. The band
@@ -401,8 +440,9 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
     FG actor); consistent for a ratio in :data:`TWICE`. If only the FG actor reaches -2,
     the ratio is at least ``run length / FG steps``: not consistent if that bound is above
     3, else inconclusive; if neither reaches -2, inconclusive."""
-    claim = ("PyTorch actor (FG critic) needs about twice the FG actor's samples to reach -2 on "
-             "Pendulum")
+    claim = (
+        "PyTorch actor (FG critic) needs about twice the FG actor's samples to reach -2 on Pendulum"
+    )
     paper = "~2x"
     missing = ctx.missing(FG_FG, TORCH_FG)
     if missing:
@@ -415,8 +455,20 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
         return [ctx.row(claim, paper, f"FG actor never reaches -2 {shown}", verdict)]
     if t is None:
         bound = torch_length / f
-        return [ctx.row(claim, paper, f"> {bound:.1f}x {shown}",
-                        NOT_CONSISTENT if bound > high else INCONCLUSIVE)]
+        return [
+            ctx.row(
+                claim,
+                paper,
+                f"> {bound:.1f}x {shown}",
+                NOT_CONSISTENT if bound > high else INCONCLUSIVE,
+            )
+        ]
     ratio = t / f
-    return [ctx.row(claim, paper, f"{ratio:.1f}x {shown}",
-                    CONSISTENT if low <= ratio <= high else NOT_CONSISTENT)]
+    return [
+        ctx.row(
+            claim,
+            paper,
+            f"{ratio:.1f}x {shown}",
+            CONSISTENT if low <= ratio <= high else NOT_CONSISTENT,
+        )
+    ]

@@ -18,24 +18,31 @@ from ..files import write_atomically
 DEFAULT_RESULTS = "results"
 
 
-def check_grid_counts(seeds: int | None = None, steps: int | None = None,
-                      workers: int | None = None, progress_every: float = 0.0) -> None:
+def check_grid_counts(
+    seeds: int | None = None,
+    steps: int | None = None,
+    workers: int | None = None,
+    progress_every: float = 0.0,
+) -> None:
     """--seeds, --steps and --workers of 'experiment run' / 'report' must be >= 1,
     --progress-every >= 0."""
     for name, value in (("seeds", seeds), ("steps", steps), ("workers", workers)):
         if value is not None and value < 1:
             raise ValueError(f"--{name} {value}: must be >= 1")
     if progress_every < 0:
-        raise ValueError(f"--progress-every {progress_every}: must be >= 0 (0 turns the "
-                         "progress lines off)")
+        raise ValueError(
+            f"--progress-every {progress_every}: must be >= 0 (0 turns the progress lines off)"
+        )
 
 
-def _grid_flags(seeds: int | None, steps: int | None, results: str,
-                data: str | None = None) -> str:
+def _grid_flags(seeds: int | None, steps: int | None, results: str, data: str | None = None) -> str:
     """The --seeds/--steps/--results/--data flags of an experiment command, to repeat in
     hints."""
-    flags = [f"--{name} {value}" for name, value in (("seeds", seeds), ("steps", steps))
-             if value is not None]
+    flags = [
+        f"--{name} {value}"
+        for name, value in (("seeds", seeds), ("steps", steps))
+        if value is not None
+    ]
     if results != DEFAULT_RESULTS:
         flags.append(f"--results {shlex.quote(results)}")
     if data is not None:
@@ -50,8 +57,10 @@ def list_experiments() -> int:
     for spec in EXPERIMENTS.values():
         envs = spec.envs[0] if len(spec.envs) == 1 else f"{len(spec.envs)} environments"
         print(f"{spec.name:<7} {spec.title}")
-        print(f"        {len(spec.variants)} configurations x {envs} x {spec.seeds} seeds, "
-              f"{spec.steps:,} steps: " + "; ".join(v.label for v in spec.variants))
+        print(
+            f"        {len(spec.variants)} configurations x {envs} x {spec.seeds} seeds, "
+            f"{spec.steps:,} steps: " + "; ".join(v.label for v in spec.variants)
+        )
     return 0
 
 
@@ -64,10 +73,16 @@ def experiment_names(names: list[str]) -> list[str]:
     return list(dict.fromkeys(expanded))
 
 
-def run_experiment(names: str | list[str], seeds: int | None = None, steps: int | None = None,
-                   workers: int = 1, ray_address: str | None = None,
-                   results: str = DEFAULT_RESULTS, progress_every: float = 60.0,
-                   data: str | None = None) -> int:
+def run_experiment(
+    names: str | list[str],
+    seeds: int | None = None,
+    steps: int | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
+    results: str = DEFAULT_RESULTS,
+    progress_every: float = 60.0,
+    data: str | None = None,
+) -> int:
     """Run every unfinished run of the experiments ``names`` (built-in names, spec files,
     or ``all`` for every built-in experiment) as one grid, in the order given (a run that
     several of them share runs once); returns the exit code (0 all finished, 1 some
@@ -80,37 +95,58 @@ def run_experiment(names: str | list[str], seeds: int | None = None, steps: int 
     names = [names] if isinstance(names, str) else list(names)
     specs = [get_spec(name) for name in experiment_names(names)]
     runs = [run for spec in specs for run in expand(spec, seeds, steps)]
-    title = ", ".join(spec.name for spec in specs) if len(specs) <= 3 else (
-        f"{len(specs)} experiments")
+    title = (
+        ", ".join(spec.name for spec in specs) if len(specs) <= 3 else (f"{len(specs)} experiments")
+    )
     name = " ".join(shlex.quote(given) for given in names)
     folder = Path(results)
     rf.require_writable(folder, "--results")
     if data is not None:
         rf.require_writable(Path(data), "--data")
     where = f"Ray at {ray_address}" if ray_address else f"{workers} local worker(s)"
-    print(f"{title}: {len(runs)} runs on {where}; results in {folder}/runs/"
-          + (f", run records in {data}/" if data is not None else ""))
+    print(
+        f"{title}: {len(runs)} runs on {where}; results in {folder}/runs/"
+        + (f", run records in {data}/" if data is not None else "")
+    )
     # the same command continues the grid; a spec file is named by its path
     again = f"{name}{_grid_flags(seeds, steps, results, data)}"
     started = time.perf_counter()
     try:
-        counts = run_grid(runs, folder, workers=workers, ray_address=ray_address,
-                          progress_every=progress_every or None,
-                          data=Path(data) if data is not None else None)
+        counts = run_grid(
+            runs,
+            folder,
+            workers=workers,
+            ray_address=ray_address,
+            progress_every=progress_every or None,
+            data=Path(data) if data is not None else None,
+        )
     except GridInterruptedError as stop:
-        print(f"{title}: interrupted; {stop.counts['ran']} runs finished in this call "
-              f"and every finished run is stored in {folder}/runs/ (unfinished BA2C runs "
-              "keep their last checkpoint). Continue with: ba2c experiment run "
-              f"{again}" + (f" --ray-address {ray_address}" if ray_address else
-                            f" --workers {workers}" if workers != 1 else ""),
-              file=sys.stderr)
+        print(
+            f"{title}: interrupted; {stop.counts['ran']} runs finished in this call "
+            f"and every finished run is stored in {folder}/runs/ (unfinished BA2C runs "
+            "keep their last checkpoint). Continue with: ba2c experiment run "
+            f"{again}"
+            + (
+                f" --ray-address {ray_address}"
+                if ray_address
+                else f" --workers {workers}"
+                if workers != 1
+                else ""
+            ),
+            file=sys.stderr,
+        )
         return 130
-    print(f"{title}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
-          f"{time.perf_counter() - started:.0f} s. Report: ba2c report {again}")
+    print(
+        f"{title}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
+        f"{time.perf_counter() - started:.0f} s. Report: ba2c report {again}"
+    )
     if counts["failed"]:
-        print(f"{title}: {counts['failed']} runs failed (see the lines above and the "
-              f"error.txt in their folders); they are not finished: fix the cause and run "
-              f"'ba2c experiment run {again}' again", file=sys.stderr)
+        print(
+            f"{title}: {counts['failed']} runs failed (see the lines above and the "
+            f"error.txt in their folders); they are not finished: fix the cause and run "
+            f"'ba2c experiment run {again}' again",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -126,45 +162,61 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
 
     source = Path(run)
     if not (source / rf.CONFIG).exists():
-        raise FileNotFoundError(f"{source} has no {rf.CONFIG}: give a run folder written by "
-                                "'ba2c train'")
+        raise FileNotFoundError(
+            f"{source} has no {rf.CONFIG}: give a run folder written by 'ba2c train'"
+        )
     saved = rf.read_config(source, action="add")
     env, total = saved["env"], saved["total_steps"]
     try:
-        config = BA2CConfig.from_dict({k: v for k, v in saved.items()
-                                       if k not in ("env", "total_steps")})
+        config = BA2CConfig.from_dict(
+            {k: v for k, v in saved.items() if k not in ("env", "total_steps")}
+        )
     except (TypeError, ValueError) as error:
         raise ValueError(f"cannot add {source}: {source / rf.CONFIG}: {error}") from error
     for name in (rf.CURVE, rf.EPISODES):
         if not (source / name).exists():
-            raise FileNotFoundError(f"cannot add {source}: it has no {name} (training has "
-                                    f"not finished); continue it with: ba2c train --resume "
-                                    f"{source}")
+            raise FileNotFoundError(
+                f"cannot add {source}: it has no {name} (training has "
+                f"not finished); continue it with: ba2c train --resume "
+                f"{source}"
+            )
     curve = rf.read_curve(source)
     if len(curve) < total or not np.all(np.isfinite(curve[:total])):
-        raise ValueError(f"cannot add {source}: its curve has {len(curve):,} of its "
-                         f"{total:,} steps; finish it first: ba2c train --resume {source}")
+        raise ValueError(
+            f"cannot add {source}: its curve has {len(curve):,} of its "
+            f"{total:,} steps; finish it first: ba2c train --resume {source}"
+        )
     spec = RunSpec(**run_identity(env, config, total, source.name))
     target = run_folder(Path(results), spec)
     if rf.has_record(target):
-        raise FileExistsError(f"{target} already holds a finished run of this configuration "
-                              f"(key {spec.key}); nothing added")
+        raise FileExistsError(
+            f"{target} already holds a finished run of this configuration "
+            f"(key {spec.key}); nothing added"
+        )
     rf.require_writable(target, "--results", results)
     record = rf.read_record(source) if rf.has_record(source) else {}
     rf.write_curve(target, curve[:total])
     episodes = rf.read_episodes(source)
-    rf.write_episodes(target, [(int(step), ret, int(length)) for step, ret, length
-                               in episodes])
+    rf.write_episodes(target, [(int(step), ret, int(length)) for step, ret, length in episodes])
     if (source / rf.METRICS).exists():
         write_atomically(target / rf.METRICS, (source / rf.METRICS).read_bytes())
-    rf.write_record(target, {
-        "run": asdict(spec), "key": spec.key, "config": spec.full_config(),
-        "provenance": record.get("provenance"), "seconds": record.get("seconds"),
-        "done": total, "extra": {**record.get("extra", {}),
-                                 "added_from": str(source.resolve())}})
-    print(f"Added {source} to {results} as {target} (ba2c on {env}, seed {config.seed}, "
-          f"{total:,} steps); 'ba2c report' counts it in every experiment with this "
-          "configuration (give --steps/--seeds as for 'ba2c experiment run')")
+    rf.write_record(
+        target,
+        {
+            "run": asdict(spec),
+            "key": spec.key,
+            "config": spec.full_config(),
+            "provenance": record.get("provenance"),
+            "seconds": record.get("seconds"),
+            "done": total,
+            "extra": {**record.get("extra", {}), "added_from": str(source.resolve())},
+        },
+    )
+    print(
+        f"Added {source} to {results} as {target} (ba2c on {env}, seed {config.seed}, "
+        f"{total:,} steps); 'ba2c report' counts it in every experiment with this "
+        "configuration (give --steps/--seeds as for 'ba2c experiment run')"
+    )
     return target
 
 
@@ -175,21 +227,32 @@ def export_command(results: str = DEFAULT_RESULTS, data: str | None = None) -> d
 
     folder = Path(results)
     if data is None:
-        raise ValueError("experiment export: give the data folder with --data DIR (e.g. "
-                         "--data docs/results/data)")
+        raise ValueError(
+            "experiment export: give the data folder with --data DIR (e.g. "
+            "--data docs/results/data)"
+        )
     if not (folder / "runs").is_dir():
-        raise FileNotFoundError(f"--results {results}: no runs/ folder there; give the "
-                                "results folder of 'ba2c experiment run'")
+        raise FileNotFoundError(
+            f"--results {results}: no runs/ folder there; give the "
+            "results folder of 'ba2c experiment run'"
+        )
     rf.require_writable(Path(data), "--data")
     counts = export_results(folder, Path(data), log=lambda message: None)
-    print(f"Exported {counts['exported']} finished runs of {folder} to {data} "
-          f"({counts['present']} were there already)")
+    print(
+        f"Exported {counts['exported']} finished runs of {folder} to {data} "
+        f"({counts['present']} were there already)"
+    )
     return counts
 
 
-def write_report_command(names: list[str], results: str | None = None,
-                         out: str | None = None, seeds: int | None = None,
-                         steps: int | None = None, data: str | None = None) -> Path:
+def write_report_command(
+    names: list[str],
+    results: str | None = None,
+    out: str | None = None,
+    seeds: int | None = None,
+    steps: int | None = None,
+    data: str | None = None,
+) -> Path:
     """Write the report of experiments ``names`` (``all``: every built-in experiment;
     default: every experiment with finished runs) from the records in ``data`` and the
     run folders in ``results`` (default ``results`` when no data folder is given) to
@@ -204,18 +267,25 @@ def write_report_command(names: list[str], results: str | None = None,
     folder = Path(results) if results is not None else None
     records = Path(data) if data is not None else None
     if records is not None and not records.is_dir():
-        raise FileNotFoundError(f"--data {data}: no such folder; give the data folder the "
-                                "runs were exported to (e.g. docs/results/data)")
+        raise FileNotFoundError(
+            f"--data {data}: no such folder; give the data folder the "
+            "runs were exported to (e.g. docs/results/data)"
+        )
     if out is None and folder is None:
-        raise ValueError("report --data without --results: give the output folder with "
-                         "--out DIR (e.g. --out docs/results)")
-    names = experiment_names(names or []) or [name for name, spec in EXPERIMENTS.items()
-                      if any(is_finished(folder, r, records)
-                             for r in expand(spec, seeds, steps))]
+        raise ValueError(
+            "report --data without --results: give the output folder with "
+            "--out DIR (e.g. --out docs/results)"
+        )
+    names = experiment_names(names or []) or [
+        name
+        for name, spec in EXPERIMENTS.items()
+        if any(is_finished(folder, r, records) for r in expand(spec, seeds, steps))
+    ]
     if not names:
         where = " or ".join(str(path) for path in (records, folder) if path is not None)
-        raise FileNotFoundError(f"no finished experiment runs in {where}: run "
-                                "'ba2c experiment run NAME' first")
+        raise FileNotFoundError(
+            f"no finished experiment runs in {where}: run 'ba2c experiment run NAME' first"
+        )
     for name in names:
         get_spec(name)
     target = Path(out) if out else folder / "report"

@@ -15,8 +15,14 @@ import numpy as np
 
 from ..files import atomic_path
 
-PAPER_COLOURS = {"ba2c": "#1f77b4", "sb3": "#d62728", "rllib": "#e6b800",
-                 "dopamine": "#9467bd", "torch": "#2ca02c", "ivon": "#17becf"}
+PAPER_COLOURS = {
+    "ba2c": "#1f77b4",
+    "sb3": "#d62728",
+    "rllib": "#e6b800",
+    "dopamine": "#9467bd",
+    "torch": "#2ca02c",
+    "ivon": "#17becf",
+}
 OTHER_COLOURS = ("#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#393b79")
 
 
@@ -36,17 +42,31 @@ def colour_of(label: str, algorithm: str, overrides: dict, index: int) -> str:
     return OTHER_COLOURS[index % len(OTHER_COLOURS)]
 
 
-def _draw(axis, curves: np.ndarray, colour: str, label: str,
-          steps: np.ndarray | None = None) -> None:
+def _draw(
+    axis, curves: np.ndarray, colour: str, label: str, steps: np.ndarray | None = None
+) -> None:
     """The median over seeds of ``curves`` (seeds, points) and the min-max band;
     ``steps``: the env step of each point (default 1, 2, ...: one per step)."""
     steps = np.arange(1, curves.shape[1] + 1) if steps is None else np.asarray(steps)
     stride = max(1, len(steps) // 2000)  # keep files small; curves are smooth
-    axis.plot(steps[::stride], np.median(curves, axis=0)[::stride], color=colour, label=label,
-              linewidth=1.4, marker="o" if len(steps) <= 50 else None, markersize=3)
+    axis.plot(
+        steps[::stride],
+        np.median(curves, axis=0)[::stride],
+        color=colour,
+        label=label,
+        linewidth=1.4,
+        marker="o" if len(steps) <= 50 else None,
+        markersize=3,
+    )
     if len(curves) > 1:
-        axis.fill_between(steps[::stride], curves.min(axis=0)[::stride],
-                          curves.max(axis=0)[::stride], color=colour, alpha=0.18, linewidth=0)
+        axis.fill_between(
+            steps[::stride],
+            curves.min(axis=0)[::stride],
+            curves.max(axis=0)[::stride],
+            color=colour,
+            alpha=0.18,
+            linewidth=0,
+        )
 
 
 def _label_axes(axis, ylabel: str = "learning curve", log_y: bool = False) -> None:
@@ -74,8 +94,13 @@ def _save(figure, paths: list[Path], dpi: int) -> list[Path]:
     return paths
 
 
-def plot_run(curve: np.ndarray, title: str, path: Path, label: str = "BA2C",
-             colour: str = PAPER_COLOURS["ba2c"]) -> Path:
+def plot_run(
+    curve: np.ndarray,
+    title: str,
+    path: Path,
+    label: str = "BA2C",
+    colour: str = PAPER_COLOURS["ba2c"],
+) -> Path:
     """One run's learning curve (one value per env step) as ``path`` (PNG or PDF)."""
     figure, axis = _pyplot().subplots(figsize=(7, 4))
     _draw(axis, np.asarray(curve, dtype=np.float64)[None, :], colour, label)
@@ -86,8 +111,13 @@ def plot_run(curve: np.ndarray, title: str, path: Path, label: str = "BA2C",
     return _save(figure, [path], dpi=120)[0]
 
 
-def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path,
-                    ylabel: str = "learning curve", log_y: bool = False) -> list[Path]:
+def plot_experiment(
+    title: str,
+    panels: dict[str, list[dict]],
+    out_base: Path,
+    ylabel: str = "learning curve",
+    log_y: bool = False,
+) -> list[Path]:
     """One panel per environment; each entry of a panel is
     ``{"label", "curves" (seeds, points), "colour"}`` and optionally ``"steps"`` (the env
     step of each point; default one point per step). Writes PNG and PDF; returns paths.
@@ -96,12 +126,18 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path,
     count = len(panels)
     columns = min(count, 4)
     rows = -(-count // columns)
-    figure, axes = plt.subplots(rows, columns, figsize=(max(7.0, 4.6 * columns), 3.6 * rows),
-                                squeeze=False)
+    figure, axes = plt.subplots(
+        rows, columns, figsize=(max(7.0, 4.6 * columns), 3.6 * rows), squeeze=False
+    )
     for axis, (env, entries) in zip(axes.ravel(), panels.items(), strict=False):
         for entry in entries:
-            _draw(axis, np.asarray(entry["curves"]), entry["colour"],
-                  f"{entry['label']} (n={len(entry['curves'])})", entry.get("steps"))
+            _draw(
+                axis,
+                np.asarray(entry["curves"]),
+                entry["colour"],
+                f"{entry['label']} (n={len(entry['curves'])})",
+                entry.get("steps"),
+            )
         axis.set_title(env, fontsize=10)
         _label_axes(axis, ylabel, log_y)
     for axis in axes.ravel()[count:]:
@@ -109,9 +145,9 @@ def plot_experiment(title: str, panels: dict[str, list[dict]], out_base: Path,
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
     columns_of_legend = 2 if count == 1 else min(4, len(labels))
     legend_rows = -(-len(labels) // columns_of_legend)
-    figure.legend(handles, labels, loc="lower center", ncol=columns_of_legend, fontsize=8,
-                  frameon=False)
+    figure.legend(
+        handles, labels, loc="lower center", ncol=columns_of_legend, fontsize=8, frameon=False
+    )
     figure.suptitle(title, fontsize=11)
     figure.tight_layout(rect=(0, 0.035 * legend_rows / rows + 0.02, 1, 0.95))
-    return _save(figure, [out_base.with_suffix(suffix) for suffix in (".png", ".pdf")],
-                 dpi=130)
+    return _save(figure, [out_base.with_suffix(suffix) for suffix in (".png", ".pdf")], dpi=130)

@@ -67,8 +67,13 @@ class LabelResult:
         return int(self.steps_of(env)[-1])
 
 
-def collect(spec: ExperimentSpec, results: Path | None, seeds: int | None = None,
-            steps: int | None = None, data: Path | None = None) -> list[LabelResult]:
+def collect(
+    spec: ExperimentSpec,
+    results: Path | None,
+    seeds: int | None = None,
+    steps: int | None = None,
+    data: Path | None = None,
+) -> list[LabelResult]:
     """Curves (kept every 256 env steps) and records of the finished runs of ``spec``, per
     label and environment, from the records in ``data`` and the run folders in
     ``results`` (a record first)."""
@@ -76,8 +81,11 @@ def collect(spec: ExperimentSpec, results: Path | None, seeds: int | None = None
     by_label: dict[str, LabelResult] = {}
     for index, variant in enumerate(spec.variants):
         by_label[variant.label] = LabelResult(
-            variant.label, variant.algorithm, dict(variant.overrides),
-            colour_of(variant.label, variant.algorithm, dict(variant.overrides), index))
+            variant.label,
+            variant.algorithm,
+            dict(variant.overrides),
+            colour_of(variant.label, variant.algorithm, dict(variant.overrides), index),
+        )
     for run in runs:
         if not is_finished(results, run, data):
             continue
@@ -117,8 +125,9 @@ class Improvement:
     ci: tuple[float, float]
 
 
-def summary_rows(labels: list[LabelResult], env: str, levels: tuple[float, ...],
-                 checkpoints: list[int]) -> list[SummaryRow]:
+def summary_rows(
+    labels: list[LabelResult], env: str, levels: tuple[float, ...], checkpoints: list[int]
+) -> list[SummaryRow]:
     """The statistics of each label with runs on ``env``."""
     rows = []
     for entry in labels:
@@ -127,11 +136,17 @@ def summary_rows(labels: list[LabelResult], env: str, levels: tuple[float, ...],
         curves, steps = entry.curves[env], entry.steps_of(env)
         finals = curves[:, -1:]
         low, high = stratified_bootstrap_ci(iqm, finals)
-        rows.append(SummaryRow(entry.label, len(curves),
-                               [steps_to_level(curves, level, steps) for level in levels],
-                               [median_value_at(curves, c, steps) for c in checkpoints],
-                               float(np.median(finals)), float(iqm(finals)),
-                               (float(low), float(high))))
+        rows.append(
+            SummaryRow(
+                entry.label,
+                len(curves),
+                [steps_to_level(curves, level, steps) for level in levels],
+                [median_value_at(curves, c, steps) for c in checkpoints],
+                float(np.median(finals)),
+                float(iqm(finals)),
+                (float(low), float(high)),
+            )
+        )
     return rows
 
 
@@ -145,9 +160,14 @@ def improvements(labels: list[LabelResult], env: str) -> list[Improvement]:
     for entry in others:
         x, y = reference.curves[env][:, -1:], entry.curves[env][:, -1:]
         low, high = stratified_bootstrap_ci(probability_of_improvement, x, y)
-        found.append(Improvement(reference.label, entry.label,
-                                 float(probability_of_improvement(x, y)),
-                                 (float(low), float(high))))
+        found.append(
+            Improvement(
+                reference.label,
+                entry.label,
+                float(probability_of_improvement(x, y)),
+                (float(low), float(high)),
+            )
+        )
     return found
 
 
@@ -158,16 +178,22 @@ def _fmt_steps(value: int | None) -> str:
 def wall_time(labels: list[LabelResult]) -> tuple[float, int, int]:
     """``(seconds, runs, runs without a wall time)``: the sum of the recorded wall times of
     an experiment's finished runs (each run once)."""
-    runs = {record.key: record for entry in labels for records in entry.records.values()
-            for record in records}
+    runs = {
+        record.key: record
+        for entry in labels
+        for records in entry.records.values()
+        for record in records
+    }
     seconds = [record.seconds for record in runs.values() if record.seconds is not None]
     return float(sum(seconds)), len(runs), len(runs) - len(seconds)
 
 
 def _fmt_wall_time(labels: list[LabelResult]) -> str:
     seconds, runs, unknown = wall_time(labels)
-    text = (f"Measured wall time: {seconds:,.0f} s ({seconds / 3600:.2f} h) over {runs} runs "
-            "(the sum of the runs' recorded wall times)")
+    text = (
+        f"Measured wall time: {seconds:,.0f} s ({seconds / 3600:.2f} h) over {runs} runs "
+        "(the sum of the runs' recorded wall times)"
+    )
     return text + (f"; {unknown} runs recorded none" if unknown else "") + "."
 
 
@@ -181,14 +207,21 @@ def _render_row(row: SummaryRow) -> str:
     cells = [row.label, str(row.seeds)]
     cells += [_fmt_steps(value) for value in row.steps_to_levels]
     cells += [_fmt(value) for value in row.values_at]
-    cells += [_fmt(row.final), f"{_fmt(row.iqm_final)} [{_fmt(row.iqm_ci[0])}, "
-              f"{_fmt(row.iqm_ci[1])}]"]
+    cells += [
+        _fmt(row.final),
+        f"{_fmt(row.iqm_final)} [{_fmt(row.iqm_ci[0])}, {_fmt(row.iqm_ci[1])}]",
+    ]
     return "| " + " | ".join(cells) + " |"
 
 
-def experiment_section(spec: ExperimentSpec, results: Path | None, figures: Path,
-                       seeds: int | None = None, steps: int | None = None,
-                       data: Path | None = None) -> tuple[list[str], list[LabelResult]]:
+def experiment_section(
+    spec: ExperimentSpec,
+    results: Path | None,
+    figures: Path,
+    seeds: int | None = None,
+    steps: int | None = None,
+    data: Path | None = None,
+) -> tuple[list[str], list[LabelResult]]:
     """Markdown lines of one experiment (figure, wall time and tables) and its collected
     results."""
     labels = collect(spec, results, seeds, steps, data)
@@ -197,31 +230,56 @@ def experiment_section(spec: ExperimentSpec, results: Path | None, figures: Path
     if not present:
         hint = f"No finished runs yet: `ba2c experiment run {spec.name}`."
         return lines + [hint, ""], labels
-    panels = {env: [{"label": e.label, "curves": e.curves[env], "steps": e.steps_of(env),
-                     "colour": e.colour} for e in present if env in e.curves]
-              for env in spec.envs}
+    panels = {
+        env: [
+            {
+                "label": e.label,
+                "curves": e.curves[env],
+                "steps": e.steps_of(env),
+                "colour": e.colour,
+            }
+            for e in present
+            if env in e.curves
+        ]
+        for env in spec.envs
+    }
     panels = {env: entries for env, entries in panels.items() if entries}
     paths = plot_experiment(spec.title, panels, figures / spec.name)
-    lines += [f"![{spec.name}]({paths[0].relative_to(figures.parent).as_posix()}) "
-              f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))", "",
-              _fmt_wall_time(present), ""]
+    lines += [
+        f"![{spec.name}]({paths[0].relative_to(figures.parent).as_posix()}) "
+        f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))",
+        "",
+        _fmt_wall_time(present),
+        "",
+    ]
     for metric in spec.metric_figures:
         lines += metric_section(spec, present, metric, figures)
     checkpoints = [c for c in CHECKPOINTS if c <= (steps or spec.steps)]
     for env in panels:
         levels = LEVELS.get(env, ())
-        header = ["label", "seeds", *(f"to {lv:g}" for lv in levels),
-                  *(f"@{c / 1000:g}k" for c in checkpoints), "final", "IQM final [95% CI]"]
-        lines += [f"**{env}** — median over seeds (levels: env steps until the median curve "
-                  f"first reaches them, exact to {CURVE_EVERY} steps)", "",
-                  "| " + " | ".join(header) + " |",
-                  "|---" * len(header) + "|"]
+        header = [
+            "label",
+            "seeds",
+            *(f"to {lv:g}" for lv in levels),
+            *(f"@{c / 1000:g}k" for c in checkpoints),
+            "final",
+            "IQM final [95% CI]",
+        ]
+        lines += [
+            f"**{env}** — median over seeds (levels: env steps until the median curve "
+            f"first reaches them, exact to {CURVE_EVERY} steps)",
+            "",
+            "| " + " | ".join(header) + " |",
+            "|---" * len(header) + "|",
+        ]
         lines += [_render_row(row) for row in summary_rows(present, env, levels, checkpoints)]
         found = improvements(present, env)
         if found:
             lines += ["", f"P({found[0].reference} > other), final curve value, [95% CI]:", ""]
-            lines += [f"- vs {item.other}: {item.probability:.2f} [{item.ci[0]:.2f}, "
-                      f"{item.ci[1]:.2f}]" for item in found]
+            lines += [
+                f"- vs {item.other}: {item.probability:.2f} [{item.ci[0]:.2f}, {item.ci[1]:.2f}]"
+                for item in found
+            ]
         lines.append("")
     missing = [f"{e.label} ({e.algorithm})" for e in labels if not e.curves]
     if missing:
@@ -238,12 +296,15 @@ def metric_curves(records: list[RunData], metric: str) -> tuple[np.ndarray, np.n
         return None
     length = min(len(record.metrics[metric][0]) for record in kept)
     last = min(record.steps for record in kept)  # the last bin ends with the run
-    return (np.stack([record.metrics[metric][0][:length] for record in kept]),
-            np.minimum(METRICS_EVERY * np.arange(1, length + 1), last))
+    return (
+        np.stack([record.metrics[metric][0][:length] for record in kept]),
+        np.minimum(METRICS_EVERY * np.arange(1, length + 1), last),
+    )
 
 
-def metric_section(spec: ExperimentSpec, labels: list[LabelResult], metric: str,
-                   figures: Path) -> list[str]:
+def metric_section(
+    spec: ExperimentSpec, labels: list[LabelResult], metric: str, figures: Path
+) -> list[str]:
     """Markdown lines of one metric figure of ``spec`` (median and min-max band over seeds
     per label, log scale; the paper's Fig. 10 for the critic's MSE) and a table of the
     metric's mean over all updates and seeds per label."""
@@ -255,24 +316,38 @@ def metric_section(spec: ExperimentSpec, labels: list[LabelResult], metric: str,
             if found is None:
                 continue
             curves, steps = found
-            panels.setdefault(env, []).append({"label": entry.label, "curves": curves,
-                                               "steps": steps, "colour": entry.colour})
+            panels.setdefault(env, []).append(
+                {"label": entry.label, "curves": curves, "steps": steps, "colour": entry.colour}
+            )
             means = [record.metric_mean(metric) for record in entry.records[env]]
             means = [value for value in means if value is not None]
             rows.append(f"| {env} | {entry.label} | {len(means)} | {np.mean(means):.4g} |")
     if not panels:
         return [f"No run of {spec.name} kept `{metric}`.", ""]
     name = metric.replace("/", "-")
-    paths = plot_experiment(f"{spec.title}: {metric}", panels, figures / f"{spec.name}-{name}",
-                            ylabel=metric, log_y=True)
-    return [f"![{spec.name} {metric}]({paths[0].relative_to(figures.parent).as_posix()}) "
-            f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))", "",
-            f"`{metric}`, mean over all updates and seeds:", "",
-            "| environment | label | seeds | mean |", "|---|---|---|---|", *rows, ""]
+    paths = plot_experiment(
+        f"{spec.title}: {metric}",
+        panels,
+        figures / f"{spec.name}-{name}",
+        ylabel=metric,
+        log_y=True,
+    )
+    return [
+        f"![{spec.name} {metric}]({paths[0].relative_to(figures.parent).as_posix()}) "
+        f"([PDF]({paths[1].relative_to(figures.parent).as_posix()}))",
+        "",
+        f"`{metric}`, mean over all updates and seeds:",
+        "",
+        "| environment | label | seeds | mean |",
+        "|---|---|---|---|",
+        *rows,
+        "",
+    ]
 
 
-def claims_rows(collected: dict[str, list[LabelResult]],
-                specs: dict[str, ExperimentSpec] | None = None) -> list[ClaimRow]:
+def claims_rows(
+    collected: dict[str, list[LabelResult]], specs: dict[str, ExperimentSpec] | None = None
+) -> list[ClaimRow]:
     """The paper's claims beside what these runs measured: for each collected experiment
     (in order), the claims its spec names (in order), one or more
     ``(claim, paper, measured, verdict)`` rows each. ``specs`` maps experiment names to
@@ -281,49 +356,71 @@ def claims_rows(collected: dict[str, list[LabelResult]],
     for name, labels in collected.items():
         spec = (specs or {}).get(name) or EXPERIMENTS.get(name)
         if spec is None:
-            raise ValueError(f"claims of experiment {name!r}: no spec by that name; pass its "
-                             "spec in specs={name: spec}")
+            raise ValueError(
+                f"claims of experiment {name!r}: no spec by that name; pass its "
+                "spec in specs={name: spec}"
+            )
         rows += run_claims(spec.name, spec.claims, labels)
     return rows
 
 
-def claims_table(collected: dict[str, list[LabelResult]],
-                 specs: dict[str, ExperimentSpec] | None = None) -> list[str]:
+def claims_table(
+    collected: dict[str, list[LabelResult]], specs: dict[str, ExperimentSpec] | None = None
+) -> list[str]:
     """The claims check as Markdown lines (none when no collected experiment names a
     claim)."""
     rows = claims_rows(collected, specs)
     if not rows:
         return []
-    lines = ["## Claims check", "",
-             "Each experiment's spec names the claims checked on it. Verdicts: consistent, "
-             "not consistent, inconclusive (the runs cannot decide; the measured column says "
-             "what is missing).", "",
-             "| claim | paper | measured here | verdict |", "|---|---|---|---|"]
-    lines += [f"| {claim} | {paper} | {measured} | {verdict} |"
-              for claim, paper, measured, verdict in rows]
+    lines = [
+        "## Claims check",
+        "",
+        "Each experiment's spec names the claims checked on it. Verdicts: consistent, "
+        "not consistent, inconclusive (the runs cannot decide; the measured column says "
+        "what is missing).",
+        "",
+        "| claim | paper | measured here | verdict |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {claim} | {paper} | {measured} | {verdict} |"
+        for claim, paper, measured, verdict in rows
+    ]
     return lines + [""]
 
 
 def _sources(results: Path | None, data: Path | None) -> str:
     """Where the report's runs come from, for its header line."""
-    found = [f"the run records in `{data}`" if data is not None else "",
-             f"the run folders in `{results}`" if results is not None else ""]
+    found = [
+        f"the run records in `{data}`" if data is not None else "",
+        f"the run folders in `{results}`" if results is not None else "",
+    ]
     return " and ".join(text for text in found if text)
 
 
-def write_report(names: list[str], results: Path | None, out: Path, seeds: int | None = None,
-                 steps: int | None = None, notes: list[str] | None = None,
-                 data: Path | None = None) -> Path:
+def write_report(
+    names: list[str],
+    results: Path | None,
+    out: Path,
+    seeds: int | None = None,
+    steps: int | None = None,
+    notes: list[str] | None = None,
+    data: Path | None = None,
+) -> Path:
     """Write ``out/report.md`` and ``out/report.html`` (figures in ``out/figures``) from
     the records in ``data`` and the run folders in ``results`` (either may be None)."""
     if results is None and data is None:
         raise ValueError("write_report: give a results folder, a data folder or both")
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    lines = ["# BA2C experiment report", "",
-             f"Generated {time.strftime('%Y-%m-%d %H:%M')} from {_sources(results, data)}; "
-             f"curves kept every {CURVE_EVERY} env steps (steps to a level are exact to "
-             f"{CURVE_EVERY} steps).", ""]
+    lines = [
+        "# BA2C experiment report",
+        "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M')} from {_sources(results, data)}; "
+        f"curves kept every {CURVE_EVERY} env steps (steps to a level are exact to "
+        f"{CURVE_EVERY} steps).",
+        "",
+    ]
     lines += list(notes or [])
     collected: dict[str, list[LabelResult]] = {}
     specs: dict[str, ExperimentSpec] = {}
@@ -342,9 +439,11 @@ def write_report(names: list[str], results: Path | None, out: Path, seeds: int |
 
 
 #: The report page's style: readable tables and figures that fit the page.
-STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
-         "table{border-collapse:collapse;margin:1em 0;}td,th{border:1px solid #ccc;"
-         "padding:3px 8px;font-size:90%;}img{max-width:100%;}")
+STYLE = (
+    "body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
+    "table{border-collapse:collapse;margin:1em 0;}td,th{border:1px solid #ccc;"
+    "padding:3px 8px;font-size:90%;}img{max-width:100%;}"
+)
 
 
 def markdown_to_html(markdown: str) -> str:
@@ -352,5 +451,7 @@ def markdown_to_html(markdown: str) -> str:
     import markdown as python_markdown
 
     body = python_markdown.markdown(markdown, extensions=["tables"])
-    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>BA2C report</title>"
-            f"<style>{STYLE}</style></head><body>\n" + body + "\n</body></html>\n")
+    return (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>BA2C report</title>"
+        f"<style>{STYLE}</style></head><body>\n" + body + "\n</body></html>\n"
+    )

@@ -94,8 +94,13 @@ class RunSpec:
             settings = BA2CConfig().replace(**self.overrides, seed=self.seed).to_dict()
         else:
             settings = {**PAPER_PPO_SETTINGS, **self.overrides}
-        return {"algorithm": self.algorithm, "env": self.env, "seed": self.seed,
-                "steps": self.steps, "settings": settings}
+        return {
+            "algorithm": self.algorithm,
+            "env": self.env,
+            "seed": self.seed,
+            "steps": self.steps,
+            "settings": settings,
+        }
 
     @property
     def key(self) -> str:
@@ -103,16 +108,21 @@ class RunSpec:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def expand(spec: ExperimentSpec, seeds: int | None = None, steps: int | None = None
-           ) -> list[RunSpec]:
+def expand(
+    spec: ExperimentSpec, seeds: int | None = None, steps: int | None = None
+) -> list[RunSpec]:
     """Every run of ``spec`` (``seeds``/``steps`` override the spec's; both must be >= 1)."""
     for name, value in (("seeds", seeds), ("steps", steps)):
         if value is not None and (not isinstance(value, int) or value < 1):
             raise ValueError(f"{name}={value!r}: must be an integer >= 1")
     steps = spec.steps if steps is None else steps
     seeds = spec.seeds if seeds is None else seeds
-    return [RunSpec(variant.label, variant.algorithm, env, seed, steps, dict(variant.overrides))
-            for env in spec.envs for variant in spec.variants for seed in range(seeds)]
+    return [
+        RunSpec(variant.label, variant.algorithm, env, seed, steps, dict(variant.overrides))
+        for env in spec.envs
+        for variant in spec.variants
+        for seed in range(seeds)
+    ]
 
 
 def run_folder(results: Path, run: RunSpec) -> Path:
@@ -123,7 +133,8 @@ def is_finished(results: Path | None, run: RunSpec, data: Path | None = None) ->
     """Whether ``run`` is finished: its run folder in ``results`` has its ``run.json``, or
     the data folder ``data`` has its compact record (either may be None)."""
     return rf.has_data(data, run.key) or (
-        results is not None and rf.has_record(run_folder(results, run)))
+        results is not None and rf.has_record(run_folder(results, run))
+    )
 
 
 def load_run(results: Path | None, run: RunSpec, data: Path | None = None) -> rf.RunData:
@@ -132,13 +143,13 @@ def load_run(results: Path | None, run: RunSpec, data: Path | None = None) -> rf
     if rf.has_data(data, run.key):
         return rf.RunData.read(rf.data_path(data, run.key))
     if results is None:
-        raise FileNotFoundError(f"{_describe(asdict(run))}: no record {run.key}"
-                                f"{rf.DATA_SUFFIX} in {data}")
+        raise FileNotFoundError(
+            f"{_describe(asdict(run))}: no record {run.key}{rf.DATA_SUFFIX} in {data}"
+        )
     return rf.RunData.from_folder(run_folder(results, run))
 
 
-def export_results(results: Path, data: Path, log: Callable[[str], None] = print
-                   ) -> dict[str, int]:
+def export_results(results: Path, data: Path, log: Callable[[str], None] = print) -> dict[str, int]:
     """Write the compact record of every finished run folder of ``results`` into ``data``
     (those already there are kept); counts of ``exported`` and ``present``."""
     counts = {"exported": 0, "present": 0}
@@ -168,15 +179,19 @@ def _progress_callback(spec: RunSpec, every: float | None) -> Callable:
         if every is not None and now - last[0] >= every:
             last[0] = now
             done = min(info["timesteps"], spec.steps)
-            print(f"  {name}: {done:,}/{spec.steps:,} steps ({100 * done / spec.steps:.0f}%),"
-                  f" curve {info['curve']:.3f}, {info['elapsed']:.0f} s", flush=True)
+            print(
+                f"  {name}: {done:,}/{spec.steps:,} steps ({100 * done / spec.steps:.0f}%),"
+                f" curve {info['curve']:.3f}, {info['elapsed']:.0f} s",
+                flush=True,
+            )
         return True
 
     return callback
 
 
-def execute_run(run: dict[str, Any], folder: str, progress_every: float | None = None
-                ) -> dict[str, Any]:
+def execute_run(
+    run: dict[str, Any], folder: str, progress_every: float | None = None
+) -> dict[str, Any]:
     """Run one grid entry (in a worker process or a Ray task) and return its results.
 
     BA2C resumes from ``folder/checkpoint.zip`` if a killed attempt left one, prints a
@@ -201,25 +216,35 @@ def execute_run(run: dict[str, Any], folder: str, progress_every: float | None =
             model = BA2C(spec.env, config=config, log_dir=path, tensorboard=False)
         resumed_at = model.num_timesteps
         try:
-            model.learn(max(0, spec.steps - model.num_timesteps), checkpoint_path=checkpoint,
-                        checkpoint_every=CHECKPOINT_EVERY,
-                        callback=_progress_callback(spec, progress_every))
+            model.learn(
+                max(0, spec.steps - model.num_timesteps),
+                checkpoint_path=checkpoint,
+                checkpoint_every=CHECKPOINT_EVERY,
+                callback=_progress_callback(spec, progress_every),
+            )
         finally:
             model.close()
         if model.num_timesteps < spec.steps:
-            raise RunStoppedError(f"{_describe(run)}: stopped at step {model.num_timesteps:,} of "
-                             f"{spec.steps:,}; its checkpoint is in {checkpoint}")
-        curve, episodes = model.curve[:spec.steps], model.episodes
+            raise RunStoppedError(
+                f"{_describe(run)}: stopped at step {model.num_timesteps:,} of "
+                f"{spec.steps:,}; its checkpoint is in {checkpoint}"
+            )
+        curve, episodes = model.curve[: spec.steps], model.episodes
         extra = {"resumed_at": resumed_at}
     else:
         from ..baselines import run_baseline
 
         result = run_baseline(spec.algorithm, spec.env, spec.steps, spec.seed, **spec.overrides)
         curve, episodes, extra = result.curve, result.episodes, result.settings
-    return {"run": asdict(spec), "key": spec.key, "curve": np.asarray(curve).tolist(),
-            "episodes": [(int(step), float(ret), int(length)) for step, ret, length in episodes],
-            "seconds": time.perf_counter() - started, "extra": extra,
-            "provenance": rf.provenance()}
+    return {
+        "run": asdict(spec),
+        "key": spec.key,
+        "curve": np.asarray(curve).tolist(),
+        "episodes": [(int(step), float(ret), int(length)) for step, ret, length in episodes],
+        "seconds": time.perf_counter() - started,
+        "extra": extra,
+        "provenance": rf.provenance(),
+    }
 
 
 def store_result(results: Path, payload: dict[str, Any]) -> None:
@@ -231,15 +256,23 @@ def store_result(results: Path, payload: dict[str, Any]) -> None:
     if len(curve) != steps or not np.all(np.isfinite(curve)):
         raise IncompleteRunError(
             f"{_describe(payload['run'])}: the curve has {len(curve)} finite values of the "
-            f"{steps} steps of the run; not stored as finished")
+            f"{steps} steps of the run; not stored as finished"
+        )
     folder.mkdir(parents=True, exist_ok=True)
     rf.write_curve(folder, curve)
     rf.write_episodes(folder, payload["episodes"])
-    rf.write_record(folder, {
-        "run": payload["run"], "key": payload["key"],
-        "config": RunSpec(**payload["run"]).full_config(),
-        "provenance": payload.get("provenance"), "seconds": payload["seconds"],
-        "done": steps, "extra": payload["extra"]})
+    rf.write_record(
+        folder,
+        {
+            "run": payload["run"],
+            "key": payload["key"],
+            "config": RunSpec(**payload["run"]).full_config(),
+            "provenance": payload.get("provenance"),
+            "seconds": payload["seconds"],
+            "done": steps,
+            "extra": payload["extra"],
+        },
+    )
     (folder / rf.CHECKPOINT).unlink(missing_ok=True)
 
 
@@ -285,8 +318,11 @@ def run_grid(
     if data is not None:
         data.mkdir(parents=True, exist_ok=True)
         # finished here before, not yet in the data folder
-        late = {run.key: run for run in runs if not rf.has_data(data, run.key)
-                and is_finished(results, run)}
+        late = {
+            run.key: run
+            for run in runs
+            if not rf.has_data(data, run.key) and is_finished(results, run)
+        }
         for run in late.values():
             rf.export_run(run_folder(results, run), data)
         if late:
@@ -314,8 +350,10 @@ def run_grid(
         counts["ran"] += 1
         done[0] += 1
         curve = payload["curve"]
-        log(f"[{done[0]}/{len(unique)}] {_describe(payload['run'])}: final curve "
-            f"{curve[-1]:.3f} in {payload['seconds']:.0f} s")
+        log(
+            f"[{done[0]}/{len(unique)}] {_describe(payload['run'])}: final curve "
+            f"{curve[-1]:.3f} in {payload['seconds']:.0f} s"
+        )
 
     def failed(run: dict[str, Any], error: BaseException) -> None:
         counts["failed"] += 1
@@ -328,11 +366,12 @@ def run_grid(
             where = f" (traceback in {folder / rf.ERROR})"
         except OSError:
             pass
-        log(f"[{done[0]}/{len(unique)}] {_describe(run)}: FAILED: "
-            f"{type(error).__name__}: {error}{where}")
+        log(
+            f"[{done[0]}/{len(unique)}] {_describe(run)}: FAILED: "
+            f"{type(error).__name__}: {error}{where}"
+        )
 
-    jobs = [(asdict(run), str(run_folder(results, run)), progress_every)
-            for run in unique.values()]
+    jobs = [(asdict(run), str(run_folder(results, run)), progress_every) for run in unique.values()]
     _STOP.clear()
     try:
         if ray_address is not None:
@@ -348,8 +387,9 @@ def run_grid(
     return counts
 
 
-def _run_here(jobs: list[tuple], finished: Callable, failed: Callable,
-              log: Callable[[str], None]) -> None:
+def _run_here(
+    jobs: list[tuple], finished: Callable, failed: Callable, log: Callable[[str], None]
+) -> None:
     """The runs one after the other in this process. The first SIGINT lets a running BA2C
     run finish its update and checkpoint; a second one (or one during a baseline run, which
     cannot checkpoint) interrupts at once."""
@@ -359,8 +399,10 @@ def _run_here(jobs: list[tuple], finished: Callable, failed: Callable,
         if _STOP.is_set() or current[0] != "ba2c":
             raise KeyboardInterrupt
         _STOP.set()
-        log("Ctrl-C: the running run finishes its current update and saves its checkpoint "
-            "(Ctrl-C again to stop at once)")
+        log(
+            "Ctrl-C: the running run finishes its current update and saves its checkpoint "
+            "(Ctrl-C again to stop at once)"
+        )
 
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, handle) if in_main else None
@@ -390,15 +432,22 @@ def _init_worker(stop_event) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_on_pool(jobs: list[tuple], workers: int, finished: Callable, failed: Callable,
-                 log: Callable[[str], None], progress_every: float | None) -> None:
+def _run_on_pool(
+    jobs: list[tuple],
+    workers: int,
+    finished: Callable,
+    failed: Callable,
+    log: Callable[[str], None],
+    progress_every: float | None,
+) -> None:
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
     stop = context.Event()
     before = set(multiprocessing.active_children())
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                               initializer=_init_worker, initargs=(stop,))
+    pool = ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(stop,)
+    )
     futures: dict[Future, tuple] = {pool.submit(execute_run, *job): job for job in jobs}
     pending = set(futures)
     started = time.monotonic()
@@ -420,17 +469,21 @@ def _run_on_pool(jobs: list[tuple], workers: int, finished: Callable, failed: Ca
             done, pending = wait(pending, timeout=progress_every, return_when=FIRST_COMPLETED)
             collect(done)
             if not done and progress_every is not None:
-                log(f"{len(futures) - len(pending)}/{len(futures)} runs done, "
+                log(
+                    f"{len(futures) - len(pending)}/{len(futures)} runs done, "
                     f"{min(workers, len(pending))} running, "
-                    f"{(time.monotonic() - started) / 60:.0f} min")
+                    f"{(time.monotonic() - started) / 60:.0f} min"
+                )
     except KeyboardInterrupt:
         stop.set()
         for future in pending:
             future.cancel()
         running = [future for future in pending if not future.cancelled()]
-        log(f"Ctrl-C: stopping; {len(running)} running runs finish their current update and "
+        log(
+            f"Ctrl-C: stopping; {len(running)} running runs finish their current update and "
             f"save a checkpoint (up to {STOP_GRACE_SECONDS:.0f} s; Ctrl-C again to stop them "
-            "at once)")
+            "at once)"
+        )
         try:
             done, _ = wait(running, timeout=STOP_GRACE_SECONDS)
             collect(done)
@@ -470,8 +523,9 @@ def _check_ray_address(address: str) -> None:
             ) from error
     host, _, port = target.removeprefix("ray://").rpartition(":")
     if not host or not port.isdigit():
-        raise ValueError(f"--ray-address {address}: expected 'auto', 'local', 'host:port' or "
-                         "'ray://host:port'")
+        raise ValueError(
+            f"--ray-address {address}: expected 'auto', 'local', 'host:port' or 'ray://host:port'"
+        )
     try:
         with socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT):
             pass
@@ -480,11 +534,18 @@ def _check_ray_address(address: str) -> None:
         raise ConnectionError(
             f"--ray-address {address}: no Ray cluster answers at {host}:{port} ({reason}); "
             "start one with 'ray start --head', or use --ray-address local for a Ray "
-            f"instance on this machine (ray {ray.__version__})") from error
+            f"instance on this machine (ray {ray.__version__})"
+        ) from error
 
 
-def _run_on_ray(jobs: list[tuple], address: str, finished: Callable, failed: Callable,
-                log: Callable[[str], None], progress_every: float | None) -> None:
+def _run_on_ray(
+    jobs: list[tuple],
+    address: str,
+    finished: Callable,
+    failed: Callable,
+    log: Callable[[str], None],
+    progress_every: float | None,
+) -> None:
     try:
         import ray
     except ImportError as error:
@@ -493,8 +554,7 @@ def _run_on_ray(jobs: list[tuple], address: str, finished: Callable, failed: Cal
     if started_here:
         try:
             if address == "local":
-                ray.init(num_cpus=os.cpu_count(), include_dashboard=False,
-                         log_to_driver=False)
+                ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
             else:
                 _check_ray_address(address)
                 ray.init(address=address, log_to_driver=False)
@@ -512,9 +572,11 @@ def _run_on_ray(jobs: list[tuple], address: str, finished: Callable, failed: Cal
             done, pending = ray.wait(pending, num_returns=1, timeout=progress_every)
             if not done:
                 if progress_every is not None:
-                    log(f"{len(refs) - len(pending)}/{len(refs)} runs done, {len(pending)} "
+                    log(
+                        f"{len(refs) - len(pending)}/{len(refs)} runs done, {len(pending)} "
                         f"running or queued on Ray, {(time.monotonic() - started) / 60:.0f} "
-                        "min")
+                        "min"
+                    )
                 continue
             try:
                 payload = ray.get(done[0])
@@ -523,8 +585,7 @@ def _run_on_ray(jobs: list[tuple], address: str, finished: Callable, failed: Cal
                 continue
             finished(payload)
     except KeyboardInterrupt:
-        log(f"Ctrl-C: cancelling {len(pending)} Ray tasks (BA2C runs keep their last "
-            "checkpoint)")
+        log(f"Ctrl-C: cancelling {len(pending)} Ray tasks (BA2C runs keep their last checkpoint)")
         for ref in pending:
             with contextlib.suppress(ray.exceptions.RayError, ValueError):
                 ray.cancel(ref, force=True)

@@ -52,8 +52,9 @@ class Variant:
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
-            raise ValueError(f"variant {self.label!r}: algorithm {self.algorithm!r} is not one "
-                             f"of {ALGORITHMS}")
+            raise ValueError(
+                f"variant {self.label!r}: algorithm {self.algorithm!r} is not one of {ALGORITHMS}"
+            )
         if self.algorithm == "ba2c":
             BA2CConfig().replace(**self.overrides)  # validates names and values
 
@@ -81,18 +82,24 @@ class ExperimentSpec:
         if self.steps < 1 or self.seeds < 1:
             raise ValueError(f"experiment {self.name!r}: steps and seeds must be >= 1")
         if isinstance(self.claims, str) or not all(isinstance(c, str) for c in self.claims):
-            raise ValueError(f"experiment {self.name!r}: claims must be a list of claim "
-                             f"names, got {self.claims!r}")
+            raise ValueError(
+                f"experiment {self.name!r}: claims must be a list of claim "
+                f"names, got {self.claims!r}"
+            )
         object.__setattr__(self, "claims", tuple(self.claims))
         check_claim_names(self.name, self.claims)
         if isinstance(self.metric_figures, str):
-            raise ValueError(f"experiment {self.name!r}: metric_figures must be a list of "
-                             f"metric names, got {self.metric_figures!r}")
+            raise ValueError(
+                f"experiment {self.name!r}: metric_figures must be a list of "
+                f"metric names, got {self.metric_figures!r}"
+            )
         object.__setattr__(self, "metric_figures", tuple(self.metric_figures))
         unknown = [name for name in self.metric_figures if name not in DATA_METRICS]
         if unknown:
-            raise ValueError(f"experiment {self.name!r}: metric_figures {unknown} are not "
-                             f"kept in run records; known: {', '.join(DATA_METRICS)}")
+            raise ValueError(
+                f"experiment {self.name!r}: metric_figures {unknown} are not "
+                f"kept in run records; known: {', '.join(DATA_METRICS)}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -104,12 +111,20 @@ def _ba2c(label: str, **overrides: Any) -> Variant:
 
 FG_FG = _ba2c("BA2C (FG actor, FG critic)")
 TORCH_TORCH = _ba2c("PyTorch actor, PyTorch critic", actor="torch", critic="torch")
-COMBINATIONS = (FG_FG, _ba2c("PyTorch actor, FG critic", actor="torch"),
-                _ba2c("FG actor, PyTorch critic", critic="torch"), TORCH_TORCH)
+COMBINATIONS = (
+    FG_FG,
+    _ba2c("PyTorch actor, FG critic", actor="torch"),
+    _ba2c("FG actor, PyTorch critic", critic="torch"),
+    TORCH_TORCH,
+)
 UNCERTAINTY = (FG_FG, _ba2c("BA2C, fixed std", ignore_std=True), TORCH_TORCH)
 IVON = (FG_FG, _ba2c("IVON actor, IVON critic", actor="ivon", critic="ivon"), TORCH_TORCH)
-LIBRARIES = (FG_FG, Variant("SB3 PPO", "sb3"), Variant("RLlib PPO", "rllib"),
-             Variant("Dopamine PPO", "dopamine"))
+LIBRARIES = (
+    FG_FG,
+    Variant("SB3 PPO", "sb3"),
+    Variant("RLlib PPO", "rllib"),
+    Variant("Dopamine PPO", "dopamine"),
+)
 #: Adam (Fig. 4) and IVON (Fig. 5) learning rates, "from 0.0001 to 1", as the reference ran.
 LEARNING_RATES = (1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0)
 BETA_ACTORS = (0.025, 0.03, 0.04, 0.05, 0.06, 0.07)
@@ -118,51 +133,107 @@ LR_DECAYS = (0.99, 0.999, 0.9999, 1.0)
 
 def _specs() -> dict[str, ExperimentSpec]:
     specs = [
-        ExperimentSpec("fig1a", "FG-BNN and PyTorch actor/critic combinations (Fig. 1a)",
-                       COMBINATIONS, claims=("critic_mse_lower", "pendulum_fg_faster",
-                                             "pendulum_torch_actor_twice")),
-        ExperimentSpec("fig1b", "Uncertainty-driven vs fixed-std exploration (Fig. 1b)",
-                       UNCERTAINTY),
+        ExperimentSpec(
+            "fig1a",
+            "FG-BNN and PyTorch actor/critic combinations (Fig. 1a)",
+            COMBINATIONS,
+            claims=("critic_mse_lower", "pendulum_fg_faster", "pendulum_torch_actor_twice"),
+        ),
+        ExperimentSpec(
+            "fig1b", "Uncertainty-driven vs fixed-std exploration (Fig. 1b)", UNCERTAINTY
+        ),
         ExperimentSpec("fig1c", "BA2C with IVON networks (Fig. 1c)", IVON),
-        ExperimentSpec("fig1d", "BA2C vs PPO of SB3, RLlib and Dopamine (Fig. 1d)", LIBRARIES,
-                       claims=("pendulum_minus3", "pendulum_minus4_ratio", "sb3_wins_late",
-                               "rllib_dopamine_flat")),
-        ExperimentSpec("fig2", "Learning rate alpha (App. D, Fig. 2)",
-                       tuple(_ba2c(f"alpha {a}", alpha=a) for a in
-                             (0.03, 0.04, 0.05, 0.06, 0.07))),
+        ExperimentSpec(
+            "fig1d",
+            "BA2C vs PPO of SB3, RLlib and Dopamine (Fig. 1d)",
+            LIBRARIES,
+            claims=(
+                "pendulum_minus3",
+                "pendulum_minus4_ratio",
+                "sb3_wins_late",
+                "rllib_dopamine_flat",
+            ),
+        ),
+        ExperimentSpec(
+            "fig2",
+            "Learning rate alpha (App. D, Fig. 2)",
+            tuple(_ba2c(f"alpha {a}", alpha=a) for a in (0.03, 0.04, 0.05, 0.06, 0.07)),
+        ),
         # The paper's curves need the reference's schedule: with the R-2 floor (alpha/10),
         # decay 0.99 levels off at 0.005 after ~230 updates instead of falling to ~2e-6 by
         # 256k steps.
-        ExperimentSpec("fig3", "Learning-rate decay over 640k steps (App. D, Fig. 3; "
-                       "lr_floor=0, as the reference)",
-                       tuple(_ba2c(f"decay {d}" if d < 1 else "no decay", lr_decay=d,
-                                   lr_floor=0.0) for d in LR_DECAYS), steps=640_000),
-        ExperimentSpec("fig4", "Adam learning rate of PyTorch actor and critic (App. D, Fig. 4)",
-                       tuple(_ba2c(f"Adam lr {lr:g}", actor="torch", critic="torch",
-                                   torch_lr=lr) for lr in LEARNING_RATES), steps=640_000),
-        ExperimentSpec("fig5", "IVON learning rate (App. D, Fig. 5)",
-                       tuple(_ba2c(f"IVON lr {lr:g}", actor="ivon", critic="ivon", ivon_lr=lr)
-                             for lr in LEARNING_RATES), steps=640_000),
-        ExperimentSpec("fig6", "Advantage normalisation over 640k steps (App. D, Fig. 6)",
-                       (_ba2c("normalised advantages"),
-                        _ba2c("raw advantages", normalize_advantages=False)), steps=640_000),
-        ExperimentSpec("fig7", "beta_actor (App. D, Fig. 7)",
-                       tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in BETA_ACTORS)),
-        ExperimentSpec("fig8", "Exploration std expansion factor (App. D, Fig. 8)",
-                       tuple(_ba2c(f"expansion {e}", expansion=e) for e in
-                             (3.0, 3.5, 4.0, 4.5, 5.0))),
-        ExperimentSpec("fig9", "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
-                       COMBINATIONS, steps=640_000,
-                       claims=("critic_mse_lower", "pendulum_fg_faster"),
-                       metric_figures=("critic/mse_value_vs_td_target",)),
-        ExperimentSpec("fig11", "Combinations on all 8 environments (App. F, Fig. 11)",
-                       COMBINATIONS, envs=ALL_ENVS),
-        ExperimentSpec("fig12", "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
-                       UNCERTAINTY, envs=ALL_ENVS),
-        ExperimentSpec("fig13", "IVON on all 8 environments (App. F, Fig. 13)", IVON,
-                       envs=ALL_ENVS),
-        ExperimentSpec("fig14", "BA2C vs PPO libraries on all 8 environments (Fig. 14)",
-                       LIBRARIES, envs=ALL_ENVS),
+        ExperimentSpec(
+            "fig3",
+            "Learning-rate decay over 640k steps (App. D, Fig. 3; lr_floor=0, as the reference)",
+            tuple(
+                _ba2c(f"decay {d}" if d < 1 else "no decay", lr_decay=d, lr_floor=0.0)
+                for d in LR_DECAYS
+            ),
+            steps=640_000,
+        ),
+        ExperimentSpec(
+            "fig4",
+            "Adam learning rate of PyTorch actor and critic (App. D, Fig. 4)",
+            tuple(
+                _ba2c(f"Adam lr {lr:g}", actor="torch", critic="torch", torch_lr=lr)
+                for lr in LEARNING_RATES
+            ),
+            steps=640_000,
+        ),
+        ExperimentSpec(
+            "fig5",
+            "IVON learning rate (App. D, Fig. 5)",
+            tuple(
+                _ba2c(f"IVON lr {lr:g}", actor="ivon", critic="ivon", ivon_lr=lr)
+                for lr in LEARNING_RATES
+            ),
+            steps=640_000,
+        ),
+        ExperimentSpec(
+            "fig6",
+            "Advantage normalisation over 640k steps (App. D, Fig. 6)",
+            (_ba2c("normalised advantages"), _ba2c("raw advantages", normalize_advantages=False)),
+            steps=640_000,
+        ),
+        ExperimentSpec(
+            "fig7",
+            "beta_actor (App. D, Fig. 7)",
+            tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in BETA_ACTORS),
+        ),
+        ExperimentSpec(
+            "fig8",
+            "Exploration std expansion factor (App. D, Fig. 8)",
+            tuple(_ba2c(f"expansion {e}", expansion=e) for e in (3.0, 3.5, 4.0, 4.5, 5.0)),
+        ),
+        ExperimentSpec(
+            "fig9",
+            "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
+            COMBINATIONS,
+            steps=640_000,
+            claims=("critic_mse_lower", "pendulum_fg_faster"),
+            metric_figures=("critic/mse_value_vs_td_target",),
+        ),
+        ExperimentSpec(
+            "fig11",
+            "Combinations on all 8 environments (App. F, Fig. 11)",
+            COMBINATIONS,
+            envs=ALL_ENVS,
+        ),
+        ExperimentSpec(
+            "fig12",
+            "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
+            UNCERTAINTY,
+            envs=ALL_ENVS,
+        ),
+        ExperimentSpec(
+            "fig13", "IVON on all 8 environments (App. F, Fig. 13)", IVON, envs=ALL_ENVS
+        ),
+        ExperimentSpec(
+            "fig14",
+            "BA2C vs PPO libraries on all 8 environments (Fig. 14)",
+            LIBRARIES,
+            envs=ALL_ENVS,
+        ),
     ]
     return {spec.name: spec for spec in specs}
 
@@ -177,8 +248,10 @@ def get_spec(name: str) -> ExperimentSpec:
     path = Path(name)
     if path.suffix in (".toml", ".json") and path.exists():
         return load_spec_file(path)
-    raise ValueError(f"unknown experiment {name!r}; built-in: {', '.join(EXPERIMENTS)}, or give "
-                     "the path of a .toml/.json spec file")
+    raise ValueError(
+        f"unknown experiment {name!r}; built-in: {', '.join(EXPERIMENTS)}, or give "
+        "the path of a .toml/.json spec file"
+    )
 
 
 def load_spec_file(path: str | Path) -> ExperimentSpec:
@@ -189,18 +262,27 @@ def load_spec_file(path: str | Path) -> ExperimentSpec:
     text = path.read_text()
     try:
         data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
-        variants = tuple(Variant(v["label"], v.get("algorithm", "ba2c"),
-                                 dict(v.get("overrides", {}))) for v in data["variants"])
+        variants = tuple(
+            Variant(v["label"], v.get("algorithm", "ba2c"), dict(v.get("overrides", {})))
+            for v in data["variants"]
+        )
         claims = data.get("claims", [])
         if not isinstance(claims, list):
             raise ValueError(f"claims must be a list of claim names, got {claims!r}")
         return ExperimentSpec(
-            name=data["name"], title=data.get("title", data["name"]), variants=variants,
-            envs=tuple(data.get("envs", [PENDULUM])), steps=int(data.get("steps", 256_000)),
-            seeds=int(data.get("seeds", 5)), claims=tuple(claims),
-            metric_figures=tuple(data.get("metric_figures", [])))
+            name=data["name"],
+            title=data.get("title", data["name"]),
+            variants=variants,
+            envs=tuple(data.get("envs", [PENDULUM])),
+            steps=int(data.get("steps", 256_000)),
+            seeds=int(data.get("seeds", 5)),
+            claims=tuple(claims),
+            metric_figures=tuple(data.get("metric_figures", [])),
+        )
     except (KeyError, TypeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
-        raise ValueError(f"{path}: not a valid experiment spec ({error!r}); see "
-                         "'ba2c experiment list' and the README for the format") from error
+        raise ValueError(
+            f"{path}: not a valid experiment spec ({error!r}); see "
+            "'ba2c experiment list' and the README for the format"
+        ) from error
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from error

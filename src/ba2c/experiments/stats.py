@@ -35,16 +35,14 @@ def _column_steps(curves: np.ndarray, steps: np.ndarray | None) -> np.ndarray:
     return steps
 
 
-def steps_to_level(curves: np.ndarray, level: float, steps: np.ndarray | None = None
-                   ) -> int | None:
+def steps_to_level(curves: np.ndarray, level: float, steps: np.ndarray | None = None) -> int | None:
     """Env steps until the median curve first reaches ``level`` (None: never); with
     ``steps``, the first of those env steps at which it does."""
     hits = np.flatnonzero(median_curve(curves) >= level)
     return int(_column_steps(curves, steps)[hits[0]]) if hits.size else None
 
 
-def median_value_at(curves: np.ndarray, step: int, steps: np.ndarray | None = None
-                    ) -> float | None:
+def median_value_at(curves: np.ndarray, step: int, steps: np.ndarray | None = None) -> float | None:
     """The median curve after ``step`` env steps (None if the runs are shorter); ``step``
     must be one of ``steps`` (a ValueError names the spacing otherwise)."""
     columns = _column_steps(curves, steps)
@@ -52,8 +50,10 @@ def median_value_at(curves: np.ndarray, step: int, steps: np.ndarray | None = No
         return None
     where = np.flatnonzero(columns == step)
     if not where.size:
-        raise ValueError(f"the curves are kept every {columns[0]} env steps, not at step "
-                         f"{step}: ask for a kept step")
+        raise ValueError(
+            f"the curves are kept every {columns[0]} env steps, not at step "
+            f"{step}: ask for a kept step"
+        )
     return float(median_curve(curves)[where[0]])
 
 
@@ -69,13 +69,18 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
     """``P(X > Y)`` for scores (runs, tasks) of two algorithms, averaged over tasks."""
     x = np.asarray(x, dtype=np.float64).reshape(len(x), -1)
     y = np.asarray(y, dtype=np.float64).reshape(len(y), -1)
-    per_task = [np.mean((x[:, t, None] > y[None, :, t]) + 0.5 * (x[:, t, None] == y[None, :, t]))
-                for t in range(x.shape[1])]
+    per_task = [
+        np.mean((x[:, t, None] > y[None, :, t]) + 0.5 * (x[:, t, None] == y[None, :, t]))
+        for t in range(x.shape[1])
+    ]
     return float(np.mean(per_task))
 
 
 def stratified_bootstrap_ci(
-    statistic: Callable[..., float], *samples: np.ndarray, reps: int = 2000, seed: int = 0,
+    statistic: Callable[..., float],
+    *samples: np.ndarray,
+    reps: int = 2000,
+    seed: int = 0,
     confidence: float = 0.95,
 ) -> tuple[float, float]:
     """Percentile CI of ``statistic(*samples)``; each sample (runs, tasks) is resampled

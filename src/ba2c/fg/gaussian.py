@@ -17,8 +17,14 @@ from numba import njit
 
 from .options import INV_SQRT_2, INV_SQRT_2PI, JIT, JIT_INLINE, MIN_PRECISION
 
-__all__ = ["MIN_PRECISION", "floor_precision", "gaussian_density", "is_healthy", "normal_cdf",
-           "normal_pdf"]
+__all__ = [
+    "MIN_PRECISION",
+    "floor_precision",
+    "gaussian_density",
+    "is_healthy",
+    "normal_cdf",
+    "normal_pdf",
+]
 
 
 @njit(**JIT_INLINE)

@@ -60,10 +60,17 @@ from .options import JIT, JIT_INLINE, JIT_NO_REFCOUNT, MIN_PRECISION
 #: the later-layer input marginals / messages to inputs floored. The network's
 #: ``BatchResult.counts`` and the agent's metrics use these names.
 STAT_NAMES = (
-    "fwd_tilted", "fwd_fallback_normaliser", "fwd_fallback_nan", "fwd_fallback_precision",
+    "fwd_tilted",
+    "fwd_fallback_normaliser",
+    "fwd_fallback_nan",
+    "fwd_fallback_precision",
     "fwd_flat_backward",
-    "bwd_normal", "bwd_clamped", "bwd_flat_nonfinite", "bwd_flat_weak_negative",
-    "bwd_floored", "input_floored",
+    "bwd_normal",
+    "bwd_clamped",
+    "bwd_flat_nonfinite",
+    "bwd_flat_weak_negative",
+    "bwd_floored",
+    "input_floored",
 )
 NUM_STATS = len(STAT_NAMES)
 STAT_FWD_BRANCH = STAT_NAMES.index("fwd_tilted")  # 5 counters, codes 0..4
@@ -72,8 +79,14 @@ STAT_BWD_FLOORED = STAT_NAMES.index("bwd_floored")
 STAT_INPUT_FLOORED = STAT_NAMES.index("input_floored")
 #: The LeakyReLU fallbacks of spec §1 (forward: prediction formula; backward: clamped
 #: precision or flat message).
-FALLBACK_STATS = ("fwd_fallback_normaliser", "fwd_fallback_nan", "fwd_fallback_precision",
-                  "bwd_clamped", "bwd_flat_nonfinite", "bwd_flat_weak_negative")
+FALLBACK_STATS = (
+    "fwd_fallback_normaliser",
+    "fwd_fallback_nan",
+    "fwd_fallback_precision",
+    "bwd_clamped",
+    "bwd_flat_nonfinite",
+    "bwd_flat_weak_negative",
+)
 #: The precision floors of spec §1.
 FLOOR_STATS = ("bwd_floored", "input_floored")
 
@@ -106,13 +119,13 @@ TRANSPOSE_BELOW = 8
 def transposed_layers(dims: np.ndarray) -> np.ndarray:
     """``Layout.transposed`` for layer sizes ``dims``: 1 for each later layer with fewer
     than :data:`TRANSPOSE_BELOW` outputs."""
-    flags = [int(layer > 0 and dims[layer + 1] < TRANSPOSE_BELOW)
-             for layer in range(len(dims) - 1)]
+    flags = [int(layer > 0 and dims[layer + 1] < TRANSPOSE_BELOW) for layer in range(len(dims) - 1)]
     return np.asarray(flags, dtype=np.int64)
 
 
-def kernel_order(dims: np.ndarray, w_off: np.ndarray, transposed: np.ndarray,
-                 num_params: int) -> np.ndarray | None:
+def kernel_order(
+    dims: np.ndarray, w_off: np.ndarray, transposed: np.ndarray, num_params: int
+) -> np.ndarray | None:
     """Where the kernel's parameter ``i`` is in the network's flat order: ``kernel =
     flat[order]`` and ``flat[order] = kernel``; ``None`` if the orders are the same
     (no transposed layer has more than one output)."""
@@ -196,7 +209,7 @@ def _aligned_empty(shape: tuple[int, ...], phase: int) -> np.ndarray:
     size = int(np.prod(shape))
     buffer = np.empty(size + _PAGE // 8)
     start = ((phase - buffer.ctypes.data) % _PAGE) // 8
-    return buffer[start:start + size].reshape(shape)
+    return buffer[start : start + size].reshape(shape)
 
 
 def _row_stride(length: int) -> int:
@@ -205,8 +218,9 @@ def _row_stride(length: int) -> int:
     return length + (64 - length) % 512
 
 
-def allocate_workspace(num_params: int, num_units: int, width: int, num_examples: int
-                       ) -> tuple[Messages, Scratch, np.ndarray]:
+def allocate_workspace(
+    num_params: int, num_units: int, width: int, num_examples: int
+) -> tuple[Messages, Scratch, np.ndarray]:
     """Per-example messages, scratch and the arena of the per-parameter vectors (rows:
     ``q_tau, q_rho, batch_tau, batch_rho``, taken by :func:`marginals_for`), laid out so
     that the streams of the hot loops do not alias modulo 4 KiB: message rows start at
@@ -217,20 +231,33 @@ def allocate_workspace(num_params: int, num_units: int, width: int, num_examples
     arena = _aligned_empty((6, stride), 256)
     unit_rows = np.empty((10, num_units))
     layer_rows = np.empty((6, width))
-    scratch = Scratch(arena[4, :num_params], arena[5, :num_params], *unit_rows, *layer_rows,
-                      np.zeros(NUM_STATS, dtype=np.int64), np.zeros(4, dtype=np.int64))
+    scratch = Scratch(
+        arena[4, :num_params],
+        arena[5, :num_params],
+        *unit_rows,
+        *layer_rows,
+        np.zeros(NUM_STATS, dtype=np.int64),
+        np.zeros(4, dtype=np.int64),
+    )
     return Messages(params, units), scratch, arena
 
 
-def marginals_for(arena: np.ndarray, prior_tau: np.ndarray, prior_rho: np.ndarray,
-                  num_iterations: int) -> Marginals:
+def marginals_for(
+    arena: np.ndarray, prior_tau: np.ndarray, prior_rho: np.ndarray, num_iterations: int
+) -> Marginals:
     """The :class:`Marginals` of one batch: ``q`` and the batch message in the arena of
     :func:`allocate_workspace`, fresh arrays for the marginal after each pass."""
     num_params = prior_tau.size
-    return Marginals(prior_tau, prior_rho, arena[0, :num_params], arena[1, :num_params],
-                     arena[2, :num_params], arena[3, :num_params],
-                     np.empty((num_iterations, num_params)),
-                     np.empty((num_iterations, num_params)))
+    return Marginals(
+        prior_tau,
+        prior_rho,
+        arena[0, :num_params],
+        arena[1, :num_params],
+        arena[2, :num_params],
+        arena[3, :num_params],
+        np.empty((num_iterations, num_params)),
+        np.empty((num_iterations, num_params)),
+    )
 
 
 @njit(**JIT)
@@ -273,7 +300,7 @@ def _refresh_marginal_variances(dims, w_off, q_rho, moment_var):
 @njit(**JIT_INLINE)
 def _weights(flat, w0, n_in, n_out):
     """(in, out) view of one layer's weights in a flat parameter vector."""
-    return flat[w0:w0 + n_in * n_out].reshape((n_in, n_out))
+    return flat[w0 : w0 + n_in * n_out].reshape((n_in, n_out))
 
 
 @njit(**JIT)
@@ -292,34 +319,63 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         b0 = layout.b_off[layer]
         b = slice(b0, b0 + n_out)
         uo = layout.unit_off[layer]
-        o_mean = sc.out_mean[uo:uo + n_out]
-        o_var = sc.out_var[uo:uo + n_out]
-        cavity_moments(q.q_tau[b], q.q_rho[b], m_tau[b], m_rho[b], sc.moment_mean[b],
-                       sc.moment_var[b], first_pass)
+        o_mean = sc.out_mean[uo : uo + n_out]
+        o_var = sc.out_var[uo : uo + n_out]
+        cavity_moments(
+            q.q_tau[b],
+            q.q_rho[b],
+            m_tau[b],
+            m_rho[b],
+            sc.moment_mean[b],
+            sc.moment_var[b],
+            first_pass,
+        )
         for j in range(n_out):
             o_mean[j] = sc.moment_mean[b0 + j]
             o_var[j] = sc.moment_var[b0 + j]
         w = slice(w0, w0 + n_in * n_out)
         if layer == 0:
-            cavity_moments(q.q_tau[w], q.q_rho[w], m_tau[w], m_rho[w], sc.moment_mean[w],
-                           sc.moment_var[w], first_pass)
-            forward_first(x, _weights(sc.moment_mean, w0, n_in, n_out),
-                          _weights(sc.moment_var, w0, n_in, n_out), o_mean, o_var)
+            cavity_moments(
+                q.q_tau[w],
+                q.q_rho[w],
+                m_tau[w],
+                m_rho[w],
+                sc.moment_mean[w],
+                sc.moment_var[w],
+                first_pass,
+            )
+            forward_first(
+                x,
+                _weights(sc.moment_mean, w0, n_in, n_out),
+                _weights(sc.moment_var, w0, n_in, n_out),
+                o_mean,
+                o_var,
+            )
         elif layout.transposed[layer]:
             ui = layout.unit_off[layer - 1]
-            forward_later_transposed(sc.in_mean[ui:ui + n_in], sc.in_var[ui:ui + n_in],
-                                     _weights(q.q_tau, w0, n_out, n_in),
-                                     _weights(sc.moment_var, w0, n_out, n_in), o_mean, o_var)
+            forward_later_transposed(
+                sc.in_mean[ui : ui + n_in],
+                sc.in_var[ui : ui + n_in],
+                _weights(q.q_tau, w0, n_out, n_in),
+                _weights(sc.moment_var, w0, n_out, n_in),
+                o_mean,
+                o_var,
+            )
         else:
             ui = layout.unit_off[layer - 1]
-            forward_later(sc.in_mean[ui:ui + n_in], sc.in_var[ui:ui + n_in],
-                          _weights(q.q_tau, w0, n_in, n_out),
-                          _weights(sc.moment_var, w0, n_in, n_out), o_mean, o_var)
+            forward_later(
+                sc.in_mean[ui : ui + n_in],
+                sc.in_var[ui : ui + n_in],
+                _weights(q.q_tau, w0, n_in, n_out),
+                _weights(sc.moment_var, w0, n_in, n_out),
+                o_mean,
+                o_var,
+            )
         if layer == num_layers - 1:
             break
         alpha = layout.leak[layer]
-        f_tau = sc.f_tau[uo:uo + n_out]
-        f_rho = sc.f_rho[uo:uo + n_out]
+        f_tau = sc.f_tau[uo : uo + n_out]
+        f_rho = sc.f_rho[uo : uo + n_out]
         g_tau = sc.lr_g_tau[:n_out]
         g_rho = sc.lr_g_rho[:n_out]
         h_tau = sc.lr_h_tau[:n_out]
@@ -338,10 +394,18 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
                 h_tau[j] = f_tau[j]
                 h_rho[j] = f_rho[j]
         else:
-            forward_messages(f_tau, f_rho, g_tau, g_rho, alpha, h_tau, h_rho,
-                             stats[STAT_FWD_BRANCH:STAT_FWD_BRANCH + 5])
-        a_mean = sc.in_mean[uo:uo + n_out]
-        a_var = sc.in_var[uo:uo + n_out]
+            forward_messages(
+                f_tau,
+                f_rho,
+                g_tau,
+                g_rho,
+                alpha,
+                h_tau,
+                h_rho,
+                stats[STAT_FWD_BRANCH : STAT_FWD_BRANCH + 5],
+            )
+        a_mean = sc.in_mean[uo : uo + n_out]
+        a_var = sc.in_var[uo : uo + n_out]
         # The floor's division is paid only where it applies: a second pass for those.
         num_floored = 0
         num_to_floor = 0
@@ -354,8 +418,9 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         stats[STAT_INPUT_FLOORED] += num_floored
         if num_to_floor > 0:
             for j in range(n_out):
-                a_tau, a_rho = floor_precision(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j],
-                                               MIN_PRECISION)
+                a_tau, a_rho = floor_precision(
+                    h_tau[j] + g_tau[j], h_rho[j] + g_rho[j], MIN_PRECISION
+                )
                 a_var[j] = 1.0 / a_rho
                 a_mean[j] = a_tau / a_rho
 
@@ -372,8 +437,9 @@ def _lrelu_backward_floored(f_mean, f_var, g_tau, g_rho, alpha, stats):
 
 
 @njit(**JIT)
-def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, back_tau,
-                      back_rho, sc):
+def _backward_example(
+    x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho, sc
+):
     """Backward sweep of one example: regression message, then each layer from the top,
     replacing the example's weight/bias messages in the marginals at once (and adding
     them to the batch message). Returns whether a message it sent may be unhealthy (cheap
@@ -389,8 +455,9 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
         tau, rho = regression_message(y[j], y_std[j], beta2)
         if not math.isnan(alpha):
             # A LeakyReLU between the last linear layer and the regression factor.
-            tau, rho = _lrelu_backward_floored(sc.out_mean[u0 + j], sc.out_var[u0 + j], tau,
-                                               rho, alpha, stats)
+            tau, rho = _lrelu_backward_floored(
+                sc.out_mean[u0 + j], sc.out_var[u0 + j], tau, rho, alpha, stats
+            )
         sc.g_tau[u0 + j] = tau
         sc.g_rho[u0 + j] = rho
     for layer in range(top, -1, -1):
@@ -399,10 +466,21 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
         w0 = layout.w_off[layer]
         b = slice(layout.b_off[layer], layout.b_off[layer] + n_out)
         u = slice(layout.unit_off[layer], layout.unit_off[layer] + n_out)
-        suspect |= backward_bias(sc.g_tau[u], sc.g_rho[u], sc.out_mean[u], sc.out_var[u],
-                                 sc.moment_mean[b], sc.moment_var[b], q.q_tau[b], q.q_rho[b],
-                                 m_tau[b], m_rho[b], q.batch_tau[b], q.batch_rho[b],
-                                 first_pass)
+        suspect |= backward_bias(
+            sc.g_tau[u],
+            sc.g_rho[u],
+            sc.out_mean[u],
+            sc.out_var[u],
+            sc.moment_mean[b],
+            sc.moment_var[b],
+            q.q_tau[b],
+            q.q_rho[b],
+            m_tau[b],
+            m_rho[b],
+            q.batch_tau[b],
+            q.batch_rho[b],
+            first_pass,
+        )
         q_tau = _weights(q.q_tau, w0, n_in, n_out)
         q_rho = _weights(q.q_rho, w0, n_in, n_out)
         w_tau = _weights(m_tau, w0, n_in, n_out)
@@ -411,26 +489,65 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
         acc_rho = _weights(q.batch_rho, w0, n_in, n_out)
         w_var = _weights(sc.moment_var, w0, n_in, n_out)
         if layer == 0:
-            suspect |= backward_first(x, sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
-                                      sc.out_var[u], _weights(sc.moment_mean, w0, n_in, n_out),
-                                      w_var, q_tau, q_rho, w_tau, w_rho, acc_tau, acc_rho,
-                                      first_pass)
+            suspect |= backward_first(
+                x,
+                sc.g_tau[u],
+                sc.g_rho[u],
+                sc.out_mean[u],
+                sc.out_var[u],
+                _weights(sc.moment_mean, w0, n_in, n_out),
+                w_var,
+                q_tau,
+                q_rho,
+                w_tau,
+                w_rho,
+                acc_tau,
+                acc_rho,
+                first_pass,
+            )
             break
         ui = layout.unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
         if layout.transposed[layer]:
             suspect |= backward_later_transposed(
-                sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
-                sc.out_var[u], _weights(sc.moment_var, w0, n_out, n_in),
-                _weights(q.q_tau, w0, n_out, n_in), _weights(q.q_rho, w0, n_out, n_in),
-                _weights(m_tau, w0, n_out, n_in), _weights(m_rho, w0, n_out, n_in),
-                _weights(q.batch_tau, w0, n_out, n_in), _weights(q.batch_rho, w0, n_out, n_in),
-                sc.up_tau, sc.up_rho, first_pass)
+                sc.in_mean[ins],
+                sc.in_var[ins],
+                sc.g_tau[u],
+                sc.g_rho[u],
+                sc.out_mean[u],
+                sc.out_var[u],
+                _weights(sc.moment_var, w0, n_out, n_in),
+                _weights(q.q_tau, w0, n_out, n_in),
+                _weights(q.q_rho, w0, n_out, n_in),
+                _weights(m_tau, w0, n_out, n_in),
+                _weights(m_rho, w0, n_out, n_in),
+                _weights(q.batch_tau, w0, n_out, n_in),
+                _weights(q.batch_rho, w0, n_out, n_in),
+                sc.up_tau,
+                sc.up_rho,
+                first_pass,
+            )
         else:
             suspect |= backward_later(
-                sc.in_mean[ins], sc.in_var[ins], sc.g_tau[u], sc.g_rho[u], sc.out_mean[u],
-                sc.out_var[u], w_var, q_tau, q_rho, w_tau, w_rho, acc_tau, acc_rho, sc.up_tau,
-                sc.up_rho, sc.col_one[:n_out], sc.col_tau[:n_out], first_pass)
+                sc.in_mean[ins],
+                sc.in_var[ins],
+                sc.g_tau[u],
+                sc.g_rho[u],
+                sc.out_mean[u],
+                sc.out_var[u],
+                w_var,
+                q_tau,
+                q_rho,
+                w_tau,
+                w_rho,
+                acc_tau,
+                acc_rho,
+                sc.up_tau,
+                sc.up_rho,
+                sc.col_one[:n_out],
+                sc.col_tau[:n_out],
+                first_pass,
+            )
         alpha = layout.leak[layer - 1]
         to_input_tau = back_tau[ins]
         to_input_rho = back_rho[ins]
@@ -451,8 +568,15 @@ def _backward_example(x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, b
                 sc.g_rho[ui + k] = to_input_rho[k]
         else:
             stats[STAT_BWD_FLOORED] += backward_messages_floored(
-                sc.f_tau[ins], sc.f_rho[ins], to_input_tau, to_input_rho, alpha, sc.g_tau[ins],
-                sc.g_rho[ins], stats[STAT_BWD_BRANCH:STAT_BWD_BRANCH + 4])
+                sc.f_tau[ins],
+                sc.f_rho[ins],
+                to_input_tau,
+                to_input_rho,
+                alpha,
+                sc.g_tau[ins],
+                sc.g_rho[ins],
+                stats[STAT_BWD_BRANCH : STAT_BWD_BRANCH + 4],
+            )
     return suspect
 
 
@@ -495,10 +619,21 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, layout, messag
             m_rho = messages.params[i, 1, :num_params]
             back_tau = messages.units[i, 0]
             back_rho = messages.units[i, 1]
-            _forward_example(X[i], first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
-                             sc)
-            suspect = _backward_example(X[i], Y[i], Y_std[i], beta2, first_pass, layout, q,
-                                        m_tau, m_rho, back_tau, back_rho, sc)
+            _forward_example(X[i], first_pass, layout, q, m_tau, m_rho, back_tau, back_rho, sc)
+            suspect = _backward_example(
+                X[i],
+                Y[i],
+                Y_std[i],
+                beta2,
+                first_pass,
+                layout,
+                q,
+                m_tau,
+                m_rho,
+                back_tau,
+                back_rho,
+                sc,
+            )
             bad = _first_unhealthy(m_tau, m_rho, True) if suspect else -1
             if bad >= 0:
                 health[0], health[1], health[2], health[3] = HEALTH_BAD_MESSAGE, it, i, bad

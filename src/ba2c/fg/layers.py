@@ -68,8 +68,9 @@ def layer_from_dict(data: dict[str, Any]) -> Layer:
     return kind(**{key: value for key, value in data.items() if key != "type"})
 
 
-def default_layers(out_dim: int = 1, beta: float = 0.05,
-                   hidden: int | Sequence[int] = (64, 64), alpha: float = 0.1) -> list[Layer]:
+def default_layers(
+    out_dim: int = 1, beta: float = 0.05, hidden: int | Sequence[int] = (64, 64), alpha: float = 0.1
+) -> list[Layer]:
     """The hidden-layer stack of every FG-BNN ba2c builds: ``Linear(w) LeakyReLU(alpha)``
     per hidden width ``w``, then ``Linear(out_dim) Regression(beta)``. The defaults give
     the BA2C shape ``Linear(64) LeakyReLU Linear(64) LeakyReLU Linear(1) Regression(0.05)``;

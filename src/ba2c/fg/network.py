@@ -210,9 +210,12 @@ class FactorGraphNet:
         plan = getattr(self, "_kernel_layout", None)
         if plan is None:
             transposed = transposed_layers(self._dims)
-            plan = (Layout(self._dims, self._w_off, self._b_off, self._unit_off, self._leak,
-                           transposed),
-                    kernel_order(self._dims, self._w_off, transposed, self.num_params))
+            plan = (
+                Layout(
+                    self._dims, self._w_off, self._b_off, self._unit_off, self._leak, transposed
+                ),
+                kernel_order(self._dims, self._w_off, transposed, self.num_params),
+            )
             self._kernel_layout = plan
         return plan
 
@@ -250,14 +253,17 @@ class FactorGraphNet:
         for layer in range(self.num_linear_layers):
             n_in, n_out = int(self._dims[layer]), int(self._dims[layer + 1])
             w0, b0 = int(self._w_off[layer]), int(self._b_off[layer])
-            out.append({
-                "W": flat[..., w0:w0 + n_in * n_out].reshape(*lead, n_in, n_out),
-                "b": flat[..., b0:b0 + n_out],
-            })
+            out.append(
+                {
+                    "W": flat[..., w0 : w0 + n_in * n_out].reshape(*lead, n_in, n_out),
+                    "b": flat[..., b0 : b0 + n_out],
+                }
+            )
         return out
 
-    def _flatten(self, parts: Sequence[dict[str, np.ndarray]], w_key: str, b_key: str,
-                 what: str) -> np.ndarray:
+    def _flatten(
+        self, parts: Sequence[dict[str, np.ndarray]], w_key: str, b_key: str, what: str
+    ) -> np.ndarray:
         if len(parts) != self.num_linear_layers:
             raise ValueError(
                 f"{what}: expected {self.num_linear_layers} layer dicts (one per Linear layer), "
@@ -266,13 +272,16 @@ class FactorGraphNet:
         flat = np.empty(self.num_params)
         for layer, part in enumerate(parts):
             n_in, n_out = int(self._dims[layer]), int(self._dims[layer + 1])
-            for key, shape, offset in ((w_key, (n_in, n_out), self._w_off[layer]),
-                                       (b_key, (n_out,), self._b_off[layer])):
+            for key, shape, offset in (
+                (w_key, (n_in, n_out), self._w_off[layer]),
+                (b_key, (n_out,), self._b_off[layer]),
+            ):
                 value = np.asarray(part[key], dtype=np.float64)
                 if value.shape != shape:
-                    raise ValueError(f"{what}: layer {layer} {key} has shape {value.shape}, "
-                                     f"expected {shape}")
-                flat[offset:offset + value.size] = value.ravel()
+                    raise ValueError(
+                        f"{what}: layer {layer} {key} has shape {value.shape}, expected {shape}"
+                    )
+                flat[offset : offset + value.size] = value.ravel()
         return flat
 
     # ------------------------------------------------------------------ posterior
@@ -328,8 +337,10 @@ class FactorGraphNet:
         posterior (before retraining that batch, so its data is never counted twice)."""
         new_rho = self._post_rho - message_rho
         if not np.all(new_rho > 0):
-            raise ValueError("divide_out: the message is not part of this posterior "
-                             "(the precision would become non-positive)")
+            raise ValueError(
+                "divide_out: the message is not part of this posterior "
+                "(the precision would become non-positive)"
+            )
         self._post_tau = self._post_tau - message_tau
         self._post_rho = new_rho
 
@@ -339,17 +350,23 @@ class FactorGraphNet:
         through the posterior marginals; the std includes beta (spec §1, Prediction)."""
         X = self._check_inputs(X, "X")
         if self._prediction_moments is None:
-            self._prediction_moments = layer_moments(self._post_tau, self._post_rho, self._dims,
-                                                     self._w_off, self._b_off)
+            self._prediction_moments = layer_moments(
+                self._post_tau, self._post_rho, self._dims, self._w_off, self._b_off
+            )
         with np.errstate(all="ignore"):  # overflow is detected and reported below
-            a_mean, std, row = propagate(X, self._prediction_moments, self._leak,
-                                         self.beta * self.beta,
-                                         self._get_prediction_buffers(X.shape[0]))
+            a_mean, std, row = propagate(
+                X,
+                self._prediction_moments,
+                self._leak,
+                self.beta * self.beta,
+                self._get_prediction_buffers(X.shape[0]),
+            )
         if row >= 0:
             raise NumericalHealthError(
                 f"prediction for row {row} is not finite (mean {a_mean[row].tolist()}, std "
                 f"{std[row].tolist()}); inputs of this size overflow the network",
-                {"row": row})
+                {"row": row},
+            )
         return a_mean, std
 
     # ------------------------------------------------------------------ training
@@ -390,23 +407,33 @@ class FactorGraphNet:
             negative = np.argwhere(Y_std < 0)
             if negative.size:
                 row = int(negative[0, 0])
-                raise ValueError(f"Y_std must be >= 0 (it is a standard deviation); row {row} "
-                                 f"has {Y_std[row].tolist()}")
-        if (not isinstance(num_iterations, int | np.integer) or isinstance(num_iterations, bool)
-                or num_iterations < 1):
+                raise ValueError(
+                    f"Y_std must be >= 0 (it is a standard deviation); row {row} "
+                    f"has {Y_std[row].tolist()}"
+                )
+        if (
+            not isinstance(num_iterations, int | np.integer)
+            or isinstance(num_iterations, bool)
+            or num_iterations < 1
+        ):
             raise ValueError(f"num_iterations={num_iterations!r}: must be an int >= 1")
         if order is None:
             order = self.rng.permutation(n)
         else:
             order = np.asarray(order)
-            if (order.shape != (n,) or not np.issubdtype(order.dtype, np.integer)
-                    or not np.array_equal(np.sort(order), np.arange(n))):
-                raise ValueError(f"order must be a 0-based permutation of the {n} rows, shape "
-                                 f"({n},) of ints")
+            if (
+                order.shape != (n,)
+                or not np.issubdtype(order.dtype, np.integer)
+                or not np.array_equal(np.sort(order), np.arange(n))
+            ):
+                raise ValueError(
+                    f"order must be a 0-based permutation of the {n} rows, shape ({n},) of ints"
+                )
         order = np.ascontiguousarray(order, dtype=np.int64)
         if on_numerical_error not in ("raise", "skip"):
-            raise ValueError(f"on_numerical_error={on_numerical_error!r}: expected 'raise' or "
-                             "'skip'")
+            raise ValueError(
+                f"on_numerical_error={on_numerical_error!r}: expected 'raise' or 'skip'"
+            )
         messages, scratch, arena = self._get_workspace(n)
         layout, kernel_params = self._kernel_plan()
         prior_tau, prior_rho = self._post_tau, self._post_rho
@@ -415,17 +442,32 @@ class FactorGraphNet:
         marginals = marginals_for(arena, prior_tau, prior_rho, int(num_iterations))
         scratch.stats[:] = 0
         scratch.health[:] = 0
-        train_batch_kernel(X, Y, Y_std, order, int(num_iterations), self.beta * self.beta,
-                           layout, messages, marginals, scratch)
+        train_batch_kernel(
+            X,
+            Y,
+            Y_std,
+            order,
+            int(num_iterations),
+            self.beta * self.beta,
+            layout,
+            messages,
+            marginals,
+            scratch,
+        )
         counts = stats_to_counts(scratch.stats)
         if scratch.health[0] != HEALTH_OK:
-            problem, details = self._diagnose(scratch.health, messages, marginals,
-                                              kernel_params)
+            problem, details = self._diagnose(scratch.health, messages, marginals, kernel_params)
             if on_numerical_error == "raise":
                 raise NumericalHealthError(problem, details)
-            return BatchResult(np.zeros(self.num_params), np.zeros(self.num_params),
-                               marginals.pass_tau[:0], marginals.pass_rho[:0], counts,
-                               skipped=True, problem=problem)
+            return BatchResult(
+                np.zeros(self.num_params),
+                np.zeros(self.num_params),
+                marginals.pass_tau[:0],
+                marginals.pass_rho[:0],
+                counts,
+                skipped=True,
+                problem=problem,
+            )
         # q and the batch message live in the reused workspace: copied out (into the flat
         # order).
         flat = [marginals.q_tau, marginals.q_rho, marginals.batch_tau, marginals.batch_rho]
@@ -451,29 +493,46 @@ class FactorGraphNet:
                 return layer, "W", (k, j)
         raise IndexError(index)
 
-    def _diagnose(self, health: np.ndarray, messages: Messages, marginals: Any,
-                  kernel_params: np.ndarray | None) -> tuple[str, dict[str, Any]]:
+    def _diagnose(
+        self,
+        health: np.ndarray,
+        messages: Messages,
+        marginals: Any,
+        kernel_params: np.ndarray | None,
+    ) -> tuple[str, dict[str, Any]]:
         status, it, example, slot = (int(v) for v in health)
         # ``slot`` indexes the kernel's arrays, ``index`` the flat parameter vector.
         index = slot if kernel_params is None else int(kernel_params[slot])
         layer, kind, position = self.locate(index)
         name = f"{'weight' if kind == 'W' else 'bias'} {kind}{layer}{list(position)}"
-        details: dict[str, Any] = {"pass": it, "layer": layer, "parameter": kind,
-                                   "position": position, "index": index}
+        details: dict[str, Any] = {
+            "pass": it,
+            "layer": layer,
+            "parameter": kind,
+            "position": position,
+            "index": index,
+        }
         if status == HEALTH_BAD_MESSAGE:
-            details.update(example=example,
-                           message_tau=float(messages.params[example, 0, slot]),
-                           message_rho=float(messages.params[example, 1, slot]))
-            problem = (f"numerical failure in pass {it}: example {example} sent the "
-                       f"{name} of Linear layer {layer} a non-finite or negative-precision "
-                       f"message (tau={details['message_tau']!r}, "
-                       f"rho={details['message_rho']!r})")
+            details.update(
+                example=example,
+                message_tau=float(messages.params[example, 0, slot]),
+                message_rho=float(messages.params[example, 1, slot]),
+            )
+            problem = (
+                f"numerical failure in pass {it}: example {example} sent the "
+                f"{name} of Linear layer {layer} a non-finite or negative-precision "
+                f"message (tau={details['message_tau']!r}, "
+                f"rho={details['message_rho']!r})"
+            )
         else:
-            details.update(marginal_tau=float(marginals.q_tau[slot]),
-                           marginal_rho=float(marginals.q_rho[slot]))
-            problem = (f"numerical failure after pass {it}: the marginal of the {name} of "
-                       f"Linear layer {layer} is not a proper Gaussian "
-                       f"(tau={details['marginal_tau']!r}, rho={details['marginal_rho']!r})")
+            details.update(
+                marginal_tau=float(marginals.q_tau[slot]), marginal_rho=float(marginals.q_rho[slot])
+            )
+            problem = (
+                f"numerical failure after pass {it}: the marginal of the {name} of "
+                f"Linear layer {layer} is not a proper Gaussian "
+                f"(tau={details['marginal_tau']!r}, rho={details['marginal_rho']!r})"
+            )
         return problem + "; the posterior was left as before this batch", details
 
     def _get_prediction_buffers(self, n: int) -> PredictionBuffers | None:
@@ -490,8 +549,9 @@ class FactorGraphNet:
         (:func:`~.kernels.allocate_workspace`), reused across batches of the same size
         (never reset: the first pass of a batch writes before it reads)."""
         if self._workspace is None or self._workspace[0].params.shape[0] != n:
-            self._workspace = allocate_workspace(self.num_params, self._num_units,
-                                                 int(self._dims.max()), n)
+            self._workspace = allocate_workspace(
+                self.num_params, self._num_units, int(self._dims.max()), n
+            )
         return self._workspace
 
     # ------------------------------------------------------------------ validation
@@ -527,8 +587,12 @@ class FactorGraphNet:
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         """Prior and posterior in natural parameters (what a save file stores)."""
-        return {"prior_tau": self._prior_tau, "prior_rho": self._prior_rho,
-                "post_tau": self._post_tau, "post_rho": self._post_rho}
+        return {
+            "prior_tau": self._prior_tau,
+            "prior_rho": self._prior_rho,
+            "post_tau": self._post_tau,
+            "post_rho": self._post_rho,
+        }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the net to one ``.npz`` file (arrays + JSON metadata), atomically: a temp
@@ -570,12 +634,13 @@ class FactorGraphNet:
             for name in ("prior_tau", "prior_rho", "post_tau", "post_rho"):
                 value = np.asarray(arrays[name], dtype=np.float64)
                 if value.shape != (net.num_params,):
-                    raise ValueError(f"array {name} has shape {value.shape}, expected "
-                                     f"({net.num_params},) for this architecture")
+                    raise ValueError(
+                        f"array {name} has shape {value.shape}, expected "
+                        f"({net.num_params},) for this architecture"
+                    )
                 setattr(net, "_" + name, value.copy())
         except (KeyError, TypeError, ValueError) as error:
-            raise CorruptModelFileError(f"{source}: inconsistent FG-BNN file ({error})"
-                                        ) from error
+            raise CorruptModelFileError(f"{source}: inconsistent FG-BNN file ({error})") from error
         return net
 
 
@@ -591,8 +656,9 @@ def require_finite(values: np.ndarray, name: str) -> None:
     bad = ~np.isfinite(values)
     if bad.any():
         row = int(np.argwhere(bad)[0, 0])
-        raise ValueError(f"{name} contains a non-finite value (NaN or inf) in row {row}: "
-                         f"{values[row].tolist()}")
+        raise ValueError(
+            f"{name} contains a non-finite value (NaN or inf) in row {row}: {values[row].tolist()}"
+        )
 
 
 def read_npz_with_metadata(
@@ -615,8 +681,9 @@ def read_npz_with_metadata(
         raise CorruptModelFileError(f"{source}: damaged metadata ({error})") from error
     if not isinstance(metadata, dict) or metadata.get("format") != expected_format:
         found = metadata.get("format") if isinstance(metadata, dict) else type(metadata).__name__
-        raise CorruptModelFileError(f"{source}: holds {found!r}, expected a "
-                                    f"{expected_format!r} file")
+        raise CorruptModelFileError(
+            f"{source}: holds {found!r}, expected a {expected_format!r} file"
+        )
     if metadata.get("version") != supported_version:
         raise CorruptModelFileError(
             f"{source}: file format version {metadata.get('version')!r}; this ba2c reads "

@@ -36,8 +36,9 @@ class LayerMoments(NamedTuple):
     b_var: np.ndarray
 
 
-def layer_moments(tau: np.ndarray, rho: np.ndarray, dims: np.ndarray, w_off: np.ndarray,
-                  b_off: np.ndarray) -> list[LayerMoments]:
+def layer_moments(
+    tau: np.ndarray, rho: np.ndarray, dims: np.ndarray, w_off: np.ndarray, b_off: np.ndarray
+) -> list[LayerMoments]:
     """Moments of every Linear layer from the flat natural parameters ``(tau, rho)``."""
     var = 1.0 / rho
     mean = tau * var
@@ -122,8 +123,13 @@ class PredictionBuffers:
         self.layers = [tuple(np.empty((rows, width)) for _ in range(4)) for width in widths]
 
 
-def propagate(X: np.ndarray, layers: list[LayerMoments], leaks: np.ndarray, beta2: float,
-              buffers: PredictionBuffers | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+def propagate(
+    X: np.ndarray,
+    layers: list[LayerMoments],
+    leaks: np.ndarray,
+    beta2: float,
+    buffers: PredictionBuffers | None = None,
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Predictive ``(mean, std, first non-finite row or -1)`` for exact inputs X (n, in)
     (C-contiguous), through the layers' moments; ``leaks[l]`` is the LeakyReLU slope after
     Linear layer ``l`` (NaN: none). ``buffers`` (with at least n rows) saves allocations."""
@@ -146,8 +152,9 @@ def propagate(X: np.ndarray, layers: list[LayerMoments], leaks: np.ndarray, beta
         else:
             out_var = np.matmul(a_var, moments.w_second, out=var_out)
             out_extra = np.matmul(a_mean_sq, moments.w_var, out=extra_out)
-        finish_layer(out_mean, out_var, out_extra, moments.b_mean, moments.b_var,
-                     float(leaks[index]), sq_out)
+        finish_layer(
+            out_mean, out_var, out_extra, moments.b_mean, moments.b_var, float(leaks[index]), sq_out
+        )
         a_mean, a_var, a_mean_sq = out_mean, out_var, sq_out
     first_bad = predictive_std(a_mean, a_var, beta2)
     return a_mean, a_var, first_bad

@@ -92,8 +92,11 @@ class FGRegressor(RegressorMixin, BaseEstimator):
                 raise ValueError(f"{name}={value!r}: must be an int >= 1")
         if self.noise not in NOISE_MODES:
             raise ValueError(f"noise={self.noise!r}: must be one of {NOISE_MODES}")
-        if not (isinstance(self.beta, int | float | np.floating) and math.isfinite(self.beta)
-                and self.beta > 0):
+        if not (
+            isinstance(self.beta, int | float | np.floating)
+            and math.isfinite(self.beta)
+            and self.beta > 0
+        ):
             raise ValueError(f"beta={self.beta!r}: must be a finite float > 0")
 
     def _build(self, X: np.ndarray, y: np.ndarray) -> None:
@@ -113,8 +116,9 @@ class FGRegressor(RegressorMixin, BaseEstimator):
             self.x_scale_ = np.ones(X.shape[1])
             self.y_mean_ = np.zeros(self.n_outputs_)
             self.y_scale_ = np.ones(self.n_outputs_)
-        layers = default_layers(self.n_outputs_, self.beta, tuple(self.hidden_layer_sizes),
-                                self.leak)
+        layers = default_layers(
+            self.n_outputs_, self.beta, tuple(self.hidden_layer_sizes), self.leak
+        )
         self.net_ = FactorGraphNet(self.n_features_in_, layers, seed=self.random_state)
         self._batch_messages: list[tuple[np.ndarray, np.ndarray]] = []
         # Learned noise: the variance per output (standardised units) and the rows its
@@ -139,8 +143,9 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         noise beyond the floor, combined with the targets' own std."""
         if self.noise == "fixed":
             return ss
-        extra = np.broadcast_to(self._noise_variance() - float(self.beta) ** 2,
-                                (n, self.n_outputs_))
+        extra = np.broadcast_to(
+            self._noise_variance() - float(self.beta) ** 2, (n, self.n_outputs_)
+        )
         return np.sqrt(extra if ss is None else extra + ss**2)
 
     def _update_noise(self, Xs: np.ndarray, ys: np.ndarray, accumulate: bool) -> None:
@@ -152,9 +157,12 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         mean, std = self.net_.predict(Xs)
         floor = float(self.beta) ** 2
         weights_var = np.maximum(std**2 - floor, 0.0)
-        estimate = np.array([
-            noise_variance_ml((ys[:, j] - mean[:, j]) ** 2, weights_var[:, j], floor)
-            for j in range(self.n_outputs_)])
+        estimate = np.array(
+            [
+                noise_variance_ml((ys[:, j] - mean[:, j]) ** 2, weights_var[:, j], floor)
+                for j in range(self.n_outputs_)
+            ]
+        )
         if accumulate and self._noise_rows:
             total = self._noise_rows + len(Xs)
             estimate = (self._noise_rows * self.noise_variance_ + len(Xs) * estimate) / total
@@ -181,16 +189,18 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         self._build(X, y)
         Xs, ys, ss = self._scaled(X, y, y_std)
         order = self.net_.rng.permutation(len(X))
-        batches = [order[start:start + self.batch_size]
-                   for start in range(0, len(X), self.batch_size)]
+        batches = [
+            order[start : start + self.batch_size] for start in range(0, len(X), self.batch_size)
+        ]
         self._batch_messages = []
         for epoch in range(self.epochs):
             for index, rows in enumerate(batches):
                 if epoch > 0:
                     self.net_.divide_out(*self._batch_messages[index])
                 target_std = self._target_std(None if ss is None else ss[rows], len(rows))
-                result = self.net_.train_batch(Xs[rows], ys[rows], target_std,
-                                               num_iterations=self.num_iterations)
+                result = self.net_.train_batch(
+                    Xs[rows], ys[rows], target_std, num_iterations=self.num_iterations
+                )
                 message = (result.message_tau, result.message_rho)
                 if epoch == 0:
                     self._batch_messages.append(message)
@@ -209,8 +219,9 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         if first:
             self._build(X, y)
         Xs, ys, ss = self._scaled(X, y, y_std)
-        self.net_.train_batch(Xs, ys, self._target_std(ss, len(Xs)),
-                              num_iterations=self.num_iterations)
+        self.net_.train_batch(
+            Xs, ys, self._target_std(ss, len(Xs)), num_iterations=self.num_iterations
+        )
         self._update_noise(Xs, ys, accumulate=True)
         return self
 
@@ -237,19 +248,31 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         """scikit-learn's input validation (shapes, dtypes, sparse and complex input,
         ``n_features_in_``), then the non-finite check that names the row."""
         try:
-            X, y = validate_data(self, X, y, reset=reset, multi_output=True, y_numeric=True,
-                                 dtype=np.float64, ensure_all_finite=False)
+            X, y = validate_data(
+                self,
+                X,
+                y,
+                reset=reset,
+                multi_output=True,
+                y_numeric=True,
+                dtype=np.float64,
+                ensure_all_finite=False,
+            )
         except ValueError as error:
             if "inconsistent numbers of samples" not in str(error):
                 raise
             shape_x, shape_y = np.shape(X), np.shape(y)
-            raise ValueError(f"y has shape {shape_y}, expected ({shape_x[0]},) or "
-                             f"({shape_x[0]}, k): one target row per row of X") from error
+            raise ValueError(
+                f"y has shape {shape_y}, expected ({shape_x[0]},) or "
+                f"({shape_x[0]}, k): one target row per row of X"
+            ) from error
         require_finite(X, "X")
         require_finite(y.reshape(len(y), -1), "y")
         if not reset and y.reshape(len(y), -1).shape[1] != self.n_outputs_:
-            raise ValueError(f"y has {y.reshape(len(y), -1).shape[1]} outputs, but this "
-                             f"regressor was fitted with {self.n_outputs_}")
+            raise ValueError(
+                f"y has {y.reshape(len(y), -1).shape[1]} outputs, but this "
+                f"regressor was fitted with {self.n_outputs_}"
+            )
         return X, y
 
     def __sklearn_tags__(self):
@@ -259,11 +282,13 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         return tags
 
 
-def noise_variance_ml(squared_residual: np.ndarray, weights_var: np.ndarray, floor: float,
-                      iterations: int = 80) -> float:
+def noise_variance_ml(
+    squared_residual: np.ndarray, weights_var: np.ndarray, floor: float, iterations: int = 80
+) -> float:
     """``argmax_s2 sum_i log N(r_i; 0, v_i + s2)`` over ``s2 >= floor``: golden-section
     search on ``log s2`` (the negative log-likelihood is unimodal there for the
     residuals met in practice; the bracket spans ``floor`` to 100x the largest residual)."""
+
     def loss(log_s2: float) -> float:
         total = weights_var + math.exp(log_s2)
         return float(np.sum(np.log(total) + squared_residual / total))

@@ -27,8 +27,10 @@ OBS = np.random.default_rng(0).normal(size=(6, 3))
 
 def main() -> None:
     expected = {"obs": OBS}
-    for name, options in (("model_v2", {}), ("model_v2_torch_ivon",
-                                              {"actor": "torch", "critic": "ivon"})):
+    for name, options in (
+        ("model_v2", {}),
+        ("model_v2_torch_ivon", {"actor": "torch", "critic": "ivon"}),
+    ):
         model = BA2C("Pendulum-v1", **SMALL, **options).learn(4 * 2)
         model.save(HERE / f"{name}.zip", include_envs=not options)
         loaded = BA2C.load(HERE / f"{name}.zip")

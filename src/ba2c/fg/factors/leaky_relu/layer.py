@@ -145,8 +145,9 @@ def _tail_argument(t: float) -> float:
 
 
 @njit(**JIT_MATH)
-def _block(tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: float,
-           t: float) -> tuple[float, float, float]:
+def _block(
+    tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: float, t: float
+) -> tuple[float, float, float]:
     """:func:`~.scalar.truncated_block` from precomputed pieces.
 
     ``s = 1/sqrt(rho1 + rho2)``, ``t = tau_sum s``, ``k = 1/sqrt(var1 + var2)``, ``z`` the
@@ -166,8 +167,9 @@ def _block(tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: flo
 
 
 @njit(**JIT_MATH)
-def predict_moments_vectorised(mean: float, var: float, sd: float, t: float,
-                               alpha: float) -> tuple[float, float]:
+def predict_moments_vectorised(
+    mean: float, var: float, sd: float, t: float, alpha: float
+) -> tuple[float, float]:
     """Vectorisable :func:`~.scalar.predict_moments`: mean and variance of ``lrelu(Z)``,
     ``Z ~ N(mean, var)``, given also ``sd = sqrt(var)`` and ``t = mean / sd`` (callers
     have them without a division). The one vectorised form of the prediction formula:
@@ -194,8 +196,17 @@ def _predict(tf: float, rf: float, alpha: float) -> tuple[float, float]:
 
 @njit(**JIT_MATH)
 def _two_blocks(
-    tau_sum1: float, x1: float, tau_sum2: float, x2: float, rf: float, rg: float,
-    tf: float, tg: float, c_mf: float, c_mg: float, k2_scale: float,
+    tau_sum1: float,
+    x1: float,
+    tau_sum2: float,
+    x2: float,
+    rf: float,
+    rg: float,
+    tf: float,
+    tg: float,
+    c_mf: float,
+    c_mg: float,
+    k2_scale: float,
 ) -> tuple[float, float, float, float, float, float]:
     """Both blocks of a message: ``(p0, p1, p2, q0, q1, q2)``.
 
@@ -236,7 +247,12 @@ def _two_blocks(
 
 @njit(**JIT_MATH)
 def _forward_tilted(
-    tf: float, rf: float, tg: float, rg: float, alpha: float, inv_alpha: float,
+    tf: float,
+    rf: float,
+    tg: float,
+    rg: float,
+    alpha: float,
+    inv_alpha: float,
     inv_alpha2: float,
 ) -> tuple[float, float, int]:
     """Branch-free tilted part of :func:`~.scalar.forward_message` (safe domain).
@@ -254,8 +270,18 @@ def _forward_tilted(
     """
     rgs = 1.0 if rg == 0.0 else rg
     p0, p1, p2, q0, q1, q2 = _two_blocks(
-        tf + tg, rf + rgs, -tg - tf * inv_alpha, rgs + rf * inv_alpha2, rf, rgs, tf, tg,
-        alpha, 1.0, inv_alpha)
+        tf + tg,
+        rf + rgs,
+        -tg - tf * inv_alpha,
+        rgs + rf * inv_alpha2,
+        rf,
+        rgs,
+        tf,
+        tg,
+        alpha,
+        1.0,
+        inv_alpha,
+    )
     m0 = p0 + q0
     m1 = p1 - q1
     m2 = p2 + q2
@@ -275,7 +301,12 @@ def _forward_tilted(
 
 @njit(**JIT_MATH)
 def _backward_unit(
-    tf: float, rf: float, tg: float, rg: float, alpha: float, inv_alpha: float,
+    tf: float,
+    rf: float,
+    tg: float,
+    rg: float,
+    alpha: float,
+    inv_alpha: float,
     alpha2: float,
 ) -> tuple[float, float, int]:
     """Branch-free :func:`~.scalar.backward_message` (safe domain), before the floor.
@@ -287,8 +318,18 @@ def _backward_unit(
     differ by ``m_g/alpha - m_f``.
     """
     p0, p1, p2, q0, q1, q2 = _two_blocks(
-        tf + tg, rf + rg, -tf - alpha * tg, rf + alpha2 * rg, rf, rg, tf, tg,
-        -1.0, -inv_alpha, alpha)
+        tf + tg,
+        rf + rg,
+        -tf - alpha * tg,
+        rf + alpha2 * rg,
+        rf,
+        rg,
+        tf,
+        tg,
+        -1.0,
+        -inv_alpha,
+        alpha,
+    )
     m0 = p0 + q0 * inv_alpha
     m1 = p1 - q1 * inv_alpha
     m2 = p2 + q2 * inv_alpha
@@ -325,8 +366,14 @@ def _unpack(packed: int, chunk: int, branch_counts: np.ndarray, num_codes: int) 
 
 
 def check_layer_arguments(
-    f_tau: np.ndarray, f_rho: np.ndarray, g_tau: np.ndarray, g_rho: np.ndarray,
-    out_tau: np.ndarray, out_rho: np.ndarray, branch_counts: np.ndarray, backward: bool,
+    f_tau: np.ndarray,
+    f_rho: np.ndarray,
+    g_tau: np.ndarray,
+    g_rho: np.ndarray,
+    out_tau: np.ndarray,
+    out_rho: np.ndarray,
+    branch_counts: np.ndarray,
+    backward: bool,
 ) -> None:
     """Raise ``ValueError`` if the arrays of one layer call do not fit together.
 
@@ -334,8 +381,13 @@ def check_layer_arguments(
     once when setting up the buffers.
     """
     n = f_tau.shape[0]
-    for name, arr in (("f_rho", f_rho), ("g_tau", g_tau), ("g_rho", g_rho),
-                      ("out_tau", out_tau), ("out_rho", out_rho)):
+    for name, arr in (
+        ("f_rho", f_rho),
+        ("g_tau", g_tau),
+        ("g_rho", g_rho),
+        ("out_tau", out_tau),
+        ("out_rho", out_rho),
+    ):
         if arr.shape[0] != n:
             raise ValueError(f"{name} has {arr.shape[0]} units, f_tau has {n}")
     num_codes = 4 if backward else 5
@@ -367,8 +419,9 @@ def _predict_marked(f_tau, f_rho, alpha, out_tau, out_rho, num_marked):
 
 
 @njit(**JIT_LAYER_INLINE)
-def _forward_tilted_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
-                          start, stop):
+def _forward_tilted_range(
+    f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
+):
     """Vector pass of :func:`forward_messages` over units ``start..stop-1`` (at most 65535):
     tilted messages, fallback units marked by ``out_rho = NaN``; returns the number marked.
     """
@@ -378,8 +431,9 @@ def _forward_tilted_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, b
     # An unsigned index: numba then emits no negative-index test, which would turn the
     # loads into gathers.
     for i in range(np.uint64(start), np.uint64(stop)):
-        tau, rho, count = _forward_tilted(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha,
-                                          inv_alpha, inv_alpha2)
+        tau, rho, count = _forward_tilted(
+            f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, inv_alpha2
+        )
         out_tau[i] = tau
         out_rho[i] = rho if count == 0 else NAN
         packed += count
@@ -388,8 +442,14 @@ def _forward_tilted_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, b
 
 @njit(**JIT_LAYER)
 def forward_messages(
-    f_tau: np.ndarray, f_rho: np.ndarray, g_tau: np.ndarray, g_rho: np.ndarray,
-    alpha: float, out_tau: np.ndarray, out_rho: np.ndarray, branch_counts: np.ndarray,
+    f_tau: np.ndarray,
+    f_rho: np.ndarray,
+    g_tau: np.ndarray,
+    g_rho: np.ndarray,
+    alpha: float,
+    out_tau: np.ndarray,
+    out_rho: np.ndarray,
+    branch_counts: np.ndarray,
 ) -> None:
     """Forward (factor -> y) LeakyReLU messages of ``n`` units.
 
@@ -432,24 +492,27 @@ def forward_messages(
     start = 0
     while start < n:
         stop = min(n, start + _PACK_CHUNK)
-        marked += _forward_tilted_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho,
-                                        branch_counts, start, stop)
+        marked += _forward_tilted_range(
+            f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
+        )
         start = stop
     if marked > 0:
         _predict_marked(f_tau, f_rho, alpha, out_tau, out_rho, marked)
 
 
 @njit(**JIT_LAYER_INLINE)
-def _backward_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
-                    start, stop):
+def _backward_range(
+    f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
+):
     """Vector pass of :func:`backward_messages` over units ``start..stop-1`` (at most
     65535)."""
     inv_alpha = 1.0 / alpha
     alpha2 = alpha * alpha
     packed = 0
     for i in range(np.uint64(start), np.uint64(stop)):
-        tau, rho, count = _backward_unit(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha,
-                                         inv_alpha, alpha2)
+        tau, rho, count = _backward_unit(
+            f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
+        )
         packed += count
         out_tau[i] = tau
         out_rho[i] = rho
@@ -457,8 +520,9 @@ def _backward_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_
 
 
 @njit(**JIT_LAYER_INLINE)
-def _backward_floored_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho,
-                            branch_counts, start, stop):
+def _backward_floored_range(
+    f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
+):
     """Vector pass of :func:`backward_messages_floored` over units ``start..stop-1`` (at
     most 65535): the raw messages; returns the number below the floor and the number the
     floor changes (``rho < MIN_PRECISION`` or NaN), which the caller floors afterwards
@@ -469,8 +533,9 @@ def _backward_floored_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho,
     floored = 0
     to_floor = 0
     for i in range(np.uint64(start), np.uint64(stop)):
-        tau, rho, count = _backward_unit(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha,
-                                         inv_alpha, alpha2)
+        tau, rho, count = _backward_unit(
+            f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
+        )
         packed += count
         floored += np.int64(rho < MIN_PRECISION)
         to_floor += np.int64(not rho >= MIN_PRECISION)
@@ -492,8 +557,14 @@ def _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
 
 @njit(**JIT_LAYER)
 def backward_messages(
-    f_tau: np.ndarray, f_rho: np.ndarray, g_tau: np.ndarray, g_rho: np.ndarray,
-    alpha: float, out_tau: np.ndarray, out_rho: np.ndarray, branch_counts: np.ndarray,
+    f_tau: np.ndarray,
+    f_rho: np.ndarray,
+    g_tau: np.ndarray,
+    g_rho: np.ndarray,
+    alpha: float,
+    out_tau: np.ndarray,
+    out_rho: np.ndarray,
+    branch_counts: np.ndarray,
 ) -> None:
     """Backward (factor -> z) LeakyReLU messages of ``n`` units, before the floor.
 
@@ -509,8 +580,7 @@ def backward_messages(
     n = f_tau.shape[0]
     if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
         for i in range(n):
-            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
-                                              alpha)
+            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
             out_tau[i] = tau
             out_rho[i] = rho
             branch_counts[code] += 1
@@ -518,15 +588,22 @@ def backward_messages(
     start = 0
     while start < n:
         stop = min(n, start + _PACK_CHUNK)
-        _backward_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts,
-                        start, stop)
+        _backward_range(
+            f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
+        )
         start = stop
 
 
 @njit(**JIT_LAYER)
 def backward_messages_floored(
-    f_tau: np.ndarray, f_rho: np.ndarray, g_tau: np.ndarray, g_rho: np.ndarray,
-    alpha: float, out_tau: np.ndarray, out_rho: np.ndarray, branch_counts: np.ndarray,
+    f_tau: np.ndarray,
+    f_rho: np.ndarray,
+    g_tau: np.ndarray,
+    g_rho: np.ndarray,
+    alpha: float,
+    out_tau: np.ndarray,
+    out_rho: np.ndarray,
+    branch_counts: np.ndarray,
 ) -> int:
     """:func:`backward_messages`, then the precision floor the factor actually sends.
 
@@ -539,8 +616,7 @@ def backward_messages_floored(
     floored = 0
     if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
         for i in range(n):
-            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i],
-                                              alpha)
+            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
             branch_counts[code] += 1
             floored += 1 if rho < MIN_PRECISION else 0
             out_tau[i], out_rho[i] = floor_precision(tau, rho, MIN_PRECISION)
@@ -549,14 +625,14 @@ def backward_messages_floored(
     to_floor = 0
     while start < n:
         stop = min(n, start + _PACK_CHUNK)
-        below, changed = _backward_floored_range(f_tau, f_rho, g_tau, g_rho, alpha, out_tau,
-                                                 out_rho, branch_counts, start, stop)
+        below, changed = _backward_floored_range(
+            f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
+        )
         floored += below
         to_floor += changed
         start = stop
     if to_floor > 0:
         for i in range(n):
             if not out_rho[i] >= MIN_PRECISION:
-                out_tau[i], out_rho[i] = floor_precision(out_tau[i], out_rho[i],
-                                                         MIN_PRECISION)
+                out_tau[i], out_rho[i] = floor_precision(out_tau[i], out_rho[i], MIN_PRECISION)
     return floored

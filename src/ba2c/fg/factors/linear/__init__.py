@@ -19,6 +19,16 @@ from .layer import (
 )
 from .scalar import exact_input_message, product_term_messages
 
-__all__ = ["backward_bias", "backward_first", "backward_later", "backward_later_transposed",
-           "cavity_moments", "exact_input_message", "forward_first", "forward_later",
-           "forward_later_transposed", "marginal_variances", "product_term_messages"]
+__all__ = [
+    "backward_bias",
+    "backward_first",
+    "backward_later",
+    "backward_later_transposed",
+    "cavity_moments",
+    "exact_input_message",
+    "forward_first",
+    "forward_later",
+    "forward_later_transposed",
+    "marginal_variances",
+    "product_term_messages",
+]

@@ -137,8 +137,21 @@ def forward_later(in_mean, in_var, q_tau, w_var, out_mean, out_var):
 
 
 @njit(**JIT_VECTOR)
-def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_tau, q_rho,
-                  msg_tau, msg_rho, acc_tau, acc_rho, first_pass):
+def backward_bias(
+    g_tau,
+    g_rho,
+    out_mean,
+    out_var,
+    moment_mean,
+    moment_var,
+    q_tau,
+    q_rho,
+    msg_tau,
+    msg_rho,
+    acc_tau,
+    acc_rho,
+    first_pass,
+):
     """Exact EP message to each bias through the sum factor (``a = 1``, bias cavity in
     ``moment_*`` from the forward sweep).
 
@@ -153,8 +166,7 @@ def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_ta
         inv_d = 1.0 / (1.0 + rg * (out_var[j] - moment_var[j]))
         tau = (g_tau[j] - rg * (out_mean[j] - moment_mean[j])) * inv_d
         rho = rg * inv_d
-        _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rho,
-                       first_pass)
+        _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rho, first_pass)
         size, negative = health_probes(tau, rho)
         size_sum += size
         negative_sum += negative
@@ -162,8 +174,22 @@ def backward_bias(g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_ta
 
 
 @njit(**JIT_VECTOR)
-def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, q_tau, q_rho,
-                   msg_tau, msg_rho, acc_tau, acc_rho, first_pass):
+def backward_first(
+    x,
+    g_tau,
+    g_rho,
+    out_mean,
+    out_var,
+    moment_mean,
+    moment_var,
+    q_tau,
+    q_rho,
+    msg_tau,
+    msg_rho,
+    acc_tau,
+    acc_rho,
+    first_pass,
+):
     """First layer: exact EP with the cavities ``c`` of the forward sweep (spec §1,
     "Backward, first layer"). Weight arrays are (in, out) views.
 
@@ -181,8 +207,9 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
             inv_d = 1.0 / (1.0 + rg * (out_var[j] - xk2 * moment_var[k, j]))
             tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[k, j])) * inv_d
             rho = xk2 * rg * inv_d
-            _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau, rho,
-                           first_pass)
+            _store_message(
+                q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau, rho, first_pass
+            )
             size, negative = health_probes(tau, rho)
             size_sum += size
             negative_sum += negative
@@ -190,8 +217,23 @@ def backward_first(x, g_tau, g_rho, out_mean, out_var, moment_mean, moment_var, 
 
 
 @njit(**JIT_VECTOR_INLINE)
-def _backward_later_rows(in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau,
-                         msg_rho, acc_tau, acc_rho, up_tau, up_rho, first_pass):
+def _backward_later_rows(
+    in_mean,
+    in_var,
+    g_rho,
+    c_one,
+    c_tau,
+    w_var,
+    q_tau,
+    q_rho,
+    msg_tau,
+    msg_rho,
+    acc_tau,
+    acc_rho,
+    up_tau,
+    up_rho,
+    first_pass,
+):
     """The loops of :func:`backward_later`; ``first_pass`` is a constant at both call
     sites, so each variant compiles without its test (and the first pass without loading
     the stale messages). ``c_one = 1 + rho_g var p`` and
@@ -244,9 +286,26 @@ def _backward_later_rows(in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_r
 
 
 @njit(**JIT_VECTOR)
-def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-                   msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, c_one, c_tau,
-                   first_pass):
+def backward_later(
+    in_mean,
+    in_var,
+    g_tau,
+    g_rho,
+    out_mean,
+    out_var,
+    w_var,
+    q_tau,
+    q_rho,
+    msg_tau,
+    msg_rho,
+    acc_tau,
+    acc_rho,
+    up_tau,
+    up_rho,
+    c_one,
+    c_tau,
+    first_pass,
+):
     """Later layer (spec §1, "Backward, later linear layer"). Weight arrays are (in, out)
     views.
 
@@ -269,12 +328,40 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
         c_tau[j] = g_tau[j] - rg * out_mean[j]
     if first_pass:
         size_sum, negative = _backward_later_rows(
-            in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
-            acc_tau, acc_rho, up_tau, up_rho, True)
+            in_mean,
+            in_var,
+            g_rho,
+            c_one,
+            c_tau,
+            w_var,
+            q_tau,
+            q_rho,
+            msg_tau,
+            msg_rho,
+            acc_tau,
+            acc_rho,
+            up_tau,
+            up_rho,
+            True,
+        )
     else:
         size_sum, negative = _backward_later_rows(
-            in_mean, in_var, g_rho, c_one, c_tau, w_var, q_tau, q_rho, msg_tau, msg_rho,
-            acc_tau, acc_rho, up_tau, up_rho, False)
+            in_mean,
+            in_var,
+            g_rho,
+            c_one,
+            c_tau,
+            w_var,
+            q_tau,
+            q_rho,
+            msg_tau,
+            msg_rho,
+            acc_tau,
+            acc_rho,
+            up_tau,
+            up_rho,
+            False,
+        )
     return probes_suspect(size_sum, negative)
 
 
@@ -283,6 +370,7 @@ def backward_later(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_ta
 # of outputs (a critic's or an actor's last layer) they are too short to vectorise and
 # every weight pays a scalar loop's overhead. The training kernel stores such layers
 # transposed, so that the inner loops run over the inputs instead.
+
 
 @njit(**JIT_VECTOR)
 def forward_later_transposed(in_mean, in_var, q_tau, w_var, out_mean, out_var):
@@ -301,9 +389,24 @@ def forward_later_transposed(in_mean, in_var, q_tau, w_var, out_mean, out_var):
 
 
 @njit(**JIT_VECTOR_INLINE)
-def _backward_later_columns(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau,
-                            q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
-                            first_pass):
+def _backward_later_columns(
+    in_mean,
+    in_var,
+    g_tau,
+    g_rho,
+    out_mean,
+    out_var,
+    w_var,
+    q_tau,
+    q_rho,
+    msg_tau,
+    msg_rho,
+    acc_tau,
+    acc_rho,
+    up_tau,
+    up_rho,
+    first_pass,
+):
     """The loops of :func:`backward_later_transposed` (``first_pass`` constant as in
     :func:`_backward_later_rows`); returns the probe sums."""
     sum_rho_all = 0.0
@@ -351,17 +454,62 @@ def _backward_later_columns(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_
 
 
 @njit(**JIT_VECTOR)
-def backward_later_transposed(in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau,
-                              q_rho, msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho,
-                              first_pass):
+def backward_later_transposed(
+    in_mean,
+    in_var,
+    g_tau,
+    g_rho,
+    out_mean,
+    out_var,
+    w_var,
+    q_tau,
+    q_rho,
+    msg_tau,
+    msg_rho,
+    acc_tau,
+    acc_rho,
+    up_tau,
+    up_rho,
+    first_pass,
+):
     """:func:`backward_later` for weight arrays stored (out, in): the same messages, with
     the sums to the inputs accumulated in ``up_*`` output by output."""
     if first_pass:
         size_sum, negative = _backward_later_columns(
-            in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, True)
+            in_mean,
+            in_var,
+            g_tau,
+            g_rho,
+            out_mean,
+            out_var,
+            w_var,
+            q_tau,
+            q_rho,
+            msg_tau,
+            msg_rho,
+            acc_tau,
+            acc_rho,
+            up_tau,
+            up_rho,
+            True,
+        )
     else:
         size_sum, negative = _backward_later_columns(
-            in_mean, in_var, g_tau, g_rho, out_mean, out_var, w_var, q_tau, q_rho,
-            msg_tau, msg_rho, acc_tau, acc_rho, up_tau, up_rho, False)
+            in_mean,
+            in_var,
+            g_tau,
+            g_rho,
+            out_mean,
+            out_var,
+            w_var,
+            q_tau,
+            q_rho,
+            msg_tau,
+            msg_rho,
+            acc_tau,
+            acc_rho,
+            up_tau,
+            up_rho,
+            False,
+        )
     return probes_suspect(size_sum, negative)

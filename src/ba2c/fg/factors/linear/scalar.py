@@ -16,8 +16,15 @@ from ...options import JIT
 
 
 @njit(**JIT)
-def exact_input_message(x: float, c_mean: float, c_var: float, out_mean: float,
-                        out_var: float, tau_g: float, rho_g: float) -> tuple[float, float]:
+def exact_input_message(
+    x: float,
+    c_mean: float,
+    c_var: float,
+    out_mean: float,
+    out_var: float,
+    tau_g: float,
+    rho_g: float,
+) -> tuple[float, float]:
     """Message to a weight ``w`` multiplied by an exact input ``x`` (first layer; a bias is
     ``x = 1``), given ``w``'s cavity ``(c_mean, c_var)``.
 
@@ -29,9 +36,16 @@ def exact_input_message(x: float, c_mean: float, c_var: float, out_mean: float,
 
 
 @njit(**JIT)
-def product_term_messages(a_mean: float, a_var: float, w_mean: float, w_var: float,
-                          out_mean: float, out_var: float, tau_g: float, rho_g: float
-                          ) -> tuple[float, float, float, float]:
+def product_term_messages(
+    a_mean: float,
+    a_var: float,
+    w_mean: float,
+    w_var: float,
+    out_mean: float,
+    out_var: float,
+    tau_g: float,
+    rho_g: float,
+) -> tuple[float, float, float, float]:
     """Messages of a product term ``a W`` with Gaussian ``a`` and ``W`` (later layers; the
     weight's full marginal, not a cavity): ``(tau_W, rho_W, tau_a, rho_a)``.
 
