@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..files import write_atomically
+from .gradient import input_gradient
 from .kernels import (
     HEALTH_BAD_MESSAGE,
     HEALTH_OK,
@@ -368,6 +369,39 @@ class FactorGraphNet:
                 {"row": row},
             )
         return a_mean, std
+
+    def input_gradient(
+        self, X: np.ndarray, output: int | None = None, return_variance: bool = False
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Exact gradient with respect to the inputs of what :meth:`predict` computes: the
+        predictive mean, and with ``return_variance`` also the predictive variance
+        ``std**2`` (spec §1 moment propagation is smooth in x; chain rule in closed form,
+        :mod:`ba2c.fg.gradient`).
+
+        Returns d mean / dX of shape (n, k, in_dim), or (n, in_dim) for one ``output``
+        column; with ``return_variance`` the pair ``(d mean / dX, d var / dX)``. Use: an
+        off-policy Bayesian actor-critic moves the actor's pseudo targets along dQ/da of an
+        FG-BNN critic ``Q(s, a)`` trained on ``np.concatenate([s, a], 1)``, which is
+        ``net.input_gradient(np.concatenate([s, a], 1), output=0)[:, s.shape[1]:]``.
+        Raises ``ValueError`` on bad input (as :meth:`predict`) and
+        :class:`NumericalHealthError` if a gradient is not finite.
+        """
+        X = self._check_inputs(X, "X")
+        if self._prediction_moments is None:
+            self._prediction_moments = layer_moments(
+                self._post_tau, self._post_rho, self._dims, self._w_off, self._b_off
+            )
+        with np.errstate(all="ignore"):  # overflow is detected and reported below
+            d_mean, d_var, row = input_gradient(
+                X, self._prediction_moments, self._leak, output, return_variance
+            )
+        if row >= 0:
+            raise NumericalHealthError(
+                f"input gradient for row {row} is not finite; inputs of this size overflow "
+                "the network",
+                {"row": row},
+            )
+        return (d_mean, d_var) if return_variance else d_mean
 
     # ------------------------------------------------------------------ training
     def train_batch(
