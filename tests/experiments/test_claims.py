@@ -330,7 +330,25 @@ def test_built_in_specs_name_the_claims_the_old_report_checked():
         "pendulum_fg_faster",
         "pendulum_torch_actor_twice",
     )
-    assert EXPERIMENTS["fig9"].claims == ("critic_mse_lower", "pendulum_fg_faster")
+    assert EXPERIMENTS["fig9"].claims == (
+        "critic_mse_lower",
+        "pendulum_fg_faster",
+        "torch_pair_catches_up",
+    )
+
+
+def test_every_appendix_figure_names_its_claims():
+    for name in ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9"):
+        assert EXPERIMENTS[name].claims, name
+    for name in ("fig11", "fig12", "fig13", "fig14"):
+        assert "early_hump" in EXPERIMENTS[name].claims, name
+    assert set(EXPERIMENTS["fig14"].claims) >= {
+        "mountaincar_ba2c_zero_fastest",
+        "inverted_pendulum_libraries",
+        "double_pendulum_libraries",
+        "reacher_ba2c_fastest",
+        "halfcheetah_libraries_ahead",
+    }
 
 
 def test_every_built_in_claim_resolves_and_says_what_is_missing_when_nothing_ran():
@@ -343,7 +361,8 @@ def test_every_built_in_claim_resolves_and_says_what_is_missing_when_nothing_ran
         assert len(rows) >= len(spec.claims)
         for row in rows:
             assert row.claim.startswith(f"{spec.name}: ")
-            assert row.verdict == "inconclusive" and "not run on Pendulum-v1" in row.measured
+            assert row.verdict == "inconclusive", row
+            assert "run on " in row.measured or "no SB3 PPO variant" in row.measured, row
 
 
 def test_rows_follow_the_order_of_the_specs_claims():
@@ -421,3 +440,252 @@ def test_the_report_checks_a_spec_files_claims(tmp_path):
         "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 | inconclusive |"
     ) in text
     assert "<td>inconclusive</td>" in (tmp_path / "out" / "report.html").read_text()
+
+
+# --- App. D-F claims ------------------------------------------------------------------------
+
+
+def _ramp(first: float, last: float, length: int = 400, seeds: int = 3) -> np.ndarray:
+    return np.stack([np.linspace(first, last, length)] * seeds)
+
+
+def _on(entry: LabelResult, env: str, curves: np.ndarray) -> LabelResult:
+    entry.curves[env] = curves
+    return entry
+
+
+def test_alpha_claims():
+    def labels(top_fast, wobble):
+        out = []
+        for a in (0.03, 0.05, 0.07):
+            speed = {0.03: -5.0, 0.05: -4.0, 0.07: -3.0 if top_fast else -4.5}[a]
+            curves = _ramp(speed, -1.0)
+            if a == 0.07 and wobble:
+                curves[:, 300:320] -= 2.0
+            out.append(_entry(f"alpha {a}", curves=curves, alpha=a))
+        return out
+
+    assert _verdicts("alpha_speed", labels(True, True)) == ["consistent"]
+    assert _verdicts("alpha_speed", labels(False, True)) == ["not consistent"]
+    assert _verdicts("alpha_007_less_stable", labels(True, True)) == ["consistent"]
+    assert _verdicts("alpha_007_less_stable", labels(True, False)) == ["not consistent"]
+    assert _verdicts("alpha_speed", labels(True, True)[:2]) == ["inconclusive"]
+
+
+def test_decay_claims():
+    def labels(fast_final, const_wobble):
+        const = _ramp(-6.0, -1.0)
+        if const_wobble:
+            const[:, 350:360] -= 3.0
+        return [
+            _entry("d99", curves=_ramp(-7.0, fast_final), lr_decay=0.99),
+            _entry("d999", curves=_ramp(-6.0, -1.0)),
+            _entry("const", curves=const, lr_decay=1.0),
+        ]
+
+    assert _verdicts("decay_099_fails", labels(-5.0, True)) == ["consistent"]
+    assert _verdicts("decay_099_fails", labels(-2.0, True)) == ["not consistent"]
+    assert _verdicts("no_decay_unstable", labels(-5.0, True)) == ["consistent"]
+    assert _verdicts("no_decay_unstable", labels(-5.0, False)) == ["not consistent"]
+    assert _verdicts("decay_0999_best", labels(-5.0, True)) == ["consistent"]
+    assert _verdicts("decay_0999_best", labels(0.0, True)) == ["not consistent"]
+
+
+def test_best_of_grid_claims():
+    def adam(best):
+        return [
+            _entry(f"lr {lr}", curves=_ramp(-6.0, last), actor="torch", critic="torch", torch_lr=lr)
+            for lr, last in ((0.003, -1.0 if best else -2.0), (0.01, -1.5))
+        ]
+
+    assert _verdicts("adam_lr_0003_best", adam(True)) == ["consistent"]
+    assert _verdicts("adam_lr_0003_best", adam(False)) == ["not consistent"]
+
+    def beta(last):
+        return [
+            _entry("b05", curves=_ramp(-6.0, -1.0)),
+            _entry("b07", curves=_ramp(-6.0, last), beta_actor=0.07),
+        ]
+
+    assert _verdicts("beta_actor_005_best", beta(-1.05)) == ["consistent"]  # within 0.1
+    assert _verdicts("beta_actor_005_best", beta(-0.5)) == ["not consistent"]
+    assert _verdicts("beta_actor_005_best", beta(-0.5)[:1]) == ["inconclusive"]
+    expansion = [
+        _entry("e4", curves=_ramp(-6.0, -1.0)),
+        _entry("e3", curves=_ramp(-6.0, -2.0), expansion=3.0),
+    ]
+    assert _verdicts("expansion_4_good", expansion) == ["consistent"]
+    assert _verdicts(
+        "expansion_4_good", expansion[::-1][:1] + [_entry("e4", curves=_ramp(-6.0, -3.0))]
+    ) == ["not consistent"]
+
+
+def test_ivon_and_advantage_normalisation():
+    def ivon(last):
+        return [_entry("ivon", curves=_ramp(-7.0, last), actor="ivon", critic="ivon")]
+
+    assert _verdicts("ivon_no_lr_works", ivon(-6.0)) == ["consistent"]
+    assert _verdicts("ivon_no_lr_works", ivon(-2.0)) == ["not consistent"]
+    assert _verdicts("ivon_no_lr_works", [_entry("fg", curves=_ramp(-7, -1))]) == ["inconclusive"]
+
+    def norm(raw_last):
+        return [
+            _entry("norm", curves=_ramp(-6.0, -1.0)),
+            _entry("raw", curves=_ramp(-6.0, raw_last), normalize_advantages=False),
+        ]
+
+    assert _verdicts("advantage_norm_no_difference", norm(-1.1)) == ["consistent"]
+    assert _verdicts("advantage_norm_no_difference", norm(-3.0)) == ["not consistent"]
+
+
+def test_torch_pair_catches_up():
+    def verdict(last):
+        return _verdicts(
+            "torch_pair_catches_up",
+            [
+                _entry("FG", curves=_ramp(-6.0, -1.0)),
+                _entry("T", curves=_ramp(-7.0, last), actor="torch", critic="torch"),
+            ],
+        )
+
+    assert verdict(-1.1) == ["consistent"]
+    assert verdict(-2.0) == ["not consistent"]
+
+
+MC, IP, IDP = "MountainCarContinuous-v0", "InvertedPendulum-v5", "InvertedDoublePendulum-v5"
+
+
+def _settling(at: int, length: int = 400) -> np.ndarray:
+    curve = np.full(length, -0.5)
+    curve[at:] = -0.05
+    return np.stack([curve] * 3)
+
+
+def test_mountaincar_zero_policy():
+    def verdicts(ba2c, sb3, dopamine):
+        return _verdicts(
+            "mountaincar_ba2c_zero_fastest",
+            [
+                _on(_entry("BA2C"), MC, _settling(ba2c)),
+                _on(_entry("SB3", "sb3"), MC, _settling(sb3)),
+                _on(_entry("Dop", "dopamine"), MC, _settling(dopamine)),
+            ],
+        )
+
+    assert verdicts(10, 50, 100) == ["consistent", "consistent"]
+    assert verdicts(10, 15, 5) == ["not consistent", "not consistent"]
+    # Pendulum curves only: MountainCar not in the grid
+    rows = _check("mountaincar_ba2c_zero_fastest", [_entry("BA2C", curves=_ramp(-6, -1))])
+    assert {row.verdict for row in rows} == {"inconclusive"}
+
+
+def test_inverted_pendulum_libraries():
+    def rows(sb3_worst, dopamine):
+        sb3 = _ramp(0.5, 1.0)
+        sb3[0] = np.linspace(0.5, sb3_worst, 400)
+        rllib = _ramp(0.8, 1.0)
+        rllib[0] = np.linspace(0.8, 0.7, 400)
+        return _verdicts(
+            "inverted_pendulum_libraries",
+            [
+                _on(_entry("BA2C"), IP, _ramp(0.5, 0.98)),
+                _on(_entry("SB3", "sb3"), IP, sb3),
+                _on(_entry("RLlib", "rllib"), IP, rllib),
+                _on(_entry("Dop", "dopamine"), IP, _ramp(0.1, dopamine)),
+            ],
+        )
+
+    assert rows(1.0, 0.5) == ["consistent", "consistent", "consistent"]
+    assert rows(0.3, 1.0) == ["consistent", "not consistent", "not consistent"]
+
+
+def test_double_pendulum_libraries():
+    n = 100  # one column per 256 steps: 25.6k steps
+
+    def rows(ba2c_last):
+        labels = [
+            _on(_entry("BA2C"), IDP, _ramp(1.0, ba2c_last, n)),
+            _on(_entry("SB3", "sb3"), IDP, _ramp(0.0, 9.0, n)),
+            _on(_entry("RLlib", "rllib"), IDP, _ramp(2.0, 4.0, n)),
+        ]
+        for entry in labels:
+            entry.steps[IDP] = np.arange(1, n + 1) * 256
+        return _verdicts("double_pendulum_libraries", labels)
+
+    assert rows(7.0) == ["consistent", "consistent"]
+    assert rows(3.0) == ["not consistent", "consistent"]
+    assert rows(12.0) == ["consistent", "not consistent"]
+
+
+def test_reacher_claims():
+    def reach(at, length=400):
+        curve = np.full(length, -2.0)
+        curve[at:] = -0.5
+        return np.stack([curve] * 3)
+
+    env = "Reacher-v5"
+    libs = [
+        _on(_entry("SB3", "sb3"), env, reach(100)),
+        _on(_entry("RLlib", "rllib"), env, reach(200)),
+        _on(_entry("Dop", "dopamine"), env, np.full((3, 400), -2.0)),
+    ]
+    fast = _verdicts("reacher_ba2c_fastest", [_on(_entry("BA2C"), env, reach(50)), *libs])
+    assert fast == ["consistent"] * 3
+    slow = _verdicts("reacher_ba2c_fastest", [_on(_entry("BA2C"), env, reach(150)), *libs])
+    assert slow == ["not consistent", "consistent", "consistent"]
+
+    def actors(torch_last):
+        return _verdicts(
+            "reacher_other_actor_better",
+            [
+                _on(_entry("FG"), env, _ramp(-2.0, -0.5)),
+                _on(_entry("T", actor="torch"), env, _ramp(-2.0, torch_last)),
+            ],
+        )
+
+    assert actors(-0.2) == ["consistent"]
+    assert actors(-1.0) == ["not consistent"]
+
+
+def test_early_hump_and_half_cheetah():
+    hump = np.stack([np.concatenate([np.linspace(0, 1, 100), np.full(300, 0.3)])] * 3)
+    rising = _ramp(0.0, 1.0)
+    sw, hc = "Swimmer-v5", "HalfCheetah-v5"
+
+    def verdicts(curves):
+        entry = _entry("BA2C")
+        entry.curves[sw] = entry.curves[hc] = curves
+        return _verdicts("early_hump", [entry])
+
+    assert verdicts(hump) == ["consistent", "consistent"]
+    assert verdicts(rising) == ["not consistent", "not consistent"]
+
+    def cheetah(sb3_last, torch_last):
+        return _verdicts(
+            "halfcheetah_libraries_ahead",
+            [
+                _on(_entry("BA2C"), hc, _ramp(0.0, 1.0)),
+                _on(_entry("SB3", "sb3"), hc, _ramp(0.0, sb3_last)),
+                _on(_entry("RLlib", "rllib"), hc, _ramp(0.0, 2.0)),
+            ],
+        ), _verdicts(
+            "halfcheetah_torch_actor_competitive",
+            [
+                _on(_entry("BA2C"), hc, _ramp(0.0, 1.0)),
+                _on(_entry("T", actor="torch"), hc, _ramp(0.0, torch_last)),
+                _on(_entry("SB3", "sb3"), hc, _ramp(0.0, sb3_last)),
+            ],
+        )
+
+    assert cheetah(3.0, 2.9) == (["consistent", "consistent"], ["consistent", "consistent"])
+    assert cheetah(0.5, 0.8) == (
+        ["not consistent", "consistent"],
+        ["not consistent", "consistent"],  # below the FG pair, above SB3
+    )
+    assert cheetah(3.0, 1.5)[1] == ["consistent", "not consistent"]  # 1.5 well below SB3's 3
+    # the built-in fig11 has no SB3: that row says so
+    rows = _check(
+        "halfcheetah_torch_actor_competitive",
+        [_on(_entry("BA2C"), hc, _ramp(0.0, 1.0)), _on(_entry("T", actor="torch"), hc, rising)],
+    )
+    assert rows[1].verdict == "inconclusive" and rows[1].measured == "no SB3 PPO variant in mine"

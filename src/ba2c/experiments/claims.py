@@ -19,22 +19,26 @@ The checks read the runs as the report keeps them (:class:`ba2c.run_folder.RunDa
 curves every 256 env steps (steps to a level exact to 256 steps), the mean reward of each
 run's first 2,000 steps from its record, the critic's MSE from its per-bin means.
 
-Claims are Pendulum claims (the paper states its numbers for Pendulum only). A check finds
-the configurations it compares by what they are (algorithm, actor and critic, see
-:class:`Role`), not by their labels, so a user's grid with other labels can name them too.
+The §5 and App. D-E claims are Pendulum claims; the App. F claims name their environment
+(a check reads that environment's curves; not in the grid: inconclusive). A check finds
+the configurations it compares by what they are (algorithm, actor and critic, config
+settings, see :class:`Role`), not by their labels, so a user's grid with other labels can
+name them too. Where the paper is qualitative ("less stable", "works best"), the check's
+docstring defines the measure and the tolerance.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from ..agent.config import BA2CConfig
 from ..agent.curve import base_case
 from ..run_folder import DATA_METRICS, INITIAL_STEPS, RunData, initial_reward
-from .stats import steps_to_level
+from .stats import median_curve, steps_to_level
 
 if TYPE_CHECKING:
     from .report import LabelResult
@@ -67,20 +71,43 @@ class ClaimRow(NamedTuple):
 @dataclass(frozen=True)
 class Role:
     """A configuration a claim compares, found among an experiment's variants by its
-    algorithm and (for BA2C) its actor and critic approximators."""
+    algorithm and (for BA2C) its actor and critic approximators and ``settings``, config
+    values it must have (given as overrides or the config's defaults)."""
 
     name: str
     algorithm: str = "ba2c"
     actor: str = "fg"
     critic: str = "fg"
+    settings: tuple[tuple[str, Any], ...] = ()
 
     def matches(self, entry: LabelResult) -> bool:
         if entry.algorithm != self.algorithm:
             return False
-        return self.algorithm != "ba2c" or (
-            entry.overrides.get("actor", "fg"),
-            entry.overrides.get("critic", "fg"),
-        ) == (self.actor, self.critic)
+        if self.algorithm != "ba2c":
+            return True
+        if (entry.overrides.get("actor", "fg"), entry.overrides.get("critic", "fg")) != (
+            self.actor,
+            self.critic,
+        ):
+            return False
+        return all(
+            _same(entry.overrides.get(key, getattr(DEFAULTS, key)), value)
+            for key, value in self.settings
+        )
+
+
+DEFAULTS = BA2CConfig()
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, int | float):
+        return a == b
+    return isinstance(b, int | float) and bool(np.isclose(a, b, rtol=1e-9, atol=0.0))
+
+
+def setting(name: str, key: str, value: Any, actor: str = "fg", critic: str = "fg") -> Role:
+    """The BA2C variant with config ``key`` at ``value``."""
+    return Role(name, actor=actor, critic=critic, settings=((key, value),))
 
 
 FG_FG = Role("BA2C (FG actor, FG critic)")
@@ -89,6 +116,7 @@ TORCH_TORCH = Role("PyTorch actor, PyTorch critic", actor="torch", critic="torch
 SB3 = Role("SB3 PPO", "sb3")
 RLLIB = Role("RLlib PPO", "rllib")
 DOPAMINE = Role("Dopamine PPO", "dopamine")
+IVON_IVON = Role("IVON actor, IVON critic", actor="ivon", critic="ivon")
 
 
 @dataclass(frozen=True)
@@ -104,9 +132,8 @@ class ClaimContext:
         """The variant playing ``role``: of those that match, the one with the fewest other
         overrides (the plain configuration), the first in the spec on a tie."""
         matching = [e for e in self.labels if role.matches(e)]
-        return min(
-            matching, key=lambda e: len(set(e.overrides) - {"actor", "critic"}), default=None
-        )
+        fixed = {"actor", "critic"} | {key for key, _ in role.settings}
+        return min(matching, key=lambda e: len(set(e.overrides) - fixed), default=None)
 
     def curves(self, role: Role) -> np.ndarray | None:
         """``(seeds, steps)`` curves of ``role`` on the claim's environment, if it ran."""
@@ -137,6 +164,10 @@ class ClaimContext:
 
     def row(self, claim: str, paper: str, measured: str, verdict: str) -> ClaimRow:
         return ClaimRow(f"{self.experiment}: {claim}", paper, measured, verdict)
+
+    def on(self, env: str) -> ClaimContext:
+        """The same results, read on ``env``."""
+        return replace(self, env=env)
 
 
 @dataclass(frozen=True)
@@ -471,4 +502,554 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
             f"{ratio:.1f}x {shown}",
             CONSISTENT if low <= ratio <= high else NOT_CONSISTENT,
         )
+    ]
+
+
+# --- measures of the App. D-F claims ---------------------------------------------------------
+
+#: The "final" value of a run: its curve's mean over the last tenth of the run (a single
+#: last point of a 5-seed grid moves too much to rank close hyperparameters).
+FINAL_FRACTION = 0.1
+#: "Works best" / "near the best": within this many reward per step of the best variant's
+#: final value (the seed-to-seed spread of the final values of 5 Pendulum runs is ~0.1-0.3).
+NEAR_BEST = 0.1
+#: "Competitive" / "the same performance": final values at most this far below (reward per
+#: step, about the seed spread of Pendulum's final values).
+COMPETITIVE = 0.25
+
+
+def finals(curves: np.ndarray) -> np.ndarray:
+    """Each seed's final value: its mean over the last :data:`FINAL_FRACTION` of the run."""
+    tail = max(1, round(curves.shape[1] * FINAL_FRACTION))
+    return curves[:, -tail:].mean(axis=1)
+
+
+def final(curves: np.ndarray) -> float:
+    """Median over seeds of :func:`finals`."""
+    return float(np.median(finals(curves)))
+
+
+def largest_drop(curves: np.ndarray) -> float:
+    """Instability: the largest fall of the median curve below its running maximum."""
+    median = median_curve(curves)
+    return float(np.max(np.maximum.accumulate(median) - median))
+
+
+def mean_from(curves: np.ndarray, steps: np.ndarray, start: int) -> float | None:
+    """Mean of the median curve over the env steps >= ``start`` (None: the run is shorter)."""
+    keep = steps >= start
+    return float(median_curve(curves)[keep].mean()) if keep.any() else None
+
+
+def settle_step(curves: np.ndarray, steps: np.ndarray) -> int | None:
+    """Env steps until the median curve first covers 90% of its rise from its first value
+    to its final value (None: it did not rise)."""
+    median = median_curve(curves)
+    first, last = float(median[0]), final(curves)
+    if last <= first:
+        return None
+    return int(steps[np.flatnonzero(median >= first + 0.9 * (last - first))[0]])
+
+
+def _present(ctx: ClaimContext, roles: Sequence[Role]) -> list[Role]:
+    return [role for role in roles if ctx.curves(role) is not None]
+
+
+def _best_of(
+    ctx: ClaimContext, claim: str, paper: str, best: Role, others: Sequence[Role]
+) -> list[ClaimRow]:
+    """ "``best`` works best": its final value within :data:`NEAR_BEST` of the best of
+    ``best`` and those of ``others`` that ran (at least one must)."""
+    missing = ctx.missing(best)
+    ran = _present(ctx, others)
+    if missing or not ran:
+        return [
+            ctx.row(claim, paper, missing or f"no other variant run on {ctx.env}", INCONCLUSIVE)
+        ]
+    values = {role.name: final(ctx.curves(role)) for role in (best, *ran)}
+    top = max(values, key=values.get)
+    measured = f"{best.name} {values[best.name]:.2f}, best {top} {values[top]:.2f}"
+    ok = values[best.name] >= values[top] - NEAR_BEST
+    return [ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)]
+
+
+def _above(
+    ctx: ClaimContext, claim: str, paper: str, a: Role, b: Role, margin: float = 0.0
+) -> ClaimRow:
+    """ "A ends above B": A's final value above B's minus ``margin``."""
+    missing = ctx.missing(a, b)
+    if missing:
+        return ctx.row(claim, paper, missing, INCONCLUSIVE)
+    fa, fb = final(ctx.curves(a)), final(ctx.curves(b))
+    ok = fa > fb - margin
+    return ctx.row(
+        claim, paper, f"{a.name} {fa:.2f}, {b.name} {fb:.2f}", CONSISTENT if ok else NOT_CONSISTENT
+    )
+
+
+# --- App. D, Figs. 2-8: BA2C's hyperparameters on Pendulum -------------------------------------
+
+ALPHAS = (0.03, 0.04, 0.05, 0.06, 0.07)
+
+
+@_claim("alpha_speed", "App. D, Fig. 2")
+def alpha_speed(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 2: "A lower learning rate tends to lead to slower learning, while the
+    highest learning rate showed the highest initial training speed."
+
+    Initial speed: the mean of the median curve over the first quarter of the run. Consistent
+    when alpha 0.07 has the highest of the alphas that ran and 0.03 is below 0.05."""
+    claim, paper = "higher alpha learns faster early on Pendulum (0.07 fastest)", "0.07 fastest"
+    roles = [setting(f"alpha {a}", "alpha", a) for a in ALPHAS]
+    missing = ctx.missing(roles[0], roles[2], roles[-1])
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    speed = {}
+    for role in _present(ctx, roles):
+        curves, steps = ctx.curves(role), ctx.steps(role)
+        speed[role.name] = float(median_curve(curves)[steps <= steps[-1] / 4].mean())
+    ok = max(speed, key=speed.get) == "alpha 0.07" and speed["alpha 0.03"] < speed["alpha 0.05"]
+    measured = "mean of the first quarter: " + ", ".join(f"{k} {v:.2f}" for k, v in speed.items())
+    return [ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)]
+
+
+@_claim("alpha_007_less_stable", "App. D, Fig. 2")
+def alpha_007_less_stable(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 2: "the learning curves with a learning rate of 0.07 already tend to be
+    more instable. This justifies our selection of 0.05".
+
+    Instability is measured as the largest drop of the median curve below its running
+    maximum (:func:`largest_drop`); consistent when alpha 0.07's is larger than 0.05's."""
+    claim, paper = "alpha 0.07 less stable than 0.05 on Pendulum", "0.07 more instable"
+    a, b = setting("alpha 0.07", "alpha", 0.07), setting("alpha 0.05", "alpha", 0.05)
+    missing = ctx.missing(a, b)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    da, db = largest_drop(ctx.curves(a)), largest_drop(ctx.curves(b))
+    measured = f"largest drop of the median: 0.07 {da:.2f}, 0.05 {db:.2f}"
+    return [ctx.row(claim, paper, measured, CONSISTENT if da > db else NOT_CONSISTENT)]
+
+
+def _decay(d: float) -> Role:
+    return setting(f"decay {d}" if d < 1 else "no decay", "lr_decay", d)
+
+
+@_claim("decay_0999_best", "App. D, Fig. 3")
+def decay_0999_best(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 3: "Our standard parameter of 0.999 performs great in these experiments."
+
+    Consistent when decay 0.999's final value is within :data:`NEAR_BEST` of the best
+    decay's (0.99, 0.9999, none)."""
+    return _best_of(
+        ctx,
+        "learning-rate decay 0.999 ends best on Pendulum",
+        "0.999 best",
+        _decay(0.999),
+        [_decay(d) for d in (0.99, 0.9999, 1.0)],
+    )
+
+
+@_claim("decay_099_fails", "App. D, Fig. 3")
+def decay_099_fails(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 3: "If the learning rate is decreased faster, the initial learning rate
+    will be too small, and no acceptable performance can be achieved."
+
+    Acceptable is the Pendulum level -4 of the steps-to-level tables: consistent when decay
+    0.99's median curve never reaches -4 while decay 0.999's does; inconclusive when
+    neither does."""
+    claim, paper = "learning-rate decay 0.99 never reaches an acceptable -4 on Pendulum", "fails"
+    fast, standard = _decay(0.99), _decay(0.999)
+    missing = ctx.missing(fast, standard)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    (f, fl), (s, sl) = ctx.reached(fast, -4.0), ctx.reached(standard, -4.0)
+    measured = f"-4 reached: 0.99 {_k(f, fl)}, 0.999 {_k(s, sl)}"
+    verdict = NOT_CONSISTENT if f is not None else INCONCLUSIVE if s is None else CONSISTENT
+    return [ctx.row(claim, paper, measured, verdict)]
+
+
+@_claim("no_decay_unstable", "App. D, Fig. 3")
+def no_decay_unstable(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 3: "the algorithm gets problems with stability if the learning rate
+    remains unchanged, especially during later phases of training."
+
+    Instability: the largest drop of the median curve (:func:`largest_drop`) over the second
+    half of the run; consistent when the constant learning rate's is larger than decay
+    0.999's."""
+    claim, paper = "a constant learning rate is less stable late on Pendulum", "unstable late"
+    const, standard = _decay(1.0), _decay(0.999)
+    missing = ctx.missing(const, standard)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    drops = []
+    for role in (const, standard):
+        curves = ctx.curves(role)
+        drops.append(largest_drop(curves[:, curves.shape[1] // 2 :]))
+    measured = f"largest late drop: no decay {drops[0]:.2f}, 0.999 {drops[1]:.2f}"
+    return [ctx.row(claim, paper, measured, CONSISTENT if drops[0] > drops[1] else NOT_CONSISTENT)]
+
+
+LEARNING_RATES = (1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0)
+
+
+@_claim("adam_lr_0003_best", "App. D, Fig. 4")
+def adam_lr_0003_best(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 4: "the chosen 0.003 clearly gives the best performance" (PyTorch actor
+    and critic trained by Adam, learning rates 1e-4..1).
+
+    "Clearly the best" is strict: consistent when Adam lr 0.003 has the highest final value
+    of the learning rates that ran."""
+    claim, paper = "Adam lr 0.003 ends best for PyTorch actor and critic on Pendulum", "0.003 best"
+
+    def role(lr: float) -> Role:
+        return setting(f"Adam lr {lr:g}", "torch_lr", lr, actor="torch", critic="torch")
+
+    best, others = role(3e-3), [role(lr) for lr in LEARNING_RATES if lr != 3e-3]
+    missing, ran = ctx.missing(best), _present(ctx, others)
+    if missing or not ran:
+        return [ctx.row(claim, paper, missing or f"no other rate run on {ctx.env}", INCONCLUSIVE)]
+    values = {r.name: final(ctx.curves(r)) for r in (best, *ran)}
+    top = max(values, key=values.get)
+    measured = f"0.003 {values[best.name]:.2f}, best {top} {values[top]:.2f}"
+    return [ctx.row(claim, paper, measured, CONSISTENT if top == best.name else NOT_CONSISTENT)]
+
+
+@_claim("ivon_no_lr_works", "App. D, Fig. 5")
+def ivon_no_lr_works(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 5: "no learning rate worked for IVON on Pendulum" (§5.3: "the algorithm
+    does not improve for Pendulum").
+
+    Working is reaching the acceptable Pendulum level -4: consistent when no IVON variant's
+    median curve reaches it; inconclusive when no IVON variant ran."""
+    claim, paper = "no IVON learning rate reaches -4 on Pendulum", "none works"
+    ran = [e for e in ctx.labels if IVON_IVON.matches(e) and ctx.env in e.curves]
+    if not ran:
+        return [ctx.row(claim, paper, f"no IVON variant run on {ctx.env}", INCONCLUSIVE)]
+    hits = [(e.label, steps_to_level(e.curves[ctx.env], -4.0, e.steps_of(ctx.env))) for e in ran]
+    working = [f"{label} at {_k(s, 0)}" for label, s in hits if s is not None]
+    measured = "reached -4: " + (", ".join(working) if working else f"none of {len(ran)}")
+    return [ctx.row(claim, paper, measured, NOT_CONSISTENT if working else CONSISTENT)]
+
+
+@_claim("advantage_norm_no_difference", "App. D, Fig. 6")
+def advantage_norm_no_difference(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 6: "We analyzed the impact of this normalization on Pendulum and found no
+    significant difference, when the rest of the configuration stays the same."
+
+    No significant difference: the final values of normalised and raw advantages differ by
+    at most the larger of the two spreads between seeds (standard deviation of the seeds'
+    final values) or :data:`COMPETITIVE`, whichever is larger."""
+    claim, paper = "advantage normalisation makes no significant difference on Pendulum", "same"
+    norm = setting("normalised advantages", "normalize_advantages", True)
+    raw = setting("raw advantages", "normalize_advantages", False)
+    missing = ctx.missing(norm, raw)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    fn, fr = finals(ctx.curves(norm)), finals(ctx.curves(raw))
+    bound = max(float(fn.std()), float(fr.std()), COMPETITIVE)
+    diff = float(np.median(fn) - np.median(fr))
+    measured = f"normalised - raw {diff:+.2f} (tolerance {bound:.2f})"
+    return [ctx.row(claim, paper, measured, CONSISTENT if abs(diff) <= bound else NOT_CONSISTENT)]
+
+
+@_claim("beta_actor_005_best", "App. D, Fig. 7")
+def beta_actor_005_best(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 7: "We tested a few parameters [...] higher and lower, and found that the
+    standard selection [beta_actor 0.05] works best."
+
+    Consistent when beta_actor 0.05's final value is within :data:`NEAR_BEST` of the best."""
+    return _best_of(
+        ctx,
+        "beta_actor 0.05 ends best on Pendulum",
+        "0.05 best",
+        setting("beta_actor 0.05", "beta_actor", 0.05),
+        [setting(f"beta_actor {b}", "beta_actor", b) for b in (0.025, 0.03, 0.04, 0.06, 0.07)],
+    )
+
+
+@_claim("expansion_4_good", "App. D, Fig. 8")
+def expansion_4_good(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. D, Fig. 8: "The standard choice of 4.0 is not backed by theoretic findings, but by
+    empiric results. Figure 8 shows a few different selections of this parameter around 4.0."
+
+    Consistent when expansion 4.0's final value is within :data:`NEAR_BEST` of the best."""
+    return _best_of(
+        ctx,
+        "expansion 4.0 ends near the best on Pendulum",
+        "4.0 (empirical)",
+        setting("expansion 4.0", "expansion", 4.0),
+        [setting(f"expansion {e}", "expansion", e) for e in (3.0, 3.5, 4.5, 5.0)],
+    )
+
+
+# --- App. E, Fig. 9 -----------------------------------------------------------------------------
+
+
+@_claim("torch_pair_catches_up", "App. E, Fig. 9")
+def torch_pair_catches_up(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. E, Fig. 9: the curves over 640,000 samples "illustrate the ability of the
+    combination with two PyTorch networks to achieve competitive performance when more steps
+    are granted" (§5.1: "eventually reaching the same performance on a longer training
+    horizon").
+
+    Consistent when the PyTorch pair's final value is at most :data:`COMPETITIVE` below the
+    FG pair's."""
+    return [
+        _above(
+            ctx,
+            "PyTorch actor and critic end competitive with FG on Pendulum",
+            "competitive",
+            TORCH_TORCH,
+            FG_FG,
+            COMPETITIVE,
+        )
+    ]
+
+
+# --- App. F, Figs. 11-14: the other environments -------------------------------------------------
+
+MOUNTAIN_CAR = "MountainCarContinuous-v0"
+INVERTED_PENDULUM = "InvertedPendulum-v5"
+DOUBLE_PENDULUM = "InvertedDoublePendulum-v5"
+REACHER = "Reacher-v5"
+SWIMMER = "Swimmer-v5"
+HALF_CHEETAH = "HalfCheetah-v5"
+#: "Significantly longer": at least this many times BA2C's env steps.
+SIGNIFICANTLY = 2.0
+#: Inverted Pendulum pays 1 per step alive: "basically optimal" is a final value >= 0.95.
+NEAR_OPTIMAL = 0.95
+
+
+@_claim("mountaincar_ba2c_zero_fastest", "App. F(b), Fig. 14(b)")
+def mountaincar_ba2c_zero_fastest(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(b), Fig. 14(b): "BA2C is the fastest algorithm to discovering the 0-policy, and
+    achieves this policy practically instantaneous. Dopamine and SB3 take significantly
+    longer."
+
+    BA2C's final level is lower (its forced exploration costs), so the time to the 0-policy
+    is each median curve's own settling time (:func:`settle_step`: 90% of its rise from
+    its first to its final value). One row per library: consistent when it settles at
+    least :data:`SIGNIFICANTLY` times later than BA2C (or never rises while BA2C does)."""
+    ctx = ctx.on(MOUNTAIN_CAR)
+    rows = []
+    for role, name in ((SB3, "SB3"), (DOPAMINE, "Dopamine")):
+        claim = f"{name} PPO finds the 0-policy on MountainCar significantly later than BA2C"
+        paper = ">= 2x later"
+        missing = ctx.missing(FG_FG, role)
+        if missing:
+            rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+            continue
+        b = settle_step(ctx.curves(FG_FG), ctx.steps(FG_FG))
+        o = settle_step(ctx.curves(role), ctx.steps(role))
+        shown = f"settles: BA2C {'never' if b is None else _k(b, 0)}, "
+        shown += f"{name} {'never' if o is None else _k(o, 0)}"
+        if b is None:
+            verdict = NOT_CONSISTENT if o is not None else INCONCLUSIVE
+        else:
+            verdict = CONSISTENT if o is None or o >= SIGNIFICANTLY * b else NOT_CONSISTENT
+        rows.append(ctx.row(claim, paper, shown, verdict))
+    return rows
+
+
+@_claim("inverted_pendulum_libraries", "App. F(d), Fig. 14(d)")
+def inverted_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(d), Fig. 14(d): "BA2C achieves basically optimal performance [...] SB3 [...]
+    achieves optimal performance most reliably, while Ray RLlib is fast in the beginning but
+    not all runs get optimal. Dopamine also improves performance but does not get to a
+    competitive level."
+
+    Three rows: BA2C's final value >= :data:`NEAR_OPTIMAL` (1 per step is optimal); SB3's
+    worst seed's final value at least RLlib's and BA2C's (reliability = the worst seed);
+    Dopamine's final value below :data:`NEAR_OPTIMAL` and below BA2C's, SB3's and RLlib's
+    (those that ran; at least one must)."""
+    ctx = ctx.on(INVERTED_PENDULUM)
+    rows = []
+    claim, paper = "BA2C near optimal on InvertedPendulum", ">= 0.95"
+    missing = ctx.missing(FG_FG)
+    if missing:
+        rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+    else:
+        value = final(ctx.curves(FG_FG))
+        verdict = CONSISTENT if value >= NEAR_OPTIMAL else NOT_CONSISTENT
+        rows.append(ctx.row(claim, paper, f"BA2C {value:.2f}", verdict))
+    claim, paper = "SB3 PPO most reliable at the end on InvertedPendulum", "best worst seed"
+    missing = ctx.missing(SB3, RLLIB, FG_FG)
+    if missing:
+        rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+    else:
+        worst = {r.name: float(finals(ctx.curves(r)).min()) for r in (SB3, RLLIB, FG_FG)}
+        ok = worst[SB3.name] >= max(worst.values())
+        measured = "worst seed: " + ", ".join(f"{k} {v:.2f}" for k, v in worst.items())
+        rows.append(ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT))
+    claim, paper = "Dopamine PPO not competitive on InvertedPendulum", "below the others"
+    others = _present(ctx, (FG_FG, SB3, RLLIB))
+    missing = ctx.missing(DOPAMINE)
+    if missing or not others:
+        rows.append(ctx.row(claim, paper, missing or "no other variant run", INCONCLUSIVE))
+    else:
+        dop = final(ctx.curves(DOPAMINE))
+        best = max(final(ctx.curves(r)) for r in others)
+        ok = dop < NEAR_OPTIMAL and dop < min(final(ctx.curves(r)) for r in others)
+        measured = f"Dopamine {dop:.2f}, best other {best:.2f}"
+        rows.append(ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT))
+    return rows
+
+
+#: App. F(e): BA2C ahead of RLlib after ~4,000 samples, SB3 better after 12,500.
+RLLIB_AFTER, SB3_AFTER = 4_000, 12_500
+
+
+@_claim("double_pendulum_libraries", "App. F(e), Fig. 14(e)")
+def double_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(e), Fig. 14(e): "RLlib is a touch faster than BA2C in the very beginning, but
+    BA2C outperforms RLlib after around 4,000 samples. Stable Baselines 3 is significantly
+    slower, but achieves significantly better performance after 12,500 steps."
+
+    Two rows, each comparing the means of the median curves over the env steps from the
+    stated point to the end: BA2C above RLlib from 4,000 steps; SB3 above BA2C from
+    12,500 steps."""
+    ctx = ctx.on(DOUBLE_PENDULUM)
+    rows = []
+    for a, b, start, claim in (
+        (FG_FG, RLLIB, RLLIB_AFTER, "BA2C ahead of RLlib PPO after ~4k steps"),
+        (SB3, FG_FG, SB3_AFTER, "SB3 PPO ahead of BA2C after 12.5k steps"),
+    ):
+        claim, paper = f"{claim} on InvertedDoublePendulum", "ahead"
+        missing = ctx.missing(a, b)
+        if missing:
+            rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+            continue
+        ma = mean_from(ctx.curves(a), ctx.steps(a), start)
+        mb = mean_from(ctx.curves(b), ctx.steps(b), start)
+        if ma is None or mb is None:
+            rows.append(ctx.row(claim, paper, f"runs shorter than {start:,} steps", INCONCLUSIVE))
+            continue
+        measured = f"mean from {start:,} steps: {a.name} {ma:.2f}, {b.name} {mb:.2f}"
+        rows.append(ctx.row(claim, paper, measured, CONSISTENT if ma > mb else NOT_CONSISTENT))
+    return rows
+
+
+#: Reacher's steps-to-level tables use -0.6 (specs.LEVELS).
+REACHER_LEVEL = -0.6
+
+
+@_claim("reacher_ba2c_fastest", "App. F(f), Fig. 14(f)")
+def reacher_ba2c_fastest(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(f), Fig. 14(f): "On the Reacher environment, BA2C is clearly faster than all
+    PPO libraries."
+
+    One row per library: consistent when BA2C's median curve reaches Reacher's level -0.6
+    first (:func:`_faster`; inconclusive when neither does)."""
+    ctx = ctx.on(REACHER)
+    rows = []
+    for role, name in ((SB3, "SB3"), (RLLIB, "RLlib"), (DOPAMINE, "Dopamine")):
+        claim, paper = f"BA2C reaches -0.6 on Reacher before {name} PPO", "BA2C faster"
+        missing = ctx.missing(FG_FG, role)
+        if missing:
+            rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+            continue
+        (b, bl), (o, ol) = ctx.reached(FG_FG, REACHER_LEVEL), ctx.reached(role, REACHER_LEVEL)
+        measured = f"BA2C {_k(b, bl)}, {name} {_k(o, ol)}"
+        rows.append(ctx.row(claim, paper, measured, _faster(b, o)))
+    return rows
+
+
+@_claim("reacher_other_actor_better", "App. F(f), Figs. 11(f), 13(f)")
+def reacher_other_actor_better(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(f), Figs. 11(f), 13(f): "the choice of FG-BNNs for both actor and critic is not
+    optimal [...] the selection of PyTorch neural networks for the actor results in better
+    performance, and so does IVON".
+
+    A row for each of the PyTorch actor (FG critic) and IVON variants in the grid (one
+    inconclusive row if neither is): consistent when its final value is above the FG pair's."""
+    ctx = ctx.on(REACHER)
+    roles = [r for r in (TORCH_FG, IVON_IVON) if ctx.entry(r) is not None]
+    if not roles:
+        claim = "a PyTorch or IVON actor ends above the FG actor on Reacher"
+        missing = f"no PyTorch-actor or IVON variant in {ctx.experiment}"
+        return [ctx.row(claim, "better", missing, INCONCLUSIVE)]
+    return [
+        _above(ctx, f"{r.name} ends above the FG pair on Reacher", "better", r, FG_FG)
+        for r in roles
+    ]
+
+
+#: A hump: the median curve peaks in the first half of the run and its final value lies
+#: at least this fraction of the rise (first value to peak) below the peak.
+HUMP_FALL = 0.25
+
+
+def has_hump(curves: np.ndarray) -> tuple[bool, str]:
+    """Whether the median curve shows an early hump (:data:`HUMP_FALL`), and its numbers."""
+    median = median_curve(curves)
+    peak_at = int(np.argmax(median))
+    first, peak, last = float(median[0]), float(median[peak_at]), final(curves)
+    rise = peak - first
+    hump = rise > 0 and peak_at < median.size // 2 and peak - last >= HUMP_FALL * rise
+    return hump, f"first {first:.2f}, peak {peak:.2f}, final {last:.2f}"
+
+
+@_claim("early_hump", "App. F(g)-(h), Figs. 11-14(g)-(h)")
+def early_hump(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(g): "The plot for Swimmer (Figure 14(g)) shows a remarkable hump at relatively
+    early training for all variants of BA2C"; App. F(h): "On Half Cheetah, we see a similar
+    hump like on Swimmer".
+
+    A hump (:func:`has_hump`): the median curve peaks in the first half of the run and ends
+    at least :data:`HUMP_FALL` of its rise below that peak. One row per environment:
+    consistent when every BA2C variant that ran there shows it."""
+    rows = []
+    for env, name in ((SWIMMER, "Swimmer"), (HALF_CHEETAH, "HalfCheetah")):
+        claim, paper = f"every BA2C variant shows an early hump on {name}", "hump"
+        ran = [e for e in ctx.labels if e.algorithm == "ba2c" and env in e.curves]
+        if not ran:
+            rows.append(ctx.row(claim, paper, f"no BA2C variant run on {env}", INCONCLUSIVE))
+            continue
+        found = [(e.label, *has_hump(e.curves[env])) for e in ran]
+        without = [label for label, hump, _ in found if not hump]
+        measured = "; ".join(f"{label}: {text}" for label, _, text in found)
+        if without:
+            measured = f"no hump: {', '.join(without)} ({measured})"
+        rows.append(ctx.row(claim, paper, measured, NOT_CONSISTENT if without else CONSISTENT))
+    return rows
+
+
+@_claim("halfcheetah_libraries_ahead", "App. F(h), Fig. 14(h)")
+def halfcheetah_libraries_ahead(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(h), Fig. 14(h): "we see Half Cheetah being outperformed by the libraries Stable
+    Baselines 3 and RLlib".
+
+    One row per library: consistent when its final value is above BA2C's."""
+    ctx = ctx.on(HALF_CHEETAH)
+    return [
+        _above(ctx, f"{r.name} ends above BA2C on HalfCheetah", "library ahead", r, FG_FG)
+        for r in (SB3, RLLIB)
+    ]
+
+
+@_claim("halfcheetah_torch_actor_competitive", "App. F(h), Figs. 11(h), 14(h)")
+def halfcheetah_torch_actor_competitive(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(h), Fig. 11(h): "we see remarkable performance of the combination of a Bayesian
+    critic with a PyTorch actor in Figure 11(h) which is competitive to Stable Baselines 3".
+
+    Two rows: the PyTorch actor (FG critic) ends above the FG pair; it ends at most
+    :data:`COMPETITIVE` below SB3 (needs both in one grid; the built-in fig11 has no SB3,
+    so that row says so)."""
+    ctx = ctx.on(HALF_CHEETAH)
+    return [
+        _above(
+            ctx,
+            "PyTorch actor, FG critic ends above the FG pair on HalfCheetah",
+            "remarkable",
+            TORCH_FG,
+            FG_FG,
+        ),
+        _above(
+            ctx,
+            "PyTorch actor, FG critic competitive with SB3 PPO on HalfCheetah",
+            "competitive",
+            TORCH_FG,
+            SB3,
+            COMPETITIVE,
+        ),
     ]

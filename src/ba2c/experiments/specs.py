@@ -158,6 +158,7 @@ def _specs() -> dict[str, ExperimentSpec]:
             "fig2",
             "Learning rate alpha (App. D, Fig. 2)",
             tuple(_ba2c(f"alpha {a}", alpha=a) for a in (0.03, 0.04, 0.05, 0.06, 0.07)),
+            claims=("alpha_speed", "alpha_007_less_stable"),
         ),
         # The paper's curves need the reference's schedule: with the R-2 floor (alpha/10),
         # decay 0.99 levels off at 0.005 after ~230 updates instead of falling to ~2e-6 by
@@ -170,6 +171,7 @@ def _specs() -> dict[str, ExperimentSpec]:
                 for d in LR_DECAYS
             ),
             steps=640_000,
+            claims=("decay_0999_best", "decay_099_fails", "no_decay_unstable"),
         ),
         ExperimentSpec(
             "fig4",
@@ -179,6 +181,7 @@ def _specs() -> dict[str, ExperimentSpec]:
                 for lr in LEARNING_RATES
             ),
             steps=640_000,
+            claims=("adam_lr_0003_best",),
         ),
         ExperimentSpec(
             "fig5",
@@ -188,29 +191,33 @@ def _specs() -> dict[str, ExperimentSpec]:
                 for lr in LEARNING_RATES
             ),
             steps=640_000,
+            claims=("ivon_no_lr_works",),
         ),
         ExperimentSpec(
             "fig6",
             "Advantage normalisation over 640k steps (App. D, Fig. 6)",
             (_ba2c("normalised advantages"), _ba2c("raw advantages", normalize_advantages=False)),
             steps=640_000,
+            claims=("advantage_norm_no_difference",),
         ),
         ExperimentSpec(
             "fig7",
             "beta_actor (App. D, Fig. 7)",
             tuple(_ba2c(f"beta_actor {b}", beta_actor=b) for b in BETA_ACTORS),
+            claims=("beta_actor_005_best",),
         ),
         ExperimentSpec(
             "fig8",
             "Exploration std expansion factor (App. D, Fig. 8)",
             tuple(_ba2c(f"expansion {e}", expansion=e) for e in (3.0, 3.5, 4.0, 4.5, 5.0)),
+            claims=("expansion_4_good",),
         ),
         ExperimentSpec(
             "fig9",
             "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
             COMBINATIONS,
             steps=640_000,
-            claims=("critic_mse_lower", "pendulum_fg_faster"),
+            claims=("critic_mse_lower", "pendulum_fg_faster", "torch_pair_catches_up"),
             metric_figures=("critic/mse_value_vs_td_target",),
         ),
         ExperimentSpec(
@@ -218,21 +225,39 @@ def _specs() -> dict[str, ExperimentSpec]:
             "Combinations on all 8 environments (App. F, Fig. 11)",
             COMBINATIONS,
             envs=ALL_ENVS,
+            claims=(
+                "reacher_other_actor_better",
+                "early_hump",
+                "halfcheetah_torch_actor_competitive",
+            ),
         ),
         ExperimentSpec(
             "fig12",
             "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
             UNCERTAINTY,
             envs=ALL_ENVS,
+            claims=("early_hump",),
         ),
         ExperimentSpec(
-            "fig13", "IVON on all 8 environments (App. F, Fig. 13)", IVON, envs=ALL_ENVS
+            "fig13",
+            "IVON on all 8 environments (App. F, Fig. 13)",
+            IVON,
+            envs=ALL_ENVS,
+            claims=("reacher_other_actor_better", "early_hump"),
         ),
         ExperimentSpec(
             "fig14",
             "BA2C vs PPO libraries on all 8 environments (Fig. 14)",
             LIBRARIES,
             envs=ALL_ENVS,
+            claims=(
+                "mountaincar_ba2c_zero_fastest",
+                "inverted_pendulum_libraries",
+                "double_pendulum_libraries",
+                "reacher_ba2c_fastest",
+                "early_hump",
+                "halfcheetah_libraries_ahead",
+            ),
         ),
     ]
     return {spec.name: spec for spec in specs}
