@@ -689,3 +689,74 @@ def test_early_hump_and_half_cheetah():
         [_on(_entry("BA2C"), hc, _ramp(0.0, 1.0)), _on(_entry("T", actor="torch"), hc, rising)],
     )
     assert rows[1].verdict == "inconclusive" and rows[1].measured == "no SB3 PPO variant in mine"
+
+
+def test_inverted_pendulum_options():
+    def fg_best(torch_last):
+        return _verdicts(
+            "inverted_pendulum_fg_best",
+            [
+                _on(_entry("FG"), IP, _ramp(0.2, 0.98)),
+                _on(_entry("T", actor="torch", critic="torch"), IP, _ramp(0.2, torch_last)),
+            ],
+        )
+
+    assert fg_best(0.95) == ["consistent"]  # within 0.05
+    assert fg_best(1.0) == ["consistent"]
+    fg_best_low = _verdicts(
+        "inverted_pendulum_fg_best",
+        [
+            _on(_entry("FG"), IP, _ramp(0.2, 0.7)),
+            _on(_entry("T", actor="torch"), IP, _ramp(0.2, 1.0)),
+        ],
+    )
+    assert fg_best_low == ["not consistent"]
+
+    def fixed(wobble):
+        curves = _ramp(0.2, 1.0)
+        if wobble:
+            curves[:, 300:320] = 0.3
+        return _verdicts(
+            "inverted_pendulum_fixed_std_unstable",
+            [_on(_entry("FG"), IP, _ramp(0.2, 1.0)), _on(_entry("F", ignore_std=True), IP, curves)],
+        )
+
+    assert fixed(True) == ["consistent"]
+    assert fixed(False) == ["not consistent"]
+
+    def ivon(last):
+        return _verdicts(
+            "inverted_pendulum_ivon_acceptable",
+            [
+                _on(_entry("FG"), IP, _ramp(0.1, 1.0)),
+                _on(_entry("I", actor="ivon", critic="ivon"), IP, _ramp(0.1, last)),
+            ],
+        )
+
+    assert ivon(0.8) == ["consistent"]
+    assert ivon(0.2) == ["not consistent"]  # not acceptable
+    assert ivon(1.0) == ["not consistent"]  # optimal
+
+
+def test_bipedal_no_clear_winner():
+    env, n = "BipedalWalker-v3", 400  # 400 columns every 256 steps: 102.4k steps
+
+    def verdict(sb3_low, sb3_high):
+        ba2c = _ramp(-1.0, 0.0, n)
+        ba2c[0] = np.linspace(-1.0, -0.5, n)
+        sb3 = _ramp(-1.0, sb3_high, n)
+        sb3[0] = np.linspace(-1.0, sb3_low, n)
+        labels = [_on(_entry("BA2C"), env, ba2c), _on(_entry("SB3", "sb3"), env, sb3)]
+        for entry in labels:
+            entry.steps[env] = np.arange(1, n + 1) * 256
+        return _verdicts("bipedal_no_clear_winner", labels)
+
+    # min-max bands over seeds at 50k steps overlap: no winner
+    assert verdict(-0.9, 0.0) == ["consistent"]
+    # SB3's worst seed above BA2C's best within 50k: a clear winner
+    assert verdict(5.0, 5.0) == ["not consistent"]
+    short = [
+        _on(_entry("BA2C"), env, _ramp(0, 1, 10)),
+        _on(_entry("S", "sb3"), env, _ramp(0, 1, 10)),
+    ]
+    assert _verdicts("bipedal_no_clear_winner", short) == ["inconclusive"]

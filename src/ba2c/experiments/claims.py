@@ -556,10 +556,15 @@ def _present(ctx: ClaimContext, roles: Sequence[Role]) -> list[Role]:
 
 
 def _best_of(
-    ctx: ClaimContext, claim: str, paper: str, best: Role, others: Sequence[Role]
+    ctx: ClaimContext,
+    claim: str,
+    paper: str,
+    best: Role,
+    others: Sequence[Role],
+    near: float = NEAR_BEST,
 ) -> list[ClaimRow]:
-    """ "``best`` works best": its final value within :data:`NEAR_BEST` of the best of
-    ``best`` and those of ``others`` that ran (at least one must)."""
+    """ "``best`` works best": its final value within ``near`` (default :data:`NEAR_BEST`)
+    of the best of ``best`` and those of ``others`` that ran (at least one must)."""
     missing = ctx.missing(best)
     ran = _present(ctx, others)
     if missing or not ran:
@@ -569,7 +574,7 @@ def _best_of(
     values = {role.name: final(ctx.curves(role)) for role in (best, *ran)}
     top = max(values, key=values.get)
     measured = f"{best.name} {values[best.name]:.2f}, best {top} {values[top]:.2f}"
-    ok = values[best.name] >= values[top] - NEAR_BEST
+    ok = values[best.name] >= values[top] - near
     return [ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)]
 
 
@@ -893,6 +898,101 @@ def inverted_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
         measured = f"Dopamine {dop:.2f}, best other {best:.2f}"
         rows.append(ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT))
     return rows
+
+
+#: Inverted Pendulum's "works best": within this of the best final value (1 per step is
+#: optimal; 0.05 is the gap between a reliably balancing agent and one that falls now and
+#: then).
+IP_NEAR_BEST = 0.05
+FIXED_STD = setting("BA2C, fixed std", "ignore_std", True)
+
+
+@_claim("inverted_pendulum_fg_best", "App. F(d), Fig. 11(d)")
+def inverted_pendulum_fg_best(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(d), Fig. 11(d): "Within the different options of implementing BA2C, we can
+    confirm our findings from Pendulum: FG-BNNs work best".
+
+    Consistent when the FG pair's final value is within :data:`IP_NEAR_BEST` of the best of
+    the actor/critic combinations that ran."""
+    return _best_of(
+        ctx.on(INVERTED_PENDULUM),
+        "FG actor and critic end best of the combinations on InvertedPendulum",
+        "FG best",
+        FG_FG,
+        [TORCH_FG, Role("FG actor, PyTorch critic", critic="torch"), TORCH_TORCH],
+        IP_NEAR_BEST,
+    )
+
+
+@_claim("inverted_pendulum_fixed_std_unstable", "App. F(d), Fig. 12(d)")
+def inverted_pendulum_fixed_std_unstable(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(d), Fig. 12(d): "missing out on uncertainty-driven exploration hurts
+    stability".
+
+    Instability is the largest drop of the median curve below its running maximum
+    (:func:`largest_drop`); consistent when the fixed-std variant's is larger than BA2C's."""
+    ctx = ctx.on(INVERTED_PENDULUM)
+    claim, paper = "fixed-std exploration less stable than BA2C on InvertedPendulum", "less stable"
+    missing = ctx.missing(FIXED_STD, FG_FG)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    fixed, ba2c = largest_drop(ctx.curves(FIXED_STD)), largest_drop(ctx.curves(FG_FG))
+    measured = f"largest drop of the median: fixed std {fixed:.2f}, BA2C {ba2c:.2f}"
+    return [ctx.row(claim, paper, measured, CONSISTENT if fixed > ba2c else NOT_CONSISTENT)]
+
+
+@_claim("inverted_pendulum_ivon_acceptable", "App. F(d), Fig. 13(d)")
+def inverted_pendulum_ivon_acceptable(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(d), Fig. 13(d): "IVON gives acceptable but non-optimal performance".
+
+    Acceptable: the IVON pair's final value is at least half of the way from its median
+    curve's first value to the FG pair's final value; non-optimal: below the FG pair's final
+    value by more than :data:`IP_NEAR_BEST`."""
+    ctx = ctx.on(INVERTED_PENDULUM)
+    claim, paper = "IVON acceptable but below BA2C on InvertedPendulum", "acceptable, not optimal"
+    missing = ctx.missing(IVON_IVON, FG_FG)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    curves = ctx.curves(IVON_IVON)
+    first, ivon, fg = float(median_curve(curves)[0]), final(curves), final(ctx.curves(FG_FG))
+    ok = first + 0.5 * (fg - first) <= ivon < fg - IP_NEAR_BEST
+    measured = f"IVON {first:.2f} -> {ivon:.2f}, BA2C {fg:.2f}"
+    return [ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)]
+
+
+BIPEDAL = "BipedalWalker-v3"
+#: App. F(c) states its finding on "the horizon of 50,000 steps".
+BIPEDAL_HORIZON = 50_000
+
+
+@_claim("bipedal_no_clear_winner", "App. F(c), Fig. 14(c)")
+def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(c), Fig. 14(c): "On the horizon of 50,000 steps, there is no clear winner."
+
+    Each seed's final value over the first 50,000 steps (the mean of the last tenth of
+    them); a clear winner is an algorithm whose worst seed is above every other algorithm's
+    best seed. Consistent when there is none among BA2C and the libraries that ran (at
+    least two must; runs shorter than 50k: inconclusive)."""
+    ctx = ctx.on(BIPEDAL)
+    claim, paper = "no clear winner on BipedalWalker within 50k steps", "no clear winner"
+    ran = _present(ctx, (FG_FG, SB3, RLLIB, DOPAMINE))
+    if len(ran) < 2:
+        return [ctx.row(claim, paper, f"fewer than two algorithms run on {BIPEDAL}", INCONCLUSIVE)]
+    if any(ctx.steps(r)[-1] < BIPEDAL_HORIZON for r in ran):
+        return [ctx.row(claim, paper, f"runs shorter than {BIPEDAL_HORIZON:,} steps", INCONCLUSIVE)]
+    bands = {}
+    for role in ran:
+        values = finals(ctx.curves(role)[:, ctx.steps(role) <= BIPEDAL_HORIZON])
+        bands[role.name] = (float(values.min()), float(values.max()))
+    winners = [
+        name
+        for name, (low, _) in bands.items()
+        if all(low > high for other, (_, high) in bands.items() if other != name)
+    ]
+    measured = ", ".join(f"{k} {lo:.2f}..{hi:.2f}" for k, (lo, hi) in bands.items())
+    if winners:
+        measured = f"clear winner {winners[0]} ({measured})"
+    return [ctx.row(claim, paper, measured, NOT_CONSISTENT if winners else CONSISTENT)]
 
 
 #: App. F(e): BA2C ahead of RLlib after ~4,000 samples, SB3 better after 12,500.

@@ -226,6 +226,7 @@ def _specs() -> dict[str, ExperimentSpec]:
             COMBINATIONS,
             envs=ALL_ENVS,
             claims=(
+                "inverted_pendulum_fg_best",
                 "reacher_other_actor_better",
                 "early_hump",
                 "halfcheetah_torch_actor_competitive",
@@ -236,14 +237,18 @@ def _specs() -> dict[str, ExperimentSpec]:
             "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
             UNCERTAINTY,
             envs=ALL_ENVS,
-            claims=("early_hump",),
+            claims=("inverted_pendulum_fixed_std_unstable", "early_hump"),
         ),
         ExperimentSpec(
             "fig13",
             "IVON on all 8 environments (App. F, Fig. 13)",
             IVON,
             envs=ALL_ENVS,
-            claims=("reacher_other_actor_better", "early_hump"),
+            claims=(
+                "inverted_pendulum_ivon_acceptable",
+                "reacher_other_actor_better",
+                "early_hump",
+            ),
         ),
         ExperimentSpec(
             "fig14",
@@ -252,6 +257,7 @@ def _specs() -> dict[str, ExperimentSpec]:
             envs=ALL_ENVS,
             claims=(
                 "mountaincar_ba2c_zero_fastest",
+                "bipedal_no_clear_winner",
                 "inverted_pendulum_libraries",
                 "double_pendulum_libraries",
                 "reacher_ba2c_fastest",
