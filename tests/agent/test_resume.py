@@ -239,42 +239,32 @@ def test_resume_raises_the_total(run_with_checkpoint):
 
 # One environment of each other family, in real processes killed with SIGKILL. A small
 # network keeps the updates fast; the kernels come from the cache the reference run filled.
-MUJOCO_ARGS = [
-    "--env",
-    "Reacher-v5",
-    "--n-envs",
-    "8",
-    "--steps",
-    str(8 * 300),
-    "--pre-execution-factor",
-    "1",
-    "--hidden-sizes",
-    "16",
-    "--checkpoint-every",
-    "10",
-    "--no-progress",
-    "--no-tensorboard",
-    "--seed",
-    "5",
-]
-BOX2D_ARGS = [
-    "--env",
-    "LunarLanderContinuous-v3",
-    "--n-envs",
-    "8",
-    "--steps",
-    str(8 * 300),
-    "--pre-execution-factor",
-    "1",
-    "--hidden-sizes",
-    "16",
-    "--checkpoint-every",
-    "10",
-    "--no-progress",
-    "--no-tensorboard",
-    "--seed",
-    "5",
-]
+
+
+def _family_args(env: str) -> list[str]:
+    """The arguments of a short run of ``env`` (the same for every family but the env)."""
+    return [
+        "--env",
+        env,
+        "--n-envs",
+        "8",
+        "--steps",
+        str(8 * 300),
+        "--pre-execution-factor",
+        "1",
+        "--hidden-sizes",
+        "16",
+        "--checkpoint-every",
+        "10",
+        "--no-progress",
+        "--no-tensorboard",
+        "--seed",
+        "5",
+    ]
+
+
+MUJOCO_ARGS = _family_args("Reacher-v5")
+BOX2D_ARGS = _family_args("LunarLanderContinuous-v3")
 
 
 def _kill_after_checkpoint(runs: Path, args: list[str], updates: int = 20) -> Path:
