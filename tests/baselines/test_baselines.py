@@ -1,6 +1,6 @@
-"""PPO baselines: each library trains a few hundred steps and yields the paper's curve
-(right length, starting one EMA step from the base case), seeded; missing libraries and
-unusable environments give errors that say what to do."""
+"""Baselines: each PPO library and SB3's SAC trains a few hundred steps and yields the
+paper's curve (right length, starting one EMA step from the base case), seeded; missing
+libraries and unusable environments give errors that say what to do."""
 
 from __future__ import annotations
 
@@ -13,6 +13,9 @@ from ba2c.baselines import BASELINES, common, run_baseline
 from ba2c.baselines.common import RewardTape, unavailable_reason
 
 PENDULUM_EPISODE = 200  # Pendulum-v1's time limit
+PPO_LIBRARIES = sorted(set(BASELINES) - {"sb3_sac"})
+#: A short SAC run that trains: 100 random steps first, then a gradient step per env step.
+SAC_SHORT = {"learning_starts": 100, "buffer_size": 1000}
 
 
 def _require(library: str) -> None:
@@ -22,7 +25,7 @@ def _require(library: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("library", sorted(BASELINES))
+@pytest.mark.parametrize("library", PPO_LIBRARIES)
 def test_curve_has_the_right_length_starts_at_the_base_case_and_is_seeded(library):
     _require(library)
     steps = 300
@@ -48,6 +51,59 @@ def test_settings_override_the_paper_defaults():
     assert result.curve.shape == (64,)
 
 
+def _record_pendulum_rewards(monkeypatch) -> list[float]:
+    """Every reward Pendulum-v1 returns from now on, straight from the environment."""
+    from gymnasium.envs.classic_control.pendulum import PendulumEnv
+
+    rewards: list[float] = []
+    step = PendulumEnv.step
+
+    def recording(self, action):
+        outcome = step(self, action)
+        rewards.append(float(outcome[1]))
+        return outcome
+
+    monkeypatch.setattr(PendulumEnv, "step", recording)
+    return rewards
+
+
+@pytest.mark.slow
+def test_sac_curve_is_the_paper_ema_of_its_rewards_and_is_seeded(monkeypatch):
+    _require("sb3_sac")
+    import stable_baselines3
+
+    rewards = _record_pendulum_rewards(monkeypatch)
+    steps = 300
+    first = run_baseline("sb3_sac", "Pendulum-v1", steps, seed=0, **SAC_SHORT)
+    assert len(rewards) == steps  # off-policy: one env step per step asked for, no overshoot
+    # SB3's vector env keeps rewards as float32; the curve is the EMA from the base case -7
+    kept = np.asarray(rewards, dtype=np.float32).astype(np.float64)
+    expected, ema = [], -7.0
+    for reward in kept:
+        ema = (1 - CURVE_WEIGHT) * ema + CURVE_WEIGHT * reward
+        expected.append(ema)
+    assert first.curve.shape == (steps,)
+    np.testing.assert_allclose(first.curve, expected, rtol=0, atol=1e-12)
+    assert first.episodes == [(PENDULUM_EPISODE, pytest.approx(kept[:200].sum()), 200)]
+    # the library's defaults, nothing of the paper's PPO settings
+    assert first.settings == {
+        "library": "stable-baselines3",
+        "version": stable_baselines3.__version__,
+        **SAC_SHORT,
+    }
+    again = run_baseline("sb3_sac", "Pendulum-v1", steps, seed=0, **SAC_SHORT)
+    np.testing.assert_array_equal(again.curve, first.curve)
+    other = run_baseline("sb3_sac", "Pendulum-v1", steps, seed=1, **SAC_SHORT)
+    assert not np.array_equal(other.curve, first.curve)
+
+
+def test_sac_runs_with_the_library_defaults():
+    _require("sb3_sac")
+    result = run_baseline("sb3_sac", "Pendulum-v1", 50, seed=0)  # before learning starts
+    assert result.curve.shape == (50,) and np.all(np.isfinite(result.curve))
+    assert set(result.settings) == {"library", "version"}
+
+
 def test_dopamine_refuses_a_discrete_action_space():
     _require("dopamine")
     with pytest.raises(ValueError, match="continuous"):
@@ -55,9 +111,10 @@ def test_dopamine_refuses_a_discrete_action_space():
 
 
 def test_unknown_baseline_is_a_clear_error():
-    with pytest.raises(ValueError, match="unknown PPO baseline 'acme'.*dopamine, rllib, sb3"):
+    with pytest.raises(ValueError, match="unknown baseline 'acme'.*dopamine, rllib, sb3, sb3_sac"):
         run_baseline("acme", "Pendulum-v1", 100, 0)
-    assert "no PPO baseline called 'acme'" in unavailable_reason("acme")
+    assert "no baseline called 'acme'" in unavailable_reason("acme")
+    assert unavailable_reason("acme").endswith("(known: sb3, rllib, dopamine, sb3_sac)")
     assert unavailable_reason("ba2c") is None
 
 
@@ -65,6 +122,7 @@ def test_unknown_baseline_is_a_clear_error():
     ("library", "command"),
     [
         ("sb3", "pip install 'ba2c[sb3]'"),
+        ("sb3_sac", "pip install 'ba2c[sb3]'"),
         ("rllib", "pip install 'ba2c[rllib]'"),
         ("dopamine", "./scripts/setup.sh --baselines"),
     ],

@@ -1,14 +1,17 @@
-"""PPO baselines run the same way as BA2C (spec §2, last paragraphs; paper §5).
+"""Baselines run the same way as BA2C (spec §2, last paragraphs; paper §5).
 
-Each library runs PPO with the paper's settings — gamma 0.9, batch size 256, otherwise the
-library's defaults — seeded, on a single environment, and yields the same learning curve
+Three libraries run PPO with the paper's settings — gamma 0.9, batch size 256, otherwise the
+library's defaults — seeded, on a single environment, and yield the same learning curve
 as BA2C (the base case, then an EMA over every reward, one value per env step) plus the
-returns of completed episodes.
+returns of completed episodes. ``sb3_sac``, an off-policy baseline the paper does not run,
+yields the same curve with SAC's library defaults.
 
-- ``sb3``: Stable-Baselines3 (``pip install 'ba2c[sb3]'``).
-- ``rllib``: Ray RLlib, new API stack, PyTorch (``pip install 'ba2c[rllib]'``).
+- ``sb3``: Stable-Baselines3 PPO (``pip install 'ba2c[sb3]'``).
+- ``rllib``: Ray RLlib PPO, new API stack, PyTorch (``pip install 'ba2c[rllib]'``).
 - ``dopamine``: Dopamine's JAX PPO (``./scripts/setup.sh --baselines``: it needs pinned JAX
   and brings TensorFlow).
+- ``sb3_sac``: Stable-Baselines3 SAC, every setting the library's default
+  (``pip install 'ba2c[sb3]'``).
 """
 
 from __future__ import annotations

@@ -100,11 +100,34 @@ def _dopamine(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
     return run_dopamine_ppo(env_id, steps, seed, **settings)
 
 
-#: Library name -> runner(env_id, steps, seed, **settings).
-BASELINES = {"sb3": _sb3, "rllib": _rllib, "dopamine": _dopamine}
-#: What each library's adapter imports, and the command that installs it.
+def _sb3_sac(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
+    from .sb3 import run_sb3_sac
+
+    return run_sb3_sac(env_id, steps, seed, **settings)
+
+
+#: Baseline name -> runner(env_id, steps, seed, **settings).
+BASELINES = {"sb3": _sb3, "rllib": _rllib, "dopamine": _dopamine, "sb3_sac": _sb3_sac}
+#: Baseline name -> what it runs, for messages.
+TITLES = {
+    "sb3": "Stable-Baselines3 PPO",
+    "rllib": "RLlib PPO",
+    "dopamine": "Dopamine PPO",
+    "sb3_sac": "Stable-Baselines3 SAC",
+}
+#: The settings each baseline runs with before a run's own (``settings`` override them):
+#: the paper's for PPO; none for SAC, which the paper does not run, so it keeps every
+#: library default. A run's key hashes these with its overrides.
+PAPER_SETTINGS: dict[str, dict] = {
+    "sb3": PAPER_PPO_SETTINGS,
+    "rllib": PAPER_PPO_SETTINGS,
+    "dopamine": PAPER_PPO_SETTINGS,
+    "sb3_sac": {},
+}
+#: What each baseline's adapter imports, and the command that installs it.
 _REQUIREMENTS = {
     "sb3": (("stable_baselines3",), "pip install 'ba2c[sb3]'"),
+    "sb3_sac": (("stable_baselines3",), "pip install 'ba2c[sb3]'"),
     "rllib": (("ray.rllib",), "pip install 'ba2c[rllib]'"),
     "dopamine": (
         ("dopamine.jax.agents.ppo.ppo_agent", "jax", "gin"),
@@ -132,23 +155,25 @@ def unavailable_reason(algorithm: str) -> str | None:
     if algorithm == "ba2c":
         return None
     if algorithm not in BASELINES:
-        return f"there is no PPO baseline called {algorithm!r} (known: {', '.join(BASELINES)})"
+        return f"there is no baseline called {algorithm!r} (known: {', '.join(BASELINES)})"
     modules, command = _REQUIREMENTS[algorithm]
     prepare_import(algorithm)
     for module in modules:
         try:
             importlib.import_module(module)
         except ImportError as error:
-            return f"{algorithm} PPO needs {module!r}, which does not import ({error}): {command}"
+            return (
+                f"{algorithm} ({TITLES[algorithm]}) needs {module!r}, which does not import "
+                f"({error}): {command}"
+            )
     return None
 
 
 def run_baseline(library: str, env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
-    """Run PPO of ``library`` with the paper's settings (``settings`` override them)."""
+    """Run the baseline ``library`` with :data:`PAPER_SETTINGS` (PPO: the paper's; SAC: the
+    library's defaults); ``settings`` override them."""
     if library not in BASELINES:
-        raise ValueError(
-            f"unknown PPO baseline {library!r}; available: {', '.join(sorted(BASELINES))}"
-        )
+        raise ValueError(f"unknown baseline {library!r}; available: {', '.join(sorted(BASELINES))}")
     reason = unavailable_reason(library)
     if reason is not None:
         raise ImportError(reason)
