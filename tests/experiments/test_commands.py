@@ -129,3 +129,5 @@ def test_experiment_list_names_every_experiment(capsys):
     assert main(["experiment", "list"]) == 0
     out = capsys.readouterr().out
     assert all(f"{name} " in out for name in EXPERIMENTS)
+    # and what a spec file's variant can run, SB3's SAC included
+    assert "sb3 (Stable-Baselines3 PPO)" in out and "sb3_sac (Stable-Baselines3 SAC)" in out

@@ -9,6 +9,7 @@ from ba2c.experiments.plots import PAPER_COLOURS, colour_of, plot_experiment, pl
 
 def test_paper_colours_by_configuration():
     assert colour_of("x", "sb3", {}, 0) == PAPER_COLOURS["sb3"]
+    assert colour_of("x", "sb3_sac", {}, 0) == PAPER_COLOURS["sb3_sac"] != PAPER_COLOURS["sb3"]
     assert colour_of("x", "ba2c", {}, 0) == PAPER_COLOURS["ba2c"]
     assert colour_of("x", "ba2c", {"actor": "torch", "critic": "torch"}, 0) == "#2ca02c"
     assert colour_of("x", "ba2c", {"actor": "ivon", "critic": "ivon"}, 0) == "#17becf"

@@ -13,9 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ba2c.baselines.common import unavailable_reason
 from ba2c.experiments import ExperimentSpec, Variant, expand, run_grid
 from ba2c.experiments.report import write_report
-from ba2c.experiments.runner import execute_run, load_curve, run_folder
+from ba2c.experiments.runner import RunSpec, execute_run, load_curve, run_folder
+from ba2c.experiments.specs import get_spec
 
 TINY = {"n_envs": 8, "pre_execution_factor": 1}
 SPEC = ExperimentSpec(
@@ -63,6 +65,42 @@ def test_report_and_plots_are_written(tmp_path, monkeypatch):
     html = (tmp_path / "report" / "report.html").read_text()
     assert "<table>" in html and "figures/tiny.png" in html
     assert report.markdown_to_html("# T\n| a | b |\n|---|---|\n| 1 | 2 |").count("<td>") == 2
+
+
+def test_run_keys_of_existing_runs_are_unchanged():
+    # committed results and running grids are filed under these keys: they must not move
+    assert RunSpec("x", "ba2c", "Pendulum-v1", 0, 256_000).key == "7c79db628abba1ca"
+    assert RunSpec("x", "sb3", "Pendulum-v1", 0, 256_000).key == "550d011654ffd6f1"
+
+
+def test_a_sac_run_has_its_overrides_alone_as_settings():
+    sac = RunSpec("x", "sb3_sac", "Pendulum-v1", 0, 256_000, {"learning_starts": 1000})
+    assert sac.full_config()["settings"] == {"learning_starts": 1000}  # no gamma, batch_size
+    assert RunSpec("x", "sb3_sac", "Pendulum-v1", 0, 256_000).full_config()["settings"] == {}
+    assert sac.key != RunSpec("x", "sb3", "Pendulum-v1", 0, 256_000, sac.overrides).key
+
+
+@pytest.mark.slow
+def test_a_spec_file_sac_variant_runs_through_the_grid_and_reports(tmp_path):
+    reason = unavailable_reason("sb3_sac")
+    if reason:
+        pytest.skip(reason)
+    path = tmp_path / "sac.toml"
+    path.write_text(
+        'name = "sac"\nsteps = 150\nseeds = 1\n[[variants]]\nlabel = "SB3 SAC"\n'
+        'algorithm = "sb3_sac"\noverrides = { learning_starts = 100, buffer_size = 1000 }\n'
+    )
+    runs = expand(get_spec(str(path)))
+    results = tmp_path / "results"
+    assert run_grid(runs, results, log=lambda m: None) == {"skipped": 0, "ran": 1, "failed": 0}
+    meta = json.loads((run_folder(results, runs[0]) / "run.json").read_text())
+    assert meta["key"] == runs[0].key and meta["run"]["algorithm"] == "sb3_sac"
+    assert meta["config"]["settings"] == {"learning_starts": 100, "buffer_size": 1000}
+    assert meta["extra"]["library"] == "stable-baselines3" and "gamma" not in meta["extra"]
+    assert load_curve(results, runs[0]).shape == (150,)
+    assert run_grid(runs, results, log=lambda m: None)["skipped"] == 1
+    text = write_report([str(path)], results, tmp_path / "report").read_text()
+    assert "| SB3 SAC | 1 |" in text
 
 
 def _run_and_die(job: dict, folder: str) -> None:  # in a child process

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from ba2c.experiments import EXPERIMENTS, expand, get_spec, load_spec_file
-from ba2c.experiments.specs import ALL_ENVS
+from ba2c.experiments.specs import ALL_ENVS, Variant
 
 PAPER_ENVS = {
     "Pendulum-v1",
@@ -166,3 +166,9 @@ def test_user_spec_file(tmp_path):
         load_spec_file(bad)
     with pytest.raises(ValueError, match="unknown experiment"):
         get_spec("fig99")
+
+
+def test_a_variant_can_be_sb3_sac_and_a_wrong_algorithm_names_the_known_ones():
+    assert Variant("SB3 SAC", "sb3_sac", {"learning_starts": 1000}).algorithm == "sb3_sac"
+    with pytest.raises(ValueError, match="'sac' is not one of .*'dopamine', 'sb3_sac'"):
+        Variant("SAC", "sac")

@@ -51,8 +51,10 @@ def _grid_flags(seeds: int | None, steps: int | None, results: str, data: str | 
 
 
 def list_experiments() -> int:
-    """Print every built-in experiment: name, title, configurations and size."""
-    from .specs import EXPERIMENTS
+    """Print every built-in experiment: name, title, configurations and size; then the
+    algorithms a variant of a spec file can name."""
+    from ..baselines.common import TITLES
+    from .specs import ALGORITHMS, EXPERIMENTS
 
     for spec in EXPERIMENTS.values():
         envs = spec.envs[0] if len(spec.envs) == 1 else f"{len(spec.envs)} environments"
@@ -61,6 +63,11 @@ def list_experiments() -> int:
             f"        {len(spec.variants)} configurations x {envs} x {spec.seeds} seeds, "
             f"{spec.steps:,} steps: " + "; ".join(v.label for v in spec.variants)
         )
+    print(
+        "\nAlgorithms of a spec file's variants: "
+        + "; ".join(f"{name} ({TITLES.get(name, 'BA2C, the default')})" for name in ALGORITHMS)
+        + ". PPO runs with the paper's settings, SAC with its library's defaults."
+    )
     return 0
 
 

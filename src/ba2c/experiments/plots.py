@@ -4,7 +4,8 @@ Every learning-curve figure is drawn here: the report's (:func:`plot_experiment`
 single run's ``curve.png`` (:func:`plot_run`, one seed: the band is the curve itself).
 
 Colours follow the paper: BA2C blue, SB3 red, RLlib yellow, Dopamine purple, PyTorch
-networks green, IVON turquoise; other labels (ablations) take the remaining colours.
+networks green, IVON turquoise; SB3's SAC (not in the paper) dark red; other labels
+(ablations) take the remaining colours.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ PAPER_COLOURS = {
     "sb3": "#d62728",
     "rllib": "#e6b800",
     "dopamine": "#9467bd",
+    "sb3_sac": "#800000",
     "torch": "#2ca02c",
     "ivon": "#17becf",
 }

@@ -9,9 +9,9 @@ per-update metrics) and ``run.json`` (the record, written last; its presence mar
 finished, and it is written only with a complete curve: one value per step).
 A BA2C run checkpoints into its folder every
 :data:`~ba2c.training.CHECKPOINT_EVERY` updates, so a grid killed mid-way continues
-each unfinished run from its checkpoint, not from zero. PPO baselines have no checkpoints
-and restart an unfinished run. A run that fails is logged (its traceback in ``error.txt``
-in its folder) and the grid goes on with the others; Ctrl-C stops the grid
+each unfinished run from its checkpoint, not from zero. Baselines (PPO, SAC) have no
+checkpoints and restart an unfinished run. A run that fails is logged (its traceback in
+``error.txt`` in its folder) and the grid goes on with the others; Ctrl-C stops the grid
 (:class:`GridInterruptedError`) with every finished run stored.
 
 With a data folder (``data``, ``--data``; the committed one is ``docs/results/data``), each
@@ -44,7 +44,7 @@ import numpy as np
 
 from .. import run_folder as rf
 from ..agent.config import BA2CConfig
-from ..baselines.common import PAPER_PPO_SETTINGS
+from ..baselines.common import PAPER_SETTINGS
 from ..files import write_atomically
 from ..training import CHECKPOINT_EVERY
 from .specs import ExperimentSpec
@@ -89,11 +89,13 @@ class RunSpec:
     overrides: dict[str, Any] = field(default_factory=dict)
 
     def full_config(self) -> dict[str, Any]:
-        """Everything that determines the run's result."""
+        """Everything that determines the run's result: a baseline's settings are those it
+        runs with (:data:`~ba2c.baselines.common.PAPER_SETTINGS`: the paper's for PPO, none
+        for SAC) and the run's overrides."""
         if self.algorithm == "ba2c":
             settings = BA2CConfig().replace(**self.overrides, seed=self.seed).to_dict()
         else:
-            settings = {**PAPER_PPO_SETTINGS, **self.overrides}
+            settings = {**PAPER_SETTINGS.get(self.algorithm, {}), **self.overrides}
         return {
             "algorithm": self.algorithm,
             "env": self.env,

@@ -3,7 +3,8 @@
 An :class:`ExperimentSpec` names an experiment, its environments, its labelled
 configurations, the number of steps and seeds, and the paper's claims the report checks on
 it (names of :data:`ba2c.experiments.claims.CLAIMS`). A :class:`Variant` is one labelled
-configuration: BA2C with config overrides, or a PPO library. Users add their own
+configuration: BA2C with config overrides, or a baseline (a PPO library, or SB3's SAC:
+``sb3_sac``, for off-policy comparisons; no built-in experiment runs it). Users add their own
 experiments as a TOML or JSON file of the same shape (:func:`load_spec_file`).
 
 The App. D grids are the ones the reference ran: Adam and IVON learning rates over nine
@@ -24,7 +25,7 @@ from ..agent.curve import BASE_CASES
 from ..run_folder import DATA_METRICS
 from .claims import check_claim_names
 
-ALGORITHMS = ("ba2c", "sb3", "rllib", "dopamine")
+ALGORITHMS = ("ba2c", "sb3", "rllib", "dopamine", "sb3_sac")
 PENDULUM = "Pendulum-v1"
 ALL_ENVS = tuple(BASE_CASES)
 
