@@ -10,6 +10,7 @@ Usable on its own, it knows nothing about reinforcement learning (spec §1).
 from .layers import LeakyReLU, Linear, Regression, default_layers
 from .network import BatchResult, CorruptModelFileError, FactorGraphNet, NumericalHealthError
 from .regressor import FGRegressor
+from .sites import SiteNet
 
 __all__ = [
     "BatchResult",
@@ -20,5 +21,6 @@ __all__ = [
     "Linear",
     "NumericalHealthError",
     "Regression",
+    "SiteNet",
     "default_layers",
 ]

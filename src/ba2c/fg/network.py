@@ -345,6 +345,21 @@ class FactorGraphNet:
         self._post_tau = self._post_tau - message_tau
         self._post_rho = new_rho
 
+    def set_posterior_natural(self, tau: np.ndarray, rho: np.ndarray) -> None:
+        """Set the posterior to natural parameters ``(tau, rho)`` (flat, as
+        :meth:`posterior_natural` gives them; e.g. another net's of the same architecture,
+        to make a lagged target copy). The precisions must be finite and > 0."""
+        tau = np.array(tau, dtype=np.float64)
+        rho = np.array(rho, dtype=np.float64)
+        if tau.shape != (self.num_params,) or rho.shape != (self.num_params,):
+            raise ValueError(
+                f"set_posterior_natural: expected two arrays of shape ({self.num_params},), "
+                f"got {tau.shape} and {rho.shape}"
+            )
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(rho)) and np.all(rho > 0)):
+            raise ValueError("set_posterior_natural: tau must be finite and rho finite and > 0")
+        self._post_tau, self._post_rho = tau, rho
+
     # ------------------------------------------------------------------ prediction
     def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean and std (n, k) for inputs X (n, in_dim) by moment propagation
