@@ -10,7 +10,6 @@ of the interchangeable approximators (FG-BNN, PyTorch MLP, IVON MLP).
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -32,7 +31,7 @@ from .envs import (
     env_source_of,
     make_env,
 )
-from .metrics import MetricsLogger, summarize
+from .loop import run_updates, updates_for
 from .persistence import CorruptRunError
 from .seeding import generator
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
@@ -217,70 +216,22 @@ class BA2C:
         is finished first) and at the end. Returns self.
         """
         cfg = self.config
-        if total_timesteps is None:
-            updates = cfg.num_batches
-        else:
-            if not isinstance(total_timesteps, int | np.integer) or total_timesteps < 0:
-                raise ValueError(f"total_timesteps={total_timesteps!r}: must be an int >= 0")
-            updates = -(-int(total_timesteps) // cfg.n_envs)
+        updates = updates_for(total_timesteps, cfg.n_envs, cfg.num_batches)
         if checkpoint_every < 1:
             raise ValueError(f"checkpoint_every={checkpoint_every!r}: must be >= 1")
-        self._stop_requested = False
         envs = self._ensure_envs()
-        logger = MetricsLogger(
-            self.log_dir,
-            tensorboard=self._tensorboard,
-            wandb=self._wandb,
-            run_name=self.log_dir.name if self.log_dir else None,
+        run_updates(
+            self,
+            updates,
+            cfg.n_envs,
+            lambda: self._update(envs),
             config=cfg.to_dict(),
-            resume_step=self.num_timesteps,
+            description="BA2C",
+            callback=callback,
+            progress_bar=progress_bar,
+            checkpoint_path=checkpoint_path,
+            checkpoint_every=checkpoint_every,
         )
-        bar = None
-        if progress_bar:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(
-                total=updates * cfg.n_envs,
-                unit="step",
-                unit_scale=True,
-                dynamic_ncols=True,
-                desc="BA2C",
-            )
-        started = time.perf_counter()
-        try:
-            for _ in range(updates):
-                metrics = self._update(envs)
-                row = summarize(metrics)
-                self.last_metrics = row
-                logger.log(self.num_timesteps, row)
-                if bar is not None:
-                    bar.update(cfg.n_envs)
-                    bar.set_postfix(reward=f"{self._curve.value:.3f}", refresh=False)
-                stop = self._stop_requested
-                if callback is not None:
-                    info = {
-                        "update": self.num_updates,
-                        "timesteps": self.num_timesteps,
-                        "curve": self._curve.value,
-                        "metrics": row,
-                        "elapsed": time.perf_counter() - started,
-                    }
-                    stop = callback(self, info) is False or stop
-                if checkpoint_path is not None and (
-                    stop or self.num_updates % checkpoint_every == 0
-                ):
-                    logger.flush()
-                    self.save(checkpoint_path, include_envs=True)
-                if stop:
-                    break
-            else:
-                if checkpoint_path is not None:
-                    logger.flush()
-                    self.save(checkpoint_path, include_envs=True)
-        finally:
-            logger.close()
-            if bar is not None:
-                bar.close()
         return self
 
     def request_stop(self) -> None:

@@ -15,8 +15,56 @@ from typing import Any, Literal
 APPROXIMATORS = ("fg", "torch", "ivon")
 
 
+def is_int(value: Any) -> bool:
+    """An int, not a bool."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def is_real(value: Any) -> bool:
+    """A finite int or float, not a bool."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+class ConfigFields:
+    """What every agent's config dataclass shares: a validation message naming the field,
+    the value and the allowed range, and the dict round trip of saved models."""
+
+    hidden_sizes: tuple[int, ...]
+
+    def validate(self) -> Any:  # pragma: no cover - every config defines its own
+        raise NotImplementedError
+
+    def _check(self, name: str, ok: bool, allowed: str) -> None:
+        if not ok:
+            raise ValueError(
+                f"config field {name}={getattr(self, name)!r} is invalid: allowed {allowed}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of every field."""
+        data = dataclasses.asdict(self)  # type: ignore[call-overload]
+        data["hidden_sizes"] = list(self.hidden_sizes)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Any:
+        """Inverse of :meth:`to_dict`; unknown keys are an error naming them."""
+        names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
+        values = dict(data)
+        if "hidden_sizes" in values:
+            values["hidden_sizes"] = tuple(values["hidden_sizes"])
+        return cls(**values).validate()
+
+    def replace(self, **changes: Any) -> Any:
+        """A validated copy with some fields changed (unknown names are an error)."""
+        return type(self).from_dict({**self.to_dict(), **changes})
+
+
 @dataclass
-class BA2CConfig:
+class BA2CConfig(ConfigFields):
     """All hyperparameters and options of BA2C (spec §2, paper Table 1)."""
 
     # --- the batch of environments (Table 1: batch size = number of environments)
@@ -120,21 +168,7 @@ class BA2CConfig:
     def validate(self) -> BA2CConfig:
         """Raise ``ValueError`` naming the field, the value and the allowed range."""
 
-        def check(name: str, ok: bool, allowed: str) -> None:
-            if not ok:
-                raise ValueError(
-                    f"config field {name}={getattr(self, name)!r} is invalid: allowed {allowed}"
-                )
-
-        def is_int(value: Any) -> bool:
-            return isinstance(value, int) and not isinstance(value, bool)
-
-        def is_real(value: Any) -> bool:
-            return (
-                isinstance(value, int | float)
-                and not isinstance(value, bool)
-                and math.isfinite(value)
-            )
+        check = self._check
 
         for name in (
             "n_envs",
@@ -213,28 +247,6 @@ class BA2CConfig:
         check("seed", is_int(self.seed) and self.seed >= 0, "an int >= 0")
         self.hidden_sizes = tuple(self.hidden_sizes)
         return self
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict of every field."""
-        data = dataclasses.asdict(self)
-        data["hidden_sizes"] = list(self.hidden_sizes)
-        return data
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> BA2CConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are an error naming them."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
-        values = dict(data)
-        if "hidden_sizes" in values:
-            values["hidden_sizes"] = tuple(values["hidden_sizes"])
-        return cls(**values).validate()
-
-    def replace(self, **changes: Any) -> BA2CConfig:
-        """A validated copy with some fields changed (unknown names are an error)."""
-        return BA2CConfig.from_dict({**self.to_dict(), **changes})
 
 
 def field_docs() -> dict[str, str]:
