@@ -22,7 +22,8 @@ The streams:
   actions, keyed the same way;
 - ``p_reset``: the random resets of step 9;
 - ``evaluation``: actions sampled by ``predict(deterministic=False)`` without an explicit
-  ``rng``, so that evaluating a model never moves the training streams.
+  ``rng``, so that evaluating a model never moves the training streams;
+- ``replay``: which buffered block an off-policy update trains (BOAC).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ STREAMS = (
     "pre_execution",
     "p_reset",
     "evaluation",
+    "replay",
 )
 
 

@@ -1,0 +1,363 @@
+"""BOAC: a Bayesian off-policy actor-critic on FG-BNNs (docs/offpolicy.md).
+
+The off-policy counterpart of BA2C that the paper's §6 asks for. Every transition goes
+into a replay buffer of fixed blocks; each update trains a block — the newest complete
+block first, else one drawn at random from the buffer — into two FG-BNN critics
+``Q(s, a)`` with Bayesian TD targets of lagged target critics (clipped double Q), and into
+the FG-BNN actor with pseudo targets moved along ``S^2 dQ/da`` (the closed-form input
+gradient of the critics' predictive mean). Each network's posterior is a product of EP
+sites, one per recently trained block (:class:`ba2c.fg.SiteNet`): a block trained again
+replaces its own message, so no transition is ever counted twice, and the window of the
+last ``critic_window`` / ``actor_window`` blocks lets the posteriors follow targets that
+move as the critics learn. Exploration is the actor's own uncertainty, as in BA2C.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ..agent.curve import LearningCurve, base_case
+from ..agent.envs import EnvBatch, EnvSource, check_spaces, env_id_of, env_source_of, make_env
+from ..agent.loop import run_updates, updates_for
+from ..agent.seeding import generator, integer_seed
+from ..agent.targets import learning_rate
+from ..fg import FactorGraphNet, SiteNet, default_layers
+from .config import BOACConfig
+from .replay import BlockBuffer
+
+__all__ = ["BOAC"]
+
+Callback = Callable[["BOAC", dict[str, Any]], bool | None]
+#: Updates between checkpoints of :meth:`BOAC.learn`.
+CHECKPOINT_EVERY = 200
+
+
+class BOAC:
+    """Bayesian Off-policy Actor-Critic.
+
+    Args:
+        env: a Gymnasium id, a factory returning a new environment, or an environment
+            made by ``gymnasium.make``; BOAC creates ``n_envs`` of them. Needs a ``Box``
+            action space and flat ``Box`` observations.
+        seed: the run's seed; every random stream derives from it
+            (:mod:`ba2c.agent.seeding`).
+        config: a :class:`BOACConfig`; keyword ``overrides`` change single fields of it.
+        log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
+
+    Example:
+        >>> model = BOAC("Pendulum-v1", seed=0)
+        >>> model.learn(total_timesteps=20_000, progress_bar=True)
+        >>> action, _ = model.predict(obs, deterministic=True)
+    """
+
+    def __init__(
+        self,
+        env: EnvSource | gym.Env,
+        seed: int | None = None,
+        config: BOACConfig | None = None,
+        *,
+        log_dir: str | os.PathLike[str] | None = None,
+        tensorboard: bool = True,
+        wandb: bool = False,
+        **overrides: Any,
+    ) -> None:
+        config = config or BOACConfig()
+        changes = {"seed": seed} if seed is not None else {}
+        self.config = config.replace(**changes, **overrides)
+        cfg = self.config
+        self.env_source = env_source_of(env)
+        self.env_id = env_id_of(self.env_source)
+        probe = make_env(self.env_source)
+        try:
+            self.obs_dim, self.action_low, self.action_high = check_spaces(probe)
+        finally:
+            probe.close()
+        self.action_dim = self.action_low.size
+        #: Exploration noise and warm-up actions.
+        self.rng = generator(cfg.seed, "exploration")
+        #: Which buffered block an update trains.
+        self.replay_rng = generator(cfg.seed, "replay")
+        self.reset_rng = generator(cfg.seed, "p_reset")
+        self.evaluation_rng = generator(cfg.seed, "evaluation")
+        self.actor = SiteNet(
+            self._network("actor", self.obs_dim, self.action_dim), cfg.actor_window
+        )
+        critic_in = self.obs_dim + self.action_dim
+        self.critics = [
+            SiteNet(self._network("critic", critic_in, 1, j), cfg.critic_window)
+            for j in range(cfg.n_critics)
+        ]
+        self.target_critics = [
+            self._network("critic", critic_in, 1, j) for j in range(cfg.n_critics)
+        ]
+        self.buffer = BlockBuffer(cfg.buffer_blocks, cfg.block_size, self.obs_dim, self.action_dim)
+        #: Blocks trained at least once (new data is trained before any replay).
+        self.blocks_trained = 0
+        start = cfg.curve_base if cfg.curve_base is not None else base_case(self.env_id)
+        self._curve = LearningCurve(start, cfg.curve_weight)
+        self.num_timesteps = 0
+        self.num_updates = 0
+        self.episodes: list[tuple[int, float, int]] = []
+        self.envs: EnvBatch | None = None
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        self._tensorboard = tensorboard
+        self._wandb = wandb
+        self.last_metrics: dict[str, float] = {}
+        self.skipped_updates = 0
+
+    def _network(self, role: str, in_dim: int, out_dim: int, index: int = 0) -> FactorGraphNet:
+        cfg = self.config
+        beta = cfg.beta_actor if role == "actor" else cfg.beta_critic
+        layers = default_layers(out_dim, beta, cfg.hidden_sizes, cfg.leak)
+        return FactorGraphNet(in_dim, layers, seed=integer_seed(cfg.seed, role, index))
+
+    # ------------------------------------------------------------------ results
+    @property
+    def curve(self) -> np.ndarray:
+        """The learning curve so far: one value per env step (spec §2)."""
+        return self._curve.values()
+
+    @property
+    def curve_value(self) -> float:
+        """The current value of the learning curve."""
+        return self._curve.value
+
+    @property
+    def episode_returns(self) -> np.ndarray:
+        """Returns of the completed episodes, in the order they ended."""
+        return np.array([ret for _, ret, _ in self.episodes], dtype=np.float64)
+
+    # ------------------------------------------------------------------ acting
+    def _scaled(self, action: np.ndarray) -> np.ndarray:
+        """Actions mapped from the bounds to ``[-1, 1]`` (the critics' action input)."""
+        return 2.0 * (action - self.action_low) / (self.action_high - self.action_low) - 1.0
+
+    def _policy(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The actor's mean (clipped to ``action_clip`` of the bounds) and std."""
+        cfg = self.config
+        mean, std = self.actor.net.predict(obs)
+        mean = np.clip(mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high)
+        return mean, std
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+        rng: np.random.Generator | None = None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """Action(s) for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``, with
+        Stable-Baselines3's signature: the actor's clipped mean (deterministic) or a
+        sample of the exploration distribution ``N(mu, S^2)`` clipped to the bounds, drawn
+        from ``rng`` or the model's evaluation stream. Returns ``(action, state)``."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
+            raise ValueError(
+                f"observation has shape {obs.shape}, expected ({self.obs_dim},) "
+                f"or (n, {self.obs_dim})"
+            )
+        mean, std = self._policy(batch)
+        if deterministic:
+            action = mean
+        else:
+            noise = (rng or self.evaluation_rng).standard_normal(mean.shape)
+            action = np.clip(
+                mean + self.config.expansion * std * noise, self.action_low, self.action_high
+            )
+        return (action[0] if single else action), state
+
+    # ------------------------------------------------------------------ learning
+    def _ensure_envs(self) -> EnvBatch:
+        if self.envs is None:
+            cfg = self.config
+            self.envs = EnvBatch(
+                self.env_source,
+                cfg.n_envs,
+                cfg.seed,
+                0.0,
+                self.reset_rng,
+                on_error=cfg.on_env_error,
+            )
+            self.envs.start(0, True, restart=self.num_updates)
+        return self.envs
+
+    def learn(
+        self,
+        total_timesteps: int | None = None,
+        callback: Callback | None = None,
+        progress_bar: bool = False,
+        checkpoint_path: str | os.PathLike[str] | None = None,
+        checkpoint_every: int = CHECKPOINT_EVERY,
+    ) -> BOAC:
+        """Train for ``total_timesteps`` more env steps (rounded up to whole steps of all
+        ``n_envs``; default 50,000). Continues from where the model is; ``callback``,
+        ``progress_bar`` and checkpoints as :meth:`ba2c.BA2C.learn`. Returns self."""
+        cfg = self.config
+        updates = updates_for(total_timesteps, cfg.n_envs, -(-50_000 // cfg.n_envs))
+        envs = self._ensure_envs()
+        run_updates(
+            self,
+            updates,
+            cfg.n_envs,
+            lambda: self._step(envs),
+            config=cfg.to_dict(),
+            description="BOAC",
+            callback=callback,
+            progress_bar=progress_bar,
+            checkpoint_path=checkpoint_path,
+            checkpoint_every=checkpoint_every,
+        )
+        return self
+
+    def request_stop(self) -> None:
+        """Ask :meth:`learn` to stop after the current step (safe from a signal handler)."""
+        self._stop_requested = True
+
+    def _step(self, envs: EnvBatch) -> dict[str, Any]:
+        """One env step of all environments, its transitions stored, then
+        ``updates_per_step`` block updates once the warm-up is over."""
+        cfg = self.config
+        obs = envs.obs
+        if self.num_timesteps < cfg.warmup_steps:
+            action = self.rng.uniform(
+                self.action_low, self.action_high, (cfg.n_envs, self.action_dim)
+            )
+        else:
+            mean, std = self._policy(obs)
+            noise = self.rng.standard_normal(mean.shape)
+            action = np.clip(mean + cfg.expansion * std * noise, self.action_low, self.action_high)
+        result = envs.step(action)
+        kept = result.kept(obs, action, result.rewards, result.next_obs, result.terminated)
+        for block in self.buffer.add(*kept):
+            for network in (self.actor, *self.critics):
+                if block in network:
+                    network.remove(block)
+        self._curve.extend(result.rewards)
+        for index, ret, length in envs.advance(result):
+            self.episodes.append((self.num_timesteps + index + 1, ret, length))
+        self.num_timesteps += cfg.n_envs
+        metrics: dict[str, Any] = {"reward/step": result.rewards}
+        if self.num_timesteps >= cfg.warmup_steps and self.buffer.complete_blocks > 0:
+            for _ in range(cfg.updates_per_step):
+                metrics.update(self._update())
+        self.num_updates += 1
+        metrics["reward/sliding"] = self._curve.value
+        metrics["env/faults"] = float(result.dropped)
+        metrics["replay/blocks"] = float(len(self.buffer.held_blocks()))
+        metrics["train/skipped_updates"] = float(self.skipped_updates)
+        return metrics
+
+    def _next_block(self) -> int:
+        """The block to train: the oldest complete block never trained, else a uniform
+        draw over the buffer."""
+        held = self.buffer.held_blocks()
+        self.blocks_trained = max(self.blocks_trained, held.start)
+        if self.blocks_trained < held.stop:
+            self.blocks_trained += 1
+            return self.blocks_trained - 1
+        return int(held.start + self.replay_rng.integers(len(held)))
+
+    def _update(self) -> dict[str, Any]:
+        """Train one block into the critics and the actor (docs/offpolicy.md §2-4)."""
+        cfg = self.config
+        block = self._next_block()
+        obs, action, reward, next_obs, terminated = self.buffer.block(block)
+        td_mean, td_std = self._td_targets(reward, next_obs, terminated)
+        inputs = np.concatenate([obs, self._scaled(action)], axis=1)
+        value = self.critics[0].net.predict(inputs)[0][:, 0]
+        for critic in self.critics:
+            self._fit(critic, block, inputs, td_mean[:, None], td_std[:, None])
+        lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)
+        mean, std, target = self._pseudo_targets(obs, lr)
+        self._fit(self.actor, block, obs, target, std)
+        if (self.num_updates + 1) % cfg.target_every == 0:
+            self.update_targets()
+        scale = cfg.critic_scale
+        return {
+            "critic/td_target_mean": td_mean / scale,
+            "critic/td_target_std": td_std / scale,
+            "critic/mse_value_vs_td_target": float(np.mean((value - td_mean) ** 2)) / scale**2,
+            "action/mean": mean,
+            "action/std": std,
+            "pseudo_target/shift": target - mean,
+            "train/learning_rate": lr,
+            "replay/block_age": float(self.buffer.complete_blocks - 1 - block),
+        }
+
+    def _fit(
+        self, network: SiteNet, block: int, X: np.ndarray, mean: np.ndarray, std: np.ndarray
+    ) -> None:
+        result = network.fit(
+            block,
+            X,
+            mean,
+            std,
+            num_iterations=self.config.replay_iterations,
+            on_numerical_error=self.config.on_numerical_error,
+        )
+        if result.skipped:
+            self.skipped_updates += 1
+
+    def _td_targets(
+        self, reward: np.ndarray, next_obs: np.ndarray, terminated: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Bayesian TD targets in the critics' units: mean ``c r + gamma Q'(s', mu(s'))``
+        and std ``gamma sd'(s', mu(s'))`` of the target critic with the lower mean
+        (clipped double Q); a terminated transition does not bootstrap."""
+        cfg = self.config
+        next_action, _ = self._policy(next_obs)
+        inputs = np.concatenate([next_obs, self._scaled(next_action)], axis=1)
+        predictions = [target.predict(inputs) for target in self.target_critics]
+        means = np.stack([mean[:, 0] for mean, _ in predictions])
+        stds = np.stack([std[:, 0] for _, std in predictions])
+        lowest = np.argmin(means, axis=0)
+        rows = np.arange(reward.size)
+        keep = cfg.gamma * (1.0 - terminated.astype(np.float64))
+        return cfg.critic_scale * reward + keep * means[lowest, rows], keep * stds[lowest, rows]
+
+    def _pseudo_targets(
+        self, obs: np.ndarray, lr: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Actor targets ``mu + lr c S^2 dQ/da`` (docs/offpolicy.md §4): ``dQ/da`` of the
+        critics' mean predictive value at the actor's mean, ``c`` normalising the steps
+        over the block, clipped to ``mu +- kappa S`` and the action bounds."""
+        cfg = self.config
+        mean, std = self._policy(obs)
+        inputs = np.concatenate([obs, self._scaled(mean)], axis=1)
+        # d scaled-action / d action = 2 / (high - low)
+        gradient = np.mean(
+            [
+                critic.net.input_gradient(inputs, output=0)[:, self.obs_dim :]
+                for critic in self.critics
+            ],
+            axis=0,
+        ) * (2.0 / (self.action_high - self.action_low))
+        exploration = cfg.expansion * std
+        step = exploration**2 * gradient
+        scale = min(1.0 / (float(np.std(step)) + 1e-8), cfg.max_step_scale)
+        target = mean + lr * scale * step
+        target = np.clip(target, mean - cfg.kappa * exploration, mean + cfg.kappa * exploration)
+        target = np.clip(
+            target, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high
+        )
+        return mean, std, target
+
+    def update_targets(self) -> None:
+        """Copy the critics' posteriors into the target critics."""
+        for critic, target in zip(self.critics, self.target_critics, strict=True):
+            target.set_posterior_natural(*critic.net.posterior_natural())
+
+    def close(self) -> None:
+        """Close the environments."""
+        if self.envs is not None:
+            self.envs.close()
+            self.envs = None

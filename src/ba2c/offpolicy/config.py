@@ -1,0 +1,170 @@
+"""BOAC configuration: every default of the design note (docs/offpolicy.md, §6).
+
+The defaults that BOAC shares with BA2C (alpha, kappa, expansion, action_clip, the betas,
+the networks' shape) keep BA2C's values (paper Table 1) unless the note gives a reason to
+change them; :meth:`BOACConfig.validate` names the field, the value and the allowed range
+of anything impossible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from ..agent.config import ConfigFields, is_int, is_real
+
+
+@dataclass
+class BOACConfig(ConfigFields):
+    """All hyperparameters and options of BOAC (docs/offpolicy.md)."""
+
+    # --- environments and data
+    n_envs: int = 8
+    """Environments stepped together; one round of updates per step of all of them."""
+    warmup_steps: int = 1024
+    """Env steps (over all environments) of uniformly random actions before learning."""
+    buffer_size: int = 100_000
+    """Replay buffer capacity in transitions (whole blocks of ``block_size``)."""
+    block_size: int = 256
+    """Transitions per replay block: the unit of one FG-BNN ``train_batch``."""
+    updates_per_step: int = 1
+    """Block updates (critics and actor) per env step of all environments."""
+    on_env_error: Literal["raise", "reset"] = "raise"
+    """An environment that raises or returns NaN/inf: 'raise' stops with an error naming
+    it, 'reset' resets it and drops the transition."""
+
+    # --- critic
+    gamma: float = 0.9
+    """Discount factor."""
+    value_scale: float | None = None
+    """The critics learn ``value_scale * Q`` (targets ``value_scale * r + gamma Q'``), so
+    that values stay in the range of one reward whatever gamma; None means ``1 - gamma``."""
+    n_critics: int = 2
+    """Critics: with 2, the TD target is the minimum of both target critics (clipped
+    double Q); 1 uses the single critic's own target."""
+    critic_window: int = 16
+    """EP sites of each critic: the posterior holds the messages of the last this many
+    trained blocks (a block trained again replaces its own message)."""
+    target_every: int = 8
+    """Updates between copies of the critics' posteriors into the target critics."""
+    replay_iterations: int = 1
+    """EP passes over a block each time it is trained (every replay is another pass)."""
+
+    # --- actor
+    actor_window: int = 16
+    """EP sites of the actor: the posterior holds the last this many pseudo-target blocks."""
+    alpha: float = 0.5
+    """Pseudo-target step: ``alpha`` times the normalised ``S^2 dQ/da``."""
+    lr_decay: float = 1.0
+    """Per-update multiplicative decay of alpha (1.0 = constant)."""
+    lr_floor: float = 0.1
+    """alpha never falls below ``lr_floor * alpha``."""
+    max_step_scale: float = 10.0
+    """Cap of the normalisation factor of the pseudo-target steps."""
+    expansion: float = 4.0
+    """Exploration std = expansion x the actor's predicted std."""
+    kappa: float = 1.25
+    """Pseudo-target means are clipped to ``mu +- kappa * S``."""
+    action_clip: float = 0.9
+    """Action means and pseudo targets are clipped to this fraction of the bounds."""
+
+    # --- networks
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of actor and critics."""
+    leak: float = 0.1
+    """LeakyReLU slope of the FG-BNNs."""
+    beta_actor: float = 0.05
+    """Minimum std of the actor (its FG regression noise)."""
+    beta_critic: float = 0.4
+    """Minimum std of the critics, in units of ``value_scale * Q``."""
+    on_numerical_error: Literal["raise", "skip"] = "raise"
+    """A non-finite FG-BNN message: 'raise' stops with a diagnostic, 'skip' drops the
+    block's update and counts it."""
+
+    # --- bookkeeping
+    seed: int = 0
+    """The run's seed; every random stream derives from it (:mod:`ba2c.agent.seeding`)."""
+    curve_weight: float = 0.0003
+    """Weight of each reward in the learning curve's exponential moving average."""
+    curve_base: float | None = None
+    """Starting value of the learning curve; None = the environment's base case."""
+    extra: dict[str, Any] = field(default_factory=dict, repr=False)
+    """Free-form user annotations stored with the run (not used by the algorithm)."""
+
+    @property
+    def buffer_blocks(self) -> int:
+        """Blocks the replay buffer holds."""
+        return self.buffer_size // self.block_size
+
+    @property
+    def critic_scale(self) -> float:
+        """The factor of Q that the critics learn (``value_scale`` resolved)."""
+        return 1.0 - self.gamma if self.value_scale is None else self.value_scale
+
+    def validate(self) -> BOACConfig:
+        """Raise ``ValueError`` naming the field, the value and the allowed range."""
+
+        check = self._check
+
+        for name in (
+            "n_envs",
+            "block_size",
+            "buffer_size",
+            "updates_per_step",
+            "critic_window",
+            "actor_window",
+            "target_every",
+            "replay_iterations",
+        ):
+            check(name, is_int(getattr(self, name)) and getattr(self, name) >= 1, "an int >= 1")
+        check("block_size", self.block_size >= 2, "an int >= 2 (steps are normalised over it)")
+        check(
+            "buffer_size",
+            self.buffer_size >= 2 * self.block_size,
+            f"an int >= 2 * block_size = {2 * self.block_size} (two blocks)",
+        )
+        check("warmup_steps", is_int(self.warmup_steps) and self.warmup_steps >= 0, "an int >= 0")
+        check("n_critics", self.n_critics in (1, 2), "1 or 2")
+        check("gamma", is_real(self.gamma) and 0 <= self.gamma < 1, "[0, 1)")
+        check(
+            "value_scale",
+            self.value_scale is None or (is_real(self.value_scale) and self.value_scale > 0),
+            "None (1 - gamma) or a finite number > 0",
+        )
+        check("lr_decay", is_real(self.lr_decay) and 0 < self.lr_decay <= 1, "(0, 1]")
+        check("lr_floor", is_real(self.lr_floor) and 0 <= self.lr_floor <= 1, "[0, 1]")
+        check("action_clip", is_real(self.action_clip) and 0 < self.action_clip <= 1, "(0, 1]")
+        for name in (
+            "alpha",
+            "expansion",
+            "kappa",
+            "beta_actor",
+            "beta_critic",
+            "max_step_scale",
+            "curve_weight",
+        ):
+            check(
+                name,
+                is_real(getattr(self, name)) and getattr(self, name) > 0,
+                "a finite number > 0",
+            )
+        check("curve_weight", self.curve_weight < 1, "(0, 1)")
+        check("leak", is_real(self.leak) and 0 < self.leak < 1, "(0, 1)")
+        check("on_env_error", self.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
+        check(
+            "on_numerical_error", self.on_numerical_error in ("raise", "skip"), "'raise' or 'skip'"
+        )
+        check(
+            "hidden_sizes",
+            isinstance(self.hidden_sizes, tuple | list)
+            and all(is_int(w) and w >= 1 for w in self.hidden_sizes),
+            "a sequence of ints >= 1",
+        )
+        check(
+            "curve_base",
+            self.curve_base is None or is_real(self.curve_base),
+            "None or a finite number",
+        )
+        check("seed", is_int(self.seed) and self.seed >= 0, "an int >= 0")
+        self.hidden_sizes = tuple(self.hidden_sizes)
+        return self

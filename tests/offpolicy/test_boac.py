@@ -1,0 +1,123 @@
+"""BOAC: replay bookkeeping, TD and pseudo targets, seeds, and learning on Pendulum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ba2c import BOAC, BOACConfig
+
+SMALL = {
+    "n_envs": 4,
+    "block_size": 32,
+    "buffer_size": 128,
+    "warmup_steps": 64,
+    "critic_window": 3,
+    "actor_window": 2,
+    "hidden_sizes": (8, 8),
+}
+
+
+def _model(seed: int = 0, **overrides) -> BOAC:
+    return BOAC("Pendulum-v1", seed=seed, **{**SMALL, **overrides})
+
+
+def test_replay_never_counts_a_block_twice():
+    model = _model()
+    model.learn(800)  # 25 blocks through a buffer of 4: many replays and evictions
+    held = set(model.buffer.held_blocks())
+    assert model.buffer.complete_blocks >= 20
+    for network, window in [(model.actor, 2)] + [(critic, 3) for critic in model.critics]:
+        keys = network.keys()
+        assert len(keys) == window and len(set(keys)) == len(keys)
+        assert set(keys) <= held  # evicted blocks left every posterior
+        # the posterior is the prior times exactly one message per key
+        arrays = network.state_arrays()
+        tau, rho = network.net.posterior_natural()
+        np.testing.assert_allclose(tau, arrays["base_tau"] + arrays["site_tau"].sum(0), atol=1e-8)
+        np.testing.assert_allclose(rho, arrays["base_rho"] + arrays["site_rho"].sum(0), atol=1e-8)
+
+
+def test_new_blocks_are_trained_before_replays():
+    model = _model(warmup_steps=96)
+    model.learn(92)  # warm-up only: two complete blocks, none trained
+    assert model.blocks_trained == 0 and model.buffer.complete_blocks == 2
+    first = model._next_block(), model._next_block()
+    assert first == (0, 1)
+    draws = {model._next_block() for _ in range(40)}
+    assert draws == {0, 1}  # then replays over the buffer
+
+
+def test_td_targets_clip_to_the_lower_critic_and_stop_at_termination():
+    model = _model()
+    model.learn(96)
+    rng = np.random.default_rng(0)
+    next_obs = rng.normal(size=(6, 3))
+    reward = rng.normal(size=6)
+    terminated = np.array([False, True, False, False, True, False])
+    mean, std = model._td_targets(reward, next_obs, terminated)
+    action, _ = model._policy(next_obs)
+    inputs = np.concatenate([next_obs, model._scaled(action)], axis=1)
+    q = [target.predict(inputs) for target in model.target_critics]
+    lowest = np.minimum(q[0][0][:, 0], q[1][0][:, 0])
+    scale, gamma = model.config.critic_scale, model.config.gamma
+    assert scale == pytest.approx(1 - gamma)
+    np.testing.assert_allclose(mean, scale * reward + gamma * (1 - terminated) * lowest)
+    assert np.all(std[terminated] == 0) and np.all(std[~terminated] > 0)
+
+
+def test_pseudo_targets_move_along_the_critics_gradient():
+    model = _model()
+    model.learn(160)
+    obs = np.random.default_rng(1).normal(size=(32, 3))
+    mean, std, target = model._pseudo_targets(obs, lr=0.5)
+    inputs = np.concatenate([obs, model._scaled(mean)], axis=1)
+    gradient = np.mean(
+        [critic.net.input_gradient(inputs, output=0)[:, 3:] for critic in model.critics], axis=0
+    )
+    moved = np.abs(target - mean) > 1e-12
+    assert moved.any()
+    assert np.all(np.sign(target - mean)[moved] == np.sign(gradient)[moved])
+    bound = model.config.kappa * model.config.expansion * std
+    assert np.all(np.abs(target - mean) <= bound + 1e-12)
+
+
+def test_same_seed_same_run_other_seed_other_run():
+    first, second, other = _model(0), _model(0), _model(1)
+    for model in (first, second, other):
+        model.learn(256)
+    np.testing.assert_array_equal(first.curve, second.curve)
+    np.testing.assert_array_equal(
+        first.actor.net.posterior_natural()[0], second.actor.net.posterior_natural()[0]
+    )
+    assert not np.array_equal(first.curve, other.curve)
+    assert len(first.curve) == 256
+
+
+def test_predict_has_sb3_shapes_and_leaves_training_streams_alone():
+    model = _model()
+    model.learn(128)
+    action, state = model.predict(np.zeros(3), deterministic=True)
+    assert action.shape == (1,) and state is None
+    batch, _ = model.predict(np.zeros((5, 3)))
+    assert batch.shape == (5, 1) and np.all(np.abs(batch) <= 2.0)
+    before = model.rng.bit_generator.state
+    model.predict(np.zeros((5, 3)))
+    assert model.rng.bit_generator.state == before
+    with pytest.raises(ValueError, match="expected \\(3,\\)"):
+        model.predict(np.zeros(4))
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("n_critics", 3, "1 or 2"),
+        ("gamma", 1.0, r"\[0, 1\)"),
+        ("buffer_size", 300, "two blocks"),
+        ("value_scale", 0.0, "> 0"),
+        ("critic_window", 0, ">= 1"),
+    ],
+)
+def test_impossible_config_names_the_field(field, value, message):
+    with pytest.raises(ValueError, match=f"{field}={value!r}.*{message}"):
+        BOACConfig().replace(**{field: value})
