@@ -121,3 +121,39 @@ def test_predict_has_sb3_shapes_and_leaves_training_streams_alone():
 def test_impossible_config_names_the_field(field, value, message):
     with pytest.raises(ValueError, match=f"{field}={value!r}.*{message}"):
         BOACConfig().replace(**{field: value})
+
+
+def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_path):
+    whole = _model()
+    whole.learn(320)
+    first = _model()
+    first.learn(160, checkpoint_path=tmp_path / "run")
+    saved = first.save(tmp_path / "model")
+    loaded = BOAC.load(saved)
+    obs = np.random.default_rng(3).normal(size=(7, 3))
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], first.predict(obs, deterministic=True)[0]
+    )
+    resumed = BOAC.load(tmp_path / "run.zip")
+    assert resumed.resumes_exactly and resumed.num_timesteps == 160
+    resumed.learn(160)
+    np.testing.assert_array_equal(resumed.curve, whole.curve)
+    for a, b in zip(resumed.critics + [resumed.actor], whole.critics + [whole.actor], strict=True):
+        assert a.keys() == b.keys()
+        np.testing.assert_array_equal(a.net.posterior_natural()[1], b.net.posterior_natural()[1])
+    assert resumed.episodes == whole.episodes
+
+
+def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path):
+    from ba2c import BA2C
+    from ba2c.agent.persistence import CorruptRunError
+
+    model = _model()
+    model.learn(96)
+    path = model.save(tmp_path / "model")
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(CorruptRunError, match="truncated or damaged"):
+        BOAC.load(path)
+    ba2c_file = BA2C("Pendulum-v1", n_envs=2, hidden_sizes=(4,)).save(tmp_path / "ba2c")
+    with pytest.raises(CorruptRunError, match="expected a 'ba2c.BOAC' file"):
+        BOAC.load(ba2c_file)

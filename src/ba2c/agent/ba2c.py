@@ -411,7 +411,7 @@ class BA2C:
         state, else with freshly started ones."""
         path = persistence.find_model(path)
         saved = persistence.read_model(path)
-        source = persistence.env_source(saved, env, path)
+        source = persistence.env_source(saved.metadata, env, path)
         model = cls(source, config=BA2CConfig.from_dict(saved.config), **kwargs)
         persistence.restore(model, saved, path)
         return model

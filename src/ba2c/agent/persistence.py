@@ -91,7 +91,8 @@ def find_model(path: str | os.PathLike[str]) -> Path:
     return path
 
 
-def _npy(array: np.ndarray) -> bytes:
+def npy_bytes(array: np.ndarray) -> bytes:
+    """``array`` as float64 ``.npy`` bytes (a zip member)."""
     buffer = io.BytesIO()
     np.save(buffer, np.ascontiguousarray(array, dtype=np.float64), allow_pickle=False)
     return buffer.getvalue()
@@ -109,18 +110,21 @@ def write_model(path: str | os.PathLike[str], saved: SavedModel) -> Path:
         for role in ROLES:
             for name, data in saved.approximators[role].items():
                 archive.writestr(f"{role}/{name}", data)
-        archive.writestr("curve.npy", _npy(saved.curve))
-        archive.writestr("episodes.npy", _npy(saved.episodes.reshape(-1, 3)))
+        archive.writestr("curve.npy", npy_bytes(saved.curve))
+        archive.writestr("episodes.npy", npy_bytes(saved.episodes.reshape(-1, 3)))
         if saved.envs is not None:
             archive.writestr(ENVS_MEMBER, saved.envs)
     write_atomically(path, buffer.getvalue())
     return path
 
 
-def read_model(path: str | os.PathLike[str]) -> SavedModel:
-    """Read a file of :func:`write_model` (or of an earlier version). Raises
-    ``FileNotFoundError`` if it is missing and :class:`CorruptRunError` naming the file
-    if it is truncated, damaged, or of another format or version."""
+def read_archive(
+    path: str | os.PathLike[str], expected_format: str, readable_versions: tuple[int, ...]
+) -> tuple[Path, dict[str, Any], dict[str, bytes]]:
+    """``(path, metadata, members)`` of a saved-model zip of ``expected_format`` in one of
+    ``readable_versions``. Raises ``FileNotFoundError`` if it is missing and
+    :class:`CorruptRunError` naming the file if it is truncated, damaged, or of another
+    format or version."""
     path = find_model(path)
     try:
         with zipfile.ZipFile(path) as archive:
@@ -137,20 +141,28 @@ def read_model(path: str | os.PathLike[str]) -> SavedModel:
         EOFError,
     ) as error:
         raise CorruptRunError(
-            f"{path}: not a readable BA2C model file (truncated or damaged?): {error}"
+            f"{path}: not a readable {expected_format} model file (truncated or damaged?): {error}"
         ) from error
-    if metadata.get("format") != MODEL_FORMAT:
+    if metadata.get("format") != expected_format:
         raise CorruptRunError(
-            f"{path}: holds {metadata.get('format')!r}, expected a {MODEL_FORMAT!r} file"
+            f"{path}: holds {metadata.get('format')!r}, expected a {expected_format!r} file"
         )
     version = metadata.get("version")
-    if version not in READABLE_VERSIONS:
+    if version not in readable_versions:
         raise CorruptRunError(
             f"{path}: model format version {version!r}; this ba2c reads "
-            f"versions {', '.join(map(str, READABLE_VERSIONS))}"
+            f"versions {', '.join(map(str, readable_versions))}"
         )
+    return path, metadata, members
+
+
+def read_model(path: str | os.PathLike[str]) -> SavedModel:
+    """Read a file of :func:`write_model` (or of an earlier version). Raises
+    ``FileNotFoundError`` if it is missing and :class:`CorruptRunError` naming the file
+    if it is truncated, damaged, or of another format or version."""
+    path, metadata, members = read_archive(path, MODEL_FORMAT, READABLE_VERSIONS)
     try:
-        return (_from_members if version == MODEL_VERSION else _from_legacy_members)(
+        return (_from_members if metadata["version"] == MODEL_VERSION else _from_legacy_members)(
             metadata, members
         )
     except (KeyError, json.JSONDecodeError, OSError, ValueError, EOFError) as error:
@@ -218,7 +230,7 @@ def capture(model: BA2C, include_envs: bool) -> SavedModel:
         # An id only when the environments are made from it (not from an instance's
         # spec, whose wrappers the id would lose).
         "env_id": model.env_source if isinstance(model.env_source, str) else None,
-        "env_spec": _env_spec_json(model.env_source),
+        "env_spec": env_spec_json(model.env_source),
         "obs_dim": model.obs_dim,
         "action_low": model.action_low.tolist(),
         "action_high": model.action_high.tolist(),
@@ -240,7 +252,7 @@ def capture(model: BA2C, include_envs: bool) -> SavedModel:
     )
 
 
-def _env_spec_json(source: EnvSource) -> str | None:
+def env_spec_json(source: EnvSource) -> str | None:
     """The spec of environments made from an instance's spec, as JSON (None otherwise,
     or when its arguments cannot be written as JSON: ``load`` then needs ``env``)."""
     if not isinstance(source, SpecFactory):
@@ -251,19 +263,22 @@ def _env_spec_json(source: EnvSource) -> str | None:
         return None
 
 
-def env_source(saved: SavedModel, env: EnvSource | None, path: Path) -> EnvSource:
+def env_source(
+    metadata: dict[str, Any], env: EnvSource | None, path: Path, algorithm: str = "BA2C"
+) -> EnvSource:
     """Where the loaded model's environments come from: ``env`` if given, else the saved
-    spec or id; an error asking for ``env`` when the model was trained on a factory."""
+    spec or id (of the ``metadata``); an error asking for ``env`` when the model was
+    trained on a factory."""
     if env is not None:
         return env
-    if saved.metadata.get("env_spec"):
-        return SpecFactory(gym.envs.registration.EnvSpec.from_json(saved.metadata["env_spec"]))
-    source = saved.metadata.get("env_id")
+    if metadata.get("env_spec"):
+        return SpecFactory(gym.envs.registration.EnvSpec.from_json(metadata["env_spec"]))
+    source = metadata.get("env_id")
     if source is None:
         raise ValueError(
             f"{path} was trained on environments from a factory (or an "
             "instance whose spec is not JSON): pass it again, "
-            "BA2C.load(path, env=...)"
+            f"{algorithm}.load(path, env=...)"
         )
     return source
 

@@ -23,11 +23,13 @@ import gymnasium as gym
 import numpy as np
 
 from ..agent.curve import LearningCurve, base_case
+from ..agent.env_state import ResumeGuarantee, resume_guarantee
 from ..agent.envs import EnvBatch, EnvSource, check_spaces, env_id_of, env_source_of, make_env
 from ..agent.loop import run_updates, updates_for
 from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
 from ..fg import FactorGraphNet, SiteNet, default_layers
+from . import persistence
 from .config import BOACConfig
 from .replay import BlockBuffer
 
@@ -355,6 +357,40 @@ class BOAC:
         """Copy the critics' posteriors into the target critics."""
         for critic, target in zip(self.critics, self.target_critics, strict=True):
             target.set_posterior_natural(*critic.net.posterior_natural())
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike[str], include_envs: bool = False) -> Path:
+        """Write the model to one ``.zip`` file atomically (members listed in
+        :mod:`ba2c.offpolicy.persistence`): config, the actor, critics and target critics
+        with their EP sites, the replay buffer, the curve, episodes, counters and random
+        streams; with ``include_envs`` (a checkpoint) also the environments' state where
+        it can be saved, so that :meth:`load` resumes exactly. Returns the path written."""
+        return persistence.save(self, path, include_envs)
+
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike[str], env: EnvSource | None = None, **kwargs: Any
+    ) -> BOAC:
+        """Read a model written by :meth:`save`; ``env`` only when it was trained on an
+        environment factory. ``predict`` after load equals ``predict`` before save, and
+        ``learn`` continues the run (bit for bit from a checkpoint that holds the
+        environments' state)."""
+        return persistence.load(cls, path, env, kwargs)
+
+    @property
+    def resume_guarantee(self) -> ResumeGuarantee:
+        """What a checkpoint of this model preserves (see :meth:`ba2c.BA2C.resume_guarantee`)."""
+        return resume_guarantee(self.env_source)
+
+    @property
+    def resumes_exactly(self) -> bool:
+        """Whether a checkpoint holds the environments' complete state."""
+        return self.resume_guarantee.exact
+
+    @property
+    def stop_requested(self) -> bool:
+        """Whether :meth:`request_stop` ended the last :meth:`learn`."""
+        return getattr(self, "_stop_requested", False)
 
     def close(self) -> None:
         """Close the environments."""
