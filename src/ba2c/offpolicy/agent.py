@@ -280,7 +280,8 @@ class BOAC:
             self._fit(critic, block, inputs, td_mean[:, None], td_std[:, None])
         lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)
         mean, std, target = self._pseudo_targets(obs, lr)
-        self._fit(self.actor, block, obs, target, std)
+        target_std = cfg.expansion * std if cfg.actor_target_std == "exploration" else std
+        self._fit(self.actor, block, obs, target, target_std)
         if (self.num_updates + 1) % cfg.target_every == 0:
             self.update_targets()
         scale = cfg.critic_scale

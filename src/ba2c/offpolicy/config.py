@@ -53,6 +53,9 @@ class BOACConfig(ConfigFields):
     # --- actor
     actor_window: int = 16
     """EP sites of the actor: the posterior holds the last this many pseudo-target blocks."""
+    actor_target_std: Literal["exploration", "actor"] = "exploration"
+    """Std of the actor's pseudo targets: the exploration std ``S`` (as BA2C's reference
+    pseudo targets) or the actor's own std ``s``."""
     alpha: float = 0.5
     """Pseudo-target step: ``alpha`` times the normalised ``S^2 dQ/da``."""
     lr_decay: float = 1.0
@@ -150,6 +153,11 @@ class BOACConfig(ConfigFields):
             )
         check("curve_weight", self.curve_weight < 1, "(0, 1)")
         check("leak", is_real(self.leak) and 0 < self.leak < 1, "(0, 1)")
+        check(
+            "actor_target_std",
+            self.actor_target_std in ("exploration", "actor"),
+            "'exploration' or 'actor'",
+        )
         check("on_env_error", self.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
         check(
             "on_numerical_error", self.on_numerical_error in ("raise", "skip"), "'raise' or 'skip'"
