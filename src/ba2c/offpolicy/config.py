@@ -42,7 +42,7 @@ class BOACConfig(ConfigFields):
     n_critics: int = 2
     """Critics: with 2, the TD target is the minimum of both target critics (clipped
     double Q); 1 uses the single critic's own target."""
-    critic_window: int = 16
+    critic_window: int = 64
     """EP sites of each critic: the posterior holds the messages of the last this many
     trained blocks (a block trained again replaces its own message)."""
     target_every: int = 8
