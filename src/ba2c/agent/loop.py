@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .metrics import MetricsLogger, summarize
 
@@ -49,7 +50,7 @@ def run_updates(
     under ``model.log_dir``) and ``callback(model, info)`` is called (returning False
     stops). With ``checkpoint_path``, the complete training state is saved there every
     ``checkpoint_every`` updates, when a stop is requested (the current update is finished
-    first) and at the end.
+    first) and at the end. NumPy's BLAS runs on one thread meanwhile (restored after).
     """
     if checkpoint_every < 1:
         raise ValueError(f"checkpoint_every={checkpoint_every!r}: must be >= 1")
@@ -74,6 +75,11 @@ def run_updates(
             desc=description,
         )
     started = time.perf_counter()
+    # NumPy's BLAS would split every small matrix product of the networks over all cores
+    # and spin-wait between them: ten times slower than one thread when the machine is
+    # busy, and never faster (measured: a 256x64 @ 64x64 product took 2.9 ms with two
+    # OpenBLAS threads on a loaded 2-core machine, 0.23 ms with one)
+    blas = threadpool_limits(limits=1, user_api="blas")
     try:
         for _ in range(updates):
             row = summarize(update())
@@ -102,6 +108,7 @@ def run_updates(
                 logger.flush()
                 model.save(checkpoint_path, include_envs=True)
     finally:
+        blas.restore_original_limits()
         logger.close()
         if bar is not None:
             bar.close()
