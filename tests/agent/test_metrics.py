@@ -30,6 +30,26 @@ def test_csv_and_tensorboard_sinks(tmp_path):
     )
 
 
+def test_a_metric_logged_later_or_after_a_resume_gets_its_column(tmp_path):
+    """BOAC logs its update metrics only after its warm-up; a resumed run appends to the
+    file of the run before: no metric is dropped and every row keeps its columns."""
+    logger = MetricsLogger(tmp_path, tensorboard=False)
+    logger.log(4, {"a": 1.0})
+    logger.log(8, {"a": 2.0, "b": 3.0})  # a new column: the file is extended
+    logger.close()
+    resumed = MetricsLogger(tmp_path, tensorboard=False, resume_step=8)
+    resumed.log(12, {"c": 5.0, "a": 4.0})  # another, in another order
+    resumed.close()
+    with open(tmp_path / "metrics.csv", newline="") as handle:
+        rows = list(csv.reader(handle))
+    assert rows == [
+        ["step", "a", "b", "c"],
+        ["4", "1.0", "", ""],
+        ["8", "2.0", "3.0", ""],
+        ["12", "4.0", "", "5.0"],
+    ]
+
+
 @pytest.mark.slow
 def test_wandb_sink_offline(tmp_path, monkeypatch):
     pytest.importorskip("wandb")

@@ -58,6 +58,7 @@ class MetricsLogger:
         self._csv_file = None
         self._csv_writer: csv.DictWriter | None = None
         self._columns: list[str] | None = None
+        self._known: set[str] = set()
         self._tb = None
         self._wandb_run = None
         if self.folder is None:
@@ -100,19 +101,38 @@ class MetricsLogger:
     def csv_path(self) -> Path | None:
         return None if self.folder is None else self.folder / "metrics.csv"
 
+    def _open_csv(self, names: list[str]) -> None:
+        """Open metrics.csv for appending rows with columns ``names``: the columns of the
+        file there (a resumed run's) come first, and a column it lacks is added to it (its
+        rows blank there), so that no metric is ever dropped, whether an agent starts to
+        log it later (BOAC's update metrics after its warm-up) or a resumed run logs it."""
+        path = self.csv_path
+        rows: list[list[str]] = []
+        if path.exists() and path.stat().st_size > 0:
+            with open(path, newline="") as handle:
+                rows = list(csv.reader(handle))
+        header = rows[0] if rows else []
+        columns = header + [name for name in names if name not in header]
+        if rows and columns != header:
+            blank = [""] * (len(columns) - len(header))
+            with atomic_text(path, newline="") as handle:
+                csv.writer(handle).writerows([columns] + [row + blank for row in rows[1:]])
+        self._columns, self._known = columns, set(columns)
+        self._csv_file = open(path, "a", newline="")  # noqa: SIM115
+        self._csv_writer = csv.DictWriter(self._csv_file, fieldnames=columns, restval="")
+        if not rows:
+            self._csv_writer.writeheader()
+
     def log(self, step: int, row: Mapping[str, float]) -> None:
         """Record one batch (``step`` = env steps so far)."""
         if self.folder is None:
             return
+        names = ["step", *row.keys()]
+        if self._csv_writer is not None and not self._known.issuperset(names):
+            self._csv_file.close()  # a new metric: its column is added to the file
+            self._csv_writer = None
         if self._csv_writer is None:
-            self._columns = ["step", *row.keys()]
-            exists = self.csv_path.exists() and self.csv_path.stat().st_size > 0
-            self._csv_file = open(self.csv_path, "a", newline="")  # noqa: SIM115
-            self._csv_writer = csv.DictWriter(
-                self._csv_file, fieldnames=self._columns, extrasaction="ignore"
-            )
-            if not exists:
-                self._csv_writer.writeheader()
+            self._open_csv(names)
         self._csv_writer.writerow({"step": step, **row})
         if self._tb is not None:
             for name, value in row.items():
