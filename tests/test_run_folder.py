@@ -70,10 +70,14 @@ def test_config_errors_name_the_file_and_the_key(tmp_path):
     rf.write_config(tmp_path, "Pendulum-v1", 64, {"seed": 3})
     assert json.loads((tmp_path / rf.CONFIG).read_text()) == {
         "env": "Pendulum-v1",
+        "algorithm": "ba2c",
         "total_steps": 64,
         "seed": 3,
     }
     assert rf.read_config(tmp_path)["seed"] == 3
+    rf.write_config(tmp_path, "Pendulum-v1", 64, {"seed": 3}, "boac")
+    saved = rf.read_config(tmp_path)
+    assert saved["algorithm"] == "boac" and rf.config_settings(saved) == {"seed": 3}
     (tmp_path / rf.CONFIG).write_text('{"env": "Pendulum-v1"}')
     with pytest.raises(ValueError, match="cannot add .*has no 'total_steps' key"):
         rf.read_config(tmp_path, action="add")

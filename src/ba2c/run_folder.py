@@ -16,8 +16,9 @@ the same files through these functions, and ``ba2c experiment add``, ``ba2c repo
   library versions, host), the wall time ``seconds``, the env steps ``done`` and ``extra``
   (e.g. the step a run resumed at). In a grid's results folder only complete runs have one
   (its presence marks the run finished);
-- ``config.json`` (``ba2c train``): env, total_steps and every configuration field; what
-  ``--resume`` continues with;
+- ``config.json`` (``ba2c train``): env, algorithm (``ba2c`` or ``boac``; none in runs of
+  older versions, which are BA2C runs), total_steps and every field of that algorithm's
+  configuration; what ``--resume`` continues with;
 - ``model.zip`` (``ba2c train``), ``checkpoint.zip`` (while a run is unfinished),
   ``curve.png`` (``ba2c train``), ``error.txt`` (a grid run's traceback when it failed).
 
@@ -86,6 +87,9 @@ CONFIG, RECORD, CURVE, EPISODES, METRICS = (
     "metrics.csv",
 )
 MODEL, CHECKPOINT, CURVE_PLOT, ERROR = "model.zip", "checkpoint.zip", "curve.png", "error.txt"
+#: The entries of a ``ba2c train`` run's config.json beside the config fields (runs of
+#: older versions have no ``algorithm``: they are BA2C runs).
+CONFIG_KEYS = ("env", "algorithm", "total_steps")
 CURVE_HEADER = ("env_step", "curve")
 EPISODES_HEADER = ("env_step", "return", "length")
 #: Version of the layout of ``run.json``; records without one are version 0 (older grids).
@@ -229,11 +233,23 @@ def write_curve_plot(folder: Path, curve: np.ndarray, title: str) -> Path:
 
 
 # ---------------------------------------------------------------------------- config
-def write_config(folder: Path, env: str, total_steps: int, config: dict[str, Any]) -> Path:
-    """``config.json`` of a ``ba2c train`` run: env, total_steps and the config fields."""
+def write_config(
+    folder: Path, env: str, total_steps: int, config: dict[str, Any], algorithm: str = "ba2c"
+) -> Path:
+    """``config.json`` of a ``ba2c train`` run: env, algorithm, total_steps and the config
+    fields (of that algorithm's config)."""
     return write_atomically(
-        folder / CONFIG, json.dumps({"env": env, "total_steps": total_steps, **config}, indent=2)
+        folder / CONFIG,
+        json.dumps(
+            {"env": env, "algorithm": algorithm, "total_steps": total_steps, **config}, indent=2
+        ),
     )
+
+
+def config_settings(saved: dict[str, Any]) -> dict[str, Any]:
+    """The config fields of a ``config.json`` read by :func:`read_config` (without env,
+    algorithm and total_steps)."""
+    return {k: v for k, v in saved.items() if k not in CONFIG_KEYS}
 
 
 def read_config(folder: Path, action: str = "resume") -> dict[str, Any]:

@@ -309,10 +309,13 @@ def test_several_experiments_run_as_one_grid_and_report_together(tmp_path, capsy
     assert "## two" in (results / "report" / "report.md").read_text()
 
 
-def test_all_names_every_built_in_experiment_once():
+def test_all_names_every_experiment_of_the_paper_once():
     from ba2c.experiments.commands import experiment_names
-    from ba2c.experiments.specs import EXPERIMENTS
+    from ba2c.experiments.specs import EXPERIMENTS, PAPER_EXPERIMENTS
 
-    assert experiment_names(["all"]) == list(EXPERIMENTS)
+    paper = [name for name in EXPERIMENTS if name != "offpolicy"]
+    assert experiment_names(["all"]) == paper == list(PAPER_EXPERIMENTS)
+    assert "offpolicy" in EXPERIMENTS and "offpolicy" not in experiment_names(["all"])
     assert experiment_names(["fig1d", "all"])[0] == "fig1d"
-    assert len(experiment_names(["fig1d", "all"])) == len(EXPERIMENTS)
+    assert len(experiment_names(["fig1d", "all"])) == len(paper)
+    assert experiment_names(["offpolicy", "all"]) == ["offpolicy", *paper]

@@ -15,6 +15,10 @@ def test_paper_colours_by_configuration():
     assert colour_of("x", "ba2c", {"actor": "ivon", "critic": "ivon"}, 0) == "#17becf"
     assert colour_of("x", "ba2c", {"ignore_std": True}, 0) == PAPER_COLOURS["sb3"]
     assert colour_of("a", "ba2c", {"alpha": 0.1}, 0) != colour_of("b", "ba2c", {"alpha": 0.2}, 1)
+    boac = colour_of("x", "boac", {}, 0)
+    assert boac == PAPER_COLOURS["boac"]
+    assert boac not in {colour for name, colour in PAPER_COLOURS.items() if name != "boac"}
+    assert colour_of("a", "boac", {"alpha": 0.1}, 0) != colour_of("b", "boac", {"alpha": 0.2}, 1)
 
 
 def test_experiment_figure_as_png_and_pdf(tmp_path):

@@ -103,6 +103,60 @@ def test_a_spec_file_sac_variant_runs_through_the_grid_and_reports(tmp_path):
     assert "| SB3 SAC | 1 |" in text
 
 
+BOAC_TINY = {
+    "n_envs": 4,
+    "block_size": 32,
+    "buffer_size": 128,
+    "warmup_steps": 64,
+    "hidden_sizes": [8, 8],
+}
+
+
+def test_a_spec_file_boac_variant_runs_through_the_grid_then_skips(tmp_path):
+    from ba2c import BOACConfig
+
+    path = tmp_path / "boac.json"
+    variant = {"label": "BOAC", "algorithm": "boac", "overrides": BOAC_TINY}
+    path.write_text(json.dumps({"name": "boac", "steps": 160, "seeds": 1, "variants": [variant]}))
+    runs = expand(get_spec(str(path)))
+    results = tmp_path / "results"
+    messages: list[str] = []
+    assert run_grid(runs, results, log=messages.append) == {"skipped": 0, "ran": 1, "failed": 0}
+    folder = run_folder(results, runs[0])
+    meta = json.loads((folder / "run.json").read_text())
+    assert meta["key"] == runs[0].key and meta["run"]["algorithm"] == "boac"
+    assert meta["config"]["settings"] == BOACConfig().replace(**BOAC_TINY, seed=0).to_dict()
+    assert meta["extra"] == {"resumed_at": 0}
+    assert load_curve(results, runs[0]).shape == (160,)
+    assert "critic/mse_value_vs_td_target" in (folder / "metrics.csv").read_text()
+    assert not (folder / "checkpoint.zip").exists()
+    stamp = (folder / "run.json").stat().st_mtime_ns
+    assert run_grid(runs, results, log=messages.append) == {"skipped": 1, "ran": 0, "failed": 0}
+    assert (folder / "run.json").stat().st_mtime_ns == stamp
+    assert not any("skipping" in m for m in messages)  # an agent, never an unavailable baseline
+
+
+def test_a_boac_grid_run_resumes_from_its_checkpoint_exactly(tmp_path):
+    from ba2c import BOAC, BOACConfig
+
+    run = RunSpec("BOAC", "boac", "Pendulum-v1", 1, 160, BOAC_TINY)
+    folder = run_folder(tmp_path, run)
+    folder.mkdir(parents=True)
+    # a killed attempt: 96 of the 160 steps done, its checkpoint left in the run folder
+    config = BOACConfig().replace(**BOAC_TINY, seed=1)
+    first = BOAC("Pendulum-v1", config=config, log_dir=folder, tensorboard=False)
+    first.learn(96, checkpoint_path=folder / "checkpoint.zip")
+    first.close()
+    assert run_grid([run], tmp_path, log=lambda m: None)["ran"] == 1
+    assert json.loads((folder / "run.json").read_text())["extra"]["resumed_at"] == 96
+    reference = tmp_path / "reference"
+    assert run_grid([run], reference, log=lambda m: None)["ran"] == 1
+    # one process, one set of compiled kernels: bit for bit
+    np.testing.assert_array_equal(load_curve(tmp_path, run), load_curve(reference, run))
+    for name in ("episodes.csv", "metrics.csv"):
+        assert (folder / name).read_bytes() == (run_folder(reference, run) / name).read_bytes()
+
+
 def _run_and_die(job: dict, folder: str) -> None:  # in a child process
     execute_run(job, folder)
 

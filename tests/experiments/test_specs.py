@@ -172,3 +172,42 @@ def test_a_variant_can_be_sb3_sac_and_a_wrong_algorithm_names_the_known_ones():
     assert Variant("SB3 SAC", "sb3_sac", {"learning_starts": 1000}).algorithm == "sb3_sac"
     with pytest.raises(ValueError, match="'sac' is not one of .*'dopamine', 'sb3_sac'"):
         Variant("SAC", "sac")
+
+
+def test_a_boac_variant_is_validated_against_its_own_config():
+    assert Variant("BOAC", "boac", {"critic_window": 4}).overrides == {"critic_window": 4}
+    with pytest.raises(ValueError, match=r"unknown config field\(s\) \['actor'\]"):
+        Variant("BOAC", "boac", {"actor": "torch"})  # a BA2C field
+    with pytest.raises(ValueError, match="critic_window=0 is invalid"):
+        Variant("BOAC", "boac", {"critic_window": 0})
+    with pytest.raises(ValueError, match=r"unknown config field\(s\) \['critic_window'\]"):
+        Variant("BA2C", "ba2c", {"critic_window": 4})  # a BOAC field
+
+
+def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
+    spec = EXPERIMENTS["offpolicy"]
+    assert spec.claims == () and spec.steps == 50_000 and spec.seeds == 5
+    assert spec.envs == ("Pendulum-v1", "InvertedPendulum-v5", "HalfCheetah-v5")
+    assert [(v.label, v.algorithm, v.overrides) for v in spec.variants] == [
+        ("BOAC", "boac", {}),
+        ("SB3 SAC", "sb3_sac", {}),
+        ("BA2C (FG actor, FG critic)", "ba2c", {}),
+    ]
+    runs = expand(spec)
+    assert len(runs) == 3 * 3 * 5 and len({r.key for r in runs}) == 45
+    assert {r.steps for r in runs} == {50_000}
+    boac = [r for r in runs if r.algorithm == "boac"]
+    assert boac[0].full_config()["settings"]["critic_window"] == 16  # BOACConfig's defaults
+    # its BA2C runs are fig1a's FG/FG runs (at the same steps: the same keys)
+    fg_fg = EXPERIMENTS["fig1a"].variants[0]
+    assert spec.variants[2] is fg_fg
+    for steps in (50_000, None):
+        ours = expand(spec, steps=steps or EXPERIMENTS["fig1a"].steps)
+        theirs = expand(EXPERIMENTS["fig1a"], steps=steps)
+        assert [r.key for r in ours if r.algorithm == "ba2c" and r.env == "Pendulum-v1"] == [
+            r.key for r in theirs if r.label == fg_fg.label
+        ]
+    at_256k = expand(spec, seeds=1, steps=256_000)
+    assert [r.key for r in at_256k if r.algorithm == "ba2c" and r.env == "Pendulum-v1"] == [
+        "7c79db628abba1ca"  # fig1a's BA2C run of seed 0, as committed
+    ]

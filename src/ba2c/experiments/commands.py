@@ -51,32 +51,53 @@ def _grid_flags(seeds: int | None, steps: int | None, results: str, data: str | 
 
 
 def list_experiments() -> int:
-    """Print every built-in experiment: name, title, configurations and size; then the
-    algorithms a variant of a spec file can name."""
+    """Print every built-in experiment: name, title, configurations and size (the paper's,
+    which ``all`` names, then those beyond it); then the algorithms a variant of a spec
+    file can name."""
+    from ..algorithms import AGENTS, DEFAULT
     from ..baselines.common import TITLES
-    from .specs import ALGORITHMS, EXPERIMENTS
+    from .specs import ALGORITHMS, EXPERIMENTS, PAPER_EXPERIMENTS
 
-    for spec in EXPERIMENTS.values():
+    width = max(len(name) for name in EXPERIMENTS)
+
+    def show(spec) -> None:
         envs = spec.envs[0] if len(spec.envs) == 1 else f"{len(spec.envs)} environments"
-        print(f"{spec.name:<7} {spec.title}")
+        print(f"{spec.name:<{width}} {spec.title}")
         print(
-            f"        {len(spec.variants)} configurations x {envs} x {spec.seeds} seeds, "
-            f"{spec.steps:,} steps: " + "; ".join(v.label for v in spec.variants)
+            f"{'':<{width}} {len(spec.variants)} configurations x {envs} x {spec.seeds} "
+            f"seeds, {spec.steps:,} steps: " + "; ".join(v.label for v in spec.variants)
         )
+
+    for name in PAPER_EXPERIMENTS:
+        show(EXPERIMENTS[name])
+    beyond = [spec for name, spec in EXPERIMENTS.items() if name not in PAPER_EXPERIMENTS]
+    if beyond:
+        print("\nBeyond the paper (not in 'all'):")
+        for spec in beyond:
+            show(spec)
+    titles = {
+        **{
+            name: f"{agent.title}, {agent.summary}" + (", the default" if name == DEFAULT else "")
+            for name, agent in AGENTS.items()
+        },
+        **TITLES,
+    }
     print(
         "\nAlgorithms of a spec file's variants: "
-        + "; ".join(f"{name} ({TITLES.get(name, 'BA2C, the default')})" for name in ALGORITHMS)
+        + "; ".join(f"{name} ({titles[name]})" for name in ALGORITHMS)
         + ". PPO runs with the paper's settings, SAC with its library's defaults."
     )
     return 0
 
 
 def experiment_names(names: list[str]) -> list[str]:
-    """``names`` with ``all`` replaced by every built-in experiment, each name once, in
-    order."""
-    from .specs import EXPERIMENTS
+    """``names`` with ``all`` replaced by the paper's experiments (every built-in one but
+    those beyond the paper, such as ``offpolicy``), each name once, in order."""
+    from .specs import PAPER_EXPERIMENTS
 
-    expanded = [name for given in names for name in (EXPERIMENTS if given == "all" else [given])]
+    expanded = [
+        name for given in names for name in (PAPER_EXPERIMENTS if given == "all" else [given])
+    ]
     return list(dict.fromkeys(expanded))
 
 
@@ -91,7 +112,7 @@ def run_experiment(
     data: str | None = None,
 ) -> int:
     """Run every unfinished run of the experiments ``names`` (built-in names, spec files,
-    or ``all`` for every built-in experiment) as one grid, in the order given (a run that
+    or ``all`` for the paper's experiments) as one grid, in the order given (a run that
     several of them share runs once); returns the exit code (0 all finished, 1 some
     failed, 130 interrupted). ``data``: a data folder that receives each finished run's
     compact record; runs with a record there are finished."""
@@ -130,8 +151,8 @@ def run_experiment(
     except GridInterruptedError as stop:
         print(
             f"{title}: interrupted; {stop.counts['ran']} runs finished in this call "
-            f"and every finished run is stored in {folder}/runs/ (unfinished BA2C runs "
-            "keep their last checkpoint). Continue with: ba2c experiment run "
+            f"and every finished run is stored in {folder}/runs/ (unfinished BA2C and BOAC "
+            "runs keep their last checkpoint). Continue with: ba2c experiment run "
             f"{again}"
             + (
                 f" --ray-address {ray_address}"
@@ -159,11 +180,11 @@ def run_experiment(
 
 
 def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
-    """File the finished ``ba2c train`` run in folder ``run`` into the grid results
-    ``results`` under the key a grid gives the same configuration (algorithm, env, seed,
-    steps, every config field), so that ``ba2c report`` counts it like a grid run and
+    """File the finished ``ba2c train`` run (BA2C or BOAC) in folder ``run`` into the grid
+    results ``results`` under the key a grid gives the same configuration (algorithm, env,
+    seed, steps, every config field), so that ``ba2c report`` counts it like a grid run and
     ``ba2c experiment run`` does not run it again. Returns the new run folder."""
-    from ..agent.config import BA2CConfig
+    from ..algorithms import of_run_config
     from ..training import run_identity
     from .runner import RunSpec, run_folder
 
@@ -174,10 +195,9 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
         )
     saved = rf.read_config(source, action="add")
     env, total = saved["env"], saved["total_steps"]
+    algorithm = of_run_config(saved, source, "add")
     try:
-        config = BA2CConfig.from_dict(
-            {k: v for k, v in saved.items() if k not in ("env", "total_steps")}
-        )
+        config = algorithm.config_class.from_dict(rf.config_settings(saved))
     except (TypeError, ValueError) as error:
         raise ValueError(f"cannot add {source}: {source / rf.CONFIG}: {error}") from error
     for name in (rf.CURVE, rf.EPISODES):
@@ -220,7 +240,8 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
         },
     )
     print(
-        f"Added {source} to {results} as {target} (ba2c on {env}, seed {config.seed}, "
+        f"Added {source} to {results} as {target} ({algorithm.name} on {env}, "
+        f"seed {config.seed}, "
         f"{total:,} steps); 'ba2c report' counts it in every experiment with this "
         "configuration (give --steps/--seeds as for 'ba2c experiment run')"
     )

@@ -4,8 +4,9 @@ Every learning-curve figure is drawn here: the report's (:func:`plot_experiment`
 single run's ``curve.png`` (:func:`plot_run`, one seed: the band is the curve itself).
 
 Colours follow the paper: BA2C blue, SB3 red, RLlib yellow, Dopamine purple, PyTorch
-networks green, IVON turquoise; SB3's SAC (not in the paper) dark red; other labels
-(ablations) take the remaining colours.
+networks green, IVON turquoise; beyond the paper, SB3's SAC dark red and BOAC (ba2c's
+off-policy agent) black; other labels (ablations, BOAC with overrides) take the remaining
+colours.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ PAPER_COLOURS = {
     "rllib": "#e6b800",
     "dopamine": "#9467bd",
     "sb3_sac": "#800000",
+    "boac": "#000000",
     "torch": "#2ca02c",
     "ivon": "#17becf",
 }
@@ -30,6 +32,8 @@ OTHER_COLOURS = ("#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#393b79
 
 def colour_of(label: str, algorithm: str, overrides: dict, index: int) -> str:
     """The paper's colour for a configuration, else one of the remaining colours."""
+    if algorithm == "boac":
+        return OTHER_COLOURS[index % len(OTHER_COLOURS)] if overrides else PAPER_COLOURS["boac"]
     if algorithm != "ba2c":
         return PAPER_COLOURS[algorithm]
     actor, critic = overrides.get("actor", "fg"), overrides.get("critic", "fg")

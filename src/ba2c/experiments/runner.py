@@ -1,14 +1,15 @@
 """Run an experiment grid: locally on K worker processes or as Ray tasks on a cluster.
 
 Every run of a grid (variant x environment x seed) is keyed by a hash of its complete
-configuration (algorithm, environment, steps, seed and every BA2C config field, or the
-baseline's settings), so a finished run is never run twice — not even when another
-experiment asks for the same configuration. Results live in ``RESULTS/runs/<key>/``, run
-folders of :mod:`ba2c.run_folder`: ``curve.csv``, ``episodes.csv``, ``metrics.csv`` (BA2C's
-per-update metrics) and ``run.json`` (the record, written last; its presence marks the run
-finished, and it is written only with a complete curve: one value per step).
-A BA2C run checkpoints into its folder every
-:data:`~ba2c.training.CHECKPOINT_EVERY` updates, so a grid killed mid-way continues
+configuration (algorithm, environment, steps, seed and every config field of an agent
+of ba2c, BA2C or BOAC, or the baseline's settings), so a finished run is never run twice —
+not even when another experiment asks for the same configuration. Results live in
+``RESULTS/runs/<key>/``, run folders of :mod:`ba2c.run_folder`: ``curve.csv``,
+``episodes.csv``, ``metrics.csv`` (an agent's per-update metrics) and ``run.json`` (the
+record, written last; its presence marks the run finished, and it is written only with a
+complete curve: one value per step).
+A BA2C or BOAC run checkpoints into its folder every ``checkpoint_every`` updates of its
+algorithm (:data:`ba2c.algorithms.AGENTS`), so a grid killed mid-way continues
 each unfinished run from its checkpoint, not from zero. Baselines (PPO, SAC) have no
 checkpoints and restart an unfinished run. A run that fails is logged (its traceback in
 ``error.txt`` in its folder) and the grid goes on with the others; Ctrl-C stops the grid
@@ -43,10 +44,9 @@ from typing import Any
 import numpy as np
 
 from .. import run_folder as rf
-from ..agent.config import BA2CConfig
+from ..algorithms import AGENTS
 from ..baselines.common import PAPER_SETTINGS
 from ..files import write_atomically
-from ..training import CHECKPOINT_EVERY
 from .specs import ExperimentSpec
 
 #: After Ctrl-C, how long the pool's workers get to finish their update and checkpoint.
@@ -73,7 +73,7 @@ class IncompleteRunError(ValueError):
 
 
 # Set when the grid is asked to stop: in this process (in-process runs) or, shared, in
-# the pool's worker processes (see _init_worker). A BA2C run checks it after every update.
+# the pool's worker processes (see _init_worker). An agent's run checks it after every update.
 _STOP: Any = threading.Event()
 
 
@@ -89,11 +89,13 @@ class RunSpec:
     overrides: dict[str, Any] = field(default_factory=dict)
 
     def full_config(self) -> dict[str, Any]:
-        """Everything that determines the run's result: a baseline's settings are those it
-        runs with (:data:`~ba2c.baselines.common.PAPER_SETTINGS`: the paper's for PPO, none
-        for SAC) and the run's overrides."""
-        if self.algorithm == "ba2c":
-            settings = BA2CConfig().replace(**self.overrides, seed=self.seed).to_dict()
+        """Everything that determines the run's result: an agent's settings are its whole
+        config (the overrides on its defaults), a baseline's those it runs with
+        (:data:`~ba2c.baselines.common.PAPER_SETTINGS`: the paper's for PPO, none for SAC)
+        and the run's overrides."""
+        if self.algorithm in AGENTS:
+            config = AGENTS[self.algorithm].config_class()
+            settings = config.replace(**self.overrides, seed=self.seed).to_dict()
         else:
             settings = {**PAPER_SETTINGS.get(self.algorithm, {}), **self.overrides}
         return {
@@ -196,32 +198,32 @@ def execute_run(
 ) -> dict[str, Any]:
     """Run one grid entry (in a worker process or a Ray task) and return its results.
 
-    BA2C resumes from ``folder/checkpoint.zip`` if a killed attempt left one, prints a
-    progress line at most every ``progress_every`` seconds, and stops (keeping its
-    checkpoint, raising :class:`RunStoppedError`) when the grid is asked to stop.
+    An agent's run (BA2C, BOAC) resumes from ``folder/checkpoint.zip`` if a killed attempt
+    left one, prints a progress line at most every ``progress_every`` seconds, and stops
+    (keeping its checkpoint, raising :class:`RunStoppedError`) when the grid is asked to
+    stop.
     """
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     spec = RunSpec(**run)
     path = Path(folder)
     path.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    if spec.algorithm == "ba2c":
-        from ..agent.ba2c import BA2C
-
+    if spec.algorithm in AGENTS:
+        agent = AGENTS[spec.algorithm]
         if _STOP.is_set():
             raise RunStoppedError(f"{_describe(run)}: not started, the grid is stopping")
         checkpoint = path / rf.CHECKPOINT
         if checkpoint.exists():
-            model = BA2C.load(checkpoint, log_dir=path, tensorboard=False)
+            model = agent.model_class.load(checkpoint, log_dir=path, tensorboard=False)
         else:
-            config = BA2CConfig().replace(**spec.overrides, seed=spec.seed)
-            model = BA2C(spec.env, config=config, log_dir=path, tensorboard=False)
+            config = agent.config_class().replace(**spec.overrides, seed=spec.seed)
+            model = agent.model_class(spec.env, config=config, log_dir=path, tensorboard=False)
         resumed_at = model.num_timesteps
         try:
             model.learn(
                 max(0, spec.steps - model.num_timesteps),
                 checkpoint_path=checkpoint,
-                checkpoint_every=CHECKPOINT_EVERY,
+                checkpoint_every=agent.checkpoint_every,
                 callback=_progress_callback(spec, progress_every),
             )
         finally:
@@ -298,20 +300,23 @@ def run_grid(
     ``workers`` processes (1 = in this process), or with ``ray_address`` ('auto', 'local',
     'host:port' or 'ray://host:port') as Ray tasks whose results are gathered and written
     here on the driver. ``progress_every`` seconds: at most that often a progress line of
-    each running BA2C run (and, with several workers or Ray, of the grid). ``data``: a
+    each running agent's run (and, with several workers or Ray, of the grid). ``data``: a
     data folder that receives each run's compact record as it is stored (and the records
     of runs finished before in ``results``); a run with a record there is finished.
 
-    Ctrl-C (SIGINT) stops the grid: BA2C runs finish their current update and keep their
-    checkpoint (a second Ctrl-C stops at once), a pool's workers are shut down, Ray tasks
-    are cancelled; then :class:`GridInterruptedError` is raised.
+    Ctrl-C (SIGINT) stops the grid: agents' runs (BA2C, BOAC) finish their current update
+    and keep their checkpoint (a second Ctrl-C stops at once), a pool's workers are shut
+    down, Ray tasks are cancelled; then :class:`GridInterruptedError` is raised.
     """
     from ..baselines.common import unavailable_reason
 
     if workers < 1:
         raise ValueError(f"workers={workers!r}: must be >= 1")
     results.mkdir(parents=True, exist_ok=True)
-    reasons = {run.algorithm: unavailable_reason(run.algorithm) for run in runs}
+    reasons = {
+        run.algorithm: None if run.algorithm in AGENTS else unavailable_reason(run.algorithm)
+        for run in runs
+    }
     for algorithm, reason in reasons.items():
         if reason:
             count = sum(run.algorithm == algorithm for run in runs)
@@ -392,13 +397,13 @@ def run_grid(
 def _run_here(
     jobs: list[tuple], finished: Callable, failed: Callable, log: Callable[[str], None]
 ) -> None:
-    """The runs one after the other in this process. The first SIGINT lets a running BA2C
-    run finish its update and checkpoint; a second one (or one during a baseline run, which
-    cannot checkpoint) interrupts at once."""
+    """The runs one after the other in this process. The first SIGINT lets a running agent's
+    run (BA2C, BOAC) finish its update and checkpoint; a second one (or one during a
+    baseline run, which cannot checkpoint) interrupts at once."""
     current: list[str] = [""]
 
     def handle(signum, frame) -> None:
-        if _STOP.is_set() or current[0] != "ba2c":
+        if _STOP.is_set() or current[0] not in AGENTS:
             raise KeyboardInterrupt
         _STOP.set()
         log(
@@ -587,7 +592,10 @@ def _run_on_ray(
                 continue
             finished(payload)
     except KeyboardInterrupt:
-        log(f"Ctrl-C: cancelling {len(pending)} Ray tasks (BA2C runs keep their last checkpoint)")
+        log(
+            f"Ctrl-C: cancelling {len(pending)} Ray tasks (BA2C and BOAC runs keep their last "
+            "checkpoint)"
+        )
         for ref in pending:
             with contextlib.suppress(ray.exceptions.RayError, ValueError):
                 ray.cancel(ref, force=True)

@@ -3,9 +3,14 @@
 An :class:`ExperimentSpec` names an experiment, its environments, its labelled
 configurations, the number of steps and seeds, and the paper's claims the report checks on
 it (names of :data:`ba2c.experiments.claims.CLAIMS`). A :class:`Variant` is one labelled
-configuration: BA2C with config overrides, or a baseline (a PPO library, or SB3's SAC:
-``sb3_sac``, for off-policy comparisons; no built-in experiment runs it). Users add their own
-experiments as a TOML or JSON file of the same shape (:func:`load_spec_file`).
+configuration: an agent of ba2c with config overrides (BA2C, ``ba2c``, or its off-policy
+counterpart BOAC, ``boac``), or a baseline (a PPO library, or SB3's SAC: ``sb3_sac``, for
+off-policy comparisons). Users add their own experiments as a TOML or JSON file of the same
+shape (:func:`load_spec_file`).
+
+The built-in experiments are the paper's figures (:data:`PAPER_EXPERIMENTS`, what ``all``
+names) and, beyond the paper, ``offpolicy``: BOAC against SB3's SAC and BA2C (no claims:
+the paper makes none about it).
 
 The App. D grids are the ones the reference ran: Adam and IVON learning rates over nine
 rates 1e-4..1, beta_actor 0.025..0.07, advantage normalisation and the learning-rate decay
@@ -20,12 +25,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..agent.config import BA2CConfig
 from ..agent.curve import BASE_CASES
+from ..algorithms import AGENTS
 from ..run_folder import DATA_METRICS
 from .claims import check_claim_names
 
-ALGORITHMS = ("ba2c", "sb3", "rllib", "dopamine", "sb3_sac")
+#: What a variant can run: the agents of :data:`ba2c.algorithms.AGENTS`, then the baselines.
+ALGORITHMS = ("ba2c", "boac", "sb3", "rllib", "dopamine", "sb3_sac")
 PENDULUM = "Pendulum-v1"
 ALL_ENVS = tuple(BASE_CASES)
 
@@ -56,8 +62,8 @@ class Variant:
             raise ValueError(
                 f"variant {self.label!r}: algorithm {self.algorithm!r} is not one of {ALGORITHMS}"
             )
-        if self.algorithm == "ba2c":
-            BA2CConfig().replace(**self.overrides)  # validates names and values
+        if self.algorithm in AGENTS:  # validates names and values
+            AGENTS[self.algorithm].config_class().replace(**self.overrides)
 
 
 @dataclass(frozen=True)
@@ -132,8 +138,8 @@ BETA_ACTORS = (0.025, 0.03, 0.04, 0.05, 0.06, 0.07)
 LR_DECAYS = (0.99, 0.999, 0.9999, 1.0)
 
 
-def _specs() -> dict[str, ExperimentSpec]:
-    specs = [
+def _paper_specs() -> list[ExperimentSpec]:
+    return [
         ExperimentSpec(
             "fig1a",
             "FG-BNN and PyTorch actor/critic combinations (Fig. 1a)",
@@ -267,10 +273,24 @@ def _specs() -> dict[str, ExperimentSpec]:
             ),
         ),
     ]
-    return {spec.name: spec for spec in specs}
 
 
-EXPERIMENTS: dict[str, ExperimentSpec] = _specs()
+#: Beyond the paper: off-policy learning (docs/offpolicy.md). The BA2C variant is the
+#: paper's FG_FG, so at equal steps its runs are those of fig1a etc. (same keys).
+OFFPOLICY = ExperimentSpec(
+    "offpolicy",
+    "BOAC vs SB3 SAC and BA2C (beyond the paper)",
+    (Variant("BOAC", "boac"), Variant("SB3 SAC", "sb3_sac"), FG_FG),
+    envs=(PENDULUM, "InvertedPendulum-v5", "HalfCheetah-v5"),
+    steps=50_000,
+    seeds=5,
+)
+
+_PAPER = _paper_specs()
+#: The paper's experiments (its figures), in order: what ``all`` names.
+PAPER_EXPERIMENTS: tuple[str, ...] = tuple(spec.name for spec in _PAPER)
+#: Every built-in experiment: the paper's, then those beyond it.
+EXPERIMENTS: dict[str, ExperimentSpec] = {spec.name: spec for spec in (*_PAPER, OFFPOLICY)}
 
 
 def get_spec(name: str) -> ExperimentSpec:

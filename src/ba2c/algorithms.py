@@ -1,0 +1,167 @@
+"""The algorithms ba2c implements itself, in one place: BA2C (on-policy, :mod:`ba2c.agent`)
+and BOAC (off-policy, :mod:`ba2c.offpolicy`).
+
+Both agents have one interface (constructor, ``learn`` with checkpoints, ``save`` /
+``load``, ``curve``, ``episodes``, ``request_stop``, ...), so ``ba2c train`` (its config
+flags, run names and run folders), ``ba2c eval`` / ``render`` (which class reads a model
+file) and the experiment grids (which variants are agents, with checkpoints and resume,
+and which config validates their overrides) are written once against an
+:class:`Algorithm` of :data:`AGENTS`. A new agent is one more entry here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import zipfile
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .agent import ba2c as _ba2c
+from .agent.config import BA2CConfig
+from .agent.persistence import MODEL_FORMAT as BA2C_FORMAT
+from .agent.persistence import find_model
+from .offpolicy import agent as _boac
+from .offpolicy.config import BOACConfig
+from .offpolicy.persistence import MODEL_FORMAT as BOAC_FORMAT
+
+#: The algorithm of a run folder whose config.json names none (runs of older versions).
+DEFAULT = "ba2c"
+#: Env steps of a BOAC run when none are given (``BOAC.learn``'s default).
+BOAC_DEFAULT_STEPS = 50_000
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """One agent: its names, its classes and what ``ba2c train`` needs to know of it."""
+
+    name: str
+    """``--algo``, a grid variant's ``algorithm``, and ``run.json``'s ``algorithm``."""
+    title: str
+    """Its name in printed lines and plot titles."""
+    summary: str
+    """What it is, in a few words."""
+    model_class: type
+    config_class: type
+    model_format: str
+    """The ``format`` in the ``metadata.json`` of its model files and checkpoints."""
+    checkpoint_every: int
+    """Default updates between checkpoints."""
+    default_steps: Callable[[Any], int]
+    """Env steps of a ``ba2c train`` run of this config when ``--steps`` is not given."""
+    name_part: Callable[[Any], str]
+    """The part of a run's default name between env and seed (``fg-fg``, ``boac``)."""
+    details: Callable[[Any], str]
+    """The config's distinguishing settings for printed lines (may be empty)."""
+
+    @property
+    def field_names(self) -> tuple[str, ...]:
+        """The fields of its config."""
+        return tuple(field.name for field in dataclasses.fields(self.config_class))
+
+
+AGENTS: dict[str, Algorithm] = {
+    "ba2c": Algorithm(
+        "ba2c",
+        "BA2C",
+        "Bayesian Advantage Actor Critic",
+        _ba2c.BA2C,
+        BA2CConfig,
+        BA2C_FORMAT,
+        _ba2c.CHECKPOINT_EVERY,
+        lambda config: config.num_batches * config.n_envs,
+        lambda config: f"{config.actor}-{config.critic}",
+        lambda config: f"{config.actor} actor, {config.critic} critic",
+    ),
+    "boac": Algorithm(
+        "boac",
+        "BOAC",
+        "Bayesian Off-policy Actor-Critic",
+        _boac.BOAC,
+        BOACConfig,
+        BOAC_FORMAT,
+        _boac.CHECKPOINT_EVERY,
+        lambda config: BOAC_DEFAULT_STEPS,
+        lambda config: "boac",
+        lambda config: "",
+    ),
+}
+
+
+def get(name: str) -> Algorithm:
+    """The algorithm called ``name``; a one-line error naming the known ones."""
+    if name not in AGENTS:
+        raise ValueError(f"unknown algorithm {name!r}; known: {', '.join(AGENTS)}")
+    return AGENTS[name]
+
+
+def of_config(config: Any) -> Algorithm:
+    """The algorithm whose config ``config`` is."""
+    for algorithm in AGENTS.values():
+        if isinstance(config, algorithm.config_class):
+            return algorithm
+    raise TypeError(f"{type(config).__name__} is the config of no algorithm of {list(AGENTS)}")
+
+
+def of_run_config(saved: Mapping[str, Any], folder: Path, action: str) -> Algorithm:
+    """The algorithm a run folder's ``config.json`` (read as ``saved``) names, BA2C when it
+    names none (runs of older versions); a one-line error naming the file when it names an
+    unknown one (``action``: what could not be done, for the message)."""
+    name = saved.get("algorithm", DEFAULT)
+    if not isinstance(name, str) or name not in AGENTS:
+        raise ValueError(
+            f"cannot {action} {folder}: {folder / 'config.json'} has algorithm={name!r}, "
+            f"expected one of {', '.join(AGENTS)}; restore the file or start a new run"
+        )
+    return AGENTS[name]
+
+
+def of_model_file(path: str | os.PathLike[str]) -> Algorithm:
+    """The algorithm that wrote the model file (or checkpoint) ``path``, by the ``format``
+    of its ``metadata.json``. A file that cannot be read, or of an unknown format, gives
+    BA2C, whose loader then raises the error that names the problem."""
+    try:
+        with zipfile.ZipFile(find_model(path)) as archive:
+            found = json.loads(archive.read("metadata.json")).get("format")
+    except (OSError, zipfile.BadZipFile, KeyError, ValueError, AttributeError, EOFError):
+        return AGENTS[DEFAULT]
+    for algorithm in AGENTS.values():
+        if algorithm.model_format == found:
+            return algorithm
+    return AGENTS[DEFAULT]
+
+
+def load_model(path: str | os.PathLike[str], **kwargs: Any) -> Any:
+    """The model in file ``path``, read by the class of the algorithm that wrote it
+    (``kwargs`` go to its ``load``)."""
+    return of_model_file(path).model_class.load(path, **kwargs)
+
+
+def foreign_settings(algorithm: Algorithm, names: list[str]) -> str | None:
+    """The one-line error for config fields ``names`` given to ``algorithm`` that are not
+    its own, naming each as its flag and the algorithm(s) it belongs to; None if all are
+    its own."""
+    own = set(algorithm.field_names)
+    foreign = [name for name in names if name not in own]
+    if not foreign:
+        return None
+    owners: dict[tuple[str, ...], list[str]] = {}
+    for name in foreign:
+        of = tuple(a.name for a in AGENTS.values() if name in a.field_names)
+        owners.setdefault(of, []).append("--" + name.replace("_", "-"))
+    parts = []
+    for of, flags in owners.items():
+        one = len(flags) == 1
+        what = f"{', '.join(flags)} {'is' if one else 'are'}"
+        if of:
+            whose = " and ".join(f"{AGENTS[n].title} (--algo {n})" for n in of)
+            parts.append(f"{what} {'a setting' if one else 'settings'} of {whose}")
+        else:
+            parts.append(f"{what} {'a setting' if one else 'settings'} of no algorithm")
+    return (
+        f"{'; '.join(parts)}, not of {algorithm.title} (--algo {algorithm.name}); "
+        f"drop {'it' if len(foreign) == 1 else 'them'}"
+    )
