@@ -8,11 +8,14 @@
 ``ba2c report``           :func:`ba2c.experiments.commands.write_report_command`
 ========================  ==============================================================
 
-The configuration flags of ``ba2c train`` are built from :class:`BA2CConfig` itself: one
-flag per field, its type, choices and help text taken from the field's annotation and
-documentation, its default shown from the dataclass. A new field is then a flag without
-touching this module, and no default is written twice (a flag left out is not passed on,
-so the dataclass's default applies).
+The configuration flags of ``ba2c train`` are built from the config dataclasses of the
+algorithms themselves (:data:`ba2c.algorithms.AGENTS`: :class:`BA2CConfig`, and
+:class:`BOACConfig` for ``--algo boac``): one flag per field of any of them, its type,
+choices and help text taken from the field's annotation and documentation, its default(s)
+shown from the dataclass(es). A new field is then a flag without touching this module, and
+no default is written twice (a flag left out is not passed on, so the dataclass's default
+applies). A flag of a field the chosen algorithm's config does not have is an error naming
+the flag and the algorithm.
 
 Errors: a user's mistake (a bad value, a missing or unwritable file, a missing optional
 library) is one line naming the problem and the fix, exit code 2. Anything else is a bug:
@@ -31,10 +34,11 @@ import traceback
 import typing
 from pathlib import Path
 
-from .agent.config import BA2CConfig, field_docs
+from . import algorithms
+from .agent.config import field_docs
 from .experiments.commands import DEFAULT_RESULTS
 from .files import write_atomically
-from .training import CHECKPOINT_EVERY, DEFAULT_ENV, DEFAULT_RUNS_DIR, RESUME_APPLIES
+from .training import DEFAULT_ENV, DEFAULT_RUNS_DIR, RESUME_APPLIES
 
 #: Config fields without a flag: ``extra`` is free-form, ``num_batches`` is ``--steps``.
 _NOT_FLAGS = ("extra", "num_batches")
@@ -55,50 +59,69 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
+def _config_fields() -> dict[str, list[tuple[algorithms.Algorithm, dataclasses.Field]]]:
+    """Every config field of any algorithm (without :data:`_NOT_FLAGS`), in the order of
+    the algorithms and their fields, with the algorithms that have it."""
+    fields: dict[str, list[tuple[algorithms.Algorithm, dataclasses.Field]]] = {}
+    for algorithm in algorithms.AGENTS.values():
+        for field in dataclasses.fields(algorithm.config_class):
+            if field.name not in _NOT_FLAGS:
+                fields.setdefault(field.name, []).append((algorithm, field))
+    return fields
+
+
+def _flag_options(hint: typing.Any) -> dict[str, typing.Any]:
+    """argparse options of a flag for a field annotated ``hint``."""
+    if hint is bool:
+        return {"action": argparse.BooleanOptionalAction}
+    if typing.get_origin(hint) is typing.Literal:
+        return {"choices": typing.get_args(hint)}
+    if typing.get_origin(hint) is tuple:  # tuple[int, ...]
+        return {"type": typing.get_args(hint)[0], "nargs": "+", "metavar": "WIDTH"}
+    arguments = [arg for arg in typing.get_args(hint) if arg is not type(None)]
+    if arguments:  # X | None: the flag gives an X
+        return {"type": arguments[0]}
+    return {"type": hint}
+
+
 def _add_config_flags(parser: argparse.ArgumentParser) -> None:
-    """One flag per :class:`BA2CConfig` field, with its default and documentation."""
-    docs = field_docs()
-    hints = typing.get_type_hints(BA2CConfig)
-    group = parser.add_argument_group("BA2C configuration (defaults: paper Table 1, spec §2)")
-    for field in dataclasses.fields(BA2CConfig):
-        if field.name in _NOT_FLAGS:
-            continue
-        default = field.default
-        help_text = f"{docs.get(field.name, '')} (default: {default})"
-        hint = hints[field.name]
-        if hint is bool:
-            group.add_argument(
-                _flag(field.name),
-                action=argparse.BooleanOptionalAction,
-                default=None,
-                help=help_text,
-            )
-        elif typing.get_origin(hint) is typing.Literal:
-            group.add_argument(
-                _flag(field.name), choices=typing.get_args(hint), default=None, help=help_text
-            )
-        elif field.name == "hidden_sizes":
-            group.add_argument(
-                _flag(field.name),
-                type=int,
-                nargs="+",
-                default=None,
-                metavar="WIDTH",
-                help=help_text,
-            )
-        elif field.name == "curve_base":
-            group.add_argument(_flag(field.name), type=float, default=None, help=help_text)
-        else:
-            group.add_argument(_flag(field.name), type=type(default), default=None, help=help_text)
+    """One flag per field of the algorithms' configs, with its documentation and default
+    (each algorithm's where they differ), grouped by the algorithms that have it."""
+    agents = list(algorithms.AGENTS.values())
+    docs = {algorithm.name: field_docs(algorithm.config_class) for algorithm in agents}
+    hints = {algorithm.name: typing.get_type_hints(algorithm.config_class) for algorithm in agents}
+    groups: dict[tuple[str, ...], argparse._ArgumentGroup] = {}
+    for name, owners in _config_fields().items():
+        key = tuple(algorithm.name for algorithm, _ in owners)
+        if key not in groups:
+            if len(key) == len(agents):
+                title = (
+                    "configuration of every algorithm (defaults: BA2C's, paper Table 1; "
+                    "another algorithm's where it differs)"
+                )
+            else:
+                titles = " and ".join(algorithms.AGENTS[n].title for n in key)
+                title = f"{titles} only ({', '.join(f'--algo {n}' for n in key)})"
+            groups[key] = parser.add_argument_group(title)
+        first, field = owners[0]
+        defaults = [f"{field.default}"] + [
+            f"{algorithm.title}: {other.default}"
+            for algorithm, other in owners[1:]
+            if other.default != field.default
+        ]
+        help_text = f"{docs[first.name].get(name, '')} (default: {'; '.join(defaults)})"
+        groups[key].add_argument(
+            _flag(name), default=None, help=help_text, **_flag_options(hints[first.name][name])
+        )
 
 
 def _config_changes(args: argparse.Namespace) -> dict[str, typing.Any]:
     """The configuration fields given on the command line."""
     changes = {}
-    for field in dataclasses.fields(BA2CConfig):
-        value = getattr(args, field.name, None)
+    for name in _config_fields():
+        value = getattr(args, name, None)
         if value is not None:
-            changes[field.name] = tuple(value) if field.name == "hidden_sizes" else value
+            changes[name] = tuple(value) if isinstance(value, list) else value
     return changes
 
 
@@ -106,16 +129,15 @@ def _refused_by_resume(args: argparse.Namespace) -> list[str]:
     """The flags of ``ba2c train`` given on the command line that --resume cannot apply."""
     given = [
         _flag(name)
-        for name in ("env", "n_envs", "seed", "name", "runs_dir")
+        for name in ("algo", "env", "n_envs", "seed", "name", "runs_dir")
         if getattr(args, name) is not None
     ]
     if args.overwrite:
         given.append("--overwrite")
     given += [
-        _flag(field.name)
-        for field in dataclasses.fields(BA2CConfig)
-        if field.name not in ("n_envs", "seed", *RESUME_APPLIES)
-        and getattr(args, field.name, None) is not None
+        _flag(name)
+        for name in _config_fields()
+        if name not in ("n_envs", "seed", *RESUME_APPLIES) and getattr(args, name, None) is not None
     ]
     return given
 
@@ -133,16 +155,25 @@ def _debug_flag() -> argparse.ArgumentParser:
 
 
 def _add_train(commands, common) -> None:
-    defaults = BA2CConfig()
+    ba2c, boac = algorithms.AGENTS["ba2c"], algorithms.AGENTS["boac"]
+    defaults = ba2c.config_class()
     train = commands.add_parser(
         "train",
         parents=[common],
-        help="train an agent (default: Pendulum-v1 with the paper's settings)",
-        description="Train BA2C and write the run to RUNS_DIR/NAME: config.json, model.zip, "
+        help="train an agent (default: BA2C on Pendulum-v1 with the paper's settings)",
+        description="Train BA2C (or BOAC, --algo boac) and write the run to RUNS_DIR/NAME: "
+        "config.json, model.zip, "
         "curve.csv and curve.png (the paper's learning curve), metrics.csv (per-"
         "update metrics), episodes.csv, run.json (the record: provenance, wall time), "
         "checkpoint.zip and TensorBoard logs. Ctrl-C or SIGTERM finishes the current "
         "update, saves and stops; --resume continues.",
+    )
+    train.add_argument(
+        "--algo",
+        choices=tuple(algorithms.AGENTS),
+        default=None,
+        help=f"the algorithm: {'; '.join(f'{a.name} ({a.summary})' for a in (ba2c, boac))} "
+        f"(default: {algorithms.DEFAULT})",
     )
     train.add_argument(
         "--env", default=None, help=f"Gymnasium environment id (default: {DEFAULT_ENV})"
@@ -151,10 +182,14 @@ def _add_train(commands, common) -> None:
         "--steps",
         type=int,
         default=None,
-        help=f"env steps over all environments (default: {defaults.num_batches} updates x n-envs)",
+        help=f"env steps over all environments (default: {defaults.num_batches} updates x "
+        f"n-envs; BOAC: {boac.default_steps(boac.config_class()):,})",
     )
     train.add_argument(
-        "--name", default=None, help="run name (default: <env>-<actor>-<critic>-s<seed>-<time>)"
+        "--name",
+        default=None,
+        help="run name (default: <env>-<actor>-<critic>-s<seed>-<time>; BOAC: "
+        "<env>-boac-s<seed>-<time>)",
     )
     train.add_argument(
         "--runs-dir", default=None, help=f"folder that holds the runs (default: {DEFAULT_RUNS_DIR})"
@@ -180,10 +215,11 @@ def _add_train(commands, common) -> None:
     train.add_argument(
         "--checkpoint-every",
         type=int,
-        default=CHECKPOINT_EVERY,
+        default=None,
         metavar="K",
         help="write the complete training state to checkpoint.zip every K updates, on "
-        "SIGINT/SIGTERM and at the end; 0 disables (default: %(default)s)",
+        f"SIGINT/SIGTERM and at the end; 0 disables (default: {ba2c.checkpoint_every}; "
+        f"BOAC: {boac.checkpoint_every})",
     )
     train.add_argument(
         "--resume",
@@ -411,6 +447,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         checkpoint_every=args.checkpoint_every,
         resume=args.resume,
         refused=_refused_by_resume(args) if args.resume else (),
+        algorithm=args.algo or algorithms.DEFAULT,
     )
 
 

@@ -1,5 +1,6 @@
 """Using a trained run: episode returns of its policies (``ba2c eval``) and videos of it
-(``ba2c render``). Both read the model of a run folder through :mod:`ba2c.run_folder`."""
+(``ba2c render``). Both read the model of a run folder through :mod:`ba2c.run_folder`, with
+the class of the algorithm that wrote it (BA2C or BOAC, told by the file's format)."""
 
 from __future__ import annotations
 
@@ -52,15 +53,17 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     """Returns of ``episodes`` episodes of the deterministic (mean) and of the stochastic
     (exploration) policy of the run folder (or model file) ``run``; prints mean, std, min
     and max of each."""
-    from .agent.ba2c import BA2C
     from .agent.envs import make_env
+    from .algorithms import of_model_file
 
     _require_positive(episodes=episodes)
-    model = BA2C.load(rf.model_path(run))
+    path = rf.model_path(run)
+    algorithm = of_model_file(path)
+    model = algorithm.model_class.load(path)
     env = make_env(model.env_source)
     print(
         f"{model.env_id}: {episodes} episodes per policy "
-        f"(model trained for {model.num_timesteps:,} steps)"
+        f"({algorithm.title} model trained for {model.num_timesteps:,} steps)"
     )
     results = {}
     try:
@@ -90,15 +93,15 @@ def render(
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # headless: no ALSA messages
-    from .agent.ba2c import BA2C
     from .agent.envs import make_env
+    from .algorithms import load_model
 
     path = Path(out)
     if path.suffix.lower() not in (".mp4", ".gif"):
         raise ValueError(f"--out {path}: the file must end in .mp4 or .gif")
     _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
     rf.require_writable(path.parent, "--out", out)
-    model = BA2C.load(rf.model_path(run))
+    model = load_model(rf.model_path(run))
     if model.env_id is None:
         raise ValueError(
             "this run was trained on an environment factory; render it from "

@@ -1,10 +1,11 @@
-"""Training a run into a run folder: what ``ba2c train`` does.
+"""Training a run into a run folder: what ``ba2c train`` does, for every algorithm of
+:data:`ba2c.algorithms.AGENTS` (BA2C, BOAC) alike.
 
 :func:`train` checks a new run completely (config values, environment, writable folder) and
 builds its model before anything of an old run of the same name is touched, trains with
 checkpoints, stops cleanly on SIGINT/SIGTERM, and writes the run folder through
 :mod:`ba2c.run_folder`; :func:`train` with ``resume`` continues a run from its checkpoint
-with the run's own settings.
+with the run's own settings (and its own algorithm, which its ``config.json`` names).
 """
 
 from __future__ import annotations
@@ -17,9 +18,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from . import algorithms
 from . import run_folder as rf
-from .agent.ba2c import CHECKPOINT_EVERY
-from .agent.config import BA2CConfig
 
 DEFAULT_ENV, DEFAULT_RUNS_DIR = "Pendulum-v1", "runs"
 #: The files of a ``ba2c train`` run folder (besides the checkpoint and tensorboard/).
@@ -27,18 +27,25 @@ RUN_FILES = (rf.CONFIG, rf.MODEL, rf.CURVE, rf.CURVE_PLOT, rf.METRICS, rf.EPISOD
 #: Settings of ``ba2c train`` that ``--resume`` applies (the run's own config.json decides
 #: the rest).
 RESUME_APPLIES = ("steps", "tensorboard", "wandb", "progress", "checkpoint_every")
+#: BA2C's default updates between checkpoints (each algorithm has its own,
+#: ``algorithms.AGENTS[name].checkpoint_every``, the default of ``--checkpoint-every``).
+CHECKPOINT_EVERY = algorithms.AGENTS[algorithms.DEFAULT].checkpoint_every
 
 
-def default_name(env: str, config: BA2CConfig) -> str:
-    """``<env>-<actor>-<critic>-s<seed>-<date>-<time>``."""
+def default_name(env: str, config: Any) -> str:
+    """``<env>-<actor>-<critic>-s<seed>-<date>-<time>`` (BA2C), ``<env>-boac-s<seed>-...``
+    (BOAC): the algorithm is the config's."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    return f"{env}-{config.actor}-{config.critic}-s{config.seed}-{stamp}"
+    part = algorithms.of_config(config).name_part(config)
+    return f"{env}-{part}-s{config.seed}-{stamp}"
 
 
-def run_identity(env: str, config: BA2CConfig, total_steps: int, label: str) -> dict[str, Any]:
-    """The ``run`` entry of a BA2C run's record: as a grid would describe the same run
-    (the overrides are the fields that differ from the defaults, the seed aside)."""
-    defaults = BA2CConfig().to_dict()
+def run_identity(env: str, config: Any, total_steps: int, label: str) -> dict[str, Any]:
+    """The ``run`` entry of a run's record (the algorithm is the config's): as a grid
+    would describe the same run (the overrides are the fields that differ from the
+    algorithm's defaults, the seed aside)."""
+    algorithm = algorithms.of_config(config)
+    defaults = algorithm.config_class().to_dict()
     overrides = {
         name: value
         for name, value in config.to_dict().items()
@@ -46,7 +53,7 @@ def run_identity(env: str, config: BA2CConfig, total_steps: int, label: str) -> 
     }
     return {
         "label": label,
-        "algorithm": "ba2c",
+        "algorithm": algorithm.name,
         "env": env,
         "seed": config.seed,
         "steps": total_steps,
@@ -99,9 +106,8 @@ class _StopOnSignal:
 def _resume_run(
     folder: Path, steps: int | None, tensorboard: bool, wandb: bool, refused: Sequence[str]
 ):
-    """The checkpointed model of ``resume``; refuses the flags it would ignore."""
-    from .agent.ba2c import BA2C
-
+    """The checkpointed model of ``resume``, of the algorithm its config.json names (BA2C
+    when it names none); refuses the flags it would ignore."""
     if refused:
         raise ValueError(
             f"--resume {folder} continues the run with its own settings (its config.json); "
@@ -115,7 +121,10 @@ def _resume_run(
             "config.json (is it a run folder written by 'ba2c train'?)"
         )
     saved = rf.read_config(folder)
-    model = BA2C.load(checkpoint, log_dir=folder, tensorboard=tensorboard, wandb=wandb)
+    algorithm = algorithms.of_run_config(saved, folder, "resume")
+    model = algorithm.model_class.load(
+        checkpoint, log_dir=folder, tensorboard=tensorboard, wandb=wandb
+    )
     if model.env_id != saved["env"]:
         raise ValueError(
             f"{checkpoint} holds a model of {model.env_id!r} but {config_path} "
@@ -124,12 +133,7 @@ def _resume_run(
     total = saved["total_steps"] if steps is None else steps
     if total > saved["total_steps"] and model.num_timesteps < total:
         rf.require_writable(folder, "--resume")
-        rf.write_config(
-            folder,
-            saved["env"],
-            total,
-            {k: v for k, v in saved.items() if k not in ("env", "total_steps")},
-        )
+        rf.write_config(folder, saved["env"], total, rf.config_settings(saved), algorithm.name)
         print(
             f"--steps {total:,} raises the run's total from {saved['total_steps']:,} "
             f"(written to {config_path})"
@@ -139,7 +143,7 @@ def _resume_run(
 
 def _start_run(
     env: str | None,
-    config: BA2CConfig,
+    config: Any,
     steps: int | None,
     name: str | None,
     runs_dir: str | None,
@@ -152,8 +156,7 @@ def _start_run(
     The run is checked completely and its model built before anything of an old run is
     touched: only then does ``overwrite`` remove the old run's files (and its
     tensorboard/ folder)."""
-    from .agent.ba2c import BA2C
-
+    algorithm = algorithms.of_config(config)
     env = env if env is not None else DEFAULT_ENV
     name = name or default_name(env, config)
     parent = Path(runs_dir if runs_dir is not None else DEFAULT_RUNS_DIR)
@@ -169,15 +172,17 @@ def _start_run(
             f"pass --overwrite, or continue it with --resume {folder}"
         )
     rf.require_writable(folder if old_run else parent, "--runs-dir")
-    model = BA2C(env, config=config, log_dir=folder, tensorboard=tensorboard, wandb=wandb)
+    model = algorithm.model_class(
+        env, config=config, log_dir=folder, tensorboard=tensorboard, wandb=wandb
+    )
     # the new run has started: only now does the old one go
     folder.mkdir(parents=True, exist_ok=True)
     if old_run:
         for leftover in (*RUN_FILES, rf.CHECKPOINT):
             (folder / leftover).unlink(missing_ok=True)
         shutil.rmtree(folder / "tensorboard", ignore_errors=True)
-    total = steps if steps is not None else config.num_batches * config.n_envs
-    rf.write_config(folder, env, total, config.to_dict())
+    total = steps if steps is not None else algorithm.default_steps(config)
+    rf.write_config(folder, env, total, config.to_dict(), algorithm.name)
     return folder, model, env, total
 
 
@@ -187,12 +192,14 @@ def write_run_files(
     """The run folder's results after training: model, curve (CSV and plot), episodes and,
     last, the record."""
     config = model.config
+    algorithm = algorithms.of_config(config)
     model.save(folder / rf.MODEL)
     rf.write_curve(folder, model.curve)
+    details = algorithm.details(config)
     rf.write_curve_plot(
         folder,
         model.curve,
-        f"BA2C on {env_id} ({config.actor}/{config.critic}, seed {config.seed})",
+        f"{algorithm.title} on {env_id} ({details + ', ' if details else ''}seed {config.seed})",
     )
     rf.write_episodes(folder, model.episodes)
     from .experiments.runner import RunSpec
@@ -224,15 +231,18 @@ def train(
     tensorboard: bool = True,
     wandb: bool = False,
     progress: bool = True,
-    checkpoint_every: int = CHECKPOINT_EVERY,
+    checkpoint_every: int | None = None,
     resume: str | None = None,
     refused: Sequence[str] = (),
+    algorithm: str = algorithms.DEFAULT,
 ) -> int:
-    """Train a new run (``config_changes``: the configuration fields that differ from
-    :class:`BA2CConfig`'s defaults) or continue the run in folder ``resume``
+    """Train a new run of ``algorithm`` (``config_changes``: the fields of its config that
+    differ from the defaults; a field of another algorithm's config is an error naming it)
+    or continue the run in folder ``resume`` with the run's own algorithm and settings
     (``refused``: the flags given that a resume cannot apply; not empty is an error).
-    Prints what it does; returns the exit code (0 done, 130 stopped)."""
-    if checkpoint_every < 0:
+    ``checkpoint_every``: updates between checkpoints (None: the algorithm's default; 0:
+    none). Prints what it does; returns the exit code (0 done, 130 stopped)."""
+    if checkpoint_every is not None and checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every {checkpoint_every}: must be >= 0")
     if steps is not None and steps < 1:
         raise ValueError(f"--steps {steps}: must be >= 1")
@@ -240,7 +250,11 @@ def train(
         folder = Path(resume)
         model, env_id, config, total = _resume_run(folder, steps, tensorboard, wandb, refused)
     else:
-        config = BA2CConfig().replace(**config_changes)
+        agent = algorithms.get(algorithm)
+        foreign = algorithms.foreign_settings(agent, list(config_changes))
+        if foreign:
+            raise ValueError(foreign)
+        config = agent.config_class().replace(**config_changes)
         folder, model, env_id, total = _start_run(
             env, config, steps, name, runs_dir, overwrite, tensorboard, wandb
         )
@@ -252,11 +266,15 @@ def train(
             f"larger --steps (more than {model.num_timesteps}) to continue it."
         )
         return 0
+    agent = algorithms.of_config(config)
+    if checkpoint_every is None:
+        checkpoint_every = agent.checkpoint_every
     resumed_at = model.num_timesteps
     remaining = max(0, total - model.num_timesteps)
     verb = f"Resuming at step {model.num_timesteps:,} of" if resume else "Training"
+    details = agent.details(config)
     print(
-        f"{verb} BA2C ({config.actor} actor, {config.critic} critic) on {env_id}: "
+        f"{verb} {agent.title}{f' ({details})' if details else ''} on {env_id}: "
         f"{total:,} steps with {config.n_envs} envs, seed {config.seed}"
     )
     print(f"Run folder: {folder}")

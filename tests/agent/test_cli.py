@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -12,11 +13,30 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ba2c import BA2C
+from ba2c import BA2C, BOAC
 from ba2c.cli import main
 from ba2c.training import RUN_FILES
 
 TINY = ["--n-envs", "4", "--steps", "16", "--pre-execution-factor", "1", "--no-progress"]
+BOAC_TINY = [
+    "--algo",
+    "boac",
+    "--n-envs",
+    "4",
+    "--block-size",
+    "32",
+    "--buffer-size",
+    "128",
+    "--warmup-steps",
+    "64",
+    "--hidden-sizes",
+    "8",
+    "8",
+    "--no-progress",
+    "--no-tensorboard",
+    "--seed",
+    "5",
+]
 
 
 @pytest.fixture(scope="module")
@@ -78,6 +98,66 @@ def test_render_writes_a_video(run_dir, tmp_path, suffix):
     assert main(["render", str(run_dir), "--out", str(out), "--max-steps", "20"]) == 0
     assert out.stat().st_size > 1000
     assert not list(tmp_path.glob(".*tmp*"))
+
+
+@pytest.fixture(scope="module")
+def boac_run(tmp_path_factory):
+    runs = tmp_path_factory.mktemp("boac")
+    assert main(["train", *BOAC_TINY, "--steps", "96", "--runs-dir", str(runs), "--name", "b"]) == 0
+    return runs / "b"
+
+
+def test_train_boac_writes_a_complete_run_folder(boac_run, capsys):
+    for name in (*RUN_FILES, "checkpoint.zip"):
+        assert (boac_run / name).stat().st_size > 0, name
+    config = json.loads((boac_run / "config.json").read_text())
+    assert config["algorithm"] == "boac" and config["total_steps"] == 96
+    assert config["block_size"] == 32 and config["hidden_sizes"] == [8, 8]
+    assert "actor" not in config  # BOAC's config, not BA2C's
+    model = BOAC.load(boac_run / "model.zip")
+    assert model.num_timesteps == 96 and model.blocks_trained > 0  # learnt past the warm-up
+    curve = np.loadtxt(boac_run / "curve.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(curve[:, 1], model.curve)
+    record = json.loads((boac_run / "run.json").read_text())
+    assert record["run"]["algorithm"] == "boac" and record["config"]["algorithm"] == "boac"
+    header = (boac_run / "metrics.csv").read_text().splitlines()[0]
+    assert "critic/mse_value_vs_td_target" in header and "pseudo_target/shift/p50" in header
+
+
+def test_train_boac_prints_its_name(tmp_path, capsys):
+    args = ["train", *BOAC_TINY, "--steps", "8", "--runs-dir", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "Training BOAC on Pendulum-v1: 8 steps with 4 envs, seed 5" in out
+    (folder,) = tmp_path.iterdir()
+    assert folder.name.startswith("Pendulum-v1-boac-s5-")
+
+
+def test_a_resumed_boac_run_equals_an_uninterrupted_one(boac_run, tmp_path, capsys):
+    resumed = tmp_path / "resumed"
+    shutil.copytree(boac_run, resumed)
+    assert main(["train", "--resume", str(resumed), "--steps", "192", "--no-progress"]) == 0
+    assert "Resuming at step 96 of BOAC on Pendulum-v1: 192 steps" in capsys.readouterr().out
+    whole = ["train", *BOAC_TINY, "--steps", "192", "--runs-dir", str(tmp_path), "--name", "w"]
+    assert main(whole) == 0
+    # the checkpoint holds networks, sites, targets, buffer, streams and Pendulum itself
+    for name in ("curve.csv", "episodes.csv", "metrics.csv"):
+        assert (resumed / name).read_bytes() == (tmp_path / "w" / name).read_bytes(), name
+    obs = np.random.default_rng(0).normal(size=(16, 3))
+    np.testing.assert_array_equal(
+        BOAC.load(resumed / "model.zip").predict(obs, deterministic=True)[0],
+        BOAC.load(tmp_path / "w" / "model.zip").predict(obs, deterministic=True)[0],
+    )
+
+
+def test_eval_and_render_read_a_boac_run(boac_run, tmp_path, capsys):
+    assert main(["eval", str(boac_run), "--episodes", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "BOAC model trained for 96 steps" in out and "deterministic" in out
+    video = tmp_path / "boac.gif"
+    model = str(boac_run / "model.zip")
+    assert main(["render", model, "--out", str(video), "--max-steps", "5"]) == 0
+    assert video.stat().st_size > 1000
 
 
 def test_missing_run_folder_is_a_clear_error(tmp_path, capsys):

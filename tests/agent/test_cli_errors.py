@@ -208,3 +208,51 @@ def test_ctrl_c_while_the_final_files_are_written_finishes_them(tmp_path, monkey
         assert (tmp_path / "r" / name).stat().st_size > 0, name
     assert len((tmp_path / "r" / "curve.csv").read_text().splitlines()) == 17
     assert not list((tmp_path / "r").glob(".*tmp*"))
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (
+            ["--algo", "boac", "--actor", "torch"],
+            "--actor is a setting of BA2C (--algo ba2c), not of BOAC (--algo boac); drop it",
+        ),
+        (
+            ["--algo", "boac", "--pre-execution-factor", "1", "--ignore-std"],
+            "--pre-execution-factor, --ignore-std are settings of BA2C (--algo ba2c), "
+            "not of BOAC (--algo boac); drop them",
+        ),
+        (
+            ["--critic-window", "4"],
+            "--critic-window is a setting of BOAC (--algo boac), not of BA2C (--algo ba2c)",
+        ),
+    ],
+)
+def test_a_flag_of_the_other_algorithm_is_a_one_line_error(tmp_path, flags, message, capsys):
+    assert main(["train", "--n-envs", "4", "--runs-dir", str(tmp_path), *flags]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_run_folder_without_an_algorithm_resumes_as_ba2c(run, capsys):
+    """Run folders of earlier versions: config.json names no algorithm."""
+    config = json.loads((run / "config.json").read_text())
+    assert config.pop("algorithm") == "ba2c"
+    (run / "config.json").write_text(json.dumps(config))
+    assert main(["train", "--resume", str(run), "--steps", "24", "--no-progress"]) == 0
+    assert "Resuming at step 16 of BA2C (fg actor, fg critic)" in capsys.readouterr().out
+    assert json.loads((run / "config.json").read_text())["algorithm"] == "ba2c"
+    assert len((run / "curve.csv").read_text().splitlines()) == 25
+
+
+def test_a_run_folder_of_an_unknown_algorithm_is_refused(run, capsys):
+    config = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**config, "algorithm": "a3c"}))
+    before = _files(run)
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "config.json has algorithm='a3c', expected one of ba2c, boac" in err
+    assert err.count("\n") == 1 and _files(run) == before
+    assert main(["train", "--resume", str(run), "--algo", "boac"]) == 2
+    assert "it cannot apply --algo" in capsys.readouterr().err

@@ -249,13 +249,14 @@ class BA2CConfig(ConfigFields):
         return self
 
 
-def field_docs() -> dict[str, str]:
-    """Each field's one-line documentation (the string under it), for ``--help``."""
+def field_docs(config_class: type = BA2CConfig) -> dict[str, str]:
+    """Each field's one-line documentation (the string under it) of a config dataclass
+    (default :class:`BA2CConfig`), for ``--help``."""
     import ast
     import inspect
     import itertools
 
-    tree = ast.parse(inspect.getsource(BA2CConfig))
+    tree = ast.parse(inspect.getsource(config_class))
     docs: dict[str, str] = {}
     body = tree.body[0].body  # type: ignore[attr-defined]
     for node, following in itertools.pairwise(body):
