@@ -31,7 +31,7 @@ from .offpolicy.persistence import MODEL_FORMAT as BOAC_FORMAT
 #: The algorithm of a run folder whose config.json names none (runs of older versions).
 DEFAULT = "ba2c"
 #: Env steps of a BOAC run when none are given (``BOAC.learn``'s default).
-BOAC_DEFAULT_STEPS = 50_000
+BOAC_DEFAULT_STEPS = _boac.DEFAULT_STEPS
 
 
 @dataclass(frozen=True)

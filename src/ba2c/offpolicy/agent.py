@@ -38,6 +38,8 @@ __all__ = ["BOAC"]
 Callback = Callable[["BOAC", dict[str, Any]], bool | None]
 #: Updates between checkpoints of :meth:`BOAC.learn`.
 CHECKPOINT_EVERY = 200
+#: Env steps of :meth:`BOAC.learn` when none are given.
+DEFAULT_STEPS = 50_000
 
 
 class BOAC:
@@ -204,7 +206,7 @@ class BOAC:
         ``n_envs``; default 50,000). Continues from where the model is; ``callback``,
         ``progress_bar`` and checkpoints as :meth:`ba2c.BA2C.learn`. Returns self."""
         cfg = self.config
-        updates = updates_for(total_timesteps, cfg.n_envs, -(-50_000 // cfg.n_envs))
+        updates = updates_for(total_timesteps, cfg.n_envs, -(-DEFAULT_STEPS // cfg.n_envs))
         envs = self._ensure_envs()
         run_updates(
             self,
