@@ -10,6 +10,7 @@ identically whatever the algorithm.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable
@@ -29,6 +30,13 @@ def updates_for(total_timesteps: int | None, steps_per_update: int, default: int
     if not isinstance(total_timesteps, int | np.integer) or total_timesteps < 0:
         raise ValueError(f"total_timesteps={total_timesteps!r}: must be an int >= 0")
     return -(-int(total_timesteps) // steps_per_update)
+
+
+def _load_numba_blas() -> None:
+    """Load the BLAS that numba's compiled matrix products call (SciPy's), so that the
+    limit below covers it too: a library loaded after the limit keeps all its threads."""
+    with contextlib.suppress(ImportError):  # SciPy comes with scikit-learn
+        import scipy.linalg.cython_blas  # noqa: F401
 
 
 def run_updates(
@@ -79,6 +87,7 @@ def run_updates(
     # and spin-wait between them: ten times slower than one thread when the machine is
     # busy, and never faster (measured: a 256x64 @ 64x64 product took 2.9 ms with two
     # OpenBLAS threads on a loaded 2-core machine, 0.23 ms with one)
+    _load_numba_blas()
     blas = threadpool_limits(limits=1, user_api="blas")
     try:
         for _ in range(updates):
