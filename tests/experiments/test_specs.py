@@ -8,6 +8,7 @@ import pytest
 
 from ba2c.experiments import EXPERIMENTS, expand, get_spec, load_spec_file
 from ba2c.experiments.specs import ALL_ENVS, Variant
+from ba2c.offpolicy.config import BOACConfig
 
 PAPER_ENVS = {
     "Pendulum-v1",
@@ -197,7 +198,8 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
     assert len(runs) == 3 * 3 * 5 and len({r.key for r in runs}) == 45
     assert {r.steps for r in runs} == {50_000}
     boac = [r for r in runs if r.algorithm == "boac"]
-    assert boac[0].full_config()["settings"]["critic_window"] == 16  # BOACConfig's defaults
+    # BOACConfig's defaults, with the run's seed
+    assert boac[0].full_config()["settings"] == BOACConfig(seed=boac[0].seed).to_dict()
     # its BA2C runs are fig1a's FG/FG runs (at the same steps: the same keys)
     fg_fg = EXPERIMENTS["fig1a"].variants[0]
     assert spec.variants[2] is fg_fg
