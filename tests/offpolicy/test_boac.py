@@ -157,3 +157,13 @@ def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path):
     ba2c_file = BA2C("Pendulum-v1", n_envs=2, hidden_sizes=(4,)).save(tmp_path / "ba2c")
     with pytest.raises(CorruptRunError, match="expected a 'ba2c.BOAC' file"):
         BOAC.load(ba2c_file)
+
+
+def test_several_updates_per_step_count_each_update():
+    model = _model(updates_per_step=3, target_every=2)
+    copies = []
+    model.update_targets = lambda: copies.append(model.num_updates)  # type: ignore[method-assign]
+    model.learn(96)  # 24 env steps of 4 envs; the 16th (index 15) ends the warm-up of 64
+    # 9 steps with updates x 3 updates each, a copy after every second update
+    indices = [15 * 3 + k for k in range(9 * 3)]
+    assert len(copies) == sum((i + 1) % 2 == 0 for i in indices)

@@ -251,8 +251,8 @@ class BOAC:
         self.num_timesteps += cfg.n_envs
         metrics: dict[str, Any] = {"reward/step": result.rewards}
         if self.num_timesteps >= cfg.warmup_steps and self.buffer.complete_blocks > 0:
-            for _ in range(cfg.updates_per_step):
-                metrics.update(self._update())
+            for k in range(cfg.updates_per_step):
+                metrics.update(self._update(self.num_updates * cfg.updates_per_step + k))
         self.num_updates += 1
         metrics["reward/sliding"] = self._curve.value
         metrics["env/faults"] = float(result.dropped)
@@ -270,8 +270,10 @@ class BOAC:
             return self.blocks_trained - 1
         return int(held.start + self.replay_rng.integers(len(held)))
 
-    def _update(self) -> dict[str, Any]:
-        """Train one block into the critics and the actor (docs/offpolicy.md §2-4)."""
+    def _update(self, index: int) -> dict[str, Any]:
+        """Train one block into the critics and the actor (docs/offpolicy.md §2-4);
+        ``index`` counts the updates (``updates_per_step`` per env step of all
+        environments, warm-up steps included) for alpha's decay and the target copies."""
         cfg = self.config
         block = self._next_block()
         obs, action, reward, next_obs, terminated = self.buffer.block(block)
@@ -280,11 +282,11 @@ class BOAC:
         value = self.critics[0].net.predict(inputs)[0][:, 0]
         for critic in self.critics:
             self._fit(critic, block, inputs, td_mean[:, None], td_std[:, None])
-        lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)
+        lr = learning_rate(cfg.alpha, cfg.lr_decay, index + 1, cfg.lr_floor)
         mean, std, target = self._pseudo_targets(obs, lr)
         target_std = cfg.expansion * std if cfg.actor_target_std == "exploration" else std
         self._fit(self.actor, block, obs, target, target_std)
-        if (self.num_updates + 1) % cfg.target_every == 0:
+        if (index + 1) % cfg.target_every == 0:
             self.update_targets()
         scale = cfg.critic_scale
         return {
