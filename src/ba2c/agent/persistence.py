@@ -221,14 +221,11 @@ def _legacy_state(kind: str, blob: bytes) -> dict[str, bytes]:
 
 
 # ---------------------------------------------------------------------- the agent
-def capture(model: BA2C, include_envs: bool) -> SavedModel:
-    """Everything ``load`` needs to continue ``model``; with ``include_envs`` also the
-    environments' state where it can be saved (None otherwise: a resume restarts them)."""
-    metadata = {
-        "format": MODEL_FORMAT,
-        "version": MODEL_VERSION,
-        # An id only when the environments are made from it (not from an instance's
-        # spec, whose wrappers the id would lose).
+def agent_metadata(model: Any) -> dict[str, Any]:
+    """What every agent's model file records of its environment and progress: the env id
+    (only when the environments are made from it, not from an instance's spec, whose
+    wrappers the id would lose) or spec, the spaces and the counters."""
+    return {
         "env_id": model.env_source if isinstance(model.env_source, str) else None,
         "env_spec": env_spec_json(model.env_source),
         "obs_dim": model.obs_dim,
@@ -236,6 +233,16 @@ def capture(model: BA2C, include_envs: bool) -> SavedModel:
         "action_high": model.action_high.tolist(),
         "num_timesteps": model.num_timesteps,
         "num_updates": model.num_updates,
+    }
+
+
+def capture(model: BA2C, include_envs: bool) -> SavedModel:
+    """Everything ``load`` needs to continue ``model``; with ``include_envs`` also the
+    environments' state where it can be saved (None otherwise: a resume restarts them)."""
+    metadata = {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        **agent_metadata(model),
         "curve_start": model._curve.start,
         "rng_states": {
             attribute: getattr(model, attribute).bit_generator.state for attribute in AGENT_STREAMS
