@@ -19,21 +19,11 @@ import numpy as np
 
 from ..approximators import Approximator, make_approximator
 from . import persistence
+from .base import Agent
 from .config import BA2CConfig
-from .curve import LearningCurve, base_case
-from .env_state import ResumeGuarantee, resume_guarantee
-from .envs import (
-    EnvBatch,
-    EnvSource,
-    StepResult,
-    check_spaces,
-    env_id_of,
-    env_source_of,
-    make_env,
-)
+from .envs import EnvBatch, EnvSource, StepResult
 from .loop import run_updates, updates_for
 from .persistence import CorruptRunError
-from .seeding import generator
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
 __all__ = ["BA2C", "Callback", "CorruptRunError"]
@@ -43,7 +33,7 @@ Callback = Callable[["BA2C", dict[str, Any]], bool | None]
 CHECKPOINT_EVERY = 50
 
 
-class BA2C:
+class BA2C(Agent):
     """Bayesian Advantage Actor Critic.
 
     Args:
@@ -85,49 +75,10 @@ class BA2C:
             if value is not None
         }
         self.config = config.replace(**changes, **overrides)
-        self.env_source = env_source_of(env)
-        self.env_id = env_id_of(self.env_source)
-        probe = make_env(self.env_source)
-        try:
-            self.obs_dim, self.action_low, self.action_high = check_spaces(probe)
-        finally:
-            probe.close()
-        self.action_dim = self.action_low.size
+        self._start(env, log_dir, tensorboard, wandb)
         cfg = self.config
-        #: Exploration noise of training (spec §2 step 2).
-        self.rng = generator(cfg.seed, "exploration")
-        #: Random resets (spec §2 step 9).
-        self.reset_rng = generator(cfg.seed, "p_reset")
-        #: Sampled actions of ``predict`` without an ``rng``: never the training streams.
-        self.evaluation_rng = generator(cfg.seed, "evaluation")
         self.actor: Approximator = make_approximator(cfg, "actor", self.obs_dim, self.action_dim)
         self.critic: Approximator = make_approximator(cfg, "critic", self.obs_dim, 1)
-        start = cfg.curve_base if cfg.curve_base is not None else base_case(self.env_id)
-        self._curve = LearningCurve(start, cfg.curve_weight)
-        self.num_timesteps = 0
-        self.num_updates = 0
-        self.episodes: list[tuple[int, float, int]] = []  # (env step, return, length)
-        self.envs: EnvBatch | None = None
-        self.log_dir = Path(log_dir) if log_dir is not None else None
-        self._tensorboard = tensorboard
-        self._wandb = wandb
-        self.last_metrics: dict[str, float] = {}
-
-    # ------------------------------------------------------------------ results
-    @property
-    def curve(self) -> np.ndarray:
-        """The learning curve so far: one value per env step (spec §2)."""
-        return self._curve.values()
-
-    @property
-    def curve_value(self) -> float:
-        """The current ("sliding") value of the learning curve."""
-        return self._curve.value
-
-    @property
-    def episode_returns(self) -> np.ndarray:
-        """Returns of the completed episodes, in the order they ended."""
-        return np.array([ret for _, ret, _ in self.episodes], dtype=np.float64)
 
     # ------------------------------------------------------------------ acting
     def _action_distribution(
@@ -143,41 +94,10 @@ class BA2C:
         )
         return raw_mean, mean, std, cfg.expansion * std
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-        rng: np.random.Generator | None = None,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """Action(s) for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``, with
-        Stable-Baselines3's signature and shapes (so ``evaluate_policy`` works).
-
-        Deterministic: the action mean (clipped to ``action_clip`` of the bounds, as in
-        training). Otherwise a sample of the exploration distribution ``N(mu, S^2)``
-        clipped to the bounds, drawn from ``rng`` or else from the model's evaluation
-        stream, never from the training streams (evaluating between two ``learn`` calls
-        leaves the later curve unchanged). BA2C's policy is not recurrent: ``state`` and
-        ``episode_start`` are accepted for compatibility and ``state`` is returned as
-        given. Returns ``(action, state)``: ``(action_dim,)`` for one observation,
-        ``(n, action_dim)`` for a batch.
-        """
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
-            raise ValueError(
-                f"observation has shape {obs.shape}, expected ({self.obs_dim},) "
-                f"or (n, {self.obs_dim})"
-            )
-        _, mean, _, exploration_std = self._action_distribution(batch)
-        if deterministic:
-            action = mean
-        else:
-            noise = (rng or self.evaluation_rng).standard_normal(mean.shape)
-            action = np.clip(mean + exploration_std * noise, self.action_low, self.action_high)
-        return (action[0] if single else action), state
+    def _acting(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``predict``'s action means and exploration stds (:meth:`Agent.predict`)."""
+        _, mean, _, exploration_std = self._action_distribution(obs)
+        return mean, exploration_std
 
     # ------------------------------------------------------------------ learning
     def _ensure_envs(self) -> EnvBatch:
@@ -233,16 +153,6 @@ class BA2C:
             checkpoint_every=checkpoint_every,
         )
         return self
-
-    def request_stop(self) -> None:
-        """Ask :meth:`learn` to stop after the current update (safe from a signal
-        handler: the training state stays consistent, and is checkpointed if enabled)."""
-        self._stop_requested = True
-
-    @property
-    def stop_requested(self) -> bool:
-        """Whether :meth:`request_stop` ended the last :meth:`learn`."""
-        return getattr(self, "_stop_requested", False)
 
     def _update(self, envs: EnvBatch) -> dict[str, Any]:
         """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
@@ -380,10 +290,7 @@ class BA2C:
     ) -> dict[str, Any]:
         """Spec §2 step 9 and the counters: the rewards into the curve, the ended episodes
         recorded, ended and randomly chosen environments reset."""
-        self._curve.extend(rewards)
-        for index, ret, length in envs.advance(result):
-            self.episodes.append((self.num_timesteps + index + 1, ret, length))
-        self.num_timesteps += self.config.n_envs
+        self._record_step(envs, result, rewards)
         self.num_updates += 1
         metrics["reward/sliding"] = self._curve.value
         return metrics
@@ -415,22 +322,3 @@ class BA2C:
         model = cls(source, config=BA2CConfig.from_dict(saved.config), **kwargs)
         persistence.restore(model, saved, path)
         return model
-
-    @property
-    def resume_guarantee(self) -> ResumeGuarantee:
-        """What a checkpoint of this model preserves (known before its environments
-        exist): their complete state (classic control, MuJoCo: a resume is bit-identical)
-        or none (Box2D: a resume restarts them, reproducibly)."""
-        return resume_guarantee(self.env_source)
-
-    @property
-    def resumes_exactly(self) -> bool:
-        """Whether a checkpoint of this model holds its environments' complete state, so
-        that a resumed run is bit-identical to an uninterrupted one."""
-        return self.resume_guarantee.exact
-
-    def close(self) -> None:
-        """Close the environments."""
-        if self.envs is not None:
-            self.envs.close()
-            self.envs = None

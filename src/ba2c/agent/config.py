@@ -40,6 +40,50 @@ class ConfigFields:
                 f"config field {name}={getattr(self, name)!r} is invalid: allowed {allowed}"
             )
 
+    def _check_counts(self, *names: str) -> None:
+        """Each field an int >= 1."""
+        for name in names:
+            value = getattr(self, name)
+            self._check(name, is_int(value) and value >= 1, "an int >= 1")
+
+    def _check_positive(self, *names: str) -> None:
+        """Each field a finite number > 0."""
+        for name in names:
+            value = getattr(self, name)
+            self._check(name, is_real(value) and value > 0, "a finite number > 0")
+
+    def _check_shared(self) -> None:
+        """The checks of the fields every agent's config has (the pseudo-target step and
+        its clips, the networks, error policies, the curve and the seed); normalises
+        ``hidden_sizes`` to a tuple."""
+        check = self._check
+        cfg: Any = self
+        check("lr_decay", is_real(cfg.lr_decay) and 0 < cfg.lr_decay <= 1, "(0, 1]")
+        check("lr_floor", is_real(cfg.lr_floor) and 0 <= cfg.lr_floor <= 1, "[0, 1]")
+        check("action_clip", is_real(cfg.action_clip) and 0 < cfg.action_clip <= 1, "(0, 1]")
+        self._check_positive(
+            "alpha", "expansion", "kappa", "beta_actor", "beta_critic", "curve_weight"
+        )
+        check("curve_weight", cfg.curve_weight < 1, "(0, 1)")
+        check("leak", is_real(cfg.leak) and 0 < cfg.leak < 1, "(0, 1)")
+        check("on_env_error", cfg.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
+        check(
+            "on_numerical_error", cfg.on_numerical_error in ("raise", "skip"), "'raise' or 'skip'"
+        )
+        check(
+            "hidden_sizes",
+            isinstance(cfg.hidden_sizes, tuple | list)
+            and all(is_int(w) and w >= 1 for w in cfg.hidden_sizes),
+            "a sequence of ints >= 1",
+        )
+        check(
+            "curve_base",
+            cfg.curve_base is None or is_real(cfg.curve_base),
+            "None or a finite number",
+        )
+        check("seed", is_int(cfg.seed) and cfg.seed >= 0, "an int >= 0")
+        self.hidden_sizes = tuple(cfg.hidden_sizes)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every field."""
         data = dataclasses.asdict(self)  # type: ignore[call-overload]
@@ -167,68 +211,29 @@ class BA2CConfig(ConfigFields):
 
     def validate(self) -> BA2CConfig:
         """Raise ``ValueError`` naming the field, the value and the allowed range."""
-
         check = self._check
-
-        for name in (
+        self._check_shared()
+        self._check_counts(
             "n_envs",
             "num_batches",
             "num_iterations",
             "ivon_actor_train_samples",
             "ivon_critic_train_samples",
             "ivon_predict_samples",
-        ):
-            check(name, is_int(getattr(self, name)) and getattr(self, name) >= 1, "an int >= 1")
+        )
         check("n_envs", self.n_envs >= 2, "an int >= 2 (advantages are normalised over them)")
         check(
             "pre_execution_factor",
             is_int(self.pre_execution_factor) and self.pre_execution_factor >= 0,
             "an int >= 0",
         )
-        for name in ("p_reset",):
-            check(name, is_real(getattr(self, name)) and 0 <= getattr(self, name) <= 1, "[0, 1]")
+        check("p_reset", is_real(self.p_reset) and 0 <= self.p_reset <= 1, "[0, 1]")
         check("gamma", is_real(self.gamma) and 0 <= self.gamma <= 1, "[0, 1]")
-        check("lr_decay", is_real(self.lr_decay) and 0 < self.lr_decay <= 1, "(0, 1]")
-        check("lr_floor", is_real(self.lr_floor) and 0 <= self.lr_floor <= 1, "[0, 1]")
-        check("action_clip", is_real(self.action_clip) and 0 < self.action_clip <= 1, "(0, 1]")
-        for name in (
-            "alpha",
-            "expansion",
-            "kappa",
-            "beta_actor",
-            "beta_critic",
-            "torch_lr",
-            "ivon_lr",
-            "ivon_ess",
-            "max_advantage_scale",
-            "curve_weight",
-        ):
-            check(
-                name,
-                is_real(getattr(self, name)) and getattr(self, name) > 0,
-                "a finite number > 0",
-            )
-        check("curve_weight", self.curve_weight < 1, "(0, 1)")
-        check("leak", is_real(self.leak) and 0 < self.leak < 1, "(0, 1)")
+        self._check_positive("torch_lr", "ivon_lr", "ivon_ess", "max_advantage_scale")
         check("actor", self.actor in APPROXIMATORS, f"one of {APPROXIMATORS}")
         check("critic", self.critic in APPROXIMATORS, f"one of {APPROXIMATORS}")
-        check("on_env_error", self.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
-        check(
-            "on_numerical_error", self.on_numerical_error in ("raise", "skip"), "'raise' or 'skip'"
-        )
         check(
             "pseudo_target", self.pseudo_target in ("reference", "paper"), "'reference' or 'paper'"
-        )
-        check(
-            "hidden_sizes",
-            isinstance(self.hidden_sizes, tuple | list)
-            and all(is_int(w) and w >= 1 for w in self.hidden_sizes),
-            "a sequence of ints >= 1",
-        )
-        check(
-            "curve_base",
-            self.curve_base is None or is_real(self.curve_base),
-            "None or a finite number",
         )
         check(
             "independent_networks",
@@ -244,8 +249,6 @@ class BA2CConfig(ConfigFields):
             "log_realised_shift",
         ):
             check(name, isinstance(getattr(self, name), bool), "True or False")
-        check("seed", is_int(self.seed) and self.seed >= 0, "an int >= 0")
-        self.hidden_sizes = tuple(self.hidden_sizes)
         return self
 
 

@@ -315,19 +315,23 @@ def restore(model: BA2C, saved: SavedModel, path: Path) -> None:
     model.episodes = [(int(s), float(r), int(n)) for s, r, n in saved.episodes]
     # else learn() restarts the environments
     if saved.envs is not None:
-        cfg = model.config
-        try:
-            model.envs = EnvBatch.restore(
-                saved.envs, model.env_source, cfg.seed, cfg.p_reset, model.reset_rng
-            )
-        except (
-            EnvStateError,
-            pickle.UnpicklingError,
-            EOFError,
-            KeyError,
-            TypeError,
-            ValueError,
-        ) as error:
-            raise CorruptRunError(
-                f"{path}: cannot restore the environments' state: {error}"
-            ) from error
+        model.envs = restore_envs(saved.envs, model, model.config.p_reset, path)
+
+
+def restore_envs(state: bytes, model: Any, p_reset: float, path: Path) -> EnvBatch:
+    """The environments of a checkpoint's ``envs`` member, for ``model`` (its env source,
+    seed and reset stream); anything unreadable is a :class:`CorruptRunError` naming
+    ``path``."""
+    try:
+        return EnvBatch.restore(
+            state, model.env_source, model.config.seed, p_reset, model.reset_rng
+        )
+    except (
+        EnvStateError,
+        pickle.UnpicklingError,
+        EOFError,
+        KeyError,
+        TypeError,
+        ValueError,
+    ) as error:
+        raise CorruptRunError(f"{path}: cannot restore the environments' state: {error}") from error

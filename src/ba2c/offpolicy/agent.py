@@ -22,10 +22,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..agent.curve import LearningCurve, base_case
-from ..agent.env_state import ResumeGuarantee, resume_guarantee
-from ..agent.envs import EnvBatch, EnvSource, check_spaces, env_id_of, env_source_of, make_env
+from ..agent.base import Agent
+from ..agent.envs import EnvBatch, EnvSource
 from ..agent.loop import run_updates, updates_for
+from ..agent.metrics import merge_updates
 from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
 from ..fg import FactorGraphNet, SiteNet, default_layers
@@ -42,7 +42,7 @@ CHECKPOINT_EVERY = 200
 DEFAULT_STEPS = 50_000
 
 
-class BOAC:
+class BOAC(Agent):
     """Bayesian Off-policy Actor-Critic.
 
     Args:
@@ -74,21 +74,10 @@ class BOAC:
         config = config or BOACConfig()
         changes = {"seed": seed} if seed is not None else {}
         self.config = config.replace(**changes, **overrides)
+        self._start(env, log_dir, tensorboard, wandb)
         cfg = self.config
-        self.env_source = env_source_of(env)
-        self.env_id = env_id_of(self.env_source)
-        probe = make_env(self.env_source)
-        try:
-            self.obs_dim, self.action_low, self.action_high = check_spaces(probe)
-        finally:
-            probe.close()
-        self.action_dim = self.action_low.size
-        #: Exploration noise and warm-up actions.
-        self.rng = generator(cfg.seed, "exploration")
         #: Which buffered block an update trains.
         self.replay_rng = generator(cfg.seed, "replay")
-        self.reset_rng = generator(cfg.seed, "p_reset")
-        self.evaluation_rng = generator(cfg.seed, "evaluation")
         self.actor = SiteNet(
             self._network("actor", self.obs_dim, self.action_dim), cfg.actor_window
         )
@@ -103,16 +92,6 @@ class BOAC:
         self.buffer = BlockBuffer(cfg.buffer_blocks, cfg.block_size, self.obs_dim, self.action_dim)
         #: Blocks trained at least once (new data is trained before any replay).
         self.blocks_trained = 0
-        start = cfg.curve_base if cfg.curve_base is not None else base_case(self.env_id)
-        self._curve = LearningCurve(start, cfg.curve_weight)
-        self.num_timesteps = 0
-        self.num_updates = 0
-        self.episodes: list[tuple[int, float, int]] = []
-        self.envs: EnvBatch | None = None
-        self.log_dir = Path(log_dir) if log_dir is not None else None
-        self._tensorboard = tensorboard
-        self._wandb = wandb
-        self.last_metrics: dict[str, float] = {}
         self.skipped_updates = 0
 
     def _network(self, role: str, in_dim: int, out_dim: int, index: int = 0) -> FactorGraphNet:
@@ -120,22 +99,6 @@ class BOAC:
         beta = cfg.beta_actor if role == "actor" else cfg.beta_critic
         layers = default_layers(out_dim, beta, cfg.hidden_sizes, cfg.leak)
         return FactorGraphNet(in_dim, layers, seed=integer_seed(cfg.seed, role, index))
-
-    # ------------------------------------------------------------------ results
-    @property
-    def curve(self) -> np.ndarray:
-        """The learning curve so far: one value per env step (spec §2)."""
-        return self._curve.values()
-
-    @property
-    def curve_value(self) -> float:
-        """The current value of the learning curve."""
-        return self._curve.value
-
-    @property
-    def episode_returns(self) -> np.ndarray:
-        """Returns of the completed episodes, in the order they ended."""
-        return np.array([ret for _, ret, _ in self.episodes], dtype=np.float64)
 
     # ------------------------------------------------------------------ acting
     def _scaled(self, action: np.ndarray) -> np.ndarray:
@@ -149,35 +112,10 @@ class BOAC:
         mean = np.clip(mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high)
         return mean, std
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-        rng: np.random.Generator | None = None,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """Action(s) for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``, with
-        Stable-Baselines3's signature: the actor's clipped mean (deterministic) or a
-        sample of the exploration distribution ``N(mu, S^2)`` clipped to the bounds, drawn
-        from ``rng`` or the model's evaluation stream. Returns ``(action, state)``."""
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
-            raise ValueError(
-                f"observation has shape {obs.shape}, expected ({self.obs_dim},) "
-                f"or (n, {self.obs_dim})"
-            )
-        mean, std = self._policy(batch)
-        if deterministic:
-            action = mean
-        else:
-            noise = (rng or self.evaluation_rng).standard_normal(mean.shape)
-            action = np.clip(
-                mean + self.config.expansion * std * noise, self.action_low, self.action_high
-            )
-        return (action[0] if single else action), state
+    def _acting(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``predict``'s action means and exploration stds ``S`` (:meth:`Agent.predict`)."""
+        mean, std = self._policy(obs)
+        return mean, self.config.expansion * std
 
     # ------------------------------------------------------------------ learning
     def _ensure_envs(self) -> EnvBatch:
@@ -222,10 +160,6 @@ class BOAC:
         )
         return self
 
-    def request_stop(self) -> None:
-        """Ask :meth:`learn` to stop after the current step (safe from a signal handler)."""
-        self._stop_requested = True
-
     def _step(self, envs: EnvBatch) -> dict[str, Any]:
         """One env step of all environments, its transitions stored, then
         ``updates_per_step`` block updates once the warm-up is over."""
@@ -245,14 +179,17 @@ class BOAC:
             for network in (self.actor, *self.critics):
                 if block in network:
                     network.remove(block)
-        self._curve.extend(result.rewards)
-        for index, ret, length in envs.advance(result):
-            self.episodes.append((self.num_timesteps + index + 1, ret, length))
-        self.num_timesteps += cfg.n_envs
+        self._record_step(envs, result, result.rewards)
         metrics: dict[str, Any] = {"reward/step": result.rewards}
         if self.num_timesteps >= cfg.warmup_steps and self.buffer.complete_blocks > 0:
-            for k in range(cfg.updates_per_step):
-                metrics.update(self._update(self.num_updates * cfg.updates_per_step + k))
+            metrics.update(
+                merge_updates(
+                    [
+                        self._update(self.num_updates * cfg.updates_per_step + k)
+                        for k in range(cfg.updates_per_step)
+                    ]
+                )
+            )
         self.num_updates += 1
         metrics["reward/sliding"] = self._curve.value
         metrics["env/faults"] = float(result.dropped)
@@ -381,24 +318,3 @@ class BOAC:
         ``learn`` continues the run (bit for bit from a checkpoint that holds the
         environments' state)."""
         return persistence.load(cls, path, env, kwargs)
-
-    @property
-    def resume_guarantee(self) -> ResumeGuarantee:
-        """What a checkpoint of this model preserves (see :meth:`ba2c.BA2C.resume_guarantee`)."""
-        return resume_guarantee(self.env_source)
-
-    @property
-    def resumes_exactly(self) -> bool:
-        """Whether a checkpoint holds the environments' complete state."""
-        return self.resume_guarantee.exact
-
-    @property
-    def stop_requested(self) -> bool:
-        """Whether :meth:`request_stop` ended the last :meth:`learn`."""
-        return getattr(self, "_stop_requested", False)
-
-    def close(self) -> None:
-        """Close the environments."""
-        if self.envs is not None:
-            self.envs.close()
-            self.envs = None

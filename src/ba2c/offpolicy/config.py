@@ -106,10 +106,9 @@ class BOACConfig(ConfigFields):
 
     def validate(self) -> BOACConfig:
         """Raise ``ValueError`` naming the field, the value and the allowed range."""
-
         check = self._check
-
-        for name in (
+        self._check_shared()
+        self._check_counts(
             "n_envs",
             "block_size",
             "buffer_size",
@@ -118,8 +117,7 @@ class BOACConfig(ConfigFields):
             "actor_window",
             "target_every",
             "replay_iterations",
-        ):
-            check(name, is_int(getattr(self, name)) and getattr(self, name) >= 1, "an int >= 1")
+        )
         check("block_size", self.block_size >= 2, "an int >= 2 (steps are normalised over it)")
         check(
             "buffer_size",
@@ -134,45 +132,10 @@ class BOACConfig(ConfigFields):
             self.value_scale is None or (is_real(self.value_scale) and self.value_scale > 0),
             "None (1 - gamma) or a finite number > 0",
         )
-        check("lr_decay", is_real(self.lr_decay) and 0 < self.lr_decay <= 1, "(0, 1]")
-        check("lr_floor", is_real(self.lr_floor) and 0 <= self.lr_floor <= 1, "[0, 1]")
-        check("action_clip", is_real(self.action_clip) and 0 < self.action_clip <= 1, "(0, 1]")
-        for name in (
-            "alpha",
-            "expansion",
-            "kappa",
-            "beta_actor",
-            "beta_critic",
-            "max_step_scale",
-            "curve_weight",
-        ):
-            check(
-                name,
-                is_real(getattr(self, name)) and getattr(self, name) > 0,
-                "a finite number > 0",
-            )
-        check("curve_weight", self.curve_weight < 1, "(0, 1)")
-        check("leak", is_real(self.leak) and 0 < self.leak < 1, "(0, 1)")
+        self._check_positive("max_step_scale")
         check(
             "actor_target_std",
             self.actor_target_std in ("exploration", "actor"),
             "'exploration' or 'actor'",
         )
-        check("on_env_error", self.on_env_error in ("raise", "reset"), "'raise' or 'reset'")
-        check(
-            "on_numerical_error", self.on_numerical_error in ("raise", "skip"), "'raise' or 'skip'"
-        )
-        check(
-            "hidden_sizes",
-            isinstance(self.hidden_sizes, tuple | list)
-            and all(is_int(w) and w >= 1 for w in self.hidden_sizes),
-            "a sequence of ints >= 1",
-        )
-        check(
-            "curve_base",
-            self.curve_base is None or is_real(self.curve_base),
-            "None or a finite number",
-        )
-        check("seed", is_int(self.seed) and self.seed >= 0, "an int >= 0")
-        self.hidden_sizes = tuple(self.hidden_sizes)
         return self

@@ -25,7 +25,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import pickle
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -33,8 +32,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..agent.curve import LearningCurve
-from ..agent.env_state import EnvStateError
-from ..agent.envs import EnvBatch
 from ..agent.persistence import (
     ENVS_MEMBER,
     CorruptRunError,
@@ -43,6 +40,7 @@ from ..agent.persistence import (
     model_path,
     npy_bytes,
     read_archive,
+    restore_envs,
 )
 from ..fg import FactorGraphNet
 from ..files import write_atomically
@@ -153,19 +151,5 @@ def load(cls: type[BOAC], path: str | os.PathLike[str], env: Any, kwargs: dict) 
             f"{path}: not a readable BOAC model file (truncated or damaged?): {error!r}"
         ) from error
     if ENVS_MEMBER in members:
-        try:
-            model.envs = EnvBatch.restore(
-                members[ENVS_MEMBER], model.env_source, config.seed, 0.0, model.reset_rng
-            )
-        except (
-            EnvStateError,
-            pickle.UnpicklingError,
-            EOFError,
-            KeyError,
-            TypeError,
-            ValueError,
-        ) as error:
-            raise CorruptRunError(
-                f"{path}: cannot restore the environments' state: {error}"
-            ) from error
+        model.envs = restore_envs(members[ENVS_MEMBER], model, 0.0, path)
     return model
