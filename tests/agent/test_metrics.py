@@ -62,3 +62,18 @@ def test_wandb_sink_offline(tmp_path, monkeypatch):
     logger.close()
     runs = list((tmp_path / "wandb").glob("offline-run-*"))
     assert runs and any(p.suffix == ".wandb" for p in runs[0].iterdir())
+
+
+def test_merged_updates_concatenate_arrays_and_average_scalars():
+    from ba2c.agent.metrics import merge_updates
+
+    merged = merge_updates(
+        [
+            {"a": np.array([[1.0], [2.0]]), "s": 1.0},
+            {"a": np.array([[3.0], [5.0]]), "s": 4.0, "late": 2.0},
+        ]
+    )
+    np.testing.assert_array_equal(merged["a"], [1.0, 2.0, 3.0, 5.0])
+    assert merged["s"] == 2.5
+    assert merged["late"] == 2.0  # logged by one update: its value
+    assert merge_updates([]) == {}

@@ -167,3 +167,25 @@ def test_several_updates_per_step_count_each_update():
     # 9 steps with updates x 3 updates each, a copy after every second update
     indices = [15 * 3 + k for k in range(9 * 3)]
     assert len(copies) == sum((i + 1) % 2 == 0 for i in indices)
+
+
+def test_several_updates_per_step_log_the_metrics_of_all_of_them():
+    model = _model(updates_per_step=2)
+    logged = []
+    update = model._update
+
+    def recording_update(index):
+        metrics = update(index)
+        logged.append(metrics)
+        return metrics
+
+    model._update = recording_update  # type: ignore[method-assign]
+    model.learn(64)  # the 16th env step ends the warm-up: its two updates are the only ones
+    assert len(logged) == 2
+    row = model.last_metrics
+    # the step's row averages both updates' scalars, and its percentiles cover both blocks
+    ages = [metrics["replay/block_age"] for metrics in logged]
+    assert row["replay/block_age"] == pytest.approx(np.mean(ages))
+    both = np.concatenate([metrics["action/mean"].ravel() for metrics in logged])
+    assert row["action/mean/p50"] == pytest.approx(np.median(both))
+    assert row["action/mean/mean"] == pytest.approx(both.mean())

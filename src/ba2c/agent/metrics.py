@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import csv
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,23 @@ def summarize(values: Mapping[str, np.ndarray | float]) -> dict[str, float]:
         for q, p in zip(PERCENTILES, np.percentile(flat, PERCENTILES), strict=True):
             row[f"{name}/p{q}"] = float(p)
     return row
+
+
+def merge_updates(updates: Sequence[Mapping[str, np.ndarray | float]]) -> dict[str, Any]:
+    """One env step's raw metrics from those of its several updates (BOAC's
+    ``updates_per_step``): each array metric is the concatenation of the updates' arrays
+    (its percentiles then cover all of them), each scalar the mean over the updates that
+    logged it."""
+    merged: dict[str, list[np.ndarray]] = {}
+    for metrics in updates:
+        for name, value in metrics.items():
+            merged.setdefault(name, []).append(np.asarray(value, dtype=np.float64))
+    return {
+        name: float(np.mean(parts))
+        if parts[0].ndim == 0
+        else np.concatenate([part.ravel() for part in parts])
+        for name, parts in merged.items()
+    }
 
 
 class MetricsLogger:
