@@ -120,27 +120,36 @@ def test_a_missing_member_is_a_corrupt_run(tmp_path):
             BA2C.load(tmp_path / "broken.zip")
 
 
-@pytest.mark.parametrize("name", ["model_v2", "model_v2_torch_ivon"])
-def test_a_version_2_model_loads_as_it_was_saved(name, expected):
+@pytest.mark.parametrize(
+    ("name", "tolerance"),
+    [
+        ("model_v2", 1e-12),
+        # float32 networks: PyTorch picks its CPU kernels by the CPU's vector width (AVX2 or
+        # AVX-512), which changes the last bit of float32 sums; a wrongly restored network
+        # or random stream would differ by far more than a few float32 roundings
+        ("model_v2_torch_ivon", 1e-6),
+    ],
+)
+def test_a_version_2_model_loads_as_it_was_saved(name, tolerance, expected):
     loaded = BA2C.load(DATA / f"{name}.zip")
     # the ba2c that wrote the file predicted these (the same kernels: equal to rounding)
     np.testing.assert_allclose(
         loaded.predict(expected["obs"], deterministic=True)[0],
         expected[f"{name}/action"],
-        rtol=1e-12,
-        atol=1e-12,
+        rtol=tolerance,
+        atol=tolerance,
     )
     np.testing.assert_allclose(
         np.stack(loaded.critic.predict(expected["obs"])),
         expected[f"{name}/value"],
-        rtol=1e-12,
-        atol=1e-12,
+        rtol=tolerance,
+        atol=tolerance,
     )
     assert loaded.num_updates == 2 and loaded.curve.shape == (8,)
     assert (loaded.envs is not None) is (name == "model_v2")  # the checkpoint's envs
     loaded.learn(4 * 2)
     np.testing.assert_allclose(
-        loaded.curve, expected[f"{name}/continued_curve"], rtol=1e-12, atol=1e-12
+        loaded.curve, expected[f"{name}/continued_curve"], rtol=tolerance, atol=tolerance
     )
 
 
