@@ -760,3 +760,33 @@ def test_bipedal_no_clear_winner():
         _on(_entry("S", "sb3"), env, _ramp(0, 1, 10)),
     ]
     assert _verdicts("bipedal_no_clear_winner", short) == ["inconclusive"]
+
+
+def test_offpolicy_claims_compare_boac_with_ba2c_and_sac_on_each_environment():
+    steps = np.arange(1, 201) * 256  # 51.2k env steps
+
+    def labels(boac_level_at, boac_early, boac_last):
+        boac = np.full((3, 200), -6.0)
+        boac[:, boac_level_at:] = -1.9
+        boac[:, 38] = boac_early  # step 9,984: the last column at or before 10k
+        boac[:, -40:] = boac_last
+        entries = [
+            _on(_entry("BOAC", "boac"), ENV, boac),
+            _on(_entry("SAC", "sb3_sac"), ENV, _ramp(-6.0, -1.0, 200)),
+            _on(_entry("BA2C"), ENV, _ramp(-7.0, -2.5, 200)),  # never reaches -2
+        ]
+        for entry in entries:
+            entry.steps[ENV] = steps
+        return _check("boac_before_ba2c", entries), _check("boac_vs_sac", entries)
+
+    before, versus = labels(boac_level_at=80, boac_early=-2.5, boac_last=-0.5)
+    assert [row.verdict for row in before] == ["consistent"]
+    assert "BOAC 21k, BA2C never within 51k" in before[0].measured  # step 81 x 256
+    # SAC's ramp: about -5.05 at 10k, -1.24 over its last 20 columns (its final value)
+    assert [row.verdict for row in versus] == ["consistent", "consistent"]
+    behind = labels(boac_level_at=80, boac_early=-5.5, boac_last=-1.6)[1]
+    assert [row.verdict for row in behind] == ["not consistent", "not consistent"]
+    # environments the grid did not run are not checked; with none run, each says so
+    assert all("Pendulum-v1" in row.claim for row in versus)
+    nothing = _check("boac_vs_sac", [_entry("BOAC", "boac"), _entry("SAC", "sb3_sac")])
+    assert len(nothing) == 6 and {row.verdict for row in nothing} == {"inconclusive"}

@@ -9,8 +9,9 @@ off-policy comparisons). Users add their own experiments as a TOML or JSON file 
 shape (:func:`load_spec_file`).
 
 The built-in experiments are the paper's figures (:data:`PAPER_EXPERIMENTS`, what ``all``
-names) and, beyond the paper, ``offpolicy``: BOAC against SB3's SAC and BA2C (no claims:
-the paper makes none about it).
+names) and, beyond the paper, ``offpolicy``: BOAC against SB3's SAC and BA2C (the paper
+makes no claims about it; its checks are BOAC's requirement and goals, docs/offpolicy.md
+§8).
 
 The App. D grids are the ones the reference ran: Adam and IVON learning rates over nine
 rates 1e-4..1, beta_actor 0.025..0.07, advantage normalisation and the learning-rate decay
@@ -284,6 +285,7 @@ OFFPOLICY = ExperimentSpec(
     envs=(PENDULUM, "InvertedPendulum-v5", "HalfCheetah-v5"),
     steps=50_000,
     seeds=5,
+    claims=("boac_before_ba2c", "boac_vs_sac"),
 )
 
 _PAPER = _paper_specs()
