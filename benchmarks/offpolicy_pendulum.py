@@ -6,14 +6,21 @@ that never reaches a level counts as infinitely late). BOAC and SAC run ``--step
 (default 50k) steps with their defaults; BA2C, the on-policy reference of the requirement
 (the median BOAC reaches -2 before BA2C does), runs its paper length of 256k steps unless
 ``--no-ba2c``. Run: ``python benchmarks/offpolicy_pendulum.py --seeds 5``.
+
+``--boac "gamma=0.97 critic_window=128"`` (repeatable) runs BOAC with those config
+overrides instead of its defaults, one row label per variant (a study of BOAC's settings
+over seeds); ``--no-sac`` skips SAC.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import functools
 import os
 import time
 from collections.abc import Callable
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -28,8 +35,8 @@ LEVELS = (-2.0, -1.0)
 CHECKPOINTS = (10_000, 20_000, 50_000)
 
 
-def _boac(seed: int, steps: int) -> np.ndarray:
-    model = BOAC(ENV, seed=seed).learn(steps)
+def _boac(seed: int, steps: int, **overrides: Any) -> np.ndarray:
+    model = BOAC(ENV, seed=seed, **overrides).learn(steps)
     model.close()
     return model.curve
 
@@ -42,6 +49,20 @@ def _ba2c(seed: int, steps: int) -> np.ndarray:
     model = BA2C(ENV, seed=seed).learn(max(steps, 256_000))
     model.close()
     return model.curve
+
+
+def overrides_of(text: str) -> dict[str, Any]:
+    """``"gamma=0.97 critic_window=128"`` as config overrides (values as Python literals)."""
+    overrides = {}
+    for item in text.split():
+        name, _, value = item.partition("=")
+        if not value:
+            raise SystemExit(f"--boac {text!r}: expected name=value items, got {item!r}")
+        try:
+            overrides[name] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            overrides[name] = value
+    return overrides
 
 
 def fmt(value: float | None, digits: int = 0) -> str:
@@ -64,8 +85,22 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--no-ba2c", action="store_true", help="skip the BA2C reference runs")
+    parser.add_argument("--no-sac", action="store_true", help="skip the SB3 SAC runs")
+    parser.add_argument(
+        "--boac",
+        action="append",
+        metavar="OVERRIDES",
+        help='BOAC config overrides, e.g. "gamma=0.97 critic_window=128" (repeatable)',
+    )
     args = parser.parse_args()
-    algorithms: dict[str, Callable[[int, int], np.ndarray]] = {"BOAC": _boac, "SB3 SAC": _sac}
+    algorithms: dict[str, Callable[[int, int], np.ndarray]] = {}
+    for number, text in enumerate(args.boac or [""]):
+        name = "BOAC" if not text else f"BOAC {number + 1}"
+        if text:
+            print(f"{name}: {overrides_of(text)}")
+        algorithms[name] = functools.partial(_boac, **overrides_of(text))
+    if not args.no_sac:
+        algorithms["SB3 SAC"] = _sac
     if not args.no_ba2c:
         algorithms["BA2C"] = _ba2c
     header = (
@@ -102,6 +137,8 @@ def main() -> None:
             + "".join(f"{fmt(v, 3):>10}" for v in values[len(LEVELS) : -1])
             + f"{values[-1]:9.1f}"
         )
+    if "BOAC" not in medians or "SB3 SAC" not in medians:
+        return  # a study of BOAC variants: no verdicts
     boac_to_2 = medians["BOAC"][0]
     if "BA2C" in medians:
         ba2c_to_2 = medians["BA2C"][0]
