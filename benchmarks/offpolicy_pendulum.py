@@ -93,6 +93,7 @@ def main() -> None:
         help='BOAC config overrides, e.g. "gamma=0.97 critic_window=128" (repeatable)',
     )
     args = parser.parse_args()
+    checkpoints = [c for c in CHECKPOINTS if c < args.steps] + [args.steps]
     algorithms: dict[str, Callable[[int, int], np.ndarray]] = {}
     for number, text in enumerate(args.boac or [""]):
         name = "BOAC" if not text else f"BOAC {number + 1}"
@@ -106,7 +107,7 @@ def main() -> None:
     header = (
         f"{'algorithm':<10}{'seed':>6}"
         + "".join(f"{'to ' + str(level):>10}" for level in LEVELS)
-        + "".join(f"{'@' + str(c // 1000) + 'k':>10}" for c in CHECKPOINTS)
+        + "".join(f"{'@' + f'{c / 1000:g}' + 'k':>10}" for c in checkpoints)
         + f"{'time s':>9}"
     )
     print(header)
@@ -117,7 +118,7 @@ def main() -> None:
             curve = run(seed, args.steps)
             elapsed = time.perf_counter() - started
             row = [steps_to_reach(curve, level) for level in LEVELS]
-            row += [value_at(curve, c) for c in CHECKPOINTS] + [elapsed]
+            row += [value_at(curve, c) for c in checkpoints] + [elapsed]
             rows[name].append(row)
             print(
                 f"{name:<10}{seed:>6}"
@@ -147,7 +148,12 @@ def main() -> None:
             f"required: BOAC's median reaches -2 before BA2C's ({fmt(boac_to_2)} vs "
             f"{fmt(ba2c_to_2)}): " + ("met" if ok else "NOT MET")
         )
-    at_20k, sac_10k, boac_10k = medians["BOAC"][3], medians["SB3 SAC"][2], medians["BOAC"][2]
+    column = {c: len(LEVELS) + i for i, c in enumerate(checkpoints)}
+
+    def at(name: str, step: int) -> float | None:
+        return medians[name][column[step]] if step in column else None
+
+    at_20k, sac_10k, boac_10k = at("BOAC", 20_000), at("SB3 SAC", 10_000), at("BOAC", 10_000)
     goal_20k = at_20k is not None and at_20k >= -1.0
     goal_10k = None not in (boac_10k, sac_10k) and boac_10k > sac_10k
     print(
