@@ -170,9 +170,9 @@ class BOAC(Agent):
                 self.action_low, self.action_high, (cfg.n_envs, self.action_dim)
             )
         else:
-            mean, std = self._policy(obs)
+            mean, exploration_std = self._acting(obs)
             noise = self.rng.standard_normal(mean.shape)
-            action = np.clip(mean + cfg.expansion * std * noise, self.action_low, self.action_high)
+            action = np.clip(mean + exploration_std * noise, self.action_low, self.action_high)
         result = envs.step(action)
         kept = result.kept(obs, action, result.rewards, result.next_obs, result.terminated)
         for block in self.buffer.add(*kept):
