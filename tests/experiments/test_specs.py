@@ -187,7 +187,11 @@ def test_a_boac_variant_is_validated_against_its_own_config():
 
 def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
     spec = EXPERIMENTS["offpolicy"]
-    assert spec.claims == ("boac_before_ba2c", "boac_vs_sac") and spec.steps == 50_000 and spec.seeds == 5
+    assert (
+        spec.claims == ("boac_before_ba2c", "boac_vs_sac")
+        and spec.steps == 50_000
+        and spec.seeds == 5
+    )
     assert spec.envs == ("Pendulum-v1", "InvertedPendulum-v5", "HalfCheetah-v5")
     assert [(v.label, v.algorithm, v.overrides) for v in spec.variants] == [
         ("BOAC", "boac", {}),
