@@ -1222,6 +1222,10 @@ def boac_vs_sac(ctx: ClaimContext) -> list[ClaimRow]:
             rows.append(here.row(early, "goal", "runs shorter than the step", INCONCLUSIVE))
         else:
             verdict = CONSISTENT if b >= s else NOT_CONSISTENT
-            rows.append(here.row(early, "goal", f"BOAC {b:.2f}, SAC {s:.2f}", verdict))
-        rows.append(_above(here, late, "goal", BOAC_ROLE, SAC, margin=1e-12))
+            rows.append(here.row(early, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", verdict))
+        # three decimals: near a task's maximum reward (InvertedPendulum's 1 per step) the
+        # two differ in the third
+        b, s = final(here.curves(BOAC_ROLE)), final(here.curves(SAC))
+        verdict = CONSISTENT if b >= s else NOT_CONSISTENT
+        rows.append(here.row(late, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", verdict))
     return rows
