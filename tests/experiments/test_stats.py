@@ -71,5 +71,10 @@ def test_curves_kept_every_few_steps_give_the_steps_of_their_columns():
     assert median_value_at(kept, 1024, steps) is None
     with pytest.raises(ValueError, match="kept every 256 env steps, not at step 500"):
         median_value_at(kept, 500, steps)
+    # at_or_before: any step, the last kept column at or before it
+    assert median_value_at(kept, 500, steps, at_or_before=True) == median_value_at(full, 256)
+    assert median_value_at(kept, 767, steps, at_or_before=True) == median_value_at(full, 512)
+    assert median_value_at(kept, 100, steps, at_or_before=True) is None
+    assert median_value_at(kept, 1024, steps, at_or_before=True) is None
     with pytest.raises(ValueError, match="3 env steps for 4 curve values"):
         steps_to_level(kept, -4.0, steps[:3])

@@ -38,7 +38,7 @@ import numpy as np
 from ..agent.config import BA2CConfig
 from ..agent.curve import base_case
 from ..run_folder import DATA_METRICS, INITIAL_STEPS, RunData, initial_reward
-from .stats import median_curve, steps_to_level
+from .stats import median_curve, median_value_at, steps_to_level
 
 if TYPE_CHECKING:
     from .report import LabelResult
@@ -1173,13 +1173,6 @@ def _offpolicy_envs(ctx: ClaimContext) -> list[str]:
     return [env for env in OFFPOLICY_LEVELS if env in ran] or list(OFFPOLICY_LEVELS)
 
 
-def median_at(curves: np.ndarray, steps: np.ndarray, step: int) -> float | None:
-    """The median curve at the last column at or before env step ``step`` (None: the runs
-    start later)."""
-    before = np.flatnonzero(steps <= step)
-    return float(median_curve(curves)[before[-1]]) if before.size else None
-
-
 @_claim("boac_before_ba2c", "docs/offpolicy.md §8")
 def boac_before_ba2c(ctx: ClaimContext) -> list[ClaimRow]:
     """docs/offpolicy.md §8, BOAC's requirement: "BOAC's median reaches -2 before BA2C's"
@@ -1216,8 +1209,8 @@ def boac_vs_sac(ctx: ClaimContext) -> list[ClaimRow]:
         if missing:
             rows += [here.row(claim, "goal", missing, INCONCLUSIVE) for claim in (early, late)]
             continue
-        b = median_at(here.curves(BOAC_ROLE), here.steps(BOAC_ROLE), EARLY_STEP)
-        s = median_at(here.curves(SAC), here.steps(SAC), EARLY_STEP)
+        b = median_value_at(here.curves(BOAC_ROLE), EARLY_STEP, here.steps(BOAC_ROLE), True)
+        s = median_value_at(here.curves(SAC), EARLY_STEP, here.steps(SAC), True)
         if b is None or s is None:
             rows.append(here.row(early, "goal", "runs shorter than the step", INCONCLUSIVE))
         else:

@@ -42,12 +42,19 @@ def steps_to_level(curves: np.ndarray, level: float, steps: np.ndarray | None = 
     return int(_column_steps(curves, steps)[hits[0]]) if hits.size else None
 
 
-def median_value_at(curves: np.ndarray, step: int, steps: np.ndarray | None = None) -> float | None:
+def median_value_at(
+    curves: np.ndarray, step: int, steps: np.ndarray | None = None, at_or_before: bool = False
+) -> float | None:
     """The median curve after ``step`` env steps (None if the runs are shorter); ``step``
-    must be one of ``steps`` (a ValueError names the spacing otherwise)."""
+    must be one of ``steps`` (a ValueError names the spacing otherwise). With
+    ``at_or_before``, any step will do: the value at the last kept step at or before it
+    (None if the first kept step is later), for curves kept at different spacings."""
     columns = _column_steps(curves, steps)
     if not 0 < step <= columns[-1]:
         return None
+    if at_or_before:
+        where = np.flatnonzero(columns <= step)[-1:]
+        return float(median_curve(curves)[where[0]]) if where.size else None
     where = np.flatnonzero(columns == step)
     if not where.size:
         raise ValueError(
