@@ -28,7 +28,7 @@ import numpy as np
 
 from ..files import write_atomically
 from ..run_folder import CURVE_EVERY, METRICS_EVERY, RunData
-from .claims import BARELY, INITIAL_STEPS, ClaimRow, critic_mse, run_claims  # noqa: F401
+from .claims import BARELY, FINAL_FRACTION, INITIAL_STEPS, ClaimRow, critic_mse, run_claims  # noqa: F401
 from .plots import colour_of, plot_experiment
 from .runner import RunSpec, expand, is_finished, load_run
 from .specs import EXPERIMENTS, LEVELS, ExperimentSpec, get_spec
@@ -377,7 +377,9 @@ def claims_table(
         "",
         "Each experiment's spec names the claims checked on it. Verdicts: consistent, "
         "not consistent, inconclusive (the runs cannot decide; the measured column says "
-        "what is missing).",
+        "what is missing). A claim's final value of a run is its curve's mean over the "
+        f'last {FINAL_FRACTION:.0%} of the run (median over seeds); the tables\' "final" '
+        "column is the curve's last value.",
         "",
         "| claim | paper | measured here | verdict |",
         "|---|---|---|---|",
