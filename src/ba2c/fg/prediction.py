@@ -54,8 +54,8 @@ def layer_moments(
 
 
 @njit(**JIT_CONTRACT)
-def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq):
-    """Complete a layer's output moments in place, row by row (2-D C-contiguous arrays).
+def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq, scratch):
+    """Complete a layer's output moments in place (2-D C-contiguous arrays).
 
     ``mean`` holds ``E[a] E[W]`` and becomes the output mean; ``var`` holds
     ``Var[a] m2(W)``, ``var_extra`` is added to it if it has any rows (``E[a]^2 Var[W]``
@@ -63,6 +63,13 @@ def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq):
     the LeakyReLU moments (:func:`~ba2c.fg.factors.leaky_relu.predict_moments_vectorised`,
     branch-free so the loop vectorises).
     ``mean_sq`` (same shape, or no rows) receives the squared output means.
+
+    ``scratch`` (same shape, or no rows; may be ``var_extra``, which is read first) is work
+    space: with it and ``mean_sq`` the activation runs as two passes over the whole array,
+    the standard deviations and ``mean / std`` first, then the moments. The loop of the
+    moments is limited by the latency of its dependency chain, which the first pass
+    shortens (a square root and a division), and long loops over all units cost less
+    than one short loop per row. The results are the same as one pass per row.
     """
     n, n_out = mean.shape
     with_extra = var_extra.shape[0] > 0
@@ -78,16 +85,33 @@ def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq):
         for j in range(n_out):
             row_mean[j] = row_mean[j] + b_mean[j]
             row_var[j] = row_var[j] + b_var[j]
-        if activate:
+    if activate and with_square and scratch.shape[0] > 0:
+        flat_mean = mean.reshape(-1)
+        flat_var = var.reshape(-1)
+        flat_sd = scratch.reshape(-1)
+        flat_t = mean_sq.reshape(-1)
+        for p in range(flat_mean.size):
+            sd = math.sqrt(flat_var[p])
+            flat_sd[p] = sd
+            flat_t[p] = flat_mean[p] / sd
+        for p in range(flat_mean.size):
+            flat_mean[p], flat_var[p] = predict_moments_vectorised(
+                flat_mean[p], flat_var[p], flat_sd[p], flat_t[p], alpha
+            )
+    elif activate:
+        for i in range(n):
+            row_mean = mean[i]
+            row_var = var[i]
             for j in range(n_out):
                 m = row_mean[j]
                 v = row_var[j]
-                s = math.sqrt(v)
-                row_mean[j], row_var[j] = predict_moments_vectorised(m, v, s, m / s, alpha)
-        if with_square:
-            row_sq = mean_sq[i]
-            for j in range(n_out):
-                row_sq[j] = row_mean[j] * row_mean[j]
+                sd = math.sqrt(v)
+                row_mean[j], row_var[j] = predict_moments_vectorised(m, v, sd, m / sd, alpha)
+    if with_square:
+        flat_mean = mean.reshape(-1)
+        flat_sq = mean_sq.reshape(-1)
+        for p in range(flat_mean.size):
+            flat_sq[p] = flat_mean[p] * flat_mean[p]
 
 
 @njit(**JIT)
@@ -153,7 +177,14 @@ def propagate(
             out_var = np.matmul(a_var, moments.w_second, out=var_out)
             out_extra = np.matmul(a_mean_sq, moments.w_var, out=extra_out)
         finish_layer(
-            out_mean, out_var, out_extra, moments.b_mean, moments.b_var, float(leaks[index]), sq_out
+            out_mean,
+            out_var,
+            out_extra,
+            moments.b_mean,
+            moments.b_var,
+            float(leaks[index]),
+            sq_out,
+            extra_out,
         )
         a_mean, a_var, a_mean_sq = out_mean, out_var, sq_out
     first_bad = predictive_std(a_mean, a_var, beta2)

@@ -204,18 +204,24 @@ def fma(a: float, b: float, c: float) -> float:
 
 @njit(**JIT_MATH)
 def _exp_poly(r: float) -> float:
-    """``exp(r)`` for ``|r| <= ln2/2 + 5e-4`` as ``1 + r + r^2 Q(r)`` (Horner's scheme)."""
-    q = _EXP_Q[0]
-    q = fma(q, r, _EXP_Q[1])
-    q = fma(q, r, _EXP_Q[2])
-    q = fma(q, r, _EXP_Q[3])
-    q = fma(q, r, _EXP_Q[4])
-    q = fma(q, r, _EXP_Q[5])
-    q = fma(q, r, _EXP_Q[6])
-    q = fma(q, r, _EXP_Q[7])
-    q = fma(q, r, _EXP_Q[8])
-    q = fma(q, r, _EXP_Q[9])
-    return 1.0 + fma(r * r, q, r)
+    """``exp(r)`` for ``|r| <= ln2/2 + 5e-4`` as ``1 + r + r^2 Q(r)``.
+
+    ``Q`` by Estrin's scheme: a dependency chain of 4 multiply-adds after the powers
+    ``r^2, r^4, r^8`` instead of Horner's 9; the LeakyReLU loops are limited by the latency
+    of their chains, not by the number of operations."""
+    c = _EXP_Q  # c[9 - i] multiplies r^i
+    r2 = r * r
+    r4 = r2 * r2
+    r8 = r4 * r4
+    p0 = fma(c[8], r, c[9])
+    p1 = fma(c[6], r, c[7])
+    p2 = fma(c[4], r, c[5])
+    p3 = fma(c[2], r, c[3])
+    p4 = fma(c[0], r, c[1])
+    q0 = fma(p1, r2, p0)
+    q1 = fma(p3, r2, p2)
+    q = fma(p4, r8, fma(q1, r4, q0))
+    return 1.0 + fma(r2, q, r)
 
 
 @njit(**JIT_MATH)

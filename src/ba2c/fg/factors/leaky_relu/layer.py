@@ -12,15 +12,16 @@ times both forms). Here
   chain in the scalar code's order of tests;
 - branch counts are one integer sum per unit: code ``c >= 1`` adds ``1 << 16 (c - 1)``, so
   the counters live in 16-bit fields of one int64 (a vector reduction);
-- the algebra is rearranged so that a unit costs 3 square roots, 4 (forward) or 5
+- the algebra is rearranged so that a unit costs 3 square roots, 3 (forward) or 5
   (backward) divisions, 3 exponentials and 2 ``erfcx`` polynomials (scalar code: 4
   square roots, about 20 divisions, 4 ``exp`` and 2 ``erfc``, plus the prediction
   formula's 1, 4, 1 and 1 in the forward message): ``t = mean/s = tau_sum s``;
   ``1/sqrt(var1 + var2) = sqrt(rho1 rho2) / sqrt(rho1 + rho2)``; the reciprocals
   ``1/rho_f, 1/rho_g`` and the two ``1/sqrt(rho1 + rho2)`` come from one division of
-  their product, and the two ``erfcx`` share another; in the forward message ``m1/m0,
-  m2/m0`` use one reciprocal (the backward one keeps two true divisions: its ``m0`` can
-  be subnormal, and ``1/m0`` would overflow where ``m1/m0`` does not); and the
+  their product, and the two ``erfcx`` share another; in the forward message the matched
+  precision ``m0^2 / (m2 m0 - m1^2)`` and its ``tau`` share one division (the backward
+  one keeps the true divisions ``m1/m0, m2/m0``: its ``m0`` can be subnormal, and
+  ``m0^2`` would underflow where ``m1/m0`` does not); and the
   normaliser ``n`` times the density ``phi(t)`` of both blocks is the product of the two
   input densities at 0, ``exp(-(tau_f m_f + tau_g m_g)/2)``, so ``n phi(t)`` and
   ``n Phi(-|t|) = n phi(t) sqrt(pi/2) erfcx(|t|/sqrt 2)`` need no exponential of their
@@ -285,11 +286,13 @@ def _forward_tilted(
     m0 = p0 + q0
     m1 = p1 - q1
     m2 = p2 + q2
-    # One reciprocal for m1/m0 and m2/m0: the result is used only when m0 >= 1e-8.
-    inv_m0 = 1.0 / m0
-    mean = m1 * inv_m0
-    rho_marginal = 1.0 / (m2 * inv_m0 - mean * mean)
-    tau_marginal = mean * rho_marginal
+    # The matched Gaussian's precision m0^2 / (m2 m0 - m1^2) and tau = mean * precision
+    # m1 m0 / (m2 m0 - m1^2) from one division, not two in a row: the loop is limited by
+    # the latency of its longest chain. The result is used only when m0 >= 1e-8, so m0^2
+    # does not underflow.
+    inv_den = 1.0 / (m2 * m0 - m1 * m1)
+    rho_marginal = (m0 * m0) * inv_den
+    tau_marginal = (m1 * m0) * inv_den
     # The scalar code's tests, last one first, so that the first one that holds wins.
     count = _PACK_FWD_PRECISION if rho_marginal < rf + rg else 0
     is_nan = (rho_marginal != rho_marginal) | (tau_marginal != tau_marginal)
