@@ -8,12 +8,17 @@ One place for them, so that no module compiles with other flags or constants by 
 - ``error_model='numpy'``: the flat message has infinite variance and the formulas rely on
   ``1/0 = inf`` instead of raising;
 - ``cache=True``: processes do not pay the compile time again (clear the cache after
-  editing a kernel source: ``find src -name '*.nb[ic]' -delete``).
+  editing a kernel source: ``find src -name '*.nb[ic]' -delete``);
+- every compiled function calls its own copies of its callees (:mod:`.linkage`, applied
+  on import of this module), so that results do not depend on what else the process
+  compiled or loaded from the cache before.
 """
 
 from __future__ import annotations
 
 import math
+
+from . import linkage as _linkage  # noqa: F401  (applies its rule on import)
 
 #: Precision floor of spec §1 (linear-layer input messages, LeakyReLU backward messages).
 MIN_PRECISION = 1e-8
