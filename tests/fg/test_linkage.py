@@ -73,3 +73,25 @@ def test_the_training_kernel_binds_its_copies_of_callees_locally():
     # Weak copies would be resolved to whichever definition the process loaded first
     # (an object cached before this rule has them: clear the cache).
     assert {linkage for linkage in copies.values()} == {ll.Linkage.internal}, copies
+
+
+def test_the_rule_applies_only_to_libraries_of_the_package():
+    from numba import njit
+
+    from ba2c.fg import FactorGraphNet, default_layers
+    from ba2c.fg.kernels import train_batch_kernel
+    from ba2c.fg.linkage import defines_package_function
+
+    X = np.random.default_rng(0).normal(size=(8, 3))
+    FactorGraphNet(3, default_layers(), seed=0).train_batch(X, X[:, :1])  # compiled
+
+    @njit
+    def sum_of_squares(x, y):
+        return x * x + y * y
+
+    assert sum_of_squares(3.0, 4.0) == 25.0
+    (signature,) = sum_of_squares.signatures
+    outside = sum_of_squares.overloads[signature].library._get_module_for_linking()
+    assert not defines_package_function(outside)  # numba code of a user: left as it is
+    kernel = train_batch_kernel.overloads[train_batch_kernel.signatures[0]].library
+    assert defines_package_function(kernel._get_module_for_linking())

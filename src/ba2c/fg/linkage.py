@@ -21,9 +21,11 @@ the caller's module is optimised (the machine code stays the same) binds every c
 caller's own copy, whatever else was compiled or loaded before.
 
 Imported by :mod:`ba2c.fg.options`, so it applies before the first kernel compiles. It
-changes numba's code generation for the whole process: other numba code gets private
-copies of its callees too (more code, the same results). Objects cached before this rule
-keep weak symbols: clear the cache once (``find src -name '*.nb[ic]' -delete``).
+applies only to libraries that define a function of this package (numba mangles a
+function's module path into its symbol: ``_ZN4ba2c...``); other numba code in the process
+compiles as numba would compile it. Objects cached before this rule keep weak symbols:
+clear the cache once (``find src -name '*.nb[ic]' -delete``;
+``tests/fg/test_linkage.py`` fails on such a cache).
 """
 
 from __future__ import annotations
@@ -31,7 +33,26 @@ from __future__ import annotations
 from llvmlite import binding as ll
 from numba.core.codegen import CPUCodeLibrary
 
-_optimize_final_module = CPUCodeLibrary._optimize_final_module
+#: The mangled form of this package's module path in numba's symbol names.
+_PACKAGE_SYMBOL = "N4ba2c"
+
+_optimize_final_module = getattr(CPUCodeLibrary, "_optimize_final_module", None)
+if _optimize_final_module is None:  # pragma: no cover - a numba without the hook
+    import numba
+
+    raise ImportError(
+        f"ba2c.fg needs numba's CPUCodeLibrary._optimize_final_module (numba 0.60-0.68 "
+        f"have it; this is numba {numba.__version__}) so that compiled results do not "
+        "depend on the cache: install numba>=0.60,<0.69"
+    )
+
+
+def defines_package_function(module: ll.ModuleRef) -> bool:
+    """Whether ``module`` defines (not only declares) a function of this package."""
+    return any(
+        not function.is_declaration and _PACKAGE_SYMBOL in function.name
+        for function in module.functions
+    )
 
 
 def bind_linked_copies_locally(module: ll.ModuleRef) -> None:
@@ -44,7 +65,8 @@ def bind_linked_copies_locally(module: ll.ModuleRef) -> None:
 
 def _optimize_then_bind_locally(self: CPUCodeLibrary) -> None:
     _optimize_final_module(self)
-    bind_linked_copies_locally(self._final_module)
+    if defines_package_function(self._final_module):
+        bind_linked_copies_locally(self._final_module)
 
 
 _optimize_then_bind_locally.__doc__ = _optimize_final_module.__doc__
