@@ -527,25 +527,25 @@ def _backward_floored_range(
     f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
 ):
     """Vector pass of :func:`backward_messages_floored` over units ``start..stop-1`` (at
-    most 65535): the raw messages; returns the number below the floor and the number the
-    floor changes (``rho < MIN_PRECISION`` or NaN), which the caller floors afterwards
-    (so the floor's division is paid only by them)."""
+    most 65535): the floored messages; returns the number below the floor.
+
+    The floor is applied to every unit in the loop (a select; its division is paid by all
+    units). A second pass over only the floored units would save those divisions, but in
+    training about one message in nine is floored, so nearly every layer would need that
+    second, scalar pass: it cost more than the divisions."""
     inv_alpha = 1.0 / alpha
     alpha2 = alpha * alpha
     packed = 0
     floored = 0
-    to_floor = 0
     for i in range(np.uint64(start), np.uint64(stop)):
         tau, rho, count = _backward_unit(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
         )
         packed += count
         floored += np.int64(rho < MIN_PRECISION)
-        to_floor += np.int64(not rho >= MIN_PRECISION)
-        out_tau[i] = tau
-        out_rho[i] = rho
+        out_tau[i], out_rho[i] = floor_precision(tau, rho, MIN_PRECISION)
     _unpack(packed, stop - start, branch_counts, 4)
-    return floored, to_floor
+    return floored
 
 
 @njit(**JIT_LAYER_INLINE)
@@ -625,17 +625,10 @@ def backward_messages_floored(
             out_tau[i], out_rho[i] = floor_precision(tau, rho, MIN_PRECISION)
         return floored
     start = 0
-    to_floor = 0
     while start < n:
         stop = min(n, start + _PACK_CHUNK)
-        below, changed = _backward_floored_range(
+        floored += _backward_floored_range(
             f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
         )
-        floored += below
-        to_floor += changed
         start = stop
-    if to_floor > 0:
-        for i in range(n):
-            if not out_rho[i] >= MIN_PRECISION:
-                out_tau[i], out_rho[i] = floor_precision(out_tau[i], out_rho[i], MIN_PRECISION)
     return floored
