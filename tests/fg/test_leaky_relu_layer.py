@@ -420,13 +420,17 @@ def test_counts_accumulate():
     assert counts.sum() == 64
 
 
-def test_floored_variant_is_the_floor_of_the_raw_message():
+@pytest.mark.parametrize("n", [1000, 999, 7])
+def test_floored_variant_is_the_floor_of_the_raw_message(n):
+    """Bitwise, for even and odd layer sizes (the vector pass takes units in pairs, one
+    from each half, and the last unit of an odd layer alone)."""
     rng = np.random.default_rng(19)
-    inputs = extreme_inputs(rng, 1000)
-    raw_tau, raw_rho, raw_counts, _ = layer_messages("bwd", *inputs, units=1000)
-    tau, rho, counts, floored = layer_messages("bwd_floored", *inputs, units=1000)
+    inputs = [a[:n] for a in extreme_inputs(rng, 1000)]
+    raw_tau, raw_rho, raw_counts, _ = layer_messages("bwd", *inputs, units=n)
+    tau, rho, counts, floored = layer_messages("bwd_floored", *inputs, units=n)
     assert np.array_equal(counts, raw_counts)
-    assert floored == np.sum(raw_rho < MIN_PRECISION) > 0
+    assert floored == np.sum(raw_rho < MIN_PRECISION)
+    assert floored > 0 or n < 100  # the large layers do take the floor
     expected = np.array(
         [floor_precision(t, r, MIN_PRECISION) for t, r in zip(raw_tau, raw_rho, strict=True)]
     )

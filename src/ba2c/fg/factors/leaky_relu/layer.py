@@ -537,7 +537,24 @@ def _backward_floored_range(
     alpha2 = alpha * alpha
     packed = 0
     floored = 0
-    for i in range(np.uint64(start), np.uint64(stop)):
+    # Two units per iteration, one from each half of the range: a unit's dependency chain
+    # is longer than the CPU's out-of-order window reaches, so two independent chains in
+    # the loop body overlap where consecutive iterations would not.
+    half = np.uint64((stop - start) // 2)
+    first = np.uint64(start)
+    for i in range(first, first + half):
+        j = i + half
+        tau_i, rho_i, count_i = _backward_unit(
+            f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
+        )
+        tau_j, rho_j, count_j = _backward_unit(
+            f_tau[j], f_rho[j], g_tau[j], g_rho[j], alpha, inv_alpha, alpha2
+        )
+        packed += count_i + count_j
+        floored += np.int64(rho_i < MIN_PRECISION) + np.int64(rho_j < MIN_PRECISION)
+        out_tau[i], out_rho[i] = floor_precision(tau_i, rho_i, MIN_PRECISION)
+        out_tau[j], out_rho[j] = floor_precision(tau_j, rho_j, MIN_PRECISION)
+    for i in range(first + 2 * half, np.uint64(stop)):
         tau, rho, count = _backward_unit(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
         )
