@@ -17,8 +17,15 @@ import pytest
 from ba2c import run_folder as rf
 from ba2c.agent.curve import LearningCurve, rewards_from_curve
 from ba2c.experiments import EXPERIMENTS, ExperimentSpec, Variant, get_spec, load_spec_file
-from ba2c.experiments.claims import CLAIMS, VERDICTS
-from ba2c.experiments.report import INITIAL_STEPS, LabelResult, claims_rows, write_report
+from ba2c.experiments.claims import CLAIMS, DIFFERENCES, VERDICTS, ClaimRow, _claim
+from ba2c.experiments.report import (
+    INITIAL_STEPS,
+    LabelResult,
+    claims_rows,
+    claims_table,
+    disagreements,
+    write_report,
+)
 from ba2c.experiments.runner import RunSpec
 
 STEPS = 6000
@@ -70,14 +77,14 @@ def test_a_flat_learner_barely_improves_and_a_learning_one_does_not():
 def test_claims_that_were_not_run_say_so():
     fig1d = [_label("ba2c", -6.0, -1.0)]
     rows = {row[0]: row for row in claims_rows({"fig1d": fig1d})}
-    assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
+    assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:4] == (
         "no RLlib PPO variant in fig1d",
         "inconclusive",
     )
     # a variant of the spec without finished runs
     fig1d.append(LabelResult("RLlib PPO", "rllib", {}, "#000000"))
     rows = {row[0]: row for row in claims_rows({"fig1d": fig1d})}
-    assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:] == (
+    assert rows["fig1d: RLlib PPO barely improves on Pendulum"][2:4] == (
         "RLlib PPO not run on Pendulum-v1",
         "inconclusive",
     )
@@ -316,6 +323,53 @@ def test_every_claim_is_documented_with_the_papers_statement_and_place():
         doc = claim.check.__doc__ or ""
         assert "§" in claim.where or "App." in claim.where, claim.name
         assert '"' in doc and ("§" in doc or "App." in doc), claim.name
+
+
+def test_every_claim_names_the_documented_differences_that_bear_on_it():
+    for claim in CLAIMS.values():
+        assert claim.bearing and set(claim.bearing) <= set(DIFFERENCES), claim.name
+    # termination (R-3) matters only where episodes terminate
+    assert "R-3" in CLAIMS["inverted_pendulum_libraries"].bearing
+    assert "R-3" in CLAIMS["mountaincar_ba2c_zero_fastest"].bearing
+    assert "R-3" not in CLAIMS["pendulum_minus3"].bearing
+    assert "R-3" not in CLAIMS["early_hump"].bearing  # Swimmer, HalfCheetah: no termination
+    # Fig. 3 runs without the R-2 floor, as the reference did; Fig. 6 runs 640k steps with it
+    assert "R-2" not in CLAIMS["decay_099_fails"].bearing
+    assert "R-2" in CLAIMS["advantage_norm_no_difference"].bearing
+    assert CLAIMS["boac_vs_sac"].bearing == ("goal",)
+    assert "baselines" in CLAIMS["sb3_wins_late"].bearing
+    with pytest.raises(ValueError, match="unknown differences"):
+        _claim("x", "§5", ("no such difference",))
+
+
+def test_contradicted_claims_are_listed_with_what_bears_on_them():
+    agree = ClaimRow("e: a", "p", "m", "consistent", ("seeds",))
+    contradicted = ClaimRow("e: b", "~2x (§5.1)", "1.1x", "not consistent", ("seeds", "R-3"))
+    undecided = ClaimRow("e: c", "p", "not run", "inconclusive", ("baselines",))
+    assert disagreements([agree, undecided]) == []
+    lines = disagreements([agree, contradicted, undecided])
+    text = "\n".join(lines)
+    assert "- e: b: paper ~2x (§5.1); measured 1.1x. Bearing on it: **seeds**, **R-3**." in text
+    assert "e: a" not in text and "e: c" not in text
+    # each named difference spelled out once, the others not at all
+    assert text.count(DIFFERENCES["R-3"]) == 1 and text.count(DIFFERENCES["seeds"]) == 1
+    assert DIFFERENCES["baselines"] not in text
+
+
+def test_the_claims_table_ends_with_the_contradicted_claims_and_their_reasons():
+    fig1d = [
+        _label("ba2c", -6.0, -1.0),
+        _label("sb3", -6.0, -2.0),
+        _label("rllib", -6.0, -6.0),
+        _label("dopamine", -6.0, -6.0),
+    ]
+    lines = claims_table({"fig1d": fig1d})
+    text = "\n".join(lines)
+    # SB3 ends below BA2C here: the paper's "SB3 wins late" is contradicted
+    assert "| fig1d: SB3 PPO wins late on Pendulum (higher curve at the end) |" in text
+    section = text[text.index("### The claims these runs contradict") :]
+    assert "fig1d: SB3 PPO wins late on Pendulum" in section
+    assert "**seeds**, **baselines**" in section and DIFFERENCES["baselines"] in section
 
 
 def test_built_in_specs_name_the_claims_the_old_report_checked():

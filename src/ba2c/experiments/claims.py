@@ -5,7 +5,9 @@ An :class:`~ba2c.experiments.specs.ExperimentSpec` lists the claims it tests by 
 name is one small check function in :data:`CLAIMS`, documented with the paper's statement
 and where the paper makes it. A check gets the experiment's collected results and returns
 one or more :class:`ClaimRow`\\ s ``(claim, paper, measured, verdict)`` (:func:`run_claims`
-adds the claim's place in the paper to ``paper``); the verdict is always one of
+adds the claim's place in the paper to ``paper`` and, as ``bearing``, the documented
+differences between these runs and the paper's that bear on it, :data:`DIFFERENCES`: the
+report gives them beside each claim the runs contradict); the verdict is always one of
 :data:`VERDICTS`:
 
 - ``"consistent"``: the measured numbers agree with the statement (within the documented
@@ -66,6 +68,8 @@ class ClaimRow(NamedTuple):
     """What these runs measured, or what is missing."""
     verdict: str
     """One of :data:`VERDICTS`."""
+    bearing: tuple[str, ...] = ()
+    """Keys of :data:`DIFFERENCES` that bear on the claim (set by :func:`run_claims`)."""
 
 
 @dataclass(frozen=True)
@@ -170,25 +174,72 @@ class ClaimContext:
         return replace(self, env=env)
 
 
+#: The documented differences between these runs and the paper's that can explain a
+#: claim the runs contradict (ALGORITHM.md R-1..R-4; the README's "Fidelity to the paper"
+#: and "Baselines"). Each claim names those that bear on it (:class:`Claim`); the report
+#: lists them beside every claim judged "not consistent". R-1 (observations read after the
+#: pre-execution) changes only the first update and R-4 is the reference's form, which
+#: produced the paper's figures: neither is named.
+DIFFERENCES: dict[str, str] = {
+    "seeds": (
+        "five seeds on each side: the paper's curves are medians of five runs too, but of "
+        "other seeds; where the margin a claim needs is within the spread of five runs "
+        "(see the probability of improvement and its CI in the figure's section), five "
+        "other seeds can reverse the verdict"
+    ),
+    "R-2": (
+        "R-2, the learning-rate floor: here the actor's step size levels off at alpha/10, "
+        "which binds after 2,302 updates at the default decay 0.999 (589k env steps with "
+        "256 environments); the reference's floor never binds, so its rate keeps decaying. "
+        "Only runs longer than 589k steps differ, in their last updates: the 640k-step runs "
+        "of App. D and E other than Fig. 3's (which run without the floor, as the "
+        "reference did)"
+    ),
+    "R-3": (
+        "R-3, termination: here TD targets do not bootstrap through a terminal state (the "
+        "reference's do, as if the episode went on). This changes the critic wherever "
+        "episodes terminate: the pole falls (InvertedPendulum, InvertedDoublePendulum), the "
+        "walker falls (BipedalWalker), the car reaches the goal (MountainCar)"
+    ),
+    "baselines": (
+        "the PPO libraries: they run with the paper's gamma 0.9 and batch size 256 and "
+        "otherwise the installed versions' defaults (each record's provenance names the "
+        "versions), which need not be the versions and defaults of the paper's runs"
+    ),
+    "goal": (
+        "a goal of this project's (docs/offpolicy.md §8), not a statement of the paper: "
+        "docs/offpolicy.md discusses where BOAC misses it and why"
+    ),
+}
+
+
 @dataclass(frozen=True)
 class Claim:
-    """A named check of one statement of the paper."""
+    """A named check of one statement of the paper, with the :data:`DIFFERENCES` that bear
+    on it."""
 
     name: str
     where: str
     check: Callable[[ClaimContext], list[ClaimRow]]
+    bearing: tuple[str, ...] = ()
 
 
 CLAIMS: dict[str, Claim] = {}
 
 
 def _claim(
-    name: str, where: str
+    name: str, where: str, bearing: tuple[str, ...] = ("seeds",)
 ) -> Callable[[Callable[[ClaimContext], list[ClaimRow]]], Callable[[ClaimContext], list[ClaimRow]]]:
+    unknown = [key for key in bearing if key not in DIFFERENCES]
+    if unknown:
+        raise ValueError(
+            f"claim {name!r}: unknown differences {unknown}; known: {list(DIFFERENCES)}"
+        )
+
     def register(
         check: Callable[[ClaimContext], list[ClaimRow]],
     ) -> Callable[[ClaimContext], list[ClaimRow]]:
-        CLAIMS[name] = Claim(name, where, check)
+        CLAIMS[name] = Claim(name, where, check, bearing)
         return check
 
     return register
@@ -217,7 +268,10 @@ def run_claims(
     rows: list[ClaimRow] = []
     for name in names:
         claim = CLAIMS[name]
-        rows += [row._replace(paper=f"{row.paper} ({claim.where})") for row in claim.check(context)]
+        rows += [
+            row._replace(paper=f"{row.paper} ({claim.where})", bearing=claim.bearing)
+            for row in claim.check(context)
+        ]
     return rows
 
 
@@ -258,7 +312,7 @@ BA2C_MINUS3_MAX = 120_000
 SB3_MINUS3 = (100_000, 240_000)
 
 
-@_claim("pendulum_minus3", "§5.4, Fig. 1d")
+@_claim("pendulum_minus3", "§5.4, Fig. 1d", ("seeds", "baselines"))
 def pendulum_minus3(ctx: ClaimContext) -> list[ClaimRow]:
     """§5.4, Fig. 1d: SB3's PPO "reaches the level of -3 after around 160,000 steps, which is
     around double the amount compared to the median of BA2C" (so BA2C: ~80k).
@@ -287,7 +341,7 @@ def pendulum_minus3(ctx: ClaimContext) -> list[ClaimRow]:
     return rows
 
 
-@_claim("pendulum_minus4_ratio", "§5.4, Fig. 1d")
+@_claim("pendulum_minus4_ratio", "§5.4, Fig. 1d", ("seeds", "baselines"))
 def pendulum_minus4_ratio(ctx: ClaimContext) -> list[ClaimRow]:
     """§5.4, Fig. 1d: "When looking at the level of -4, the advantage of BA2C is even stronger,
     where SB3 needs up to three times as many samples."
@@ -312,7 +366,7 @@ def pendulum_minus4_ratio(ctx: ClaimContext) -> list[ClaimRow]:
     ]
 
 
-@_claim("sb3_wins_late", "§5.4, Fig. 1d")
+@_claim("sb3_wins_late", "§5.4, Fig. 1d", ("seeds", "baselines"))
 def sb3_wins_late(ctx: ClaimContext) -> list[ClaimRow]:
     """§5.4, Fig. 1d: "However, in the later phase of training, SB3 outperforms our Bayesian
     Agent in terms of peak-performance."
@@ -354,7 +408,7 @@ def improvement(entry: LabelResult, env: str = PENDULUM) -> float:
     return float(np.median(entry.curves[env][:, -1]) - np.median(initial_levels(entry, env)))
 
 
-@_claim("rllib_dopamine_flat", "§5.4, Fig. 1d")
+@_claim("rllib_dopamine_flat", "§5.4, Fig. 1d", ("seeds", "baselines"))
 def rllib_dopamine_flat(ctx: ClaimContext) -> list[ClaimRow]:
     """§5.4, Fig. 1d: "Ray RLlib and Dopamine mostly fail to improve compared to the initial
     level."
@@ -697,7 +751,7 @@ def no_decay_unstable(ctx: ClaimContext) -> list[ClaimRow]:
 LEARNING_RATES = (1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0)
 
 
-@_claim("adam_lr_0003_best", "App. D, Fig. 4")
+@_claim("adam_lr_0003_best", "App. D, Fig. 4", ("seeds", "R-2"))
 def adam_lr_0003_best(ctx: ClaimContext) -> list[ClaimRow]:
     """App. D, Fig. 4: "the chosen 0.003 clearly gives the best performance" (PyTorch actor
     and critic trained by Adam, learning rates 1e-4..1).
@@ -719,7 +773,7 @@ def adam_lr_0003_best(ctx: ClaimContext) -> list[ClaimRow]:
     return [ctx.row(claim, paper, measured, CONSISTENT if top == best.name else NOT_CONSISTENT)]
 
 
-@_claim("ivon_no_lr_works", "App. D, Fig. 5")
+@_claim("ivon_no_lr_works", "App. D, Fig. 5", ("seeds", "R-2"))
 def ivon_no_lr_works(ctx: ClaimContext) -> list[ClaimRow]:
     """App. D, Fig. 5: "no learning rate worked for IVON on Pendulum" (§5.3: "the algorithm
     does not improve for Pendulum").
@@ -736,7 +790,7 @@ def ivon_no_lr_works(ctx: ClaimContext) -> list[ClaimRow]:
     return [ctx.row(claim, paper, measured, NOT_CONSISTENT if working else CONSISTENT)]
 
 
-@_claim("advantage_norm_no_difference", "App. D, Fig. 6")
+@_claim("advantage_norm_no_difference", "App. D, Fig. 6", ("seeds", "R-2"))
 def advantage_norm_no_difference(ctx: ClaimContext) -> list[ClaimRow]:
     """App. D, Fig. 6: "We analyzed the impact of this normalization on Pendulum and found no
     significant difference, when the rest of the configuration stays the same."
@@ -790,7 +844,7 @@ def expansion_4_good(ctx: ClaimContext) -> list[ClaimRow]:
 # --- App. E, Fig. 9 -----------------------------------------------------------------------------
 
 
-@_claim("torch_pair_catches_up", "App. E, Fig. 9")
+@_claim("torch_pair_catches_up", "App. E, Fig. 9", ("seeds", "R-2"))
 def torch_pair_catches_up(ctx: ClaimContext) -> list[ClaimRow]:
     """App. E, Fig. 9: the curves over 640,000 samples "illustrate the ability of the
     combination with two PyTorch networks to achieve competitive performance when more steps
@@ -825,7 +879,7 @@ SIGNIFICANTLY = 2.0
 NEAR_OPTIMAL = 0.95
 
 
-@_claim("mountaincar_ba2c_zero_fastest", "App. F(b), Fig. 14(b)")
+@_claim("mountaincar_ba2c_zero_fastest", "App. F(b), Fig. 14(b)", ("seeds", "R-3", "baselines"))
 def mountaincar_ba2c_zero_fastest(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(b), Fig. 14(b): "BA2C is the fastest algorithm to discovering the 0-policy, and
     achieves this policy practically instantaneous. Dopamine and SB3 take significantly
@@ -856,7 +910,7 @@ def mountaincar_ba2c_zero_fastest(ctx: ClaimContext) -> list[ClaimRow]:
     return rows
 
 
-@_claim("inverted_pendulum_libraries", "App. F(d), Fig. 14(d)")
+@_claim("inverted_pendulum_libraries", "App. F(d), Fig. 14(d)", ("seeds", "R-3", "baselines"))
 def inverted_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(d), Fig. 14(d): "BA2C achieves basically optimal performance [...] SB3 [...]
     achieves optimal performance most reliably, while Ray RLlib is fast in the beginning but
@@ -907,7 +961,7 @@ IP_NEAR_BEST = 0.05
 FIXED_STD = setting("BA2C, fixed std", "ignore_std", True)
 
 
-@_claim("inverted_pendulum_fg_best", "App. F(d), Fig. 11(d)")
+@_claim("inverted_pendulum_fg_best", "App. F(d), Fig. 11(d)", ("seeds", "R-3"))
 def inverted_pendulum_fg_best(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(d), Fig. 11(d): "Within the different options of implementing BA2C, we can
     confirm our findings from Pendulum: FG-BNNs work best".
@@ -924,7 +978,7 @@ def inverted_pendulum_fg_best(ctx: ClaimContext) -> list[ClaimRow]:
     )
 
 
-@_claim("inverted_pendulum_fixed_std_unstable", "App. F(d), Fig. 12(d)")
+@_claim("inverted_pendulum_fixed_std_unstable", "App. F(d), Fig. 12(d)", ("seeds", "R-3"))
 def inverted_pendulum_fixed_std_unstable(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(d), Fig. 12(d): "missing out on uncertainty-driven exploration hurts
     stability".
@@ -941,7 +995,7 @@ def inverted_pendulum_fixed_std_unstable(ctx: ClaimContext) -> list[ClaimRow]:
     return [ctx.row(claim, paper, measured, CONSISTENT if fixed > ba2c else NOT_CONSISTENT)]
 
 
-@_claim("inverted_pendulum_ivon_acceptable", "App. F(d), Fig. 13(d)")
+@_claim("inverted_pendulum_ivon_acceptable", "App. F(d), Fig. 13(d)", ("seeds", "R-3"))
 def inverted_pendulum_ivon_acceptable(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(d), Fig. 13(d): "IVON gives acceptable but non-optimal performance".
 
@@ -965,7 +1019,7 @@ BIPEDAL = "BipedalWalker-v3"
 BIPEDAL_HORIZON = 50_000
 
 
-@_claim("bipedal_no_clear_winner", "App. F(c), Fig. 14(c)")
+@_claim("bipedal_no_clear_winner", "App. F(c), Fig. 14(c)", ("seeds", "R-3", "baselines"))
 def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(c), Fig. 14(c): "On the horizon of 50,000 steps, there is no clear winner."
 
@@ -999,7 +1053,7 @@ def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
 RLLIB_AFTER, SB3_AFTER = 4_000, 12_500
 
 
-@_claim("double_pendulum_libraries", "App. F(e), Fig. 14(e)")
+@_claim("double_pendulum_libraries", "App. F(e), Fig. 14(e)", ("seeds", "R-3", "baselines"))
 def double_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(e), Fig. 14(e): "RLlib is a touch faster than BA2C in the very beginning, but
     BA2C outperforms RLlib after around 4,000 samples. Stable Baselines 3 is significantly
@@ -1033,7 +1087,7 @@ def double_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
 REACHER_LEVEL = -0.6
 
 
-@_claim("reacher_ba2c_fastest", "App. F(f), Fig. 14(f)")
+@_claim("reacher_ba2c_fastest", "App. F(f), Fig. 14(f)", ("seeds", "baselines"))
 def reacher_ba2c_fastest(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(f), Fig. 14(f): "On the Reacher environment, BA2C is clearly faster than all
     PPO libraries."
@@ -1114,7 +1168,7 @@ def early_hump(ctx: ClaimContext) -> list[ClaimRow]:
     return rows
 
 
-@_claim("halfcheetah_libraries_ahead", "App. F(h), Fig. 14(h)")
+@_claim("halfcheetah_libraries_ahead", "App. F(h), Fig. 14(h)", ("seeds", "baselines"))
 def halfcheetah_libraries_ahead(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(h), Fig. 14(h): "we see Half Cheetah being outperformed by the libraries Stable
     Baselines 3 and RLlib".
@@ -1127,7 +1181,9 @@ def halfcheetah_libraries_ahead(ctx: ClaimContext) -> list[ClaimRow]:
     ]
 
 
-@_claim("halfcheetah_torch_actor_competitive", "App. F(h), Figs. 11(h), 14(h)")
+@_claim(
+    "halfcheetah_torch_actor_competitive", "App. F(h), Figs. 11(h), 14(h)", ("seeds", "baselines")
+)
 def halfcheetah_torch_actor_competitive(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(h), Fig. 11(h): "we see remarkable performance of the combination of a Bayesian
     critic with a PyTorch actor in Figure 11(h) which is competitive to Stable Baselines 3".
@@ -1173,7 +1229,7 @@ def _offpolicy_envs(ctx: ClaimContext) -> list[str]:
     return [env for env in OFFPOLICY_LEVELS if env in ran] or list(OFFPOLICY_LEVELS)
 
 
-@_claim("boac_before_ba2c", "docs/offpolicy.md §8")
+@_claim("boac_before_ba2c", "docs/offpolicy.md §8", ("goal",))
 def boac_before_ba2c(ctx: ClaimContext) -> list[ClaimRow]:
     """docs/offpolicy.md §8, BOAC's requirement: "BOAC's median reaches -2 before BA2C's"
     (with replay it needs fewer samples than on-policy BA2C), here on every environment of
@@ -1193,7 +1249,7 @@ def boac_before_ba2c(ctx: ClaimContext) -> list[ClaimRow]:
     return rows
 
 
-@_claim("boac_vs_sac", "docs/offpolicy.md §8")
+@_claim("boac_vs_sac", "docs/offpolicy.md §8", ("goal",))
 def boac_vs_sac(ctx: ClaimContext) -> list[ClaimRow]:
     """docs/offpolicy.md §8, BOAC's goal against SB3's SAC: "ahead of SB3 SAC at 10k", and
     here also not behind it at the end. Two rows per environment: BOAC's median curve at

@@ -7,7 +7,8 @@ per experiment, a table of env steps until the median curve reaches each level, 
 curve at fixed steps, the IQM of each run's final curve value with a stratified-bootstrap
 95% CI, the probability that BA2C beats each other label, and a table that sets each claim
 of the paper that an experiment's spec names beside what was measured here (the checks are
-in :mod:`ba2c.experiments.claims`).
+in :mod:`ba2c.experiments.claims`), followed by the claims the runs contradict, each with the
+documented differences between these runs and the paper's that bear on it.
 
 Every run is read as its compact record (:class:`ba2c.run_folder.RunData`; a run folder is
 read through the same record), so the curves are kept at every 256th env step and the
@@ -28,7 +29,16 @@ import numpy as np
 
 from ..files import write_atomically
 from ..run_folder import CURVE_EVERY, METRICS_EVERY, RunData
-from .claims import BARELY, FINAL_FRACTION, INITIAL_STEPS, ClaimRow, critic_mse, run_claims  # noqa: F401
+from .claims import (  # noqa: F401
+    BARELY,
+    DIFFERENCES,
+    FINAL_FRACTION,
+    INITIAL_STEPS,
+    NOT_CONSISTENT,
+    ClaimRow,
+    critic_mse,
+    run_claims,
+)
 from .plots import colour_of, plot_experiment
 from .runner import RunSpec, expand, is_finished, load_run
 from .specs import EXPERIMENTS, LEVELS, ExperimentSpec, get_spec
@@ -384,10 +394,35 @@ def claims_table(
         "| claim | paper | measured here | verdict |",
         "|---|---|---|---|",
     ]
-    lines += [
-        f"| {claim} | {paper} | {measured} | {verdict} |"
-        for claim, paper, measured, verdict in rows
+    lines += [f"| {row.claim} | {row.paper} | {row.measured} | {row.verdict} |" for row in rows]
+    return lines + [""] + disagreements(rows)
+
+
+def disagreements(rows: list[ClaimRow]) -> list[str]:
+    """Markdown lines for the claims judged "not consistent": each with the documented
+    differences between these runs and the paper's that bear on it
+    (:data:`~ba2c.experiments.claims.DIFFERENCES`), the likely reasons, each difference
+    spelled out once below the list. None when the runs contradict no claim."""
+    contradicted = [row for row in rows if row.verdict == NOT_CONSISTENT]
+    if not contradicted:
+        return []
+    lines = [
+        "### The claims these runs contradict, and why they may",
+        "",
+        "Each claim judged not consistent above, with what is documented to bear on it "
+        "(the differences between these runs and the paper's; for this project's own goals, "
+        "where the project discusses them): the likely reasons, not a proof.",
+        "",
     ]
+    named: list[str] = []
+    for row in contradicted:
+        reasons = ", ".join(f"**{key}**" for key in row.bearing) or "none documented"
+        lines.append(
+            f"- {row.claim}: paper {row.paper}; measured {row.measured}. Bearing on it: {reasons}."
+        )
+        named += [key for key in row.bearing if key not in named]
+    lines += ["", "The differences:", ""]
+    lines += [f"- **{key}**: {DIFFERENCES[key]}." for key in named]
     return lines + [""]
 
 
