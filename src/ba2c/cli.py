@@ -4,7 +4,7 @@
 ``ba2c train``            :func:`ba2c.training.train`
 ``ba2c eval``             :func:`ba2c.evaluation.evaluate`
 ``ba2c render``           :func:`ba2c.evaluation.render`
-``ba2c experiment ...``   :mod:`ba2c.experiments.commands` (list, run, add, export)
+``ba2c experiment ...``   :mod:`ba2c.experiments.commands` (list, run, status, add, export)
 ``ba2c report``           :func:`ba2c.experiments.commands.write_report_command`
 ========================  ==============================================================
 
@@ -277,11 +277,34 @@ def _add_eval_and_render(commands, common) -> None:
     render.set_defaults(handler=cmd_render)
 
 
+def _add_grid_selection(parser: argparse.ArgumentParser) -> None:
+    """The runs of a grid, as 'experiment run' and 'experiment status' name them: the
+    experiments, their seeds and steps, and the results folder."""
+    parser.add_argument(
+        "names",
+        nargs="+",
+        metavar="NAME",
+        help="experiment names (see 'ba2c experiment list'), spec files, or all",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="seeds per configuration (default: the experiment's, 5 for the paper's)",
+    )
+    parser.add_argument(
+        "--steps", type=int, default=None, help="env steps per run (default: the experiment's)"
+    )
+    parser.add_argument(
+        "--results", default=DEFAULT_RESULTS, help="results folder (default: %(default)s)"
+    )
+
+
 def _add_experiment_and_report(commands, common) -> None:
     experiment = commands.add_parser(
         "experiment",
         parents=[common],
-        help="list, run or add to the paper's experiments (resumable grids)",
+        help="list, run, check or add to the paper's experiments (resumable grids)",
         description="The paper's experiments as named grids of configurations x environments "
         "x seeds. Finished runs are never run twice; an interrupted grid continues where it "
         "stopped (BA2C runs from their last checkpoint).",
@@ -298,21 +321,7 @@ def _add_experiment_and_report(commands, common) -> None:
         "built-in experiment: the whole paper) and store the results in "
         "RESULTS/runs/. A run that several experiments share runs once.",
     )
-    run.add_argument(
-        "names",
-        nargs="+",
-        metavar="NAME",
-        help="experiment names (see 'ba2c experiment list'), spec files, or all",
-    )
-    run.add_argument(
-        "--seeds",
-        type=int,
-        default=None,
-        help="seeds per configuration (default: the experiment's, 5 for the paper's)",
-    )
-    run.add_argument(
-        "--steps", type=int, default=None, help="env steps per run (default: the experiment's)"
-    )
+    _add_grid_selection(run)
     run.add_argument(
         "--workers", type=int, default=1, help="local worker processes (default: %(default)s)"
     )
@@ -322,9 +331,6 @@ def _add_experiment_and_report(commands, common) -> None:
         metavar="ADDR",
         help="run each run as a Ray task: 'auto', 'ray://host:port', or 'local' "
         "for a Ray instance on this machine",
-    )
-    run.add_argument(
-        "--results", default=DEFAULT_RESULTS, help="results folder (default: %(default)s)"
     )
     run.add_argument(
         "--data",
@@ -344,6 +350,31 @@ def _add_experiment_and_report(commands, common) -> None:
         "them off (default: %(default)s)",
     )
     run.set_defaults(handler=cmd_experiment_run)
+    status = actions.add_parser(
+        "status",
+        parents=[common],
+        help="what is finished and what is left of an experiment grid",
+        description="For the experiments NAME (as for 'run'), how many runs are finished "
+        "and, per environment, how many are left and about how long they take: the "
+        "recorded wall times of the finished runs (in RESULTS and DIR) per env step of the "
+        "most alike configuration. Reads only.",
+    )
+    _add_grid_selection(status)
+    status.add_argument(
+        "--data",
+        default=None,
+        metavar="DIR",
+        help="data folder of compact run records (e.g. docs/results/data): runs with a "
+        "record there are finished",
+    )
+    status.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="the wall-clock estimate is the run time over this many workers "
+        "(default: %(default)s)",
+    )
+    status.set_defaults(handler=cmd_experiment_status)
     add = actions.add_parser(
         "add",
         parents=[common],
@@ -483,6 +514,14 @@ def cmd_experiment_run(args: argparse.Namespace) -> int:
         args.results,
         args.progress_every,
         args.data,
+    )
+
+
+def cmd_experiment_status(args: argparse.Namespace) -> int:
+    from .experiments.commands import experiment_status
+
+    return experiment_status(
+        args.names, args.seeds, args.steps, args.results, args.data, args.workers
     )
 
 

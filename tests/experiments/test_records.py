@@ -18,7 +18,7 @@ from ba2c.agent.curve import base_case, rewards_from_curve
 from ba2c.cli import main
 from ba2c.experiments import ExperimentSpec, Variant, expand, run_grid
 from ba2c.experiments.report import write_report
-from ba2c.experiments.runner import is_finished, load_curve, run_folder
+from ba2c.experiments.runner import RunSpec, estimate_seconds, is_finished, load_curve, run_folder
 
 TINY = {"n_envs": 8, "pre_execution_factor": 1}
 STEPS = 1000  # not a multiple of 256: the last value is kept too
@@ -221,3 +221,71 @@ def test_a_metric_figure_is_drawn_from_the_records(grid, tmp_path, monkeypatch):
         assert f"| Pendulum-v1 | {label} | 2 | {np.mean(values):.4g} |" in text
     with pytest.raises(ValueError, match="not kept in run records"):
         ExperimentSpec("x", "x", SPEC.variants, metric_figures=("actor/fallbacks",))
+
+
+def test_run_time_estimates_come_from_the_most_alike_finished_runs():
+    def run(algorithm, env, steps=1000, **overrides):
+        return RunSpec("x", algorithm, env, 0, steps, overrides)
+
+    measured = [
+        ({"algorithm": "ba2c", "env": "A", "steps": 1000, "overrides": {}}, 10.0),
+        ({"algorithm": "ba2c", "env": "A", "steps": 1000, "overrides": {}}, 30.0),
+        ({"algorithm": "ba2c", "env": "A", "steps": 2000, "overrides": {"critic": "torch"}}, 8.0),
+        ({"algorithm": "ba2c", "env": "B", "steps": 1000, "overrides": {}}, 100.0),
+        ({"algorithm": "sb3", "env": "A", "steps": 1000}, 50.0),
+        ({"algorithm": "ba2c"}, 1e6),  # a record without its run's description: ignored
+    ]
+    estimates = estimate_seconds(
+        [
+            run("ba2c", "A"),  # its own configuration: median of 10 and 30 s per 1000 steps
+            run("ba2c", "A", 4000, critic="torch"),  # 4 ms per step
+            run("ba2c", "A", 1000, alpha=0.07),  # same algorithm on A: median of 10, 30, 4
+            run("ba2c", "C", 500),  # same algorithm anywhere: median of 10, 30, 4, 100 per 1000
+            run("sb3", "B", 2000),  # SB3 anywhere
+            run("rllib", "A"),  # nothing to go by
+        ],
+        measured,
+    )
+    assert estimates == pytest.approx([20.0, 16.0, 10.0, 10.0, 100.0, None], nan_ok=False)
+
+
+def test_experiment_status_counts_what_is_left_and_estimates_it(grid, tmp_path, capsys):
+    results, data = grid
+    spec_path = tmp_path / "records.toml"
+    spec_path.write_text(  # the grid's two configurations, with a third seed
+        'name = "records"\nsteps = 1000\nseeds = 3\n'
+        '[[variants]]\nlabel = "BA2C"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1 }\n"
+        '[[variants]]\nlabel = "BA2C torch critic"\n'
+        "overrides = { n_envs = 8, pre_execution_factor = 1, "
+        'critic = "torch" }\n'
+    )
+    fresh = tmp_path / "no-results"
+    args = ["experiment", "status", str(spec_path), "--results", str(fresh), "--data", str(data)]
+    assert main([*args, "--workers", "2"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    # each pending run takes the median time of its own configuration's finished seeds
+    seconds = {}
+    for path in data.iterdir():
+        record = rf.read_data(path)
+        seconds.setdefault(record["run"]["label"], []).append(record["seconds"])
+    expected = sum(float(np.median(values)) for values in seconds.values()) / 3600
+    assert out[0] == f"records: 4 of 6 runs finished, 2 left, about {expected:.1f} h of run time"
+    assert out[1].startswith("  Pendulum-v1: 4 of 6 finished")
+    assert out[2].startswith("In all: 4 of 6 distinct runs finished, 2 left")
+    assert f"about {expected / 2:.1f} h on 2 worker(s)" in out[3]
+    assert out[4] == (
+        f"Run the rest: ba2c experiment run {spec_path} --results {fresh} --data {data} --workers 2"
+    )
+    assert not fresh.exists()  # it only reads
+    # the run folders count as finished as well, and with every run finished nothing is left
+    assert (
+        main(["experiment", "status", str(spec_path), "--results", str(results), "--seeds", "2"])
+        == 0
+    )
+    assert capsys.readouterr().out.splitlines() == [
+        "records: 4 of 4 runs finished",
+        "In all: 4 of 4 distinct runs finished",
+    ]
+    assert main([*args[:-1], str(tmp_path / "missing")]) == 2
+    assert "no such folder" in capsys.readouterr().err

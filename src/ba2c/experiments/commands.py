@@ -1,6 +1,6 @@
-"""What ``ba2c experiment list|run|add|export`` and ``ba2c report`` do, with the messages and hints
-they print: the command line parses the flags and calls these (the work itself is in
-:mod:`.runner` and :mod:`.report`)."""
+"""What ``ba2c experiment list|run|status|add|export`` and ``ba2c report`` do, with the
+messages and hints they print: the command line parses the flags and calls these (the work
+itself is in :mod:`.runner` and :mod:`.report`)."""
 
 from __future__ import annotations
 
@@ -176,6 +176,81 @@ def run_experiment(
             file=sys.stderr,
         )
         return 1
+    return 0
+
+
+def _hours(estimates: list[float | None]) -> str:
+    """The sum of the known estimates, in hours, and how many runs had none."""
+    known = [seconds for seconds in estimates if seconds is not None]
+    unknown = len(estimates) - len(known)
+    if not known:
+        return "no estimate yet (no run of their algorithm has finished)"
+    text = f"about {sum(known) / 3600:.1f} h of run time"
+    return text + (
+        f" + {unknown} runs with no estimate yet (no run of their algorithm has finished)"
+        if unknown
+        else ""
+    )
+
+
+def experiment_status(
+    names: list[str],
+    seeds: int | None = None,
+    steps: int | None = None,
+    results: str = DEFAULT_RESULTS,
+    data: str | None = None,
+    workers: int = 1,
+) -> int:
+    """Print, for each experiment ``names`` (as for :func:`run_experiment`), how many of its
+    runs are finished and, per environment, what is left with its expected run time
+    (:func:`~.runner.estimate_seconds`, from the recorded wall times of every finished run
+    in ``results`` and ``data``); then the same over the distinct runs of them all (a run
+    that several experiments share counts once), the wall-clock time on ``workers``
+    workers, and the command that runs the rest. Reads only; returns 0."""
+    from .runner import estimate_seconds, expand, is_finished, measured_run_times
+    from .specs import get_spec
+
+    check_grid_counts(seeds, steps, workers)
+    if data is not None and not Path(data).is_dir():
+        raise ValueError(f"--data {data}: no such folder")
+    folder = Path(results)
+    data_folder = Path(data) if data is not None else None
+    measured = measured_run_times(folder, data_folder)
+    every: dict[str, object] = {}
+    left: dict[str, object] = {}
+    for spec in (get_spec(name) for name in experiment_names(names)):
+        runs = expand(spec, seeds, steps)
+        pending = [run for run in runs if not is_finished(folder, run, data_folder)]
+        every.update((run.key, run) for run in runs)
+        left.update((run.key, run) for run in pending)
+        line = f"{spec.name}: {len(runs) - len(pending)} of {len(runs)} runs finished"
+        if pending:
+            line += f", {len(pending)} left, {_hours(estimate_seconds(pending, measured))}"
+        print(line)
+        for env in spec.envs:
+            here = [run for run in pending if run.env == env]
+            if here:
+                total = sum(run.env == env for run in runs)
+                print(
+                    f"  {env}: {total - len(here)} of {total} finished, "
+                    f"{_hours(estimate_seconds(here, measured))}"
+                )
+    estimates = estimate_seconds(list(left.values()), measured)
+    known = sum(seconds for seconds in estimates if seconds is not None)
+    print(
+        f"In all: {len(every) - len(left)} of {len(every)} distinct runs finished"
+        + (f", {len(left)} left, {_hours(estimates)}" if left else "")
+    )
+    if left:
+        print(
+            f"  about {known / 3600 / workers:.1f} h on {workers} worker(s), from the "
+            "finished runs' recorded times (their machine, their load)"
+        )
+        again = " ".join(shlex.quote(name) for name in names)
+        print(
+            f"Run the rest: ba2c experiment run {again}"
+            f"{_grid_flags(seeds, steps, results, data)} --workers {workers}"
+        )
     return 0
 
 

@@ -153,6 +153,56 @@ def load_run(results: Path | None, run: RunSpec, data: Path | None = None) -> rf
     return rf.RunData.from_folder(run_folder(results, run))
 
 
+def measured_run_times(
+    results: Path | None, data: Path | None
+) -> list[tuple[dict[str, Any], float]]:
+    """``(run, seconds)`` of every finished run with a recorded wall time: the compact
+    records in ``data`` and the run folders of ``results`` (each run once, its record in
+    ``data`` first; either folder may be None or absent). ``run`` is the record's
+    description (algorithm, env, steps, overrides)."""
+    found: dict[str, tuple[dict[str, Any], Any]] = {}
+    if data is not None and Path(data).is_dir():
+        for path in sorted(Path(data).glob(f"*{rf.DATA_SUFFIX}")):
+            record = rf.read_data(path)
+            found[record["key"]] = (record.get("run") or {}, record.get("seconds"))
+    if results is not None and (Path(results) / "runs").is_dir():
+        for path in sorted((Path(results) / "runs").glob(f"*/{rf.RECORD}")):
+            if path.parent.name not in found:
+                record = rf.read_record(path.parent)
+                found[path.parent.name] = (record.get("run") or {}, record.get("seconds"))
+    return [(run, float(seconds)) for run, seconds in found.values() if seconds is not None]
+
+
+def _likeness(algorithm: str, env: str, overrides: dict[str, Any]) -> tuple[tuple, ...]:
+    """Keys of the groups of runs whose speed predicts a run's, most alike first."""
+    config = json.dumps(overrides, sort_keys=True, default=str)
+    return (algorithm, env, config), (algorithm, env), (algorithm,)
+
+
+def estimate_seconds(
+    pending: Iterable[RunSpec], measured: Iterable[tuple[dict[str, Any], float]]
+) -> list[float | None]:
+    """Expected wall time of each pending run: its env steps times the median recorded
+    seconds per env step of the finished runs most like it (``measured``, from
+    :func:`measured_run_times`): the same configuration (algorithm and overrides) on the
+    same environment, else the same algorithm on that environment, else the same algorithm
+    on any; None when no run of its algorithm has finished. The recorded times are those
+    of the machine and the load the finished runs had."""
+    groups: dict[tuple, list[float]] = {}
+    for run, seconds in measured:
+        if not run.get("steps") or "algorithm" not in run or "env" not in run:
+            continue
+        for key in _likeness(run["algorithm"], run["env"], run.get("overrides") or {}):
+            groups.setdefault(key, []).append(seconds / run["steps"])
+    rates = {key: float(np.median(values)) for key, values in groups.items()}
+    estimates: list[float | None] = []
+    for run in pending:
+        keys = _likeness(run.algorithm, run.env, run.overrides)
+        rate = next((rates[key] for key in keys if key in rates), None)
+        estimates.append(None if rate is None else rate * run.steps)
+    return estimates
+
+
 def export_results(results: Path, data: Path, log: Callable[[str], None] = print) -> dict[str, int]:
     """Write the compact record of every finished run folder of ``results`` into ``data``
     (those already there are kept); counts of ``exported`` and ``present``."""
