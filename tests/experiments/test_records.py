@@ -16,7 +16,7 @@ import pytest
 from ba2c import run_folder as rf
 from ba2c.agent.curve import base_case, rewards_from_curve
 from ba2c.cli import main
-from ba2c.experiments import ExperimentSpec, Variant, expand, run_grid
+from ba2c.experiments import ExperimentSpec, Variant, expand, load_spec_file, run_grid
 from ba2c.experiments.report import write_report
 from ba2c.experiments.runner import RunSpec, estimate_seconds, is_finished, load_curve, run_folder
 
@@ -278,6 +278,15 @@ def test_experiment_status_counts_what_is_left_and_estimates_it(grid, tmp_path, 
         f"Run the rest: ba2c experiment run {spec_path} --results {fresh} --data {data} --workers 2"
     )
     assert not fresh.exists()  # it only reads
+    # a pending run killed mid-way continues from its checkpoint: said, counted in full
+    pending = [run for run in expand(load_spec_file(spec_path)) if not is_finished(None, run, data)]
+    (run_folder(fresh, pending[0])).mkdir(parents=True)
+    (run_folder(fresh, pending[0]) / rf.CHECKPOINT).write_bytes(b"")
+    assert main(args) == 0
+    assert (
+        f"  1 of those left have a checkpoint in {fresh}/runs/ and continue from it"
+        in capsys.readouterr().out
+    )
     # the run folders count as finished as well, and with every run finished nothing is left
     assert (
         main(["experiment", "status", str(spec_path), "--results", str(results), "--seeds", "2"])

@@ -207,7 +207,7 @@ def experiment_status(
     in ``results`` and ``data``); then the same over the distinct runs of them all (a run
     that several experiments share counts once), the wall-clock time on ``workers``
     workers, and the command that runs the rest. Reads only; returns 0."""
-    from .runner import estimate_seconds, expand, is_finished, measured_run_times
+    from .runner import estimate_seconds, expand, is_finished, measured_run_times, run_folder
     from .specs import get_spec
 
     check_grid_counts(seeds, steps, workers)
@@ -237,10 +237,16 @@ def experiment_status(
                 )
     estimates = estimate_seconds(list(left.values()), measured)
     known = sum(seconds for seconds in estimates if seconds is not None)
+    started = sum((run_folder(folder, run) / rf.CHECKPOINT).is_file() for run in left.values())
     print(
         f"In all: {len(every) - len(left)} of {len(every)} distinct runs finished"
         + (f", {len(left)} left, {_hours(estimates)}" if left else "")
     )
+    if started:
+        print(
+            f"  {started} of those left have a checkpoint in {folder}/runs/ and continue "
+            "from it (the estimate counts them in full)"
+        )
     if left:
         print(
             f"  about {known / 3600 / workers:.1f} h on {workers} worker(s), from the "
