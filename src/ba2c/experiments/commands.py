@@ -207,7 +207,14 @@ def experiment_status(
     in ``results`` and ``data``); then the same over the distinct runs of them all (a run
     that several experiments share counts once), the wall-clock time on ``workers``
     workers, and the command that runs the rest. Reads only; returns 0."""
-    from .runner import estimate_seconds, expand, is_finished, measured_run_times, run_folder
+    from .runner import (
+        RunSpec,
+        estimate_seconds,
+        expand,
+        is_finished,
+        measured_run_times,
+        run_folder,
+    )
     from .specs import get_spec
 
     check_grid_counts(seeds, steps, workers)
@@ -216,8 +223,8 @@ def experiment_status(
     folder = Path(results)
     data_folder = Path(data) if data is not None else None
     measured = measured_run_times(folder, data_folder)
-    every: dict[str, object] = {}
-    left: dict[str, object] = {}
+    every: dict[str, RunSpec] = {}
+    left: dict[str, RunSpec] = {}
     for spec in (get_spec(name) for name in experiment_names(names)):
         runs = expand(spec, seeds, steps)
         pending = [run for run in runs if not is_finished(folder, run, data_folder)]
