@@ -737,12 +737,28 @@ def test_early_hump_and_half_cheetah():
         ["not consistent", "consistent"],  # below the FG pair, above SB3
     )
     assert cheetah(3.0, 1.5)[1] == ["consistent", "not consistent"]  # 1.5 well below SB3's 3
-    # the built-in fig11 has no SB3: that row says so
-    rows = _check(
-        "halfcheetah_torch_actor_competitive",
-        [_on(_entry("BA2C"), hc, _ramp(0.0, 1.0)), _on(_entry("T", actor="torch"), hc, rising)],
-    )
-    assert rows[1].verdict == "inconclusive" and rows[1].measured == "no SB3 PPO variant in mine"
+    # the built-in fig11 has no SB3: alone, that row says so
+    fig11 = [_on(_entry("BA2C"), hc, _ramp(0.0, 1.0)), _on(_entry("T", actor="torch"), hc, rising)]
+    rows = _check("halfcheetah_torch_actor_competitive", fig11)
+    assert rows[1].verdict == "inconclusive"
+    assert rows[1].measured == "no SB3 PPO variant in mine nor in the report's other experiments"
+    # in a report with fig14, the paper's comparison across figures: fig14's SB3 runs
+    fig14 = [
+        _on(_entry("SB3", "sb3"), hc, _ramp(0.0, 1.1)),
+        _on(_entry("BA2C"), hc, _ramp(0.0, 2.0)),
+    ]
+    rows = {row.claim: row for row in claims_rows({"fig11": fig11, "fig14": fig14})}
+    competitive = rows["fig11: PyTorch actor, FG critic competitive with SB3 PPO on HalfCheetah"]
+    assert competitive.verdict == "consistent"
+    assert competitive.measured == "PyTorch actor, FG critic 0.95, SB3 PPO (from fig14) 1.05"
+    # runs of another length are not borrowed, and nothing else is
+    fig14[0] = _on(_entry("SB3", "sb3"), hc, _ramp(0.0, 1.1, length=200))
+    rows = {row.claim: row for row in claims_rows({"fig11": fig11, "fig14": fig14})}
+    competitive = rows["fig11: PyTorch actor, FG critic competitive with SB3 PPO on HalfCheetah"]
+    assert competitive.verdict == "inconclusive"
+    # fig14's FG pair is not borrowed: fig11 has its own
+    above = rows["fig11: PyTorch actor, FG critic ends above the FG pair on HalfCheetah"]
+    assert above.measured == "PyTorch actor, FG critic 0.95, BA2C (FG actor, FG critic) 0.95"
 
 
 def test_inverted_pendulum_options():

@@ -31,8 +31,8 @@ docstring defines the measure and the tolerance.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -83,6 +83,11 @@ class Role:
     actor: str = "fg"
     critic: str = "fg"
     settings: tuple[tuple[str, Any], ...] = ()
+    borrow: bool = False
+    """When the experiment has no such variant, take it from another experiment of the same
+    report that ran it on the claim's environment (the same configuration: the same runs,
+    by their keys). For claims the paper makes across figures (Fig. 11(h) against Fig.
+    14(h)'s SB3)."""
 
     def matches(self, entry: LabelResult) -> bool:
         if entry.algorithm != self.algorithm:
@@ -120,6 +125,8 @@ TORCH_TORCH = Role("PyTorch actor, PyTorch critic", actor="torch", critic="torch
 SB3 = Role("SB3 PPO", "sb3")
 RLLIB = Role("RLlib PPO", "rllib")
 DOPAMINE = Role("Dopamine PPO", "dopamine")
+#: SB3 PPO, from another experiment of the report if need be (:attr:`Role.borrow`).
+SB3_ANYWHERE = replace(SB3, borrow=True)
 IVON_IVON = Role("IVON actor, IVON critic", actor="ivon", critic="ivon")
 
 
@@ -131,13 +138,44 @@ class ClaimContext:
     experiment: str
     labels: Sequence[LabelResult]
     env: str = PENDULUM
+    others: Mapping[str, Sequence[LabelResult]] = field(default_factory=dict)
+    """The report's other experiments, by name (for roles with ``borrow``)."""
 
     def entry(self, role: Role) -> LabelResult | None:
         """The variant playing ``role``: of those that match, the one with the fewest other
-        overrides (the plain configuration), the first in the spec on a tie."""
-        matching = [e for e in self.labels if role.matches(e)]
+        overrides (the plain configuration), the first in the spec on a tie; for a role
+        with ``borrow`` that this experiment lacks, the same from the first other
+        experiment that ran it on the claim's environment (:meth:`source` names it)."""
+        return self._found(role)[0]
+
+    def source(self, role: Role) -> str | None:
+        """The other experiment ``role``'s variant is borrowed from (None: this one)."""
+        return self._found(role)[1]
+
+    def name(self, role: Role) -> str:
+        """``role``'s name, with the experiment it is borrowed from, if any."""
+        source = self.source(role)
+        return role.name if source is None else f"{role.name} (from {source})"
+
+    def _found(self, role: Role) -> tuple[LabelResult | None, str | None]:
         fixed = {"actor", "critic"} | {key for key, _ in role.settings}
-        return min(matching, key=lambda e: len(set(e.overrides) - fixed), default=None)
+
+        def plainest(entries: Iterable[LabelResult]) -> LabelResult | None:
+            matching = [e for e in entries if role.matches(e)]
+            return min(matching, key=lambda e: len(set(e.overrides) - fixed), default=None)
+
+        here = plainest(self.labels)
+        if here is not None or not role.borrow:
+            return here, None
+        # only runs as long as this experiment's on the environment
+        lengths = {e.length(self.env) for e in self.labels if self.env in e.curves}
+        for experiment, labels in self.others.items():
+            there = plainest(
+                e for e in labels if self.env in e.curves and e.length(self.env) in lengths
+            )
+            if experiment != self.experiment and there is not None:
+                return there, experiment
+        return None, None
 
     def curves(self, role: Role) -> np.ndarray | None:
         """``(seeds, steps)`` curves of ``role`` on the claim's environment, if it ran."""
@@ -161,7 +199,10 @@ class ClaimContext:
         for role in roles:
             entry = self.entry(role)
             if entry is None:
-                problems.append(f"no {role.name} variant in {self.experiment}")
+                problems.append(
+                    f"no {role.name} variant in {self.experiment}"
+                    + (" nor in the report's other experiments" if role.borrow else "")
+                )
             elif self.env not in entry.curves:
                 problems.append(f"{role.name} not run on {self.env}")
         return "; ".join(problems) or None
@@ -260,11 +301,15 @@ def check_claim_names(experiment: str, names: Iterable[str]) -> None:
 
 
 def run_claims(
-    experiment: str, names: Sequence[str], labels: Sequence[LabelResult]
+    experiment: str,
+    names: Sequence[str],
+    labels: Sequence[LabelResult],
+    others: Mapping[str, Sequence[LabelResult]] | None = None,
 ) -> list[ClaimRow]:
-    """The rows of the claims ``names`` (in that order) on one experiment's results."""
+    """The rows of the claims ``names`` (in that order) on one experiment's results;
+    ``others``: the report's experiments, by name, for roles a claim may borrow."""
     check_claim_names(experiment, names)
-    context = ClaimContext(experiment, labels)
+    context = ClaimContext(experiment, labels, others=others or {})
     rows: list[ClaimRow] = []
     for name in names:
         claim = CLAIMS[name]
@@ -641,9 +686,8 @@ def _above(
         return ctx.row(claim, paper, missing, INCONCLUSIVE)
     fa, fb = final(ctx.curves(a)), final(ctx.curves(b))
     ok = fa > fb - margin
-    return ctx.row(
-        claim, paper, f"{a.name} {fa:.2f}, {b.name} {fb:.2f}", CONSISTENT if ok else NOT_CONSISTENT
-    )
+    measured = f"{ctx.name(a)} {fa:.2f}, {ctx.name(b)} {fb:.2f}"
+    return ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)
 
 
 # --- App. D, Figs. 2-8: BA2C's hyperparameters on Pendulum -------------------------------------
@@ -1189,8 +1233,9 @@ def halfcheetah_torch_actor_competitive(ctx: ClaimContext) -> list[ClaimRow]:
     critic with a PyTorch actor in Figure 11(h) which is competitive to Stable Baselines 3".
 
     Two rows: the PyTorch actor (FG critic) ends above the FG pair; it ends at most
-    :data:`COMPETITIVE` below SB3 (needs both in one grid; the built-in fig11 has no SB3,
-    so that row says so)."""
+    :data:`COMPETITIVE` below SB3. The paper compares across figures, and so does the
+    check: the built-in fig11 has no SB3, so its SB3 comes from another experiment of the
+    report that ran SB3 on HalfCheetah as long (fig14; the measured column names it)."""
     ctx = ctx.on(HALF_CHEETAH)
     return [
         _above(
@@ -1205,7 +1250,7 @@ def halfcheetah_torch_actor_competitive(ctx: ClaimContext) -> list[ClaimRow]:
             "PyTorch actor, FG critic competitive with SB3 PPO on HalfCheetah",
             "competitive",
             TORCH_FG,
-            SB3,
+            SB3_ANYWHERE,
             COMPETITIVE,
         ),
     ]

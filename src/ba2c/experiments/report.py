@@ -370,7 +370,7 @@ def claims_rows(
                 f"claims of experiment {name!r}: no spec by that name; pass its "
                 "spec in specs={name: spec}"
             )
-        rows += run_claims(spec.name, spec.claims, labels)
+        rows += run_claims(spec.name, spec.claims, labels, collected)
     return rows
 
 
