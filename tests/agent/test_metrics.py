@@ -7,7 +7,7 @@ import csv
 import numpy as np
 import pytest
 
-from ba2c.agent.metrics import MetricsLogger, summarize
+from ba2c.agent.metrics import PERCENTILES, MetricsLogger, percentiles, summarize
 
 
 def test_summarize_arrays_and_scalars():
@@ -15,6 +15,30 @@ def test_summarize_arrays_and_scalars():
     assert row["a/mean"] == 5.0 and row["a/p10"] == 1.0 and row["a/p50"] == 5.0
     assert row["a/p90"] == 9.0 and row["b"] == 2.5
     assert set(row) == {"a/mean", "a/p10", "a/p25", "a/p50", "a/p75", "a/p90", "b"}
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered")  # inf - inf, as NumPy's
+def test_percentiles_are_numpys_bit_for_bit():
+    rng = np.random.default_rng(0)
+    for n in [1, 2, 3, 4, 5, 7, 10, 11, 63, 64, 65, 255, 256, 257, 1536]:
+        for kind in range(6):
+            x = rng.normal(size=n) * 10.0 ** rng.uniform(-5, 5)
+            if kind == 1:
+                x = np.round(x, 1)  # ties
+            elif kind == 2:
+                x[rng.integers(0, n, max(1, n // 5))] = np.inf
+            elif kind == 3:
+                x[rng.integers(0, n, max(1, n // 5))] = -np.inf
+            elif kind == 4:
+                x[rng.integers(0, n)] = np.nan
+            elif kind == 5:
+                x[:] = 3.0
+            expected = np.percentile(x, PERCENTILES)
+            assert np.array_equal(percentiles(x), expected, equal_nan=True), (n, kind)
+    # an empty metric is NaN (NumPy's percentile raises)
+    with pytest.warns(RuntimeWarning, match="Mean of empty slice"):
+        row = summarize({"e": np.array([])})
+    assert len(row) == 6 and all(np.isnan(value) for value in row.values())
 
 
 def test_csv_and_tensorboard_sinks(tmp_path):

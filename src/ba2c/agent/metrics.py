@@ -20,11 +20,34 @@ import numpy as np
 from ..files import atomic_text
 
 PERCENTILES = (10, 25, 50, 75, 90)
+_QUANTILES = np.true_divide(np.asarray(PERCENTILES), 100)
+
+
+def percentiles(flat: np.ndarray) -> np.ndarray:
+    """``np.percentile(flat, PERCENTILES)`` of a 1-D float64 array, bit for bit (NumPy's
+    default "linear" method: the same index, weight and interpolation arithmetic, NaN if
+    any value is NaN), from one sort; NaN for an empty array (where NumPy raises). NumPy's
+    general function costs about 0.1 ms per call, which made the summaries about a tenth
+    of a PyTorch-approximator update."""
+    n = flat.size
+    ordered = np.sort(flat)
+    if n == 0 or np.isnan(ordered[-1]):  # NaN sorts last
+        return np.full(len(PERCENTILES), np.nan)
+    virtual = (n - 1) * _QUANTILES
+    below = np.floor(virtual)
+    above = below + 1
+    last = virtual >= n - 1
+    below[last] = above[last] = -1
+    below_index, above_index = below.astype(np.intp), above.astype(np.intp)
+    weight = virtual - below_index
+    low, high = ordered[below_index], ordered[above_index]
+    step = high - low
+    return np.where(weight >= 0.5, high - step * (1 - weight), low + step * weight)
 
 
 def summarize(values: Mapping[str, np.ndarray | float]) -> dict[str, float]:
-    """Flatten metrics: arrays -> ``name/mean``, ``name/p10`` ... ``name/p90``; scalars ->
-    ``name``."""
+    """Flatten metrics: arrays -> ``name/mean``, ``name/p10`` ... ``name/p90`` (NaN for an
+    empty array); scalars -> ``name``."""
     row: dict[str, float] = {}
     for name, value in values.items():
         array = np.asarray(value, dtype=np.float64)
@@ -33,7 +56,7 @@ def summarize(values: Mapping[str, np.ndarray | float]) -> dict[str, float]:
             continue
         flat = array.ravel()
         row[f"{name}/mean"] = float(flat.mean())
-        for q, p in zip(PERCENTILES, np.percentile(flat, PERCENTILES), strict=True):
+        for q, p in zip(PERCENTILES, percentiles(flat), strict=True):
             row[f"{name}/p{q}"] = float(p)
     return row
 
