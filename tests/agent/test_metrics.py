@@ -21,7 +21,7 @@ def test_summarize_arrays_and_scalars():
 def test_percentiles_are_numpys_bit_for_bit():
     rng = np.random.default_rng(0)
     for n in [1, 2, 3, 4, 5, 7, 10, 11, 63, 64, 65, 255, 256, 257, 1536]:
-        for kind in range(6):
+        for kind in range(7):
             x = rng.normal(size=n) * 10.0 ** rng.uniform(-5, 5)
             if kind == 1:
                 x = np.round(x, 1)  # ties
@@ -33,6 +33,8 @@ def test_percentiles_are_numpys_bit_for_bit():
                 x[rng.integers(0, n)] = np.nan
             elif kind == 5:
                 x[:] = 3.0
+            elif kind == 6:
+                x = rng.choice([0.0, -0.0, 1.0], size=n)  # equal up to a zero's sign
             expected = np.percentile(x, PERCENTILES)
             assert np.array_equal(percentiles(x), expected, equal_nan=True), (n, kind)
     # an empty metric is NaN (NumPy's percentile raises)

@@ -24,11 +24,12 @@ _QUANTILES = np.true_divide(np.asarray(PERCENTILES), 100)
 
 
 def percentiles(flat: np.ndarray) -> np.ndarray:
-    """``np.percentile(flat, PERCENTILES)`` of a 1-D float64 array, bit for bit (NumPy's
-    default "linear" method: the same index, weight and interpolation arithmetic, NaN if
-    any value is NaN), from one sort; NaN for an empty array (where NumPy raises). NumPy's
-    general function costs about 0.1 ms per call, which made the summaries about a tenth
-    of a PyTorch-approximator update."""
+    """``np.percentile(flat, PERCENTILES)`` of a 1-D float64 array, from one sort: the same
+    values bit for bit (NumPy's default "linear" method: the same index, weight and
+    interpolation arithmetic, NaN if any value is NaN) except that a zero may have the
+    other sign (NumPy partitions, which orders -0.0 and 0.0 differently); NaN for an empty
+    array (where NumPy raises). NumPy's general function costs about 0.1 ms per call, which
+    made the summaries about a tenth of a PyTorch-approximator update."""
     n = flat.size
     ordered = np.sort(flat)
     if n == 0 or np.isnan(ordered[-1]):  # NaN sorts last
