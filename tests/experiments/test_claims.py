@@ -491,7 +491,8 @@ def test_the_report_checks_a_spec_files_claims(tmp_path):
     assert (
         "| mine: FG actor and critic reach -3 on Pendulum before PyTorch actor and critic "
         "| FG faster (§5.1, Fig. 1a; App. E, Fig. 9) | BA2C (FG actor, FG critic) not run on "
-        "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 | inconclusive |"
+        "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 | inconclusive | "
+        "0/2 |"  # none of the experiment's two runs has finished
     ) in text
     assert "<td>inconclusive</td>" in (tmp_path / "out" / "report.html").read_text()
 

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ba2c.experiments import ExperimentSpec, Variant
 from ba2c.experiments.report import (
     LabelResult,
     _render_row,
+    collect,
+    finished_of_planned,
     improvements,
     markdown_to_html,
     summary_rows,
@@ -44,3 +47,14 @@ def test_html_from_markdown():
     assert "<strong>bold</strong>" in page and "<code>x</code>" in page
     assert 'src="figures/a.png"' in page and page.count("<td>") == 2
     assert "<li>item</li>" in page
+
+
+def test_collect_counts_the_runs_an_experiment_plans_and_those_finished(tmp_path):
+    spec = ExperimentSpec(
+        "plans", "Plans", (Variant("A", "ba2c", {}), Variant("B", "sb3", {})), seeds=3
+    )
+    labels = collect(spec, tmp_path / "no-results")
+    assert [entry.planned for entry in labels] == [{ENV: 3}, {ENV: 3}]
+    assert finished_of_planned(labels) == "0/6"
+    labels[0].runs[ENV] = ["a run", "another"]  # as collect files finished runs
+    assert finished_of_planned(labels) == "2/6"

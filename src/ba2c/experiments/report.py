@@ -64,6 +64,7 @@ class LabelResult:
     runs: dict[str, list[RunSpec]] = field(default_factory=dict)
     steps: dict[str, np.ndarray] = field(default_factory=dict)  # env -> step of each point
     records: dict[str, list[RunData]] = field(default_factory=dict)  # env -> the runs
+    planned: dict[str, int] = field(default_factory=dict)  # env -> runs the spec asks for
 
     def steps_of(self, env: str) -> np.ndarray:
         """The env step of each column of ``curves[env]`` (default 1, 2, ...: one value
@@ -97,9 +98,10 @@ def collect(
             colour_of(variant.label, variant.algorithm, dict(variant.overrides), index),
         )
     for run in runs:
+        entry = by_label[run.label]
+        entry.planned[run.env] = entry.planned.get(run.env, 0) + 1
         if not is_finished(results, run, data):
             continue
-        entry = by_label[run.label]
         entry.runs.setdefault(run.env, []).append(run)
         entry.records.setdefault(run.env, []).append(load_run(results, run, data))
     for entry in by_label.values():
@@ -389,13 +391,27 @@ def claims_table(
         "not consistent, inconclusive (the runs cannot decide; the measured column says "
         "what is missing). A claim's final value of a run is its curve's mean over the "
         f'last {FINAL_FRACTION:.0%} of the run (median over seeds); the tables\' "final" '
-        "column is the curve's last value.",
+        "column is the curve's last value. A claim is judged on the runs finished so far: "
+        "the runs column gives its experiment's finished runs of all it plans (each "
+        "figure's tables give each label's seeds).",
         "",
-        "| claim | paper | measured here | verdict |",
-        "|---|---|---|---|",
+        "| claim | paper | measured here | verdict | runs |",
+        "|---|---|---|---|---|",
     ]
-    lines += [f"| {row.claim} | {row.paper} | {row.measured} | {row.verdict} |" for row in rows]
+    done = {f"{name}: ": finished_of_planned(labels) for name, labels in collected.items()}
+    lines += [
+        f"| {row.claim} | {row.paper} | {row.measured} | {row.verdict} | "
+        f"{next((runs for name, runs in done.items() if row.claim.startswith(name)), '')} |"
+        for row in rows
+    ]
     return lines + [""] + disagreements(rows)
+
+
+def finished_of_planned(labels: list[LabelResult]) -> str:
+    """``"finished/planned"`` runs of one experiment's collected labels."""
+    finished = sum(len(runs) for entry in labels for runs in entry.runs.values())
+    planned = sum(sum(entry.planned.values()) for entry in labels)
+    return f"{finished}/{planned}"
 
 
 def disagreements(rows: list[ClaimRow]) -> list[str]:
