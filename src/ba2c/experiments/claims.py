@@ -1035,7 +1035,8 @@ def inverted_pendulum_fixed_std_unstable(ctx: ClaimContext) -> list[ClaimRow]:
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
     fixed, ba2c = largest_drop(ctx.curves(FIXED_STD)), largest_drop(ctx.curves(FG_FG))
-    measured = f"largest drop of the median: fixed std {fixed:.2f}, BA2C {ba2c:.2f}"
+    # three decimals: near the task's maximum (1 per step) the drops differ in the third
+    measured = f"largest drop of the median: fixed std {fixed:.3f}, BA2C {ba2c:.3f}"
     return [ctx.row(claim, paper, measured, CONSISTENT if fixed > ba2c else NOT_CONSISTENT)]
 
 
