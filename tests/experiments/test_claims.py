@@ -760,6 +760,12 @@ def test_early_hump_and_half_cheetah():
     # fig14's FG pair is not borrowed: fig11 has its own
     above = rows["fig11: PyTorch actor, FG critic ends above the FG pair on HalfCheetah"]
     assert above.measured == "PyTorch actor, FG critic 0.95, BA2C (FG actor, FG critic) 0.95"
+    # before fig11 has run there, only its own roles are missing
+    fig14[0] = _on(_entry("SB3", "sb3"), hc, _ramp(0.0, 1.1))
+    empty = [_entry("BA2C"), _entry("T", actor="torch")]
+    rows = {row.claim: row for row in claims_rows({"fig11": empty, "fig14": fig14})}
+    waiting = rows["fig11: PyTorch actor, FG critic competitive with SB3 PPO on HalfCheetah"]
+    assert waiting.measured == "PyTorch actor, FG critic not run on HalfCheetah-v5"
 
 
 def test_inverted_pendulum_options():

@@ -167,11 +167,13 @@ class ClaimContext:
         here = plainest(self.labels)
         if here is not None or not role.borrow:
             return here, None
-        # only runs as long as this experiment's on the environment
+        # only runs as long as this experiment's on the environment (if it has any there)
         lengths = {e.length(self.env) for e in self.labels if self.env in e.curves}
         for experiment, labels in self.others.items():
             there = plainest(
-                e for e in labels if self.env in e.curves and e.length(self.env) in lengths
+                e
+                for e in labels
+                if self.env in e.curves and (not lengths or e.length(self.env) in lengths)
             )
             if experiment != self.experiment and there is not None:
                 return there, experiment
