@@ -239,14 +239,18 @@ def test_run_time_estimates_come_from_the_most_alike_finished_runs():
         [
             run("ba2c", "A"),  # its own configuration: median of 10 and 30 s per 1000 steps
             run("ba2c", "A", 4000, critic="torch"),  # 4 ms per step
-            run("ba2c", "A", 1000, alpha=0.07),  # same algorithm on A: median of 10, 30, 4
+            run("ba2c", "A", 1000, alpha=0.07),  # its approximators (FG) on A: median 10, 30
+            run("ba2c", "A", 1000, critic="torch", lr=0.1),  # a torch critic on A: 4 ms
+            run("ba2c", "A", 1000, actor="ivon"),  # same algorithm on A: median of 10, 30, 4
             run("ba2c", "C", 500),  # same algorithm anywhere: median of 10, 30, 4, 100 per 1000
             run("sb3", "B", 2000),  # SB3 anywhere
             run("rllib", "A"),  # nothing to go by
         ],
         measured,
     )
-    assert estimates == pytest.approx([20.0, 16.0, 10.0, 10.0, 100.0, None], nan_ok=False)
+    assert estimates == pytest.approx(
+        [20.0, 16.0, 20.0, 4.0, 10.0, 10.0, 100.0, None], nan_ok=False
+    )
 
 
 def test_experiment_status_counts_what_is_left_and_estimates_it(grid, tmp_path, capsys):

@@ -173,10 +173,23 @@ def measured_run_times(
     return [(run, float(seconds)) for run, seconds in found.values() if seconds is not None]
 
 
+#: The overrides that decide most of an agent run's cost: its function approximators
+#: (training them is most of a BA2C run; an FG-BNN update costs several times an Adam one).
+COST_OVERRIDES = ("actor", "critic")
+
+
 def _likeness(algorithm: str, env: str, overrides: dict[str, Any]) -> tuple[tuple, ...]:
-    """Keys of the groups of runs whose speed predicts a run's, most alike first."""
+    """Keys of the groups of runs whose speed predicts a run's, most alike first: the same
+    configuration, the same approximators (:data:`COST_OVERRIDES`), the same algorithm, on
+    the same environment; then the same algorithm anywhere."""
     config = json.dumps(overrides, sort_keys=True, default=str)
-    return (algorithm, env, config), (algorithm, env), (algorithm,)
+    approximators = tuple(str(overrides.get(name, "")) for name in COST_OVERRIDES)
+    return (
+        (algorithm, env, config),
+        (algorithm, env, approximators),
+        (algorithm, env),
+        (algorithm,),
+    )
 
 
 def estimate_seconds(
@@ -185,8 +198,10 @@ def estimate_seconds(
     """Expected wall time of each pending run: its env steps times the median recorded
     seconds per env step of the finished runs most like it (``measured``, from
     :func:`measured_run_times`): the same configuration (algorithm and overrides) on the
-    same environment, else the same algorithm on that environment, else the same algorithm
-    on any; None when no run of its algorithm has finished. The recorded times are those
+    same environment, else the same actor and critic kinds on it (a learning-rate grid of
+    PyTorch networks runs at their speed, not the FG-BNN's), else the same algorithm on
+    that environment, else the same algorithm on any; None when no run of its algorithm
+    has finished. The recorded times are those
     of the machine and the load the finished runs had."""
     groups: dict[tuple, list[float]] = {}
     for run, seconds in measured:
