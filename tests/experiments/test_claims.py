@@ -372,26 +372,28 @@ def test_the_claims_table_ends_with_the_contradicted_claims_and_their_reasons():
     assert "**seeds**, **baselines**" in section and DIFFERENCES["baselines"] in section
 
 
-def test_built_in_specs_name_the_claims_the_old_report_checked():
-    assert EXPERIMENTS["fig1d"].claims == (
+def test_every_claim_is_checked_by_a_built_in_figure_and_listed_in_the_readme():
+    used = {name for spec in EXPERIMENTS.values() for name in spec.claims}
+    assert used == set(CLAIMS)
+    # the paper's claims are tabulated in the README (BOAC's goals: docs/offpolicy.md §8)
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    paper = {
+        name for spec in EXPERIMENTS.values() if spec.name != "offpolicy" for name in spec.claims
+    }
+    for name in paper:
+        assert f"| `{name}` |" in readme, name
+    assert EXPERIMENTS["fig1d"].claims[:4] == (
         "pendulum_minus3",
         "pendulum_minus4_ratio",
         "sb3_wins_late",
         "rllib_dopamine_flat",
     )
-    assert EXPERIMENTS["fig1a"].claims == (
-        "critic_mse_lower",
-        "pendulum_fg_faster",
-        "pendulum_torch_actor_twice",
-    )
-    assert EXPERIMENTS["fig9"].claims == (
-        "critic_mse_lower",
-        "pendulum_fg_faster",
-        "torch_pair_catches_up",
-    )
 
 
-def test_every_appendix_figure_names_its_claims():
+def test_every_paper_figure_names_its_claims():
+    for name in EXPERIMENTS:
+        if name.startswith("fig"):
+            assert EXPERIMENTS[name].claims, name
     for name in ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9"):
         assert EXPERIMENTS[name].claims, name
     for name in ("fig11", "fig12", "fig13", "fig14"):
@@ -768,51 +770,72 @@ def test_early_hump_and_half_cheetah():
     assert waiting.measured == "PyTorch actor, FG critic not run on HalfCheetah-v5"
 
 
-def test_inverted_pendulum_options():
-    def fg_best(torch_last):
-        return _verdicts(
-            "inverted_pendulum_fg_best",
-            [
-                _on(_entry("FG"), IP, _ramp(0.2, 0.98)),
-                _on(_entry("T", actor="torch", critic="torch"), IP, _ramp(0.2, torch_last)),
-            ],
-        )
+def _balancing(entries: dict[str, tuple[dict, np.ndarray]], scale: float = 1.0) -> list:
+    """Entries (label: (overrides, InvertedPendulum curves)) with the same curves times
+    ``scale`` on InvertedDoublePendulum."""
+    return [
+        _on(_on(_entry(label, **overrides), IP, curves), IDP, scale * curves)
+        for label, (overrides, curves) in entries.items()
+    ]
 
-    assert fg_best(0.95) == ["consistent"]  # within 0.05
-    assert fg_best(1.0) == ["consistent"]
-    fg_best_low = _verdicts(
-        "inverted_pendulum_fg_best",
-        [
-            _on(_entry("FG"), IP, _ramp(0.2, 0.7)),
-            _on(_entry("T", actor="torch"), IP, _ramp(0.2, 1.0)),
-        ],
-    )
-    assert fg_best_low == ["not consistent"]
+
+#: InvertedDoublePendulum pays up to ~9.4 per step: the tolerances scale with the values.
+IDP_SCALE = 9.3
+
+
+def test_inverted_pendulums_options_on_both_tasks():
+    def fg_best(fg_last, torch_last):
+        labels = _balancing(
+            {
+                "FG": ({}, _ramp(0.2, fg_last)),
+                "T": ({"actor": "torch", "critic": "torch"}, _ramp(0.2, torch_last)),
+            },
+            IDP_SCALE,
+        )
+        rows = _check("inverted_pendulums_fg_best", labels)
+        assert [row.claim.split(" on ")[-1] for row in rows] == [
+            "InvertedPendulum",
+            "InvertedDoublePendulum",
+        ]
+        return [row.verdict for row in rows]
+
+    assert fg_best(0.98, 0.95) == ["consistent"] * 2
+    assert fg_best(0.98, 1.0) == ["consistent"] * 2  # within 5% of the best
+    assert fg_best(0.7, 1.0) == ["not consistent"] * 2
+    # InvertedDoublePendulum alone not run: its row says so
+    only_ip = [
+        _on(_entry("FG"), IP, _ramp(0.2, 1.0)),
+        _on(_entry("T", actor="torch"), IP, _ramp(0.2, 0.9)),
+    ]
+    rows = _check("inverted_pendulums_fg_best", only_ip)
+    assert [row.verdict for row in rows] == ["consistent", "inconclusive"]
+    assert rows[1].measured == "BA2C (FG actor, FG critic) not run on InvertedDoublePendulum-v5"
 
     def fixed(wobble):
         curves = _ramp(0.2, 1.0)
         if wobble:
             curves[:, 300:320] = 0.3
-        return _verdicts(
-            "inverted_pendulum_fixed_std_unstable",
-            [_on(_entry("FG"), IP, _ramp(0.2, 1.0)), _on(_entry("F", ignore_std=True), IP, curves)],
+        labels = _balancing(
+            {"FG": ({}, _ramp(0.2, 1.0)), "F": ({"ignore_std": True}, curves)}, IDP_SCALE
         )
+        return _verdicts("inverted_pendulums_fixed_std_unstable", labels)
 
-    assert fixed(True) == ["consistent"]
-    assert fixed(False) == ["not consistent"]
+    assert fixed(True) == ["consistent"] * 2
+    assert fixed(False) == ["not consistent"] * 2
 
     def ivon(last):
-        return _verdicts(
-            "inverted_pendulum_ivon_acceptable",
-            [
-                _on(_entry("FG"), IP, _ramp(0.1, 1.0)),
-                _on(_entry("I", actor="ivon", critic="ivon"), IP, _ramp(0.1, last)),
-            ],
+        labels = _balancing(
+            {
+                "FG": ({}, _ramp(0.1, 1.0)),
+                "I": ({"actor": "ivon", "critic": "ivon"}, _ramp(0.1, last)),
+            },
+            IDP_SCALE,
         )
+        return _verdicts("inverted_pendulums_ivon_acceptable", labels)
 
-    assert ivon(0.8) == ["consistent"]
-    assert ivon(0.2) == ["not consistent"]  # not acceptable
-    assert ivon(1.0) == ["not consistent"]  # optimal
+    assert ivon(0.8) == ["consistent"] * 2
+    assert ivon(0.2) == ["not consistent"] * 2  # not acceptable
+    assert ivon(0.97) == ["not consistent"] * 2  # within 5% of BA2C: optimal
 
 
 def test_bipedal_no_clear_winner():
@@ -867,3 +890,172 @@ def test_offpolicy_claims_compare_boac_with_ba2c_and_sac_on_each_environment():
     assert all("Pendulum-v1" in row.claim for row in versus)
     nothing = _check("boac_vs_sac", [_entry("BOAC", "boac"), _entry("SAC", "sb3_sac")])
     assert len(nothing) == 6 and {row.verdict for row in nothing} == {"inconclusive"}
+
+
+# --- the claims of §5.1-5.3 and App. F(b)-(d) beside the figures' headline claims ----------
+
+
+def test_fg_actor_with_a_torch_critic_fails_and_a_torch_actor_keeps_up():
+    def labels(fg_torch_m4, torch_fg_final):
+        return [
+            _entry("FG", curves=_reaching(N, m4=40_000, m3=60_000, final=-1.8)),
+            _entry(
+                "FT",
+                curves=_reaching(N, **({"m4": fg_torch_m4} if fg_torch_m4 else {})),
+                critic="torch",
+            ),
+            _entry("TF", curves=_reaching(N, m4=60_000, final=torch_fg_final), actor="torch"),
+        ]
+
+    rows = _check("fg_actor_torch_critic_fails", labels(None, -1.8))
+    assert [row.verdict for row in rows] == ["consistent"]
+    assert rows[0].measured == "-4 reached: FG actor, PyTorch critic never within 256k, FG pair 40k"
+    assert _verdicts("fg_actor_torch_critic_fails", labels(90_000, -1.8)) == ["not consistent"]
+    # the FG pair never reaching -4 either decides nothing
+    flat = [_entry("FG", curves=_reaching(N)), _entry("FT", curves=_reaching(N), critic="torch")]
+    assert _verdicts("fg_actor_torch_critic_fails", flat) == ["inconclusive"]
+    # final values are the mean of the last tenth: the last column alone moves them by 1/10
+    same = [
+        _entry("FG", curves=_ramp(-6.0, -1.8)),
+        _entry("TF", curves=_ramp(-6.0, -2.0), actor="torch"),
+    ]
+    assert _verdicts("torch_actor_same_level", same) == ["consistent"]  # within 0.25
+    same[1].curves[ENV] = _ramp(-6.0, -2.5)
+    assert _verdicts("torch_actor_same_level", same) == ["not consistent"]
+
+
+def test_uncertainty_driven_exploration_is_faster_and_bnns_beat_torch_without_it():
+    def verdicts(fixed_m3, torch_m3):
+        return _verdicts(
+            "uncertainty_exploration_faster",
+            [
+                _entry("FG", curves=_reaching(N, m3=60_000)),
+                _entry(
+                    "F",
+                    curves=_reaching(N, **({"m3": fixed_m3} if fixed_m3 else {})),
+                    ignore_std=True,
+                ),
+                _entry(
+                    "T",
+                    curves=_reaching(N, **({"m3": torch_m3} if torch_m3 else {})),
+                    actor="torch",
+                    critic="torch",
+                ),
+            ],
+        )
+
+    assert verdicts(100_000, 200_000) == ["consistent", "consistent"]
+    assert verdicts(50_000, 80_000) == ["not consistent", "consistent"]
+    assert verdicts(100_000, 90_000) == ["consistent", "not consistent"]
+    assert verdicts(None, None) == ["consistent", "inconclusive"]
+
+
+def test_ivon_does_not_improve_on_pendulum():
+    def verdict(ivon_last, ba2c_last=-1.0):
+        return _verdicts(
+            "ivon_does_not_improve",
+            [
+                _label("ba2c", -6.0, ba2c_last),
+                _entry(
+                    "I",
+                    curves=_label("ba2c", -6.0, ivon_last).curves[ENV],
+                    actor="ivon",
+                    critic="ivon",
+                ),
+            ],
+        )
+
+    assert verdict(-6.0) == ["consistent"]
+    assert verdict(-3.0) == ["not consistent"]
+    assert verdict(-6.0, ba2c_last=-6.0) == ["inconclusive"]
+
+
+def test_normal_actors_end_above_the_fg_pair():
+    def verdicts(torch_fg, torch_torch):
+        return _verdicts(
+            "normal_actor_better_asymptote",
+            [
+                _entry("FG", curves=_ramp(-6.0, -1.5)),
+                _entry("TF", curves=_ramp(-7.0, torch_fg), actor="torch"),
+                _entry("TT", curves=_ramp(-7.0, torch_torch), actor="torch", critic="torch"),
+            ],
+        )
+
+    assert verdicts(-1.0, -1.2) == ["consistent", "consistent"]
+    assert verdicts(-1.0, -2.0) == ["consistent", "not consistent"]
+
+
+def test_mountaincar_every_ba2c_variant_quick_and_ba2c_lower_final():
+    def quick(torch_at):
+        labels = [
+            _on(_entry("BA2C"), MC, _settling(10)),
+            _on(_entry("T", actor="torch"), MC, _settling(torch_at)),
+        ]
+        for entry in labels:
+            entry.steps[MC] = np.arange(1, 401) * 256  # 102.4k steps: a tenth is 10,240
+        return _check("mountaincar_ba2c_variants_quick", labels)
+
+    rows = quick(30)
+    assert [row.verdict for row in rows] == ["consistent"]
+    assert rows[0].measured == "settles: BA2C 3k, T 8k"  # columns 11 and 31 of 256 steps
+    slow = quick(200)
+    assert [row.verdict for row in slow] == ["not consistent"]
+    assert slow[0].measured.startswith("not within the first tenth: T (")
+    assert _verdicts("mountaincar_ba2c_variants_quick", [_entry("BA2C")]) == ["inconclusive"]
+
+    def lower(ba2c_final):
+        ba2c = _settling(10)
+        ba2c[:, -40:] = ba2c_final
+        return _verdicts(
+            "mountaincar_ba2c_lower_final",
+            [
+                _on(_entry("BA2C"), MC, ba2c),
+                _on(_entry("SB3", "sb3"), MC, _settling(100)),
+                _on(_entry("Dop", "dopamine"), MC, _settling(50)),
+            ],
+        )
+
+    assert lower(-0.1) == ["consistent", "consistent"]  # the libraries end at -0.05
+    assert lower(0.0) == ["not consistent", "not consistent"]
+
+
+def test_inverted_pendulum_rllib_fast_start_not_all_optimal():
+    def rows(rllib_worst):
+        rllib = _ramp(0.5, 1.0)
+        rllib[:, 20:] = 1.0  # at 0.95 from column 21 on
+        rllib[0, -40:] = rllib_worst
+        return _check(
+            "inverted_pendulum_rllib_fast_start",
+            [_on(_entry("RL", "rllib"), IP, rllib), _on(_entry("SB3", "sb3"), IP, _ramp(0.5, 1.0))],
+        )
+
+    fast = rows(0.6)
+    assert [row.verdict for row in fast] == ["consistent", "consistent"]
+    assert fast[1].measured == "RLlib's seeds end 0.60..1.00"
+    assert [row.verdict for row in rows(0.99)] == ["consistent", "not consistent"]
+    sb3_only = _check(
+        "inverted_pendulum_rllib_fast_start", [_on(_entry("SB3", "sb3"), IP, _ramp(0, 1))]
+    )
+    assert [row.verdict for row in sb3_only] == ["inconclusive", "inconclusive"]
+
+
+def test_bipedal_sb3_improves_on_the_longer_horizon():
+    env = "BipedalWalker-v3"
+
+    def rows(late, n=2100):
+        sb3 = np.full((3, n), -0.5)
+        sb3 += np.arange(3)[:, None] * 0.01  # a small seed spread
+        sb3[:, n // 2 :] = late
+        entry = _on(_entry("SB3", "sb3"), env, sb3)
+        entry.steps[env] = np.arange(1, n + 1) * 256
+        return _check("bipedal_sb3_improves_later", [entry])
+
+    improved = rows(0.5)  # 537.6k steps, SB3 gains 1.0
+    assert [row.verdict for row in improved] == ["consistent"]
+    assert improved[0].measured == "SB3 -0.49 at 50k, 0.50 at 538k (seed spread 0.01)"
+    assert [row.verdict for row in rows(-0.49)] == ["not consistent"]  # within the spread
+    # the paper's plots end at 256k: a run of that length shows its numbers, decides nothing
+    short = rows(0.5, n=1000)
+    assert [row.verdict for row in short] == ["inconclusive"]
+    assert short[0].measured.endswith("at 256k (seed spread 0.01); runs shorter than 512k")
+    assert rows(0.5, n=100)[0].measured == "runs of 25,600 steps, not past 50,000"

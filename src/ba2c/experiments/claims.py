@@ -128,6 +128,8 @@ DOPAMINE = Role("Dopamine PPO", "dopamine")
 #: SB3 PPO, from another experiment of the report if need be (:attr:`Role.borrow`).
 SB3_ANYWHERE = replace(SB3, borrow=True)
 IVON_IVON = Role("IVON actor, IVON critic", actor="ivon", critic="ivon")
+FG_TORCH = Role("FG actor, PyTorch critic", critic="torch")
+FIXED_STD = setting("BA2C, fixed std", "ignore_std", True)
 
 
 @dataclass(frozen=True)
@@ -463,30 +465,31 @@ def rllib_dopamine_flat(ctx: ClaimContext) -> list[ClaimRow]:
     One row per library: its improvement (median final curve value minus the untrained
     policy's level, see :func:`improvement`) is consistent with "barely" when it is below
     :data:`BARELY` of BA2C's improvement; inconclusive when BA2C itself did not improve."""
-    rows = []
-    for role, name in ((RLLIB, "RLlib"), (DOPAMINE, "Dopamine")):
-        claim, paper = f"{name} PPO barely improves on Pendulum", "flat"
-        missing = ctx.missing(role, FG_FG)
-        if missing:
-            rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
-            continue
-        rise, ba2c_rise = (
-            improvement(ctx.entry(role), ctx.env),
-            improvement(ctx.entry(FG_FG), ctx.env),
-        )
-        measured = (
-            f"{rise:+.2f} reward per step vs its first {INITIAL_STEPS:,} steps "
-            f"(BA2C {ba2c_rise:+.2f})"
-        )
-        verdict = (
-            INCONCLUSIVE
-            if ba2c_rise <= 0
-            else CONSISTENT
-            if rise < BARELY * ba2c_rise
-            else NOT_CONSISTENT
-        )
-        rows.append(ctx.row(claim, paper, measured, verdict))
-    return rows
+    return [
+        _barely(ctx, f"{name} PPO barely improves on Pendulum", "flat", role)
+        for role, name in ((RLLIB, "RLlib"), (DOPAMINE, "Dopamine"))
+    ]
+
+
+def _barely(ctx: ClaimContext, claim: str, paper: str, role: Role) -> ClaimRow:
+    """ "``role`` barely improves": its :func:`improvement` below :data:`BARELY` of the FG
+    pair's; inconclusive when the FG pair did not improve either."""
+    missing = ctx.missing(role, FG_FG)
+    if missing:
+        return ctx.row(claim, paper, missing, INCONCLUSIVE)
+    rise = improvement(ctx.entry(role), ctx.env)
+    ba2c_rise = improvement(ctx.entry(FG_FG), ctx.env)
+    measured = (
+        f"{rise:+.2f} reward per step vs its first {INITIAL_STEPS:,} steps (BA2C {ba2c_rise:+.2f})"
+    )
+    verdict = (
+        INCONCLUSIVE
+        if ba2c_rise <= 0
+        else CONSISTENT
+        if rise < BARELY * ba2c_rise
+        else NOT_CONSISTENT
+    )
+    return ctx.row(claim, paper, measured, verdict)
 
 
 # --- §5.1, Fig. 1a and App. E, Figs. 9-10: FG-BNN against PyTorch networks ----------------
@@ -606,6 +609,91 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
     ]
 
 
+#: The acceptable Pendulum level of the steps-to-level tables (App. D, Fig. 3: "no
+#: acceptable performance").
+ACCEPTABLE = -4.0
+
+
+@_claim("fg_actor_torch_critic_fails", "§5.1, Fig. 1a")
+def fg_actor_torch_critic_fails(ctx: ClaimContext) -> list[ClaimRow]:
+    """§5.1, Fig. 1a: "Interestingly, the variant with a BNN as actor and a normal NN as
+    critic does not improve to an acceptable level" (the actor "runs away" from the critic).
+
+    Acceptable is the Pendulum level :data:`ACCEPTABLE` (-4): consistent when the FG actor
+    with the PyTorch critic never reaches it while the FG pair does; inconclusive when
+    neither does."""
+    claim = "FG actor, PyTorch critic never reaches an acceptable -4 on Pendulum"
+    paper = "not acceptable"
+    missing = ctx.missing(FG_TORCH, FG_FG)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    (f, fl), (b, bl) = ctx.reached(FG_TORCH, ACCEPTABLE), ctx.reached(FG_FG, ACCEPTABLE)
+    measured = f"-4 reached: FG actor, PyTorch critic {_k(f, fl)}, FG pair {_k(b, bl)}"
+    verdict = NOT_CONSISTENT if f is not None else INCONCLUSIVE if b is None else CONSISTENT
+    return [ctx.row(claim, paper, measured, verdict)]
+
+
+@_claim("torch_actor_same_level", "§5.1, Fig. 1a")
+def torch_actor_same_level(ctx: ClaimContext) -> list[ClaimRow]:
+    """§5.1, Fig. 1a, of the PyTorch actor with the FG critic: "the training is still very
+    stable, maxing out at practically the same level as the option with both [FG-BNNs]".
+
+    Consistent when its final value is at most :data:`COMPETITIVE` below the FG pair's."""
+    return [
+        _above(
+            ctx,
+            "PyTorch actor, FG critic ends at the FG pair's level on Pendulum",
+            "same level",
+            TORCH_FG,
+            FG_FG,
+            COMPETITIVE,
+        )
+    ]
+
+
+# --- §5.2, Fig. 1b: uncertainty-driven against fixed-std exploration ------------------------
+
+
+@_claim("uncertainty_exploration_faster", "§5.2, Fig. 1b")
+def uncertainty_exploration_faster(ctx: ClaimContext) -> list[ClaimRow]:
+    """§5.2, Fig. 1b: "learning speed is clearly better if the uncertainties are used for
+    exploration. Nevertheless, BNNs still outperform normal NNs when no uncertainty-driven
+    exploration happens."
+
+    Two rows, each by the env steps until the median curve first reaches -3 (the measure of
+    §5.1's speed claims, :func:`_faster`): BA2C before BA2C with fixed std; BA2C with fixed
+    std before the PyTorch actor and critic (which explore with a fixed std too)."""
+    rows = []
+    for a, b, claim in (
+        (FG_FG, FIXED_STD, "BA2C reaches -3 on Pendulum before BA2C with fixed std"),
+        (FIXED_STD, TORCH_TORCH, "BA2C with fixed std reaches -3 on Pendulum before PyTorch"),
+    ):
+        paper = "uncertainty faster" if a is FG_FG else "BNNs still faster"
+        missing = ctx.missing(a, b)
+        if missing:
+            rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+            continue
+        (x, xl), (y, yl) = ctx.reached(a, -3.0), ctx.reached(b, -3.0)
+        measured = f"{a.name} {_k(x, xl)}, {b.name} {_k(y, yl)}"
+        rows.append(ctx.row(claim, paper, measured, _faster(x, y)))
+    return rows
+
+
+# --- §5.3, Fig. 1c: IVON ------------------------------------------------------------------------
+
+
+@_claim("ivon_does_not_improve", "§5.3, Fig. 1c")
+def ivon_does_not_improve(ctx: ClaimContext) -> list[ClaimRow]:
+    """§5.3, Fig. 1c: "With IVON for actor and critic, [...] the algorithm does not improve
+    for Pendulum."
+
+    The measure of §5.4's "barely improves" (:func:`improvement`): consistent when the IVON
+    pair's improvement on its untrained level is below :data:`BARELY` of the FG pair's;
+    inconclusive when the FG pair did not improve either."""
+    claim = "IVON actor and critic barely improve on Pendulum"
+    return [_barely(ctx, claim, "no improvement", IVON_IVON)]
+
+
 # --- measures of the App. D-F claims ---------------------------------------------------------
 
 #: The "final" value of a run: its curve's mean over the last tenth of the run (a single
@@ -662,10 +750,11 @@ def _best_of(
     paper: str,
     best: Role,
     others: Sequence[Role],
-    near: float = NEAR_BEST,
+    near: float | Callable[[float], float] = NEAR_BEST,
 ) -> list[ClaimRow]:
-    """ "``best`` works best": its final value within ``near`` (default :data:`NEAR_BEST`)
-    of the best of ``best`` and those of ``others`` that ran (at least one must)."""
+    """ "``best`` works best": its final value within ``near`` (default :data:`NEAR_BEST`;
+    a function: of the best final value) of the best of ``best`` and those of ``others``
+    that ran (at least one must)."""
     missing = ctx.missing(best)
     ran = _present(ctx, others)
     if missing or not ran:
@@ -675,20 +764,28 @@ def _best_of(
     values = {role.name: final(ctx.curves(role)) for role in (best, *ran)}
     top = max(values, key=values.get)
     measured = f"{best.name} {values[best.name]:.2f}, best {top} {values[top]:.2f}"
-    ok = values[best.name] >= values[top] - near
+    tolerance = near(values[top]) if callable(near) else near
+    ok = values[best.name] >= values[top] - tolerance
     return [ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)]
 
 
 def _above(
-    ctx: ClaimContext, claim: str, paper: str, a: Role, b: Role, margin: float = 0.0
+    ctx: ClaimContext,
+    claim: str,
+    paper: str,
+    a: Role,
+    b: Role,
+    margin: float = 0.0,
+    digits: int = 2,
 ) -> ClaimRow:
-    """ "A ends above B": A's final value above B's minus ``margin``."""
+    """ "A ends above B": A's final value above B's minus ``margin`` (shown to ``digits``
+    decimals)."""
     missing = ctx.missing(a, b)
     if missing:
         return ctx.row(claim, paper, missing, INCONCLUSIVE)
     fa, fb = final(ctx.curves(a)), final(ctx.curves(b))
     ok = fa > fb - margin
-    measured = f"{ctx.name(a)} {fa:.2f}, {ctx.name(b)} {fb:.2f}"
+    measured = f"{ctx.name(a)} {fa:.{digits}f}, {ctx.name(b)} {fb:.{digits}f}"
     return ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)
 
 
@@ -911,6 +1008,22 @@ def torch_pair_catches_up(ctx: ClaimContext) -> list[ClaimRow]:
     ]
 
 
+@_claim("normal_actor_better_asymptote", "§5.1; App. E, Fig. 9", ("seeds", "R-2"))
+def normal_actor_better_asymptote(ctx: ClaimContext) -> list[ClaimRow]:
+    """§5.1: "Notably, variants with a normal actor have a better asymptotic performance.
+    They outperform the Bayesian variant at a certain point, but take longer to achieve this
+    performance" (the 640k-step runs of App. E, Fig. 9, show the asymptote).
+
+    One row per PyTorch-actor variant (FG and PyTorch critic): consistent when its final
+    value is above the FG pair's."""
+    return [
+        _above(
+            ctx, f"{role.name} ends above the FG pair on Pendulum", "better asymptote", role, FG_FG
+        )
+        for role in (TORCH_FG, TORCH_TORCH)
+    ]
+
+
 # --- App. F, Figs. 11-14: the other environments -------------------------------------------------
 
 MOUNTAIN_CAR = "MountainCarContinuous-v0"
@@ -954,6 +1067,51 @@ def mountaincar_ba2c_zero_fastest(ctx: ClaimContext) -> list[ClaimRow]:
             verdict = CONSISTENT if o is None or o >= SIGNIFICANTLY * b else NOT_CONSISTENT
         rows.append(ctx.row(claim, paper, shown, verdict))
     return rows
+
+
+#: "Very quickly": within this fraction of the run (BA2C's "practically instantaneous").
+QUICKLY = 0.1
+
+
+@_claim("mountaincar_ba2c_variants_quick", "App. F(b), Figs. 11-13(b)", ("seeds", "R-3"))
+def mountaincar_ba2c_variants_quick(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(b): "Our BA2C algorithms all find out about this [the 0-policy] very quickly.
+    There are only marginal differences between the different networks and options within
+    BA2C."
+
+    Consistent when every BA2C variant that ran on MountainCar settles (:func:`settle_step`)
+    within the first :data:`QUICKLY` of its run."""
+    ctx = ctx.on(MOUNTAIN_CAR)
+    claim, paper = "every BA2C variant finds the 0-policy on MountainCar quickly", "very quickly"
+    ran = [e for e in ctx.labels if e.algorithm == "ba2c" and ctx.env in e.curves]
+    if not ran:
+        return [ctx.row(claim, paper, f"no BA2C variant run on {ctx.env}", INCONCLUSIVE)]
+    slow, shown = [], []
+    for entry in ran:
+        steps = entry.steps_of(ctx.env)
+        settled = settle_step(entry.curves[ctx.env], steps)
+        if settled is None or settled > QUICKLY * steps[-1]:
+            slow.append(entry.label)
+        shown.append(f"{entry.label} {'never' if settled is None else _k(settled, 0)}")
+    measured = "settles: " + ", ".join(shown)
+    if slow:
+        measured = f"not within the first tenth: {', '.join(slow)} ({measured})"
+    return [ctx.row(claim, paper, measured, NOT_CONSISTENT if slow else CONSISTENT)]
+
+
+@_claim("mountaincar_ba2c_lower_final", "App. F(b), Fig. 14(b)", ("seeds", "R-3", "baselines"))
+def mountaincar_ba2c_lower_final(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(b), Fig. 14(b): "The reason for the lower final-performance of the Bayesian A2C
+    is its forced level of higher exploration, causing costs for the taken actions."
+
+    One row per library (SB3, Dopamine: those the paper compares there): consistent when its
+    final value is above BA2C's (four decimals: the 0-policy pays 0, exploring costs
+    thousandths per step)."""
+    ctx = ctx.on(MOUNTAIN_CAR)
+    return [
+        _above(ctx, f"{r.name} ends above BA2C on MountainCar", "BA2C lower", r, FG_FG, digits=4)
+        for r in (SB3, DOPAMINE)
+    ]
 
 
 @_claim("inverted_pendulum_libraries", "App. F(d), Fig. 14(d)", ("seeds", "R-3", "baselines"))
@@ -1000,65 +1158,124 @@ def inverted_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
     return rows
 
 
-#: Inverted Pendulum's "works best": within this of the best final value (1 per step is
-#: optimal; 0.05 is the gap between a reliably balancing agent and one that falls now and
-#: then).
-IP_NEAR_BEST = 0.05
-FIXED_STD = setting("BA2C, fixed std", "ignore_std", True)
+@_claim(
+    "inverted_pendulum_rllib_fast_start", "App. F(d), Fig. 14(d)", ("seeds", "R-3", "baselines")
+)
+def inverted_pendulum_rllib_fast_start(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(d), Fig. 14(d): "SB3 is slightly behind in the beginning but achieves optimal
+    performance most reliably, while Ray RLlib is fast in the beginning but not all runs get
+    optimal."
+
+    Two rows: RLlib's median curve reaches :data:`NEAR_OPTIMAL` before SB3's
+    (:func:`_faster`); not every RLlib run ends optimal, i.e. its worst seed's final value
+    is below :data:`NEAR_OPTIMAL`."""
+    ctx = ctx.on(INVERTED_PENDULUM)
+    rows = []
+    claim, paper = "RLlib PPO reaches 0.95 on InvertedPendulum before SB3 PPO", "RLlib fast start"
+    missing = ctx.missing(RLLIB, SB3)
+    if missing:
+        rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+    else:
+        (r, rl), (b, bl) = ctx.reached(RLLIB, NEAR_OPTIMAL), ctx.reached(SB3, NEAR_OPTIMAL)
+        rows.append(ctx.row(claim, paper, f"RLlib {_k(r, rl)}, SB3 {_k(b, bl)}", _faster(r, b)))
+    claim, paper = "not every RLlib PPO run ends optimal on InvertedPendulum", "not all optimal"
+    missing = ctx.missing(RLLIB)
+    if missing:
+        rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
+    else:
+        values = finals(ctx.curves(RLLIB))
+        measured = f"RLlib's seeds end {values.min():.2f}..{values.max():.2f}"
+        verdict = CONSISTENT if values.min() < NEAR_OPTIMAL else NOT_CONSISTENT
+        rows.append(ctx.row(claim, paper, measured, verdict))
+    return rows
 
 
-@_claim("inverted_pendulum_fg_best", "App. F(d), Fig. 11(d)", ("seeds", "R-3"))
-def inverted_pendulum_fg_best(ctx: ClaimContext) -> list[ClaimRow]:
+#: App. F(d) states these findings on InvertedPendulum; App. F(e): "We see a picture with
+#: very similar findings when testing Inverted Double Pendulum".
+BALANCING = ((INVERTED_PENDULUM, "InvertedPendulum"), (DOUBLE_PENDULUM, "InvertedDoublePendulum"))
+#: "Works best" on the balancing tasks: within this fraction of the best final value
+#: (InvertedPendulum pays 1 per step alive, so 0.05 there: the gap between a reliably
+#: balancing agent and one that falls now and then; InvertedDoublePendulum pays up to ~9.4
+#: per step, so about 0.46 there).
+BALANCING_NEAR_BEST = 0.05
+
+
+def _near_best(value: float) -> float:
+    """The :data:`BALANCING_NEAR_BEST` tolerance below a final value ``value``."""
+    return BALANCING_NEAR_BEST * abs(value)
+
+
+@_claim("inverted_pendulums_fg_best", "App. F(d)-(e), Fig. 11(d)-(e)", ("seeds", "R-3"))
+def inverted_pendulums_fg_best(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(d), Fig. 11(d): "Within the different options of implementing BA2C, we can
-    confirm our findings from Pendulum: FG-BNNs work best".
+    confirm our findings from Pendulum: FG-BNNs work best" (App. F(e): the same on
+    InvertedDoublePendulum).
 
-    Consistent when the FG pair's final value is within :data:`IP_NEAR_BEST` of the best of
-    the actor/critic combinations that ran."""
-    return _best_of(
-        ctx.on(INVERTED_PENDULUM),
-        "FG actor and critic end best of the combinations on InvertedPendulum",
-        "FG best",
-        FG_FG,
-        [TORCH_FG, Role("FG actor, PyTorch critic", critic="torch"), TORCH_TORCH],
-        IP_NEAR_BEST,
-    )
+    One row per task: consistent when the FG pair's final value is within
+    :data:`BALANCING_NEAR_BEST` of the best final value of the actor/critic combinations
+    that ran."""
+    return [
+        row
+        for env, name in BALANCING
+        for row in _best_of(
+            ctx.on(env),
+            f"FG actor and critic end best of the combinations on {name}",
+            "FG best",
+            FG_FG,
+            [TORCH_FG, FG_TORCH, TORCH_TORCH],
+            _near_best,
+        )
+    ]
 
 
-@_claim("inverted_pendulum_fixed_std_unstable", "App. F(d), Fig. 12(d)", ("seeds", "R-3"))
-def inverted_pendulum_fixed_std_unstable(ctx: ClaimContext) -> list[ClaimRow]:
+@_claim("inverted_pendulums_fixed_std_unstable", "App. F(d)-(e), Fig. 12(d)-(e)", ("seeds", "R-3"))
+def inverted_pendulums_fixed_std_unstable(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(d), Fig. 12(d): "missing out on uncertainty-driven exploration hurts
-    stability".
+    stability" (App. F(e): the same on InvertedDoublePendulum).
 
     Instability is the largest drop of the median curve below its running maximum
-    (:func:`largest_drop`); consistent when the fixed-std variant's is larger than BA2C's."""
-    ctx = ctx.on(INVERTED_PENDULUM)
-    claim, paper = "fixed-std exploration less stable than BA2C on InvertedPendulum", "less stable"
-    missing = ctx.missing(FIXED_STD, FG_FG)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    fixed, ba2c = largest_drop(ctx.curves(FIXED_STD)), largest_drop(ctx.curves(FG_FG))
-    # three decimals: near the task's maximum (1 per step) the drops differ in the third
-    measured = f"largest drop of the median: fixed std {fixed:.3f}, BA2C {ba2c:.3f}"
-    return [ctx.row(claim, paper, measured, CONSISTENT if fixed > ba2c else NOT_CONSISTENT)]
+    (:func:`largest_drop`); one row per task: consistent when the fixed-std variant's is
+    larger than BA2C's."""
+    rows = []
+    for env, name in BALANCING:
+        here = ctx.on(env)
+        claim, paper = f"fixed-std exploration less stable than BA2C on {name}", "less stable"
+        missing = here.missing(FIXED_STD, FG_FG)
+        if missing:
+            rows.append(here.row(claim, paper, missing, INCONCLUSIVE))
+            continue
+        fixed, ba2c = largest_drop(here.curves(FIXED_STD)), largest_drop(here.curves(FG_FG))
+        # three decimals: near the task's maximum the drops can differ in the third
+        measured = f"largest drop of the median: fixed std {fixed:.3f}, BA2C {ba2c:.3f}"
+        rows.append(
+            here.row(claim, paper, measured, CONSISTENT if fixed > ba2c else NOT_CONSISTENT)
+        )
+    return rows
 
 
-@_claim("inverted_pendulum_ivon_acceptable", "App. F(d), Fig. 13(d)", ("seeds", "R-3"))
-def inverted_pendulum_ivon_acceptable(ctx: ClaimContext) -> list[ClaimRow]:
-    """App. F(d), Fig. 13(d): "IVON gives acceptable but non-optimal performance".
+@_claim("inverted_pendulums_ivon_acceptable", "App. F(d)-(e), Fig. 13(d)-(e)", ("seeds", "R-3"))
+def inverted_pendulums_ivon_acceptable(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(d), Fig. 13(d): "IVON gives acceptable but non-optimal performance" (App.
+    F(e): the same on InvertedDoublePendulum).
 
-    Acceptable: the IVON pair's final value is at least half of the way from its median
-    curve's first value to the FG pair's final value; non-optimal: below the FG pair's final
-    value by more than :data:`IP_NEAR_BEST`."""
-    ctx = ctx.on(INVERTED_PENDULUM)
-    claim, paper = "IVON acceptable but below BA2C on InvertedPendulum", "acceptable, not optimal"
-    missing = ctx.missing(IVON_IVON, FG_FG)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    curves = ctx.curves(IVON_IVON)
-    first, ivon, fg = float(median_curve(curves)[0]), final(curves), final(ctx.curves(FG_FG))
-    ok = first + 0.5 * (fg - first) <= ivon < fg - IP_NEAR_BEST
-    measured = f"IVON {first:.2f} -> {ivon:.2f}, BA2C {fg:.2f}"
-    return [ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)]
+    One row per task. Acceptable: the IVON pair's final value is at least half of the way
+    from its median curve's first value to the FG pair's final value; non-optimal: below
+    the FG pair's final value by more than :data:`BALANCING_NEAR_BEST` of it."""
+    rows = []
+    for env, name in BALANCING:
+        here = ctx.on(env)
+        claim = f"IVON acceptable but below BA2C on {name}"
+        paper = "acceptable, not optimal"
+        missing = here.missing(IVON_IVON, FG_FG)
+        if missing:
+            rows.append(here.row(claim, paper, missing, INCONCLUSIVE))
+            continue
+        curves = here.curves(IVON_IVON)
+        first, ivon, fg = float(median_curve(curves)[0]), final(curves), final(here.curves(FG_FG))
+        ok = first + 0.5 * (fg - first) <= ivon < fg - _near_best(fg)
+        measured = f"IVON {first:.2f} -> {ivon:.2f}, BA2C {fg:.2f}"
+        rows.append(here.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT))
+    return rows
 
 
 BIPEDAL = "BipedalWalker-v3"
@@ -1094,6 +1311,43 @@ def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
     if winners:
         measured = f"clear winner {winners[0]} ({measured})"
     return [ctx.row(claim, paper, measured, NOT_CONSISTENT if winners else CONSISTENT)]
+
+
+#: App. F(c)'s "much longer horizon" lies beyond the 256k steps of the paper's plots (ALGORITHM.md:
+#: 256k steps unless noted): at least twice that.
+BIPEDAL_LONG_HORIZON = 512_000
+
+
+@_claim("bipedal_sb3_improves_later", "App. F(c), Fig. 14(c)", ("seeds", "R-3", "baselines"))
+def bipedal_sb3_improves_later(ctx: ClaimContext) -> list[ClaimRow]:
+    """App. F(c): "(On a much longer horizon, SB3 is able to improve significantly)" — past
+    the 50,000 steps on which the paper compares the algorithms, and past its plots' 256k.
+
+    SB3's final value over the whole run against its final value over the first 50,000
+    steps: consistent when the gain exceeds the larger of the two spreads between seeds
+    (standard deviation of the seeds' values; "significantly": beyond the seed spread).
+    Runs shorter than :data:`BIPEDAL_LONG_HORIZON` have no "much longer horizon":
+    inconclusive, with the numbers measured so far."""
+    ctx = ctx.on(BIPEDAL)
+    claim, paper = "SB3 PPO improves significantly past 50k steps on BipedalWalker", "improves"
+    missing = ctx.missing(SB3)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    curves, steps = ctx.curves(SB3), ctx.steps(SB3)
+    if steps[-1] <= BIPEDAL_HORIZON:
+        shown = f"runs of {steps[-1]:,} steps, not past {BIPEDAL_HORIZON:,}"
+        return [ctx.row(claim, paper, shown, INCONCLUSIVE)]
+    early, late = finals(curves[:, steps <= BIPEDAL_HORIZON]), finals(curves)
+    gain = float(np.median(late) - np.median(early))
+    spread = max(float(early.std()), float(late.std()))
+    measured = (
+        f"SB3 {np.median(early):.2f} at 50k, {np.median(late):.2f} at {steps[-1] / 1000:.0f}k "
+        f"(seed spread {spread:.2f})"
+    )
+    if steps[-1] < BIPEDAL_LONG_HORIZON:
+        measured += f"; runs shorter than {BIPEDAL_LONG_HORIZON / 1000:.0f}k"
+        return [ctx.row(claim, paper, measured, INCONCLUSIVE)]
+    return [ctx.row(claim, paper, measured, CONSISTENT if gain > spread else NOT_CONSISTENT)]
 
 
 #: App. F(e): BA2C ahead of RLlib after ~4,000 samples, SB3 better after 12,500.

@@ -145,12 +145,26 @@ def _paper_specs() -> list[ExperimentSpec]:
             "fig1a",
             "FG-BNN and PyTorch actor/critic combinations (Fig. 1a)",
             COMBINATIONS,
-            claims=("critic_mse_lower", "pendulum_fg_faster", "pendulum_torch_actor_twice"),
+            claims=(
+                "critic_mse_lower",
+                "pendulum_fg_faster",
+                "pendulum_torch_actor_twice",
+                "torch_actor_same_level",
+                "fg_actor_torch_critic_fails",
+            ),
         ),
         ExperimentSpec(
-            "fig1b", "Uncertainty-driven vs fixed-std exploration (Fig. 1b)", UNCERTAINTY
+            "fig1b",
+            "Uncertainty-driven vs fixed-std exploration (Fig. 1b)",
+            UNCERTAINTY,
+            claims=("uncertainty_exploration_faster",),
         ),
-        ExperimentSpec("fig1c", "BA2C with IVON networks (Fig. 1c)", IVON),
+        ExperimentSpec(
+            "fig1c",
+            "BA2C with IVON networks (Fig. 1c)",
+            IVON,
+            claims=("ivon_does_not_improve",),
+        ),
         ExperimentSpec(
             "fig1d",
             "BA2C vs PPO of SB3, RLlib and Dopamine (Fig. 1d)",
@@ -225,7 +239,12 @@ def _paper_specs() -> list[ExperimentSpec]:
             "Combinations over 640k steps, critic MSE (App. E, Figs. 9-10)",
             COMBINATIONS,
             steps=640_000,
-            claims=("critic_mse_lower", "pendulum_fg_faster", "torch_pair_catches_up"),
+            claims=(
+                "critic_mse_lower",
+                "pendulum_fg_faster",
+                "torch_pair_catches_up",
+                "normal_actor_better_asymptote",
+            ),
             metric_figures=("critic/mse_value_vs_td_target",),
         ),
         ExperimentSpec(
@@ -234,7 +253,8 @@ def _paper_specs() -> list[ExperimentSpec]:
             COMBINATIONS,
             envs=ALL_ENVS,
             claims=(
-                "inverted_pendulum_fg_best",
+                "mountaincar_ba2c_variants_quick",
+                "inverted_pendulums_fg_best",
                 "reacher_other_actor_better",
                 "early_hump",
                 "halfcheetah_torch_actor_competitive",
@@ -245,7 +265,11 @@ def _paper_specs() -> list[ExperimentSpec]:
             "Uncertainty vs fixed std on all 8 environments (Fig. 12)",
             UNCERTAINTY,
             envs=ALL_ENVS,
-            claims=("inverted_pendulum_fixed_std_unstable", "early_hump"),
+            claims=(
+                "mountaincar_ba2c_variants_quick",
+                "inverted_pendulums_fixed_std_unstable",
+                "early_hump",
+            ),
         ),
         ExperimentSpec(
             "fig13",
@@ -253,7 +277,8 @@ def _paper_specs() -> list[ExperimentSpec]:
             IVON,
             envs=ALL_ENVS,
             claims=(
-                "inverted_pendulum_ivon_acceptable",
+                "mountaincar_ba2c_variants_quick",
+                "inverted_pendulums_ivon_acceptable",
                 "reacher_other_actor_better",
                 "early_hump",
             ),
@@ -265,8 +290,11 @@ def _paper_specs() -> list[ExperimentSpec]:
             envs=ALL_ENVS,
             claims=(
                 "mountaincar_ba2c_zero_fastest",
+                "mountaincar_ba2c_lower_final",
                 "bipedal_no_clear_winner",
+                "bipedal_sb3_improves_later",
                 "inverted_pendulum_libraries",
+                "inverted_pendulum_rllib_fast_start",
                 "double_pendulum_libraries",
                 "reacher_ba2c_fastest",
                 "early_hump",
