@@ -924,6 +924,22 @@ def test_fg_actor_with_a_torch_critic_fails_and_a_torch_actor_keeps_up():
     assert _verdicts("torch_actor_same_level", same) == ["not consistent"]
 
 
+def test_torch_pair_less_stable():
+    def verdict(wobble):
+        torch = _ramp(-7.0, -2.0)
+        torch[:, 200:220] -= wobble
+        return _verdicts(
+            "torch_pair_less_stable",
+            [
+                _entry("FG", curves=_ramp(-6.0, -1.0)),
+                _entry("T", curves=torch, actor="torch", critic="torch"),
+            ],
+        )
+
+    assert verdict(1.0) == ["consistent"]
+    assert verdict(0.0) == ["not consistent"]  # a straight ramp never drops
+
+
 def test_uncertainty_driven_exploration_is_faster_and_bnns_beat_torch_without_it():
     def verdicts(fixed_m3, torch_m3):
         return _verdicts(

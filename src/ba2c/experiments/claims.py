@@ -651,6 +651,26 @@ def torch_actor_same_level(ctx: ClaimContext) -> list[ClaimRow]:
     ]
 
 
+@_claim("torch_pair_less_stable", "§5.1, Fig. 1a")
+def torch_pair_less_stable(ctx: ClaimContext) -> list[ClaimRow]:
+    """§5.1, Fig. 1a: "If standard NNs are used for both actor and critic, the training gets
+    significantly slower and less stable" (the speed: :func:`pendulum_fg_faster`).
+
+    Instability is the largest drop of the median curve below its running maximum
+    (:func:`largest_drop`, the measure of App. D's stability claims); consistent when the
+    PyTorch pair's is larger than the FG pair's."""
+    claim, paper = (
+        "PyTorch actor and critic less stable than the FG pair on Pendulum",
+        "less stable",
+    )
+    missing = ctx.missing(TORCH_TORCH, FG_FG)
+    if missing:
+        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
+    torch, fg = largest_drop(ctx.curves(TORCH_TORCH)), largest_drop(ctx.curves(FG_FG))
+    measured = f"largest drop of the median: PyTorch {torch:.2f}, FG {fg:.2f}"
+    return [ctx.row(claim, paper, measured, CONSISTENT if torch > fg else NOT_CONSISTENT)]
+
+
 # --- §5.2, Fig. 1b: uncertainty-driven against fixed-std exploration ------------------------
 
 

@@ -149,6 +149,7 @@ def _paper_specs() -> list[ExperimentSpec]:
                 "critic_mse_lower",
                 "pendulum_fg_faster",
                 "pendulum_torch_actor_twice",
+                "torch_pair_less_stable",
                 "torch_actor_same_level",
                 "fg_actor_torch_critic_fails",
             ),
