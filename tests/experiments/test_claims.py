@@ -367,6 +367,13 @@ def test_the_claims_table_ends_with_the_contradicted_claims_and_their_reasons():
     text = "\n".join(lines)
     # SB3 ends below BA2C here: the paper's "SB3 wins late" is contradicted
     assert "| fig1d: SB3 PPO wins late on Pendulum (higher curve at the end) |" in text
+    verdicts = [line.split(" | ")[-2] for line in lines if line.startswith("| fig1d: ")]
+    assert len(verdicts) == 6 and verdicts.count("not consistent") == 1  # 4 claims, 6 rows
+    tally = (
+        f"In all, 6 checks: {verdicts.count('consistent')} consistent, 1 not consistent, "
+        f"{verdicts.count('inconclusive')} inconclusive."
+    )
+    assert tally in lines
     section = text[text.index("### The claims these runs contradict") :]
     assert "fig1d: SB3 PPO wins late on Pendulum" in section
     assert "**seeds**, **baselines**" in section and DIFFERENCES["baselines"] in section

@@ -35,6 +35,7 @@ from .claims import (  # noqa: F401
     FINAL_FRACTION,
     INITIAL_STEPS,
     NOT_CONSISTENT,
+    VERDICTS,
     ClaimRow,
     critic_mse,
     run_claims,
@@ -395,6 +396,8 @@ def claims_table(
         "the runs column gives its experiment's finished runs of all it plans (each "
         "figure's tables give each label's seeds).",
         "",
+        verdict_counts(rows),
+        "",
         "| claim | paper | measured here | verdict | runs |",
         "|---|---|---|---|---|",
     ]
@@ -405,6 +408,14 @@ def claims_table(
         for row in rows
     ]
     return lines + [""] + disagreements(rows)
+
+
+def verdict_counts(rows: list[ClaimRow]) -> str:
+    """``"In all, N checks: a consistent, b not consistent, c inconclusive."``"""
+    counts = ", ".join(
+        f"{sum(row.verdict == verdict for row in rows)} {verdict}" for verdict in VERDICTS
+    )
+    return f"In all, {len(rows)} checks: {counts}."
 
 
 def finished_of_planned(labels: list[LabelResult]) -> str:
