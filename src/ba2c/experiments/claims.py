@@ -353,6 +353,23 @@ def _faster(a: int | None, b: int | None) -> str:
     return CONSISTENT if b is None or a < b else NOT_CONSISTENT
 
 
+def _first_to(
+    ctx: ClaimContext,
+    claim: str,
+    paper: str,
+    level: float,
+    a: tuple[Role, str],
+    b: tuple[Role, str],
+) -> ClaimRow:
+    """ "A reaches ``level`` before B" (each a role and its short name): the env steps until
+    each median curve first reaches it, judged by :func:`_faster`."""
+    missing = ctx.missing(a[0], b[0])
+    if missing:
+        return ctx.row(claim, paper, missing, INCONCLUSIVE)
+    (x, xl), (y, yl) = ctx.reached(a[0], level), ctx.reached(b[0], level)
+    return ctx.row(claim, paper, f"{a[1]} {_k(x, xl)}, {b[1]} {_k(y, yl)}", _faster(x, y))
+
+
 # --- §5.4, Fig. 1d: BA2C against the PPO libraries ---------------------------------------
 
 #: BA2C's -3 "after ~80k": consistent up to 1.5 x 80k (reaching it sooner is consistent:
@@ -663,12 +680,7 @@ def torch_pair_less_stable(ctx: ClaimContext) -> list[ClaimRow]:
         "PyTorch actor and critic less stable than the FG pair on Pendulum",
         "less stable",
     )
-    missing = ctx.missing(TORCH_TORCH, FG_FG)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    torch, fg = largest_drop(ctx.curves(TORCH_TORCH)), largest_drop(ctx.curves(FG_FG))
-    measured = f"largest drop of the median: PyTorch {torch:.2f}, FG {fg:.2f}"
-    return [ctx.row(claim, paper, measured, CONSISTENT if torch > fg else NOT_CONSISTENT)]
+    return [_less_stable(ctx, claim, paper, (TORCH_TORCH, "PyTorch"), (FG_FG, "FG"))]
 
 
 # --- §5.2, Fig. 1b: uncertainty-driven against fixed-std exploration ------------------------
@@ -683,20 +695,23 @@ def uncertainty_exploration_faster(ctx: ClaimContext) -> list[ClaimRow]:
     Two rows, each by the env steps until the median curve first reaches -3 (the measure of
     §5.1's speed claims, :func:`_faster`): BA2C before BA2C with fixed std; BA2C with fixed
     std before the PyTorch actor and critic (which explore with a fixed std too)."""
-    rows = []
-    for a, b, claim in (
-        (FG_FG, FIXED_STD, "BA2C reaches -3 on Pendulum before BA2C with fixed std"),
-        (FIXED_STD, TORCH_TORCH, "BA2C with fixed std reaches -3 on Pendulum before PyTorch"),
-    ):
-        paper = "uncertainty faster" if a is FG_FG else "BNNs still faster"
-        missing = ctx.missing(a, b)
-        if missing:
-            rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
-            continue
-        (x, xl), (y, yl) = ctx.reached(a, -3.0), ctx.reached(b, -3.0)
-        measured = f"{a.name} {_k(x, xl)}, {b.name} {_k(y, yl)}"
-        rows.append(ctx.row(claim, paper, measured, _faster(x, y)))
-    return rows
+    return [
+        _first_to(ctx, claim, paper, -3.0, (a, a.name), (b, b.name))
+        for claim, paper, a, b in (
+            (
+                "BA2C reaches -3 on Pendulum before BA2C with fixed std",
+                "uncertainty faster",
+                FG_FG,
+                FIXED_STD,
+            ),
+            (
+                "BA2C with fixed std reaches -3 on Pendulum before PyTorch",
+                "BNNs still faster",
+                FIXED_STD,
+                TORCH_TORCH,
+            ),
+        )
+    ]
 
 
 # --- §5.3, Fig. 1c: IVON ------------------------------------------------------------------------
@@ -809,6 +824,24 @@ def _above(
     return ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)
 
 
+def _less_stable(
+    ctx: ClaimContext,
+    claim: str,
+    paper: str,
+    a: tuple[Role, str],
+    b: tuple[Role, str],
+    digits: int = 2,
+) -> ClaimRow:
+    """ "A less stable than B" (each a role and its short name): A's :func:`largest_drop` of
+    the median curve larger than B's (shown to ``digits`` decimals)."""
+    missing = ctx.missing(a[0], b[0])
+    if missing:
+        return ctx.row(claim, paper, missing, INCONCLUSIVE)
+    da, db = largest_drop(ctx.curves(a[0])), largest_drop(ctx.curves(b[0]))
+    measured = f"largest drop of the median: {a[1]} {da:.{digits}f}, {b[1]} {db:.{digits}f}"
+    return ctx.row(claim, paper, measured, CONSISTENT if da > db else NOT_CONSISTENT)
+
+
 # --- App. D, Figs. 2-8: BA2C's hyperparameters on Pendulum -------------------------------------
 
 ALPHAS = (0.03, 0.04, 0.05, 0.06, 0.07)
@@ -844,12 +877,7 @@ def alpha_007_less_stable(ctx: ClaimContext) -> list[ClaimRow]:
     maximum (:func:`largest_drop`); consistent when alpha 0.07's is larger than 0.05's."""
     claim, paper = "alpha 0.07 less stable than 0.05 on Pendulum", "0.07 more instable"
     a, b = setting("alpha 0.07", "alpha", 0.07), setting("alpha 0.05", "alpha", 0.05)
-    missing = ctx.missing(a, b)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    da, db = largest_drop(ctx.curves(a)), largest_drop(ctx.curves(b))
-    measured = f"largest drop of the median: 0.07 {da:.2f}, 0.05 {db:.2f}"
-    return [ctx.row(claim, paper, measured, CONSISTENT if da > db else NOT_CONSISTENT)]
+    return [_less_stable(ctx, claim, paper, (a, "0.07"), (b, "0.05"))]
 
 
 def _decay(d: float) -> Role:
@@ -1190,14 +1218,9 @@ def inverted_pendulum_rllib_fast_start(ctx: ClaimContext) -> list[ClaimRow]:
     (:func:`_faster`); not every RLlib run ends optimal, i.e. its worst seed's final value
     is below :data:`NEAR_OPTIMAL`."""
     ctx = ctx.on(INVERTED_PENDULUM)
-    rows = []
-    claim, paper = "RLlib PPO reaches 0.95 on InvertedPendulum before SB3 PPO", "RLlib fast start"
-    missing = ctx.missing(RLLIB, SB3)
-    if missing:
-        rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
-    else:
-        (r, rl), (b, bl) = ctx.reached(RLLIB, NEAR_OPTIMAL), ctx.reached(SB3, NEAR_OPTIMAL)
-        rows.append(ctx.row(claim, paper, f"RLlib {_k(r, rl)}, SB3 {_k(b, bl)}", _faster(r, b)))
+    claim = "RLlib PPO reaches 0.95 on InvertedPendulum before SB3 PPO"
+    pair = ((RLLIB, "RLlib"), (SB3, "SB3"))
+    rows = [_first_to(ctx, claim, "RLlib fast start", NEAR_OPTIMAL, *pair)]
     claim, paper = "not every RLlib PPO run ends optimal on InvertedPendulum", "not all optimal"
     missing = ctx.missing(RLLIB)
     if missing:
@@ -1256,21 +1279,18 @@ def inverted_pendulums_fixed_std_unstable(ctx: ClaimContext) -> list[ClaimRow]:
     Instability is the largest drop of the median curve below its running maximum
     (:func:`largest_drop`); one row per task: consistent when the fixed-std variant's is
     larger than BA2C's."""
-    rows = []
-    for env, name in BALANCING:
-        here = ctx.on(env)
-        claim, paper = f"fixed-std exploration less stable than BA2C on {name}", "less stable"
-        missing = here.missing(FIXED_STD, FG_FG)
-        if missing:
-            rows.append(here.row(claim, paper, missing, INCONCLUSIVE))
-            continue
-        fixed, ba2c = largest_drop(here.curves(FIXED_STD)), largest_drop(here.curves(FG_FG))
-        # three decimals: near the task's maximum the drops can differ in the third
-        measured = f"largest drop of the median: fixed std {fixed:.3f}, BA2C {ba2c:.3f}"
-        rows.append(
-            here.row(claim, paper, measured, CONSISTENT if fixed > ba2c else NOT_CONSISTENT)
+    # three decimals: near the task's maximum the drops can differ in the third
+    return [
+        _less_stable(
+            ctx.on(env),
+            f"fixed-std exploration less stable than BA2C on {name}",
+            "less stable",
+            (FIXED_STD, "fixed std"),
+            (FG_FG, "BA2C"),
+            digits=3,
         )
-    return rows
+        for env, name in BALANCING
+    ]
 
 
 @_claim("inverted_pendulums_ivon_acceptable", "App. F(d)-(e), Fig. 13(d)-(e)", ("seeds", "R-3"))
@@ -1416,17 +1436,17 @@ def reacher_ba2c_fastest(ctx: ClaimContext) -> list[ClaimRow]:
     One row per library: consistent when BA2C's median curve reaches Reacher's level -0.6
     first (:func:`_faster`; inconclusive when neither does)."""
     ctx = ctx.on(REACHER)
-    rows = []
-    for role, name in ((SB3, "SB3"), (RLLIB, "RLlib"), (DOPAMINE, "Dopamine")):
-        claim, paper = f"BA2C reaches -0.6 on Reacher before {name} PPO", "BA2C faster"
-        missing = ctx.missing(FG_FG, role)
-        if missing:
-            rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
-            continue
-        (b, bl), (o, ol) = ctx.reached(FG_FG, REACHER_LEVEL), ctx.reached(role, REACHER_LEVEL)
-        measured = f"BA2C {_k(b, bl)}, {name} {_k(o, ol)}"
-        rows.append(ctx.row(claim, paper, measured, _faster(b, o)))
-    return rows
+    return [
+        _first_to(
+            ctx,
+            f"BA2C reaches -0.6 on Reacher before {name} PPO",
+            "BA2C faster",
+            REACHER_LEVEL,
+            (FG_FG, "BA2C"),
+            (role, name),
+        )
+        for role, name in ((SB3, "SB3"), (RLLIB, "RLlib"), (DOPAMINE, "Dopamine"))
+    ]
 
 
 @_claim("reacher_other_actor_better", "App. F(f), Figs. 11(f), 13(f)")
