@@ -34,6 +34,10 @@ def test_experiment_figure_as_png_and_pdf(tmp_path):
     assert [p.name for p in paths] == ["fig.png", "fig.pdf"]
     assert paths[0].read_bytes()[:4] == b"\x89PNG" and paths[1].read_bytes()[:4] == b"%PDF"
     assert not list(tmp_path.glob(".*tmp*"))
+    # no creation date in the PDF: redrawn from the same runs, a figure is the same file
+    assert b"/CreationDate" not in paths[1].read_bytes()
+    again = plot_experiment("title", panels, tmp_path / "again")
+    assert [p.read_bytes() for p in again] == [p.read_bytes() for p in paths]
 
 
 def test_run_figure(tmp_path):

@@ -93,9 +93,13 @@ def _pyplot():
 
 
 def _save(figure, paths: list[Path], dpi: int) -> list[Path]:
+    """Write ``figure`` to each path; a PDF without its creation date, so that a figure
+    redrawn from the same runs is the same file (committed figures change only with
+    their data)."""
     for path in paths:
+        metadata = {"CreationDate": None} if path.suffix.lower() == ".pdf" else None
         with atomic_path(path) as temp:
-            figure.savefig(temp, dpi=dpi)
+            figure.savefig(temp, dpi=dpi, metadata=metadata)
     _pyplot().close(figure)
     return paths
 
