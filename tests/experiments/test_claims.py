@@ -1023,7 +1023,7 @@ def test_mountaincar_every_ba2c_variant_quick_and_ba2c_lower_final():
     assert rows[0].measured == "settles: BA2C 3k, T 8k"  # columns 11 and 31 of 256 steps
     slow = quick(200)
     assert [row.verdict for row in slow] == ["not consistent"]
-    assert slow[0].measured.startswith("not within the first tenth: T (")
+    assert slow[0].measured.startswith("not within the first 10% of the run: T (")
     assert _verdicts("mountaincar_ba2c_variants_quick", [_entry("BA2C")]) == ["inconclusive"]
 
     def lower(ba2c_final):

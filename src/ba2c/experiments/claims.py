@@ -1143,7 +1143,7 @@ def mountaincar_ba2c_variants_quick(ctx: ClaimContext) -> list[ClaimRow]:
         shown.append(f"{entry.label} {'never' if settled is None else _k(settled, 0)}")
     measured = "settles: " + ", ".join(shown)
     if slow:
-        measured = f"not within the first tenth: {', '.join(slow)} ({measured})"
+        measured = f"not within the first {QUICKLY:.0%} of the run: {', '.join(slow)} ({measured})"
     return [ctx.row(claim, paper, measured, NOT_CONSISTENT if slow else CONSISTENT)]
 
 
