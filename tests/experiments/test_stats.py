@@ -78,3 +78,51 @@ def test_curves_kept_every_few_steps_give_the_steps_of_their_columns():
     assert median_value_at(kept, 1024, steps, at_or_before=True) is None
     with pytest.raises(ValueError, match="3 env steps for 4 curve values"):
         steps_to_level(kept, -4.0, steps[:3])
+
+
+def _rliable():
+    try:
+        from rliable import library, metrics
+    except ImportError as error:  # pragma: no cover - the dev extra installs it
+        pytest.skip(f"rliable is not installed ({error}): pip install -e '.[dev]'")
+    return library, metrics
+
+
+def test_point_estimates_are_rliables():
+    _, metrics = _rliable()
+    rng = np.random.default_rng(3)
+    for runs, tasks in ((5, 1), (5, 3), (7, 2)):
+        scores = rng.normal(size=(runs, tasks))
+        assert iqm(scores) == pytest.approx(metrics.aggregate_iqm(scores), rel=1e-12)
+        other = rng.normal(0.3, 1.0, size=(runs, tasks))
+        assert probability_of_improvement(scores, other) == pytest.approx(
+            metrics.probability_of_improvement(scores, other), rel=1e-12
+        )
+    # ties count half, as in rliable's Mann-Whitney U; run counts may differ
+    x, y = np.array([[3.0], [5.0]]), np.array([[1.0], [3.0], [4.0]])
+    assert probability_of_improvement(x, y) == pytest.approx(
+        metrics.probability_of_improvement(x, y)
+    )
+
+
+def test_bootstrap_intervals_are_rliables_up_to_sampling_error():
+    library, metrics = _rliable()
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(5, 2))
+    y = rng.normal(0.5, 1.0, size=(4, 2))  # another run count: resampled on its own
+    reps = 4000
+    np.random.seed(0)  # rliable resamples with NumPy's global generator
+    _, theirs = library.get_interval_estimates(
+        {"iqm": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps
+    )
+    _, pairs = library.get_interval_estimates(
+        {"poi": (x, y)},
+        lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
+        reps=reps,
+    )
+    # quantiles of two Monte Carlo samples of one bootstrap distribution: equal up to
+    # sampling error (the IQM's scores are N(0, 1); the probability's steps are 1/40)
+    mine = stratified_bootstrap_ci(iqm, x, reps=reps)
+    np.testing.assert_allclose(mine, theirs["iqm"][:, 0], atol=0.05)
+    mine = stratified_bootstrap_ci(probability_of_improvement, x, y, reps=reps)
+    np.testing.assert_allclose(mine, pairs["poi"][:, 0], atol=0.026)

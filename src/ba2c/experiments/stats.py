@@ -91,7 +91,10 @@ def stratified_bootstrap_ci(
     confidence: float = 0.95,
 ) -> tuple[float, float]:
     """Percentile CI of ``statistic(*samples)``; each sample (runs, tasks) is resampled
-    over runs independently within every task."""
+    over runs within every task, independently of the other samples: rliable's
+    ``get_interval_estimates`` (its ``StratifiedBootstrap`` for one sample, its
+    ``StratifiedIndependentBootstrap`` for several, which also allows different run
+    counts)."""
     rng = np.random.default_rng(seed)
     arrays = [np.asarray(s, dtype=np.float64).reshape(len(s), -1) for s in samples]
     values = np.empty(reps)
