@@ -201,8 +201,8 @@ def estimate_seconds(
     same environment, else the same actor and critic kinds on it (a learning-rate grid of
     PyTorch networks runs at their speed, not the FG-BNN's), else the same algorithm on
     that environment, else the same algorithm on any; None when no run of its algorithm
-    has finished. The recorded times are those
-    of the machine and the load the finished runs had."""
+    has finished. The recorded times are those of the machine and the load the finished
+    runs had."""
     groups: dict[tuple, list[float]] = {}
     for run, seconds in measured:
         if not run.get("steps") or "algorithm" not in run or "env" not in run:
