@@ -112,5 +112,8 @@ def test_unknown_config_field():
 
 
 def test_unknown_environment_id():
-    with pytest.raises(ValueError, match="cannot create environment 'NoSuchEnv-v0'"):
+    with pytest.raises(ValueError, match="cannot create environment 'NoSuchEnv-v0'") as error:
         BA2C("NoSuchEnv-v0")
+    # gymnasium's own sentence is ended once, however it ends ("Did you mean: ...?")
+    assert "?." not in str(error.value) and ".." not in str(error.value)
+    assert str(error.value).endswith("'ba2c[box2d]')?")

@@ -723,6 +723,16 @@ def test_early_hump_and_half_cheetah():
 
     assert verdicts(hump) == ["consistent", "consistent"]
     assert verdicts(rising) == ["not consistent", "not consistent"]
+    # HalfCheetah's shape: an early hump, then learning that ends above the hump's top
+    recovers = np.stack([np.concatenate([hump[0], np.linspace(0.3, 2.0, 400)])] * 3)
+    assert verdicts(recovers) == ["consistent", "consistent"]
+    # a dip of a fifth of the rise is no hump; one of a quarter is (HUMP_FALL)
+    for fall, verdict in ((0.2, "not consistent"), (0.25, "consistent")):
+        dip = np.concatenate([np.linspace(0, 1, 100), np.full(100, 1.0 - fall), np.ones(200)])
+        assert verdicts(np.stack([dip] * 3)) == [verdict] * 2, fall
+    # a late collapse is not an early hump
+    late = np.concatenate([np.linspace(0, 1, 200), np.full(200, 0.1)])
+    assert verdicts(np.stack([late] * 3)) == ["not consistent"] * 2
 
     def cheetah(sb3_last, torch_last):
         return _verdicts(

@@ -173,8 +173,10 @@ def make_env(source: EnvSource, **kwargs) -> gym.Env:
         try:
             return gym.make(source, **kwargs)
         except gym.error.Error as error:
+            reason = str(error)
+            end = "" if reason.endswith((".", "?", "!")) else "."
             raise ValueError(
-                f"cannot create environment {source!r}: {error}. Is its extra "
+                f"cannot create environment {source!r}: {reason}{end} Is its extra "
                 "installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
             ) from error
     if callable(source):

@@ -1469,19 +1469,31 @@ def reacher_other_actor_better(ctx: ClaimContext) -> list[ClaimRow]:
     ]
 
 
-#: A hump: the median curve peaks in the first half of the run and its final value lies
-#: at least this fraction of the rise (first value to peak) below the peak.
+#: A hump: within the first half of the run the median curve rises to a peak and then falls
+#: back by at least this fraction of that rise (first value to peak).
 HUMP_FALL = 0.25
 
 
-def has_hump(curves: np.ndarray) -> tuple[bool, str]:
-    """Whether the median curve shows an early hump (:data:`HUMP_FALL`), and its numbers."""
+def has_hump(curves: np.ndarray, steps: np.ndarray) -> tuple[bool, str]:
+    """Whether the median curve shows an early hump (:data:`HUMP_FALL`), and its numbers.
+
+    App. F(g) describes a rise and fall "at relatively early training"; what the curve
+    does afterwards is not part of it (on HalfCheetah learning goes on and the curve can
+    end above the hump's top). So the peak and the fall are both looked for in the first
+    half of the run, and the final value is shown but not judged. ``steps`` gives the
+    env step of each column of ``curves``."""
     median = median_curve(curves)
-    peak_at = int(np.argmax(median))
-    first, peak, last = float(median[0]), float(median[peak_at]), final(curves)
-    rise = peak - first
-    hump = rise > 0 and peak_at < median.size // 2 and peak - last >= HUMP_FALL * rise
-    return hump, f"first {first:.2f}, peak {peak:.2f}, final {last:.2f}"
+    half = max(median.size // 2, 1)
+    peak_at = int(np.argmax(median[:half]))
+    trough_at = peak_at + int(np.argmin(median[peak_at:half]))
+    first, peak, trough = (float(median[i]) for i in (0, peak_at, trough_at))
+    rise, fall = peak - first, peak - trough
+    hump = rise > 0 and fall >= HUMP_FALL * rise
+    fell = f" ({fall / rise:.0%} of the rise)" if rise > 0 else ""
+    return hump, (
+        f"first {first:.2f}, peak {peak:.2f} at {_k(int(steps[peak_at]), 0)}, down to "
+        f"{trough:.2f} at {_k(int(steps[trough_at]), 0)}{fell}, final {final(curves):.2f}"
+    )
 
 
 @_claim("early_hump", "App. F(g)-(h), Figs. 11-14(g)-(h)")
@@ -1490,8 +1502,8 @@ def early_hump(ctx: ClaimContext) -> list[ClaimRow]:
     early training for all variants of BA2C"; App. F(h): "On Half Cheetah, we see a similar
     hump like on Swimmer".
 
-    A hump (:func:`has_hump`): the median curve peaks in the first half of the run and ends
-    at least :data:`HUMP_FALL` of its rise below that peak. One row per environment:
+    A hump (:func:`has_hump`): in the first half of the run the median curve rises to a
+    peak and falls back by at least :data:`HUMP_FALL` of that rise. One row per environment:
     consistent when every BA2C variant that ran there shows it."""
     rows = []
     for env, name in ((SWIMMER, "Swimmer"), (HALF_CHEETAH, "HalfCheetah")):
@@ -1500,7 +1512,7 @@ def early_hump(ctx: ClaimContext) -> list[ClaimRow]:
         if not ran:
             rows.append(ctx.row(claim, paper, f"no BA2C variant run on {env}", INCONCLUSIVE))
             continue
-        found = [(e.label, *has_hump(e.curves[env])) for e in ran]
+        found = [(e.label, *has_hump(e.curves[env], e.steps_of(env))) for e in ran]
         without = [label for label, hump, _ in found if not hump]
         measured = "; ".join(f"{label}: {text}" for label, _, text in found)
         if without:
