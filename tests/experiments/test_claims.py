@@ -16,12 +16,14 @@ import pytest
 
 from ba2c import run_folder as rf
 from ba2c.agent.curve import LearningCurve, rewards_from_curve
+from ba2c.cli import main
 from ba2c.experiments import EXPERIMENTS, ExperimentSpec, Variant, get_spec, load_spec_file
 from ba2c.experiments.claims import CLAIMS, DIFFERENCES, VERDICTS, ClaimRow, _claim
 from ba2c.experiments.report import (
     INITIAL_STEPS,
     LabelResult,
     claims_rows,
+    claims_summary,
     claims_table,
     disagreements,
     write_report,
@@ -356,6 +358,21 @@ def test_contradicted_claims_are_listed_with_what_bears_on_them():
     assert DIFFERENCES["baselines"] not in text
 
 
+def test_the_claims_summary_counts_verdicts_and_names_the_contradicted_claims():
+    agree = ClaimRow("e: a", "p", "m", "consistent")
+    contradicted = ClaimRow("e: b", "~2x (§5.1)", "1.1x", "not consistent", ("seeds",))
+    undecided = ClaimRow("e: c", "p", "not run", "inconclusive")
+    assert claims_summary([]) == []
+    assert claims_summary([agree, undecided]) == [
+        "Claims check: In all, 2 checks: 1 consistent, 0 not consistent, 1 inconclusive."
+    ]
+    assert claims_summary([agree, contradicted, undecided]) == [
+        "Claims check: In all, 3 checks: 1 consistent, 1 not consistent, 1 inconclusive.",
+        "Not consistent with the paper (the report says what bears on each):",
+        "  - e: b: measured 1.1x",
+    ]
+
+
 def test_the_claims_table_ends_with_the_contradicted_claims_and_their_reasons():
     fig1d = [
         _label("ba2c", -6.0, -1.0),
@@ -487,7 +504,7 @@ def test_spec_files_with_claims(tmp_path):
         load_spec_file(bad)
 
 
-def test_the_report_checks_a_spec_files_claims(tmp_path):
+def test_the_report_checks_a_spec_files_claims(tmp_path, capsys):
     path = tmp_path / "mine.toml"
     path.write_text(
         'name = "mine"\nsteps = 1000\nseeds = 1\nclaims = ["pendulum_fg_faster"]\n'
@@ -495,8 +512,10 @@ def test_the_report_checks_a_spec_files_claims(tmp_path):
         '[[variants]]\nlabel = "Torch"\noverrides = {actor = "torch", '
         'critic = "torch"}\n'
     )
-    report = write_report([str(path)], tmp_path / "results", tmp_path / "out")
+    rows: list[ClaimRow] = []
+    report = write_report([str(path)], tmp_path / "results", tmp_path / "out", claims=rows)
     text = report.read_text()
+    assert [row.verdict for row in rows] == ["inconclusive"]  # the rows of the table below
     assert (
         "| mine: FG actor and critic reach -3 on Pendulum before PyTorch actor and critic "
         "| FG faster (§5.1, Fig. 1a; App. E, Fig. 9) | BA2C (FG actor, FG critic) not run on "
@@ -504,6 +523,13 @@ def test_the_report_checks_a_spec_files_claims(tmp_path):
         "0/2 |"  # none of the experiment's two runs has finished
     ) in text
     assert "<td>inconclusive</td>" in (tmp_path / "out" / "report.html").read_text()
+    # the command prints the claims check's verdict counts under the files it wrote
+    command = ["report", str(path), "--results", str(tmp_path / "results")]
+    assert main([*command, "--out", str(tmp_path / "cli")]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[-1] == (
+        "Claims check: In all, 1 check: 0 consistent, 0 not consistent, 1 inconclusive."
+    )
 
 
 # --- App. D-F claims ------------------------------------------------------------------------

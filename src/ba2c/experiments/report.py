@@ -378,11 +378,13 @@ def claims_rows(
 
 
 def claims_table(
-    collected: dict[str, list[LabelResult]], specs: dict[str, ExperimentSpec] | None = None
+    collected: dict[str, list[LabelResult]],
+    specs: dict[str, ExperimentSpec] | None = None,
+    rows: list[ClaimRow] | None = None,
 ) -> list[str]:
     """The claims check as Markdown lines (none when no collected experiment names a
-    claim)."""
-    rows = claims_rows(collected, specs)
+    claim); ``rows``: the :func:`claims_rows` of ``collected``, if already judged."""
+    rows = claims_rows(collected, specs) if rows is None else rows
     if not rows:
         return []
     lines = [
@@ -415,7 +417,20 @@ def verdict_counts(rows: list[ClaimRow]) -> str:
     counts = ", ".join(
         f"{sum(row.verdict == verdict for row in rows)} {verdict}" for verdict in VERDICTS
     )
-    return f"In all, {len(rows)} checks: {counts}."
+    return f"In all, {len(rows)} check{'' if len(rows) == 1 else 's'}: {counts}."
+
+
+def claims_summary(rows: list[ClaimRow]) -> list[str]:
+    """The claims check in a few terminal lines: the verdict counts, then each claim the
+    runs contradict with what was measured (none when no claim was checked)."""
+    if not rows:
+        return []
+    lines = [f"Claims check: {verdict_counts(rows)}"]
+    contradicted = [row for row in rows if row.verdict == NOT_CONSISTENT]
+    if contradicted:
+        lines.append("Not consistent with the paper (the report says what bears on each):")
+        lines += [f"  - {row.claim}: measured {row.measured}" for row in contradicted]
+    return lines
 
 
 def finished_of_planned(labels: list[LabelResult]) -> str:
@@ -470,9 +485,12 @@ def write_report(
     steps: int | None = None,
     notes: list[str] | None = None,
     data: Path | None = None,
+    claims: list[ClaimRow] | None = None,
 ) -> Path:
     """Write ``out/report.md`` and ``out/report.html`` (figures in ``out/figures``) from
-    the records in ``data`` and the run folders in ``results`` (either may be None)."""
+    the records in ``data`` and the run folders in ``results`` (either may be None).
+    ``claims``, if given, receives the claims check's rows (e.g. for
+    :func:`claims_summary`)."""
     if results is None and data is None:
         raise ValueError("write_report: give a results folder, a data folder or both")
     figures = out / "figures"
@@ -494,7 +512,10 @@ def write_report(
         section, labels = experiment_section(spec, results, figures, seeds, steps, data)
         collected[spec.name], specs[spec.name] = labels, spec
         sections += section
-    lines += claims_table(collected, specs)
+    rows = claims_rows(collected, specs)
+    if claims is not None:
+        claims.extend(rows)
+    lines += claims_table(collected, specs, rows)
     lines += sections
     markdown = "\n".join(lines) + "\n"
     write_atomically(out / "report.md", markdown)
