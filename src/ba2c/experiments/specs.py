@@ -306,11 +306,18 @@ def _paper_specs() -> list[ExperimentSpec]:
 
 
 #: Beyond the paper: off-policy learning (docs/offpolicy.md). The BA2C variant is the
-#: paper's FG_FG, so at equal steps its runs are those of fig1a etc. (same keys).
+#: paper's FG_FG, so at equal steps its runs are those of fig1a etc. (same keys). BOAC's
+#: actor window of 16 (its default until the window study of docs/offpolicy.md §2) stays
+#: as an ablation beside the default of 64.
 OFFPOLICY = ExperimentSpec(
     "offpolicy",
     "BOAC vs SB3 SAC and BA2C (beyond the paper)",
-    (Variant("BOAC", "boac"), Variant("SB3 SAC", "sb3_sac"), FG_FG),
+    (
+        Variant("BOAC", "boac"),
+        Variant("SB3 SAC", "sb3_sac"),
+        FG_FG,
+        Variant("BOAC, actor window 16", "boac", {"actor_window": 16}),
+    ),
     envs=(PENDULUM, "InvertedPendulum-v5", "HalfCheetah-v5"),
     steps=50_000,
     seeds=5,

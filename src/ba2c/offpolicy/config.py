@@ -51,8 +51,10 @@ class BOACConfig(ConfigFields):
     """EP passes over a block each time it is trained (every replay is another pass)."""
 
     # --- actor
-    actor_window: int = 16
-    """EP sites of the actor: the posterior holds the last this many pseudo-target blocks."""
+    actor_window: int = 64
+    """EP sites of the actor: the posterior holds the last this many pseudo-target blocks
+    (as many as a critic's: over 5 seeds on Pendulum-v1, 64 reached -2 at 14.0k steps where
+    16 did not within 20k; docs/offpolicy.md §2)."""
     actor_target_std: Literal["exploration", "actor"] = "exploration"
     """Std of the actor's pseudo targets: the exploration std ``S`` (as BA2C's reference
     pseudo targets) or the actor's own std ``s``."""
