@@ -373,6 +373,7 @@ def write_report_command(
     default: every experiment with finished runs) from the records in ``data`` and the
     run folders in ``results`` (default ``results`` when no data folder is given) to
     ``out`` (default ``RESULTS/report``; needed when only a data folder is given)."""
+    from .claims import ClaimRow
     from .report import claims_summary, write_report
     from .runner import expand, is_finished
     from .specs import EXPERIMENTS, get_spec
@@ -406,7 +407,7 @@ def write_report_command(
         get_spec(name)
     target = Path(out) if out else folder / "report"
     rf.require_writable(target, "--out" if out else "--results")
-    claims: list = []
+    claims: list[ClaimRow] = []
     path = write_report(names, folder, target, seeds, steps, data=records, claims=claims)
     print(f"Wrote {path} and {path.with_suffix('.html')} ({', '.join(names)})")
     for line in claims_summary(claims):
