@@ -31,6 +31,7 @@ from ..agent.targets import learning_rate
 from ..fg import FactorGraphNet, SiteNet, default_layers
 from . import persistence
 from .config import BOACConfig
+from .nstep import NStepAccumulator
 from .replay import BlockBuffer
 
 __all__ = ["BOAC"]
@@ -89,7 +90,11 @@ class BOAC(Agent):
         self.target_critics = [
             self._network("critic", critic_in, 1, j) for j in range(cfg.n_critics)
         ]
-        self.buffer = BlockBuffer(cfg.buffer_blocks, cfg.block_size, self.obs_dim, self.action_dim)
+        self.buffer = BlockBuffer(
+            cfg.buffer_blocks, cfg.block_size, self.obs_dim, self.action_dim, cfg.gamma
+        )
+        #: Each environment's transitions until their ``n_step`` steps are done.
+        self.nstep = NStepAccumulator(cfg.n_step, cfg.gamma, self.obs_dim, self.action_dim)
         #: Blocks trained at least once (new data is trained before any replay).
         self.blocks_trained = 0
         self.skipped_updates = 0
@@ -174,11 +179,22 @@ class BOAC(Agent):
             noise = self.rng.standard_normal(mean.shape)
             action = np.clip(mean + exploration_std * noise, self.action_low, self.action_high)
         result = envs.step(action)
-        kept = result.kept(obs, action, result.rewards, result.next_obs, result.terminated)
-        for block in self.buffer.add(*kept):
-            for network in (self.actor, *self.critics):
-                if block in network:
-                    network.remove(block)
+        for env in np.flatnonzero(~result.valid):
+            self._store(*self.nstep.cut(int(env), obs[env]))
+        ended = result.terminated | result.truncated
+        self._store(
+            *self.nstep.add(
+                *result.kept(
+                    np.arange(cfg.n_envs),
+                    obs,
+                    action,
+                    result.rewards,
+                    result.next_obs,
+                    result.terminated,
+                    ended,
+                )
+            )
+        )
         self._record_step(envs, result, result.rewards)
         metrics: dict[str, Any] = {"reward/step": result.rewards}
         if self.num_timesteps >= cfg.warmup_steps and self.buffer.complete_blocks > 0:
@@ -197,6 +213,14 @@ class BOAC(Agent):
         metrics["train/skipped_updates"] = float(self.skipped_updates)
         return metrics
 
+    def _store(self, *transitions: np.ndarray) -> None:
+        """Transitions into the buffer; the EP messages of the blocks they evict removed
+        first."""
+        for block in self.buffer.add(*transitions):
+            for network in (self.actor, *self.critics):
+                if block in network:
+                    network.remove(block)
+
     def _next_block(self) -> int:
         """The block to train: the oldest complete block never trained, else a uniform
         draw over the buffer."""
@@ -213,8 +237,8 @@ class BOAC(Agent):
         environments, warm-up steps included) for alpha's decay and the target copies."""
         cfg = self.config
         block = self._next_block()
-        obs, action, reward, next_obs, terminated = self.buffer.block(block)
-        td_mean, td_std = self._td_targets(reward, next_obs, terminated)
+        obs, action, reward, next_obs, terminated, discount = self.buffer.block(block)
+        td_mean, td_std = self._td_targets(reward, next_obs, terminated, discount)
         inputs = np.concatenate([obs, self._scaled(action)], axis=1)
         value = self.critics[0].net.predict(inputs)[0][:, 0]
         for critic in self.critics:
@@ -252,11 +276,17 @@ class BOAC(Agent):
             self.skipped_updates += 1
 
     def _td_targets(
-        self, reward: np.ndarray, next_obs: np.ndarray, terminated: np.ndarray
+        self,
+        reward: np.ndarray,
+        next_obs: np.ndarray,
+        terminated: np.ndarray,
+        discount: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Bayesian TD targets in the critics' units: mean ``c r + gamma Q'(s', mu(s'))``
-        and std ``gamma sd'(s', mu(s'))`` of the target critic with the lower mean
-        (clipped double Q); a terminated transition does not bootstrap."""
+        """Bayesian TD targets in the critics' units: mean ``c R + gamma^m Q'(s', mu(s'))``
+        and std ``gamma^m sd'(s', mu(s'))`` of the target critic with the lower mean
+        (clipped double Q), ``R`` the transition's discounted return over its ``m`` steps
+        and ``gamma^m`` its ``discount`` (``m = 1`` unless ``n_step > 1``, :mod:`.nstep`);
+        a terminated transition does not bootstrap."""
         cfg = self.config
         next_action, _ = self._policy(next_obs)
         inputs = np.concatenate([next_obs, self._scaled(next_action)], axis=1)
@@ -265,7 +295,7 @@ class BOAC(Agent):
         stds = np.stack([std[:, 0] for _, std in predictions])
         lowest = np.argmin(means, axis=0)
         rows = np.arange(reward.size)
-        keep = cfg.gamma * (1.0 - terminated.astype(np.float64))
+        keep = discount * (1.0 - terminated.astype(np.float64))
         return cfg.critic_scale * reward + keep * means[lowest, rows], keep * stds[lowest, rows]
 
     def _pseudo_targets(

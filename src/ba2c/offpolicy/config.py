@@ -45,6 +45,10 @@ class BOACConfig(ConfigFields):
     critic_window: int = 64
     """EP sites of each critic: the posterior holds the messages of the last this many
     trained blocks (a block trained again replaces its own message)."""
+    n_step: int = 1
+    """Steps of a TD target: ``n`` rewards of the same environment and the target critic
+    at the state ``n`` steps on (fewer where the episode ends first); 1 is the one-step
+    target of docs/offpolicy.md §3."""
     target_every: int = 8
     """Updates between copies of the critics' posteriors into the target critics."""
     replay_iterations: int = 1
@@ -119,6 +123,7 @@ class BOACConfig(ConfigFields):
             "actor_window",
             "target_every",
             "replay_iterations",
+            "n_step",
         )
         check("block_size", self.block_size >= 2, "an int >= 2 (steps are normalised over it)")
         check(

@@ -10,7 +10,8 @@
     actor/sites.npz        its sites: the sites' prior and one message row per block
     critic0/..., critic1/  each critic, the same two members
     target0/net.npz, ...   the target critics
-    replay.npz             the replay buffer (transitions and the count stored)
+    replay.npz             the replay buffer (transitions, their discounts and the count
+                           stored) and the n-step transitions still pending
     curve.npy              the learning curve, one float64 per env step
     episodes.npy           (n, 3) float64: env step at the end, return, length
     envs.pkl               checkpoints only: the environments' state
@@ -88,7 +89,9 @@ def save(model: BOAC, path: str | os.PathLike[str], include_envs: bool) -> Path:
             archive.writestr(f"{folder}/sites.npz", _npz(network.state_arrays()))
         for j, target in enumerate(model.target_critics):
             archive.writestr(f"target{j}/net.npz", target.to_bytes())
-        archive.writestr("replay.npz", _npz(model.buffer.state_arrays()))
+        archive.writestr(
+            "replay.npz", _npz({**model.buffer.state_arrays(), **model.nstep.state_arrays()})
+        )
         archive.writestr("curve.npy", npy_bytes(model.curve))
         archive.writestr(
             "episodes.npy", npy_bytes(np.array(model.episodes, dtype=np.float64).reshape(-1, 3))
@@ -130,7 +133,9 @@ def load(cls: type[BOAC], path: str | os.PathLike[str], env: Any, kwargs: dict) 
             FactorGraphNet.from_bytes(members[f"target{j}/net.npz"], f"target{j}")
             for j in range(config.n_critics)
         ]
-        model.buffer.load_state_arrays(_load_arrays(members["replay.npz"]))
+        replay = _load_arrays(members["replay.npz"])
+        model.buffer.load_state_arrays(replay)
+        model.nstep.load_state_arrays(replay)
         for name, state in metadata["rng_states"].items():
             getattr(model, name).bit_generator.state = state
         model.num_timesteps = int(metadata["num_timesteps"])

@@ -16,7 +16,14 @@ import numpy as np
 class BlockBuffer:
     """Ring buffer of ``num_blocks`` blocks of ``block_size`` transitions."""
 
-    def __init__(self, num_blocks: int, block_size: int, obs_dim: int, action_dim: int) -> None:
+    def __init__(
+        self,
+        num_blocks: int,
+        block_size: int,
+        obs_dim: int,
+        action_dim: int,
+        discount: float = 1.0,
+    ) -> None:
         self.num_blocks = int(num_blocks)
         self.block_size = int(block_size)
         capacity = self.num_blocks * self.block_size
@@ -25,6 +32,9 @@ class BlockBuffer:
         self.rewards = np.zeros(capacity)
         self.next_obs = np.zeros((capacity, obs_dim))
         self.terminated = np.zeros(capacity, dtype=bool)
+        #: Each transition's bootstrap discount ``gamma^m`` (``m`` its steps, see
+        #: :mod:`.nstep`); ``discount`` fills it, as for buffers saved before it was kept.
+        self.discounts = np.full(capacity, float(discount))
         #: Transitions stored since the start (the next one's position in arrival order).
         self.stored = 0
 
@@ -54,6 +64,7 @@ class BlockBuffer:
         rewards: np.ndarray,
         next_obs: np.ndarray,
         terminated: np.ndarray,
+        discounts: np.ndarray,
     ) -> list[int]:
         """Store transitions (rows, in env order); returns the ids of the blocks whose
         slots they began to overwrite (evicted, in order)."""
@@ -67,11 +78,13 @@ class BlockBuffer:
             self.rewards[position] = rewards[row]
             self.next_obs[position] = next_obs[row]
             self.terminated[position] = terminated[row]
+            self.discounts[position] = discounts[row]
             self.stored += 1
         return evicted
 
     def block(self, block_id: int) -> tuple[np.ndarray, ...]:
-        """``(obs, actions, rewards, next_obs, terminated)`` of a complete block in the buffer."""
+        """``(obs, actions, rewards, next_obs, terminated, discounts)`` of a complete block
+        in the buffer."""
         if not self.oldest_block <= block_id < self.complete_blocks:
             raise KeyError(
                 f"block {block_id} is not in the buffer (it holds blocks "
@@ -85,6 +98,7 @@ class BlockBuffer:
             self.rewards[rows],
             self.next_obs[rows],
             self.terminated[rows],
+            self.discounts[rows],
         )
 
     def state_arrays(self) -> dict[str, np.ndarray]:
@@ -95,12 +109,16 @@ class BlockBuffer:
             "rewards": self.rewards,
             "next_obs": self.next_obs,
             "terminated": self.terminated,
+            "discounts": self.discounts,
             "stored": np.array(self.stored, dtype=np.int64),
         }
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        """Restore :meth:`state_arrays` (shapes must match this buffer)."""
-        for name in ("obs", "actions", "rewards", "next_obs", "terminated"):
+        """Restore :meth:`state_arrays` (shapes must match this buffer; a buffer saved
+        before discounts were kept has the one-step discount throughout)."""
+        for name in ("obs", "actions", "rewards", "next_obs", "terminated", "discounts"):
+            if name == "discounts" and name not in arrays:
+                continue
             value = np.asarray(arrays[name])
             current = getattr(self, name)
             if value.shape != current.shape:
