@@ -55,15 +55,32 @@ def test_td_targets_clip_to_the_lower_critic_and_stop_at_termination():
     next_obs = rng.normal(size=(6, 3))
     reward = rng.normal(size=6)
     terminated = np.array([False, True, False, False, True, False])
-    mean, std = model._td_targets(reward, next_obs, terminated)
+    gamma = model.config.gamma
+    discount = gamma ** np.array([1, 1, 2, 3, 3, 1])  # n-step transitions of 1 to 3 steps
+    mean, std = model._td_targets(reward, next_obs, terminated, discount)
     action, _ = model._policy(next_obs)
     inputs = np.concatenate([next_obs, model._scaled(action)], axis=1)
     q = [target.predict(inputs) for target in model.target_critics]
     lowest = np.minimum(q[0][0][:, 0], q[1][0][:, 0])
-    scale, gamma = model.config.critic_scale, model.config.gamma
+    scale = model.config.critic_scale
     assert scale == pytest.approx(1 - gamma)
-    np.testing.assert_allclose(mean, scale * reward + gamma * (1 - terminated) * lowest)
+    np.testing.assert_allclose(mean, scale * reward + discount * (1 - terminated) * lowest)
     assert np.all(std[terminated] == 0) and np.all(std[~terminated] > 0)
+
+
+def test_n_step_transitions_hold_the_discounted_rewards_of_one_environment():
+    one, three = _model(), _model(n_step=3)
+    one.learn(48)  # 12 warm-up steps of 4 envs: the same random actions in both runs
+    three.learn(48)
+    gamma, n = one.config.gamma, one.config.n_envs
+    rewards = one.buffer.rewards[:48].reshape(12, n)  # one-step rows: step t, env e
+    returns = three.buffer.rewards[: 10 * n].reshape(10, n)  # complete from step 2 on
+    expected = rewards[:10] + gamma * rewards[1:11] + gamma**2 * rewards[2:12]
+    np.testing.assert_allclose(returns, expected)
+    np.testing.assert_allclose(three.buffer.obs[: 10 * n], one.buffer.obs[: 10 * n])
+    np.testing.assert_allclose(three.buffer.next_obs[:n], one.buffer.next_obs[2 * n : 3 * n])
+    np.testing.assert_allclose(three.buffer.discounts[: 10 * n], gamma**3)
+    assert three.buffer.stored == 10 * n and three.nstep.pending == 2 * n
 
 
 def test_pseudo_targets_move_along_the_critics_gradient():
@@ -116,6 +133,7 @@ def test_predict_has_sb3_shapes_and_leaves_training_streams_alone():
         ("buffer_size", 300, "two blocks"),
         ("value_scale", 0.0, "> 0"),
         ("critic_window", 0, ">= 1"),
+        ("n_step", 0, ">= 1"),
     ],
 )
 def test_impossible_config_names_the_field(field, value, message):
@@ -123,10 +141,11 @@ def test_impossible_config_names_the_field(field, value, message):
         BOACConfig().replace(**{field: value})
 
 
-def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_path):
-    whole = _model()
+@pytest.mark.parametrize("n_step", [1, 3])
+def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_path, n_step):
+    whole = _model(n_step=n_step)
     whole.learn(320)
-    first = _model()
+    first = _model(n_step=n_step)
     first.learn(160, checkpoint_path=tmp_path / "run")
     saved = first.save(tmp_path / "model")
     loaded = BOAC.load(saved)
@@ -136,6 +155,7 @@ def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_pa
     )
     resumed = BOAC.load(tmp_path / "run.zip")
     assert resumed.resumes_exactly and resumed.num_timesteps == 160
+    assert resumed.nstep.pending == first.nstep.pending == (n_step - 1) * 4
     resumed.learn(160)
     np.testing.assert_array_equal(resumed.curve, whole.curve)
     for a, b in zip(resumed.critics + [resumed.actor], whole.critics + [whole.actor], strict=True):

@@ -72,9 +72,7 @@ class NStepAccumulator:
         stepped = rows >= 0
         ended_here = stepped & ended[np.maximum(rows, 0)]
         done = stepped & ((self.steps >= self.n_step) | ended_here)
-        return self._emit(
-            done, next_obs[rows[done]], terminated[rows[done]] & ended_here[done]
-        )
+        return self._emit(done, next_obs[rows[done]], terminated[rows[done]] & ended_here[done])
 
     def cut(self, env: int, last_obs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Emit the pending transitions of environment ``env`` early, bootstrapping at
