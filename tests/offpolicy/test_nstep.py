@@ -27,7 +27,7 @@ def _step(acc, envs, t, rewards, terminated=(), truncated=()):
 
 def test_one_step_passes_every_transition_through_at_once():
     acc = NStepAccumulator(1, GAMMA, obs_dim=1, action_dim=1)
-    obs, actions, returns, next_obs, terminated, discounts = _step(acc, [0, 1], 0, [1.0, 2.0])
+    _obs, _actions, returns, next_obs, _terminated, discounts = _step(acc, [0, 1], 0, [1.0, 2.0])
     np.testing.assert_array_equal(returns, [1.0, 2.0])
     np.testing.assert_array_equal(discounts, [GAMMA, GAMMA])
     np.testing.assert_array_equal(next_obs[:, 0], [1.0, 11.0])
@@ -85,5 +85,7 @@ def test_pending_transitions_survive_a_checkpoint():
     _step(acc, [0, 1], 1, [2.0, 2.0])
     copy = NStepAccumulator(3, GAMMA, obs_dim=1, action_dim=1)
     copy.load_state_arrays(acc.state_arrays())
-    for a, b in zip(_step(acc, [0, 1], 2, [4.0, 4.0]), _step(copy, [0, 1], 2, [4.0, 4.0])):
+    for a, b in zip(
+        _step(acc, [0, 1], 2, [4.0, 4.0]), _step(copy, [0, 1], 2, [4.0, 4.0]), strict=False
+    ):
         np.testing.assert_array_equal(a, b)

@@ -32,7 +32,7 @@ def test_blocks_fill_wrap_and_evict_in_order():
     assert list(buffer.held_blocks()) == [1, 2]
     assert _add(buffer, 13, 8) == [1, 2]
     assert list(buffer.held_blocks()) == [3, 4]
-    _, actions, rewards, next_obs, terminated, discounts = buffer.block(4)
+    _, actions, rewards, next_obs, terminated, _discounts = buffer.block(4)
     np.testing.assert_array_equal(rewards, [16, 17, 18, 19])
     np.testing.assert_array_equal(actions[:, 0], -rewards)
     np.testing.assert_array_equal(next_obs[:, 0], rewards + 0.5)
