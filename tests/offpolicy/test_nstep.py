@@ -86,6 +86,6 @@ def test_pending_transitions_survive_a_checkpoint():
     copy = NStepAccumulator(3, GAMMA, obs_dim=1, action_dim=1)
     copy.load_state_arrays(acc.state_arrays())
     for a, b in zip(
-        _step(acc, [0, 1], 2, [4.0, 4.0]), _step(copy, [0, 1], 2, [4.0, 4.0]), strict=False
+        _step(acc, [0, 1], 2, [4.0, 4.0]), _step(copy, [0, 1], 2, [4.0, 4.0]), strict=True
     ):
         np.testing.assert_array_equal(a, b)
