@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ba2c import BOACConfig
 from ba2c.baselines.common import unavailable_reason
 from ba2c.experiments import ExperimentSpec, Variant, expand, run_grid
 from ba2c.experiments.report import write_report
@@ -71,6 +72,21 @@ def test_run_keys_of_existing_runs_are_unchanged():
     # committed results and running grids are filed under these keys: they must not move
     assert RunSpec("x", "ba2c", "Pendulum-v1", 0, 256_000).key == "7c79db628abba1ca"
     assert RunSpec("x", "sb3", "Pendulum-v1", 0, 256_000).key == "550d011654ffd6f1"
+    # BOAC runs recorded before n_step existed (one-step targets) keep their keys
+    one_step = RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {"n_step": 1})
+    assert one_step.key == "927fbc0c8e4376e6"
+    window_16 = RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {"actor_window": 16, "n_step": 1})
+    assert window_16.key == "7c180ec6090c7c19"
+    assert RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {"n_step": 3}).key != one_step.key
+
+
+def test_a_field_added_later_is_left_out_of_the_key_and_read_back_at_its_old_value():
+    config = BOACConfig(n_step=1)
+    assert "n_step" not in config.key_dict() and "n_step" in config.to_dict()
+    assert BOACConfig(n_step=5).key_dict()["n_step"] == 5
+    # a config saved before the field existed did what n_step=1 does, whatever the default
+    saved = {k: v for k, v in BOACConfig(n_step=1).to_dict().items() if k != "n_step"}
+    assert BOACConfig.from_dict(saved).n_step == 1
 
 
 def test_a_sac_run_has_its_overrides_alone_as_settings():

@@ -164,6 +164,33 @@ def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_pa
     assert resumed.episodes == whole.episodes
 
 
+def test_a_model_saved_before_n_step_existed_loads_with_one_step_targets(tmp_path):
+    import io
+    import json
+    import zipfile
+
+    model = _model()
+    model.learn(96)
+    path = model.save(tmp_path / "model")
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    config = json.loads(members["config.json"])
+    del config["n_step"]
+    members["config.json"] = json.dumps(config).encode()
+    with np.load(io.BytesIO(members["replay.npz"])) as replay:
+        arrays = {k: replay[k] for k in replay.files if k != "discounts" and "nstep" not in k}
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    members["replay.npz"] = buffer.getvalue()
+    old = tmp_path / "old.zip"
+    with zipfile.ZipFile(old, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    loaded = BOAC.load(old)
+    assert loaded.config.n_step == 1
+    np.testing.assert_array_equal(loaded.buffer.discounts, model.buffer.discounts)
+
+
 def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path):
     from ba2c import BA2C
     from ba2c.agent.persistence import CorruptRunError

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 APPROXIMATORS = ("fg", "torch", "ivon")
 
@@ -30,6 +30,12 @@ class ConfigFields:
     the value and the allowed range, and the dict round trip of saved models."""
 
     hidden_sizes: tuple[int, ...]
+
+    #: Fields added after runs were recorded, each with the value that does what runs did
+    #: before the field existed. A saved config without such a field reads as that value,
+    #: and a run's key (:meth:`key_dict`) leaves the field out at that value, so that every
+    #: run recorded before keeps its key and counts as finished.
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {}
 
     def validate(self) -> Any:  # pragma: no cover - every config defines its own
         raise NotImplementedError
@@ -90,14 +96,25 @@ class ConfigFields:
         data["hidden_sizes"] = list(self.hidden_sizes)
         return data
 
+    def key_dict(self) -> dict[str, Any]:
+        """:meth:`to_dict` without the :data:`ADDED_FIELDS` at the value they were added
+        with: what a run's key hashes."""
+        data = self.to_dict()
+        for name, value in self.ADDED_FIELDS.items():
+            if data[name] == value:
+                del data[name]
+        return data
+
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Any:
-        """Inverse of :meth:`to_dict`; unknown keys are an error naming them."""
+        """Inverse of :meth:`to_dict` (and of :meth:`key_dict`: an absent field of
+        :data:`ADDED_FIELDS` is the value it was added with); unknown keys are an error
+        naming them."""
         names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
-        values = dict(data)
+        values = {**cls.ADDED_FIELDS, **data}
         if "hidden_sizes" in values:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])
         return cls(**values).validate()

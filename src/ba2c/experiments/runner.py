@@ -90,12 +90,13 @@ class RunSpec:
 
     def full_config(self) -> dict[str, Any]:
         """Everything that determines the run's result: an agent's settings are its whole
-        config (the overrides on its defaults), a baseline's those it runs with
-        (:data:`~ba2c.baselines.common.PAPER_SETTINGS`: the paper's for PPO, none for SAC)
-        and the run's overrides."""
+        config (the overrides on its defaults; fields added later only where they differ
+        from what runs did before them, ``ConfigFields.key_dict``), a baseline's those it
+        runs with (:data:`~ba2c.baselines.common.PAPER_SETTINGS`: the paper's for PPO, none
+        for SAC) and the run's overrides."""
         if self.algorithm in AGENTS:
             config = AGENTS[self.algorithm].config_class()
-            settings = config.replace(**self.overrides, seed=self.seed).to_dict()
+            settings = config.replace(**self.overrides, seed=self.seed).key_dict()
         else:
             settings = {**PAPER_SETTINGS.get(self.algorithm, {}), **self.overrides}
         return {

@@ -9,7 +9,7 @@ of anything impossible.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from ..agent.config import ConfigFields, is_int, is_real
 
@@ -17,6 +17,8 @@ from ..agent.config import ConfigFields, is_int, is_real
 @dataclass
 class BOACConfig(ConfigFields):
     """All hyperparameters and options of BOAC (docs/offpolicy.md)."""
+
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {"n_step": 1}
 
     # --- environments and data
     n_envs: int = 8
