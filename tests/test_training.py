@@ -129,7 +129,7 @@ def test_a_boac_run_folder_and_its_record(boac_folder):
     }
     assert record["key"] == RunSpec(**record["run"]).key
     config = BOACConfig().replace(**BOAC_TINY, seed=2)
-    assert record["config"]["settings"] == config.to_dict() and record["done"] == 80
+    assert record["config"]["settings"] == config.key_dict() and record["done"] == 80
     model = BOAC.load(boac_folder / rf.MODEL)
     assert model.config == config
     np.testing.assert_array_equal(rf.read_curve(boac_folder), model.curve)

@@ -141,7 +141,7 @@ def test_a_spec_file_boac_variant_runs_through_the_grid_then_skips(tmp_path):
     folder = run_folder(results, runs[0])
     meta = json.loads((folder / "run.json").read_text())
     assert meta["key"] == runs[0].key and meta["run"]["algorithm"] == "boac"
-    assert meta["config"]["settings"] == BOACConfig().replace(**BOAC_TINY, seed=0).to_dict()
+    assert meta["config"]["settings"] == BOACConfig().replace(**BOAC_TINY, seed=0).key_dict()
     assert meta["extra"] == {"resumed_at": 0}
     assert load_curve(results, runs[0]).shape == (160,)
     assert "critic/mse_value_vs_td_target" in (folder / "metrics.csv").read_text()

@@ -207,12 +207,12 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
     assert BOACConfig().actor_window == 64
     assert (
         window_16[0].full_config()["settings"]
-        == BOACConfig(seed=window_16[0].seed, actor_window=16).to_dict()
+        == BOACConfig(seed=window_16[0].seed, actor_window=16).key_dict()
     )
     assert {r.steps for r in runs} == {50_000}
     boac = [r for r in runs if r.algorithm == "boac"]
     # BOACConfig's defaults, with the run's seed
-    assert boac[0].full_config()["settings"] == BOACConfig(seed=boac[0].seed).to_dict()
+    assert boac[0].full_config()["settings"] == BOACConfig(seed=boac[0].seed).key_dict()
     # its BA2C runs are fig1a's FG/FG runs (at the same steps: the same keys)
     fg_fg = EXPERIMENTS["fig1a"].variants[0]
     assert spec.variants[2] is fg_fg
