@@ -197,18 +197,20 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
         ("BOAC", "boac", {}),
         ("SB3 SAC", "sb3_sac", {}),
         ("BA2C (FG actor, FG critic)", "ba2c", {}),
-        ("BOAC, actor window 16", "boac", {"actor_window": 16}),
+        ("BOAC, one-step targets", "boac", {"n_step": 1}),
+        ("BOAC, actor window 16", "boac", {"actor_window": 16, "n_step": 1}),
     ]
     runs = expand(spec)
-    assert len(runs) == 4 * 3 * 5 and len({r.key for r in runs}) == 60
-    # the ablation is BOAC's earlier default, so its records are the runs made with it
-    # (a key hashes the whole config, not the overrides that gave it)
-    window_16 = [r for r in runs if r.overrides == {"actor_window": 16}]
-    assert BOACConfig().actor_window == 64
-    assert (
-        window_16[0].full_config()["settings"]
-        == BOACConfig(seed=window_16[0].seed, actor_window=16).key_dict()
-    )
+    assert len(runs) == 5 * 3 * 5 and len({r.key for r in runs}) == 75
+    # the ablations are BOAC's earlier defaults, so their records are the runs made with
+    # them (a key hashes the whole config, not the overrides that gave it)
+    assert BOACConfig().actor_window == 64 and BOACConfig().n_step == 8
+    for overrides in ({"n_step": 1}, {"actor_window": 16, "n_step": 1}):
+        ablation = next(r for r in runs if r.overrides == overrides)
+        assert (
+            ablation.full_config()["settings"]
+            == BOACConfig(seed=ablation.seed, **overrides).key_dict()
+        )
     assert {r.steps for r in runs} == {50_000}
     boac = [r for r in runs if r.algorithm == "boac"]
     # BOACConfig's defaults, with the run's seed

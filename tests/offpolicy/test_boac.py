@@ -15,6 +15,7 @@ SMALL = {
     "critic_window": 3,
     "actor_window": 2,
     "hidden_sizes": (8, 8),
+    "n_step": 1,  # one-step transitions: the buffer's rows are the env steps, in order
 }
 
 
@@ -141,7 +142,7 @@ def test_impossible_config_names_the_field(field, value, message):
         BOACConfig().replace(**{field: value})
 
 
-@pytest.mark.parametrize("n_step", [1, 3])
+@pytest.mark.parametrize("n_step", [1, 8])
 def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_path, n_step):
     whole = _model(n_step=n_step)
     whole.learn(320)

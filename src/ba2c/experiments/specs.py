@@ -307,8 +307,9 @@ def _paper_specs() -> list[ExperimentSpec]:
 
 #: Beyond the paper: off-policy learning (docs/offpolicy.md). The BA2C variant is the
 #: paper's FG_FG, so at equal steps its runs are those of fig1a etc. (same keys). BOAC's
-#: actor window of 16 (its default until the window study of docs/offpolicy.md §2) stays
-#: as an ablation beside the default of 64.
+#: earlier defaults stay as ablations beside its defaults: one-step TD targets (before
+#: the n-step study of docs/offpolicy.md §3) and, with them, the actor window of 16
+#: (before the window study of §2). Their records are the runs made with those defaults.
 OFFPOLICY = ExperimentSpec(
     "offpolicy",
     "BOAC vs SB3 SAC and BA2C (beyond the paper)",
@@ -316,7 +317,8 @@ OFFPOLICY = ExperimentSpec(
         Variant("BOAC", "boac"),
         Variant("SB3 SAC", "sb3_sac"),
         FG_FG,
-        Variant("BOAC, actor window 16", "boac", {"actor_window": 16}),
+        Variant("BOAC, one-step targets", "boac", {"n_step": 1}),
+        Variant("BOAC, actor window 16", "boac", {"actor_window": 16, "n_step": 1}),
     ),
     envs=(PENDULUM, "InvertedPendulum-v5", "HalfCheetah-v5"),
     steps=50_000,

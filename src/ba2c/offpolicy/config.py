@@ -47,10 +47,11 @@ class BOACConfig(ConfigFields):
     critic_window: int = 64
     """EP sites of each critic: the posterior holds the messages of the last this many
     trained blocks (a block trained again replaces its own message)."""
-    n_step: int = 1
+    n_step: int = 8
     """Steps of a TD target: ``n`` rewards of the same environment and the target critic
     at the state ``n`` steps on (fewer where the episode ends first); 1 is the one-step
-    target of docs/offpolicy.md §3."""
+    target. Over 5 seeds on Pendulum-v1, 8 was at -2.38 at 10k steps and -1.31 at 20k
+    where 1 was at -3.32 and -1.64 (docs/offpolicy.md §3, §8)."""
     target_every: int = 8
     """Updates between copies of the critics' posteriors into the target critics."""
     replay_iterations: int = 1
