@@ -84,6 +84,8 @@ def test_a_field_added_later_is_left_out_of_the_key_and_read_back_at_its_old_val
     config = BOACConfig(n_step=1)
     assert "n_step" not in config.key_dict() and "n_step" in config.to_dict()
     assert BOACConfig(n_step=5).key_dict()["n_step"] == 5
+    assert "target_std_penalty" not in BOACConfig().key_dict()  # added at its default, 0
+    assert BOACConfig(target_std_penalty=1.0).key_dict()["target_std_penalty"] == 1.0
     # a config saved before the field existed did what n_step=1 does, whatever the default
     saved = {k: v for k, v in BOACConfig(n_step=1).to_dict().items() if k != "n_step"}
     assert BOACConfig.from_dict(saved).n_step == 1

@@ -69,6 +69,32 @@ def test_td_targets_clip_to_the_lower_critic_and_stop_at_termination():
     assert np.all(std[terminated] == 0) and np.all(std[~terminated] > 0)
 
 
+@pytest.mark.parametrize("n_critics", [1, 2])
+def test_td_targets_with_a_std_penalty_take_the_lowest_mean_minus_penalty_std(n_critics):
+    penalty = 1.5
+    model = _model(n_critics=n_critics, target_std_penalty=penalty)
+    model.learn(96)
+    rng = np.random.default_rng(1)
+    next_obs = rng.normal(size=(8, 3))
+    reward = rng.normal(size=8)
+    terminated = np.array([False, False, True, False, False, False, True, False])
+    discount = np.full(8, model.config.gamma)
+    mean, std = model._td_targets(reward, next_obs, terminated, discount)
+    action, _ = model._policy(next_obs)
+    inputs = np.concatenate([next_obs, model._scaled(action)], axis=1)
+    q = [target.predict(inputs) for target in model.target_critics]
+    values = np.stack([m[:, 0] - penalty * s[:, 0] for m, s in q])
+    chosen = np.argmin(values, axis=0)
+    rows = np.arange(8)
+    keep = discount * (1 - terminated)
+    q_std = np.stack([s[:, 0] for _, s in q])
+    assert np.all(q_std > 0)  # the penalty lowers every value it bootstraps from
+    np.testing.assert_allclose(
+        mean, model.config.critic_scale * reward + keep * values[chosen, rows]
+    )
+    np.testing.assert_allclose(std, keep * q_std[chosen, rows])
+
+
 def test_n_step_transitions_hold_the_discounted_rewards_of_one_environment():
     one, three = _model(), _model(n_step=3)
     one.learn(48)  # 12 warm-up steps of 4 envs: the same random actions in both runs
@@ -135,6 +161,7 @@ def test_predict_has_sb3_shapes_and_leaves_training_streams_alone():
         ("value_scale", 0.0, "> 0"),
         ("critic_window", 0, ">= 1"),
         ("n_step", 0, ">= 1"),
+        ("target_std_penalty", -0.5, ">= 0"),
     ],
 )
 def test_impossible_config_names_the_field(field, value, message):

@@ -283,16 +283,19 @@ class BOAC(Agent):
         discount: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Bayesian TD targets in the critics' units: mean ``c R + gamma^m Q'(s', mu(s'))``
-        and std ``gamma^m sd'(s', mu(s'))`` of the target critic with the lower mean
+        and std ``gamma^m sd'(s', mu(s'))`` of the target critic with the lower value
         (clipped double Q), ``R`` the transition's discounted return over its ``m`` steps
         and ``gamma^m`` its ``discount`` (``m = 1`` unless ``n_step > 1``, :mod:`.nstep`);
-        a terminated transition does not bootstrap."""
+        a terminated transition does not bootstrap. A critic's value is its mean, less
+        ``target_std_penalty`` of its std when that is set."""
         cfg = self.config
         next_action, _ = self._policy(next_obs)
         inputs = np.concatenate([next_obs, self._scaled(next_action)], axis=1)
         predictions = [target.predict(inputs) for target in self.target_critics]
-        means = np.stack([mean[:, 0] for mean, _ in predictions])
         stds = np.stack([std[:, 0] for _, std in predictions])
+        means = np.stack([mean[:, 0] for mean, _ in predictions])
+        if cfg.target_std_penalty:
+            means = means - cfg.target_std_penalty * stds
         lowest = np.argmin(means, axis=0)
         rows = np.arange(reward.size)
         keep = discount * (1.0 - terminated.astype(np.float64))

@@ -18,7 +18,7 @@ from ..agent.config import ConfigFields, is_int, is_real
 class BOACConfig(ConfigFields):
     """All hyperparameters and options of BOAC (docs/offpolicy.md)."""
 
-    ADDED_FIELDS: ClassVar[dict[str, Any]] = {"n_step": 1}
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {"n_step": 1, "target_std_penalty": 0.0}
 
     # --- environments and data
     n_envs: int = 8
@@ -52,6 +52,11 @@ class BOACConfig(ConfigFields):
     at the state ``n`` steps on (fewer where the episode ends first); 1 is the one-step
     target. Over 5 seeds on Pendulum-v1, 8 was at -2.38 at 10k steps and -1.31 at 20k
     where 1 was at -3.32 and -1.64 (docs/offpolicy.md §3, §8)."""
+    target_std_penalty: float = 0.0
+    """Pessimism from the posterior's own spread: a target critic's value at the next
+    state counts as its mean minus this many of its std before the lower of the critics is
+    taken (docs/offpolicy.md §3); with ``n_critics=1`` it stands in for clipped double Q.
+    0 is the plain posterior mean."""
     target_every: int = 8
     """Updates between copies of the critics' posteriors into the target critics."""
     replay_iterations: int = 1
@@ -143,6 +148,11 @@ class BOACConfig(ConfigFields):
             "None (1 - gamma) or a finite number > 0",
         )
         self._check_positive("max_step_scale")
+        check(
+            "target_std_penalty",
+            is_real(self.target_std_penalty) and self.target_std_penalty >= 0,
+            "a finite number >= 0 (0: the posterior mean)",
+        )
         check(
             "actor_target_std",
             self.actor_target_std in ("exploration", "actor"),
