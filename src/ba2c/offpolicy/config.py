@@ -56,7 +56,8 @@ class BOACConfig(ConfigFields):
     """Pessimism from the posterior's own spread: a target critic's value at the next
     state counts as its mean minus this many of its std before the lower of the critics is
     taken (docs/offpolicy.md §3); with ``n_critics=1`` it stands in for clipped double Q.
-    0 is the plain posterior mean."""
+    0 is the plain posterior mean; over 5 seeds on Pendulum-v1 penalties of 0.5-2 with one
+    critic, and of 1 with two, were behind two critics without one (docs/offpolicy.md §8)."""
     target_every: int = 8
     """Updates between copies of the critics' posteriors into the target critics."""
     replay_iterations: int = 1
