@@ -2,7 +2,8 @@
 
 For every seed and algorithm: env steps until the paper's learning curve first reaches -2
 and -1, the curve at 10k, 20k and 50k steps, and the wall time; then the medians (a seed
-that never reaches a level counts as infinitely late). BOAC and SAC run ``--steps``
+that never reaches a level counts as infinitely late), how many seeds reach each level and
+the range of the curve over seeds at each step. BOAC and SAC run ``--steps``
 (default 50k) steps with their defaults; BA2C, the on-policy reference of the requirement
 (the median BOAC reaches -2 before BA2C does), runs its paper length of 256k steps unless
 ``--no-ba2c``. Run: ``python benchmarks/offpolicy_pendulum.py --seeds 5``.
@@ -80,6 +81,12 @@ def median(values: list[float | None], level: bool) -> float | None:
     return float(np.median(finite)) if finite else None
 
 
+def spread(values: tuple[float | None, ...]) -> str:
+    """``best..worst`` of a curve value over seeds, as the note's tables give it."""
+    finite = [v for v in values if v is not None]
+    return f"{max(finite):.2f}..{min(finite):.2f}" if finite else "n/a"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=5)
@@ -137,6 +144,20 @@ def main() -> None:
             + "".join(f"{fmt(v):>10}" for v in values[: len(LEVELS)])
             + "".join(f"{fmt(v, 3):>10}" for v in values[len(LEVELS) : -1])
             + f"{values[-1]:9.1f}"
+        )
+    print(f"over the {args.seeds} seeds: how many reach each level, the range at each step")
+    for name, table in rows.items():
+        columns = list(zip(*table, strict=True))
+        print(
+            f"{name:<10}"
+            + "".join(
+                f"  to {level}: {sum(v is not None for v in columns[i])}"
+                for i, level in enumerate(LEVELS)
+            )
+            + "".join(
+                f"  @{c / 1000:g}k {spread(columns[len(LEVELS) + i])}"
+                for i, c in enumerate(checkpoints)
+            )
         )
     if "BOAC" not in medians or "SB3 SAC" not in medians:
         return  # a study of BOAC variants: no verdicts
