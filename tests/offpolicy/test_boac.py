@@ -15,6 +15,7 @@ SMALL = {
     "critic_window": 3,
     "actor_window": 2,
     "hidden_sizes": (8, 8),
+    "n_step": 1,  # one-step transitions: the buffer's rows are the env steps, in order
 }
 
 
@@ -55,15 +56,32 @@ def test_td_targets_clip_to_the_lower_critic_and_stop_at_termination():
     next_obs = rng.normal(size=(6, 3))
     reward = rng.normal(size=6)
     terminated = np.array([False, True, False, False, True, False])
-    mean, std = model._td_targets(reward, next_obs, terminated)
+    gamma = model.config.gamma
+    discount = gamma ** np.array([1, 1, 2, 3, 3, 1])  # n-step transitions of 1 to 3 steps
+    mean, std = model._td_targets(reward, next_obs, terminated, discount)
     action, _ = model._policy(next_obs)
     inputs = np.concatenate([next_obs, model._scaled(action)], axis=1)
     q = [target.predict(inputs) for target in model.target_critics]
     lowest = np.minimum(q[0][0][:, 0], q[1][0][:, 0])
-    scale, gamma = model.config.critic_scale, model.config.gamma
+    scale = model.config.critic_scale
     assert scale == pytest.approx(1 - gamma)
-    np.testing.assert_allclose(mean, scale * reward + gamma * (1 - terminated) * lowest)
+    np.testing.assert_allclose(mean, scale * reward + discount * (1 - terminated) * lowest)
     assert np.all(std[terminated] == 0) and np.all(std[~terminated] > 0)
+
+
+def test_n_step_transitions_hold_the_discounted_rewards_of_one_environment():
+    one, three = _model(), _model(n_step=3)
+    one.learn(48)  # 12 warm-up steps of 4 envs: the same random actions in both runs
+    three.learn(48)
+    gamma, n = one.config.gamma, one.config.n_envs
+    rewards = one.buffer.rewards[:48].reshape(12, n)  # one-step rows: step t, env e
+    returns = three.buffer.rewards[: 10 * n].reshape(10, n)  # complete from step 2 on
+    expected = rewards[:10] + gamma * rewards[1:11] + gamma**2 * rewards[2:12]
+    np.testing.assert_allclose(returns, expected)
+    np.testing.assert_allclose(three.buffer.obs[: 10 * n], one.buffer.obs[: 10 * n])
+    np.testing.assert_allclose(three.buffer.next_obs[:n], one.buffer.next_obs[2 * n : 3 * n])
+    np.testing.assert_allclose(three.buffer.discounts[: 10 * n], gamma**3)
+    assert three.buffer.stored == 10 * n and three.nstep.pending == 2 * n
 
 
 def test_pseudo_targets_move_along_the_critics_gradient():
@@ -116,6 +134,7 @@ def test_predict_has_sb3_shapes_and_leaves_training_streams_alone():
         ("buffer_size", 300, "two blocks"),
         ("value_scale", 0.0, "> 0"),
         ("critic_window", 0, ">= 1"),
+        ("n_step", 0, ">= 1"),
     ],
 )
 def test_impossible_config_names_the_field(field, value, message):
@@ -123,10 +142,11 @@ def test_impossible_config_names_the_field(field, value, message):
         BOACConfig().replace(**{field: value})
 
 
-def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_path):
-    whole = _model()
+@pytest.mark.parametrize("n_step", [1, 8])
+def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_path, n_step):
+    whole = _model(n_step=n_step)
     whole.learn(320)
-    first = _model()
+    first = _model(n_step=n_step)
     first.learn(160, checkpoint_path=tmp_path / "run")
     saved = first.save(tmp_path / "model")
     loaded = BOAC.load(saved)
@@ -136,12 +156,40 @@ def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_pa
     )
     resumed = BOAC.load(tmp_path / "run.zip")
     assert resumed.resumes_exactly and resumed.num_timesteps == 160
+    assert resumed.nstep.pending == first.nstep.pending == (n_step - 1) * 4
     resumed.learn(160)
     np.testing.assert_array_equal(resumed.curve, whole.curve)
     for a, b in zip(resumed.critics + [resumed.actor], whole.critics + [whole.actor], strict=True):
         assert a.keys() == b.keys()
         np.testing.assert_array_equal(a.net.posterior_natural()[1], b.net.posterior_natural()[1])
     assert resumed.episodes == whole.episodes
+
+
+def test_a_model_saved_before_n_step_existed_loads_with_one_step_targets(tmp_path):
+    import io
+    import json
+    import zipfile
+
+    model = _model()
+    model.learn(96)
+    path = model.save(tmp_path / "model")
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    config = json.loads(members["config.json"])
+    del config["n_step"]
+    members["config.json"] = json.dumps(config).encode()
+    with np.load(io.BytesIO(members["replay.npz"])) as replay:
+        arrays = {k: replay[k] for k in replay.files if k != "discounts" and "nstep" not in k}
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    members["replay.npz"] = buffer.getvalue()
+    old = tmp_path / "old.zip"
+    with zipfile.ZipFile(old, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    loaded = BOAC.load(old)
+    assert loaded.config.n_step == 1
+    np.testing.assert_array_equal(loaded.buffer.discounts, model.buffer.discounts)
 
 
 def test_a_damaged_or_foreign_file_is_a_clear_error(tmp_path):

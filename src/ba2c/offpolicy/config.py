@@ -9,7 +9,7 @@ of anything impossible.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from ..agent.config import ConfigFields, is_int, is_real
 
@@ -17,6 +17,8 @@ from ..agent.config import ConfigFields, is_int, is_real
 @dataclass
 class BOACConfig(ConfigFields):
     """All hyperparameters and options of BOAC (docs/offpolicy.md)."""
+
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {"n_step": 1}
 
     # --- environments and data
     n_envs: int = 8
@@ -45,6 +47,11 @@ class BOACConfig(ConfigFields):
     critic_window: int = 64
     """EP sites of each critic: the posterior holds the messages of the last this many
     trained blocks (a block trained again replaces its own message)."""
+    n_step: int = 8
+    """Steps of a TD target: ``n`` rewards of the same environment and the target critic
+    at the state ``n`` steps on (fewer where the episode ends first); 1 is the one-step
+    target. Over 5 seeds on Pendulum-v1, 8 was at -2.38 at 10k steps and -1.31 at 20k
+    where 1 was at -3.32 and -1.64 (docs/offpolicy.md §3, §8)."""
     target_every: int = 8
     """Updates between copies of the critics' posteriors into the target critics."""
     replay_iterations: int = 1
@@ -119,6 +126,7 @@ class BOACConfig(ConfigFields):
             "actor_window",
             "target_every",
             "replay_iterations",
+            "n_step",
         )
         check("block_size", self.block_size >= 2, "an int >= 2 (steps are normalised over it)")
         check(
