@@ -48,10 +48,11 @@ class NStepAccumulator:
         terminated: np.ndarray,
         ended: np.ndarray,
     ) -> tuple[np.ndarray, ...]:
-        """One step's valid transitions (rows over the environments ``env`` that stepped
-        without a fault; ``ended`` = terminated or truncated); returns the transitions
-        completed by it, ``(obs, actions, returns, next_obs, terminated, discounts)``, in
-        the order their first steps arrived (environment order within a step).
+        """One step's valid transitions (rows over the environments ``env``, in increasing
+        order, that stepped without a fault; ``ended`` = terminated or truncated); returns
+        the transitions completed by it, ``(obs, actions, returns, next_obs, terminated,
+        discounts)``, in the order their first steps arrived (environment order within a
+        step).
 
         Pending transitions of an environment that faulted (not in ``env``) must be
         emitted with :meth:`cut` before this step's rows are added."""
@@ -60,19 +61,24 @@ class NStepAccumulator:
             return obs, actions, rewards, next_obs, terminated, discounts
         env = np.asarray(env, dtype=np.int64)
         # Every pending transition of a stepping environment takes this step's reward.
-        row_of = {int(e): row for row, e in enumerate(env)}
-        for k in range(self.pending):
-            row = row_of.get(int(self.env[k]))
-            if row is not None:
-                self.returns[k] += self.gamma ** self.steps[k] * rewards[row]
-                self.steps[k] += 1
+        rows = self._rows_in(env)
+        stepped = rows >= 0
+        self.returns[stepped] += self.gamma ** self.steps[stepped] * rewards[rows[stepped]]
+        self.steps[stepped] += 1
         self._append(env, obs, actions, rewards, np.ones(env.size, dtype=np.int64))
         # Emitted: n steps done, or the episode ended (bootstrap through this next_obs).
-        rows = np.array([row_of.get(int(e), -1) for e in self.env], dtype=np.int64)
+        rows = self._rows_in(env)
         stepped = rows >= 0
         ended_here = stepped & ended[np.maximum(rows, 0)]
         done = stepped & ((self.steps >= self.n_step) | ended_here)
         return self._emit(done, next_obs[rows[done]], terminated[rows[done]] & ended_here[done])
+
+    def _rows_in(self, env: np.ndarray) -> np.ndarray:
+        """Each pending transition's row in this step's ``env`` (sorted, as the valid
+        environments of a step are), or -1 where its environment did not step."""
+        position = np.minimum(np.searchsorted(env, self.env), max(env.size - 1, 0))
+        found = env.size > 0 and env[position] == self.env
+        return np.where(found, position, -1)
 
     def cut(self, env: int, last_obs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Emit the pending transitions of environment ``env`` early, bootstrapping at
