@@ -187,6 +187,8 @@ def test_a_boac_variant_is_validated_against_its_own_config():
 
 def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
     spec = EXPERIMENTS["offpolicy"]
+    # BOAC's defaults before the study of docs/offpolicy.md §8, with one-step targets
+    EARLIER = {"n_envs": 8, "action_clip": 0.9, "n_step": 1}
     assert (
         spec.claims == ("boac_before_ba2c", "boac_vs_sac")
         and spec.steps == 50_000
@@ -197,20 +199,32 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
         ("BOAC", "boac", {}),
         ("SB3 SAC", "sb3_sac", {}),
         ("BA2C (FG actor, FG critic)", "ba2c", {}),
-        ("BOAC, one-step targets", "boac", {"n_step": 1}),
-        ("BOAC, actor window 16", "boac", {"actor_window": 16, "n_step": 1}),
+        ("BOAC, one-step targets", "boac", EARLIER),
+        ("BOAC, actor window 16", "boac", {**EARLIER, "actor_window": 16}),
     ]
     runs = expand(spec)
     assert len(runs) == 5 * 3 * 5 and len({r.key for r in runs}) == 75
     # the ablations are BOAC's earlier defaults, so their records are the runs made with
     # them (a key hashes the whole config, not the overrides that gave it)
-    assert BOACConfig().actor_window == 64 and BOACConfig().n_step == 8
-    for overrides in ({"n_step": 1}, {"actor_window": 16, "n_step": 1}):
+    defaults = BOACConfig()
+    assert (defaults.actor_window, defaults.n_step, defaults.n_envs, defaults.action_clip) == (
+        64,
+        8,
+        4,
+        1.0,
+    )
+    for overrides in (EARLIER, {**EARLIER, "actor_window": 16}):
         ablation = next(r for r in runs if r.overrides == overrides)
         assert (
             ablation.full_config()["settings"]
             == BOACConfig(seed=ablation.seed, **overrides).key_dict()
         )
+    # ... and their keys are those of the committed records (seed 0, Pendulum-v1)
+    first = {r.label: r.key for r in expand(spec, seeds=1) if r.env == "Pendulum-v1"}
+    assert (first["BOAC, one-step targets"], first["BOAC, actor window 16"]) == (
+        "927fbc0c8e4376e6",
+        "7c180ec6090c7c19",
+    )
     assert {r.steps for r in runs} == {50_000}
     boac = [r for r in runs if r.algorithm == "boac"]
     # BOACConfig's defaults, with the run's seed

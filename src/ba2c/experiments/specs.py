@@ -309,7 +309,10 @@ def _paper_specs() -> list[ExperimentSpec]:
 #: paper's FG_FG, so at equal steps its runs are those of fig1a etc. (same keys). BOAC's
 #: earlier defaults stay as ablations beside its defaults: one-step TD targets (before
 #: the n-step study of docs/offpolicy.md §3) and, with them, the actor window of 16
-#: (before the window study of §2). Their records are the runs made with those defaults.
+#: (before the window study of §2), both with the 8 environments and BA2C's action clip
+#: of 0.9 they ran with (before the study of §8). Their records are the runs made with
+#: those defaults.
+_EARLIER_BOAC = {"n_envs": 8, "action_clip": 0.9, "n_step": 1}
 OFFPOLICY = ExperimentSpec(
     "offpolicy",
     "BOAC vs SB3 SAC and BA2C (beyond the paper)",
@@ -317,8 +320,8 @@ OFFPOLICY = ExperimentSpec(
         Variant("BOAC", "boac"),
         Variant("SB3 SAC", "sb3_sac"),
         FG_FG,
-        Variant("BOAC, one-step targets", "boac", {"n_step": 1}),
-        Variant("BOAC, actor window 16", "boac", {"actor_window": 16, "n_step": 1}),
+        Variant("BOAC, one-step targets", "boac", _EARLIER_BOAC),
+        Variant("BOAC, actor window 16", "boac", {**_EARLIER_BOAC, "actor_window": 16}),
     ),
     envs=(PENDULUM, "InvertedPendulum-v5", "HalfCheetah-v5"),
     steps=50_000,

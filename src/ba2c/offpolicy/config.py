@@ -1,9 +1,9 @@
 """BOAC configuration: every default of the design note (docs/offpolicy.md, §6).
 
-The defaults that BOAC shares with BA2C (alpha, kappa, expansion, action_clip, the betas,
-the networks' shape) keep BA2C's values (paper Table 1) unless the note gives a reason to
-change them; :meth:`BOACConfig.validate` names the field, the value and the allowed range
-of anything impossible.
+The defaults that BOAC shares with BA2C (kappa, expansion, the betas, the networks' shape)
+keep BA2C's values (paper Table 1) unless the note gives a reason to change them (alpha,
+action_clip, n_envs: §4, §8); :meth:`BOACConfig.validate` names the field, the value and
+the allowed range of anything impossible.
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ class BOACConfig(ConfigFields):
     ADDED_FIELDS: ClassVar[dict[str, Any]] = {"n_step": 1, "target_std_penalty": 0.0}
 
     # --- environments and data
-    n_envs: int = 8
-    """Environments stepped together; one round of updates per step of all of them."""
+    n_envs: int = 4
+    """Environments stepped together; one round of updates per step of all of them (so
+    fewer environments are more updates per sample: 4 measured best, §8)."""
     warmup_steps: int = 1024
     """Env steps (over all environments) of uniformly random actions before learning."""
     buffer_size: int = 100_000
@@ -83,8 +84,9 @@ class BOACConfig(ConfigFields):
     """Exploration std = expansion x the actor's predicted std."""
     kappa: float = 1.25
     """Pseudo-target means are clipped to ``mu +- kappa * S``."""
-    action_clip: float = 0.9
-    """Action means and pseudo targets are clipped to this fraction of the bounds."""
+    action_clip: float = 1.0
+    """Action means and pseudo targets are clipped to this fraction of the bounds (BA2C's
+    0.9 keeps the greedy policy from the full action range; 1.0 measured better, §8)."""
 
     # --- networks
     hidden_sizes: tuple[int, ...] = (64, 64)
