@@ -17,7 +17,7 @@ from ba2c.training import CHECKPOINT_EVERY, RUN_FILES, default_name, run_identit
 
 TINY = {"n_envs": 4, "pre_execution_factor": 1}
 BOAC_TINY = {
-    "n_envs": 4,
+    "n_envs": 2,  # not BOAC's default (4): a record lists it among the overrides
     "block_size": 32,
     "buffer_size": 128,
     "warmup_steps": 64,
@@ -87,7 +87,7 @@ def test_the_command_line_defaults_are_the_configs(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["train", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "(default: 256; BOAC: 8)" in text and "--n-envs" in text
+    assert "(default: 256; BOAC: 4)" in text and "--n-envs" in text
     assert "BOAC only (--algo boac): --warmup-steps" in text
 
 
@@ -179,4 +179,4 @@ def test_the_checkpoint_default_is_the_algorithms(tmp_path, monkeypatch):
         )
         == 0
     )
-    assert saved == [10, 20, 24]  # 24 updates of 4 envs; the last at the end
+    assert saved == [10, 20, 30, 40, 48]  # 48 updates of 2 envs; the last at the end

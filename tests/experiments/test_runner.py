@@ -72,12 +72,17 @@ def test_run_keys_of_existing_runs_are_unchanged():
     # committed results and running grids are filed under these keys: they must not move
     assert RunSpec("x", "ba2c", "Pendulum-v1", 0, 256_000).key == "7c79db628abba1ca"
     assert RunSpec("x", "sb3", "Pendulum-v1", 0, 256_000).key == "550d011654ffd6f1"
-    # BOAC runs recorded before n_step existed (one-step targets) keep their keys
-    one_step = RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {"n_step": 1})
+    # BOAC runs recorded before n_step existed (one-step targets; 8 environments and
+    # action clip 0.9, the defaults then) keep their keys
+    earlier = {"n_envs": 8, "action_clip": 0.9}
+    one_step = RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {**earlier, "n_step": 1})
     assert one_step.key == "927fbc0c8e4376e6"
-    window_16 = RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {"actor_window": 16, "n_step": 1})
+    window_16 = RunSpec(
+        "x", "boac", "Pendulum-v1", 0, 50_000, {**earlier, "actor_window": 16, "n_step": 1}
+    )
     assert window_16.key == "7c180ec6090c7c19"
-    assert RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {"n_step": 3}).key != one_step.key
+    three = RunSpec("x", "boac", "Pendulum-v1", 0, 50_000, {**earlier, "n_step": 3})
+    assert three.key != one_step.key
 
 
 def test_a_field_added_later_is_left_out_of_the_key_and_read_back_at_its_old_value():
