@@ -188,7 +188,7 @@ def test_a_boac_variant_is_validated_against_its_own_config():
 def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
     spec = EXPERIMENTS["offpolicy"]
     # BOAC's defaults before the study of docs/offpolicy.md §8, with one-step targets
-    EARLIER = {"n_envs": 8, "action_clip": 0.9, "n_step": 1}
+    earlier = {"n_envs": 8, "action_clip": 0.9, "n_step": 1}
     assert (
         spec.claims == ("boac_before_ba2c", "boac_vs_sac")
         and spec.steps == 50_000
@@ -199,8 +199,8 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
         ("BOAC", "boac", {}),
         ("SB3 SAC", "sb3_sac", {}),
         ("BA2C (FG actor, FG critic)", "ba2c", {}),
-        ("BOAC, one-step targets", "boac", EARLIER),
-        ("BOAC, actor window 16", "boac", {**EARLIER, "actor_window": 16}),
+        ("BOAC, one-step targets", "boac", earlier),
+        ("BOAC, actor window 16", "boac", {**earlier, "actor_window": 16}),
     ]
     runs = expand(spec)
     assert len(runs) == 5 * 3 * 5 and len({r.key for r in runs}) == 75
@@ -213,7 +213,7 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
         4,
         1.0,
     )
-    for overrides in (EARLIER, {**EARLIER, "actor_window": 16}):
+    for overrides in (earlier, {**earlier, "actor_window": 16}):
         ablation = next(r for r in runs if r.overrides == overrides)
         assert (
             ablation.full_config()["settings"]
