@@ -418,6 +418,64 @@ class FactorGraphNet:
             )
         return (d_mean, d_var) if return_variance else d_mean
 
+    def sample_parameters(
+        self,
+        num_samples: int,
+        rng: np.random.Generator | int | None = None,
+        std_scale: float = 1.0,
+    ) -> np.ndarray:
+        """Draws of all weights and biases from the posterior marginals: (num_samples,
+        num_params), flat as :meth:`unflatten` splits them.
+
+        The posterior is a product of independent Gaussians, one per parameter (spec §1),
+        so a draw is ``mean + std_scale * std * eps``; ``std_scale`` widens (> 1) or
+        narrows (< 1) the draws. With :meth:`evaluate` each draw is one function from the
+        network's posterior (e.g. for Thompson sampling); ``rng`` is a Generator or a seed
+        (None: fresh entropy), so draws are reproducible without touching the network's
+        own stream.
+        """
+        if (
+            not isinstance(num_samples, int | np.integer)
+            or isinstance(num_samples, bool)
+            or num_samples < 1
+        ):
+            raise ValueError(f"num_samples={num_samples!r}: expected an int >= 1")
+        if not (isinstance(std_scale, int | float) and math.isfinite(std_scale) and std_scale >= 0):
+            raise ValueError(f"std_scale={std_scale!r}: expected a finite number >= 0")
+        rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        var = 1.0 / self._post_rho
+        mean = self._post_tau * var
+        noise = rng.standard_normal((int(num_samples), self.num_params))
+        return mean + (std_scale * np.sqrt(var)) * noise
+
+    def evaluate(self, X: np.ndarray, parameters: np.ndarray) -> np.ndarray:
+        """The network as a plain function at the given weights: inputs X (n, in_dim)
+        through its Linear layers (and LeakyReLUs), no moments and no regression noise.
+
+        ``parameters`` is one flat vector (num_params,), giving (n, k), or one per row of a
+        stack (s, num_params) such as :meth:`sample_parameters` draws, giving (s, n, k).
+        Over many draws the outputs' mean and std on X approximate :meth:`predict`'s mean
+        and its std without beta (moment propagation treats each unit as Gaussian; the
+        draws do not), which the tests check.
+        """
+        X = self._check_inputs(X, "X")
+        parameters = np.asarray(parameters, dtype=np.float64)
+        if parameters.ndim not in (1, 2) or parameters.shape[-1] != self.num_params:
+            raise ValueError(
+                f"parameters has shape {parameters.shape}, expected ({self.num_params},) or "
+                f"(s, {self.num_params})"
+            )
+        require_finite(np.atleast_2d(parameters), "parameters")
+        stacked = parameters.ndim == 2
+        hidden = X
+        for layer, part in enumerate(self.unflatten(parameters)):
+            bias = part["b"][:, None, :] if stacked else part["b"]
+            hidden = np.matmul(hidden, part["W"]) + bias
+            slope = float(self._leak[layer])
+            if not math.isnan(slope):
+                hidden = np.where(hidden >= 0.0, hidden, slope * hidden)
+        return hidden
+
     # ------------------------------------------------------------------ training
     def train_batch(
         self,
