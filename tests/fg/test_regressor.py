@@ -98,3 +98,37 @@ def test_errors():
     model = FGRegressor().fit(X, y)
     with pytest.raises(ValueError, match="features"):
         model.partial_fit(X[:, :1], y)
+
+
+def test_sample_y_draws_functions_with_predicts_moments_without_the_noise():
+    """Bayesian linear regression (no hidden layer): a drawn function's value is Gaussian
+    with predict's mean and std without the noise, in the target's units."""
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-2, 2, size=(400, 2))
+    y = 300.0 * (X @ np.array([1.0, -0.5])) + 40.0 + 30.0 * rng.normal(size=400)
+    model = FGRegressor(hidden_layer_sizes=()).fit(X, y)
+    mean, std = model.predict(X[:8], return_std=True)
+    samples = model.sample_y(X[:8], n_samples=40_000, random_state=1)
+    assert samples.shape == (8, 40_000)
+    epistemic = np.sqrt(std**2 - model.noise_std_[0] ** 2)
+    assert np.all(np.abs(samples.mean(axis=1) - mean) < 4.5 * epistemic / np.sqrt(40_000))
+    np.testing.assert_allclose(samples.std(axis=1), epistemic, rtol=0.03)
+
+
+def test_sample_y_shapes_seeds_and_errors():
+    X, y = _data(256)
+    Y = np.stack([y, -y], axis=1)
+    model = FGRegressor(hidden_layer_sizes=(16,)).fit(X, Y)
+    samples = model.sample_y(X[:5], n_samples=3, random_state=4)
+    assert samples.shape == (5, 2, 3)
+    np.testing.assert_array_equal(samples, model.sample_y(X[:5], 3, random_state=4))
+    generator = np.random.default_rng(4)
+    np.testing.assert_array_equal(samples, model.sample_y(X[:5], 3, random_state=generator))
+    assert not np.array_equal(samples, model.sample_y(X[:5], 3, random_state=5))
+    assert FGRegressor().fit(X, y).sample_y(X[:5]).shape == (5, 1)
+    with pytest.raises(NotFittedError, match="not fitted"):
+        FGRegressor().sample_y(X)
+    with pytest.raises(ValueError, match="n_samples=0"):
+        model.sample_y(X, n_samples=0)
+    with pytest.raises(ValueError, match="features"):
+        model.sample_y(X[:, :1])

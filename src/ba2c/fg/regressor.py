@@ -244,6 +244,38 @@ class FGRegressor(RegressorMixin, BaseEstimator):
             mean, std = mean[:, 0], std[:, 0]
         return (mean, std) if return_std else mean
 
+    def sample_y(
+        self,
+        X: np.ndarray,
+        n_samples: int = 1,
+        random_state: int | np.random.Generator | None = 0,
+    ) -> np.ndarray:
+        """Functions drawn from the posterior, evaluated at X, in the target's units, as
+        ``GaussianProcessRegressor.sample_y``: (n_samples_X, n_samples), or
+        (n_samples_X, n_targets, n_samples) for 2-D targets.
+
+        Each draw is one network whose weights come from the posterior marginals
+        (:meth:`FactorGraphNet.sample_parameters`, :meth:`FactorGraphNet.evaluate`): the
+        weights' uncertainty without the noise, so the draws' std approximates
+        ``sqrt(std**2 - noise_std_**2)`` of :meth:`predict` (exactly without hidden layers).
+        Add ``noise_std_`` times a standard normal to a draw for simulated observations.
+        ``random_state``: a seed or a ``numpy.random.Generator`` (None: fresh entropy).
+        """
+        check_is_fitted(self, "net_")
+        X = validate_data(self, X, reset=False, dtype=np.float64, ensure_all_finite=False)
+        require_finite(X, "X")
+        if (
+            not isinstance(n_samples, int | np.integer)
+            or isinstance(n_samples, bool)
+            or n_samples < 1
+        ):
+            raise ValueError(f"n_samples={n_samples!r}: expected an int >= 1")
+        draws = self.net_.sample_parameters(n_samples, rng=random_state)
+        functions = self.net_.evaluate((X - self.x_mean_) / self.x_scale_, draws)
+        functions = functions * self.y_scale_ + self.y_mean_  # (n_samples, n, k)
+        samples = np.moveaxis(functions, 0, -1)  # (n, k, n_samples)
+        return samples[:, 0, :] if self._y_was_1d else samples
+
     def _check_xy(self, X, y, reset: bool) -> tuple[np.ndarray, np.ndarray]:
         """scikit-learn's input validation (shapes, dtypes, sparse and complex input,
         ``n_features_in_``), then the non-finite check that names the row."""
