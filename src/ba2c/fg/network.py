@@ -118,7 +118,7 @@ class FactorGraphNet:
     """
 
     def __init__(self, in_dim: int, layers: Sequence[Layer] | None = None, seed: int = 0) -> None:
-        if not isinstance(in_dim, int | np.integer) or isinstance(in_dim, bool) or in_dim < 1:
+        if not is_positive_int(in_dim):
             raise ValueError(f"in_dim={in_dim!r}: the input size must be a positive int")
         if layers is None:
             layers = default_layers()
@@ -434,11 +434,7 @@ class FactorGraphNet:
         (None: fresh entropy), so draws are reproducible without touching the network's
         own stream.
         """
-        if (
-            not isinstance(num_samples, int | np.integer)
-            or isinstance(num_samples, bool)
-            or num_samples < 1
-        ):
+        if not is_positive_int(num_samples):
             raise ValueError(f"num_samples={num_samples!r}: expected an int >= 1")
         if not (isinstance(std_scale, int | float) and math.isfinite(std_scale) and std_scale >= 0):
             raise ValueError(f"std_scale={std_scale!r}: expected a finite number >= 0")
@@ -518,11 +514,7 @@ class FactorGraphNet:
                     f"Y_std must be >= 0 (it is a standard deviation); row {row} "
                     f"has {Y_std[row].tolist()}"
                 )
-        if (
-            not isinstance(num_iterations, int | np.integer)
-            or isinstance(num_iterations, bool)
-            or num_iterations < 1
-        ):
+        if not is_positive_int(num_iterations):
             raise ValueError(f"num_iterations={num_iterations!r}: must be an int >= 1")
         if order is None:
             order = self.rng.permutation(n)
@@ -756,6 +748,11 @@ def _to_flat_order(kernel_array: np.ndarray, kernel_params: np.ndarray) -> np.nd
     flat = np.empty_like(kernel_array)
     flat[..., kernel_params] = kernel_array
     return flat
+
+
+def is_positive_int(value: Any) -> bool:
+    """True for an int (Python or NumPy, not a bool) >= 1: a count of rows, passes, draws."""
+    return isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 1
 
 
 def require_finite(values: np.ndarray, name: str) -> None:

@@ -35,7 +35,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .layers import default_layers
-from .network import FactorGraphNet, require_finite
+from .network import FactorGraphNet, is_positive_int, require_finite
 
 NOISE_MODES = ("learned", "fixed")
 
@@ -88,7 +88,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
     def _validate_params(self) -> None:
         for name in ("batch_size", "epochs", "num_iterations"):
             value = getattr(self, name)
-            if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
+            if not is_positive_int(value):
                 raise ValueError(f"{name}={value!r}: must be an int >= 1")
         if self.noise not in NOISE_MODES:
             raise ValueError(f"noise={self.noise!r}: must be one of {NOISE_MODES}")
@@ -264,11 +264,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         check_is_fitted(self, "net_")
         X = validate_data(self, X, reset=False, dtype=np.float64, ensure_all_finite=False)
         require_finite(X, "X")
-        if (
-            not isinstance(n_samples, int | np.integer)
-            or isinstance(n_samples, bool)
-            or n_samples < 1
-        ):
+        if not is_positive_int(n_samples):
             raise ValueError(f"n_samples={n_samples!r}: expected an int >= 1")
         draws = self.net_.sample_parameters(n_samples, rng=random_state)
         functions = self.net_.evaluate((X - self.x_mean_) / self.x_scale_, draws)

@@ -21,7 +21,7 @@ from collections.abc import Hashable, Iterator
 
 import numpy as np
 
-from .network import BatchResult, FactorGraphNet
+from .network import BatchResult, FactorGraphNet, is_positive_int
 
 
 class SiteNet:
@@ -40,11 +40,7 @@ class SiteNet:
     """
 
     def __init__(self, net: FactorGraphNet, max_sites: int | None = None) -> None:
-        if max_sites is not None and (
-            not isinstance(max_sites, int | np.integer)
-            or isinstance(max_sites, bool)
-            or max_sites < 1
-        ):
+        if max_sites is not None and not is_positive_int(max_sites):
             raise ValueError(f"max_sites={max_sites!r}: must be an int >= 1 or None")
         self.net = net
         self.max_sites = None if max_sites is None else int(max_sites)
