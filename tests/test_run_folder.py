@@ -83,11 +83,11 @@ def test_config_errors_name_the_file_and_the_key(tmp_path):
         rf.read_config(tmp_path, action="add")
 
 
-def test_model_path_and_writable_folder_errors(tmp_path):
+def test_run_model_file_and_writable_folder_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="no trained model at"):
-        rf.model_path(tmp_path)
+        rf.run_model_file(tmp_path)
     (tmp_path / rf.MODEL).write_bytes(b"x")
-    assert rf.model_path(tmp_path) == tmp_path / rf.MODEL
+    assert rf.run_model_file(tmp_path) == tmp_path / rf.MODEL
     blocker = tmp_path / "file"
     blocker.write_text("x")
     with pytest.raises(

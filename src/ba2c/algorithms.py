@@ -23,7 +23,7 @@ from typing import Any
 from .agent import ba2c as _ba2c
 from .agent.config import BA2CConfig
 from .agent.persistence import MODEL_FORMAT as BA2C_FORMAT
-from .agent.persistence import find_model
+from .agent.persistence import existing_model_file
 from .offpolicy import agent as _boac
 from .offpolicy.config import BOACConfig
 from .offpolicy.persistence import MODEL_FORMAT as BOAC_FORMAT
@@ -124,7 +124,7 @@ def of_model_file(path: str | os.PathLike[str]) -> Algorithm:
     of its ``metadata.json``. A file that cannot be read, or of an unknown format, gives
     BA2C, whose loader then raises the error that names the problem."""
     try:
-        with zipfile.ZipFile(find_model(path)) as archive:
+        with zipfile.ZipFile(existing_model_file(path)) as archive:
             found = json.loads(archive.read("metadata.json")).get("format")
     except (OSError, zipfile.BadZipFile, KeyError, ValueError, AttributeError, EOFError):
         return AGENTS[DEFAULT]

@@ -57,7 +57,7 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     from .algorithms import of_model_file
 
     _require_positive(episodes=episodes)
-    path = rf.model_path(run)
+    path = rf.run_model_file(run)
     algorithm = of_model_file(path)
     model = algorithm.model_class.load(path)
     env = make_env(model.env_source)
@@ -101,7 +101,7 @@ def render(
         raise ValueError(f"--out {path}: the file must end in .mp4 or .gif")
     _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
     rf.require_writable(path.parent, "--out", out)
-    model = load_model(rf.model_path(run))
+    model = load_model(rf.run_model_file(run))
     if model.env_id is None:
         raise ValueError(
             "this run was trained on an environment factory; render it from "

@@ -146,7 +146,7 @@ def require_writable(folder: Path, flag: str, given: object = None) -> None:
         ) from error
 
 
-def model_path(run: str | os.PathLike[str]) -> Path:
+def run_model_file(run: str | os.PathLike[str]) -> Path:
     """The trained model of a run folder (``model.zip``), or ``run`` itself if it is the
     model file; a one-line FileNotFoundError when there is none."""
     path = Path(run)

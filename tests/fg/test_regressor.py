@@ -83,6 +83,20 @@ def test_get_and_set_params():
     assert clone.get_params() == model.get_params()
 
 
+def test_overrides_of_scikit_learn_are_only_the_intended_ones():
+    """A helper named like one of scikit-learn's methods would replace it silently
+    (``_validate_params`` once did): FGRegressor overrides none of them (dunder methods
+    such as ``__init__`` and ``__sklearn_tags__`` are overridden on purpose)."""
+    from sklearn.base import BaseEstimator, RegressorMixin
+
+    inherited = set(dir(BaseEstimator)) | set(dir(RegressorMixin))
+    overridden = {
+        name for name in vars(FGRegressor) if name in inherited and not name.startswith("__")
+    }
+    assert overridden == set()
+    assert "_validate_params" in inherited  # the name the test exists for
+
+
 def test_errors():
     X, y = _data(64)
     with pytest.raises(NotFittedError, match="not fitted"):

@@ -316,7 +316,7 @@ class BA2C(Agent):
         ``predict`` after load equals ``predict`` before save; ``learn`` continues
         training: with the environments as they were in a checkpoint that holds their
         state, else with freshly started ones."""
-        path = persistence.find_model(path)
+        path = persistence.existing_model_file(path)
         saved = persistence.read_model(path)
         source = persistence.env_source(saved.metadata, env, path)
         model = cls(source, config=BA2CConfig.from_dict(saved.config), **kwargs)

@@ -74,18 +74,19 @@ class SavedModel:
 
 
 # ---------------------------------------------------------------------- the file
-def model_path(path: str | os.PathLike[str]) -> Path:
-    """``path`` with the ``.zip`` suffix ``save`` adds when it has none."""
+def with_zip_suffix(path: str | os.PathLike[str]) -> Path:
+    """The file ``save`` writes for ``path``: ``path`` with ``.zip`` added when it has
+    another suffix or none."""
     path = Path(path)
     return path if path.suffix == ".zip" else path.with_name(path.name + ".zip")
 
 
-def find_model(path: str | os.PathLike[str]) -> Path:
+def existing_model_file(path: str | os.PathLike[str]) -> Path:
     """The saved model at ``path``, or at ``path`` + ``.zip``; ``FileNotFoundError`` if
     neither exists."""
     path = Path(path)
-    if not path.exists() and model_path(path).exists():
-        path = model_path(path)
+    if not path.exists() and with_zip_suffix(path).exists():
+        path = with_zip_suffix(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such model file")
     return path
@@ -101,7 +102,7 @@ def npy_bytes(array: np.ndarray) -> bytes:
 def write_model(path: str | os.PathLike[str], saved: SavedModel) -> Path:
     """Write ``saved`` to ``path`` (``.zip`` added if missing) atomically: an older file
     there stays intact until the new one is complete. Returns the path written."""
-    path = model_path(path)
+    path = with_zip_suffix(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
@@ -125,7 +126,7 @@ def read_archive(
     ``readable_versions``. Raises ``FileNotFoundError`` if it is missing and
     :class:`CorruptRunError` naming the file if it is truncated, damaged, or of another
     format or version."""
-    path = find_model(path)
+    path = existing_model_file(path)
     try:
         with zipfile.ZipFile(path) as archive:
             members = {name: archive.read(name) for name in archive.namelist()}

@@ -85,7 +85,8 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
-    def _validate_params(self) -> None:
+    def _check_settings(self) -> None:
+        """Raise ``ValueError`` naming the first constructor argument out of range."""
         for name in ("batch_size", "epochs", "num_iterations"):
             value = getattr(self, name)
             if not is_positive_int(value):
@@ -101,7 +102,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
 
     def _build(self, X: np.ndarray, y: np.ndarray) -> None:
         """Fix the architecture and the standardisation from the first data seen."""
-        self._validate_params()
+        self._check_settings()
         self.n_features_in_ = X.shape[1]
         self._y_was_1d = y.ndim == 1
         targets = y.reshape(len(y), -1)

@@ -38,10 +38,10 @@ from ..agent.persistence import (
     CorruptRunError,
     agent_metadata,
     env_source,
-    model_path,
     npy_bytes,
     read_archive,
     restore_envs,
+    with_zip_suffix,
 )
 from ..fg import FactorGraphNet
 from ..files import write_atomically
@@ -78,7 +78,7 @@ def save(model: BOAC, path: str | os.PathLike[str], include_envs: bool) -> Path:
         "rng_states": {name: getattr(model, name).bit_generator.state for name in STREAMS},
         "sites": {folder: [int(k) for k in network] for folder, network in networks.items()},
     }
-    path = model_path(path)
+    path = with_zip_suffix(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
