@@ -1,4 +1,4 @@
-"""The BA2C agent (spec §2): configuration, targets, environments, curve, metrics."""
+"""The BA2C agent (docs/algorithm.md §2): configuration, targets, environments, curve, metrics."""
 
 from .ba2c import BA2C, CorruptRunError
 from .config import BA2CConfig

@@ -1,4 +1,4 @@
-"""BA2C: Bayesian Advantage Actor Critic (spec §2), with a Stable-Baselines3-style API.
+"""BA2C: Bayesian Advantage Actor Critic (docs/algorithm.md §2), with a Stable-Baselines3-style API.
 
 One update per environment step of all N environments: the actor proposes an action
 distribution, the batch of environments steps once, the critic gives TD targets and
@@ -84,7 +84,8 @@ class BA2C(Agent):
     def _action_distribution(
         self, obs: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Spec §2 step 2: ``(raw mean, clipped mean mu, std s, exploration std S)``."""
+        """Step 2 (docs/algorithm.md §2.3): ``(raw mean, clipped mean mu, std s, exploration
+        std S)``."""
         cfg = self.config
         raw_mean, std = self.actor.predict(obs)
         if cfg.ignore_std:
@@ -155,7 +156,7 @@ class BA2C(Agent):
         return self
 
     def _update(self, envs: EnvBatch) -> dict[str, Any]:
-        """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
+        """One BA2C update (docs/algorithm.md §2.3-§2.7); returns the batch's raw metrics."""
         cfg = self.config
         lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)  # 1
         raw_mean, mean, std, exploration_std = self._action_distribution(envs.obs)  # 2
@@ -236,9 +237,9 @@ class BA2C(Agent):
         return self._bookkeeping(envs, result, rewards, metrics)  # 9
 
     def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Spec §2 step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'. They are
-        two predictions: a sampling critic (IVON) draws separate posterior samples for
-        them, as the reference does."""
+        """Step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'
+        (docs/algorithm.md §2.4, §5.9). They are two predictions: a sampling critic (IVON)
+        draws separate posterior samples for them, as the reference does."""
         v_mean, v_std = (column[:, 0] for column in self.critic.predict(obs))
         v_next, v_next_std = (column[:, 0] for column in self.critic.predict(next_obs))
         if self.config.ignore_std:
@@ -288,8 +289,8 @@ class BA2C(Agent):
     def _bookkeeping(
         self, envs: EnvBatch, result: StepResult, rewards: np.ndarray, metrics: dict[str, Any]
     ) -> dict[str, Any]:
-        """Spec §2 step 9 and the counters: the rewards into the curve, the ended episodes
-        recorded, ended and randomly chosen environments reset."""
+        """Step 9 (docs/algorithm.md §2.7) and the counters: the rewards into the curve, the
+        ended episodes recorded, ended and randomly chosen environments reset."""
         self._record_step(envs, result, rewards)
         self.num_updates += 1
         metrics["reward/sliding"] = self._curve.value

@@ -2,10 +2,11 @@
 
 The environment probe and space check, the random streams that are not the algorithm's own
 (exploration noise, random resets, evaluation samples; :mod:`ba2c.agent.seeding`), the
-learning curve (spec §2), the episode records and counters, the logging sinks, acting with
-Stable-Baselines3's ``predict`` signature, stop requests and the resume guarantee. One
-place for them, so that both agents behave identically wherever their algorithms do not
-differ: an agent supplies its config, its networks and :meth:`Agent._acting`.
+learning curve (docs/algorithm.md §3), the episode records and counters, the logging sinks,
+acting with Stable-Baselines3's ``predict`` signature, stop requests and the resume
+guarantee. One place for them, so that both agents behave identically wherever their
+algorithms do not differ: an agent supplies its config, its networks and
+:meth:`Agent._acting`.
 """
 
 from __future__ import annotations
@@ -51,9 +52,9 @@ class Agent:
         finally:
             probe.close()
         self.action_dim = self.action_low.size
-        #: Exploration noise of training (spec §2 step 2; BOAC's warm-up actions too).
+        #: Exploration noise of training (docs/algorithm.md §2.3; BOAC's warm-up actions too).
         self.rng = generator(cfg.seed, "exploration")
-        #: Random resets (spec §2 step 9).
+        #: Random resets (docs/algorithm.md §2.7).
         self.reset_rng = generator(cfg.seed, "p_reset")
         #: Sampled actions of ``predict`` without an ``rng``: never the training streams.
         self.evaluation_rng = generator(cfg.seed, "evaluation")
@@ -71,7 +72,7 @@ class Agent:
     # ------------------------------------------------------------------ results
     @property
     def curve(self) -> np.ndarray:
-        """The learning curve so far: one value per env step (spec §2)."""
+        """The learning curve so far: one value per env step (docs/algorithm.md §3.1)."""
         return self._curve.values()
 
     @property
@@ -128,8 +129,9 @@ class Agent:
 
     # ------------------------------------------------------------------ learning
     def _record_step(self, envs: EnvBatch, result: StepResult, rewards: np.ndarray) -> None:
-        """Spec §2 step 9's bookkeeping: the rewards into the curve, the ended episodes
-        recorded, ended and randomly chosen environments reset, the env steps counted."""
+        """Step 9's bookkeeping (docs/algorithm.md §2.7): the rewards into the curve, the ended
+        episodes recorded, ended and randomly chosen environments reset, the env steps
+        counted."""
         self._curve.extend(rewards)
         for index, ret, length in envs.advance(result):
             self.episodes.append((self.num_timesteps + index + 1, ret, length))

@@ -1,8 +1,8 @@
-"""BA2C configuration: Table 1 of the paper and every option of spec §2.
+"""BA2C configuration: Table 1 of the paper and every option of docs/algorithm.md §2.
 
-Each field's default is the paper's (Table 1) or the spec's choice where the published
-implementation differs (R-1..R-4). :meth:`BA2CConfig.validate` names the field, the value and
-the allowed range of anything impossible.
+Each field's default is the paper's (Table 1) or the paper's intent where the published
+implementation differs (R-1..R-4, docs/algorithm.md §5). :meth:`BA2CConfig.validate`
+names the field, the value and the allowed range of anything impossible.
 """
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ class ConfigFields:
 
 @dataclass
 class BA2CConfig(ConfigFields):
-    """All hyperparameters and options of BA2C (spec §2, paper Table 1)."""
+    """All hyperparameters and options of BA2C (docs/algorithm.md §2.1, paper Table 1)."""
 
     # --- the batch of environments (Table 1: batch size = number of environments)
     n_envs: int = 256
@@ -155,7 +155,7 @@ class BA2CConfig(ConfigFields):
     normalize_advantages: bool = True
     """Scale advantages by ``min(1 / (std(A) + 1e-8), max_advantage_scale)``."""
     max_advantage_scale: float = 10.0
-    """Cap of the advantage scaling factor (spec §2 step 5)."""
+    """Cap of the advantage scaling factor (docs/algorithm.md §2.4, step 5)."""
 
     # --- actor update (pseudo targets)
     alpha: float = 0.05

@@ -1,4 +1,4 @@
-"""The paper's learning curve (spec §2, "Learning curve").
+"""The paper's learning curve (docs/algorithm.md §3.1).
 
 ``L(0)`` is the environment's base case; then for every single reward, in env order within
 a step, ``L <- (1 - w) L + w r`` with ``w = 0.0003``. The curve has one value per env step.
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: Base cases of spec §2 (the curve's starting value per environment).
+#: Base cases of docs/algorithm.md §3.2 (the curve's starting value per environment).
 BASE_CASES: dict[str, float] = {
     "Pendulum-v1": -7.0,
     "MountainCarContinuous-v0": -0.06,

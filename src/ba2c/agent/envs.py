@@ -1,4 +1,4 @@
-"""The batch of Gymnasium environments BA2C steps together (spec §2, "Start" and step 9).
+"""The batch of Gymnasium environments BA2C steps together (docs/algorithm.md §2.2, §2.7).
 
 N independent environments from an id or a factory. Env ``i``'s first reset and its
 pre-execution actions are seeded from the run's seed through :mod:`.seeding` (streams
@@ -345,7 +345,7 @@ class EnvBatch:
         observe_after_preexecution: bool = True,
         restart: int = 0,
     ) -> None:
-        """Reset every env with its derived seed, then pre-execute (spec §2).
+        """Reset every env with its derived seed, then pre-execute (docs/algorithm.md §2.2).
 
         ``restart`` keys the seeds: 0 for a new run; the number of updates done when the
         environments are started again (after :meth:`BA2C.load` without their state), so
@@ -435,8 +435,9 @@ class EnvBatch:
         next_obs[index] = self.state.obs[index]
 
     def advance(self, result: StepResult) -> list[tuple[int, float, int]]:
-        """Move to the next observations and reset ended or randomly chosen envs (spec §2
-        step 9). Returns ``(env index, return, length)`` of each completed episode."""
+        """Move to the next observations and reset ended or randomly chosen envs
+        (docs/algorithm.md §2.7). Returns ``(env index, return, length)`` of each completed
+        episode."""
         state = self.state
         state.obs = result.next_obs
         ended = (result.terminated | result.truncated) & result.valid

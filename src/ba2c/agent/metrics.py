@@ -1,5 +1,5 @@
-"""Per-batch metrics of a BA2C run and where they go (spec §2; paper App. C.1 logs these
-after every batch).
+"""Per-batch metrics of a BA2C run and where they go (docs/algorithm.md §2; the paper's
+App. C.1 logs these after every batch).
 
 Each array-valued metric is summarised by its mean and its 10/25/50/75/90th percentiles
 over the batch; scalar metrics are logged as they are. Sinks: a CSV file (always), TensorBoard

@@ -14,7 +14,7 @@ The streams:
 
 - ``actor``, ``critic``: the approximators' initialisation and internal randomness (FG-BNN
   prior means and example orders, torch initial weights, IVON's posterior samples);
-- ``exploration``: the action noise of training (spec §2 step 2);
+- ``exploration``: the action noise of training (docs/algorithm.md §2.3, step 2);
 - ``environments``: the reset seed of env ``i`` at the start (and at each restart) of the
   batch, keyed by ``(restart, i)``; the restart number is the count of updates done when
   the environments were started, so a continued run does not replay its first episodes;

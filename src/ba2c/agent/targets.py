@@ -1,4 +1,4 @@
-"""Pure functions of one BA2C update (spec §2 steps 1, 4, 5 and 7).
+"""Pure functions of one BA2C update (docs/algorithm.md §2.3-§2.6: steps 1, 4, 5, 7).
 
 No state, no randomness: each maps arrays to arrays so it can be tested against
 hand-computed numbers.
@@ -10,12 +10,12 @@ from typing import Literal
 
 import numpy as np
 
-#: Lower bound of the pseudo-target std (spec §2 step 7).
+#: Lower bound of the pseudo-target std (docs/algorithm.md §2.6).
 MIN_TARGET_STD = 0.01
 
 
 def learning_rate(alpha: float, decay: float, step: int, floor_fraction: float) -> float:
-    """``alpha_t = max(alpha * decay^t, floor_fraction * alpha)`` (spec §2 step 1, R-2)."""
+    """``alpha_t = max(alpha * decay^t, floor_fraction * alpha)`` (docs/algorithm.md §2.3, §5.2)."""
     return max(alpha * decay**step, floor_fraction * alpha)
 
 
@@ -27,7 +27,7 @@ def td_targets(
     gamma: float,
     bootstrap_on_terminal: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """TD target mean ``r + gamma * m V(s')`` and std ``gamma * s V(s')`` (spec §2 step 4).
+    """TD target mean ``r + gamma * m V(s')`` and std ``gamma * s V(s')`` (docs/algorithm.md §2.4).
 
     Unless ``bootstrap_on_terminal`` (the reference, R-3), a terminated transition does not
     bootstrap: its target is the reward alone, with no value uncertainty. Truncated
@@ -45,8 +45,8 @@ def advantages(
 
 
 def advantage_scale(advantage_mean: np.ndarray, max_scale: float) -> float:
-    """``c = min(1 / (std(A) + 1e-8), max_scale)`` with the sample std (n - 1), spec §2
-    step 5; the caller multiplies the advantage's mean and std by it."""
+    """``c = min(1 / (std(A) + 1e-8), max_scale)`` with the sample std (n - 1)
+    (docs/algorithm.md §2.4); the caller multiplies the advantage's mean and std by it."""
     return float(min(1.0 / (np.std(advantage_mean, ddof=1) + 1e-8), max_scale))
 
 
@@ -64,7 +64,7 @@ def pseudo_targets(
     high: np.ndarray,
     variant: Literal["reference", "paper"] = "reference",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pseudo targets of the actor per action dimension (spec §2 step 7).
+    """Pseudo targets of the actor per action dimension (docs/algorithm.md §2.6).
 
     Args:
         action: taken actions ``a`` (n, m).

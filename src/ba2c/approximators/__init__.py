@@ -1,4 +1,4 @@
-"""The one interface the BA2C agent sees (spec §2, "Interchangeable function approximators").
+"""The one interface the BA2C agent sees (docs/algorithm.md §2.8).
 
 An approximator maps inputs (n, d) to a Gaussian per output: ``predict(X) -> (mean, std)``,
 and learns from one batch of Gaussian targets: ``train(X, target_mean, target_std)``. The

@@ -3,9 +3,10 @@
 With ``independent=True`` (option ``independent_networks``) every output dimension gets
 its own single-output network, seeded ``seed + j``. Its diagnostics are how hard the
 approximation worked in the last update: the LeakyReLU fallbacks and precision floors of
-spec §1 (the counters of :mod:`ba2c.fg.kernels`, each also on its own) and the batches
-skipped after a numerical failure (``on_numerical_error='skip'``). Its saved state is one
-member per network, ``net0.npz``, ``net1.npz``, ... (each the network's own file format).
+docs/algorithm.md §1.10 (the counters of :mod:`ba2c.fg.kernels`, each also on its own) and
+the batches skipped after a numerical failure (``on_numerical_error='skip'``). Its saved
+state is one member per network, ``net0.npz``, ``net1.npz``, ... (each the network's own
+file format).
 """
 
 from __future__ import annotations

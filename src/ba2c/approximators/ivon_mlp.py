@@ -1,11 +1,11 @@
-"""IVON MLP approximator (spec §2): the 64-64 tanh MLP trained by the IVON variational
-optimiser (ivon-opt; lr 0.1, effective sample size 256000). Each update averages the
-gradients of ``train_samples`` posterior samples (1 for the actor, 10 for the critic);
-prediction draws ``predict_samples`` (10) posterior samples and returns their mean and
-their std **plus** beta, as the reference implementation does: the actor uses the
-population std (``std_ddof=0``) + 0.05, the critic the sample std (``std_ddof=1``) + 0.4.
-Adding beta linearly keeps the posterior's spread visible: in quadrature, a spread of 0.02
-beside beta 0.05 would move the std by only 0.004 and the IVON actor would explore with
+"""IVON MLP approximator (docs/algorithm.md §2.8, §5.8): the 64-64 tanh MLP trained by
+the IVON variational optimiser (ivon-opt; lr 0.1, effective sample size 256000). Each
+update averages the gradients of ``train_samples`` posterior samples (1 for the actor, 10
+for the critic); prediction draws ``predict_samples`` (10) posterior samples and returns
+their mean and their std **plus** beta, as the reference implementation does: the actor uses
+the population std (``std_ddof=0``) + 0.05, the critic the sample std (``std_ddof=1``) +
+0.4. Adding beta linearly keeps the posterior's spread visible: in quadrature, a spread of
+0.02 beside beta 0.05 would move the std by only 0.004 and the IVON actor would explore with
 an almost fixed std."""
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
-"""PyTorch MLP approximator (spec §2): 64-64 tanh, linear output (no tanh: the agent clips),
-one Adam step (lr 0.003) on the MSE to the target mean per batch; the predicted std is the
-fixed ``beta`` (actor 0.05, critic 0.4). Runs on one CPU thread, the fastest setting for
-networks this small."""
+"""PyTorch MLP approximator (docs/algorithm.md §2.8): 64-64 tanh, linear output (no tanh:
+the agent clips), one Adam step (lr 0.003) on the MSE to the target mean per batch; the
+predicted std is the fixed ``beta`` (actor 0.05, critic 0.4). Runs on one CPU thread, the
+fastest setting for networks this small."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Baselines run the same way as BA2C (spec §2, last paragraphs; paper §5).
+"""Baselines run the same way as BA2C (docs/algorithm.md §3.3, §3.4; paper §5).
 
 Three libraries run PPO with the paper's settings — gamma 0.9, batch size 256, otherwise the
 library's defaults — seeded, on a single environment, and yield the same learning curve

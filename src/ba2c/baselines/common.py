@@ -31,8 +31,9 @@ class RewardTape:
     """Every reward of a baseline's single environment, in env order, and episode returns.
 
     Adapters call :meth:`record` once per env step; :meth:`result` turns the tape into the
-    paper's curve (spec §2: the base case, then the EMA over every reward), cut to exactly
-    the requested steps, since PPO libraries collect whole rollouts and overshoot.
+    paper's curve (docs/algorithm.md §3.3: the base case, then the EMA over every reward),
+    cut to exactly the requested steps, since PPO libraries collect whole rollouts and
+    overshoot.
     """
 
     def __init__(self, env_id: str) -> None:

@@ -16,7 +16,8 @@ clipped to +-10); gamma and batch size are still the paper's.
 
 This module drives the agent's own episode interface (``begin_episode``, ``step``,
 ``end_episode``) on a Gymnasium environment with its time limit, as for the other
-libraries, and records the raw rewards before any preprocessing for the curve (spec §2).
+libraries, and records the raw rewards before any preprocessing for the curve
+(docs/algorithm.md §3.3).
 """
 
 from __future__ import annotations

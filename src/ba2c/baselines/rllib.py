@@ -7,7 +7,7 @@ keep RLlib's defaults.
 
 Sampling happens in this process (``num_env_runners=0``) and learning too
 (``num_learners=0``), so a wrapper around the single environment sees every reward in env
-order and feeds the curve (spec §2, "Learning curve").
+order and feeds the curve (docs/algorithm.md §3.3).
 """
 
 from __future__ import annotations

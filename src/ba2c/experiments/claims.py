@@ -220,7 +220,7 @@ class ClaimContext:
 
 
 #: The documented differences between these runs and the paper's that can explain a
-#: claim the runs contradict (ALGORITHM.md R-1..R-4; the README's "Fidelity to the paper"
+#: claim the runs contradict (docs/algorithm.md §5.1-§5.4; the README's "Fidelity to the paper"
 #: and "Baselines"). Each claim names those that bear on it (:class:`Claim`); the report
 #: lists them beside every claim judged "not consistent". R-1 (observations read after the
 #: pre-execution) changes only the first update and R-4 is the reference's form, which
@@ -1353,8 +1353,8 @@ def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
     return [ctx.row(claim, paper, measured, NOT_CONSISTENT if winners else CONSISTENT)]
 
 
-#: App. F(c)'s "much longer horizon" lies beyond the 256k steps of the paper's plots (ALGORITHM.md:
-#: 256k steps unless noted): at least twice that.
+#: App. F(c)'s "much longer horizon" lies beyond the 256k steps of the paper's plots
+#: (docs/algorithm.md §3.4: 256k steps unless noted): at least twice that.
 BIPEDAL_LONG_HORIZON = 512_000
 
 

@@ -1,4 +1,4 @@
-"""The paper's experiments as data (paper §5, Appendices D-F; spec §2, last paragraph).
+"""The paper's experiments as data (paper §5, Appendices D-F; docs/algorithm.md §3.4).
 
 An :class:`ExperimentSpec` names an experiment, its environments, its labelled
 configurations, the number of steps and seeds, and the paper's claims the report checks on

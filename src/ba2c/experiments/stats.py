@@ -1,4 +1,5 @@
-"""Statistics of learning curves over seeds (spec §2; rliable's methods, Agarwal et al. 2021).
+"""Statistics of learning curves over seeds (docs/algorithm.md §3; rliable's methods,
+Agarwal et al. 2021).
 
 - Steps until the median curve first reaches a level, and the median curve at given steps.
   Curves may be kept at some env steps only (``steps``: the env step of each column; the

@@ -1,6 +1,6 @@
 """``ba2c.fg``: factor-graph Bayesian neural networks trained by expectation propagation.
 
-Usable on its own, it knows nothing about reinforcement learning (spec §1).
+Usable on its own, it knows nothing about reinforcement learning (docs/algorithm.md §1).
 
 >>> from ba2c.fg import FactorGraphNet, Linear, LeakyReLU, Regression
 >>> net = FactorGraphNet(in_dim=3, layers=[Linear(64), LeakyReLU(0.1), Linear(64),

@@ -1,4 +1,4 @@
-"""Scalar helpers for Gaussians held in natural parameters (spec §1, "Notation").
+"""Scalar helpers for Gaussians held in natural parameters (docs/algorithm.md §1.1).
 
 A Gaussian is ``(tau, rho)`` with ``tau = mean / var`` and ``rho = 1 / var``. Multiplying
 densities adds natural parameters, dividing subtracts them, and ``(0, 0)`` is the flat,
@@ -40,7 +40,7 @@ def is_healthy(tau: float, rho: float, allow_flat: bool) -> bool:
 
 @njit(**JIT_INLINE)
 def floor_precision(tau: float, rho: float, min_rho: float) -> tuple[float, float]:
-    """Raise the precision to at least ``min_rho`` keeping the mean (spec §1 floors).
+    """Raise the precision to at least ``min_rho`` keeping the mean (docs/algorithm.md §1.10).
 
     A flat ``(0, 0)`` message becomes ``(0, min_rho)``, a NaN precision gives
     ``(NaN, min_rho)``. Branch-free (selects), so loops over units vectorise. Callers that

@@ -1,4 +1,4 @@
-"""Exact input gradient of the predictive mean and variance (spec §1, Prediction).
+"""Exact input gradient of the predictive mean and variance (docs/algorithm.md §1.11).
 
 :meth:`~ba2c.fg.network.FactorGraphNet.predict` is moment propagation (:mod:`.prediction`),
 a smooth function of the input x, so its derivative follows in closed form by the chain

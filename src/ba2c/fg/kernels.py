@@ -1,5 +1,6 @@
-"""The compiled sequential-EP training kernel: one call per ``train_batch`` (spec §1,
-"Training one batch"; DESIGN.md, speed).
+"""The compiled sequential-EP training kernel: one call per ``train_batch``
+(docs/algorithm.md §1.8), in which every pass over every example runs without returning to
+Python.
 
 The kernel's arguments are four named tuples (numba compiles attribute access on them to
 plain field loads), so an array cannot be passed in the wrong position:
@@ -77,7 +78,7 @@ STAT_FWD_BRANCH = STAT_NAMES.index("fwd_tilted")  # 5 counters, codes 0..4
 STAT_BWD_BRANCH = STAT_NAMES.index("bwd_normal")  # 4 counters, codes 0..3
 STAT_BWD_FLOORED = STAT_NAMES.index("bwd_floored")
 STAT_INPUT_FLOORED = STAT_NAMES.index("input_floored")
-#: The LeakyReLU fallbacks of spec §1 (forward: prediction formula; backward: clamped
+#: The LeakyReLU fallbacks of docs/algorithm.md §1.6 (forward: prediction formula; backward: clamped
 #: precision or flat message).
 FALLBACK_STATS = (
     "fwd_fallback_normaliser",
@@ -87,7 +88,7 @@ FALLBACK_STATS = (
     "bwd_flat_nonfinite",
     "bwd_flat_weak_negative",
 )
-#: The precision floors of spec §1.
+#: The precision floors of docs/algorithm.md §1.10.
 FLOOR_STATS = ("bwd_floored", "input_floored")
 
 
@@ -582,7 +583,7 @@ def _backward_example(
 
 @njit(**JIT_NO_REFCOUNT)
 def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, layout, messages, q, sc):
-    """Sequential EP over one batch (spec §1).
+    """Sequential EP over one batch (docs/algorithm.md §1.8).
 
     ``layout`` a :class:`Layout`, ``messages`` the :class:`Messages` (at least n rows),
     ``q`` the :class:`Marginals`, ``sc`` the :class:`Scratch`. On return ``q.q_*`` is the

@@ -1,4 +1,4 @@
-"""Layer descriptions of an FG-BNN stack (spec §1, "Architecture").
+"""Layer descriptions of an FG-BNN stack (docs/algorithm.md §1.2).
 
 A network is a list such as ``[Linear(64), LeakyReLU(0.1), Linear(64), LeakyReLU(0.1),
 Linear(1), Regression(beta=0.05)]``: linear layers, each optionally followed by one
@@ -26,7 +26,7 @@ class Linear:
 
 @dataclass(frozen=True)
 class LeakyReLU:
-    """``y = z`` for ``z >= 0``, ``alpha * z`` otherwise (spec default ``alpha = 0.1``)."""
+    """``y = z`` for ``z >= 0``, ``alpha * z`` otherwise (the paper's ``alpha = 0.1``)."""
 
     alpha: float = 0.1
 
@@ -40,7 +40,7 @@ class LeakyReLU:
 
 @dataclass(frozen=True)
 class Regression:
-    """Gaussian likelihood ``N(target; output, beta^2 + target_std^2)`` (spec §1)."""
+    """Gaussian likelihood ``N(target; output, beta^2 + target_std^2)`` (docs/algorithm.md §1.7)."""
 
     beta: float
 

@@ -1,5 +1,5 @@
 """``FactorGraphNet``: a Bayesian neural network as a factor graph, trained by sequential
-expectation propagation (spec §1).
+expectation propagation (docs/algorithm.md §1).
 
 Every weight and bias is a Gaussian latent variable with a mean-field posterior.
 :meth:`FactorGraphNet.train_batch` runs sequential EP over one batch and folds the batch's
@@ -55,10 +55,10 @@ from .prediction import (
     propagate,
 )
 
-#: Constants of the later-layer prior variance (spec §1, "Priors").
+#: Constants of the later-layer prior variance (docs/algorithm.md §1.3).
 PRIOR_A = 0.44958619556324186
 PRIOR_B = 0.8040586726631379
-#: Prior variance of every bias (spec §1).
+#: Prior variance of every bias (docs/algorithm.md §1.3).
 BIAS_PRIOR_VAR = 0.5
 #: Prior variance scale of a layer that sees plain (not rectified) inputs: ``1.5 / d_in``.
 FIRST_LAYER_VAR_SCALE = 1.5
@@ -88,7 +88,7 @@ class BatchResult:
     the final pass, without the prior; ``pass_tau/pass_rho`` (num_iterations, P) the
     marginals after each pass. Use :meth:`FactorGraphNet.unflatten` to split a flat vector
     into per-layer weights and biases. ``counts`` tallies the LeakyReLU branches and the
-    precision floors of spec §1 taken during the batch.
+    precision floors of docs/algorithm.md §1.10 taken during the batch.
     """
 
     message_tau: np.ndarray
@@ -103,7 +103,7 @@ class BatchResult:
 
 
 class FactorGraphNet:
-    """Factor-graph Bayesian neural network trained by sequential EP (spec §1).
+    """Factor-graph Bayesian neural network trained by sequential EP (docs/algorithm.md §1).
 
     Args:
         in_dim: number of input features.
@@ -226,7 +226,8 @@ class FactorGraphNet:
         return len(self._w_off)
 
     def _initial_prior(self) -> tuple[np.ndarray, np.ndarray]:
-        """Spec §1 priors: spectral-scaled random weight means, layer-wise variances."""
+        """The priors of docs/algorithm.md §1.3: spectral-scaled random weight means,
+        layer-wise variances."""
         tau = np.empty(self.num_params)
         rho = np.empty(self.num_params)
         for layer in range(self.num_linear_layers):
@@ -363,7 +364,7 @@ class FactorGraphNet:
     # ------------------------------------------------------------------ prediction
     def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean and std (n, k) for inputs X (n, in_dim) by moment propagation
-        through the posterior marginals; the std includes beta (spec §1, Prediction)."""
+        through the posterior marginals; the std includes beta (docs/algorithm.md §1.4)."""
         X = self._check_inputs(X, "X")
         if self._prediction_moments is None:
             self._prediction_moments = layer_moments(
@@ -390,8 +391,8 @@ class FactorGraphNet:
     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Exact gradient with respect to the inputs of what :meth:`predict` computes: the
         predictive mean, and with ``return_variance`` also the predictive variance
-        ``std**2`` (spec §1 moment propagation is smooth in x; chain rule in closed form,
-        :mod:`ba2c.fg.gradient`).
+        ``std**2`` (docs/algorithm.md §1.11: moment propagation is smooth in x; chain rule
+        in closed form, :mod:`ba2c.fg.gradient`).
 
         Returns d mean / dX of shape (n, k, in_dim), or (n, in_dim) for one ``output``
         column; with ``return_variance`` the pair ``(d mean / dX, d var / dX)``. Use: an
@@ -427,12 +428,12 @@ class FactorGraphNet:
         """Draws of all weights and biases from the posterior marginals: (num_samples,
         num_params), flat as :meth:`unflatten` splits them.
 
-        The posterior is a product of independent Gaussians, one per parameter (spec §1),
-        so a draw is ``mean + std_scale * std * eps``; ``std_scale`` widens (> 1) or
-        narrows (< 1) the draws. With :meth:`evaluate` each draw is one function from the
-        network's posterior (e.g. for Thompson sampling); ``rng`` is a Generator or a seed
-        (None: fresh entropy), so draws are reproducible without touching the network's
-        own stream.
+        The posterior is a product of independent Gaussians, one per parameter
+        (docs/algorithm.md §1.2), so a draw is ``mean + std_scale * std * eps``;
+        ``std_scale`` widens (> 1) or narrows (< 1) the draws. With :meth:`evaluate` each
+        draw is one function from the network's posterior (e.g. for Thompson sampling);
+        ``rng`` is a Generator or a seed (None: fresh entropy), so draws are reproducible
+        without touching the network's own stream.
         """
         if not is_positive_int(num_samples):
             raise ValueError(f"num_samples={num_samples!r}: expected an int >= 1")
@@ -482,14 +483,15 @@ class FactorGraphNet:
         order: np.ndarray | None = None,
         on_numerical_error: str = "raise",
     ) -> BatchResult:
-        """Train on one new batch by sequential EP and fold it into the posterior (spec §1).
+        """Train on one new batch by sequential EP and fold it into the posterior
+        (docs/algorithm.md §1.9).
 
         Args:
             X: inputs (n, in_dim).
             Y: targets (n, k); (n,) is accepted when k == 1.
             Y_std: the targets' own std (n, k), >= 0; the regression variance of an entry
                 is ``beta^2 + Y_std^2``. ``None`` means zeros.
-            num_iterations: passes over the batch (spec default 3).
+            num_iterations: passes over the batch (the paper's 3).
             order: 0-based permutation of the rows, used for every pass; by default one
                 drawn from the net's seeded RNG.
             on_numerical_error: a non-finite message or a non-positive precision stops the

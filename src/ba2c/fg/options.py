@@ -1,7 +1,7 @@
 """Compile options and constants shared by every compiled module of ``ba2c.fg``.
 
 One place for them, so that no module compiles with other flags or constants by accident
-(DESIGN.md, numba pitfalls):
+(docs/algorithm.md §1.10, compilation rules):
 
 - never ``fastmath=True``: it assumes no NaN/inf and deletes the non-finite handling of the
   messages; only named flags are used;
@@ -20,7 +20,8 @@ import math
 
 from . import linkage as _linkage  # noqa: F401  (applies its rule on import)
 
-#: Precision floor of spec §1 (linear-layer input messages, LeakyReLU backward messages).
+#: Precision floor of docs/algorithm.md §1.10 (linear-layer input messages, LeakyReLU backward
+#: messages).
 MIN_PRECISION = 1e-8
 
 INV_SQRT_2 = 0.7071067811865476

@@ -1,4 +1,4 @@
-"""Batched moment propagation through the posterior marginals (spec §1, Prediction).
+"""Batched moment propagation through the posterior marginals (docs/algorithm.md §1.4).
 
 Each Linear layer maps input moments ``(E[a], Var[a])`` to output moments
 ``E[a] E[W] + E[b]`` and ``Var[a] m2(W) + E[a]^2 Var[W] + Var[b]`` with
@@ -116,8 +116,8 @@ def finish_layer(mean, var, var_extra, b_mean, b_var, alpha, mean_sq, scratch):
 
 @njit(**JIT)
 def predictive_std(mean, var, beta2):
-    """Overwrite ``var`` (n, k) with the predictive std ``sqrt(var + beta^2)`` (spec §1).
-    Returns the first row whose mean or std is not finite, or -1."""
+    """Overwrite ``var`` (n, k) with the predictive std ``sqrt(var + beta^2)``
+    (docs/algorithm.md §1.4). Returns the first row whose mean or std is not finite, or -1."""
     n, k = mean.shape
     first_bad = -1
     for i in range(n):

@@ -4,12 +4,12 @@
 every batch is revisited, and its previous message is divided out of the posterior first,
 so that no data point is ever counted twice (the batches then behave as EP sites).
 ``partial_fit`` trains one new batch on top of what was learnt (continual learning,
-spec §1 "Across batches").
+docs/algorithm.md §1.9).
 
 Observation noise (``noise="learned"``, the default) is inferred with the weights. The
-weights are trained by EP (spec §1) under the current noise variance ``s2`` (given to the
-network as a per-target std on top of its floor ``beta``); after each epoch, ``s2`` is the
-maximum-likelihood noise of the Gaussian predictive at the training points,
+weights are trained by EP (docs/algorithm.md §1.8) under the current noise variance ``s2``
+(given to the network as a per-target std on top of its floor ``beta``); after each epoch,
+``s2`` is the maximum-likelihood noise of the Gaussian predictive at the training points,
 ``argmax_s2 sum_i log N(y_i; mean_i, var_i + s2)``, where ``mean_i, var_i`` are the
 weights' predictive moments (a type-II maximum-likelihood step given the posterior). Each
 batch's old message is divided out before it is retrained under the new ``s2``, so no
@@ -21,7 +21,7 @@ exact posteriors, but the factorised posterior's ``var_i`` is too large, so it i
 the noise and the predictive std comes out wider than the errors (under-confident);
 ``benchmarks/fg_regression.py`` measures the test log-likelihood of what is used here.
 ``partial_fit`` estimates ``s2`` on each new batch and averages it with the earlier
-estimate, weighted by the rows seen. ``noise="fixed"`` keeps the spec's fixed noise std
+estimate, weighted by the rows seen. ``noise="fixed"`` keeps the fixed noise std
 ``beta``, as BA2C's approximators do.
 """
 
@@ -55,7 +55,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         batch_size: rows per EP batch in :meth:`fit`.
         epochs: passes of :meth:`fit` over all batches (later ones replace each batch's
             earlier message instead of adding to it).
-        num_iterations: EP passes over each batch (spec default 3).
+        num_iterations: EP passes over each batch (the paper's 3).
         standardize: scale inputs and targets to zero mean and unit variance (statistics
             of the data given to :meth:`fit`, or of the first :meth:`partial_fit` call);
             predictions are returned in the original units.

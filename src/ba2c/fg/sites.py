@@ -1,6 +1,6 @@
 """A posterior made of named EP sites: data that is trained again without being counted twice.
 
-Sequential EP (spec §1, "Across batches") folds each batch's message into the posterior
+Sequential EP (docs/algorithm.md §1.9) folds each batch's message into the posterior
 once. Replaying data (an off-policy learner trains on a replay buffer, and its targets
 move as it learns) would count a batch again each time it is trained. :class:`SiteNet`
 keeps every trained batch's message under a key, so that the posterior is always

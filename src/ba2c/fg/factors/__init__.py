@@ -2,6 +2,7 @@
 reference) beside the vectorised layer the kernels run (``layer``).
 
 - :mod:`.linear`      Linear (weights and bias) factor: forward and backward sweeps.
-- :mod:`.leaky_relu`  LeakyReLU factor: prediction, forward and backward messages (spec §1).
+- :mod:`.leaky_relu`  LeakyReLU factor: prediction, forward and backward messages
+  (docs/algorithm.md §1.6).
 - :mod:`.regression`  Gaussian regression likelihood: the message to the output.
 """

@@ -1,4 +1,4 @@
-"""Gaussian regression factor (spec §1, "Backward, regression factor").
+"""Gaussian regression factor (docs/algorithm.md §1.7).
 
 The likelihood of output ``j`` is ``N(y_j; out_j, beta^2 + s_j^2)`` where ``y_j, s_j`` are the
 target mean and the target's own std: targets carry their own uncertainty. Its message to the

@@ -1,4 +1,4 @@
-"""LeakyReLU factor ``y = z if z >= 0 else alpha * z`` (spec §1).
+"""LeakyReLU factor ``y = z if z >= 0 else alpha * z`` (docs/algorithm.md §1.6).
 
 - :mod:`.scalar`: the spec form, one message at a time, written as the spec reads; the
   tested reference (golden table, numerical integration).

@@ -1,5 +1,5 @@
-"""LeakyReLU factor ``y = z if z >= 0 else alpha * z`` (spec §1: Prediction, Forward and
-Backward LeakyReLU).
+"""LeakyReLU factor ``y = z if z >= 0 else alpha * z`` (docs/algorithm.md §1.4, §1.6: the
+prediction, forward and backward messages).
 
 Three messages, each a scalar numba function on natural parameters:
 
@@ -8,8 +8,8 @@ Three messages, each a scalar numba function on natural parameters:
 - :func:`forward_message`: factor -> y. Moments of ``y`` under the tilted distribution
   ``f(z) g(lrelu(z))``, divided by ``g``; falls back to :func:`predict_message`.
 - :func:`backward_message`: factor -> z. Moments of ``z`` under the same tilted
-  distribution, divided by ``f``; returns the flat message where the spec says so. The caller
-  floors its precision (spec: "Floor the result's precision at 1e-8").
+  distribution, divided by ``f``; returns the flat message where docs/algorithm.md §1.6
+  says so. The caller floors its precision at 1e-8.
 
 Both tilted integrals split at the kink into two Gaussian pieces, each computed by
 :func:`truncated_block`.
@@ -32,9 +32,10 @@ FWD_FLAT_BACKWARD = 4
 #: Branch codes of :func:`backward_message` (as in the golden table's ``bwd_branch``).
 BWD_NORMAL, BWD_CLAMPED, BWD_FLAT_NONFINITE, BWD_FLAT_WEAK_NEGATIVE = 0, 1, 2, 3
 
-#: Below this normaliser the forward tilted moments are not trusted (spec §1).
+#: Below this normaliser the forward tilted moments are not trusted (docs/algorithm.md §1.6).
 MIN_NORMALISER = 1e-8
-#: A backward input with ``tau < 0`` and ``rho`` below this gives the flat message (spec §1).
+#: A backward input with ``tau < 0`` and ``rho`` below this gives the flat message
+#: (docs/algorithm.md §1.6).
 WEAK_BACKWARD_PRECISION = 2e-8
 
 
@@ -54,7 +55,7 @@ def relu_moments(mean: float, var: float) -> tuple[float, float]:
 
 @njit(**JIT)
 def predict_moments(mean: float, var: float, alpha: float) -> tuple[float, float]:
-    """Mean and variance of ``lrelu(Z)`` for ``Z ~ N(mean, var)`` (spec §1, Prediction).
+    """Mean and variance of ``lrelu(Z)`` for ``Z ~ N(mean, var)`` (docs/algorithm.md §1.4).
 
     Output mean ``(1-alpha) E[relu] + alpha mean``; second moment
     ``(1-alpha^2) E[relu^2] + alpha^2 (var + mean^2)``.

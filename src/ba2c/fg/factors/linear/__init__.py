@@ -1,4 +1,4 @@
-"""Linear factor ``out_j = sum_k in_k W_kj + b_j`` (spec §1).
+"""Linear factor ``out_j = sum_k in_k W_kj + b_j`` (docs/algorithm.md §1.5).
 
 - :mod:`.scalar`: the spec form of the messages of one product term (the tested
   reference, checked against Gaussian conditioning in ``tests/fg/test_linear.py``).

@@ -1,4 +1,4 @@
-"""Vectorised sweeps of the Linear factor ``out_j = sum_k in_k W_kj + b_j`` (spec §1:
+"""Vectorised sweeps of the Linear factor ``out_j = sum_k in_k W_kj + b_j`` (docs/algorithm.md §1.5:
 Forward and Backward of the first and of later linear layers; the formulas per term are
 those of :mod:`.scalar`; batched prediction is in :mod:`ba2c.fg.prediction`).
 
@@ -39,7 +39,7 @@ from ...options import JIT_VECTOR, JIT_VECTOR_INLINE
 def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho, first_pass):
     """Replace the example's message to entry ``p`` (an index or a ``(k, j)`` pair):
     ``q += new - old``; also add the new message to the pass accumulator ``acc`` (the
-    batch message, spec §1).
+    batch message, docs/algorithm.md §1.8).
 
     Inlined into the loops (numba IR level). The old message is always loaded and replaced
     by the flat one in the first pass (``tau - 0.0`` is ``tau`` exactly): a select, where a
@@ -190,8 +190,8 @@ def backward_first(
     acc_rho,
     first_pass,
 ):
-    """First layer: exact EP with the cavities ``c`` of the forward sweep (spec §1,
-    "Backward, first layer"). Weight arrays are (in, out) views.
+    """First layer: exact EP with the cavities ``c`` of the forward sweep
+    (docs/algorithm.md §1.5, backward, first layer). Weight arrays are (in, out) views.
 
     ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
     ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns whether a message may be
@@ -306,7 +306,7 @@ def backward_later(
     c_tau,
     first_pass,
 ):
-    """Later layer (spec §1, "Backward, later linear layer"). Weight arrays are (in, out)
+    """Later layer (docs/algorithm.md §1.5, backward, later layer). Weight arrays are (in, out)
     views.
 
     For each product term ``a_k W_kj`` with ``e = E[a]E[W]`` and ``v`` its variance

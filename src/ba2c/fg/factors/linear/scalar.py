@@ -1,5 +1,5 @@
-"""Spec form of the Linear factor's messages, one product term at a time (spec §1,
-"Backward, first layer" and "Backward, later linear layer").
+"""Scalar form of the Linear factor's messages, one product term at a time
+(docs/algorithm.md §1.5: the backward messages of the first and of later layers).
 
 ``out_j = sum_k in_k W_kj + b_j``. Each message concerns one term ``in_k W_kj`` (or the
 bias) of one output ``j``, given the output's forward moments ``(out_mean, out_var)``
