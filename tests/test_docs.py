@@ -132,3 +132,25 @@ def test_sections_are_numbered_in_order_without_gaps():
         expected = [*previous[: depth - 1], last]
         assert parts == expected, f"section {number} follows {'.'.join(map(str, previous))}"
         previous = parts
+
+
+#: Wall-clock figures ("0.1 ms", "2.9 ms", "10x faster") go stale as the code and the
+#: machines change: they belong in what a benchmark prints, and docs cite the benchmark.
+TIMING = re.compile(
+    r"\d(?:\.\d+)?\s?(?:ms|µs|us|ns)\b|\d(?:\.\d+)?\s?x (?:faster|slower)|"
+    r"times (?:faster|slower)",
+    re.IGNORECASE,
+)
+
+
+def test_no_timings_in_docstrings_comments_or_help():
+    found = [
+        f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, match.start()) + 1}: {match.group()!r}"
+        for path in SOURCES
+        for text in [path.read_text("utf-8")]
+        for match in TIMING.finditer(text)
+    ]
+    assert not found, "measured figures in the source (move them to a benchmark):\n" + "\n".join(
+        found
+    )
+    assert TIMING.search("costs about 0.1 ms per call") and TIMING.search("ten times slower")

@@ -84,9 +84,9 @@ def run_updates(
         )
     started = time.perf_counter()
     # NumPy's BLAS would split every small matrix product of the networks over all cores
-    # and spin-wait between them: ten times slower than one thread when the machine is
-    # busy, and never faster (measured: a 256x64 @ 64x64 product took 2.9 ms with two
-    # OpenBLAS threads on a loaded 2-core machine, 0.23 ms with one)
+    # and spin-wait between them: much slower than one thread when the machine is busy
+    # (the threads wait for cores that other work holds), and never faster (the products
+    # are too small to share)
     _load_numba_blas()
     blas = threadpool_limits(limits=1, user_api="blas")
     try:

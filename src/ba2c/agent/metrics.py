@@ -28,8 +28,8 @@ def percentiles(flat: np.ndarray) -> np.ndarray:
     values bit for bit (NumPy's default "linear" method: the same index, weight and
     interpolation arithmetic, NaN if any value is NaN) except that a zero may have the
     other sign (NumPy partitions, which orders -0.0 and 0.0 differently); NaN for an empty
-    array (where NumPy raises). NumPy's general function costs about 0.1 ms per call, which
-    made the summaries about a tenth of a PyTorch-approximator update."""
+    array (where NumPy raises). Why: NumPy's general function has a large fixed cost per
+    call, and the summaries call it for every metric of every update."""
     n = flat.size
     ordered = np.sort(flat)
     if n == 0 or np.isnan(ordered[-1]):  # NaN sorts last

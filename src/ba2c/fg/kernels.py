@@ -27,8 +27,8 @@ plain field loads), so an array cannot be passed in the wrong position:
 Memory layout (:func:`allocate_workspace`): the per-parameter streams of the hot loops
 (the example's two message rows, ``q``, the batch message and the cached moments) start at
 distinct offsets modulo 4096 bytes. Streams at equal offsets modulo 4 KiB make the CPU
-mistake loads for dependants of earlier stores ("4K aliasing"), which cost the later-layer
-backward loop about a third of its time.
+mistake loads for dependants of earlier stores ("4K aliasing") and stall the later-layer
+backward loop, which loads and stores these streams in every iteration.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ Rules followed (checked by ``tests/fg/test_vecmath.py``):
   rounding would be folded away); ``contract``, ``nsz`` and ``arcp`` are harmless.
 - The argument reductions, the exact squares and the polynomials use explicit fused
   multiply-adds (:func:`fma`, the ``llvm.fma.f64`` intrinsic), so they do not depend on
-  the caller's ``contract`` flag. On x86-64 with FMA (this machine) an ``fma`` is one
+  the caller's ``contract`` flag. On an x86-64 CPU with FMA an ``fma`` is one
   ``vfmadd`` instruction; a CPU without FMA gets the C library's exactly rounded ``fma``
   (same results, but slow and no longer vectorised).
 

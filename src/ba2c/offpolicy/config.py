@@ -22,8 +22,8 @@ class BOACConfig(ConfigFields):
 
     # --- environments and data
     n_envs: int = 4
-    """Environments stepped together; one round of updates per step of all of them (so
-    fewer environments are more updates per sample: 4 measured best, §8)."""
+    """Environments stepped together; one round of updates per step of all of them, so
+    fewer environments are more updates per sample (docs/offpolicy.md §8)."""
     warmup_steps: int = 1024
     """Env steps (over all environments) of uniformly random actions before learning."""
     buffer_size: int = 100_000
@@ -51,14 +51,14 @@ class BOACConfig(ConfigFields):
     n_step: int = 8
     """Steps of a TD target: ``n`` rewards of the same environment and the target critic
     at the state ``n`` steps on (fewer where the episode ends first); 1 is the one-step
-    target. Over 5 seeds on Pendulum-v1, 8 was at -2.38 at 10k steps and -1.31 at 20k
-    where 1 was at -3.32 and -1.64 (docs/offpolicy.md §3, §8)."""
+    target. A reward reaches the values ``n`` steps back in one backup instead of ``n``
+    (docs/offpolicy.md §3; the study of ``n``: §8)."""
     target_std_penalty: float = 0.0
     """Pessimism from the posterior's own spread: a target critic's value at the next
     state counts as its mean minus this many of its std before the lower of the critics is
     taken (docs/offpolicy.md §3); with ``n_critics=1`` it stands in for clipped double Q.
-    0 is the plain posterior mean; over 5 seeds on Pendulum-v1 penalties of 0.5-2 with one
-    critic, and of 1 with two, were behind two critics without one (docs/offpolicy.md §8)."""
+    0 is the plain posterior mean: no penalty, with one critic or two, came up to two
+    critics without one (docs/offpolicy.md §8)."""
     target_every: int = 8
     """Updates between copies of the critics' posteriors into the target critics."""
     replay_iterations: int = 1
@@ -67,8 +67,7 @@ class BOACConfig(ConfigFields):
     # --- actor
     actor_window: int = 64
     """EP sites of the actor: the posterior holds the last this many pseudo-target blocks
-    (as many as a critic's: over 5 seeds on Pendulum-v1, 64 reached -2 at 14.0k steps where
-    16 did not within 20k; docs/offpolicy.md §2)."""
+    (as many as a critic's: smaller windows learned more slowly, docs/offpolicy.md §2)."""
     actor_target_std: Literal["exploration", "actor"] = "exploration"
     """Std of the actor's pseudo targets: the exploration std ``S`` (as BA2C's reference
     pseudo targets) or the actor's own std ``s``."""
@@ -86,7 +85,7 @@ class BOACConfig(ConfigFields):
     """Pseudo-target means are clipped to ``mu +- kappa * S``."""
     action_clip: float = 1.0
     """Action means and pseudo targets are clipped to this fraction of the bounds (BA2C's
-    0.9 keeps the greedy policy from the full action range; 1.0 measured better, §8)."""
+    0.9 keeps the greedy policy from the full action range; docs/offpolicy.md §8)."""
 
     # --- networks
     hidden_sizes: tuple[int, ...] = (64, 64)

@@ -62,9 +62,9 @@ def health_probes(tau, rho):
     """Per-message terms of two sums that flag unhealthy messages cheaply in the loops:
     ``rho + |tau|`` (the sum is non-finite if any message is non-finite) and ``rho`` if
     negative, else 0 (the sum is negative if any precision is). The exact test
-    (:func:`~ba2c.fg.gaussian.is_healthy`) would cost about a quarter of the
-    later-layer loop; a false alarm (the first sum overflowing on huge but finite
-    messages) is cleared by the kernel's exact search."""
+    (:func:`~ba2c.fg.gaussian.is_healthy`) costs several operations per message in the
+    hottest loop, where two additions suffice; a false alarm (the first sum overflowing on
+    huge but finite messages) is cleared by the kernel's exact search."""
     return rho + abs(tau), (rho if rho < 0.0 else 0.0)
 
 
