@@ -51,8 +51,10 @@ def citations(text: str) -> list[tuple[str, list[str], int]]:
     return found
 
 
-def problems(path: Path, text: str) -> list[str]:
-    """What is wrong with the citations in one source file: each as ``path:line: what``."""
+def problems(path: Path, text: str, in_source: bool = True) -> list[str]:
+    """What is wrong with the citations in one file: each as ``path:line: what``. In the
+    source a mention of the algorithm document must name its section; a document may link
+    to it as a whole."""
     found = []
 
     def where(offset: int) -> str:
@@ -69,7 +71,7 @@ def problems(path: Path, text: str) -> list[str]:
         if not target.is_file():
             found.append(f"{where(offset)}: cites {document}, which does not exist")
             continue
-        if document == ALGORITHM and not numbers:
+        if in_source and document == ALGORITHM and not numbers:
             found.append(f"{where(offset)}: cites {ALGORITHM} without a section (§N.M)")
         missing = [n for n in numbers if n not in sections(target)]
         if missing:
@@ -81,8 +83,12 @@ def problems(path: Path, text: str) -> list[str]:
 
 
 def test_every_cited_section_exists():
-    files = [*SOURCES, *DOCUMENTS]
-    found = [line for path in files for line in problems(path, path.read_text("utf-8"))]
+    found = [line for path in SOURCES for line in problems(path, path.read_text("utf-8"))]
+    found += [
+        line
+        for path in DOCUMENTS
+        for line in problems(path, path.read_text("utf-8"), in_source=False)
+    ]
     assert not found, "\n".join(found)
 
 
