@@ -31,7 +31,7 @@ INV_2PI = 0.15915494309189535
 INF = math.inf
 NAN = math.nan
 
-#: Plain compiled functions (scalar spec forms, small kernels).
+#: Plain compiled functions (the factors' scalar forms, small kernels).
 JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 #: Small per-element helpers inlined into their callers at numba-IR level: a call with many
 #: array arguments costs more than the arithmetic it performs.

@@ -1,4 +1,4 @@
-"""One package per factor of the FG-BNN, each with its spec form (``scalar``, the tested
+"""One package per factor of the FG-BNN, each with its scalar form (``scalar``, the tested
 reference) beside the vectorised layer the kernels run (``layer``).
 
 - :mod:`.linear`      Linear (weights and bias) factor: forward and backward sweeps.

@@ -1,6 +1,6 @@
 """Linear factor ``out_j = sum_k in_k W_kj + b_j`` (docs/algorithm.md §1.5).
 
-- :mod:`.scalar`: the spec form of the messages of one product term (the tested
+- :mod:`.scalar`: the scalar form of the messages of one product term (the tested
   reference, checked against Gaussian conditioning in ``tests/fg/test_linear.py``).
 - :mod:`.layer`: the forward and backward sweeps of a whole layer for one example, the
   loops the training kernel runs (checked against :mod:`.scalar`).
