@@ -1,6 +1,6 @@
-"""Every option of spec §2 changes what it should: beyond "the curve differs", each is
+"""Every option of docs/algorithm.md §2 changes what it should: beyond "the curve differs", each is
 checked where it acts, on the inputs the actor and critic are given in one update
-(recorded, and recomputed here from the spec's formulas)."""
+(recorded, and recomputed here from the formulas of docs/algorithm.md §2)."""
 
 from __future__ import annotations
 

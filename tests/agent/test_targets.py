@@ -1,5 +1,5 @@
 """Advantages, normalisation, pseudo targets and the lr schedule against hand-computed
-numbers (spec §2 steps 1, 4, 5, 7)."""
+numbers (docs/algorithm.md §2.3-§2.6, steps 1, 4, 5, 7)."""
 
 from __future__ import annotations
 

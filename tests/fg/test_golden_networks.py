@@ -148,7 +148,7 @@ def test_message_trace_first_example_matches(golden_dir):
     f_tau, f_rho = z["trace_it0_fwd_L0_out_tau"], z["trace_it0_fwd_L0_out_rho"]
     prior_var = z["prior_W0_var"]
     prior_mean = z["prior_W0_mean"]
-    # First-layer backward (spec §1) from the traced messages, for every weight.
+    # First-layer backward (docs/algorithm.md §1.5) from the traced messages, for every weight.
     f_var = 1.0 / f_rho
     f_mean = f_tau * f_var
     d = 1.0 + g_rho * (f_var - x[:, None] ** 2 * prior_var)

@@ -71,7 +71,7 @@ def test_exact_input_message_of_a_flat_output_message_is_flat():
 def test_product_term_messages(case):
     """The message to the term ``a W`` is the sum factor's exact message for a term
     ``N(E[a]E[W], Var[aW])`` (conditioning with ``x = 1``); the messages to ``W`` and ``a``
-    scale it by the other factor's first and second moments (spec §1)."""
+    scale it by the other factor's first and second moments (docs/algorithm.md §1.5)."""
     a_mean, w_mean, w_var, rest_mean, rest_var, g_mean, g_var = case
     a_var = 0.3 * w_var + 0.1
     e = a_mean * w_mean

@@ -1,6 +1,6 @@
 """LeakyReLU factor ``y = z if z >= 0 else alpha * z`` (docs/algorithm.md §1.6).
 
-- :mod:`.scalar`: the scalar form, one message at a time, written as §1.6 reads; the
+- :mod:`.scalar`: the scalar form, one message at a time, as the formulas read; the
   tested reference (golden table, numerical integration).
 - :mod:`.layer`: the same messages for a whole layer of units, branch-free so that LLVM
   vectorises them; what the training kernel and prediction run. Tested against
