@@ -3,8 +3,7 @@
 Docstrings and comments cite ``docs/algorithm.md`` (and the other documents under
 ``docs/``) by numbered section, e.g. ``docs/algorithm.md §2.4``. Every such citation in
 ``src/`` must name a section that the document has, and nothing may cite a document that
-is not in the repository (the specification and design notes the code was first written
-against: "spec §...", ``ALGORITHM.md``, ``DESIGN.md``).
+is not in the repository ("spec §...", ``ALGORITHM.md``, ``DESIGN.md``).
 """
 
 from __future__ import annotations
