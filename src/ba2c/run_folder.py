@@ -60,16 +60,24 @@ record and its run folder give the same numbers everywhere.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import ctypes
+import errno
+import fcntl
 import functools
 import gzip
 import json
 import math
 import os
 import platform
+import shutil
 import socket
 import subprocess
-from collections.abc import Iterable, Sequence
+import sys
+import time
+import zlib
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -77,7 +85,9 @@ from typing import Any
 
 import numpy as np
 
-from .files import atomic_text, write_atomically
+from .agent.loop import CheckpointTarget
+from .errors import DamagedRunError, MissingFileError, RunBusyError, UsageError
+from .files import atomic_text, fsync_folder, write_atomically
 
 CONFIG, RECORD, CURVE, EPISODES, METRICS = (
     "config.json",
@@ -140,9 +150,217 @@ def require_writable(folder: Path, flag: str, given: object = None) -> None:
             if given is None or str(given) == str(folder)
             else f" the folder {folder}"
         )
-        raise ValueError(
+        raise UsageError(
             f"{flag} {given if given is not None else folder}: cannot create or "
             f"write{what}: {reason}; choose a writable folder with {flag}"
+        ) from error
+
+
+# ---------------------------------------------------------------------------- locks
+def lock_path(folder: Path) -> Path:
+    """The lock file of the run folder ``folder``: beside it (``.<name>.lock``), so that it
+    exists before the folder does and stays put when a replaced run's folder is swapped."""
+    return folder.parent / f".{folder.name}.lock"
+
+
+def _holder(path: Path) -> str:
+    """Who holds the lock file ``path``, as its holder wrote it (best effort)."""
+    try:
+        info = json.loads(path.read_text() or "{}")
+    except (OSError, ValueError):
+        info = {}
+    if not isinstance(info, dict) or "pid" not in info:
+        return "another process"
+    since = info.get("since")
+    when = f", since {since}" if since else ""
+    command = f", '{info['command']}'" if info.get("command") else ""
+    return f"process {info['pid']} on {info.get('host', '?')}{command}{when}"
+
+
+class RunLock:
+    """An exclusive lock on one run folder, held while a process writes the run, so that
+    two processes (two ``ba2c experiment run`` on the same results, a grid and a Ray task,
+    two ``ba2c train --resume``) never write the same run. It is an advisory ``flock`` on
+    :func:`lock_path`, released when the holder ends in any way (even ``kill -9``), so it
+    never goes stale; the file names its holder (pid, host, command, since) for the
+    error of the one that does not get it, and is removed on release."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self.path = lock_path(self.folder)
+        self._descriptor: int | None = None
+
+    @property
+    def held(self) -> bool:
+        return self._descriptor is not None
+
+    def try_acquire(self) -> bool:
+        """Take the lock if no other process holds it; whether it was taken."""
+        if self._descriptor is not None:
+            return True
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        while True:
+            descriptor = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as error:
+                os.close(descriptor)
+                if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    return False
+                raise
+            # the holder before may have removed the file between our open and lock
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(descriptor).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(descriptor)
+        info = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "command": " ".join(["ba2c", *sys.argv[1:]])
+            if Path(sys.argv[0]).name in ("ba2c", "__main__.py")
+            else " ".join(sys.argv)[:200],
+            "since": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        }
+        os.ftruncate(descriptor, 0)
+        os.pwrite(descriptor, json.dumps(info).encode(), 0)
+        self._descriptor = descriptor
+        return True
+
+    def holder(self) -> str:
+        """Who holds the lock (when :meth:`try_acquire` failed)."""
+        return _holder(self.path)
+
+    def acquire(self, what: str = "write") -> RunLock:
+        """Take the lock, or raise :class:`~ba2c.errors.RunBusyError` naming its holder
+        (``what``: what could not be done, for the message)."""
+        if not self.try_acquire():
+            raise RunBusyError(
+                f"cannot {what} {self.folder}: {self.holder()} is writing this run (it "
+                f"holds {self.path}); wait until it has finished or stop it, then try again"
+            )
+        return self
+
+    def release(self) -> None:
+        if self._descriptor is None:
+            return
+        with contextlib.suppress(OSError):
+            self.path.unlink()
+        os.close(self._descriptor)
+        self._descriptor = None
+
+    def __enter__(self) -> RunLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+# ---------------------------------------------------------------------------- replacing
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(first: Path, second: Path) -> bool:
+    """Swap two folders in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``);
+    whether it could be done that way."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [
+        ctypes.c_int,
+        ctypes.c_char_p,
+        ctypes.c_int,
+        ctypes.c_char_p,
+        ctypes.c_uint,
+    ]
+    result = renameat2(
+        _AT_FDCWD, os.fsencode(first), _AT_FDCWD, os.fsencode(second), _RENAME_EXCHANGE
+    )
+    return result == 0
+
+
+class Replacement:
+    """A new run built beside the old run folder it replaces (``--overwrite``), so that
+    the old run stays whole until the new one can be resumed: the new run is written to
+    the hidden sibling :attr:`stage` (``.<name>.new``), and :meth:`commit` (at its first
+    checkpoint, or at its end without checkpoints) swaps the two folders in one atomic
+    rename and only then deletes the old run. A kill before that leaves the old run as it
+    was (and a stale stage, which the next replacement or resume of the run removes).
+    The caller holds the run's :class:`RunLock`."""
+
+    def __init__(self, target: Path) -> None:
+        self.target = Path(target)
+        self.stage = self.target.parent / f".{self.target.name}.new"
+        self._old = self.target.parent / f".{self.target.name}.old"
+        self.committed = False
+
+    def start(self) -> Path:
+        """Create the (empty) stage; returns it."""
+        clean_replacements(self.target)
+        self.stage.mkdir(parents=True)
+        return self.stage
+
+    def commit(self) -> Path:
+        """Put the new run in place of the old one; returns the run folder."""
+        if self.committed:
+            return self.target
+        if not _exchange(self.stage, self.target):
+            os.replace(self.target, self._old)
+            os.replace(self.stage, self.target)
+            old = self._old
+        else:
+            old = self.stage
+        fsync_folder(self.target.parent)
+        self.committed = True
+        shutil.rmtree(old, ignore_errors=True)
+        return self.target
+
+    def abandon(self) -> None:
+        """Remove the stage (the new run failed before :meth:`commit`)."""
+        if not self.committed:
+            shutil.rmtree(self.stage, ignore_errors=True)
+
+
+def clean_replacements(folder: Path) -> None:
+    """Remove what an interrupted :class:`Replacement` of ``folder`` left: a stale stage,
+    or the old run when it was moved aside but the new one was not moved in (then the old
+    run goes back in place). The caller holds the run's lock."""
+    folder = Path(folder)
+    old = folder.parent / f".{folder.name}.old"
+    if old.is_dir():
+        if folder.exists():
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(old, folder)
+    shutil.rmtree(folder.parent / f".{folder.name}.new", ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------- damage
+def damaged_fix(folder: Path) -> str:
+    """The fix of a damaged file in the run folder ``folder``."""
+    return (
+        f"delete the run folder {folder} and run it again ('ba2c experiment run' runs a "
+        "grid's missing runs again), or restore the file from a backup"
+    )
+
+
+@contextlib.contextmanager
+def _reading(path: Path) -> Iterator[None]:
+    """Reading a file of a run folder: a file that is missing or cannot be parsed is a
+    :class:`~ba2c.errors.DamagedRunError` naming it and the fix."""
+    try:
+        yield
+    except UsageError:
+        raise
+    except (OSError, ValueError, IndexError, KeyError, TypeError, csv.Error, EOFError) as error:
+        reason = getattr(error, "strerror", None) or error
+        raise DamagedRunError(
+            f"{path} is damaged or unreadable ({reason}); {damaged_fix(path.parent)}"
         ) from error
 
 
@@ -153,7 +371,7 @@ def model_path(run: str | os.PathLike[str]) -> Path:
     if path.is_dir():
         path = path / MODEL
     if not path.exists():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"no trained model at {path}: give a run folder written by "
             "'ba2c train' (it holds model.zip) or the model file itself"
         )
@@ -177,8 +395,9 @@ def write_curve(folder: Path, curve: Sequence[float] | np.ndarray) -> Path:
 
 def read_curve(folder: Path) -> np.ndarray:
     """The curve of a run folder, one value per env step."""
-    data = np.loadtxt(folder / CURVE, delimiter=",", skiprows=1, ndmin=2)
-    return data[:, 1]
+    with _reading(folder / CURVE):
+        data = np.loadtxt(folder / CURVE, delimiter=",", skiprows=1, ndmin=2)
+        return data[:, 1]
 
 
 def write_episodes(folder: Path, episodes: Iterable[Sequence]) -> Path:
@@ -194,17 +413,18 @@ def write_episodes(folder: Path, episodes: Iterable[Sequence]) -> Path:
 def read_episodes(folder: Path) -> np.ndarray:
     """The episodes of a run folder as an array ``(episodes, 3)``: env step, return,
     length. Older grid results stored only the returns: their steps and lengths are NaN."""
-    with open(folder / EPISODES, newline="") as handle:
-        rows = list(csv.reader(handle))
-    if not rows:
-        return np.empty((0, 3))
-    header, body = rows[0], rows[1:]
-    table = np.full((len(body), 3), np.nan)
-    for column, name in enumerate(EPISODES_HEADER):
-        if name in header:
-            index = header.index(name)
-            table[:, column] = [float(row[index]) for row in body]
-    return table
+    with _reading(folder / EPISODES):
+        with open(folder / EPISODES, newline="") as handle:
+            rows = list(csv.reader(handle))
+        if not rows:
+            return np.empty((0, 3))
+        header, body = rows[0], rows[1:]
+        table = np.full((len(body), 3), np.nan)
+        for column, name in enumerate(EPISODES_HEADER):
+            if name in header:
+                index = header.index(name)
+                table[:, column] = [float(row[index]) for row in body]
+        return table
 
 
 def read_metrics(folder: Path) -> dict[str, np.ndarray]:
@@ -212,16 +432,17 @@ def read_metrics(folder: Path) -> dict[str, np.ndarray]:
     path = folder / METRICS
     if not path.exists():
         return {}
-    with open(path, newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    if not rows:
-        return {}
-    return {
-        name: np.array(
-            [float(row[name]) if row[name] not in ("", None) else np.nan for row in rows]
-        )
-        for name in rows[0]
-    }
+    with _reading(path):
+        with open(path, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        if not rows:
+            return {}
+        return {
+            name: np.array(
+                [float(row[name]) if row[name] not in ("", None) else np.nan for row in rows]
+            )
+            for name in rows[0]
+        }
 
 
 def write_curve_plot(folder: Path, curve: np.ndarray, title: str) -> Path:
@@ -260,28 +481,111 @@ def read_config(folder: Path, action: str = "resume") -> dict[str, Any]:
     try:
         saved = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError) as error:
-        raise ValueError(
+        raise DamagedRunError(
             f"cannot {action} {folder}: cannot read {path}: "
             f"{getattr(error, 'strerror', None) or error}; {fix}"
         ) from error
     except json.JSONDecodeError as error:
-        raise ValueError(
+        raise DamagedRunError(
             f"cannot {action} {folder}: {path} is not valid JSON ({error}); {fix}"
         ) from error
     if not isinstance(saved, dict):
-        raise ValueError(
+        raise DamagedRunError(
             f"cannot {action} {folder}: {path} holds {type(saved).__name__}, "
             f"expected a JSON object; {fix}"
         )
     for key, kind in (("env", str), ("total_steps", int)):
         if key not in saved:
-            raise ValueError(f"cannot {action} {folder}: {path} has no {key!r} key; {fix}")
+            raise DamagedRunError(f"cannot {action} {folder}: {path} has no {key!r} key; {fix}")
         if not isinstance(saved[key], kind) or isinstance(saved[key], bool):
-            raise ValueError(
+            raise DamagedRunError(
                 f"cannot {action} {folder}: {path} has {key}={saved[key]!r}, "
                 f"expected {'a string' if kind is str else 'an integer'}; {fix}"
             )
     return saved
+
+
+# ---------------------------------------------------------------------------- wall time
+#: The wall time of a run's segments so far (one per process that trained it, each up to
+#: its last checkpoint): written at every checkpoint, so a resumed run records its total.
+SEGMENTS = "segments.json"
+
+
+def write_segments(folder: Path, segments: Sequence[dict[str, Any]]) -> Path:
+    """``segments.json``: each segment's ``from`` and ``to`` env step and ``seconds``."""
+    return write_atomically(folder / SEGMENTS, json.dumps(list(segments), indent=1))
+
+
+def read_segments(folder: Path) -> list[dict[str, Any]]:
+    """The segments of an unfinished run (empty when it has none, or they are unreadable:
+    they are a record of the time, not of the run's state)."""
+    try:
+        segments = json.loads((Path(folder) / SEGMENTS).read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(segments, list):
+        return []
+    return [
+        segment
+        for segment in segments
+        if isinstance(segment, dict)
+        and all(isinstance(segment.get(key), int | float) for key in ("from", "to", "seconds"))
+    ]
+
+
+def total_seconds(segments: Iterable[dict[str, Any]]) -> float:
+    """The wall time of a run over its segments."""
+    return float(sum(segment["seconds"] for segment in segments))
+
+
+class RunCheckpoint(CheckpointTarget):
+    """The checkpoint of a run (``ba2c train`` or a grid's): after each one the wall time
+    of the run's segments so far is written to the run folder (:func:`write_segments`:
+    a resumed run records its total time, not only its last segment's) and, for a run
+    that replaces an old one (``replacement``), the first one moves the new run into
+    place (:meth:`~ba2c.run_folder.Replacement.commit`)."""
+
+    def __init__(self, folder: Path, replacement: Replacement | None = None) -> None:
+        self.folder = Path(folder)
+        super().__init__(self.folder / CHECKPOINT)
+        self.replacement = replacement
+        self.segments = read_segments(self.folder)
+        self.started = time.perf_counter()
+        self.start_step: int | None = None
+
+    def begin(self, step: int) -> None:
+        """The segment of this process starts at env step ``step`` (the checkpoint's);
+        segments of earlier attempts beyond it (lost with their process) are dropped."""
+        self.start_step = step
+        self.segments = [segment for segment in self.segments if segment["to"] <= step]
+        self.started = time.perf_counter()
+
+    def current(self, step: int) -> list[dict[str, Any]]:
+        """The segments, this process's up to env step ``step`` included."""
+        segment = {
+            "from": self.start_step or 0,
+            "to": int(step),
+            "seconds": time.perf_counter() - self.started,
+        }
+        return [*self.segments, segment]
+
+    def wants_move(self, model) -> bool:
+        """A replacing run moves in at its first checkpoint after an update (a checkpoint
+        of a stop before any update leaves the old run in place)."""
+        return (
+            self.replacement is not None
+            and not self.replacement.committed
+            and model.num_timesteps > (self.start_step or 0)
+        )
+
+    def move(self) -> Path:
+        self.folder = self.replacement.commit()
+        self.path = self.folder / CHECKPOINT
+        return self.folder
+
+    def written(self, model) -> None:
+        with contextlib.suppress(OSError):  # the time is a record, not the run's state
+            write_segments(self.folder, self.current(model.num_timesteps))
 
 
 # ---------------------------------------------------------------------------- record
@@ -339,8 +643,13 @@ def write_record(folder: Path, record: dict[str, Any]) -> Path:
 
 
 def read_record(folder: Path) -> dict[str, Any]:
-    """The record of a run folder (``run.json``)."""
-    return json.loads((folder / RECORD).read_text())
+    """The record of a run folder (``run.json``); a damaged one is a
+    :class:`~ba2c.errors.DamagedRunError` naming it."""
+    with _reading(folder / RECORD):
+        record = json.loads((folder / RECORD).read_text())
+        if not isinstance(record, dict):
+            raise ValueError(f"it holds {type(record).__name__}, expected a JSON object")
+        return record
 
 
 def has_record(folder: Path) -> bool:
@@ -408,7 +717,7 @@ def _read_columns(folder: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
     path = folder / METRICS
     if not path.exists():
         return {}
-    with open(path, newline="") as handle:
+    with _reading(path), open(path, newline="") as handle:
         reader = csv.reader(handle)
         header = next(reader, None)
         if not header or "step" not in header:
@@ -511,8 +820,25 @@ def data_path(data: Path, key: str) -> Path:
 
 
 def has_data(data: Path | None, key: str) -> bool:
-    """Whether the data folder holds the record of run ``key`` (the run is finished)."""
-    return data is not None and data_path(data, key).exists()
+    """Whether the data folder holds the record of run ``key`` (the run is finished). The
+    record is read (once per version of the file) with :func:`read_data`, so a damaged one
+    is the same :class:`~ba2c.errors.DamagedRunError` for every command, never a finished
+    run to one and an error to another."""
+    if data is None:
+        return False
+    path = data_path(data, key)
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        return False
+    _check_data(str(path), stat.st_mtime_ns, stat.st_size)
+    return True
+
+
+@functools.lru_cache(maxsize=8192)
+def _check_data(path: str, mtime_ns: int, size: int) -> None:
+    """Read a record once per version of its file (a damaged one raises every time)."""
+    read_data(Path(path))
 
 
 def write_data(data: Path, record: dict[str, Any]) -> Path:
@@ -528,15 +854,18 @@ def write_data(data: Path, record: dict[str, Any]) -> Path:
 def read_data(path: Path) -> dict[str, Any]:
     """A compact record file, with a one-line error naming the file when it cannot be
     read or is of another format."""
-    fix = "delete it and export the run again (ba2c experiment export)"
+    fix = (
+        "delete it, then write it again: 'ba2c experiment export' from its run folder, or "
+        "'ba2c experiment run --data' runs the run again"
+    )
     try:
         record = json.loads(gzip.decompress(Path(path).read_bytes()))
-    except (OSError, EOFError, UnicodeDecodeError, json.JSONDecodeError) as error:
+    except (OSError, EOFError, UnicodeDecodeError, json.JSONDecodeError, zlib.error) as error:
         reason = getattr(error, "strerror", None) or error
-        raise ValueError(f"cannot read the run record {path}: {reason}; {fix}") from error
+        raise DamagedRunError(f"cannot read the run record {path}: {reason}; {fix}") from error
     if not isinstance(record, dict) or record.get("format") != DATA_FORMAT:
         found = record.get("format") if isinstance(record, dict) else type(record).__name__
-        raise ValueError(
+        raise DamagedRunError(
             f"{path}: run record of format {found!r}, this ba2c reads format "
             f"{DATA_FORMAT}; {fix}, or use the ba2c that wrote it"
         )

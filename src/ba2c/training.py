@@ -20,6 +20,7 @@ from typing import Any
 
 from . import algorithms
 from . import run_folder as rf
+from .errors import DamagedRunError, ExistingRunError, MissingFileError, UsageError
 
 DEFAULT_ENV, DEFAULT_RUNS_DIR = "Pendulum-v1", "runs"
 #: The files of a ``ba2c train`` run folder (besides the checkpoint and tensorboard/).
@@ -63,32 +64,46 @@ def run_identity(env: str, config: Any, total_steps: int, label: str) -> dict[st
 
 class _StopOnSignal:
     """SIGINT/SIGTERM ask the model to stop after the current update (it then writes a
-    checkpoint); a second SIGINT interrupts at once. Once :meth:`saving` is called (the
-    run's final files are being written), signals are only recorded in ``late_signal``:
-    the files are finished first, so that a run never ends with half of them."""
+    checkpoint); a second SIGINT interrupts at once. Installed when ``ba2c train`` starts:
+    a signal that comes before the model exists (while it is checked and built) is kept in
+    ``requested`` and stops the run before training starts (:meth:`attach`). Once
+    :meth:`saving` is called (the run's final files are being written), signals are only
+    recorded in ``late_signal``: the files are finished first, so that a run never ends
+    with half of them."""
 
-    def __init__(self, model) -> None:
-        self.model = model
+    def __init__(self) -> None:
+        self.model = None
         self.previous: dict[int, object] = {}
         self._saving = False
+        self.requested = False
         self.late_signal: int | None = None
+
+    def attach(self, model) -> None:
+        """The run's model now exists; a signal that came before stops it at once."""
+        self.model = model
+        if self.requested:
+            model.request_stop()
 
     def saving(self) -> None:
         self._saving = True
 
     def _handle(self, signum, frame) -> None:
+        name = signal.Signals(signum).name
         if self._saving:
             self.late_signal = signum
+            print(f"\n{name}: writing the run's files first, then stopping", file=sys.stderr)
+            return
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
+        if self.model is None:
             print(
-                f"\n{signal.Signals(signum).name}: writing the run's files first, then stopping",
+                f"\n{name}: stopping before training starts (Ctrl-C again to stop at once)",
                 file=sys.stderr,
             )
             return
-        if self.model.stop_requested and signum == signal.SIGINT:
-            raise KeyboardInterrupt
         print(
-            f"\n{signal.Signals(signum).name}: finishing the current update, then saving "
-            "(Ctrl-C again to stop at once)",
+            f"\n{name}: finishing the current update, then saving (Ctrl-C again to stop at once)",
             file=sys.stderr,
         )
         self.model.request_stop()
@@ -104,35 +119,71 @@ class _StopOnSignal:
 
 
 def _resume_run(
-    folder: Path, steps: int | None, tensorboard: bool, wandb: bool, refused: Sequence[str]
+    folder: Path,
+    steps: int | None,
+    tensorboard: bool,
+    wandb: bool,
+    refused: Sequence[str],
+    lock_of: Any,
 ):
     """The checkpointed model of ``resume``, of the algorithm its config.json names (BA2C
-    when it names none); refuses the flags it would ignore."""
+    when it names none); refuses the flags it would ignore, a total below the run's own,
+    and a folder it cannot write (before any work: training there would fail at its first
+    checkpoint); takes the run's lock (another process writing it is an error naming it)."""
     if refused:
-        raise ValueError(
+        raise UsageError(
             f"--resume {folder} continues the run with its own settings (its config.json); "
             f"it cannot apply {', '.join(refused)}. Drop them (--steps, --tensorboard, "
             "--progress, --checkpoint-every and --wandb apply), or start a new run instead"
         )
     config_path, checkpoint = folder / rf.CONFIG, folder / rf.CHECKPOINT
-    if not config_path.exists() or not checkpoint.exists():
-        raise FileNotFoundError(
-            f"cannot resume {folder}: it has no {rf.CHECKPOINT} and "
-            "config.json (is it a run folder written by 'ba2c train'?)"
+    if not folder.is_dir():
+        raise MissingFileError(
+            f"--resume {folder}: no such folder; give the folder of a run written by "
+            "'ba2c train' (the path 'Run folder:' printed)"
         )
+    lock_of(folder, "resume")
+    rf.clean_replacements(folder)
+    missing = [path.name for path in (config_path, checkpoint) if not path.exists()]
+    if missing:
+        if missing == [rf.CHECKPOINT] and (folder / rf.MODEL).exists():
+            hint = (
+                f"it has {rf.MODEL} but no {rf.CHECKPOINT}: the run finished (checkpoints are "
+                "removed after it, or were off with --checkpoint-every 0), so there is "
+                "nothing to continue; start a new run to train longer"
+            )
+        elif missing == [rf.CHECKPOINT]:
+            hint = (
+                f"it has no {rf.CHECKPOINT}: the run stopped before its first checkpoint; "
+                "start it again (ba2c train --overwrite with the same --name)"
+            )
+        else:
+            hint = (
+                f"it has no {' and no '.join(missing)} (is it a run folder written by "
+                "'ba2c train'?)"
+            )
+        raise MissingFileError(f"cannot resume {folder}: {hint}")
     saved = rf.read_config(folder)
+    total = saved["total_steps"] if steps is None else steps
+    rf.require_writable(folder, "--resume")
     algorithm = algorithms.of_run_config(saved, folder, "resume")
     model = algorithm.model_class.load(
         checkpoint, log_dir=folder, tensorboard=tensorboard, wandb=wandb
     )
-    if model.env_id != saved["env"]:
-        raise ValueError(
-            f"{checkpoint} holds a model of {model.env_id!r} but {config_path} "
-            f"names {saved['env']!r}; the run folder is inconsistent"
+    if total < saved["total_steps"] and model.num_timesteps < saved["total_steps"]:
+        model.close()
+        raise UsageError(
+            f"--steps {total:,} is below the run's total of {saved['total_steps']:,} steps "
+            f"({config_path}): a resumed run keeps its total or raises it; drop --steps to "
+            "finish it (or give more to raise it)"
         )
-    total = saved["total_steps"] if steps is None else steps
+    if model.env_id != saved["env"]:
+        raise DamagedRunError(
+            f"{checkpoint} holds a model of {model.env_id!r} but {config_path} "
+            f"names {saved['env']!r}; the run folder is inconsistent; "
+            f"{rf.damaged_fix(folder)}"
+        )
     if total > saved["total_steps"] and model.num_timesteps < total:
-        rf.require_writable(folder, "--resume")
         rf.write_config(folder, saved["env"], total, rf.config_settings(saved), algorithm.name)
         print(
             f"--steps {total:,} raises the run's total from {saved['total_steps']:,} "
@@ -150,47 +201,72 @@ def _start_run(
     overwrite: bool,
     tensorboard: bool,
     wandb: bool,
+    lock_of: Any,
 ):
-    """A new run folder and model.
+    """A new run folder and model, and the :class:`~ba2c.run_folder.Replacement` of the
+    old run of the same name with ``overwrite`` (else None).
 
-    The run is checked completely and its model built before anything of an old run is
-    touched: only then does ``overwrite`` remove the old run's files (and its
-    tensorboard/ folder)."""
+    The run is checked completely and its model built before anything is written; a new
+    run that replaces an old one is written beside it and takes its place only at its
+    first checkpoint (or its end), so that a kill before then keeps the old run whole.
+    ``lock_of(folder)``: takes the run's lock (another process writing the run is an
+    error naming it)."""
     algorithm = algorithms.of_config(config)
     env = env if env is not None else DEFAULT_ENV
     name = name or default_name(env, config)
     parent = Path(runs_dir if runs_dir is not None else DEFAULT_RUNS_DIR)
     folder = parent / name
     if folder.exists() and not folder.is_dir():
-        raise FileExistsError(
+        raise ExistingRunError(
             f"{folder} exists and is not a run folder; choose another --name or --runs-dir"
         )
+    rf.require_writable(parent, "--runs-dir")
+    lock_of(folder)
+    rf.clean_replacements(folder)
     old_run = folder.is_dir() and any(folder.iterdir())
     if old_run and not overwrite:
-        raise FileExistsError(
+        resumable = (folder / rf.CHECKPOINT).exists() and (folder / rf.CONFIG).exists()
+        raise ExistingRunError(
             f"run folder {folder} already exists; choose another --name, "
-            f"pass --overwrite, or continue it with --resume {folder}"
+            + (
+                f"pass --overwrite, or continue it with --resume {folder}"
+                if resumable
+                else "or pass --overwrite to replace it"
+            )
         )
-    rf.require_writable(folder if old_run else parent, "--runs-dir")
-    model = algorithm.model_class(
-        env, config=config, log_dir=folder, tensorboard=tensorboard, wandb=wandb
-    )
-    # the new run has started: only now does the old one go
-    folder.mkdir(parents=True, exist_ok=True)
     if old_run:
-        for leftover in (*RUN_FILES, rf.CHECKPOINT):
-            (folder / leftover).unlink(missing_ok=True)
-        shutil.rmtree(folder / "tensorboard", ignore_errors=True)
+        rf.require_writable(folder, "--runs-dir")
     total = steps if steps is not None else algorithm.default_steps(config)
-    rf.write_config(folder, env, total, config.to_dict(), algorithm.name)
-    return folder, model, env, total
+    replacement = rf.Replacement(folder) if old_run else None
+    where = replacement.stage if replacement is not None else folder
+    model = algorithm.model_class(
+        env, config=config, log_dir=where, tensorboard=tensorboard, wandb=wandb
+    )
+    try:
+        if replacement is not None:
+            replacement.start()
+        else:
+            folder.mkdir(parents=True, exist_ok=True)
+        rf.write_config(where, env, total, config.to_dict(), algorithm.name)
+    except BaseException:
+        model.close()
+        if replacement is not None:
+            replacement.abandon()
+        raise
+    return folder, model, env, total, replacement
 
 
 def write_run_files(
-    folder: Path, model, env_id: str, total: int, seconds: float, resumed_at: int
+    folder: Path,
+    model,
+    env_id: str,
+    total: int,
+    seconds: float | Sequence[dict[str, Any]],
+    resumed_at: int,
 ) -> None:
     """The run folder's results after training: model, curve (CSV and plot), episodes and,
-    last, the record."""
+    last, the record. ``seconds``: the wall time, or the run's segments (each ``from``,
+    ``to`` env step and ``seconds``; the record's time is their total and keeps them)."""
     config = model.config
     algorithm = algorithms.of_config(config)
     model.save(folder / rf.MODEL)
@@ -204,6 +280,10 @@ def write_run_files(
     rf.write_episodes(folder, model.episodes)
     from .experiments.runner import RunSpec
 
+    extra: dict[str, Any] = {"resumed_at": resumed_at}
+    if not isinstance(seconds, int | float):
+        extra["segments"] = list(seconds)
+        seconds = rf.total_seconds(seconds)
     run = run_identity(env_id, config, total, folder.name)
     spec = RunSpec(**run)
     rf.write_record(
@@ -215,7 +295,7 @@ def write_run_files(
             "provenance": rf.provenance(),
             "seconds": seconds,
             "done": model.num_timesteps,
-            "extra": {"resumed_at": resumed_at},
+            "extra": extra,
         },
     )
 
@@ -241,23 +321,95 @@ def train(
     or continue the run in folder ``resume`` with the run's own algorithm and settings
     (``refused``: the flags given that a resume cannot apply; not empty is an error).
     ``checkpoint_every``: updates between checkpoints (None: the algorithm's default; 0:
-    none). Prints what it does; returns the exit code (0 done, 130 stopped)."""
+    none). The run's lock is held throughout (:class:`~ba2c.run_folder.RunLock`). Prints
+    what it does; returns the exit code (0 done, 130 stopped)."""
     if checkpoint_every is not None and checkpoint_every < 0:
-        raise ValueError(f"--checkpoint-every {checkpoint_every}: must be >= 0")
+        raise UsageError(f"--checkpoint-every {checkpoint_every}: must be >= 0")
     if steps is not None and steps < 1:
-        raise ValueError(f"--steps {steps}: must be >= 1")
+        raise UsageError(f"--steps {steps}: must be >= 1")
+    locks: list[rf.RunLock] = []
+
+    def lock_of(folder: Path, what: str = "train") -> rf.RunLock:
+        lock = rf.RunLock(folder)
+        locks.append(lock)
+        return lock.acquire(what)
+
+    guard = _StopOnSignal()
+    try:
+        with guard:
+            return _train(
+                guard,
+                config_changes,
+                env,
+                steps,
+                name,
+                runs_dir,
+                overwrite,
+                tensorboard,
+                wandb,
+                progress,
+                checkpoint_every,
+                resume,
+                refused,
+                algorithm,
+                lock_of,
+            )
+    except KeyboardInterrupt:
+        if guard.model is not None:
+            raise
+        print("Interrupted before training started; nothing was written", file=sys.stderr)
+        return 130
+    finally:
+        for lock in locks:
+            lock.release()
+
+
+def _train(
+    guard,
+    config_changes,
+    env,
+    steps,
+    name,
+    runs_dir,
+    overwrite,
+    tensorboard,
+    wandb,
+    progress,
+    checkpoint_every,
+    resume,
+    refused,
+    algorithm,
+    lock_of,
+) -> int:
+    """:func:`train` with the run's lock taken by ``lock_of(folder)``."""
+    replacement = None
     if resume:
         folder = Path(resume)
-        model, env_id, config, total = _resume_run(folder, steps, tensorboard, wandb, refused)
+        model, env_id, config, total = _resume_run(
+            folder, steps, tensorboard, wandb, refused, lock_of
+        )
     else:
         agent = algorithms.get(algorithm)
         foreign = algorithms.foreign_settings(agent, list(config_changes))
         if foreign:
-            raise ValueError(foreign)
+            raise UsageError(foreign)
         config = agent.config_class().replace(**config_changes)
-        folder, model, env_id, total = _start_run(
-            env, config, steps, name, runs_dir, overwrite, tensorboard, wandb
+        folder, model, env_id, total, replacement = _start_run(
+            env, config, steps, name, runs_dir, overwrite, tensorboard, wandb, lock_of
         )
+    guard.attach(model)
+    if guard.requested:  # a signal came while the run was checked and its model built
+        model.close()
+        if replacement is not None:
+            replacement.abandon()
+            kept = f"; the old run in {folder} is kept"
+        elif resume:
+            kept = f"; the run in {folder} is as it was"
+        else:
+            shutil.rmtree(folder, ignore_errors=True)  # it holds only the new config.json
+            kept = "; nothing was written"
+        print(f"Stopped before training started{kept}", file=sys.stderr)
+        return 130
     if resume and model.num_timesteps >= total:
         model.close()
         print(
@@ -277,41 +429,66 @@ def train(
         f"{verb} {agent.title}{f' ({details})' if details else ''} on {env_id}: "
         f"{total:,} steps with {config.n_envs} envs, seed {config.seed}"
     )
+    steps_per_update = getattr(model, "steps_per_update", config.n_envs)
+    if remaining % steps_per_update:
+        print(
+            f"Note: {agent.title} trains whole updates of {steps_per_update} env steps, so "
+            f"it runs {-(-remaining // steps_per_update) * steps_per_update:,} steps and "
+            f"records the first {total:,}"
+        )
     print(f"Run folder: {folder}")
+    if replacement is not None:
+        print(
+            f"Note: the old run in {folder} is kept until this one has "
+            + ("its first checkpoint" if checkpoint_every else "finished")
+        )
     if checkpoint_every and not model.resumes_exactly:
         print(f"Note: {model.resume_guarantee.describe(env_id)}")
-    started = time.perf_counter()
-    checkpoint = folder / rf.CHECKPOINT if checkpoint_every else None
-    guard = _StopOnSignal(model)
+    target = rf.RunCheckpoint(replacement.stage if replacement is not None else folder, replacement)
+    target.begin(model.num_timesteps)
+    checkpoint = target if checkpoint_every else None
     try:
-        with guard:
-            model.learn(
-                total_timesteps=remaining,
-                progress_bar=progress,
-                checkpoint_path=checkpoint,
-                checkpoint_every=checkpoint_every or 1,
-            )
-            guard.saving()
-            write_run_files(folder, model, env_id, total, time.perf_counter() - started, resumed_at)
+        model.learn(
+            total_timesteps=remaining,
+            progress_bar=progress,
+            checkpoint_path=checkpoint,
+            checkpoint_every=checkpoint_every or 1,
+        )
+        if model.stop_requested and model.num_timesteps == resumed_at:
+            return _stopped_at_once(model, folder, replacement, checkpoint, resume)
+        guard.saving()
+        if replacement is not None:
+            replacement.commit()
+        segments = target.current(model.num_timesteps)
+        write_run_files(folder, model, env_id, total, segments, resumed_at)
+        if checkpoint is not None:
+            rf.write_segments(folder, segments)
     except KeyboardInterrupt:
         model.close()
-        where = f"; the last checkpoint is in {checkpoint}" if checkpoint else ""
+        _abandon(replacement)
+        where = f"; the last checkpoint is in {checkpoint.path}" if checkpoint else ""
         print(
-            f"Interrupted at once{where}. Continue with: ba2c train --resume {folder}",
+            f"Interrupted at once{where}. Continue with: ba2c train --resume {folder}"
+            if checkpoint is not None and checkpoint.path.exists()
+            else "Interrupted at once, before the run's first checkpoint"
+            + (f"; the old run in {folder} is kept" if replacement is not None else ""),
             file=sys.stderr,
         )
         return 130
     except BaseException:
-        if checkpoint is not None and checkpoint.exists():
+        model.close()
+        _abandon(replacement)
+        if checkpoint is not None and checkpoint.path.exists():
             print(
-                f"Training failed; the last checkpoint is in {checkpoint}. Continue with: "
-                f"ba2c train --resume {folder}",
+                f"Training failed; the last checkpoint is in {checkpoint.path}. Continue "
+                f"with: ba2c train --resume {folder}",
                 file=sys.stderr,
             )
-        model.close()
+        elif replacement is not None:
+            print(f"Training failed; the old run in {folder} is kept", file=sys.stderr)
         raise
     model.close()
-    elapsed = time.perf_counter() - started
+    elapsed = time.perf_counter() - target.started
     stopped = model.stop_requested
     status = "Stopped" if stopped else "Finished"
     print(
@@ -333,3 +510,28 @@ def train(
         )
         return 130
     return 130 if stopped else 0
+
+
+def _stopped_at_once(
+    model, folder: Path, replacement: rf.Replacement | None, checkpoint, resume: str | None
+) -> int:
+    """A stop requested before the first update: nothing new to write."""
+    model.close()
+    if replacement is not None:
+        replacement.abandon()
+        where = f"the old run in {folder} is kept"
+    elif resume:
+        where = f"the run in {folder} is as it was; continue with: ba2c train --resume {folder}"
+    elif checkpoint is not None and checkpoint.path.exists():
+        where = f"continue with: ba2c train --resume {folder}"
+    else:
+        shutil.rmtree(folder, ignore_errors=True)
+        where = "nothing was written"
+    print(f"Stopped before the first update; {where}", file=sys.stderr)
+    return 130
+
+
+def _abandon(replacement: rf.Replacement | None) -> None:
+    """A run that replaced an old one failed before it was put in place: the old stays."""
+    if replacement is not None:
+        replacement.abandon()

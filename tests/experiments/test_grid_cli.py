@@ -84,7 +84,7 @@ def test_a_failing_run_is_an_error_for_that_run_only(tmp_path):
     messages: list[str] = []
     good, bad = expand(spec)
     counts = run_grid([good, bad], tmp_path, log=messages.append)
-    assert counts == {"skipped": 0, "ran": 1, "failed": 1}
+    assert counts == {"skipped": 0, "ran": 1, "failed": 1, "busy": 0}
     assert is_finished(tmp_path, good) and not is_finished(tmp_path, bad)
     assert any(
         "NoSuchEnv-v1 | seed 0: FAILED: ValueError: cannot create environment" in m

@@ -40,7 +40,7 @@ def grid(tmp_path_factory) -> tuple[Path, Path]:
     base = tmp_path_factory.mktemp("grid")
     results, data = base / "results", base / "data"
     counts = run_grid(expand(SPEC), results, log=lambda m: None, data=data)
-    assert counts == {"skipped": 0, "ran": 4, "failed": 0}
+    assert counts == {"skipped": 0, "ran": 4, "failed": 0, "busy": 0}
     return results, data
 
 
@@ -113,7 +113,7 @@ def test_a_grid_with_only_the_records_runs_nothing(grid, tmp_path):
     fresh = tmp_path / "fresh-clone-results"
     messages: list[str] = []
     counts = run_grid(expand(SPEC), fresh, log=messages.append, data=data)
-    assert counts == {"skipped": 4, "ran": 0, "failed": 0}
+    assert counts == {"skipped": 4, "ran": 0, "failed": 0, "busy": 0}
     assert "4 of 4 runs already finished: skipped" in messages
     assert not (fresh / "runs").exists()
     assert all(is_finished(None, run, data) for run in expand(SPEC))
@@ -188,8 +188,8 @@ def test_an_unreadable_or_foreign_record_is_a_one_line_error(tmp_path):
     path.write_bytes(b"not gzip")
     with pytest.raises(
         ValueError,
-        match=r"cannot read the run record .*; delete it and "
-        r"export the run again",
+        match=r"cannot read the run record .*; delete it, then write it again: "
+        r"'ba2c experiment export'",
     ):
         rf.RunData.read(path)
     path.write_bytes(gzip.compress(json.dumps({"format": 99, "key": "x"}).encode()))

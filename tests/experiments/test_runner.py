@@ -38,14 +38,14 @@ def test_grid_runs_then_skips_finished_runs(tmp_path):
     messages: list[str] = []
     runs = expand(SPEC)
     first = run_grid(runs, tmp_path, log=messages.append)
-    assert first == {"skipped": 0, "ran": 6, "failed": 0}
+    assert first == {"skipped": 0, "ran": 6, "failed": 0, "busy": 0}
     for run in runs:
         meta = json.loads((run_folder(tmp_path, run) / "run.json").read_text())
         assert meta["key"] == run.key and meta["run"]["seed"] == run.seed
         assert load_curve(tmp_path, run).shape == (400,)
     stamps = {run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns for run in runs}
     second = run_grid(runs, tmp_path, log=messages.append)
-    assert second == {"skipped": 6, "ran": 0, "failed": 0}
+    assert second == {"skipped": 6, "ran": 0, "failed": 0, "busy": 0}
     assert stamps == {
         run.key: (run_folder(tmp_path, run) / "run.json").stat().st_mtime_ns for run in runs
     }
@@ -115,7 +115,12 @@ def test_a_spec_file_sac_variant_runs_through_the_grid_and_reports(tmp_path):
     )
     runs = expand(get_spec(str(path)))
     results = tmp_path / "results"
-    assert run_grid(runs, results, log=lambda m: None) == {"skipped": 0, "ran": 1, "failed": 0}
+    assert run_grid(runs, results, log=lambda m: None) == {
+        "skipped": 0,
+        "ran": 1,
+        "failed": 0,
+        "busy": 0,
+    }
     meta = json.loads((run_folder(results, runs[0]) / "run.json").read_text())
     assert meta["key"] == runs[0].key and meta["run"]["algorithm"] == "sb3_sac"
     assert meta["config"]["settings"] == {"learning_starts": 100, "buffer_size": 1000}
@@ -144,17 +149,30 @@ def test_a_spec_file_boac_variant_runs_through_the_grid_then_skips(tmp_path):
     runs = expand(get_spec(str(path)))
     results = tmp_path / "results"
     messages: list[str] = []
-    assert run_grid(runs, results, log=messages.append) == {"skipped": 0, "ran": 1, "failed": 0}
+    assert run_grid(runs, results, log=messages.append) == {
+        "skipped": 0,
+        "ran": 1,
+        "failed": 0,
+        "busy": 0,
+    }
     folder = run_folder(results, runs[0])
     meta = json.loads((folder / "run.json").read_text())
     assert meta["key"] == runs[0].key and meta["run"]["algorithm"] == "boac"
     assert meta["config"]["settings"] == BOACConfig().replace(**BOAC_TINY, seed=0).key_dict()
-    assert meta["extra"] == {"resumed_at": 0}
+    assert meta["extra"]["resumed_at"] == 0
+    segments = meta["extra"]["segments"]
+    assert [(s["from"], s["to"]) for s in segments] == [(0, 160)]
+    assert meta["seconds"] == pytest.approx(segments[0]["seconds"])
     assert load_curve(results, runs[0]).shape == (160,)
     assert "critic/mse_value_vs_td_target" in (folder / "metrics.csv").read_text()
     assert not (folder / "checkpoint.zip").exists()
     stamp = (folder / "run.json").stat().st_mtime_ns
-    assert run_grid(runs, results, log=messages.append) == {"skipped": 1, "ran": 0, "failed": 0}
+    assert run_grid(runs, results, log=messages.append) == {
+        "skipped": 1,
+        "ran": 0,
+        "failed": 0,
+        "busy": 0,
+    }
     assert (folder / "run.json").stat().st_mtime_ns == stamp
     assert not any("skipping" in m for m in messages)  # an agent, never an unavailable baseline
 
@@ -229,7 +247,7 @@ def test_ray_path_on_a_local_ray_instance(tmp_path):
         counts = run_grid(runs, tmp_path, ray_address="auto", log=lambda m: None)
     finally:
         ray.shutdown()
-    assert counts == {"skipped": 0, "ran": 2, "failed": 0}
+    assert counts == {"skipped": 0, "ran": 2, "failed": 0, "busy": 0}
     local = Path(tmp_path / "local")
     assert run_grid(runs, local, log=lambda m: None)["ran"] == 2
     for run in runs:

@@ -14,12 +14,45 @@ import contextlib
 import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..errors import UsageError
 from .metrics import MetricsLogger, summarize
+
+
+class CheckpointTarget(os.PathLike):
+    """A checkpoint file whose writes the caller follows: give it as ``checkpoint_path``
+    (of ``learn`` or :func:`run_updates`) and :meth:`written` is called after every
+    checkpoint. When :meth:`wants_move` says so after a checkpoint, the run moves to the
+    folder :meth:`move` returns (its logs are closed before and reopened there after):
+    how ``ba2c train --overwrite`` puts a new run in place of the old one only once it has
+    a checkpoint. The base class only names the file."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+
+    def __fspath__(self) -> str:
+        return os.fspath(self.path)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({str(self.path)!r})"
+
+    def wants_move(self, model: Any) -> bool:
+        """Whether the run of ``model`` must move now (after a checkpoint); the base class
+        never."""
+        return False
+
+    def move(self) -> Path:
+        """Move the run; returns its new log folder (and updates :attr:`path`)."""
+        raise NotImplementedError
+
+    def written(self, model: Any) -> None:
+        """Called after every checkpoint (``model``: the agent); the base class does
+        nothing."""
 
 
 def updates_for(total_timesteps: int | None, steps_per_update: int, default: int) -> int:
@@ -28,7 +61,7 @@ def updates_for(total_timesteps: int | None, steps_per_update: int, default: int
     if total_timesteps is None:
         return default
     if not isinstance(total_timesteps, int | np.integer) or total_timesteps < 0:
-        raise ValueError(f"total_timesteps={total_timesteps!r}: must be an int >= 0")
+        raise UsageError(f"total_timesteps={total_timesteps!r}: must be an int >= 0")
     return -(-int(total_timesteps) // steps_per_update)
 
 
@@ -58,19 +91,21 @@ def run_updates(
     under ``model.log_dir``) and ``callback(model, info)`` is called (returning False
     stops). With ``checkpoint_path``, the complete training state is saved there every
     ``checkpoint_every`` updates, when a stop is requested (the current update is finished
-    first) and at the end. NumPy's BLAS runs on one thread meanwhile (restored after).
+    first) and at the end (a :class:`CheckpointTarget` is told of each, and may move the
+    run). A stop requested before the call (``model.request_stop()``, e.g. by a signal while
+    the environments were being made) ends it before the first update, with a checkpoint;
+    the request that ended the previous call does not end the next one. NumPy's BLAS runs
+    on one thread meanwhile (restored after).
     """
     if checkpoint_every < 1:
-        raise ValueError(f"checkpoint_every={checkpoint_every!r}: must be >= 1")
-    model._stop_requested = False
-    logger = MetricsLogger(
-        model.log_dir,
-        tensorboard=model._tensorboard,
-        wandb=model._wandb,
-        run_name=model.log_dir.name if model.log_dir else None,
-        config=config,
-        resume_step=model.num_timesteps,
-    )
+        raise UsageError(f"checkpoint_every={checkpoint_every!r}: must be >= 1")
+    # a stop requested before this call (e.g. a signal while the environments were made)
+    # is honoured at once; one that ended the previous call is forgotten
+    if getattr(model, "_stop_consumed", False):
+        model._stop_requested = False
+    model._stop_requested = bool(getattr(model, "_stop_requested", False))
+    model._stop_consumed = False
+    logger = _Logs(model, config)
     bar = None
     if progress_bar:
         from tqdm.auto import tqdm
@@ -90,34 +125,99 @@ def run_updates(
     _load_numba_blas()
     blas = threadpool_limits(limits=1, user_api="blas")
     try:
-        for _ in range(updates):
-            row = summarize(update())
-            model.last_metrics = row
-            logger.log(model.num_timesteps, row)
-            if bar is not None:
-                bar.update(steps_per_update)
-                bar.set_postfix(reward=f"{model.curve_value:.3f}", refresh=False)
-            stop = model._stop_requested
-            if callback is not None:
-                info = {
-                    "update": model.num_updates,
-                    "timesteps": model.num_timesteps,
-                    "curve": model.curve_value,
-                    "metrics": row,
-                    "elapsed": time.perf_counter() - started,
-                }
-                stop = callback(model, info) is False or stop
-            if checkpoint_path is not None and (stop or model.num_updates % checkpoint_every == 0):
-                logger.flush()
-                model.save(checkpoint_path, include_envs=True)
-            if stop:
-                break
-        else:
+        stop = model._stop_requested
+        if stop:  # requested before the first update: nothing more to do but save
             if checkpoint_path is not None:
-                logger.flush()
-                model.save(checkpoint_path, include_envs=True)
+                _checkpoint(model, checkpoint_path, logger)
+        else:
+            for _ in range(updates):
+                row = summarize(update())
+                model.last_metrics = row
+                logger.log(model.num_timesteps, row)
+                if bar is not None:
+                    bar.update(steps_per_update)
+                    bar.set_postfix(reward=f"{model.curve_value:.3f}", refresh=False)
+                stop = model._stop_requested
+                if callback is not None:
+                    info = {
+                        "update": model.num_updates,
+                        "timesteps": model.num_timesteps,
+                        "curve": model.curve_value,
+                        "metrics": row,
+                        "elapsed": time.perf_counter() - started,
+                    }
+                    stop = callback(model, info) is False or stop
+                if checkpoint_path is not None and (
+                    stop or model.num_updates % checkpoint_every == 0
+                ):
+                    _checkpoint(model, checkpoint_path, logger)
+                if stop:
+                    break
+            else:
+                if checkpoint_path is not None:
+                    _checkpoint(model, checkpoint_path, logger)
+        model._stop_consumed = model._stop_requested
     finally:
         blas.restore_original_limits()
         logger.close()
         if bar is not None:
             bar.close()
+
+
+class _Logs:
+    """The run's :class:`MetricsLogger`, which a :class:`CheckpointTarget` can move: it is
+    closed before the move and opened again in the new folder at the next row (so a move
+    at the last checkpoint opens nothing more), the W&B run kept across."""
+
+    def __init__(self, model: Any, config: dict[str, Any]) -> None:
+        self.model, self.config = model, config
+        self._logger: MetricsLogger | None = self._open(wandb=True)
+        self._wandb_run: Any = None
+
+    def _open(self, wandb: bool) -> MetricsLogger:
+        model = self.model
+        return MetricsLogger(
+            model.log_dir,
+            tensorboard=model._tensorboard,
+            wandb=model._wandb and wandb,
+            run_name=model.log_dir.name if model.log_dir else None,
+            config=self.config,
+            resume_step=model.num_timesteps,
+        )
+
+    def log(self, step: int, row: dict[str, Any]) -> None:
+        if self._logger is None:
+            self._logger = self._open(wandb=False)
+            self._logger._wandb_run, self._wandb_run = self._wandb_run, None
+        self._logger.log(step, row)
+
+    def flush(self) -> None:
+        if self._logger is not None:
+            self._logger.flush()
+
+    def detach(self) -> None:
+        """Close the files (before the run's folder moves); the W&B run stays open."""
+        if self._logger is not None:
+            self._wandb_run, self._logger._wandb_run = self._logger._wandb_run, None
+            self._logger.close()
+            self._logger = None
+
+    def close(self) -> None:
+        if self._logger is None and self._wandb_run is not None:
+            self._logger = MetricsLogger(None)
+            self._logger._wandb_run, self._wandb_run = self._wandb_run, None
+        if self._logger is not None:
+            self._logger.close()
+            self._logger = None
+
+
+def _checkpoint(model: Any, path: str | os.PathLike[str], logs: _Logs) -> None:
+    """Write a checkpoint (the logs flushed first) and, for a :class:`CheckpointTarget`,
+    follow it: move the run where it asks (the logs closed around the move) and tell it."""
+    logs.flush()
+    model.save(path, include_envs=True)
+    if isinstance(path, CheckpointTarget):
+        if path.wants_move(model):
+            logs.detach()
+            model.log_dir = path.move()
+        path.written(model)

@@ -168,6 +168,12 @@ def run_experiment(
         f"{title}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
         f"{time.perf_counter() - started:.0f} s. Report: ba2c report {again}"
     )
+    if counts.get("busy"):
+        print(
+            f"{title}: {counts['busy']} runs were left to the other processes that are "
+            "running them (see the lines above); they are finished once those have stored "
+            f"them ('ba2c experiment status {again}' tells)"
+        )
     if counts["failed"]:
         print(
             f"{title}: {counts['failed']} runs failed (see the lines above and the "

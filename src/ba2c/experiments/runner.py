@@ -274,17 +274,20 @@ def execute_run(
     path = Path(folder)
     path.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
+    seconds: float | None = None
     if spec.algorithm in AGENTS:
         agent = AGENTS[spec.algorithm]
         if _STOP.is_set():
             raise RunStoppedError(f"{_describe(run)}: not started, the grid is stopping")
-        checkpoint = path / rf.CHECKPOINT
-        if checkpoint.exists():
-            model = agent.model_class.load(checkpoint, log_dir=path, tensorboard=False)
+        checkpoint = rf.RunCheckpoint(path)
+        if checkpoint.path.exists():
+            model = agent.model_class.load(checkpoint.path, log_dir=path, tensorboard=False)
         else:
             config = agent.config_class().replace(**spec.overrides, seed=spec.seed)
             model = agent.model_class(spec.env, config=config, log_dir=path, tensorboard=False)
         resumed_at = model.num_timesteps
+        checkpoint.begin(resumed_at)
+        checkpoint.started = started
         try:
             model.learn(
                 max(0, spec.steps - model.num_timesteps),
@@ -297,10 +300,12 @@ def execute_run(
         if model.num_timesteps < spec.steps:
             raise RunStoppedError(
                 f"{_describe(run)}: stopped at step {model.num_timesteps:,} of "
-                f"{spec.steps:,}; its checkpoint is in {checkpoint}"
+                f"{spec.steps:,}; its checkpoint is in {checkpoint.path}"
             )
         curve, episodes = model.curve[: spec.steps], model.episodes
-        extra = {"resumed_at": resumed_at}
+        segments = checkpoint.current(model.num_timesteps)
+        seconds = rf.total_seconds(segments)
+        extra = {"resumed_at": resumed_at, "segments": segments}
     else:
         from ..baselines import run_baseline
 
@@ -311,7 +316,7 @@ def execute_run(
         "key": spec.key,
         "curve": np.asarray(curve).tolist(),
         "episodes": [(int(step), float(ret), int(length)) for step, ret, length in episodes],
-        "seconds": time.perf_counter() - started,
+        "seconds": time.perf_counter() - started if seconds is None else seconds,
         "extra": extra,
         "provenance": rf.provenance(),
     }
@@ -344,6 +349,7 @@ def store_result(results: Path, payload: dict[str, Any]) -> None:
         },
     )
     (folder / rf.CHECKPOINT).unlink(missing_ok=True)
+    (folder / rf.SEGMENTS).unlink(missing_ok=True)
 
 
 def load_curve(results: Path, run: RunSpec) -> np.ndarray:
@@ -361,8 +367,11 @@ def run_grid(
     data: Path | None = None,
 ) -> dict[str, int]:
     """Run every unfinished run; returns counts of ``skipped`` (finished before), ``ran``
-    (finished and stored now) and ``failed`` (raised, or gave no complete curve; logged,
-    with the traceback in the run's ``error.txt``; the other runs go on). Locally with
+    (finished and stored now), ``failed`` (raised, or gave no complete curve; logged,
+    with the traceback in the run's ``error.txt``; the other runs go on) and ``busy``
+    (another process holds the run's lock, :class:`~ba2c.run_folder.RunLock`: it is
+    running the run, so this grid leaves it alone; each run's lock is taken before it
+    starts and released once it is stored). Locally with
     ``workers`` processes (1 = in this process), or with ``ray_address`` ('auto', 'local',
     'host:port' or 'ray://host:port') as Ray tasks whose results are gathered and written
     here on the driver. ``progress_every`` seconds: at most that often a progress line of
@@ -405,11 +414,39 @@ def run_grid(
     if skipped:
         log(f"{skipped} of {len(runs)} runs already finished: skipped")
     unique = {run.key: run for run in todo}
-    counts = {"skipped": skipped, "ran": 0, "failed": 0}
+    counts = {"skipped": skipped, "ran": 0, "failed": 0, "busy": 0}
     if not unique:
         return counts
     log(f"{len(unique)} runs to do")
     done = [0]
+    locks: dict[str, rf.RunLock] = {}
+
+    def claim(job: Job) -> bool:
+        """Take the run's lock before it starts: False (and the run left alone) when
+        another process holds it, or finished the run meanwhile."""
+        spec = RunSpec(**job[0])
+        lock = rf.RunLock(run_folder(results, spec))
+        if not lock.try_acquire():
+            counts["busy"] += 1
+            done[0] += 1
+            log(
+                f"[{done[0]}/{len(unique)}] {_describe(job[0])}: not run here: "
+                f"{lock.holder()} is running it (it holds {lock.path})"
+            )
+            return False
+        if is_finished(results, spec, data):
+            lock.release()
+            counts["skipped"] += 1
+            done[0] += 1
+            log(f"[{done[0]}/{len(unique)}] {_describe(job[0])}: finished by another process")
+            return False
+        locks[spec.key] = lock
+        return True
+
+    def release(run: dict[str, Any]) -> None:
+        lock = locks.pop(RunSpec(**run).key, None)
+        if lock is not None:
+            lock.release()
 
     def finished(payload: dict[str, Any]) -> None:
         """Store a result (or count it failed if its curve is incomplete)."""
@@ -418,8 +455,11 @@ def run_grid(
         except IncompleteRunError as error:
             failed(payload["run"], error)
             return
-        if data is not None:
-            rf.export_run(results / "runs" / payload["key"], data, overwrite=True)
+        try:
+            if data is not None:
+                rf.export_run(results / "runs" / payload["key"], data, overwrite=True)
+        finally:
+            release(payload["run"])
         counts["ran"] += 1
         done[0] += 1
         curve = payload["curve"]
@@ -439,6 +479,8 @@ def run_grid(
             where = f" (traceback in {folder / rf.ERROR})"
         except OSError:
             pass
+        finally:
+            release(run)
         log(
             f"[{done[0]}/{len(unique)}] {_describe(run)}: FAILED: "
             f"{type(error).__name__}: {error}{where}"
@@ -448,20 +490,30 @@ def run_grid(
     _STOP.clear()
     try:
         if ray_address is not None:
-            _run_on_ray(jobs, ray_address, finished, failed, log, progress_every)
+            _run_on_ray(jobs, ray_address, claim, finished, failed, log, progress_every)
         elif workers <= 1:
-            _run_here(jobs, finished, failed, log)
+            _run_here(jobs, claim, finished, failed, log)
         else:
-            _run_on_pool(jobs, workers, finished, failed, log, progress_every)
+            _run_on_pool(jobs, workers, claim, finished, failed, log, progress_every)
     except KeyboardInterrupt:
         raise GridInterruptedError(counts) from None
     finally:
         _STOP.clear()
+        for lock in locks.values():  # runs stopped or cancelled
+            lock.release()
     return counts
 
 
+#: One job of a grid: the run (``asdict(RunSpec)``), its folder and the progress interval.
+Job = tuple[dict[str, Any], str, float | None]
+
+
 def _run_here(
-    jobs: list[tuple], finished: Callable, failed: Callable, log: Callable[[str], None]
+    jobs: list[Job],
+    claim: Callable[[Job], bool],
+    finished: Callable,
+    failed: Callable,
+    log: Callable[[str], None],
 ) -> None:
     """The runs one after the other in this process. The first SIGINT lets a running agent's
     run (BA2C, BOAC) finish its update and checkpoint; a second one (or one during a
@@ -481,6 +533,8 @@ def _run_here(
     previous = signal.signal(signal.SIGINT, handle) if in_main else None
     try:
         for job in jobs:
+            if not claim(job):
+                continue
             current[0] = job[0]["algorithm"]
             try:
                 payload = execute_run(*job)
@@ -506,8 +560,9 @@ def _init_worker(stop_event) -> None:
 
 
 def _run_on_pool(
-    jobs: list[tuple],
+    jobs: list[Job],
     workers: int,
+    claim: Callable[[Job], bool],
     finished: Callable,
     failed: Callable,
     log: Callable[[str], None],
@@ -521,8 +576,21 @@ def _run_on_pool(
     pool = ProcessPoolExecutor(
         max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(stop,)
     )
-    futures: dict[Future, tuple] = {pool.submit(execute_run, *job): job for job in jobs}
-    pending = set(futures)
+    # runs are claimed (their locks taken) only shortly before a worker is free for them
+    queue = iter(jobs)
+    futures: dict[Future, Job] = {}
+    pending: set[Future] = set()
+
+    def submit() -> None:
+        while len(pending) < 2 * workers:
+            job = next(queue, None)
+            if job is None:
+                return
+            if claim(job):
+                future = pool.submit(execute_run, *job)
+                futures[future] = job
+                pending.add(future)
+
     started = time.monotonic()
     # Ctrl-C raises KeyboardInterrupt here even where SIGINT was ignored at start (a
     # background job of a shell without job control)
@@ -538,12 +606,14 @@ def _run_on_pool(
                 failed(futures[future][0], error)
 
     try:
+        submit()
         while pending:
             done, pending = wait(pending, timeout=progress_every, return_when=FIRST_COMPLETED)
             collect(done)
+            submit()
             if not done and progress_every is not None:
                 log(
-                    f"{len(futures) - len(pending)}/{len(futures)} runs done, "
+                    f"{len(futures) - len(pending)}/{len(jobs)} runs done, "
                     f"{min(workers, len(pending))} running, "
                     f"{(time.monotonic() - started) / 60:.0f} min"
                 )
@@ -612,8 +682,9 @@ def _check_ray_address(address: str) -> None:
 
 
 def _run_on_ray(
-    jobs: list[tuple],
+    jobs: list[Job],
     address: str,
+    claim: Callable[[Job], bool],
     finished: Callable,
     failed: Callable,
     log: Callable[[str], None],
@@ -637,16 +708,32 @@ def _run_on_ray(
             message = " ".join(str(error).split())
             raise ConnectionError(f"--ray-address {address}: {message}") from error
     remote = ray.remote(num_cpus=1)(execute_run)
-    refs = {remote.remote(*job): job for job in jobs}
-    pending = list(refs)
+    # runs are claimed (their locks taken) only shortly before the cluster has room
+    room = 2 * max(1, int(ray.cluster_resources().get("CPU", 1)))
+    queue = iter(jobs)
+    refs: dict[Any, Job] = {}
+    pending: list[Any] = []
+
+    def submit() -> None:
+        while len(pending) < room:
+            job = next(queue, None)
+            if job is None:
+                return
+            if claim(job):
+                ref = remote.remote(*job)
+                refs[ref] = job
+                pending.append(ref)
+
     started = time.monotonic()
     try:
+        submit()
         while pending:
             done, pending = ray.wait(pending, num_returns=1, timeout=progress_every)
+            submit()
             if not done:
                 if progress_every is not None:
                     log(
-                        f"{len(refs) - len(pending)}/{len(refs)} runs done, {len(pending)} "
+                        f"{len(refs) - len(pending)}/{len(jobs)} runs done, {len(pending)} "
                         f"running or queued on Ray, {(time.monotonic() - started) / 60:.0f} "
                         "min"
                     )
