@@ -24,6 +24,7 @@ from .agent import ba2c as _ba2c
 from .agent.config import BA2CConfig
 from .agent.persistence import MODEL_FORMAT as BA2C_FORMAT
 from .agent.persistence import find_model
+from .errors import UsageError
 from .offpolicy import agent as _boac
 from .offpolicy.config import BOACConfig
 from .offpolicy.persistence import MODEL_FORMAT as BOAC_FORMAT
@@ -94,7 +95,7 @@ AGENTS: dict[str, Algorithm] = {
 def get(name: str) -> Algorithm:
     """The algorithm called ``name``; a one-line error naming the known ones."""
     if name not in AGENTS:
-        raise ValueError(f"unknown algorithm {name!r}; known: {', '.join(AGENTS)}")
+        raise UsageError(f"unknown algorithm {name!r}; known: {', '.join(AGENTS)}")
     return AGENTS[name]
 
 
@@ -112,7 +113,7 @@ def of_run_config(saved: Mapping[str, Any], folder: Path, action: str) -> Algori
     unknown one (``action``: what could not be done, for the message)."""
     name = saved.get("algorithm", DEFAULT)
     if not isinstance(name, str) or name not in AGENTS:
-        raise ValueError(
+        raise UsageError(
             f"cannot {action} {folder}: {folder / 'config.json'} has algorithm={name!r}, "
             f"expected one of {', '.join(AGENTS)}; restore the file or start a new run"
         )

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import sys
 import tempfile
 import time
@@ -36,22 +37,32 @@ from pathlib import Path
 
 from . import algorithms
 from .agent.config import field_docs
+from .errors import UsageError
 from .experiments.commands import DEFAULT_RESULTS
 from .files import write_atomically
 from .training import DEFAULT_ENV, DEFAULT_RUNS_DIR, RESUME_APPLIES
 
 #: Config fields without a flag: ``extra`` is free-form, ``num_batches`` is ``--steps``.
 _NOT_FLAGS = ("extra", "num_batches")
-#: Exceptions that are a user's mistake or the environment's, not a bug: one line.
-USER_ERRORS = (
-    ValueError,
-    FileNotFoundError,
-    FileExistsError,
-    ImportError,
-    RuntimeError,
-    ConnectionError,
-    OSError,
+#: Exceptions of the environment rather than of ba2c, by the module that defines them
+#: (imported only when that module ran): one line, like a :class:`UsageError`.
+ENVIRONMENT_ERRORS = (
+    ("ba2c.fg.network", "NumericalHealthError"),
+    ("ba2c.agent.env_state", "EnvStateError"),
+    ("ba2c.agent.envs", "EnvironmentFaultError"),
 )
+#: What the system says about a file that no fix in ba2c can change, and what the user
+#: can do about it: one line naming the file and the fix.
+OS_ERRORS = {
+    errno.ENOSPC: "free space on that disk (or choose a folder on another one) and run "
+    "again; a run continues from its last checkpoint with 'ba2c train --resume'",
+    errno.EDQUOT: "free space within your quota (or choose a folder elsewhere) and run "
+    "again; a run continues from its last checkpoint with 'ba2c train --resume'",
+    errno.EROFS: "the file system is read-only: choose a writable folder",
+    errno.EACCES: "check the permissions, or choose a folder you can write",
+    errno.EPERM: "check the permissions, or choose a folder you can write",
+    errno.EIO: "the disk reported an I/O error: check it, then run again",
+}
 
 
 # ---------------------------------------------------------------------------- arguments
@@ -547,19 +558,27 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def _is_user_error(error: BaseException) -> bool:
-    if isinstance(error, USER_ERRORS):
+    """Whether ``error`` is the user's or the environment's, not a bug: a
+    :class:`~ba2c.errors.UsageError`, one of :data:`ENVIRONMENT_ERRORS`, or an
+    ``OSError`` of :data:`OS_ERRORS` (a full disk, a read-only folder). Anything else,
+    a ``ValueError`` or ``OSError`` from a mistake in ba2c included, is a bug."""
+    if isinstance(error, UsageError):
         return True
-    health = sys.modules.get("ba2c.fg.network")  # imported only if an FG-BNN ran
-    return health is not None and isinstance(error, health.NumericalHealthError)
+    if isinstance(error, OSError) and error.errno in OS_ERRORS:
+        return True
+    for module, name in ENVIRONMENT_ERRORS:
+        kind = getattr(sys.modules.get(module), name, None)
+        if kind is not None and isinstance(error, kind):
+            return True
+    return False
 
 
 def _one_line(error: BaseException) -> str:
-    if isinstance(error, OSError) and not isinstance(
-        error, (FileNotFoundError, FileExistsError, ConnectionError)
-    ):
+    """The message of a user's or the environment's error, as one line."""
+    if isinstance(error, OSError) and error.errno in OS_ERRORS:
         where = f": {error.filename}" if error.filename else ""
-        return f"{error.strerror or error}{where}"
-    return str(error)
+        return f"{error.strerror or error}{where}; {OS_ERRORS[error.errno]}"
+    return " ".join(str(error).split())
 
 
 def _log_traceback(command: str, error: BaseException) -> Path | None:

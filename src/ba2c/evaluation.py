@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from . import run_folder as rf
+from .errors import UsageError
 from .files import atomic_path
 
 
@@ -17,7 +18,7 @@ def _require_positive(**values: int) -> None:
     """Counts given on the command line must be >= 1 (the error names the flag)."""
     for name, value in values.items():
         if value < 1:
-            raise ValueError(f"--{name.replace('_', '-')} {value}: must be >= 1")
+            raise UsageError(f"--{name.replace('_', '-')} {value}: must be >= 1")
 
 
 def run_episodes(
@@ -98,12 +99,12 @@ def render(
 
     path = Path(out)
     if path.suffix.lower() not in (".mp4", ".gif"):
-        raise ValueError(f"--out {path}: the file must end in .mp4 or .gif")
+        raise UsageError(f"--out {path}: the file must end in .mp4 or .gif")
     _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
     rf.require_writable(path.parent, "--out", out)
     model = load_model(rf.model_path(run))
     if model.env_id is None:
-        raise ValueError(
+        raise UsageError(
             "this run was trained on an environment factory; render it from "
             "Python with the same factory"
         )

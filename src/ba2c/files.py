@@ -40,9 +40,12 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     the format by it) and gets the permissions a new file would get (umask).
     """
     path = Path(path)
-    descriptor, name = tempfile.mkstemp(
-        prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent
-    )
+    try:
+        descriptor, name = tempfile.mkstemp(
+            prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent
+        )
+    except OSError as error:
+        raise _naming(error, path) from error
     os.close(descriptor)
     temp = Path(name)
     try:
@@ -53,10 +56,23 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         with open(temp, "rb+") as handle:
             os.fsync(handle.fileno())
         os.replace(temp, path)
+    except OSError as error:
+        temp.unlink(missing_ok=True)
+        if error.filename is None or str(error.filename) == str(temp):
+            raise _naming(error, path) from error
+        raise
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
     fsync_folder(path.parent)
+
+
+def _naming(error: OSError, path: Path) -> OSError:
+    """``error`` naming the file that was being written (a full disk's error names none,
+    or only the temp file): the same kind of OSError, with ``path`` as its filename."""
+    if error.errno is None:
+        return error
+    return OSError(error.errno, error.strerror or str(error), str(path))
 
 
 def write_atomically(path: str | os.PathLike[str], data: bytes | str) -> Path:

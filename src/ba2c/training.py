@@ -475,7 +475,7 @@ def _train(
             file=sys.stderr,
         )
         return 130
-    except BaseException:
+    except BaseException as error:
         model.close()
         _abandon(replacement)
         if checkpoint is not None and checkpoint.path.exists():
@@ -486,6 +486,9 @@ def _train(
             )
         elif replacement is not None:
             print(f"Training failed; the old run in {folder} is kept", file=sys.stderr)
+        if isinstance(error, OSError) and error.errno is not None and error.filename is None:
+            # a full disk while the logs were appended: name the run's folder
+            raise OSError(error.errno, error.strerror or str(error), str(folder)) from error
         raise
     model.close()
     elapsed = time.perf_counter() - target.started

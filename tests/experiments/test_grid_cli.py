@@ -87,7 +87,7 @@ def test_a_failing_run_is_an_error_for_that_run_only(tmp_path):
     assert counts == {"skipped": 0, "ran": 1, "failed": 1, "busy": 0}
     assert is_finished(tmp_path, good) and not is_finished(tmp_path, bad)
     assert any(
-        "NoSuchEnv-v1 | seed 0: FAILED: ValueError: cannot create environment" in m
+        "NoSuchEnv-v1 | seed 0: FAILED: UsageError: cannot create environment" in m
         for m in messages
     )
     assert "Traceback" in (run_folder(tmp_path, bad) / "error.txt").read_text()

@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
+from ..errors import UsageError
+
 APPROXIMATORS = ("fg", "torch", "ivon")
 
 
@@ -42,7 +44,7 @@ class ConfigFields:
 
     def _check(self, name: str, ok: bool, allowed: str) -> None:
         if not ok:
-            raise ValueError(
+            raise UsageError(
                 f"config field {name}={getattr(self, name)!r} is invalid: allowed {allowed}"
             )
 
@@ -113,7 +115,7 @@ class ConfigFields:
         names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ValueError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
+            raise UsageError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
         values = {**cls.ADDED_FIELDS, **data}
         if "hidden_sizes" in values:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])

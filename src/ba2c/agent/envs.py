@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 import gymnasium as gym
 import numpy as np
 
+from ..errors import UsageError
 from .env_state import PICKLE, EnvStateError, apply, capture, resume_guarantee
 from .seeding import env_seeds, pre_execution_seeds
 
@@ -124,7 +125,7 @@ def env_source_of(env: EnvSource | gym.Env) -> EnvSource:
         return env
     spec = env.spec
     if spec is None:
-        raise ValueError(
+        raise UsageError(
             f"BA2C cannot make copies of this {type(env).__name__} instance: it was not "
             "created by gymnasium.make, so it has no spec. Pass its id, or a factory "
             "such as BA2C(lambda: MyEnv(...))."
@@ -140,7 +141,7 @@ def env_source_of(env: EnvSource | gym.Env) -> EnvSource:
     try:
         factory().close()
     except Exception as error:
-        raise ValueError(
+        raise UsageError(
             f"BA2C cannot make copies of this {spec.id} instance from its spec: {error} "
             "Pass a factory that builds the wrapped environment instead, e.g. "
             "BA2C(lambda: MyWrapper(gymnasium.make(...)))."
@@ -175,7 +176,7 @@ def make_env(source: EnvSource, **kwargs) -> gym.Env:
         except gym.error.Error as error:
             reason = str(error)
             end = "" if reason.endswith((".", "?", "!")) else "."
-            raise ValueError(
+            raise UsageError(
                 f"cannot create environment {source!r}: {reason}{end} Is its extra "
                 "installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
             ) from error
@@ -200,18 +201,18 @@ def check_spaces(env: gym.Env) -> tuple[int, np.ndarray, np.ndarray]:
     """
     action_space, obs_space = env.action_space, env.observation_space
     if not isinstance(action_space, gym.spaces.Box):
-        raise ValueError(
+        raise UsageError(
             f"BA2C needs a continuous action space (gymnasium.spaces.Box); this environment "
             f"has {action_space}. For discrete actions use another algorithm, or wrap the "
             "environment so it takes continuous actions."
         )
     if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
-        raise ValueError(
+        raise UsageError(
             f"BA2C needs finite action bounds; got {action_space}. Wrap the "
             "environment (e.g. gymnasium.wrappers.RescaleAction) to give it bounds."
         )
     if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
-        raise ValueError(
+        raise UsageError(
             f"BA2C needs flat vector observations (a 1-D gymnasium.spaces.Box); this "
             f"environment has {obs_space}. Wrap it, e.g. with "
             "gymnasium.wrappers.FlattenObservation."

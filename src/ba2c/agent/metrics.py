@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import MissingDependencyError
 from ..files import atomic_text
 
 PERCENTILES = (10, 25, 50, 75, 90)
@@ -111,7 +112,7 @@ class MetricsLogger:
             try:
                 from torch.utils.tensorboard import SummaryWriter
             except ImportError as error:
-                raise ImportError(
+                raise MissingDependencyError(
                     "TensorBoard logging needs the tensorboard package "
                     "(pip install tensorboard), or turn it off "
                     "(--no-tensorboard / tensorboard=False)"
@@ -206,7 +207,9 @@ def _start_wandb(folder: Path, run_name: str | None, config: dict[str, Any]):
     try:
         import wandb
     except ImportError as error:
-        raise ImportError("--wandb needs the wandb package: pip install wandb") from error
+        raise MissingDependencyError(
+            "--wandb needs the wandb package: pip install wandb"
+        ) from error
     mode = os.environ.get("WANDB_MODE")
     if mode is None:
         mode = "online" if _wandb_logged_in() else "offline"

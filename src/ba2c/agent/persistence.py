@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
+from ..errors import DamagedRunError, MissingFileError, UsageError
 from ..files import write_atomically
 from .curve import LearningCurve
 from .env_state import EnvStateError
@@ -55,7 +56,7 @@ ROLES = ("actor", "critic")
 ENVS_MEMBER = "envs.pkl"
 
 
-class CorruptRunError(ValueError):
+class CorruptRunError(DamagedRunError):
     """A saved model that is truncated, damaged, or of another format or version."""
 
 
@@ -87,7 +88,7 @@ def find_model(path: str | os.PathLike[str]) -> Path:
     if not path.exists() and model_path(path).exists():
         path = model_path(path)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no such model file")
+        raise MissingFileError(f"{path}: no such model file")
     return path
 
 
@@ -282,7 +283,7 @@ def env_source(
         return SpecFactory(gym.envs.registration.EnvSpec.from_json(metadata["env_spec"]))
     source = metadata.get("env_id")
     if source is None:
-        raise ValueError(
+        raise UsageError(
             f"{path} was trained on environments from a factory (or an "
             "instance whose spec is not JSON): pass it again, "
             f"{algorithm}.load(path, env=...)"

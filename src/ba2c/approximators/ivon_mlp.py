@@ -15,12 +15,13 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..errors import MissingDependencyError
 from .torch_mlp import build_mlp, torch
 
 try:
     import ivon
 except ImportError as error:  # pragma: no cover - exercised only without ivon-opt
-    raise ImportError(
+    raise MissingDependencyError(
         "the 'ivon' approximator needs the ivon-opt package: pip install ivon-opt"
     ) from error
 

@@ -10,10 +10,12 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..errors import MissingDependencyError
+
 try:
     import torch
 except ImportError as error:  # pragma: no cover - exercised only without torch
-    raise ImportError(
+    raise MissingDependencyError(
         "the 'torch' and 'ivon' approximators need PyTorch: pip install torch==2.13.0 (see README)"
     ) from error
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..agent.curve import CURVE_WEIGHT, LearningCurve, base_case
 from ..agent.envs import EnvironmentFaultError
+from ..errors import MissingDependencyError, UsageError
 
 #: The paper's PPO settings (gamma 0.9, batch 256); everything else is library default.
 PAPER_PPO_SETTINGS = {"gamma": 0.9, "batch_size": 256}
@@ -173,8 +174,8 @@ def run_baseline(library: str, env_id: str, steps: int, seed: int, **settings) -
     """Run the baseline ``library`` with :data:`PAPER_SETTINGS` (PPO: the paper's; SAC: the
     library's defaults); ``settings`` override them."""
     if library not in BASELINES:
-        raise ValueError(f"unknown baseline {library!r}; available: {', '.join(sorted(BASELINES))}")
+        raise UsageError(f"unknown baseline {library!r}; available: {', '.join(sorted(BASELINES))}")
     reason = unavailable_reason(library)
     if reason is not None:
-        raise ImportError(reason)
+        raise MissingDependencyError(reason)
     return BASELINES[library](env_id, steps, seed, **settings)

@@ -25,6 +25,7 @@ from importlib.metadata import version
 
 import numpy as np
 
+from ..errors import MissingDependencyError, UsageError
 from .common import PAPER_PPO_SETTINGS, BaselineResult, RewardTape, prepare_import
 
 prepare_import("dopamine")
@@ -34,7 +35,7 @@ try:
     import jax
     from dopamine.jax.agents.ppo import ppo_agent
 except ImportError as error:  # pragma: no cover - exercised only without the extra
-    raise ImportError(
+    raise MissingDependencyError(
         "the Dopamine baseline needs dopamine-rl with its JAX pins: run "
         "'./scripts/setup.sh --baselines'"
     ) from error
@@ -96,7 +97,7 @@ def _make_env(env_id: str, tape: RewardTape, gamma: float, preprocessing: bool) 
     base = gym.make(env_id)
     if not isinstance(base.action_space, gym.spaces.Box):
         base.close()
-        raise ValueError(
+        raise UsageError(
             f"Dopamine's PPO agent needs a continuous (Box) action space; "
             f"{env_id} has {base.action_space}"
         )
@@ -127,7 +128,7 @@ def run_dopamine_ppo(
     ``{"PPOAgent.num_epochs": 5}``.
     """
     if configuration not in CONFIGURATIONS:
-        raise ValueError(
+        raise UsageError(
             f"unknown Dopamine configuration {configuration!r}; choose one of "
             f"{', '.join(CONFIGURATIONS)}"
         )

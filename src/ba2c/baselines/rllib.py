@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 from typing import Any
 
+from ..errors import MissingDependencyError
 from .common import PAPER_PPO_SETTINGS, BaselineResult, RewardTape, prepare_import
 
 prepare_import("rllib")
@@ -24,7 +25,9 @@ try:
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.tune.registry import register_env
 except ImportError as error:  # pragma: no cover - exercised only without the extra
-    raise ImportError("the RLlib baseline needs Ray RLlib: pip install 'ba2c[rllib]'") from error
+    raise MissingDependencyError(
+        "the RLlib baseline needs Ray RLlib: pip install 'ba2c[rllib]'"
+    ) from error
 
 #: Name under which the recording environment is registered with RLlib.
 RECORDING_ENV = "ba2c-recorded-env"

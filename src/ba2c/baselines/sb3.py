@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import MissingDependencyError
 from .common import PAPER_PPO_SETTINGS, BaselineResult, RewardTape
 
 try:
     import stable_baselines3
     from stable_baselines3.common.callbacks import BaseCallback
 except ImportError as error:  # pragma: no cover - exercised only without the extra
-    raise ImportError(
+    raise MissingDependencyError(
         "the SB3 baseline needs Stable-Baselines3: pip install 'ba2c[sb3]'"
     ) from error
 

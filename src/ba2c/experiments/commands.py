@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import run_folder as rf
+from ..errors import ExistingRunError, MissingFileError, UsageError
 from ..files import write_atomically
 
 DEFAULT_RESULTS = "results"
@@ -28,9 +29,9 @@ def check_grid_counts(
     --progress-every >= 0."""
     for name, value in (("seeds", seeds), ("steps", steps), ("workers", workers)):
         if value is not None and value < 1:
-            raise ValueError(f"--{name} {value}: must be >= 1")
+            raise UsageError(f"--{name} {value}: must be >= 1")
     if progress_every < 0:
-        raise ValueError(
+        raise UsageError(
             f"--progress-every {progress_every}: must be >= 0 (0 turns the progress lines off)"
         )
 
@@ -225,7 +226,7 @@ def experiment_status(
 
     check_grid_counts(seeds, steps, workers)
     if data is not None and not Path(data).is_dir():
-        raise ValueError(f"--data {data}: no such folder")
+        raise UsageError(f"--data {data}: no such folder")
     folder = Path(results)
     data_folder = Path(data) if data is not None else None
     measured = measured_run_times(folder, data_folder)
@@ -284,7 +285,7 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
 
     source = Path(run)
     if not (source / rf.CONFIG).exists():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"{source} has no {rf.CONFIG}: give a run folder written by 'ba2c train'"
         )
     saved = rf.read_config(source, action="add")
@@ -293,24 +294,24 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
     try:
         config = algorithm.config_class.from_dict(rf.config_settings(saved))
     except (TypeError, ValueError) as error:
-        raise ValueError(f"cannot add {source}: {source / rf.CONFIG}: {error}") from error
+        raise UsageError(f"cannot add {source}: {source / rf.CONFIG}: {error}") from error
     for name in (rf.CURVE, rf.EPISODES):
         if not (source / name).exists():
-            raise FileNotFoundError(
+            raise MissingFileError(
                 f"cannot add {source}: it has no {name} (training has "
                 f"not finished); continue it with: ba2c train --resume "
                 f"{source}"
             )
     curve = rf.read_curve(source)
     if len(curve) < total or not np.all(np.isfinite(curve[:total])):
-        raise ValueError(
+        raise UsageError(
             f"cannot add {source}: its curve has {len(curve):,} of its "
             f"{total:,} steps; finish it first: ba2c train --resume {source}"
         )
     spec = RunSpec(**run_identity(env, config, total, source.name))
     target = run_folder(Path(results), spec)
     if rf.has_record(target):
-        raise FileExistsError(
+        raise ExistingRunError(
             f"{target} already holds a finished run of this configuration "
             f"(key {spec.key}); nothing added"
         )
@@ -349,12 +350,12 @@ def export_command(results: str = DEFAULT_RESULTS, data: str | None = None) -> d
 
     folder = Path(results)
     if data is None:
-        raise ValueError(
+        raise UsageError(
             "experiment export: give the data folder with --data DIR (e.g. "
             "--data docs/results/data)"
         )
     if not (folder / "runs").is_dir():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"--results {results}: no runs/ folder there; give the "
             "results folder of 'ba2c experiment run'"
         )
@@ -390,12 +391,12 @@ def write_report_command(
     folder = Path(results) if results is not None else None
     records = Path(data) if data is not None else None
     if records is not None and not records.is_dir():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"--data {data}: no such folder; give the data folder the "
             "runs were exported to (e.g. docs/results/data)"
         )
     if out is None and folder is None:
-        raise ValueError(
+        raise UsageError(
             "report --data without --results: give the output folder with "
             "--out DIR (e.g. --out docs/results)"
         )
@@ -406,7 +407,7 @@ def write_report_command(
     ]
     if not names:
         where = " or ".join(str(path) for path in (records, folder) if path is not None)
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"no finished experiment runs in {where}: run 'ba2c experiment run NAME' first"
         )
     for name in names:

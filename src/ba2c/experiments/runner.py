@@ -46,6 +46,7 @@ import numpy as np
 from .. import run_folder as rf
 from ..algorithms import AGENTS
 from ..baselines.common import PAPER_SETTINGS
+from ..errors import MissingDependencyError, MissingFileError, UnreachableError, UsageError
 from ..files import write_atomically
 from .specs import ExperimentSpec
 
@@ -119,7 +120,7 @@ def expand(
     """Every run of ``spec`` (``seeds``/``steps`` override the spec's; both must be >= 1)."""
     for name, value in (("seeds", seeds), ("steps", steps)):
         if value is not None and (not isinstance(value, int) or value < 1):
-            raise ValueError(f"{name}={value!r}: must be an integer >= 1")
+            raise UsageError(f"{name}={value!r}: must be an integer >= 1")
     steps = spec.steps if steps is None else steps
     seeds = spec.seeds if seeds is None else seeds
     return [
@@ -148,7 +149,7 @@ def load_run(results: Path | None, run: RunSpec, data: Path | None = None) -> rf
     if rf.has_data(data, run.key):
         return rf.RunData.read(rf.data_path(data, run.key))
     if results is None:
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"{_describe(asdict(run))}: no record {run.key}{rf.DATA_SUFFIX} in {data}"
         )
     return rf.RunData.from_folder(run_folder(results, run))
@@ -386,7 +387,7 @@ def run_grid(
     from ..baselines.common import unavailable_reason
 
     if workers < 1:
-        raise ValueError(f"workers={workers!r}: must be >= 1")
+        raise UsageError(f"workers={workers!r}: must be >= 1")
     results.mkdir(parents=True, exist_ok=True)
     reasons = {
         run.algorithm: None if run.algorithm in AGENTS else unavailable_reason(run.algorithm)
@@ -659,14 +660,14 @@ def _check_ray_address(address: str) -> None:
         try:
             target = canonicalize_bootstrap_address_or_die("auto")
         except ConnectionError as error:
-            raise ConnectionError(
+            raise UnreachableError(
                 "--ray-address auto: no running Ray cluster found on this machine (nor in "
                 "RAY_ADDRESS); start one with 'ray start --head', give the address of a "
                 "cluster, or use --ray-address local for a Ray instance on this machine"
             ) from error
     host, _, port = target.removeprefix("ray://").rpartition(":")
     if not host or not port.isdigit():
-        raise ValueError(
+        raise UsageError(
             f"--ray-address {address}: expected 'auto', 'local', 'host:port' or 'ray://host:port'"
         )
     try:
@@ -674,7 +675,7 @@ def _check_ray_address(address: str) -> None:
             pass
     except OSError as error:
         reason = error.strerror or str(error) or type(error).__name__
-        raise ConnectionError(
+        raise UnreachableError(
             f"--ray-address {address}: no Ray cluster answers at {host}:{port} ({reason}); "
             "start one with 'ray start --head', or use --ray-address local for a Ray "
             f"instance on this machine (ray {ray.__version__})"
@@ -693,7 +694,7 @@ def _run_on_ray(
     try:
         import ray
     except ImportError as error:
-        raise ImportError("--ray-address needs Ray: pip install 'ray>=2.40'") from error
+        raise MissingDependencyError("--ray-address needs Ray: pip install 'ray>=2.40'") from error
     started_here = not ray.is_initialized()
     if started_here:
         try:
@@ -706,7 +707,7 @@ def _run_on_ray(
             if str(error).startswith("--ray-address"):
                 raise
             message = " ".join(str(error).split())
-            raise ConnectionError(f"--ray-address {address}: {message}") from error
+            raise UnreachableError(f"--ray-address {address}: {message}") from error
     remote = ray.remote(num_cpus=1)(execute_run)
     # runs are claimed (their locks taken) only shortly before the cluster has room
     room = 2 * max(1, int(ray.cluster_resources().get("CPU", 1)))

@@ -28,6 +28,7 @@ from typing import Any
 
 from ..agent.curve import BASE_CASES
 from ..algorithms import AGENTS
+from ..errors import UsageError
 from ..run_folder import DATA_METRICS
 from .claims import check_claim_names
 
@@ -60,7 +61,7 @@ class Variant:
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
-            raise ValueError(
+            raise UsageError(
                 f"variant {self.label!r}: algorithm {self.algorithm!r} is not one of {ALGORITHMS}"
             )
         if self.algorithm in AGENTS:  # validates names and values
@@ -86,25 +87,25 @@ class ExperimentSpec:
     def __post_init__(self) -> None:
         labels = [v.label for v in self.variants]
         if len(set(labels)) != len(labels):
-            raise ValueError(f"experiment {self.name!r}: labels must be unique, got {labels}")
+            raise UsageError(f"experiment {self.name!r}: labels must be unique, got {labels}")
         if self.steps < 1 or self.seeds < 1:
-            raise ValueError(f"experiment {self.name!r}: steps and seeds must be >= 1")
+            raise UsageError(f"experiment {self.name!r}: steps and seeds must be >= 1")
         if isinstance(self.claims, str) or not all(isinstance(c, str) for c in self.claims):
-            raise ValueError(
+            raise UsageError(
                 f"experiment {self.name!r}: claims must be a list of claim "
                 f"names, got {self.claims!r}"
             )
         object.__setattr__(self, "claims", tuple(self.claims))
         check_claim_names(self.name, self.claims)
         if isinstance(self.metric_figures, str):
-            raise ValueError(
+            raise UsageError(
                 f"experiment {self.name!r}: metric_figures must be a list of "
                 f"metric names, got {self.metric_figures!r}"
             )
         object.__setattr__(self, "metric_figures", tuple(self.metric_figures))
         unknown = [name for name in self.metric_figures if name not in DATA_METRICS]
         if unknown:
-            raise ValueError(
+            raise UsageError(
                 f"experiment {self.name!r}: metric_figures {unknown} are not "
                 f"kept in run records; known: {', '.join(DATA_METRICS)}"
             )
@@ -343,7 +344,7 @@ def get_spec(name: str) -> ExperimentSpec:
     path = Path(name)
     if path.suffix in (".toml", ".json") and path.exists():
         return load_spec_file(path)
-    raise ValueError(
+    raise UsageError(
         f"unknown experiment {name!r}; built-in: {', '.join(EXPERIMENTS)}, or give "
         "the path of a .toml/.json spec file"
     )
@@ -363,7 +364,7 @@ def load_spec_file(path: str | Path) -> ExperimentSpec:
         )
         claims = data.get("claims", [])
         if not isinstance(claims, list):
-            raise ValueError(f"claims must be a list of claim names, got {claims!r}")
+            raise UsageError(f"claims must be a list of claim names, got {claims!r}")
         return ExperimentSpec(
             name=data["name"],
             title=data.get("title", data["name"]),
@@ -375,9 +376,9 @@ def load_spec_file(path: str | Path) -> ExperimentSpec:
             metric_figures=tuple(data.get("metric_figures", [])),
         )
     except (KeyError, TypeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
-        raise ValueError(
+        raise UsageError(
             f"{path}: not a valid experiment spec ({error!r}); see "
             "'ba2c experiment list' and the README for the format"
         ) from error
     except ValueError as error:
-        raise ValueError(f"{path}: {error}") from error
+        raise UsageError(f"{path}: {error}") from error

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import DamagedRunError
 from ..files import write_atomically
 from .gradient import input_gradient
 from .kernels import (
@@ -67,7 +68,7 @@ FILE_FORMAT = "ba2c.fg.FactorGraphNet"
 FILE_VERSION = 1
 
 
-class CorruptModelFileError(ValueError):
+class CorruptModelFileError(DamagedRunError):
     """A save file that is truncated, damaged, or not an FG-BNN file of this version."""
 
 

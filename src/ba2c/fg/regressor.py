@@ -34,6 +34,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..errors import UsageError
 from .layers import default_layers
 from .network import FactorGraphNet, is_positive_int, require_finite
 
@@ -89,15 +90,15 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         for name in ("batch_size", "epochs", "num_iterations"):
             value = getattr(self, name)
             if not is_positive_int(value):
-                raise ValueError(f"{name}={value!r}: must be an int >= 1")
+                raise UsageError(f"{name}={value!r}: must be an int >= 1")
         if self.noise not in NOISE_MODES:
-            raise ValueError(f"noise={self.noise!r}: must be one of {NOISE_MODES}")
+            raise UsageError(f"noise={self.noise!r}: must be one of {NOISE_MODES}")
         if not (
             isinstance(self.beta, int | float | np.floating)
             and math.isfinite(self.beta)
             and self.beta > 0
         ):
-            raise ValueError(f"beta={self.beta!r}: must be a finite float > 0")
+            raise UsageError(f"beta={self.beta!r}: must be a finite float > 0")
 
     def _build(self, X: np.ndarray, y: np.ndarray) -> None:
         """Fix the architecture and the standardisation from the first data seen."""
@@ -265,7 +266,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         X = validate_data(self, X, reset=False, dtype=np.float64, ensure_all_finite=False)
         require_finite(X, "X")
         if not is_positive_int(n_samples):
-            raise ValueError(f"n_samples={n_samples!r}: expected an int >= 1")
+            raise UsageError(f"n_samples={n_samples!r}: expected an int >= 1")
         draws = self.net_.sample_parameters(n_samples, rng=random_state)
         functions = self.net_.evaluate((X - self.x_mean_) / self.x_scale_, draws)
         functions = functions * self.y_scale_ + self.y_mean_  # (n_samples, n, k)
@@ -290,14 +291,14 @@ class FGRegressor(RegressorMixin, BaseEstimator):
             if "inconsistent numbers of samples" not in str(error):
                 raise
             shape_x, shape_y = np.shape(X), np.shape(y)
-            raise ValueError(
+            raise UsageError(
                 f"y has shape {shape_y}, expected ({shape_x[0]},) or "
                 f"({shape_x[0]}, k): one target row per row of X"
             ) from error
         require_finite(X, "X")
         require_finite(y.reshape(len(y), -1), "y")
         if not reset and y.reshape(len(y), -1).shape[1] != self.n_outputs_:
-            raise ValueError(
+            raise UsageError(
                 f"y has {y.reshape(len(y), -1).shape[1]} outputs, but this "
                 f"regressor was fitted with {self.n_outputs_}"
             )
