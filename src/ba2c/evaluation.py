@@ -5,6 +5,8 @@ the class of the algorithm that wrote it (BA2C or BOAC, told by the file's forma
 from __future__ import annotations
 
 import os
+import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +82,54 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     return results
 
 
+#: The values of ``MUJOCO_GL`` MuJoCo knows (``egl``: headless, the default here).
+MUJOCO_BACKENDS = ("egl", "osmesa", "glfw")
+
+
+def _first_frame(env, env_id: str, seed: int) -> None:
+    """Render one frame before the episodes, so that a rendering backend that cannot work
+    here (``MUJOCO_GL=osmesa`` without OSMesa, ``glfw`` without a display) is one error
+    naming ``MUJOCO_GL`` and the fix, not a traceback from OpenGL."""
+    env.reset(seed=seed)
+    try:
+        with warnings.catch_warnings(record=True) as caught:  # the backend's, if it fails
+            warnings.simplefilter("always")
+            frame = env.render()
+        for warning in caught:
+            warnings.warn_explicit(
+                warning.message, warning.category, warning.filename, warning.lineno
+            )
+    except Exception as error:
+        if "mujoco" not in str(getattr(env.unwrapped.spec, "entry_point", "")):
+            raise
+        _quiet_broken_viewers()
+        backend = os.environ.get("MUJOCO_GL", "")
+        reason = " ".join(str(error).split()) or type(error).__name__
+        raise UsageError(
+            f"{env_id} cannot be rendered with MUJOCO_GL={backend} on this machine "
+            f"({type(error).__name__}: {reason[:300]}); use MUJOCO_GL=egl (headless, the "
+            "default), or install what that backend needs (osmesa: the OSMesa library, "
+            "e.g. libosmesa6; glfw: a display)"
+        ) from None
+    if frame is None:
+        raise UsageError(f"{env_id} renders no frames (render_mode='rgb_array' gave None)")
+
+
+def _quiet_broken_viewers() -> None:
+    """A MuJoCo viewer whose OpenGL context failed to start raises again in its
+    ``__del__``; those second errors of the same failure are not printed."""
+    previous = sys.unraisablehook
+
+    def hook(unraisable) -> None:
+        module = type(unraisable.object).__module__ if unraisable.object is not None else ""
+        owner = getattr(unraisable.object, "__module__", "") or module
+        if "mujoco" in str(owner) or "mujoco" in str(unraisable.object):
+            return
+        previous(unraisable)
+
+    sys.unraisablehook = hook
+
+
 def render(
     run: str,
     out: str,
@@ -92,6 +142,12 @@ def render(
     """Write a video (``.mp4`` or ``.gif``) of ``episodes`` episodes of the run's policy
     (the mean, or sampled with ``stochastic``), headless; returns the episode returns."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    backend = os.environ["MUJOCO_GL"]
+    if backend.lower() not in MUJOCO_BACKENDS:
+        raise UsageError(
+            f"MUJOCO_GL={backend}: MuJoCo renders with {', '.join(MUJOCO_BACKENDS)}; "
+            "headless, use MUJOCO_GL=egl (the default when it is not set)"
+        )
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # headless: no ALSA messages
     from .agent.envs import make_env
@@ -111,6 +167,7 @@ def render(
     env = make_env(model.env_id, render_mode="rgb_array")
     frames: list = []
     try:
+        _first_frame(env, model.env_id, seed)
         returns = run_episodes(model, env, episodes, seed, not stochastic, frames, max_steps)
     finally:
         env.close()

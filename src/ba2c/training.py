@@ -142,15 +142,24 @@ def _resume_run(
             f"--resume {folder}: no such folder; give the folder of a run written by "
             "'ba2c train' (the path 'Run folder:' printed)"
         )
+    try:
+        rf.require_writable(folder, "--resume")
+    except UsageError as error:
+        reason = str(error).split("write this folder: ", 1)[-1].split("; choose", 1)[0]
+        raise UsageError(
+            f"cannot resume {folder}: the run folder is not writable ({reason}), and a run "
+            "writes its checkpoints and files there; copy it to a writable folder and "
+            "resume the copy (ba2c train --resume COPY)"
+        ) from error
     lock_of(folder, "resume")
     rf.clean_replacements(folder)
     missing = [path.name for path in (config_path, checkpoint) if not path.exists()]
     if missing:
         if missing == [rf.CHECKPOINT] and (folder / rf.MODEL).exists():
             hint = (
-                f"it has {rf.MODEL} but no {rf.CHECKPOINT}: the run finished (checkpoints are "
-                "removed after it, or were off with --checkpoint-every 0), so there is "
-                "nothing to continue; start a new run to train longer"
+                f"it has {rf.MODEL} but no {rf.CHECKPOINT} (it ran with --checkpoint-every "
+                "0, or the checkpoint was removed), so there is nothing to continue from; "
+                "start a new run to train longer"
             )
         elif missing == [rf.CHECKPOINT]:
             hint = (
@@ -165,7 +174,6 @@ def _resume_run(
         raise MissingFileError(f"cannot resume {folder}: {hint}")
     saved = rf.read_config(folder)
     total = saved["total_steps"] if steps is None else steps
-    rf.require_writable(folder, "--resume")
     algorithm = algorithms.of_run_config(saved, folder, "resume")
     model = algorithm.model_class.load(
         checkpoint, log_dir=folder, tensorboard=tensorboard, wandb=wandb

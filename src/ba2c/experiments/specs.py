@@ -28,7 +28,7 @@ from typing import Any
 
 from ..agent.curve import BASE_CASES
 from ..algorithms import AGENTS
-from ..errors import UsageError
+from ..errors import MissingFileError, UsageError
 from ..run_folder import DATA_METRICS
 from .claims import check_claim_names
 
@@ -342,7 +342,12 @@ def get_spec(name: str) -> ExperimentSpec:
     if name in EXPERIMENTS:
         return EXPERIMENTS[name]
     path = Path(name)
-    if path.suffix in (".toml", ".json") and path.exists():
+    if path.suffix in (".toml", ".json"):
+        if not path.is_file():
+            raise MissingFileError(
+                f"spec file {path}: no such file; give the path of a .toml/.json spec file, "
+                f"or a built-in experiment ({', '.join(EXPERIMENTS)})"
+            )
         return load_spec_file(path)
     raise UsageError(
         f"unknown experiment {name!r}; built-in: {', '.join(EXPERIMENTS)}, or give "
@@ -350,35 +355,138 @@ def get_spec(name: str) -> ExperimentSpec:
     )
 
 
+#: The keys of a spec file, and those of each of its variants.
+SPEC_KEYS = ("name", "title", "envs", "steps", "seeds", "claims", "metric_figures", "variants")
+VARIANT_KEYS = ("label", "algorithm", "overrides")
+
+
+def _unknown_keys(where: str, table: dict[str, Any], known: tuple[str, ...]) -> None:
+    unknown = [key for key in table if key not in known]
+    if unknown:
+        import difflib
+
+        hints = [
+            f"{key!r} (did you mean {close[0]!r}?)" if close else repr(key)
+            for key in unknown
+            for close in [difflib.get_close_matches(key, known, n=1)]
+        ]
+        raise UsageError(
+            f"{where}: unknown key {', '.join(hints)}; the known keys are {', '.join(known)}"
+        )
+
+
+def _count(where: str, data: dict[str, Any], key: str, default: int) -> int:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise UsageError(f"{key}={value!r}: must be an integer >= 1")
+    return value
+
+
+def check_env(env: str, algorithm: str) -> None:
+    """A spec's environment must be registered with Gymnasium and, for an agent of ba2c
+    (BA2C, BOAC), have the continuous actions and flat observations it needs: checked when
+    the spec is read, not one failed run per seed later."""
+    import gymnasium as gym
+
+    try:
+        gym.spec(env)
+    except gym.error.Error as error:
+        raise UsageError(
+            f"unknown environment {env!r} ({' '.join(str(error).split())}); the paper's are "
+            f"{', '.join(ALL_ENVS)}"
+        ) from error
+    if algorithm in AGENTS:
+        from ..agent.envs import check_spaces, make_env
+
+        made = make_env(env)
+        try:
+            check_spaces(made)
+        except UsageError as error:
+            raise UsageError(f"{env}: {AGENTS[algorithm].title} cannot run it: {error}") from error
+        finally:
+            made.close()
+
+
 def load_spec_file(path: str | Path) -> ExperimentSpec:
     """Read a user experiment: ``name``, ``title``, ``envs``, ``steps``, ``seeds``, optional
     ``claims`` (names of claims to check), optional ``metric_figures`` (per-update metrics to
-    draw) and a list of ``variants`` (``label``, ``algorithm``, ``overrides``)."""
+    draw) and a list of ``variants`` (``label``, ``algorithm``, ``overrides``). The whole
+    spec is checked here (unknown keys, counts, every environment, every override), so a
+    mistake is one error naming the file and the key, before any run starts."""
     path = Path(path)
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as error:
+        reason = getattr(error, "strerror", None) or error
+        raise UsageError(f"spec file {path}: cannot read it: {reason}") from error
     try:
         data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
-        variants = tuple(
-            Variant(v["label"], v.get("algorithm", "ba2c"), dict(v.get("overrides", {})))
-            for v in data["variants"]
-        )
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
+        raise UsageError(
+            f"{path}: not a valid {path.suffix[1:].upper()} file ({error}); see "
+            "'ba2c experiment list' and the README for the format"
+        ) from error
+    try:
+        if not isinstance(data, dict):
+            raise UsageError(f"expected a table of {', '.join(SPEC_KEYS)}")
+        _unknown_keys("spec", data, SPEC_KEYS)
+        if not isinstance(data.get("name"), str) or not data["name"]:
+            raise UsageError('name: give the experiment a name (name = "...")')
+        given = data.get("variants")
+        if not isinstance(given, list) or not given:
+            raise UsageError(
+                "variants: the spec has no variants, so it would run nothing; add at least "
+                'one ([[variants]] with label = "..." in TOML)'
+            )
+        variants = []
+        for number, variant in enumerate(given, 1):
+            where = f"variant {number}"
+            if not isinstance(variant, dict):
+                raise UsageError(f"{where}: expected a table of {', '.join(VARIANT_KEYS)}")
+            _unknown_keys(where, variant, VARIANT_KEYS)
+            if not isinstance(variant.get("label"), str):
+                raise UsageError(f'{where}: label: give it a label (label = "...")')
+            overrides = variant.get("overrides", {})
+            if not isinstance(overrides, dict):
+                raise UsageError(f"{where}: overrides must be a table, got {overrides!r}")
+            if "seed" in overrides:
+                raise UsageError(
+                    f"{where}: overrides cannot set seed: a grid runs seeds 0 to seeds - 1 "
+                    "of every variant; set seeds = N at the top of the spec instead"
+                )
+            try:
+                variants.append(
+                    Variant(variant["label"], variant.get("algorithm", "ba2c"), overrides)
+                )
+            except (TypeError, ValueError) as error:
+                raise UsageError(f"{where} ({variant['label']!r}): {error}") from error
+        envs = data.get("envs", [PENDULUM])
+        if isinstance(envs, str) or not isinstance(envs, list) or not envs:
+            raise UsageError(f"envs must be a non-empty list of environment ids, got {envs!r}")
+        for env in envs:
+            if not isinstance(env, str):
+                raise UsageError(f"envs: {env!r} is not an environment id")
+            for algorithm in dict.fromkeys(variant.algorithm for variant in variants):
+                check_env(env, algorithm)
         claims = data.get("claims", [])
         if not isinstance(claims, list):
             raise UsageError(f"claims must be a list of claim names, got {claims!r}")
+        metric_figures = data.get("metric_figures", [])
+        if not isinstance(metric_figures, list):
+            raise UsageError(f"metric_figures must be a list, got {metric_figures!r}")
+        title = data.get("title", data["name"])
+        if not isinstance(title, str):
+            raise UsageError(f"title must be a string, got {title!r}")
         return ExperimentSpec(
             name=data["name"],
-            title=data.get("title", data["name"]),
-            variants=variants,
-            envs=tuple(data.get("envs", [PENDULUM])),
-            steps=int(data.get("steps", 256_000)),
-            seeds=int(data.get("seeds", 5)),
+            title=title,
+            variants=tuple(variants),
+            envs=tuple(envs),
+            steps=_count("spec", data, "steps", 256_000),
+            seeds=_count("spec", data, "seeds", 5),
             claims=tuple(claims),
-            metric_figures=tuple(data.get("metric_figures", [])),
+            metric_figures=tuple(metric_figures),
         )
-    except (KeyError, TypeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
-        raise UsageError(
-            f"{path}: not a valid experiment spec ({error!r}); see "
-            "'ba2c experiment list' and the README for the format"
-        ) from error
-    except ValueError as error:
-        raise UsageError(f"{path}: {error}") from error
+    except (KeyError, TypeError, ValueError) as error:
+        message = str(error) if isinstance(error, ValueError) else repr(error)
+        raise UsageError(f"{path}: {message}") from error

@@ -108,10 +108,17 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         targets = y.reshape(len(y), -1)
         self.n_outputs_ = targets.shape[1]
         if self.standardize:
-            self.x_mean_ = X.mean(axis=0)
-            self.x_scale_ = _safe_scale(X.std(axis=0))
-            self.y_mean_ = targets.mean(axis=0)
-            self.y_scale_ = _safe_scale(targets.std(axis=0))
+            with np.errstate(over="ignore", invalid="ignore"):
+                self.x_mean_ = X.mean(axis=0)
+                self.x_scale_ = _safe_scale(X.std(axis=0))
+                self.y_mean_ = targets.mean(axis=0)
+                self.y_scale_ = _safe_scale(targets.std(axis=0))
+            for name, values in (("X", X), ("y", targets)):
+                moments = (
+                    (self.x_mean_, self.x_scale_) if name == "X" else (self.y_mean_, self.y_scale_)
+                )
+                if not all(np.all(np.isfinite(moment)) for moment in moments):
+                    raise UsageError(_too_large(name, values, "their mean or spread overflows"))
         else:
             self.x_mean_ = np.zeros(X.shape[1])
             self.x_scale_ = np.ones(X.shape[1])
@@ -173,10 +180,23 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         self.noise_variance_ = estimate
 
     def _scaled(self, X: np.ndarray, y: np.ndarray | None, y_std: np.ndarray | None):
-        Xs = (X - self.x_mean_) / self.x_scale_
-        ys = None if y is None else (y.reshape(len(y), -1) - self.y_mean_) / self.y_scale_
+        Xs = self._scaled_inputs(X)
+        ys = None
+        if y is not None:
+            with np.errstate(over="ignore", invalid="ignore"):
+                ys = (y.reshape(len(y), -1) - self.y_mean_) / self.y_scale_
+            if not np.all(np.isfinite(ys)):
+                raise UsageError(_too_large("y", y, "scaled, they overflow"))
         ss = None if y_std is None else np.asarray(y_std, float).reshape(len(X), -1) / self.y_scale_
         return Xs, ys, ss
+
+    def _scaled_inputs(self, X: np.ndarray) -> np.ndarray:
+        """``X`` standardised as the first data was; a clear error when that overflows."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            Xs = (X - self.x_mean_) / self.x_scale_
+        if not np.all(np.isfinite(Xs)):
+            raise UsageError(_too_large("X", X, "scaled, they overflow"))
+        return Xs
 
     def fit(self, X: np.ndarray, y: np.ndarray, y_std: np.ndarray | None = None) -> FGRegressor:
         """Learn from scratch on ``X`` (n, d) and ``y`` (n,) or (n, k).
@@ -235,7 +255,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         check_is_fitted(self, "net_")
         X = validate_data(self, X, reset=False, dtype=np.float64, ensure_all_finite=False)
         require_finite(X, "X")
-        mean, std = self.net_.predict((X - self.x_mean_) / self.x_scale_)
+        mean, std = self.net_.predict(self._scaled_inputs(X))
         if self.noise != "fixed":  # the net's std holds beta^2: swap it for the noise's
             var_f = np.maximum(std**2 - float(self.beta) ** 2, 0.0)
             std = np.sqrt(var_f + self._noise_variance())
@@ -268,14 +288,28 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         if not is_positive_int(n_samples):
             raise UsageError(f"n_samples={n_samples!r}: expected an int >= 1")
         draws = self.net_.sample_parameters(n_samples, rng=random_state)
-        functions = self.net_.evaluate((X - self.x_mean_) / self.x_scale_, draws)
+        functions = self.net_.evaluate(self._scaled_inputs(X), draws)
         functions = functions * self.y_scale_ + self.y_mean_  # (n_samples, n, k)
         samples = np.moveaxis(functions, 0, -1)  # (n, k, n_samples)
         return samples[:, 0, :] if self._y_was_1d else samples
 
     def _check_xy(self, X, y, reset: bool) -> tuple[np.ndarray, np.ndarray]:
         """scikit-learn's input validation (shapes, dtypes, sparse and complex input,
-        ``n_features_in_``), then the non-finite check that names the row."""
+        ``n_features_in_``), then the non-finite check that names the row; targets that
+        are not numbers (strings, objects) are an error saying so."""
+        values = np.asarray(y) if not hasattr(y, "dtypes") else None
+        numeric = values is None or values.dtype.kind in "biufc"  # complex: sklearn's error
+        if values is not None and values.dtype.kind == "O":
+            try:
+                values.astype(np.float64)
+                numeric = True
+            except (TypeError, ValueError):
+                numeric = False
+        if not numeric:
+            raise UsageError(
+                f"y holds {values.dtype} values, not numbers: FGRegressor fits "
+                "numeric targets (for class labels use a classifier)"
+            )
         try:
             X, y = validate_data(
                 self,
@@ -338,6 +372,15 @@ def noise_variance_ml(
             loss_b = loss(b)
     best = min((loss(low), low), (loss_a, a), (loss_b, b), (loss(high), high))[1]
     return math.exp(best)
+
+
+def _too_large(name: str, values: np.ndarray, what: str) -> str:
+    """The message for values too large to standardise in float64."""
+    largest = float(np.max(np.abs(values), initial=0.0))
+    return (
+        f"{name} has values up to {largest:.3g} in magnitude; {what} float64. Rescale "
+        f"{name} (e.g. divide it by a constant) to magnitudes below about 1e150"
+    )
 
 
 def _safe_scale(scale: np.ndarray) -> np.ndarray:
