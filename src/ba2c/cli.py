@@ -66,6 +66,27 @@ OS_ERRORS = {
 
 
 # ---------------------------------------------------------------------------- arguments
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its errors as one line naming the problem and where the
+    options are listed (not the whole usage block first); exit code 2 as argparse's."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _optional(kind: type, field: dataclasses.Field) -> typing.Callable[[str], typing.Any]:
+    """The flag type of a field ``kind | None`` whose default is None: ``none`` (any case)
+    gives that default, as the flag's help shows it."""
+
+    def parse(text: str) -> typing.Any:
+        if text.strip().lower() == "none" and field.default is None:
+            return None
+        return kind(text)
+
+    parse.__name__ = kind.__name__  # argparse names the type in its error
+    return parse
+
+
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
@@ -81,7 +102,9 @@ def _config_fields() -> dict[str, list[tuple[algorithms.Algorithm, dataclasses.F
     return fields
 
 
-def _flag_options(hint: typing.Any) -> dict[str, typing.Any]:
+def _flag_options(
+    hint: typing.Any, field: dataclasses.Field | None = None
+) -> dict[str, typing.Any]:
     """argparse options of a flag for a field annotated ``hint``."""
     if hint is bool:
         return {"action": argparse.BooleanOptionalAction}
@@ -90,7 +113,9 @@ def _flag_options(hint: typing.Any) -> dict[str, typing.Any]:
     if typing.get_origin(hint) is tuple:  # tuple[int, ...]
         return {"type": typing.get_args(hint)[0], "nargs": "+", "metavar": "WIDTH"}
     arguments = [arg for arg in typing.get_args(hint) if arg is not type(None)]
-    if arguments:  # X | None: the flag gives an X
+    if arguments:  # X | None: the flag gives an X (or "none", when that is the default)
+        if field is not None and type(None) in typing.get_args(hint):
+            return {"type": _optional(arguments[0], field)}
         return {"type": arguments[0]}
     return {"type": hint}
 
@@ -122,7 +147,10 @@ def _add_config_flags(parser: argparse.ArgumentParser) -> None:
         ]
         help_text = f"{docs[first.name].get(name, '')} (default: {'; '.join(defaults)})"
         groups[key].add_argument(
-            _flag(name), default=None, help=help_text, **_flag_options(hints[first.name][name])
+            _flag(name),
+            default=None,
+            help=help_text,
+            **_flag_options(hints[first.name][name], field),
         )
 
 
@@ -155,7 +183,7 @@ def _refused_by_resume(args: argparse.Namespace) -> list[str]:
 
 def _debug_flag() -> argparse.ArgumentParser:
     """``--debug``, accepted before and after the command's name."""
-    parent = argparse.ArgumentParser(add_help=False)
+    parent = _Parser(add_help=False)
     parent.add_argument(
         "--debug",
         action="store_true",
@@ -458,7 +486,7 @@ def _add_experiment_and_report(commands, common) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every ``ba2c`` command."""
     common = _debug_flag()
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ba2c",
         parents=[common],
         description="Bayesian Advantage Actor Critic: continuous control with Bayesian "
@@ -598,25 +626,28 @@ def _log_traceback(command: str, error: BaseException) -> Path | None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ba2c`` command."""
     args = build_parser().parse_args(argv)
+    command = " ".join(
+        part for part in (args.command, getattr(args, "action", None)) if part is not None
+    )
     try:
         return args.handler(args)
     except KeyboardInterrupt:
-        print(f"ba2c {args.command}: interrupted", file=sys.stderr)
+        print(f"ba2c {command}: interrupted", file=sys.stderr)
         return 130
     except Exception as error:
         if getattr(args, "debug", False):
             raise
         if _is_user_error(error):
-            print(f"ba2c {args.command}: error: {_one_line(error)}", file=sys.stderr)
+            print(f"ba2c {command}: error: {_one_line(error)}", file=sys.stderr)
             return 2
-        log = _log_traceback(args.command, error)
+        log = _log_traceback(command.replace(" ", "-"), error)
         where = (
             f"the traceback is in {log}"
             if log is not None
             else "run again with --debug for the traceback"
         )
         print(
-            f"ba2c {args.command}: internal error: {type(error).__name__}: {error} "
+            f"ba2c {command}: internal error: {type(error).__name__}: {error} "
             f"({where}; --debug shows it here). Please report it.",
             file=sys.stderr,
         )

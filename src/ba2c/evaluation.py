@@ -23,6 +23,12 @@ def _require_positive(**values: int) -> None:
             raise UsageError(f"--{name.replace('_', '-')} {value}: must be >= 1")
 
 
+def _require_seed(seed: int) -> None:
+    """A seed of the episodes is an int >= 0 (NumPy's and Gymnasium's seeds are)."""
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise UsageError(f"--seed {seed}: must be an integer >= 0")
+
+
 def run_episodes(
     model,
     env,
@@ -60,6 +66,7 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     from .algorithms import of_model_file
 
     _require_positive(episodes=episodes)
+    _require_seed(seed)
     path = rf.model_path(run)
     algorithm = of_model_file(path)
     model = algorithm.model_class.load(path)
@@ -157,6 +164,7 @@ def render(
     if path.suffix.lower() not in (".mp4", ".gif"):
         raise UsageError(f"--out {path}: the file must end in .mp4 or .gif")
     _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
+    _require_seed(seed)
     rf.require_writable(path.parent, "--out", out)
     model = load_model(rf.model_path(run))
     if model.env_id is None:

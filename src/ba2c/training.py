@@ -441,8 +441,8 @@ def _train(
     if remaining % steps_per_update:
         print(
             f"Note: {agent.title} trains whole updates of {steps_per_update} env steps, so "
-            f"it runs {-(-remaining // steps_per_update) * steps_per_update:,} steps and "
-            f"records the first {total:,}"
+            f"it runs {-(-remaining // steps_per_update) * steps_per_update:,} steps for the "
+            f"{remaining:,} asked for"
         )
     print(f"Run folder: {folder}")
     if replacement is not None:

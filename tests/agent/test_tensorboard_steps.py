@@ -52,7 +52,9 @@ def test_resumed_run_has_each_step_once_in_tensorboard(tmp_path):
     board = tmp_path / "tensorboard"
     assert len(list(board.glob("events.out.tfevents.*"))) == 2
     raw = _raw_steps(board)
-    assert raw.count(20) == 2  # the crashed run's step 20 is in its file, and again
+    # the crashed run's events after its checkpoint (step 16) are dropped from its file:
+    # every step is in the files once, for any reader of them
+    assert sorted(raw) == sorted(set(raw)) and raw.count(20) == 1
     accumulator = EventAccumulator(str(board))
     accumulator.Reload()
     tags = accumulator.Tags()["scalars"]

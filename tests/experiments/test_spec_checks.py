@@ -41,7 +41,7 @@ GOOD_VARIANT = '[[variants]]\nlabel = "a"\noverrides = { n_envs = 8 }\n'
         ),
         (
             'name = "x"\nenvs = ["CartPole-v1"]\n' + GOOD_VARIANT,
-            "CartPole-v1: BA2C cannot run it: BA2C needs a continuous action space",
+            "CartPole-v1: BA2C cannot run it: BA2C and BOAC need a continuous action space",
         ),
         ('name = "x"\nenvs = "Pendulum-v1"\n' + GOOD_VARIANT, "envs must be a non-empty list"),
         ('name = "x"\n', "the spec has no variants, so it would run nothing"),

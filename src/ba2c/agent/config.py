@@ -232,15 +232,18 @@ class BA2CConfig(ConfigFields):
         """Raise ``ValueError`` naming the field, the value and the allowed range."""
         check = self._check
         self._check_shared()
-        self._check_counts(
+        check(
             "n_envs",
+            is_int(self.n_envs) and self.n_envs >= 2,
+            "an int >= 2 (advantages are normalised over them)",
+        )
+        self._check_counts(
             "num_batches",
             "num_iterations",
             "ivon_actor_train_samples",
             "ivon_critic_train_samples",
             "ivon_predict_samples",
         )
-        check("n_envs", self.n_envs >= 2, "an int >= 2 (advantages are normalised over them)")
         check(
             "pre_execution_factor",
             is_int(self.pre_execution_factor) and self.pre_execution_factor >= 0,

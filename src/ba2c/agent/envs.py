@@ -174,11 +174,20 @@ def make_env(source: EnvSource, **kwargs) -> gym.Env:
         try:
             return gym.make(source, **kwargs)
         except gym.error.Error as error:
-            reason = str(error)
+            reason = " ".join(str(error).split())
             end = "" if reason.endswith((".", "?", "!")) else "."
+            unknown = (gym.error.NameNotFound, gym.error.VersionNotFound)
+            if isinstance(error, gym.error.NamespaceNotFound):
+                hint = (
+                    f" Install and import the package that registers the "
+                    f"{source.split('/')[0]!r} environments."
+                )
+            elif isinstance(error, unknown):
+                hint = " Check the id (gymnasium.pprint_registry() lists those registered)."
+            else:
+                hint = " Is its extra installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
             raise UsageError(
-                f"cannot create environment {source!r}: {reason}{end} Is its extra "
-                "installed (e.g. pip install 'ba2c[mujoco]' or 'ba2c[box2d]')?"
+                f"cannot create environment {source!r}: {reason}{end}{hint}"
             ) from error
     if callable(source):
         if "mujoco" in sys.modules:
@@ -202,20 +211,23 @@ def check_spaces(env: gym.Env) -> tuple[int, np.ndarray, np.ndarray]:
     action_space, obs_space = env.action_space, env.observation_space
     if not isinstance(action_space, gym.spaces.Box):
         raise UsageError(
-            f"BA2C needs a continuous action space (gymnasium.spaces.Box); this environment "
-            f"has {action_space}. For discrete actions use another algorithm, or wrap the "
-            "environment so it takes continuous actions."
+            f"BA2C and BOAC need a continuous action space (gymnasium.spaces.Box); this "
+            f"environment has {action_space}. For discrete actions use another algorithm, or "
+            "(from Python) pass a factory that wraps the environment so it takes continuous "
+            "actions."
         )
     if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
         raise UsageError(
-            f"BA2C needs finite action bounds; got {action_space}. Wrap the "
-            "environment (e.g. gymnasium.wrappers.RescaleAction) to give it bounds."
+            f"BA2C and BOAC need finite action bounds; got {action_space}. From Python, pass "
+            "a factory that wraps the environment (e.g. gymnasium.wrappers.RescaleAction) "
+            "to give it bounds."
         )
     if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
         raise UsageError(
-            f"BA2C needs flat vector observations (a 1-D gymnasium.spaces.Box); this "
-            f"environment has {obs_space}. Wrap it, e.g. with "
-            "gymnasium.wrappers.FlattenObservation."
+            f"BA2C and BOAC need flat vector observations (a 1-D gymnasium.spaces.Box); "
+            f"this environment has {obs_space}, which 'ba2c train' cannot change. From "
+            "Python, pass a factory that wraps it (e.g. with "
+            "gymnasium.wrappers.FlattenObservation for a Dict or small Box space)."
         )
     low = np.asarray(action_space.low, dtype=np.float64).ravel()
     high = np.asarray(action_space.high, dtype=np.float64).ravel()

@@ -176,6 +176,8 @@ class _Logs:
 
     def _open(self, wandb: bool) -> MetricsLogger:
         model = self.model
+        if model.log_dir is not None and model._tensorboard and model.num_timesteps:
+            drop_tensorboard_events_after(Path(model.log_dir) / "tensorboard", model.num_timesteps)
         return MetricsLogger(
             model.log_dir,
             tensorboard=model._tensorboard,
@@ -221,3 +223,30 @@ def _checkpoint(model: Any, path: str | os.PathLike[str], logs: _Logs) -> None:
             logs.detach()
             model.log_dir = path.move()
         path.written(model)
+
+
+def drop_tensorboard_events_after(folder: Path, step: int) -> None:
+    """Rewrite the TensorBoard event files in ``folder`` without the events after env
+    step ``step``: those an earlier attempt of a resumed run logged after its last
+    checkpoint, which the resumed run logs again. TensorBoard itself hides them (the new
+    writer's ``purge_step``), but other readers of the files would see every such step
+    twice. Each file is replaced atomically; files with nothing to drop stay as they are."""
+    files = sorted(folder.glob("events.out.tfevents.*")) if folder.is_dir() else []
+    if not files:
+        return
+    from tensorboard.backend.event_processing.event_file_loader import RawEventFileLoader
+    from tensorboard.compat.proto import event_pb2
+    from tensorboard.summary.writer.record_writer import RecordWriter
+
+    from ..files import atomic_path
+
+    for path in files:
+        records = list(RawEventFileLoader(str(path)).Load())
+        kept = [record for record in records if event_pb2.Event.FromString(record).step <= step]
+        if len(kept) == len(records):
+            continue
+        with atomic_path(path) as temp, open(temp, "wb") as handle:
+            writer = RecordWriter(handle)
+            for record in kept:
+                writer.write(record)
+            writer.flush()

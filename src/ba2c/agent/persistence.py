@@ -145,9 +145,14 @@ def read_archive(
             f"{path}: not a readable {expected_format} model file (truncated or damaged?): {error}"
         ) from error
     if metadata.get("format") != expected_format:
-        raise CorruptRunError(
-            f"{path}: holds {metadata.get('format')!r}, expected a {expected_format!r} file"
+        found = metadata.get("format")
+        hint = (
+            f"; it is a {found[5:]} model: load it with {found[5:]}.load (or with "
+            "ba2c.algorithms.load_model, which picks the class)"
+            if isinstance(found, str) and found.startswith("ba2c.")
+            else ""
         )
+        raise CorruptRunError(f"{path}: holds {found!r}, expected a {expected_format!r} file{hint}")
     version = metadata.get("version")
     if version not in readable_versions:
         raise CorruptRunError(

@@ -4,6 +4,7 @@ itself is in :mod:`.runner` and :mod:`.report`)."""
 
 from __future__ import annotations
 
+import math
 import shlex
 import sys
 import time
@@ -30,7 +31,7 @@ def check_grid_counts(
     for name, value in (("seeds", seeds), ("steps", steps), ("workers", workers)):
         if value is not None and value < 1:
             raise UsageError(f"--{name} {value}: must be >= 1")
-    if progress_every < 0:
+    if not math.isfinite(progress_every) or progress_every < 0:
         raise UsageError(
             f"--progress-every {progress_every}: must be >= 0 (0 turns the progress lines off)"
         )
@@ -410,8 +411,16 @@ def write_report_command(
         raise MissingFileError(
             f"no finished experiment runs in {where}: run 'ba2c experiment run NAME' first"
         )
-    for name in names:
-        get_spec(name)
+    specs = [get_spec(name) for name in names]
+    if not any(
+        is_finished(folder, run, records) for spec in specs for run in expand(spec, seeds, steps)
+    ):
+        where = " or ".join(str(path) for path in (records, folder) if path is not None)
+        raise MissingFileError(
+            f"no finished runs of {', '.join(names)} in {where} (with the --seeds/--steps "
+            "given), so the report would be empty: run 'ba2c experiment run "
+            f"{' '.join(names)}' first, or give the folder that holds its runs"
+        )
     target = Path(out) if out else folder / "report"
     rf.require_writable(target, "--out" if out else "--results")
     claims: list[ClaimRow] = []
