@@ -20,7 +20,16 @@ the same files through these functions, and ``ba2c experiment add``, ``ba2c repo
   older versions, which are BA2C runs), total_steps and every field of that algorithm's
   configuration; what ``--resume`` continues with;
 - ``model.zip`` (``ba2c train``), ``checkpoint.zip`` (while a run is unfinished),
-  ``curve.png`` (``ba2c train``), ``error.txt`` (a grid run's traceback when it failed).
+  ``curve.png`` (``ba2c train``), ``error.txt`` (a grid run's traceback when it failed);
+- ``segments.json`` (while a run is unfinished): the wall time of each process that trained
+  it, up to its last checkpoint (:class:`RunCheckpoint`), so that a resumed run's record
+  holds its total time and its segments.
+
+Beside a run folder: its lock ``.<name>.lock`` (:class:`RunLock`, held by the one process
+that writes the run) and, while ``ba2c train --overwrite`` builds a run in place of an old
+one, the new run's folder ``.<name>.new`` (:class:`Replacement`, swapped in atomically at
+its first checkpoint). A file of a run folder that cannot be read is a
+:class:`~ba2c.errors.DamagedRunError` naming it and the fix.
 
 Everything here is written atomically (:mod:`ba2c.files`). Results of older versions still
 read: a grid's ``episodes.csv`` with only a ``return`` column gives NaN steps and lengths.
