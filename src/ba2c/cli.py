@@ -17,10 +17,13 @@ no default is written twice (a flag left out is not passed on, so the dataclass'
 applies). A flag of a field the chosen algorithm's config does not have is an error naming
 the flag and the algorithm.
 
-Errors: a user's mistake (a bad value, a missing or unwritable file, a missing optional
-library) is one line naming the problem and the fix, exit code 2. Anything else is a bug:
-its traceback is written to a log file whose path the one-line message names (exit code 1).
-``--debug`` shows the traceback of every error instead.
+Errors: a user's mistake (a :class:`ba2c.errors.UsageError`: a bad value, a missing or
+unwritable file, an unknown environment, a run another process holds, a missing optional
+library), and what the system says of a full disk or a read-only folder, is one line naming
+the problem and the fix, exit code 2 (a bad flag value too, without argparse's usage
+block). Anything else is a bug, whatever its type (a ``ValueError`` too): its traceback is
+written to a log file whose path the one-line message names (exit code 1). ``--debug``
+shows the traceback of every error instead.
 """
 
 from __future__ import annotations

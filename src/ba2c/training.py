@@ -2,10 +2,14 @@
 :data:`ba2c.algorithms.AGENTS` (BA2C, BOAC) alike.
 
 :func:`train` checks a new run completely (config values, environment, writable folder) and
-builds its model before anything of an old run of the same name is touched, trains with
-checkpoints, stops cleanly on SIGINT/SIGTERM, and writes the run folder through
-:mod:`ba2c.run_folder`; :func:`train` with ``resume`` continues a run from its checkpoint
-with the run's own settings (and its own algorithm, which its ``config.json`` names).
+builds its model before anything is written; a run that replaces an old one of the same
+name (``overwrite``) is built beside it and takes its place only at its first checkpoint
+(:class:`~ba2c.run_folder.Replacement`), so a kill before then keeps the old run. It holds
+the run's lock (:class:`~ba2c.run_folder.RunLock`) throughout, trains with checkpoints,
+stops cleanly on SIGINT/SIGTERM (from the moment it starts), records the wall time of each
+segment of the run, and writes the run folder through :mod:`ba2c.run_folder`;
+:func:`train` with ``resume`` continues a run from its checkpoint with the run's own
+settings (and its own algorithm, which its ``config.json`` names).
 """
 
 from __future__ import annotations
