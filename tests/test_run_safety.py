@@ -296,3 +296,19 @@ def test_a_damaged_run_folder_is_named_with_the_fix(finished_grid_run, name, dam
     assert err.count("\n") == 1
     with pytest.raises(UsageError):
         rf.RunData.from_folder(finished_grid_run)
+
+
+def test_adding_a_run_a_grid_holds_is_refused(old_run, tmp_path):
+    from ba2c.agent.config import BA2CConfig
+    from ba2c.experiments.commands import add_run
+    from ba2c.experiments.runner import RunSpec, run_folder
+    from ba2c.training import run_identity
+
+    saved = rf.read_config(old_run)
+    config = BA2CConfig.from_dict(rf.config_settings(saved))
+    spec = RunSpec(**run_identity(saved["env"], config, saved["total_steps"], "r"))
+    target = run_folder(tmp_path / "results", spec)
+    busy = pytest.raises(RunBusyError, match=f"cannot add a run to {target}: process")
+    with rf.RunLock(target), busy:
+        add_run(str(old_run), str(tmp_path / "results"))
+    assert add_run(str(old_run), str(tmp_path / "results")) == target

@@ -318,23 +318,29 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
         )
     rf.require_writable(target, "--results", results)
     record = rf.read_record(source) if rf.has_record(source) else {}
-    rf.write_curve(target, curve[:total])
-    episodes = rf.read_episodes(source)
-    rf.write_episodes(target, [(int(step), ret, int(length)) for step, ret, length in episodes])
-    if (source / rf.METRICS).exists():
-        write_atomically(target / rf.METRICS, (source / rf.METRICS).read_bytes())
-    rf.write_record(
-        target,
-        {
-            "run": asdict(spec),
-            "key": spec.key,
-            "config": spec.full_config(),
-            "provenance": record.get("provenance"),
-            "seconds": record.get("seconds"),
-            "done": total,
-            "extra": {**record.get("extra", {}), "added_from": str(source.resolve())},
-        },
-    )
+    with rf.RunLock(target).acquire("add a run to"):  # a grid may be running this run
+        if rf.has_record(target):
+            raise ExistingRunError(
+                f"{target} already holds a finished run of this configuration "
+                f"(key {spec.key}); nothing added"
+            )
+        rf.write_curve(target, curve[:total])
+        episodes = rf.read_episodes(source)
+        rf.write_episodes(target, [(int(step), ret, int(length)) for step, ret, length in episodes])
+        if (source / rf.METRICS).exists():
+            write_atomically(target / rf.METRICS, (source / rf.METRICS).read_bytes())
+        rf.write_record(
+            target,
+            {
+                "run": asdict(spec),
+                "key": spec.key,
+                "config": spec.full_config(),
+                "provenance": record.get("provenance"),
+                "seconds": record.get("seconds"),
+                "done": total,
+                "extra": {**record.get("extra", {}), "added_from": str(source.resolve())},
+            },
+        )
     print(
         f"Added {source} to {results} as {target} ({algorithm.name} on {env}, "
         f"seed {config.seed}, "

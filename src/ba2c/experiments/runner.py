@@ -435,7 +435,12 @@ def run_grid(
                 f"{lock.holder()} is running it (it holds {lock.path})"
             )
             return False
-        if is_finished(results, spec, data):
+        try:
+            finished_meanwhile = is_finished(results, spec, data)
+        except BaseException:
+            lock.release()
+            raise
+        if finished_meanwhile:
             lock.release()
             counts["skipped"] += 1
             done[0] += 1
