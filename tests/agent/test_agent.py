@@ -116,4 +116,8 @@ def test_unknown_environment_id():
         BA2C("NoSuchEnv-v0")
     # gymnasium's own sentence is ended once, however it ends ("Did you mean: ...?")
     assert "?." not in str(error.value) and ".." not in str(error.value)
-    assert str(error.value).endswith("'ba2c[box2d]')?")
+    # an id gymnasium does not know: check it (the extras would not help)
+    assert str(error.value).endswith(
+        "Check the id (gymnasium.pprint_registry() lists those registered)."
+    )
+    assert "ba2c[mujoco]" not in str(error.value)
