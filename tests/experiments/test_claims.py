@@ -524,12 +524,16 @@ def test_the_report_checks_a_spec_files_claims(tmp_path, capsys):
     ) in text
     assert "<td>inconclusive</td>" in (tmp_path / "out" / "report.html").read_text()
     # the command prints the claims check's verdict counts under the files it wrote
-    command = ["report", str(path), "--results", str(tmp_path / "results")]
-    assert main([*command, "--out", str(tmp_path / "cli")]) == 0
-    printed = capsys.readouterr().out.splitlines()
-    assert printed[-1] == (
+    from ba2c.experiments.report import claims_summary
+
+    assert claims_summary(rows)[-1] == (
         "Claims check: In all, 1 check: 0 consistent, 0 not consistent, 1 inconclusive."
     )
+    # with no finished run at all, the command writes no empty report: it says so
+    command = ["report", str(path), "--results", str(tmp_path / "results")]
+    assert main([*command, "--out", str(tmp_path / "cli")]) == 2
+    assert "no finished runs of" in capsys.readouterr().err
+    assert not (tmp_path / "cli").exists()
 
 
 # --- App. D-F claims ------------------------------------------------------------------------

@@ -46,7 +46,7 @@ def test_counts_below_one_are_refused(tmp_path, flag, value, capsys):
     results = tmp_path / "results"
     assert main(["experiment", "run", "fig1a", flag, value, "--results", str(results)]) == 2
     err = capsys.readouterr().err
-    assert err == f"ba2c experiment: error: {flag} {value}: must be >= 1\n"
+    assert err == f"ba2c experiment run: error: {flag} {value}: must be >= 1\n"
     assert not results.exists()
 
 
@@ -245,7 +245,7 @@ def test_a_ray_address_without_a_cluster_fails_fast(tmp_path, address):
     assert time.monotonic() - started < 30
     assert process.returncode == 2, (out, err)
     assert len(err.splitlines()) == 1 and "Traceback" not in err
-    assert err.startswith(f"ba2c experiment: error: --ray-address {address}: ")
+    assert err.startswith(f"ba2c experiment run: error: --ray-address {address}: ")
     assert "ray start --head" in err and "--ray-address local" in err
     assert _processes_with(marker) == []
     assert not list((tmp_path / "results").glob("runs/*/run.json"))
