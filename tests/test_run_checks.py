@@ -160,15 +160,14 @@ def test_resume_on_a_read_only_folder_is_refused_up_front(unfinished, tmp_path, 
 
 
 @pytest.mark.skipif(os.geteuid() != 0 or not shutil.which("mount"), reason="needs root to mount")
-def test_a_really_full_disk_names_the_file(tmp_path, capsys):
+def test_a_really_full_disk_names_the_file(tmp_path):
     where = tmp_path / "full"
     _mount_tmpfs(where, "64k")
     try:
-        code = main(["train", *TINY, "--steps", "64", "--runs-dir", str(where), "--name", "r"])
-        err = capsys.readouterr().err
-        assert code == 2, err
-        assert "No space left on device: " + str(where / "r") in err
-        assert "free space on that disk" in err and err.count("\n") <= 2
+        done = _train(*TINY, "--steps", "64", "--runs-dir", str(where), "--name", "r")
+        assert done.returncode == 2, done.stderr
+        assert f"ba2c train: error: No space left on device: {where / 'r'}" in done.stderr
+        assert "free space on that disk" in done.stderr and "Traceback" not in done.stderr
     finally:
         subprocess.run(["umount", "-l", str(where)], check=False)
 

@@ -33,6 +33,7 @@ import dataclasses
 import errno
 import sys
 import tempfile
+import threading
 import time
 import traceback
 import typing
@@ -626,12 +627,35 @@ def _log_traceback(command: str, error: BaseException) -> Path | None:
     return path
 
 
+def _quiet_threads(command: str, debug: bool) -> None:
+    """A background thread (TensorBoard's event writer) that meets a full disk or a
+    read-only folder says so in one line, as the main thread does, not with a traceback
+    (``--debug`` keeps Python's)."""
+    if debug:
+        return
+    default = threading.excepthook
+
+    def hook(info: threading.ExceptHookArgs) -> None:
+        error = info.exc_value
+        if isinstance(error, OSError) and error.errno in OS_ERRORS:
+            name = info.thread.name if info.thread is not None else "a background thread"
+            print(
+                f"ba2c {command}: error in a background thread ({name}): {_one_line(error)}",
+                file=sys.stderr,
+            )
+            return
+        default(info)
+
+    threading.excepthook = hook
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ba2c`` command."""
     args = build_parser().parse_args(argv)
     command = " ".join(
         part for part in (args.command, getattr(args, "action", None)) if part is not None
     )
+    _quiet_threads(command, getattr(args, "debug", False))
     try:
         return args.handler(args)
     except KeyboardInterrupt:
