@@ -54,6 +54,7 @@ def test_a_bad_flag_value_is_one_line_without_the_usage_block(capsys, flags, mes
         ),
         (["--env", "Pendulum-v9"], "Check the id", "ba2c[mujoco]"),
         (["--env", "ALE/Pong-v5"], "registers the 'ALE' environments", "ba2c[mujoco]"),
+        (["--env", "CarRacing-v3"], "which 'ba2c train' cannot change. From Python", "Wrap it"),
     ],
 )
 def test_environment_errors_give_the_fix_that_applies(tmp_path, capsys, flags, wanted, unwanted):

@@ -73,7 +73,6 @@ import contextlib
 import csv
 import ctypes
 import errno
-import fcntl
 import functools
 import gzip
 import json
@@ -93,6 +92,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX (Windows): runs are not locked
+    fcntl = None
 
 from .agent.loop import CheckpointTarget
 from .errors import DamagedRunError, MissingFileError, RunBusyError, UsageError
@@ -190,9 +194,10 @@ class RunLock:
     """An exclusive lock on one run folder, held while a process writes the run, so that
     two processes (two ``ba2c experiment run`` on the same results, a grid and a Ray task,
     two ``ba2c train --resume``) never write the same run. It is an advisory ``flock`` on
-    :func:`lock_path`, released when the holder ends in any way (even ``kill -9``), so it
-    never goes stale; the file names its holder (pid, host, command, since) for the
-    error of the one that does not get it, and is removed on release."""
+    :func:`lock_path` (POSIX; without ``fcntl`` nothing is locked), released when the
+    holder ends in any way (even ``kill -9``), so it never goes stale; the file names its
+    holder (pid, host, command, since) for the error of the one that does not get it, and
+    is removed on release."""
 
     def __init__(self, folder: Path) -> None:
         self.folder = Path(folder)
@@ -206,6 +211,8 @@ class RunLock:
     def try_acquire(self) -> bool:
         """Take the lock if no other process holds it; whether it was taken."""
         if self._descriptor is not None:
+            return True
+        if fcntl is None:  # pragma: no cover - no advisory locks here: nothing is locked
             return True
         self.path.parent.mkdir(parents=True, exist_ok=True)
         while True:

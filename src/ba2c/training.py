@@ -351,20 +351,20 @@ def train(
         with guard:
             return _train(
                 guard,
-                config_changes,
-                env,
-                steps,
-                name,
-                runs_dir,
-                overwrite,
-                tensorboard,
-                wandb,
-                progress,
-                checkpoint_every,
-                resume,
-                refused,
-                algorithm,
                 lock_of,
+                config_changes=config_changes,
+                env=env,
+                steps=steps,
+                name=name,
+                runs_dir=runs_dir,
+                overwrite=overwrite,
+                tensorboard=tensorboard,
+                wandb=wandb,
+                progress=progress,
+                checkpoint_every=checkpoint_every,
+                resume=resume,
+                refused=refused,
+                algorithm=algorithm,
             )
     except KeyboardInterrupt:
         if guard.model is not None:
@@ -377,23 +377,25 @@ def train(
 
 
 def _train(
-    guard,
-    config_changes,
-    env,
-    steps,
-    name,
-    runs_dir,
-    overwrite,
-    tensorboard,
-    wandb,
-    progress,
-    checkpoint_every,
-    resume,
-    refused,
-    algorithm,
-    lock_of,
+    guard: _StopOnSignal,
+    lock_of: Any,
+    *,
+    config_changes: dict[str, Any],
+    env: str | None,
+    steps: int | None,
+    name: str | None,
+    runs_dir: str | None,
+    overwrite: bool,
+    tensorboard: bool,
+    wandb: bool,
+    progress: bool,
+    checkpoint_every: int | None,
+    resume: str | None,
+    refused: Sequence[str],
+    algorithm: str,
 ) -> int:
-    """:func:`train` with the run's lock taken by ``lock_of(folder)``."""
+    """:func:`train` (its keyword arguments) with its signals handled by ``guard`` and the
+    run's lock taken by ``lock_of(folder, what)``."""
     replacement = None
     if resume:
         folder = Path(resume)
