@@ -17,18 +17,23 @@ no default is written twice (a flag left out is not passed on, so the dataclass'
 applies). A flag of a field the chosen algorithm's config does not have is an error naming
 the flag and the algorithm.
 
-Errors: a user's mistake (a bad value, a missing or unwritable file, a missing optional
-library) is one line naming the problem and the fix, exit code 2. Anything else is a bug:
-its traceback is written to a log file whose path the one-line message names (exit code 1).
-``--debug`` shows the traceback of every error instead.
+Errors: a user's mistake (a :class:`ba2c.errors.UsageError`: a bad value, a missing or
+unwritable file, an unknown environment, a run another process holds, a missing optional
+library), and what the system says of a full disk or a read-only folder, is one line naming
+the problem and the fix, exit code 2 (a bad flag value too, without argparse's usage
+block). Anything else is a bug, whatever its type (a ``ValueError`` too): its traceback is
+written to a log file whose path the one-line message names (exit code 1). ``--debug``
+shows the traceback of every error instead.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import sys
 import tempfile
+import threading
 import time
 import traceback
 import typing
@@ -36,25 +41,56 @@ from pathlib import Path
 
 from . import algorithms
 from .agent.config import field_docs
+from .errors import UsageError
 from .experiments.commands import DEFAULT_RESULTS
 from .files import write_atomically
 from .training import DEFAULT_ENV, DEFAULT_RUNS_DIR, RESUME_APPLIES
 
 #: Config fields without a flag: ``extra`` is free-form, ``num_batches`` is ``--steps``.
 _NOT_FLAGS = ("extra", "num_batches")
-#: Exceptions that are a user's mistake or the environment's, not a bug: one line.
-USER_ERRORS = (
-    ValueError,
-    FileNotFoundError,
-    FileExistsError,
-    ImportError,
-    RuntimeError,
-    ConnectionError,
-    OSError,
+#: Exceptions of the environment rather than of ba2c, by the module that defines them
+#: (imported only when that module ran): one line, like a :class:`UsageError`.
+ENVIRONMENT_ERRORS = (
+    ("ba2c.fg.network", "NumericalHealthError"),
+    ("ba2c.agent.env_state", "EnvStateError"),
+    ("ba2c.agent.envs", "EnvironmentFaultError"),
 )
+#: What the system says about a file that no fix in ba2c can change, and what the user
+#: can do about it: one line naming the file and the fix.
+OS_ERRORS = {
+    errno.ENOSPC: "free space on that disk (or choose a folder on another one) and run "
+    "again; a run continues from its last checkpoint with 'ba2c train --resume'",
+    errno.EDQUOT: "free space within your quota (or choose a folder elsewhere) and run "
+    "again; a run continues from its last checkpoint with 'ba2c train --resume'",
+    errno.EROFS: "the file system is read-only: choose a writable folder",
+    errno.EACCES: "check the permissions, or choose a folder you can write",
+    errno.EPERM: "check the permissions, or choose a folder you can write",
+    errno.EIO: "the disk reported an I/O error: check it, then run again",
+}
 
 
 # ---------------------------------------------------------------------------- arguments
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its errors as one line naming the problem and where the
+    options are listed (not the whole usage block first); exit code 2 as argparse's."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _optional(kind: type, field: dataclasses.Field) -> typing.Callable[[str], typing.Any]:
+    """The flag type of a field ``kind | None`` whose default is None: ``none`` (any case)
+    gives that default, as the flag's help shows it."""
+
+    def parse(text: str) -> typing.Any:
+        if text.strip().lower() == "none" and field.default is None:
+            return None
+        return kind(text)
+
+    parse.__name__ = kind.__name__  # argparse names the type in its error
+    return parse
+
+
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
@@ -70,7 +106,9 @@ def _config_fields() -> dict[str, list[tuple[algorithms.Algorithm, dataclasses.F
     return fields
 
 
-def _flag_options(hint: typing.Any) -> dict[str, typing.Any]:
+def _flag_options(
+    hint: typing.Any, field: dataclasses.Field | None = None
+) -> dict[str, typing.Any]:
     """argparse options of a flag for a field annotated ``hint``."""
     if hint is bool:
         return {"action": argparse.BooleanOptionalAction}
@@ -79,7 +117,9 @@ def _flag_options(hint: typing.Any) -> dict[str, typing.Any]:
     if typing.get_origin(hint) is tuple:  # tuple[int, ...]
         return {"type": typing.get_args(hint)[0], "nargs": "+", "metavar": "WIDTH"}
     arguments = [arg for arg in typing.get_args(hint) if arg is not type(None)]
-    if arguments:  # X | None: the flag gives an X
+    if arguments:  # X | None: the flag gives an X (or "none", when that is the default)
+        if field is not None and type(None) in typing.get_args(hint):
+            return {"type": _optional(arguments[0], field)}
         return {"type": arguments[0]}
     return {"type": hint}
 
@@ -111,7 +151,10 @@ def _add_config_flags(parser: argparse.ArgumentParser) -> None:
         ]
         help_text = f"{docs[first.name].get(name, '')} (default: {'; '.join(defaults)})"
         groups[key].add_argument(
-            _flag(name), default=None, help=help_text, **_flag_options(hints[first.name][name])
+            _flag(name),
+            default=None,
+            help=help_text,
+            **_flag_options(hints[first.name][name], field),
         )
 
 
@@ -144,7 +187,7 @@ def _refused_by_resume(args: argparse.Namespace) -> list[str]:
 
 def _debug_flag() -> argparse.ArgumentParser:
     """``--debug``, accepted before and after the command's name."""
-    parent = argparse.ArgumentParser(add_help=False)
+    parent = _Parser(add_help=False)
     parent.add_argument(
         "--debug",
         action="store_true",
@@ -447,7 +490,7 @@ def _add_experiment_and_report(commands, common) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every ``ba2c`` command."""
     common = _debug_flag()
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ba2c",
         parents=[common],
         description="Bayesian Advantage Actor Critic: continuous control with Bayesian "
@@ -547,19 +590,27 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def _is_user_error(error: BaseException) -> bool:
-    if isinstance(error, USER_ERRORS):
+    """Whether ``error`` is the user's or the environment's, not a bug: a
+    :class:`~ba2c.errors.UsageError`, one of :data:`ENVIRONMENT_ERRORS`, or an
+    ``OSError`` of :data:`OS_ERRORS` (a full disk, a read-only folder). Anything else,
+    a ``ValueError`` or ``OSError`` from a mistake in ba2c included, is a bug."""
+    if isinstance(error, UsageError):
         return True
-    health = sys.modules.get("ba2c.fg.network")  # imported only if an FG-BNN ran
-    return health is not None and isinstance(error, health.NumericalHealthError)
+    if isinstance(error, OSError) and error.errno in OS_ERRORS:
+        return True
+    for module, name in ENVIRONMENT_ERRORS:
+        kind = getattr(sys.modules.get(module), name, None)
+        if kind is not None and isinstance(error, kind):
+            return True
+    return False
 
 
 def _one_line(error: BaseException) -> str:
-    if isinstance(error, OSError) and not isinstance(
-        error, (FileNotFoundError, FileExistsError, ConnectionError)
-    ):
+    """The message of a user's or the environment's error, as one line."""
+    if isinstance(error, OSError) and error.errno in OS_ERRORS:
         where = f": {error.filename}" if error.filename else ""
-        return f"{error.strerror or error}{where}"
-    return str(error)
+        return f"{error.strerror or error}{where}; {OS_ERRORS[error.errno]}"
+    return " ".join(str(error).split())
 
 
 def _log_traceback(command: str, error: BaseException) -> Path | None:
@@ -576,28 +627,54 @@ def _log_traceback(command: str, error: BaseException) -> Path | None:
     return path
 
 
+def _quiet_threads(command: str, debug: bool) -> None:
+    """A background thread (TensorBoard's event writer) that meets a full disk or a
+    read-only folder says so in one line, as the main thread does, not with a traceback
+    (``--debug`` keeps Python's)."""
+    if debug:
+        return
+    default = threading.excepthook
+
+    def hook(info: threading.ExceptHookArgs) -> None:
+        error = info.exc_value
+        if isinstance(error, OSError) and error.errno in OS_ERRORS:
+            name = info.thread.name if info.thread is not None else "a background thread"
+            print(
+                f"ba2c {command}: error in a background thread ({name}): {_one_line(error)}",
+                file=sys.stderr,
+            )
+            return
+        default(info)
+
+    threading.excepthook = hook
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ba2c`` command."""
     args = build_parser().parse_args(argv)
+    command = " ".join(
+        part for part in (args.command, getattr(args, "action", None)) if part is not None
+    )
+    _quiet_threads(command, getattr(args, "debug", False))
     try:
         return args.handler(args)
     except KeyboardInterrupt:
-        print(f"ba2c {args.command}: interrupted", file=sys.stderr)
+        print(f"ba2c {command}: interrupted", file=sys.stderr)
         return 130
     except Exception as error:
         if getattr(args, "debug", False):
             raise
         if _is_user_error(error):
-            print(f"ba2c {args.command}: error: {_one_line(error)}", file=sys.stderr)
+            print(f"ba2c {command}: error: {_one_line(error)}", file=sys.stderr)
             return 2
-        log = _log_traceback(args.command, error)
+        log = _log_traceback(command.replace(" ", "-"), error)
         where = (
             f"the traceback is in {log}"
             if log is not None
             else "run again with --debug for the traceback"
         )
         print(
-            f"ba2c {args.command}: internal error: {type(error).__name__}: {error} "
+            f"ba2c {command}: internal error: {type(error).__name__}: {error} "
             f"({where}; --debug shows it here). Please report it.",
             file=sys.stderr,
         )

@@ -5,11 +5,14 @@ the class of the algorithm that wrote it (BA2C or BOAC, told by the file's forma
 from __future__ import annotations
 
 import os
+import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from . import run_folder as rf
+from .errors import UsageError
 from .files import atomic_path
 
 
@@ -17,7 +20,13 @@ def _require_positive(**values: int) -> None:
     """Counts given on the command line must be >= 1 (the error names the flag)."""
     for name, value in values.items():
         if value < 1:
-            raise ValueError(f"--{name.replace('_', '-')} {value}: must be >= 1")
+            raise UsageError(f"--{name.replace('_', '-')} {value}: must be >= 1")
+
+
+def _require_seed(seed: int) -> None:
+    """A seed of the episodes is an int >= 0 (NumPy's and Gymnasium's seeds are)."""
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise UsageError(f"--seed {seed}: must be an integer >= 0")
 
 
 def run_episodes(
@@ -57,6 +66,7 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     from .algorithms import of_model_file
 
     _require_positive(episodes=episodes)
+    _require_seed(seed)
     path = rf.run_model_file(run)
     algorithm = of_model_file(path)
     model = algorithm.model_class.load(path)
@@ -79,6 +89,54 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     return results
 
 
+#: The values of ``MUJOCO_GL`` MuJoCo knows (``egl``: headless, the default here).
+MUJOCO_BACKENDS = ("egl", "osmesa", "glfw")
+
+
+def _first_frame(env, env_id: str, seed: int) -> None:
+    """Render one frame before the episodes, so that a rendering backend that cannot work
+    here (``MUJOCO_GL=osmesa`` without OSMesa, ``glfw`` without a display) is one error
+    naming ``MUJOCO_GL`` and the fix, not a traceback from OpenGL."""
+    env.reset(seed=seed)
+    try:
+        with warnings.catch_warnings(record=True) as caught:  # the backend's, if it fails
+            warnings.simplefilter("always")
+            frame = env.render()
+        for warning in caught:
+            warnings.warn_explicit(
+                warning.message, warning.category, warning.filename, warning.lineno
+            )
+    except Exception as error:
+        if "mujoco" not in str(getattr(env.unwrapped.spec, "entry_point", "")):
+            raise
+        _quiet_broken_viewers()
+        backend = os.environ.get("MUJOCO_GL", "")
+        reason = " ".join(str(error).split()) or type(error).__name__
+        raise UsageError(
+            f"{env_id} cannot be rendered with MUJOCO_GL={backend} on this machine "
+            f"({type(error).__name__}: {reason[:300]}); use MUJOCO_GL=egl (headless, the "
+            "default), or install what that backend needs (osmesa: the OSMesa library, "
+            "e.g. libosmesa6; glfw: a display)"
+        ) from None
+    if frame is None:
+        raise UsageError(f"{env_id} renders no frames (render_mode='rgb_array' gave None)")
+
+
+def _quiet_broken_viewers() -> None:
+    """A MuJoCo viewer whose OpenGL context failed to start raises again in its
+    ``__del__``; those second errors of the same failure are not printed."""
+    previous = sys.unraisablehook
+
+    def hook(unraisable) -> None:
+        module = type(unraisable.object).__module__ if unraisable.object is not None else ""
+        owner = getattr(unraisable.object, "__module__", "") or module
+        if "mujoco" in str(owner) or "mujoco" in str(unraisable.object):
+            return
+        previous(unraisable)
+
+    sys.unraisablehook = hook
+
+
 def render(
     run: str,
     out: str,
@@ -91,6 +149,12 @@ def render(
     """Write a video (``.mp4`` or ``.gif``) of ``episodes`` episodes of the run's policy
     (the mean, or sampled with ``stochastic``), headless; returns the episode returns."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    backend = os.environ["MUJOCO_GL"]
+    if backend.lower() not in MUJOCO_BACKENDS:
+        raise UsageError(
+            f"MUJOCO_GL={backend}: MuJoCo renders with {', '.join(MUJOCO_BACKENDS)}; "
+            "headless, use MUJOCO_GL=egl (the default when it is not set)"
+        )
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # headless: no ALSA messages
     from .agent.envs import make_env
@@ -98,18 +162,20 @@ def render(
 
     path = Path(out)
     if path.suffix.lower() not in (".mp4", ".gif"):
-        raise ValueError(f"--out {path}: the file must end in .mp4 or .gif")
+        raise UsageError(f"--out {path}: the file must end in .mp4 or .gif")
     _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
+    _require_seed(seed)
     rf.require_writable(path.parent, "--out", out)
     model = load_model(rf.run_model_file(run))
     if model.env_id is None:
-        raise ValueError(
+        raise UsageError(
             "this run was trained on an environment factory; render it from "
             "Python with the same factory"
         )
     env = make_env(model.env_id, render_mode="rgb_array")
     frames: list = []
     try:
+        _first_frame(env, model.env_id, seed)
         returns = run_episodes(model, env, episodes, seed, not stochastic, frames, max_steps)
     finally:
         env.close()

@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
+from ..errors import UsageError
+
 APPROXIMATORS = ("fg", "torch", "ivon")
 
 
@@ -42,7 +44,7 @@ class ConfigFields:
 
     def _check(self, name: str, ok: bool, allowed: str) -> None:
         if not ok:
-            raise ValueError(
+            raise UsageError(
                 f"config field {name}={getattr(self, name)!r} is invalid: allowed {allowed}"
             )
 
@@ -113,7 +115,7 @@ class ConfigFields:
         names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ValueError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
+            raise UsageError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
         values = {**cls.ADDED_FIELDS, **data}
         if "hidden_sizes" in values:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])
@@ -230,15 +232,18 @@ class BA2CConfig(ConfigFields):
         """Raise ``ValueError`` naming the field, the value and the allowed range."""
         check = self._check
         self._check_shared()
-        self._check_counts(
+        check(
             "n_envs",
+            is_int(self.n_envs) and self.n_envs >= 2,
+            "an int >= 2 (advantages are normalised over them)",
+        )
+        self._check_counts(
             "num_batches",
             "num_iterations",
             "ivon_actor_train_samples",
             "ivon_critic_train_samples",
             "ivon_predict_samples",
         )
-        check("n_envs", self.n_envs >= 2, "an int >= 2 (advantages are normalised over them)")
         check(
             "pre_execution_factor",
             is_int(self.pre_execution_factor) and self.pre_execution_factor >= 0,

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
+from ..errors import DamagedRunError, MissingFileError, UsageError
 from ..files import write_atomically
 from .curve import LearningCurve
 from .env_state import EnvStateError
@@ -55,7 +56,7 @@ ROLES = ("actor", "critic")
 ENVS_MEMBER = "envs.pkl"
 
 
-class CorruptRunError(ValueError):
+class CorruptRunError(DamagedRunError):
     """A saved model that is truncated, damaged, or of another format or version."""
 
 
@@ -88,7 +89,7 @@ def existing_model_file(path: str | os.PathLike[str]) -> Path:
     if not path.exists() and with_zip_suffix(path).exists():
         path = with_zip_suffix(path)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no such model file")
+        raise MissingFileError(f"{path}: no such model file")
     return path
 
 
@@ -145,9 +146,14 @@ def read_archive(
             f"{path}: not a readable {expected_format} model file (truncated or damaged?): {error}"
         ) from error
     if metadata.get("format") != expected_format:
-        raise CorruptRunError(
-            f"{path}: holds {metadata.get('format')!r}, expected a {expected_format!r} file"
+        found = metadata.get("format")
+        hint = (
+            f"; it is a {found[5:]} model: load it with {found[5:]}.load (or with "
+            "ba2c.algorithms.load_model, which picks the class)"
+            if isinstance(found, str) and found.startswith("ba2c.")
+            else ""
         )
+        raise CorruptRunError(f"{path}: holds {found!r}, expected a {expected_format!r} file{hint}")
     version = metadata.get("version")
     if version not in readable_versions:
         raise CorruptRunError(
@@ -283,7 +289,7 @@ def env_source(
         return SpecFactory(gym.envs.registration.EnvSpec.from_json(metadata["env_spec"]))
     source = metadata.get("env_id")
     if source is None:
-        raise ValueError(
+        raise UsageError(
             f"{path} was trained on environments from a factory (or an "
             "instance whose spec is not JSON): pass it again, "
             f"{algorithm}.load(path, env=...)"

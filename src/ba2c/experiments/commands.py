@@ -4,6 +4,7 @@ itself is in :mod:`.runner` and :mod:`.report`)."""
 
 from __future__ import annotations
 
+import math
 import shlex
 import sys
 import time
@@ -13,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import run_folder as rf
+from ..errors import ExistingRunError, MissingFileError, UsageError
 from ..files import write_atomically
 
 DEFAULT_RESULTS = "results"
@@ -28,9 +30,9 @@ def check_grid_counts(
     --progress-every >= 0."""
     for name, value in (("seeds", seeds), ("steps", steps), ("workers", workers)):
         if value is not None and value < 1:
-            raise ValueError(f"--{name} {value}: must be >= 1")
-    if progress_every < 0:
-        raise ValueError(
+            raise UsageError(f"--{name} {value}: must be >= 1")
+    if not math.isfinite(progress_every) or progress_every < 0:
+        raise UsageError(
             f"--progress-every {progress_every}: must be >= 0 (0 turns the progress lines off)"
         )
 
@@ -168,6 +170,12 @@ def run_experiment(
         f"{title}: ran {counts['ran']}, skipped {counts['skipped']} finished, in "
         f"{time.perf_counter() - started:.0f} s. Report: ba2c report {again}"
     )
+    if counts.get("busy"):
+        print(
+            f"{title}: {counts['busy']} runs were left to the other processes that are "
+            "running them (see the lines above); they are finished once those have stored "
+            f"them ('ba2c experiment status {again}' tells)"
+        )
     if counts["failed"]:
         print(
             f"{title}: {counts['failed']} runs failed (see the lines above and the "
@@ -219,7 +227,7 @@ def experiment_status(
 
     check_grid_counts(seeds, steps, workers)
     if data is not None and not Path(data).is_dir():
-        raise ValueError(f"--data {data}: no such folder")
+        raise UsageError(f"--data {data}: no such folder")
     folder = Path(results)
     data_folder = Path(data) if data is not None else None
     measured = measured_run_times(folder, data_folder)
@@ -278,7 +286,7 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
 
     source = Path(run)
     if not (source / rf.CONFIG).exists():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"{source} has no {rf.CONFIG}: give a run folder written by 'ba2c train'"
         )
     saved = rf.read_config(source, action="add")
@@ -287,46 +295,52 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
     try:
         config = algorithm.config_class.from_dict(rf.config_settings(saved))
     except (TypeError, ValueError) as error:
-        raise ValueError(f"cannot add {source}: {source / rf.CONFIG}: {error}") from error
+        raise UsageError(f"cannot add {source}: {source / rf.CONFIG}: {error}") from error
     for name in (rf.CURVE, rf.EPISODES):
         if not (source / name).exists():
-            raise FileNotFoundError(
+            raise MissingFileError(
                 f"cannot add {source}: it has no {name} (training has "
                 f"not finished); continue it with: ba2c train --resume "
                 f"{source}"
             )
     curve = rf.read_curve(source)
     if len(curve) < total or not np.all(np.isfinite(curve[:total])):
-        raise ValueError(
+        raise UsageError(
             f"cannot add {source}: its curve has {len(curve):,} of its "
             f"{total:,} steps; finish it first: ba2c train --resume {source}"
         )
     spec = RunSpec(**run_identity(env, config, total, source.name))
     target = run_folder(Path(results), spec)
     if rf.has_record(target):
-        raise FileExistsError(
+        raise ExistingRunError(
             f"{target} already holds a finished run of this configuration "
             f"(key {spec.key}); nothing added"
         )
     rf.require_writable(target, "--results", results)
     record = rf.read_record(source) if rf.has_record(source) else {}
-    rf.write_curve(target, curve[:total])
-    episodes = rf.read_episodes(source)
-    rf.write_episodes(target, [(int(step), ret, int(length)) for step, ret, length in episodes])
-    if (source / rf.METRICS).exists():
-        write_atomically(target / rf.METRICS, (source / rf.METRICS).read_bytes())
-    rf.write_record(
-        target,
-        {
-            "run": asdict(spec),
-            "key": spec.key,
-            "config": spec.full_config(),
-            "provenance": record.get("provenance"),
-            "seconds": record.get("seconds"),
-            "done": total,
-            "extra": {**record.get("extra", {}), "added_from": str(source.resolve())},
-        },
-    )
+    with rf.RunLock(target).acquire("add a run to"):  # a grid may be running this run
+        if rf.has_record(target):
+            raise ExistingRunError(
+                f"{target} already holds a finished run of this configuration "
+                f"(key {spec.key}); nothing added"
+            )
+        rf.write_curve(target, curve[:total])
+        episodes = rf.read_episodes(source)
+        rf.write_episodes(target, [(int(step), ret, int(length)) for step, ret, length in episodes])
+        if (source / rf.METRICS).exists():
+            write_atomically(target / rf.METRICS, (source / rf.METRICS).read_bytes())
+        rf.write_record(
+            target,
+            {
+                "run": asdict(spec),
+                "key": spec.key,
+                "config": spec.full_config(),
+                "provenance": record.get("provenance"),
+                "seconds": record.get("seconds"),
+                "done": total,
+                "extra": {**record.get("extra", {}), "added_from": str(source.resolve())},
+            },
+        )
     print(
         f"Added {source} to {results} as {target} ({algorithm.name} on {env}, "
         f"seed {config.seed}, "
@@ -343,12 +357,12 @@ def export_command(results: str = DEFAULT_RESULTS, data: str | None = None) -> d
 
     folder = Path(results)
     if data is None:
-        raise ValueError(
+        raise UsageError(
             "experiment export: give the data folder with --data DIR (e.g. "
             "--data docs/results/data)"
         )
     if not (folder / "runs").is_dir():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"--results {results}: no runs/ folder there; give the "
             "results folder of 'ba2c experiment run'"
         )
@@ -384,12 +398,12 @@ def write_report_command(
     folder = Path(results) if results is not None else None
     records = Path(data) if data is not None else None
     if records is not None and not records.is_dir():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"--data {data}: no such folder; give the data folder the "
             "runs were exported to (e.g. docs/results/data)"
         )
     if out is None and folder is None:
-        raise ValueError(
+        raise UsageError(
             "report --data without --results: give the output folder with "
             "--out DIR (e.g. --out docs/results)"
         )
@@ -400,11 +414,19 @@ def write_report_command(
     ]
     if not names:
         where = " or ".join(str(path) for path in (records, folder) if path is not None)
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"no finished experiment runs in {where}: run 'ba2c experiment run NAME' first"
         )
-    for name in names:
-        get_spec(name)
+    specs = [get_spec(name) for name in names]
+    if not any(
+        is_finished(folder, run, records) for spec in specs for run in expand(spec, seeds, steps)
+    ):
+        where = " or ".join(str(path) for path in (records, folder) if path is not None)
+        raise MissingFileError(
+            f"no finished runs of {', '.join(names)} in {where} (with the --seeds/--steps "
+            "given), so the report would be empty: run 'ba2c experiment run "
+            f"{' '.join(names)}' first, or give the folder that holds its runs"
+        )
     target = Path(out) if out else folder / "report"
     rf.require_writable(target, "--out" if out else "--results")
     claims: list[ClaimRow] = []
