@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..approximators import Approximator, make_approximator
+from ..approximators.parallel import TrainingThreads
 from . import persistence
 from .base import Agent
 from .config import BA2CConfig
@@ -79,6 +80,8 @@ class BA2C(Agent):
         cfg = self.config
         self.actor: Approximator = make_approximator(cfg, "actor", self.obs_dim, self.action_dim)
         self.critic: Approximator = make_approximator(cfg, "critic", self.obs_dim, 1)
+        #: Trains critic and actor side by side (option ``threads``; same results).
+        self._trainer = TrainingThreads(cfg.threads)
 
     # ------------------------------------------------------------------ acting
     def _action_distribution(
@@ -192,7 +195,7 @@ class BA2C(Agent):
             else 1.0
         )
         adv_mean, adv_std = adv_mean * scale, adv_std * scale
-        self.critic.train(obs, td_mean[:, None], td_std[:, None])  # 6
+        # 7 before 6: the pseudo targets do not depend on the critic's training
         target_mean, target_std, unclipped = pseudo_targets(  # 7
             action,
             mean,
@@ -207,7 +210,12 @@ class BA2C(Agent):
             self.action_high,
             cfg.pseudo_target,
         )
-        self.actor.train(obs, target_mean, target_std)  # 8
+        self._trainer.train(  # 6 and 8, in this order or side by side
+            [
+                (self.critic, obs, td_mean[:, None], td_std[:, None]),
+                (self.actor, obs, target_mean, target_std),
+            ]
+        )
         metrics = {
             "action/mean": raw_mean,
             "action/std": std,

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
 APPROXIMATORS = ("fg", "torch", "ivon")
+#: The FG-BNNs' ``precision`` settings (:class:`ba2c.fg.FactorGraphNet`).
+PRECISIONS = ("float64", "float32")
 
 
 def is_int(value: Any) -> bool:
@@ -35,7 +37,10 @@ class ConfigFields:
     #: before the field existed. A saved config without such a field reads as that value,
     #: and a run's key (:meth:`key_dict`) leaves the field out at that value, so that every
     #: run recorded before keeps its key and counts as finished.
-    ADDED_FIELDS: ClassVar[dict[str, Any]] = {}
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {"precision": "float64"}
+    #: Fields that never change a run's result (how many threads train it): never part of
+    #: a run's key, so that a run counts as the same run whatever they are.
+    KEY_NEUTRAL_FIELDS: ClassVar[tuple[str, ...]] = ("threads",)
 
     def validate(self) -> Any:  # pragma: no cover - every config defines its own
         raise NotImplementedError
@@ -88,6 +93,12 @@ class ConfigFields:
             "None or a finite number",
         )
         check("seed", is_int(cfg.seed) and cfg.seed >= 0, "an int >= 0")
+        check(
+            "threads",
+            cfg.threads is None or (is_int(cfg.threads) and cfg.threads >= 1),
+            "None (the machine's physical cores) or an int >= 1",
+        )
+        check("precision", cfg.precision in PRECISIONS, f"one of {PRECISIONS}")
         self.hidden_sizes = tuple(cfg.hidden_sizes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -98,11 +109,13 @@ class ConfigFields:
 
     def key_dict(self) -> dict[str, Any]:
         """:meth:`to_dict` without the :data:`ADDED_FIELDS` at the value they were added
-        with: what a run's key hashes."""
+        with and without the :data:`KEY_NEUTRAL_FIELDS`: what a run's key hashes."""
         data = self.to_dict()
         for name, value in self.ADDED_FIELDS.items():
             if data[name] == value:
                 del data[name]
+        for name in self.KEY_NEUTRAL_FIELDS:
+            data.pop(name, None)
         return data
 
     @classmethod
@@ -198,6 +211,14 @@ class BA2CConfig(ConfigFields):
     diagnostic (layer, factor, example, values); 'skip' drops that batch and counts it."""
     independent_networks: bool = False
     """FG actor: one single-output network per action dimension."""
+    precision: Literal["float64", "float32"] = "float64"
+    """FG-BNN arithmetic: 'float64' (the reference), or 'float32' for the per-example
+    messages and the sweeps, the posterior's sums kept in float64 (faster; learning
+    checked equivalent by benchmarks/fg_float32_learning.py)."""
+    threads: int | None = None
+    """Threads that train the actor and the critic of an update side by side (results are
+    bit-identical for any value): None is the machine's physical cores; 1 for grids whose
+    worker processes already use every core."""
     torch_lr: float = 0.003
     """Adam learning rate of the PyTorch MLPs."""
     ivon_lr: float = 0.1

@@ -22,6 +22,9 @@ class FactorGraphApproximator:
     """Gaussian regression with one (or one per output) factor-graph BNN."""
 
     kind = "fg"
+    #: Its training touches only its own networks and releases the GIL: it may run beside
+    #: another's (:mod:`.parallel`).
+    parallel_training = True
 
     def __init__(
         self,

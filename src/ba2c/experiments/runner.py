@@ -45,6 +45,7 @@ import numpy as np
 
 from .. import run_folder as rf
 from ..algorithms import AGENTS
+from ..approximators.parallel import set_default_threads
 from ..baselines.common import PAPER_SETTINGS
 from ..files import write_atomically
 from .specs import ExperimentSpec
@@ -499,10 +500,18 @@ def _run_here(
 
 def _init_worker(stop_event) -> None:
     """In each pool worker: the driver decides when to stop (shared ``stop_event``), so the
-    terminal's Ctrl-C, which reaches the whole process group, is ignored here."""
+    terminal's Ctrl-C, which reaches the whole process group, is ignored here. The
+    workers share the cores: each run trains on one thread unless its config says else."""
     global _STOP
     _STOP = stop_event
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_default_threads(1)
+
+
+def _execute_on_one_thread(*job: Any) -> dict[str, Any]:
+    """:func:`execute_run` in a Ray worker, which has one of the cluster's CPUs."""
+    set_default_threads(1)
+    return execute_run(*job)
 
 
 def _run_on_pool(
@@ -636,7 +645,7 @@ def _run_on_ray(
                 raise
             message = " ".join(str(error).split())
             raise ConnectionError(f"--ray-address {address}: {message}") from error
-    remote = ray.remote(num_cpus=1)(execute_run)
+    remote = ray.remote(num_cpus=1)(_execute_on_one_thread)
     refs = {remote.remote(*job): job for job in jobs}
     pending = list(refs)
     started = time.monotonic()

@@ -28,6 +28,7 @@ from ..agent.loop import run_updates, updates_for
 from ..agent.metrics import merge_updates
 from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
+from ..approximators.parallel import TrainingThreads
 from ..fg import FactorGraphNet, SiteNet, default_layers
 from . import persistence
 from .config import BOACConfig
@@ -98,6 +99,8 @@ class BOAC(Agent):
         #: Blocks trained at least once (new data is trained before any replay).
         self.blocks_trained = 0
         self.skipped_updates = 0
+        #: Trains the critics side by side (option ``threads``; same results).
+        self._trainer = TrainingThreads(cfg.threads)
 
     def _network(self, role: str, in_dim: int, out_dim: int, index: int = 0) -> FactorGraphNet:
         cfg = self.config
@@ -241,12 +244,14 @@ class BOAC(Agent):
         td_mean, td_std = self._td_targets(reward, next_obs, terminated, discount)
         inputs = np.concatenate([obs, self._scaled(action)], axis=1)
         value = self.critics[0].net.predict(inputs)[0][:, 0]
-        for critic in self.critics:
-            self._fit(critic, block, inputs, td_mean[:, None], td_std[:, None])
+        fits = [
+            (critic, block, inputs, td_mean[:, None], td_std[:, None]) for critic in self.critics
+        ]
+        self.skipped_updates += sum(self._trainer.run([lambda f=f: self._fit(*f) for f in fits]))
         lr = learning_rate(cfg.alpha, cfg.lr_decay, index + 1, cfg.lr_floor)
         mean, std, target = self._pseudo_targets(obs, lr)
         target_std = cfg.expansion * std if cfg.actor_target_std == "exploration" else std
-        self._fit(self.actor, block, obs, target, target_std)
+        self.skipped_updates += self._fit(self.actor, block, obs, target, target_std)
         if (index + 1) % cfg.target_every == 0:
             self.update_targets()
         scale = cfg.critic_scale
@@ -263,7 +268,8 @@ class BOAC(Agent):
 
     def _fit(
         self, network: SiteNet, block: int, X: np.ndarray, mean: np.ndarray, std: np.ndarray
-    ) -> None:
+    ) -> bool:
+        """Train ``block`` into ``network``; whether the batch was skipped."""
         result = network.fit(
             block,
             X,
@@ -272,8 +278,7 @@ class BOAC(Agent):
             num_iterations=self.config.replay_iterations,
             on_numerical_error=self.config.on_numerical_error,
         )
-        if result.skipped:
-            self.skipped_updates += 1
+        return result.skipped
 
     def _td_targets(
         self,

@@ -18,7 +18,11 @@ from ..agent.config import ConfigFields, is_int, is_real
 class BOACConfig(ConfigFields):
     """All hyperparameters and options of BOAC (docs/offpolicy.md)."""
 
-    ADDED_FIELDS: ClassVar[dict[str, Any]] = {"n_step": 1, "target_std_penalty": 0.0}
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {
+        "n_step": 1,
+        "target_std_penalty": 0.0,
+        "precision": "float64",
+    }
 
     # --- environments and data
     n_envs: int = 4
@@ -100,6 +104,13 @@ class BOACConfig(ConfigFields):
     on_numerical_error: Literal["raise", "skip"] = "raise"
     """A non-finite FG-BNN message: 'raise' stops with a diagnostic, 'skip' drops the
     block's update and counts it."""
+    precision: Literal["float64", "float32"] = "float64"
+    """FG-BNN arithmetic: 'float64' (the reference), or 'float32' for the per-example
+    messages and the sweeps, the posterior's sums kept in float64."""
+    threads: int | None = None
+    """Threads that train the critics of an update side by side (results are
+    bit-identical for any value): None is the machine's physical cores; 1 for grids whose
+    worker processes already use every core."""
 
     # --- bookkeeping
     seed: int = 0
