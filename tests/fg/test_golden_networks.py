@@ -2,6 +2,8 @@
 
 For every batch: the posterior marginal, the batch message, the marginal after every pass,
 the batch's prior and the prediction right after the batch; finally the prediction.
+The ``float32`` networks (per-example messages and sweeps in float32, sums over batches
+in float64) meet the same files at :data:`FLOAT32_TOLERANCE`.
 """
 
 from __future__ import annotations
@@ -13,6 +15,13 @@ from ba2c.fg import FactorGraphNet, LeakyReLU, Linear, Regression
 
 NETWORK_FILES = ["fg_tiny_d3_h8_k1", "fg_small_d17_h16_k2", "fg_edge_d2_h4_k1"]
 TOLERANCE = 1e-9
+#: The float32 path's bound in the same error measure: float32 rounds at 6e-8; a message
+#: computed from a few dozen float32 terms, a cavity that cancels part of its marginal
+#: and passes that feed each pass's messages into the next amplify that to the 1e-6 to
+#: 7e-6 seen on these files (worst entries: later-layer and bias messages); the bound
+#: leaves a factor of about 14.
+FLOAT32_TOLERANCE = 1e-4
+PRECISION_TOLERANCES = {"float64": TOLERANCE, "float32": FLOAT32_TOLERANCE}
 
 
 def natural_err(tau, rho, tau0, rho0) -> float:
@@ -33,7 +42,7 @@ def moment_err(mean, std, mean0, std0) -> float:
     )
 
 
-def build_net(z) -> FactorGraphNet:
+def build_net(z, precision: str = "float64") -> FactorGraphNet:
     leak = float(z["leak"])
     net = FactorGraphNet(
         int(z["d"]),
@@ -45,6 +54,7 @@ def build_net(z) -> FactorGraphNet:
             Linear(int(z["k"])),
             Regression(float(z["beta"])),
         ],
+        precision=precision,
     )
     net.set_prior(
         [
@@ -70,10 +80,11 @@ def split(net: FactorGraphNet, tau: np.ndarray, rho: np.ndarray):
     }
 
 
+@pytest.mark.parametrize("precision", list(PRECISION_TOLERANCES))
 @pytest.mark.parametrize("name", NETWORK_FILES)
-def test_network_file(golden_dir, name):
+def test_network_file(golden_dir, name, precision):
     z = np.load(golden_dir / f"{name}.npz", allow_pickle=False)
-    net = build_net(z)
+    net = build_net(z, precision)
     assert net.beta * net.beta == float(z["beta2"])
     errors: dict[str, float] = {}
     for b in range(int(z["num_batches"])):
@@ -123,7 +134,12 @@ def test_network_file(golden_dir, name):
     pred_rho = 1.0 / std**2
     errors["pred_natural"] = natural_err(mean * pred_rho, pred_rho, z["pred_tau"], z["pred_rho"])
     worst = max(errors, key=errors.get)
-    assert errors[worst] <= TOLERANCE, f"{name}: {worst} err={errors[worst]:.3g}"
+    print(f"{name} {precision}: worst {worst} err={errors[worst]:.3g}")
+    assert errors[worst] <= PRECISION_TOLERANCES[precision], (
+        f"{name} ({precision}): {worst} err={errors[worst]:.3g}"
+    )
+    if precision == "float32":  # it is float32: not the float64 results to the bit
+        assert errors[worst] > 1e-12
     assert len(errors) == int(z["num_batches"]) * (4 * 6 + 6 + 1) + 2
 
 

@@ -224,6 +224,7 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
         up_rho,
         np.empty(n_out),
         np.empty(n_out),
+        np.empty(n_out),
         first_pass,
     )
     expected = np.array(
@@ -314,7 +315,7 @@ def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass):
     cols = [a.T.copy() for a in rows]
     up, up_t = [np.empty(n_in), np.empty(n_in)], [np.full(n_in, 7.0), np.full(n_in, 7.0)]
     assert not backward_later(
-        a_mean, a_var, g_tau, g_rho, *out, *rows, *up, np.empty(n_out), np.empty(n_out), first_pass
+        a_mean, a_var, g_tau, g_rho, *out, *rows, *up, *np.empty((3, n_out)), first_pass
     )
     assert not backward_later_transposed(
         a_mean, a_var, g_tau, g_rho, *out, *cols, *up_t, first_pass
@@ -393,6 +394,7 @@ def test_later_layer_sweeps_flag_unhealthy_messages(fault, transposed):
             out_var,
             *arrays,
             *up,
+            np.empty(n_out),
             np.empty(n_out),
             np.empty(n_out),
             False,

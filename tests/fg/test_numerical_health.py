@@ -1,5 +1,6 @@
 """Numerical health: a non-finite message stops training with a diagnostic (or skips the
-batch) and never reaches the posterior; fallbacks and floors are counted."""
+batch) and never reaches the posterior; fallbacks and floors are counted. Training checks
+run for both precisions of the sweeps."""
 
 from __future__ import annotations
 
@@ -9,8 +10,15 @@ import pytest
 from ba2c.fg import FactorGraphNet, LeakyReLU, Linear, NumericalHealthError, Regression
 
 
-def _net():
-    return FactorGraphNet(2, [Linear(4), LeakyReLU(0.1), Linear(1), Regression(0.05)], seed=0)
+@pytest.fixture(params=["float64", "float32"])
+def precision(request) -> str:
+    return request.param
+
+
+def _net(precision: str = "float64"):
+    return FactorGraphNet(
+        2, [Linear(4), LeakyReLU(0.1), Linear(1), Regression(0.05)], seed=0, precision=precision
+    )
 
 
 def _overflowing_batch():
@@ -20,8 +28,8 @@ def _overflowing_batch():
     return X, Y
 
 
-def test_non_finite_message_raises_a_diagnostic_and_keeps_the_posterior():
-    net = _net()
+def test_non_finite_message_raises_a_diagnostic_and_keeps_the_posterior(precision):
+    net = _net(precision)
     before = net.posterior_natural()
     X, Y = _overflowing_batch()
     with pytest.raises(
@@ -39,10 +47,12 @@ def test_non_finite_message_raises_a_diagnostic_and_keeps_the_posterior():
     assert net.num_batches_trained == 0
 
 
-def test_diagnostic_names_the_parameter_of_a_layer_stored_transposed():
+def test_diagnostic_names_the_parameter_of_a_layer_stored_transposed(precision):
     """The kernel stores a narrow last layer (out, in); the diagnostic still names the
     parameter by its place in the flat vector."""
-    net = FactorGraphNet(2, [Linear(4), LeakyReLU(0.1), Linear(3), Regression(0.05)], seed=0)
+    net = FactorGraphNet(
+        2, [Linear(4), LeakyReLU(0.1), Linear(3), Regression(0.05)], seed=0, precision=precision
+    )
     X = np.ones((6, 2))
     Y = np.zeros((6, 3))
     Y[3, 2] = 1e306  # overflows output 2's messages only
@@ -50,8 +60,8 @@ def test_diagnostic_names_the_parameter_of_a_layer_stored_transposed():
         net.train_batch(X, Y, order=np.arange(6))
 
 
-def test_skip_option_drops_the_batch():
-    net = _net()
+def test_skip_option_drops_the_batch(precision):
+    net = _net(precision)
     before = net.posterior_natural()
     result = net.train_batch(*_overflowing_batch(), on_numerical_error="skip")
     assert result.skipped and "non-finite" in result.problem
@@ -77,12 +87,13 @@ def test_locate_maps_flat_indices_to_parameters():
     assert net.locate(16) == (1, "b", (0,))
 
 
-def test_fallbacks_and_floors_are_counted():
+def test_fallbacks_and_floors_are_counted(precision):
     rng = np.random.default_rng(0)
     net = FactorGraphNet(
         3,
         [Linear(16), LeakyReLU(0.1), Linear(16), LeakyReLU(0.1), Linear(1), Regression(0.05)],
         seed=0,
+        precision=precision,
     )
     X = rng.normal(size=(64, 3)) * 3
     result = net.train_batch(X, np.sin(X[:, :1]) * 5, num_iterations=3)

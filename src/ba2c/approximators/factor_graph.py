@@ -4,7 +4,8 @@ With ``independent=True`` (option ``independent_networks``) every output dimensi
 its own single-output network, seeded ``seed + j``. Its diagnostics are how hard the
 approximation worked in the last update: the LeakyReLU fallbacks and precision floors of
 spec §1 (the counters of :mod:`ba2c.fg.kernels`, each also on its own) and the batches
-skipped after a numerical failure (``on_numerical_error='skip'``). Its saved state is one
+skipped after a numerical failure (``on_numerical_error='skip'``). ``precision`` is the
+networks' (:class:`ba2c.fg.FactorGraphNet`; option ``precision``). Its saved state is one
 member per network, ``net0.npz``, ``net1.npz``, ... (each the network's own file format).
 """
 
@@ -38,6 +39,7 @@ class FactorGraphApproximator:
         num_iterations: int = 3,
         independent: bool = False,
         on_numerical_error: str = "raise",
+        precision: str = "float64",
     ) -> None:
         self.num_iterations = num_iterations
         self.on_numerical_error = on_numerical_error
@@ -46,7 +48,12 @@ class FactorGraphApproximator:
         self.independent = independent
         outputs = [1] * out_dim if independent else [out_dim]
         self.nets = [
-            FactorGraphNet(in_dim, default_layers(k, beta, hidden_sizes, leak), seed=seed + j)
+            FactorGraphNet(
+                in_dim,
+                default_layers(k, beta, hidden_sizes, leak),
+                seed=seed + j,
+                precision=precision,
+            )
             for j, k in enumerate(outputs)
         ]
         #: The kernel's counters (``stats_to_counts`` names) summed over the nets, of the

@@ -23,6 +23,16 @@ plain field loads), so an array cannot be passed in the wrong position:
 - :class:`Scratch`: named work vectors, the statistics counters (:data:`STAT_NAMES`) and
   the health record.
 
+Precision (:data:`PRECISIONS`). In a ``float32`` workspace the per-parameter arrays of the
+sweeps (the per-example message rows, the running marginal ``q``, the batch message being
+accumulated and the cached moments) are float32 and the loops compute in float32
+(:mod:`.factors.linear.layer`); the prior, the marginal after every pass and so the new
+posterior stay float64: at the end of each pass the marginal is ``prior + batch``
+summed in float64 (the posterior's natural-parameter sums across batches, whose
+precision grows with every batch, never pass through float32), and ``q`` restarts from
+it. The health checks read the float32 messages and the float64 marginals. Per-unit
+arrays (the LeakyReLU messages, the messages to the inputs) are float64 in both.
+
 Memory layout (:func:`allocate_workspace`): the per-parameter streams of the hot loops
 (the example's two message rows, ``q``, the batch message and the cached moments) start at
 distinct offsets modulo 4096 bytes. Streams at equal offsets modulo 4 KiB make the CPU
@@ -174,7 +184,10 @@ class Scratch(NamedTuple):
     LeakyReLU input ``f``, computed in the forward sweep and reused by the backward one).
     Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU's other input ``g`` and
     its outputs ``h``; ``col_*`` the per-output terms of
-    :func:`~.factors.linear.backward_later`. ``stats`` (NUM_STATS,) int64 counters;
+    :func:`~.factors.linear.backward_later` (``col_rho`` its copy of the messages from
+    above), and ``t_*`` one layer's output moments and messages from above, copies in the
+    parameters' type for the loops over its weights (accumulators of the forward sums),
+    all in the parameters' type. ``stats`` (NUM_STATS,) int64 counters;
     ``health`` (4,) int64 ``(status, pass, example, parameter index)``.
     """
 
@@ -196,46 +209,63 @@ class Scratch(NamedTuple):
     lr_h_rho: np.ndarray
     col_one: np.ndarray
     col_tau: np.ndarray
+    col_rho: np.ndarray
+    t_out_mean: np.ndarray
+    t_out_var: np.ndarray
+    t_g_tau: np.ndarray
+    t_g_rho: np.ndarray
     stats: np.ndarray
     health: np.ndarray
 
 
 _PAGE = 4096
 
+#: The ``precision`` settings of a network and the type of its per-parameter sweeps.
+PRECISIONS = {"float64": np.float64, "float32": np.float32}
 
-def _aligned_empty(shape: tuple[int, ...], phase: int) -> np.ndarray:
-    """Empty C-contiguous float64 array whose data starts ``phase`` bytes (a multiple of 8)
-    after a 4 KiB boundary."""
+
+def _aligned_empty(shape: tuple[int, ...], phase: int, dtype: type = np.float64) -> np.ndarray:
+    """Empty C-contiguous array whose data starts ``phase`` bytes (a multiple of the
+    item size) after a 4 KiB boundary."""
     size = int(np.prod(shape))
-    buffer = np.empty(size + _PAGE // 8)
-    start = ((phase - buffer.ctypes.data) % _PAGE) // 8
+    itemsize = np.dtype(dtype).itemsize
+    buffer = np.empty(size + _PAGE // itemsize, dtype=dtype)
+    start = ((phase - buffer.ctypes.data) % _PAGE) // itemsize
     return buffer[start : start + size].reshape(shape)
 
 
-def _row_stride(length: int) -> int:
+def _row_stride(length: int, itemsize: int = 8) -> int:
     """A row length >= ``length`` whose size in bytes is 512 modulo 4096: consecutive rows
     then start 512 bytes apart modulo 4 KiB."""
-    return length + (64 - length) % 512
+    return length + (512 // itemsize - length) % (_PAGE // itemsize)
 
 
 def allocate_workspace(
-    num_params: int, num_units: int, width: int, num_examples: int
+    num_params: int,
+    num_units: int,
+    width: int,
+    num_examples: int,
+    dtype: type = np.float64,
 ) -> tuple[Messages, Scratch, np.ndarray]:
     """Per-example messages, scratch and the arena of the per-parameter vectors (rows:
     ``q_tau, q_rho, batch_tau, batch_rho``, taken by :func:`marginals_for`), laid out so
     that the streams of the hot loops do not alias modulo 4 KiB: message rows start at
-    multiples of 512 bytes, the arena's rows at 256 + multiples of 512."""
-    stride = _row_stride(num_params)
-    params = _aligned_empty((num_examples, 2, stride), 0)
+    multiples of 512 bytes, the arena's rows at 256 + multiples of 512. ``dtype`` is the
+    type of the per-parameter arrays (float64 or float32, module docstring)."""
+    itemsize = np.dtype(dtype).itemsize
+    stride = _row_stride(num_params, itemsize)
+    params = _aligned_empty((num_examples, 2, stride), 0, dtype)
     units = _aligned_empty((num_examples, 2, _row_stride(num_units)), 128)
-    arena = _aligned_empty((6, stride), 256)
+    arena = _aligned_empty((6, stride), 256, dtype)
     unit_rows = np.empty((10, num_units))
-    layer_rows = np.empty((6, width))
+    layer_rows = np.empty((4, width))
+    column_rows = np.empty((7, width), dtype=dtype)
     scratch = Scratch(
         arena[4, :num_params],
         arena[5, :num_params],
         *unit_rows,
         *layer_rows,
+        *column_rows,
         np.zeros(NUM_STATS, dtype=np.int64),
         np.zeros(4, dtype=np.int64),
     )
@@ -246,7 +276,8 @@ def marginals_for(
     arena: np.ndarray, prior_tau: np.ndarray, prior_rho: np.ndarray, num_iterations: int
 ) -> Marginals:
     """The :class:`Marginals` of one batch: ``q`` and the batch message in the arena of
-    :func:`allocate_workspace`, fresh arrays for the marginal after each pass."""
+    :func:`allocate_workspace` (in its type), fresh float64 arrays for the marginal after
+    each pass."""
     num_params = prior_tau.size
     return Marginals(
         prior_tau,
@@ -285,6 +316,25 @@ def _floor_where_needed(tau, rho):
     for p in range(rho.size):
         if not rho[p] >= MIN_PRECISION:
             tau[p], rho[p] = floor_precision(tau[p], rho[p], MIN_PRECISION)
+
+
+@njit(**JIT_INLINE)
+def _typed_copies(a, b, a_work, b_work):
+    """``a, b`` (unit views) copied into the first ``a.size`` entries of the work rows
+    ``a_work, b_work`` (in the parameters' type); returns those views."""
+    n = a.size
+    for j in range(n):
+        a_work[j] = a[j]
+        b_work[j] = b[j]
+    return a_work[:n], b_work[:n]
+
+
+@njit(**JIT_INLINE)
+def _copy_back(a, b, a_out, b_out):
+    """``a_out[:] = a`` and ``b_out[:] = b`` (the sums of :func:`_typed_copies`' rows)."""
+    for j in range(a.size):
+        a_out[j] = a[j]
+        b_out[j] = b[j]
 
 
 @njit(**JIT)
@@ -344,13 +394,15 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
                 sc.moment_var[w],
                 first_pass,
             )
+            t_mean, t_var = _typed_copies(o_mean, o_var, sc.t_out_mean, sc.t_out_var)
             forward_first(
                 x,
                 _weights(sc.moment_mean, w0, n_in, n_out),
                 _weights(sc.moment_var, w0, n_in, n_out),
-                o_mean,
-                o_var,
+                t_mean,
+                t_var,
             )
+            _copy_back(t_mean, t_var, o_mean, o_var)
         elif layout.transposed[layer]:
             ui = layout.unit_off[layer - 1]
             forward_later_transposed(
@@ -363,14 +415,16 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
             )
         else:
             ui = layout.unit_off[layer - 1]
+            t_mean, t_var = _typed_copies(o_mean, o_var, sc.t_out_mean, sc.t_out_var)
             forward_later(
                 sc.in_mean[ui : ui + n_in],
                 sc.in_var[ui : ui + n_in],
                 _weights(q.q_tau, w0, n_in, n_out),
                 _weights(sc.moment_var, w0, n_in, n_out),
-                o_mean,
-                o_var,
+                t_mean,
+                t_var,
             )
+            _copy_back(t_mean, t_var, o_mean, o_var)
         if layer == num_layers - 1:
             break
         alpha = layout.leak[layer]
@@ -489,12 +543,16 @@ def _backward_example(
         acc_rho = _weights(q.batch_rho, w0, n_in, n_out)
         w_var = _weights(sc.moment_var, w0, n_in, n_out)
         if layer == 0:
+            t_g_tau, t_g_rho = _typed_copies(sc.g_tau[u], sc.g_rho[u], sc.t_g_tau, sc.t_g_rho)
+            t_mean, t_var = _typed_copies(
+                sc.out_mean[u], sc.out_var[u], sc.t_out_mean, sc.t_out_var
+            )
             suspect |= backward_first(
                 x,
-                sc.g_tau[u],
-                sc.g_rho[u],
-                sc.out_mean[u],
-                sc.out_var[u],
+                t_g_tau,
+                t_g_rho,
+                t_mean,
+                t_var,
                 _weights(sc.moment_mean, w0, n_in, n_out),
                 w_var,
                 q_tau,
@@ -546,6 +604,7 @@ def _backward_example(
                 sc.up_rho,
                 sc.col_one[:n_out],
                 sc.col_tau[:n_out],
+                sc.col_rho[:n_out],
                 first_pass,
             )
         alpha = layout.leak[layer - 1]
@@ -585,13 +644,14 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, layout, messag
     """Sequential EP over one batch (spec §1).
 
     ``layout`` a :class:`Layout`, ``messages`` the :class:`Messages` (at least n rows),
-    ``q`` the :class:`Marginals`, ``sc`` the :class:`Scratch`. On return ``q.q_*`` is the
-    new posterior marginal, ``q.batch_*`` the batch's message (product of the final pass's
-    per-example messages, without the prior), ``q.pass_*[t]`` the marginal after pass
-    ``t``. Every pass visits the rows in ``order``. Each new message is also added to
-    ``q.batch_*`` as it is written, so at the end of a pass that is the product of all
-    per-example messages and the marginals are recomputed as ``prior * batch`` (removes
-    drift) without another sweep over the stored messages. ``sc.stats`` is added to.
+    ``q`` the :class:`Marginals`, ``sc`` the :class:`Scratch`. On return ``q.pass_*[-1]``
+    is the new posterior marginal (``q.q_*`` too, in the workspace's type), ``q.batch_*``
+    the batch's message (product of the final pass's per-example messages, without the
+    prior), ``q.pass_*[t]`` the marginal after pass ``t``. Every pass visits the rows in
+    ``order``. Each new message is also added to ``q.batch_*`` as it is written, so at
+    the end of a pass that is the product of all per-example messages and the marginals
+    are recomputed as ``prior * batch`` (removes drift) without another sweep over the
+    stored messages. ``sc.stats`` is added to.
 
     The kernel allocates nothing, so it is compiled without reference counting (every
     array view would otherwise cost two atomic operations in the hot loop).
@@ -639,11 +699,14 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, layout, messag
                 health[0], health[1], health[2], health[3] = HEALTH_BAD_MESSAGE, it, i, bad
                 return
         for p in range(num_params):
-            q.q_tau[p] = q.prior_tau[p] + q.batch_tau[p]
-            q.q_rho[p] = q.prior_rho[p] + q.batch_rho[p]
-            q.pass_tau[it, p] = q.q_tau[p]
-            q.pass_rho[it, p] = q.q_rho[p]
-        bad = _first_unhealthy(q.q_tau, q.q_rho, False)
+            # in float64 whatever the workspace's type (module docstring)
+            tau = q.prior_tau[p] + q.batch_tau[p]
+            rho = q.prior_rho[p] + q.batch_rho[p]
+            q.pass_tau[it, p] = tau
+            q.pass_rho[it, p] = rho
+            q.q_tau[p] = tau
+            q.q_rho[p] = rho
+        bad = _first_unhealthy(q.pass_tau[it], q.pass_rho[it], False)
         if bad >= 0:
             health[0], health[1], health[2], health[3] = HEALTH_BAD_MARGINAL, it, -1, bad
             return

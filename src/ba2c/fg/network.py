@@ -28,6 +28,7 @@ from .gradient import input_gradient
 from .kernels import (
     HEALTH_BAD_MESSAGE,
     HEALTH_OK,
+    PRECISIONS,
     Layout,
     Messages,
     Scratch,
@@ -110,6 +111,11 @@ class FactorGraphNet:
         layers: ``Linear`` layers, each optionally followed by one ``LeakyReLU``, ending in
             one ``Regression``. Defaults to the BA2C shape ``64-64-1`` with beta 0.05.
         seed: seeds the prior means (symmetry breaking) and the per-batch example orders.
+        precision: ``"float64"`` (default, the reference) or ``"float32"``: the
+            per-example messages and the sweeps of :meth:`train_batch` in float32, the
+            posterior and its sums over batches in float64 (:mod:`.kernels`). Faster;
+            results differ from float64 at float32 rounding level. Prediction is float64
+            in both.
 
     Example:
         >>> net = FactorGraphNet(3, [Linear(64), LeakyReLU(0.1), Linear(64), LeakyReLU(0.1),
@@ -117,9 +123,21 @@ class FactorGraphNet:
         >>> mean, std = net.predict(np.zeros((5, 3)))
     """
 
-    def __init__(self, in_dim: int, layers: Sequence[Layer] | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        in_dim: int,
+        layers: Sequence[Layer] | None = None,
+        seed: int = 0,
+        precision: str = "float64",
+    ) -> None:
         if not is_positive_int(in_dim):
             raise ValueError(f"in_dim={in_dim!r}: the input size must be a positive int")
+        if precision not in PRECISIONS:
+            raise ValueError(
+                f"precision={precision!r}: expected one of {tuple(PRECISIONS)} (float32 "
+                "trains faster, float64 is the reference)"
+            )
+        self.precision = precision
         if layers is None:
             layers = default_layers()
         self.in_dim = int(in_dim)
@@ -152,6 +170,7 @@ class FactorGraphNet:
         for name, value in state.items():
             if isinstance(value, np.ndarray) and not value.flags.writeable:
                 state[name] = value.copy()
+        state.setdefault("precision", "float64")  # pickled before the option existed
         self.__dict__.update(state)
 
     # ------------------------------------------------------------------ architecture
@@ -567,11 +586,16 @@ class FactorGraphNet:
                 skipped=True,
                 problem=problem,
             )
-        # q and the batch message live in the reused workspace: copied out (into the flat
-        # order).
-        flat = [marginals.q_tau, marginals.q_rho, marginals.batch_tau, marginals.batch_rho]
+        # The batch message lives in the reused workspace (in its type): copied out, in
+        # float64 and the flat order; the new posterior is the last pass's marginal.
+        flat = [
+            marginals.pass_tau[-1],
+            marginals.pass_rho[-1],
+            marginals.batch_tau,
+            marginals.batch_rho,
+        ]
         if kernel_params is None:
-            flat = [array.copy() for array in flat]
+            flat = [array.astype(np.float64) for array in flat]
             pass_tau, pass_rho = marginals.pass_tau, marginals.pass_rho
         else:
             flat = [_to_flat_order(array, kernel_params) for array in flat]
@@ -625,7 +649,8 @@ class FactorGraphNet:
             )
         else:
             details.update(
-                marginal_tau=float(marginals.q_tau[slot]), marginal_rho=float(marginals.q_rho[slot])
+                marginal_tau=float(marginals.pass_tau[it, slot]),
+                marginal_rho=float(marginals.pass_rho[it, slot]),
             )
             problem = (
                 f"numerical failure after pass {it}: the marginal of the {name} of "
@@ -647,9 +672,14 @@ class FactorGraphNet:
         """Per-example messages, scratch and the arena of the marginals
         (:func:`~.kernels.allocate_workspace`), reused across batches of the same size
         (never reset: the first pass of a batch writes before it reads)."""
-        if self._workspace is None or self._workspace[0].params.shape[0] != n:
+        dtype = PRECISIONS[self.precision]
+        if (
+            self._workspace is None
+            or self._workspace[0].params.shape[0] != n
+            or self._workspace[0].params.dtype != dtype
+        ):
             self._workspace = allocate_workspace(
-                self.num_params, self._num_units, int(self._dims.max()), n
+                self.num_params, self._num_units, int(self._dims.max()), n, dtype
             )
         return self._workspace
 
@@ -682,6 +712,8 @@ class FactorGraphNet:
             "seed": self.seed if isinstance(self.seed, int | None) else None,
             "num_batches_trained": self.num_batches_trained,
             "rng_state": self.rng.bit_generator.state,
+            # only where it is not the default, so that float64 files stay as they were
+            **({"precision": self.precision} if self.precision != "float64" else {}),
         }
 
     def state_arrays(self) -> dict[str, np.ndarray]:
@@ -727,7 +759,12 @@ class FactorGraphNet:
         arrays, metadata = read_npz_with_metadata(data, source, FILE_FORMAT, FILE_VERSION)
         try:
             layers = [layer_from_dict(d) for d in metadata["layers"]]
-            net = cls(int(metadata["in_dim"]), layers, seed=metadata["seed"])
+            net = cls(
+                int(metadata["in_dim"]),
+                layers,
+                seed=metadata["seed"],
+                precision=metadata.get("precision", "float64"),
+            )
             net.rng.bit_generator.state = metadata["rng_state"]
             net.num_batches_trained = int(metadata["num_batches_trained"])
             for name in ("prior_tau", "prior_rho", "post_tau", "post_rho"):
@@ -744,8 +781,8 @@ class FactorGraphNet:
 
 
 def _to_flat_order(kernel_array: np.ndarray, kernel_params: np.ndarray) -> np.ndarray:
-    """A new array with the kernel's parameter axis (the last) in the flat order."""
-    flat = np.empty_like(kernel_array)
+    """A new float64 array with the kernel's parameter axis (the last) in the flat order."""
+    flat = np.empty(kernel_array.shape)
     flat[..., kernel_params] = kernel_array
     return flat
 

@@ -34,6 +34,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from .kernels import PRECISIONS
 from .layers import default_layers
 from .network import FactorGraphNet, is_positive_int, require_finite
 
@@ -60,6 +61,9 @@ class FGRegressor(RegressorMixin, BaseEstimator):
             of the data given to :meth:`fit`, or of the first :meth:`partial_fit` call);
             predictions are returned in the original units.
         random_state: seed of the prior means, batch split and example orders.
+        precision: ``"float64"`` (the reference) or ``"float32"`` (faster training: the
+            per-example messages and sweeps in float32, the posterior in float64; see
+            :class:`~ba2c.fg.FactorGraphNet`).
     """
 
     def __init__(
@@ -73,6 +77,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         num_iterations: int = 3,
         standardize: bool = True,
         random_state: int | None = 0,
+        precision: str = "float64",
     ) -> None:
         self.hidden_layer_sizes = hidden_layer_sizes
         self.leak = leak
@@ -83,6 +88,7 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         self.num_iterations = num_iterations
         self.standardize = standardize
         self.random_state = random_state
+        self.precision = precision
 
     # ------------------------------------------------------------------ fitting
     def _validate_params(self) -> None:
@@ -98,6 +104,8 @@ class FGRegressor(RegressorMixin, BaseEstimator):
             and self.beta > 0
         ):
             raise ValueError(f"beta={self.beta!r}: must be a finite float > 0")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision={self.precision!r}: must be one of {tuple(PRECISIONS)}")
 
     def _build(self, X: np.ndarray, y: np.ndarray) -> None:
         """Fix the architecture and the standardisation from the first data seen."""
@@ -119,7 +127,9 @@ class FGRegressor(RegressorMixin, BaseEstimator):
         layers = default_layers(
             self.n_outputs_, self.beta, tuple(self.hidden_layer_sizes), self.leak
         )
-        self.net_ = FactorGraphNet(self.n_features_in_, layers, seed=self.random_state)
+        self.net_ = FactorGraphNet(
+            self.n_features_in_, layers, seed=self.random_state, precision=self.precision
+        )
         self._batch_messages: list[tuple[np.ndarray, np.ndarray]] = []
         # Learned noise: the variance per output (standardised units) and the rows its
         # estimate rests on; before any estimate, the standardised target's variance.

@@ -106,7 +106,8 @@ class BOAC(Agent):
         cfg = self.config
         beta = cfg.beta_actor if role == "actor" else cfg.beta_critic
         layers = default_layers(out_dim, beta, cfg.hidden_sizes, cfg.leak)
-        return FactorGraphNet(in_dim, layers, seed=integer_seed(cfg.seed, role, index))
+        seed = integer_seed(cfg.seed, role, index)
+        return FactorGraphNet(in_dim, layers, seed=seed, precision=cfg.precision)
 
     # ------------------------------------------------------------------ acting
     def _scaled(self, action: np.ndarray) -> np.ndarray:

@@ -24,6 +24,13 @@ at once (``q += new - old``) and returns whether any message it sent may be unhe
 sweep over the messages. ``first_pass`` means the example has no message
 yet: it is treated as flat (the stored arrays' stale contents are loaded but discarded, so
 they need no reset between batches).
+
+Precision. The per-parameter arrays (messages, marginals, accumulators, cached moments)
+are all float64 or all float32 (the network's ``precision``); the unit arrays are float64
+either way. The loops compute in the parameters' type ``T`` (``q_rho.dtype.type``): unit
+values are converted to ``T`` once per row or copied into ``T`` work space first, and
+constants are written ``T(1.0)``, so a float32 network's loops run on float32 vectors
+(8 lanes of AVX2 instead of 4). In float64 every such conversion is the identity.
 """
 
 from __future__ import annotations
@@ -47,8 +54,8 @@ def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho
     old_tau = msg_tau[p]
     old_rho = msg_rho[p]
     if first_pass:
-        old_tau = 0.0
-        old_rho = 0.0
+        old_tau = msg_tau.dtype.type(0.0)
+        old_rho = msg_rho.dtype.type(0.0)
     q_tau[p] += tau - old_tau
     q_rho[p] += rho - old_rho
     msg_tau[p] = tau
@@ -58,14 +65,15 @@ def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho
 
 
 @njit(**JIT_VECTOR_INLINE)
-def health_probes(tau, rho):
+def health_probes(tau, rho, zero):
     """Per-message terms of two sums that flag unhealthy messages cheaply in the loops:
     ``rho + |tau|`` (the sum is non-finite if any message is non-finite) and ``rho`` if
-    negative, else 0 (the sum is negative if any precision is). The exact test
+    negative, else ``zero`` (0 in the sums' type; the sum is negative if any precision
+    is). The exact test
     (:func:`~ba2c.fg.gaussian.is_healthy`) would cost about a quarter of the
     later-layer loop; a false alarm (the first sum overflowing on huge but finite
     messages) is cleared by the kernel's exact search."""
-    return rho + abs(tau), (rho if rho < 0.0 else 0.0)
+    return rho + abs(tau), (rho if rho < zero else zero)
 
 
 @njit(**JIT_VECTOR_INLINE)
@@ -78,14 +86,15 @@ def probes_suspect(size_sum, negative_sum):
 def cavity_moments(q_tau, q_rho, msg_tau, msg_rho, moment_mean, moment_var, first_pass):
     """Cavity ``q / m_i`` of every entry as ``(mean, var)`` into ``moment_*`` (1-D views;
     used for the first layer's weights and for every bias)."""
+    one = q_rho.dtype.type(1.0)
     if first_pass:
         for p in range(q_tau.size):
-            var = 1.0 / q_rho[p]
+            var = one / q_rho[p]
             moment_var[p] = var
             moment_mean[p] = q_tau[p] * var
     else:
         for p in range(q_tau.size):
-            var = 1.0 / (q_rho[p] - msg_rho[p])
+            var = one / (q_rho[p] - msg_rho[p])
             moment_var[p] = var
             moment_mean[p] = (q_tau[p] - msg_tau[p]) * var
 
@@ -97,8 +106,9 @@ def forward_first(x, moment_mean, moment_var, out_mean, out_var):
 
     ``mean_j = sum_k x_k E[c_kj] + E[cb_j]``, ``var_j = sum_k x_k^2 Var[c_kj] + Var[cb_j]``.
     """
+    T = moment_var.dtype.type
     for k in range(x.size):
-        xk = x[k]
+        xk = T(x[k])
         xk2 = xk * xk
         for j in range(out_mean.size):
             out_mean[j] += xk * moment_mean[k, j]
@@ -111,8 +121,9 @@ def marginal_variances(q_rho, var):
     :func:`forward_later` and :func:`backward_later` read for a later layer's weights."""
     flat_rho = q_rho.reshape(-1)
     flat_var = var.reshape(-1)
+    one = q_rho.dtype.type(1.0)
     for p in range(flat_rho.size):
-        flat_var[p] = 1.0 / flat_rho[p]
+        flat_var[p] = one / flat_rho[p]
 
 
 @njit(**JIT_VECTOR)
@@ -125,9 +136,10 @@ def forward_later(in_mean, in_var, q_tau, w_var, out_mean, out_var):
     ``var_j = sum_k (m2(a_k) m2(W_kj) - E[a_k]^2 E[W_kj]^2) + Var[b_j]``, evaluated in the
     cancellation-free form ``Var[a] m2(W) + E[a]^2 Var[W]``.
     """
+    T = w_var.dtype.type
     for k in range(in_mean.size):
-        a_mean = in_mean[k]
-        a_var = in_var[k]
+        a_mean = T(in_mean[k])
+        a_var = T(in_var[k])
         a_mean2 = a_mean * a_mean
         for j in range(out_mean.size):
             var = w_var[k, j]
@@ -167,7 +179,7 @@ def backward_bias(
         tau = (g_tau[j] - rg * (out_mean[j] - moment_mean[j])) * inv_d
         rho = rg * inv_d
         _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rho, first_pass)
-        size, negative = health_probes(tau, rho)
+        size, negative = health_probes(tau, rho, 0.0)
         size_sum += size
         negative_sum += negative
     return probes_suspect(size_sum, negative_sum)
@@ -195,22 +207,26 @@ def backward_first(
 
     ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
     ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns whether a message may be
-    unhealthy (:func:`health_probes`).
+    unhealthy (:func:`health_probes`). ``x`` is float64; the loop computes in the type of
+    the other arrays (the kernel passes its unit values as copies in that type).
     """
-    size_sum = 0.0
-    negative_sum = 0.0
+    T = moment_var.dtype.type
+    zero = T(0.0)
+    one = T(1.0)
+    size_sum = zero
+    negative_sum = zero
     for k in range(x.size):
-        xk = x[k]
+        xk = T(x[k])
         xk2 = xk * xk
         for j in range(out_mean.size):
             rg = g_rho[j]
-            inv_d = 1.0 / (1.0 + rg * (out_var[j] - xk2 * moment_var[k, j]))
+            inv_d = one / (one + rg * (out_var[j] - xk2 * moment_var[k, j]))
             tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[k, j])) * inv_d
             rho = xk2 * rg * inv_d
             _store_message(
                 q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau, rho, first_pass
             )
-            size, negative = health_probes(tau, rho)
+            size, negative = health_probes(tau, rho, zero)
             size_sum += size
             negative_sum += negative
     return probes_suspect(size_sum, negative_sum)
@@ -237,17 +253,21 @@ def _backward_later_rows(
     """The loops of :func:`backward_later`; ``first_pass`` is a constant at both call
     sites, so each variant compiles without its test (and the first pass without loading
     the stale messages). ``c_one = 1 + rho_g var p`` and
-    ``c_tau = tau_g - rho_g mean p`` per output. Returns the probe sums."""
-    sum_rho_all = 0.0
-    sum_tau_all = 0.0
-    negative_sum = 0.0
+    ``c_tau = tau_g - rho_g mean p`` per output, and ``g_rho``, in the parameters' type.
+    Returns the probe sums."""
+    T = q_rho.dtype.type
+    zero = T(0.0)
+    one = T(1.0)
+    sum_rho_all = zero
+    sum_tau_all = zero
+    negative_sum = zero
     for k in range(in_mean.size):
-        a_mean = in_mean[k]
-        a_var = in_var[k]
+        a_mean = T(in_mean[k])
+        a_var = T(in_var[k])
         a_mean2 = a_mean * a_mean
         a_m2 = a_var + a_mean2
-        sum_tau = 0.0
-        sum_rho = 0.0
+        sum_tau = zero
+        sum_rho = zero
         for j in range(g_rho.size):
             var = w_var[k, j]
             w_mean = q_tau[k, j] * var
@@ -262,7 +282,7 @@ def _backward_later_rows(
             cav_tau = q_tau[k, j] if first_pass else q_tau[k, j] - msg_tau[k, j]
             rga = a_m2 * rg
             e = cav_rho * d + rga
-            r = 1.0 / (d * e)
+            r = one / (d * e)
             inv_d = e * r
             tau = (c_tau[j] + rg * (a_mean * w_mean)) * inv_d
             rho = rg * inv_d
@@ -279,7 +299,7 @@ def _backward_later_rows(
             sum_rho += w_m2 * rho
             sum_rho_all += new_rho
             sum_tau_all += abs(new_tau)
-            negative_sum += new_rho if new_rho < 0.0 else 0.0
+            negative_sum += new_rho if new_rho < zero else zero
         up_tau[k] = sum_tau
         up_rho[k] = sum_rho
     return sum_rho_all + sum_tau_all, negative_sum
@@ -304,6 +324,7 @@ def backward_later(
     up_rho,
     c_one,
     c_tau,
+    c_rho,
     first_pass,
 ):
     """Later layer (spec §1, "Backward, later linear layer"). Weight arrays are (in, out)
@@ -317,7 +338,8 @@ def backward_later(
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
     The new marginal is the cavity times the new message. Afterwards ``w_var`` holds the
-    variances of the updated marginals. ``c_one, c_tau`` (out,) are work space. Returns
+    variances of the updated marginals. ``c_one, c_tau, c_rho`` (out,) are work space in
+    the parameters' type (``c_rho`` a copy of ``g_rho``). Returns
     whether a message to the weights may be unhealthy (:func:`probes_suspect`: the sum of
     ``rho + |tau|`` and the sum of the negative ``rho``, kept as three independent running
     sums so that no dependency chain of two additions per weight limits the loop).
@@ -326,11 +348,12 @@ def backward_later(
         rg = g_rho[j]
         c_one[j] = 1.0 + rg * out_var[j]
         c_tau[j] = g_tau[j] - rg * out_mean[j]
+        c_rho[j] = rg
     if first_pass:
         size_sum, negative = _backward_later_rows(
             in_mean,
             in_var,
-            g_rho,
+            c_rho,
             c_one,
             c_tau,
             w_var,
@@ -348,7 +371,7 @@ def backward_later(
         size_sum, negative = _backward_later_rows(
             in_mean,
             in_var,
-            g_rho,
+            c_rho,
             c_one,
             c_tau,
             w_var,
@@ -375,15 +398,16 @@ def backward_later(
 @njit(**JIT_VECTOR)
 def forward_later_transposed(in_mean, in_var, q_tau, w_var, out_mean, out_var):
     """:func:`forward_later` for weights stored (out, in)."""
+    T = w_var.dtype.type
     for j in range(out_mean.size):
-        sum_mean = 0.0
-        sum_var = 0.0
+        sum_mean = T(0.0)
+        sum_var = T(0.0)
         for k in range(in_mean.size):
-            a_mean = in_mean[k]
+            a_mean = T(in_mean[k])
             var = w_var[j, k]
             mean = q_tau[j, k] * var
             sum_mean += a_mean * mean
-            sum_var += in_var[k] * (var + mean * mean) + (a_mean * a_mean) * var
+            sum_var += T(in_var[k]) * (var + mean * mean) + (a_mean * a_mean) * var
         out_mean[j] += sum_mean
         out_var[j] += sum_var
 
@@ -408,20 +432,24 @@ def _backward_later_columns(
     first_pass,
 ):
     """The loops of :func:`backward_later_transposed` (``first_pass`` constant as in
-    :func:`_backward_later_rows`); returns the probe sums."""
-    sum_rho_all = 0.0
-    sum_tau_all = 0.0
-    negative_sum = 0.0
+    :func:`_backward_later_rows`); returns the probe sums. The sums to the inputs run in
+    float64 (``up_*``), the rest in the parameters' type ``T``."""
+    T = q_rho.dtype.type
+    zero = T(0.0)
+    one = T(1.0)
+    sum_rho_all = zero
+    sum_tau_all = zero
+    negative_sum = zero
     for k in range(in_mean.size):
         up_tau[k] = 0.0
         up_rho[k] = 0.0
     for j in range(g_rho.size):
-        rg = g_rho[j]
-        c_one = 1.0 + rg * out_var[j]
-        c_tau = g_tau[j] - rg * out_mean[j]
+        rg = T(g_rho[j])
+        c_one = T(1.0 + g_rho[j] * out_var[j])
+        c_tau = T(g_tau[j] - g_rho[j] * out_mean[j])
         for k in range(in_mean.size):
-            a_mean = in_mean[k]
-            a_var = in_var[k]
+            a_mean = T(in_mean[k])
+            a_var = T(in_var[k])
             a_mean2 = a_mean * a_mean
             a_m2 = a_var + a_mean2
             var = w_var[j, k]
@@ -432,7 +460,7 @@ def _backward_later_columns(
             cav_tau = q_tau[j, k] if first_pass else q_tau[j, k] - msg_tau[j, k]
             rga = a_m2 * rg
             e = cav_rho * d + rga
-            r = 1.0 / (d * e)
+            r = one / (d * e)
             inv_d = e * r
             tau = (c_tau + rg * (a_mean * w_mean)) * inv_d
             rho = rg * inv_d
@@ -449,7 +477,7 @@ def _backward_later_columns(
             up_rho[k] += w_m2 * rho
             sum_rho_all += new_rho
             sum_tau_all += abs(new_tau)
-            negative_sum += new_rho if new_rho < 0.0 else 0.0
+            negative_sum += new_rho if new_rho < zero else zero
     return sum_rho_all + sum_tau_all, negative_sum
 
 

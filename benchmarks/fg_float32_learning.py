@@ -1,0 +1,118 @@
+"""Learning equivalence of the FG-BNN's float32 sweeps: default BA2C (fg/fg) in both
+precisions, on study seeds, compared to the float64 runs' 95% confidence intervals.
+
+The grid: Pendulum-v1 with seeds 100-104 and HalfCheetah-v5 with seeds 100-102 (study
+seeds: never reported elsewhere), 51,200 env steps each, ``precision`` float64 and
+float32, everything else the paper's defaults. It runs through the package's grid runner,
+so it is resumable: finished runs are skipped, a killed run resumes from its checkpoint.
+For each environment and two scores per run, its final value (the curve's mean over the
+last tenth of the run) and its curve at 51.2k steps, it prints the IQM over seeds of
+each precision and the float64 IQM's stratified-bootstrap 95% CI, and whether the
+float32 IQM lies inside it.
+
+Run: ``python benchmarks/fg_float32_learning.py [--results DIR] [--data DIR]``
+(default results folder ``runs/fg_float32_learning``; ``--data`` also keeps each run's
+compact record there, e.g. to commit them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+
+from ba2c.experiments.runner import RunSpec, is_finished, load_run, run_grid
+from ba2c.experiments.stats import iqm, stratified_bootstrap_ci
+
+STEPS = 51_200
+#: Environment -> study seeds.
+GRID = {"Pendulum-v1": range(100, 105), "HalfCheetah-v5": range(100, 103)}
+PRECISIONS = ("float64", "float32")
+#: Share of the run whose mean is its final value (as the report's "final").
+FINAL_FRACTION = 0.1
+
+
+def runs() -> list[RunSpec]:
+    """Every run of the grid; float64 runs have no override (the default's run key)."""
+    return [
+        RunSpec(
+            f"ba2c {precision}",
+            "ba2c",
+            env,
+            seed,
+            STEPS,
+            {} if precision == "float64" else {"precision": precision},
+        )
+        for env, seeds in GRID.items()
+        for precision in PRECISIONS
+        for seed in seeds
+    ]
+
+
+def scores(curve: np.ndarray) -> tuple[float, float]:
+    """(final value, curve at the last step) of one run's curve (one value per step)."""
+    tail = max(1, round(curve.size * FINAL_FRACTION))
+    return float(np.mean(curve[-tail:])), float(curve[-1])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--results", type=Path, default=Path("runs/fg_float32_learning"))
+    parser.add_argument("--data", type=Path, default=None)
+    parser.add_argument(
+        "--report-only", action="store_true", help="compare the finished runs, run nothing"
+    )
+    args = parser.parse_args()
+    grid = runs()
+    if not args.report_only:
+        run_grid(grid, args.results, workers=1, progress_every=120, data=args.data)
+    table: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    seconds: dict[tuple[str, str], list[float]] = {}
+    for run in grid:
+        if not is_finished(args.results, run, args.data):
+            continue
+        record = load_run(args.results, run, args.data)
+        precision = run.overrides.get("precision", "float64")
+        table.setdefault((run.env, precision), []).append(scores(np.asarray(record.curve)))
+        if record.seconds is not None:
+            seconds.setdefault((run.env, precision), []).append(float(record.seconds))
+    print(f"BA2C fg/fg, {STEPS:,} env steps; IQM over seeds; CI: float64's 95% bootstrap CI")
+    print(
+        f"{'env':<16}{'score':<10}{'float64':>9}{'95% CI':>20}{'float32':>9}"
+        f"{'inside':>8}{'seeds':>7}{'s/run 64':>10}{'s/run 32':>10}"
+    )
+    verdicts = []
+    for env, seeds in GRID.items():
+        runs64 = np.asarray(table.get((env, "float64"), []))
+        runs32 = np.asarray(table.get((env, "float32"), []))
+        if len(runs64) < len(seeds) or len(runs32) < len(seeds):
+            print(f"{env:<16}incomplete: {len(runs64)} float64 and {len(runs32)} float32 runs")
+            verdicts.append(False)
+            continue
+        for column, name in enumerate(("final", "@51.2k")):
+            x64, x32 = runs64[:, column], runs32[:, column]
+            low, high = stratified_bootstrap_ci(iqm, x64[:, None])
+            inside = low <= iqm(x32) <= high
+            verdicts.append(inside)
+            time64 = np.mean(seconds.get((env, "float64"), [np.nan]))
+            time32 = np.mean(seconds.get((env, "float32"), [np.nan]))
+            print(
+                f"{env:<16}{name:<10}{iqm(x64):9.3f}{f'[{low:.3f}, {high:.3f}]':>20}"
+                f"{iqm(x32):9.3f}{'yes' if inside else 'NO':>8}{len(x64):>7}"
+                f"{time64:10.0f}{time32:10.0f}"
+            )
+    verdict = all(verdicts)
+    print(
+        "float32 within the float64 runs' 95% CIs on every score: "
+        + ("yes (learning equivalent)" if verdict else "NO")
+    )
+    return 0 if verdict else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
