@@ -6,10 +6,19 @@ For the 3-64-64-1 and 17-64-64-6 shapes it prints the ratios
   PyTorch MLP (64-64 tanh, MSE) on the same 256-row batch, and
 - ``predict`` (256 rows) / that MLP's forward pass on 256 rows under ``no_grad``,
 
-plus the absolute median times. PyTorch runs on one thread. The timings are interleaved
-(one FG call, one torch call, one FG predict, one torch forward, repeated), so drift of the
-shared machine's speed hits both sides alike; each ratio is the median of the per-round
-ratios. Run: ``python benchmarks/fg_speed.py [--rounds N]``.
+plus the absolute median times, and the same ``train_batch`` with ``precision='float32'``
+(its ratio to the Adam step and float64's time over float32's). PyTorch runs on one
+thread. The timings are interleaved (one FG call, one torch call, one FG predict, one
+torch forward, repeated), so drift of the shared machine's speed hits both sides alike;
+each ratio is the median of the per-round ratios.
+
+Then two rows for the threads of :mod:`ba2c.approximators.parallel`: two fresh 3-64-64-1
+nets trained on one batch, one after the other and on two threads; and a whole default
+BA2C update on Pendulum-v1 (256 envs, fg/fg: acting, env step, targets, both trainings,
+metrics) in four forms, float64 or float32, one thread or two, each round one update of
+each, reported against the sequential float64 update.
+
+Run: ``python benchmarks/fg_speed.py [--rounds N] [--updates N]``.
 """
 
 from __future__ import annotations
@@ -24,6 +33,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 import torch
 
+from ba2c import BA2C
+from ba2c.approximators.parallel import TrainingThreads, physical_cores
 from ba2c.fg import FactorGraphNet, default_layers
 
 BATCH = 256
@@ -31,6 +42,8 @@ SHAPES = [(3, 1), (17, 6)]
 #: Ratios of the issue: required and goal, for train_batch/Adam and predict/forward.
 REQUIRED = {"train": 5.0, "predict": 2.0}
 GOAL = {"train": 3.0, "predict": 1.5}
+#: Required float64/float32 ratio of ``train_batch`` (issue 28).
+FLOAT32_REQUIRED = 1.5
 #: Forward passes timed per round (one is too short for the clock), likewise predicts.
 INNER_PREDICT = 20
 
@@ -45,6 +58,7 @@ def _clock(fn, calls: int = 1) -> float:
 def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) -> dict:
     """Interleaved timings of one shape; returns medians (ms) and median per-round ratios."""
     net = FactorGraphNet(in_dim, default_layers(out_dim, 0.05), seed=0)
+    net32 = FactorGraphNet(in_dim, default_layers(out_dim, 0.05), seed=0, precision="float32")
     X = rng.normal(size=(BATCH, in_dim))
     Y = np.tanh(X[:, :1] + X[:, -1:]) * np.ones((1, out_dim))
     Y_std = np.full_like(Y, 0.1)
@@ -72,15 +86,25 @@ def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) ->
     def train() -> None:
         net.train_batch(X, Y, Y_std)
 
+    def train32() -> None:
+        net32.train_batch(X, Y, Y_std)
+
     def predict() -> None:
         net.predict(X)
 
     for _ in range(3):  # JIT compilation / cache load, allocator and torch warm-up
-        train(), adam_step(), predict(), forward()
-    times: dict[str, list[float]] = {"train": [], "adam": [], "predict": [], "forward": []}
+        train(), train32(), adam_step(), predict(), forward()
+    times: dict[str, list[float]] = {
+        "train": [],
+        "train32": [],
+        "adam": [],
+        "predict": [],
+        "forward": [],
+    }
     for _ in range(rounds):
         times["train"].append(_clock(train))
         times["adam"].append(_clock(adam_step))
+        times["train32"].append(_clock(train32))
         times["predict"].append(_clock(predict, INNER_PREDICT))
         times["forward"].append(_clock(forward, INNER_PREDICT))
     result = {name: 1e3 * statistics.median(values) for name, values in times.items()}
@@ -90,7 +114,63 @@ def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) ->
     result["predict_ratio"] = statistics.median(
         a / b for a, b in zip(times["predict"], times["forward"], strict=True)
     )
+    result["train32_ratio"] = statistics.median(
+        a / b for a, b in zip(times["train32"], times["adam"], strict=True)
+    )
+    result["float32_speedup"] = statistics.median(
+        a / b for a, b in zip(times["train"], times["train32"], strict=True)
+    )
     return result
+
+
+def measure_two_trainings(rounds: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """Median ms of two fresh 3-64-64-1 nets' ``train_batch`` on one 256-row batch, one
+    after the other and on two threads, and the median per-round ratio."""
+    nets = [FactorGraphNet(3, default_layers(1, 0.05), seed=seed) for seed in (0, 1)]
+    X = rng.normal(size=(BATCH, 3))
+    Y = np.tanh(X[:, :1])
+    jobs = [lambda net=net: net.train_batch(X, Y) for net in nets]
+    sequential, threaded = TrainingThreads(1), TrainingThreads(2)
+    for _ in range(3):
+        sequential.run(jobs), threaded.run(jobs)
+    one, two = [], []
+    for _ in range(rounds):
+        one.append(_clock(lambda: sequential.run(jobs)))
+        two.append(_clock(lambda: threaded.run(jobs)))
+    threaded.close()
+    ratio = statistics.median(a / b for a, b in zip(one, two, strict=True))
+    return 1e3 * statistics.median(one), 1e3 * statistics.median(two), ratio
+
+
+#: The BA2C update forms: (precision, threads).
+UPDATE_FORMS = [("float64", 1), ("float64", 2), ("float32", 1), ("float32", 2)]
+
+
+def measure_updates(updates: int) -> dict[tuple[str, int], tuple[float, float]]:
+    """Median ms of one default BA2C Pendulum update in each of :data:`UPDATE_FORMS`
+    (models of the same seed, updated in turn), and the median per-round ratio of the
+    sequential float64 update's time to it."""
+    models = {
+        form: BA2C("Pendulum-v1", seed=0, precision=form[0], threads=form[1])
+        for form in UPDATE_FORMS
+    }
+    steps = models[UPDATE_FORMS[0]].config.n_envs
+    for model in models.values():  # compile / load, first environments
+        model.learn(3 * steps)
+    times: dict[tuple[str, int], list[float]] = {form: [] for form in UPDATE_FORMS}
+    for _ in range(updates):
+        for form, model in models.items():
+            times[form].append(_clock(lambda model=model: model.learn(steps)))
+    for model in models.values():
+        model.close()
+    base = times[UPDATE_FORMS[0]]
+    return {
+        form: (
+            1e3 * statistics.median(values),
+            statistics.median(a / b for a, b in zip(base, values, strict=True)),
+        )
+        for form, values in times.items()
+    }
 
 
 def _status(name: str, ratio: float) -> str:
@@ -102,6 +182,7 @@ def _status(name: str, ratio: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=60)
+    parser.add_argument("--updates", type=int, default=30, help="BA2C updates of each form")
     args = parser.parse_args()
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
@@ -124,6 +205,28 @@ def main() -> None:
             f"{name} ratio, worst shape: {worst:.2f} (required <= {REQUIRED[name]}, "
             f"goal <= {GOAL[name]}): {_status(name, worst)}"
         )
+    print()
+    print(f"{'float32 train_batch':<20}{'ms':>8}{'/Adam':>8}{'float64/float32':>17}")
+    for (in_dim, out_dim), r in results.items():
+        print(
+            f"{f'{in_dim}-64-64-{out_dim}':<20}{r['train32']:8.2f}{r['train32_ratio']:8.1f}"
+            f"{r['float32_speedup']:17.2f}"
+        )
+    worst = min(r["float32_speedup"] for r in results.values())
+    print(
+        f"float32 speed-up, worst shape: {worst:.2f} (required >= {FLOAT32_REQUIRED}): "
+        + ("meets requirement" if worst >= FLOAT32_REQUIRED else "NOT MET")
+    )
+    print()
+    print(f"physical cores available: {physical_cores()}")
+    one, two, ratio = measure_two_trainings(args.rounds, rng)
+    print(
+        f"two 3-64-64-1 train_batch: {one:.2f} ms one after the other, {two:.2f} ms on two "
+        f"threads: {ratio:.2f}x"
+    )
+    print(f"{'BA2C Pendulum update':<24}{'ms':>8}{'speed-up':>10}")
+    for (precision, threads), (ms, speedup) in measure_updates(args.updates).items():
+        print(f"{f'{precision}, {threads} thread(s)':<24}{ms:8.1f}{speedup:10.2f}")
 
 
 if __name__ == "__main__":

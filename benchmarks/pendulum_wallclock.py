@@ -1,9 +1,14 @@
 """Wall time of a full default BA2C run on Pendulum against SB3 PPO, on this machine.
 
 BA2C: 256 envs x 1000 updates = 256k steps, FG-BNN actor and critic (the paper's
-defaults). PPO: Stable-Baselines3 with gamma 0.9 and batch size 256, otherwise its
-defaults, 256k steps, one torch thread. Run one after the other; prints both wall times
-and the ratio BA2C/PPO. Run: ``python benchmarks/pendulum_wallclock.py [--steps N]``.
+defaults), in three forms run one after the other: the default (``threads=None``: actor
+and critic trained side by side on a machine with two physical cores), ``threads=1``
+(the sequential form, what a default run was before the option), and the default with
+``precision='float32'``. The default and ``threads=1`` must give the same curve bit for
+bit (printed). PPO: Stable-Baselines3 with gamma 0.9 and batch size 256, otherwise its
+defaults, 256k steps, one torch thread. Prints the wall times, the speed-up of each form
+over ``threads=1`` and each form's ratio to PPO.
+Run: ``python benchmarks/pendulum_wallclock.py [--steps N] [--no-ppo]``.
 """
 
 from __future__ import annotations
@@ -14,16 +19,28 @@ import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import numpy as np
 
-def time_ba2c(steps: int, seed: int) -> tuple[float, float]:
+#: Name -> config overrides of the BA2C forms timed.
+FORMS = {
+    "default": {},
+    "threads=1": {"threads": 1},
+    "float32": {"precision": "float32"},
+}
+#: Issue 28: the default at least this much faster than threads=1; goal BA2C/PPO.
+REQUIRED_SPEEDUP = 1.5
+GOAL_PPO_RATIO = 0.25
+
+
+def time_ba2c(steps: int, seed: int, overrides: dict) -> tuple[float, np.ndarray, int]:
     from ba2c import BA2C
 
     started = time.perf_counter()
-    model = BA2C("Pendulum-v1", seed=seed)
+    model = BA2C("Pendulum-v1", seed=seed, **overrides)
     model.learn(steps)
     elapsed = time.perf_counter() - started
     model.close()
-    return elapsed, model.curve_value
+    return elapsed, np.asarray(model.curve), model._trainer.threads
 
 
 def time_ppo(steps: int, seed: int) -> float:
@@ -43,23 +60,41 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=256_000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-ppo", action="store_true", help="time BA2C only")
     args = parser.parse_args()
     from ba2c.fg import FactorGraphNet, default_layers
 
-    FactorGraphNet(3, default_layers(1, 0.05)).train_batch([[0.0, 0.0, 0.0]], [[0.0]])  # JIT
-    ba2c_seconds, final = time_ba2c(args.steps, args.seed)
+    for precision in ("float64", "float32"):  # JIT compile / cache load
+        FactorGraphNet(3, default_layers(1, 0.05), precision=precision).train_batch(
+            [[0.0, 0.0, 0.0]], [[0.0]]
+        )
+    seconds, curves = {}, {}
+    for name, overrides in FORMS.items():
+        seconds[name], curves[name], threads = time_ba2c(args.steps, args.seed, overrides)
+        print(
+            f"BA2C {name} ({threads} thread(s)): {args.steps:,} steps in {seconds[name]:.1f} s "
+            f"({args.steps / seconds[name]:,.0f} steps/s), final curve {curves[name][-1]:.3f}",
+            flush=True,
+        )
+    same = np.array_equal(curves["default"], curves["threads=1"])
+    print(f"default and threads=1 curves bit-identical: {'yes' if same else 'NO'}")
+    speedup = seconds["threads=1"] / seconds["default"]
     print(
-        f"BA2C (fg/fg, 256 envs): {args.steps:,} steps in {ba2c_seconds:.1f} s "
-        f"({args.steps / ba2c_seconds:,.0f} steps/s), final curve {final:.3f}"
+        f"default / threads=1 speed-up {speedup:.2f} (required >= {REQUIRED_SPEEDUP}): "
+        + ("meets requirement" if speedup >= REQUIRED_SPEEDUP else "NOT MET")
     )
+    print(f"float32 / threads=1 speed-up {seconds['threads=1'] / seconds['float32']:.2f}")
+    if args.no_ppo:
+        return
     ppo_seconds = time_ppo(args.steps, args.seed)
     print(
         f"SB3 PPO (gamma 0.9, batch 256): {args.steps:,} steps in {ppo_seconds:.1f} s "
         f"({args.steps / ppo_seconds:,.0f} steps/s)"
     )
-    ratio = ba2c_seconds / ppo_seconds
-    verdict = "meets goal" if ratio <= 0.5 else "meets requirement" if ratio <= 1.0 else "SLOWER"
-    print(f"ratio BA2C/PPO = {ratio:.2f} (required <= 1.0, goal <= 0.5): {verdict}")
+    for name in FORMS:
+        ratio = seconds[name] / ppo_seconds
+        verdict = "meets goal" if ratio <= GOAL_PPO_RATIO else "above goal"
+        print(f"ratio BA2C {name}/PPO = {ratio:.2f} (goal <= {GOAL_PPO_RATIO}): {verdict}")
 
 
 if __name__ == "__main__":

@@ -180,3 +180,20 @@ def test_boac_on_two_threads_equals_the_sequential_run_across_a_resume(tmp_path)
     _assert_same(_boac_fingerprint(sequential), _boac_fingerprint(resumed))
     _assert_same_metrics(sequential.last_metrics, resumed.last_metrics)
     assert sequential.skipped_updates == resumed.skipped_updates == 0
+
+
+def test_grid_pool_workers_train_on_one_thread(monkeypatch):
+    import signal
+
+    from ba2c.experiments import runner
+
+    monkeypatch.setattr(parallel, "physical_cores", lambda: 2)
+    previous = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(runner, "_STOP", runner._STOP)  # restored afterwards
+    try:
+        runner._init_worker(threading.Event())
+        assert resolve_threads(None) == 1
+        assert resolve_threads(2) == 2  # a config that says so still gets its threads
+    finally:
+        set_default_threads(None)
+        signal.signal(signal.SIGINT, previous)
