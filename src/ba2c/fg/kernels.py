@@ -185,9 +185,9 @@ class Scratch(NamedTuple):
     Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU's other input ``g`` and
     its outputs ``h``; ``col_*`` the per-output terms of
     :func:`~.factors.linear.backward_later` (``col_rho`` its copy of the messages from
-    above), and ``t_*`` one layer's output moments and messages from above, copies in the
-    parameters' type for the loops over its weights (accumulators of the forward sums),
-    all in the parameters' type. ``stats`` (NUM_STATS,) int64 counters;
+    above), and ``t_*`` copies of one layer's output moments and messages from above for
+    the loops over its weights (also the accumulators of the forward sums); ``col_*`` and
+    ``t_*`` are in the parameters' type. ``stats`` (NUM_STATS,) int64 counters;
     ``health`` (4,) int64 ``(status, pass, example, parameter index)``.
     """
 
