@@ -28,6 +28,7 @@ from ..agent.loop import run_updates, updates_for
 from ..agent.metrics import merge_updates
 from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
+from ..approximators.parallel import TrainingThreads
 from ..fg import FactorGraphNet, SiteNet, default_layers
 from . import persistence
 from .config import BOACConfig
@@ -98,12 +99,15 @@ class BOAC(Agent):
         #: Blocks trained at least once (new data is trained before any replay).
         self.blocks_trained = 0
         self.skipped_updates = 0
+        #: Trains the critics side by side (option ``threads``; same results).
+        self._trainer = TrainingThreads(cfg.threads)
 
     def _network(self, role: str, in_dim: int, out_dim: int, index: int = 0) -> FactorGraphNet:
         cfg = self.config
         beta = cfg.beta_actor if role == "actor" else cfg.beta_critic
         layers = default_layers(out_dim, beta, cfg.hidden_sizes, cfg.leak)
-        return FactorGraphNet(in_dim, layers, seed=integer_seed(cfg.seed, role, index))
+        seed = integer_seed(cfg.seed, role, index)
+        return FactorGraphNet(in_dim, layers, seed=seed, precision=cfg.precision)
 
     # ------------------------------------------------------------------ acting
     def _scaled(self, action: np.ndarray) -> np.ndarray:
@@ -241,12 +245,14 @@ class BOAC(Agent):
         td_mean, td_std = self._td_targets(reward, next_obs, terminated, discount)
         inputs = np.concatenate([obs, self._scaled(action)], axis=1)
         value = self.critics[0].net.predict(inputs)[0][:, 0]
-        for critic in self.critics:
-            self._fit(critic, block, inputs, td_mean[:, None], td_std[:, None])
+        fits = [
+            (critic, block, inputs, td_mean[:, None], td_std[:, None]) for critic in self.critics
+        ]
+        self.skipped_updates += sum(self._trainer.run([lambda f=f: self._fit(*f) for f in fits]))
         lr = learning_rate(cfg.alpha, cfg.lr_decay, index + 1, cfg.lr_floor)
         mean, std, target = self._pseudo_targets(obs, lr)
         target_std = cfg.expansion * std if cfg.actor_target_std == "exploration" else std
-        self._fit(self.actor, block, obs, target, target_std)
+        self.skipped_updates += self._fit(self.actor, block, obs, target, target_std)
         if (index + 1) % cfg.target_every == 0:
             self.update_targets()
         scale = cfg.critic_scale
@@ -263,7 +269,8 @@ class BOAC(Agent):
 
     def _fit(
         self, network: SiteNet, block: int, X: np.ndarray, mean: np.ndarray, std: np.ndarray
-    ) -> None:
+    ) -> bool:
+        """Train ``block`` into ``network``; whether the batch was skipped."""
         result = network.fit(
             block,
             X,
@@ -272,8 +279,7 @@ class BOAC(Agent):
             num_iterations=self.config.replay_iterations,
             on_numerical_error=self.config.on_numerical_error,
         )
-        if result.skipped:
-            self.skipped_updates += 1
+        return result.skipped
 
     def _td_targets(
         self,
