@@ -20,7 +20,7 @@ PACKAGE = SOURCE / "ba2c"
 #: own, never a higher layer, nor another package of its own layer. Each entry names the
 #: subpackages and modules of ``ba2c`` that make up the layer.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("files",),  # writing a file safely; imports nothing of ba2c
+    ("files", "errors"),  # writing a file safely; the error types; import nothing of ba2c
     ("fg",),  # the FG-BNN library; knows nothing of reinforcement learning
     ("approximators",),  # the networks behind one interface
     ("agent",),  # BA2C and what every agent shares
