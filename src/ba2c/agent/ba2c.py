@@ -18,11 +18,13 @@ import gymnasium as gym
 import numpy as np
 
 from ..approximators import Approximator, make_approximator
+from ..approximators.factor_graph import FactorGraphApproximator
 from . import persistence
 from .base import Agent
 from .config import BA2CConfig
 from .envs import EnvBatch, EnvSource, StepResult
 from .loop import run_updates, updates_for
+from .normalization import ReturnScaler
 from .persistence import CorruptRunError
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
@@ -46,6 +48,9 @@ class BA2C(Agent):
             environment's reset seed, pre-execution, random resets) derives from it
             (:mod:`ba2c.agent.seeding`).
         config: a :class:`BA2CConfig`; keyword ``overrides`` change single fields of it.
+        preset: the name of a preset (:data:`ba2c.agent.config.BA2C_PRESETS`, e.g.
+            ``"scaled"``) applied to ``config`` before ``overrides``; None: the paper's
+            settings.
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
         tensorboard, wandb: enable those sinks (when ``log_dir`` is set).
 
@@ -63,12 +68,13 @@ class BA2C(Agent):
         seed: int | None = None,
         config: BA2CConfig | None = None,
         *,
+        preset: str | None = None,
         log_dir: str | os.PathLike[str] | None = None,
         tensorboard: bool = True,
         wandb: bool = False,
         **overrides: Any,
     ) -> None:
-        config = config or BA2CConfig()
+        config = (config or BA2CConfig()).with_preset(preset)
         changes = {
             name: value
             for name, value in (("actor", actor), ("critic", critic), ("seed", seed))
@@ -79,6 +85,13 @@ class BA2C(Agent):
         cfg = self.config
         self.actor: Approximator = make_approximator(cfg, "actor", self.obs_dim, self.action_dim)
         self.critic: Approximator = make_approximator(cfg, "critic", self.obs_dim, 1)
+        if cfg.actor_prior_std > 0 and isinstance(self.actor, FactorGraphApproximator):
+            half_range = (self.action_high - self.action_low) / 2.0
+            self.actor.scale_output_prior(cfg.actor_prior_std * half_range)
+        #: Option ``normalize_rewards``: the critic's reward scale.
+        self.reward_scaler = (
+            ReturnScaler(cfg.n_envs, cfg.gamma, cfg.reward_clip) if cfg.normalize_rewards else None
+        )
 
     # ------------------------------------------------------------------ acting
     def _action_distribution(
@@ -158,32 +171,50 @@ class BA2C(Agent):
         """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
         cfg = self.config
         lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)  # 1
-        raw_mean, mean, std, exploration_std = self._action_distribution(envs.obs)  # 2
+        if self.obs_normalizer is not None:
+            self.obs_normalizer.update(envs.obs)
+        inputs = self._inputs(envs.obs)
+        raw_mean, mean, std, exploration_std = self._action_distribution(inputs)  # 2
         action = np.clip(
             mean + exploration_std * self.rng.standard_normal(mean.shape),
             self.action_low,
             self.action_high,
         )
         result = envs.step(action)  # 3
+        learning_rewards = (
+            result.rewards
+            if self.reward_scaler is None
+            else self.reward_scaler(result.rewards, result.terminated | result.truncated)
+        )
         # the transitions of faulted environments (on_env_error='reset') are dropped
-        obs, raw_mean, mean, std, exploration_std, action, rewards, next_obs, terminated = (
-            result.kept(
-                envs.obs,
-                raw_mean,
-                mean,
-                std,
-                exploration_std,
-                action,
-                result.rewards,
-                result.next_obs,
-                result.terminated,
-            )
+        (
+            obs,
+            raw_mean,
+            mean,
+            std,
+            exploration_std,
+            action,
+            rewards,
+            learning_rewards,
+            next_obs,
+            terminated,
+        ) = result.kept(
+            inputs,
+            raw_mean,
+            mean,
+            std,
+            exploration_std,
+            action,
+            result.rewards,
+            learning_rewards,
+            self._inputs(result.next_obs),
+            result.terminated,
         )
         if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
             return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
         v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)  # 4
         td_mean, td_std = td_targets(
-            rewards, v_next, v_next_std, terminated, cfg.gamma, cfg.bootstrap_on_terminal
+            learning_rewards, v_next, v_next_std, terminated, cfg.gamma, cfg.bootstrap_on_terminal
         )
         adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
         scale = (
@@ -225,6 +256,11 @@ class BA2C(Agent):
             "advantage/scaling_factor": scale,
             "train/learning_rate": lr,
             "reward/step": rewards,
+            **(
+                {"reward/scale": self.reward_scaler.scale}
+                if self.reward_scaler is not None
+                else {}
+            ),
             **self._fault_metrics(envs, result),
             **(
                 self._realised_shift(obs, mean, target_mean, v_mean, td_mean)

@@ -20,6 +20,7 @@ import numpy as np
 from .curve import LearningCurve, base_case
 from .env_state import ResumeGuarantee, resume_guarantee
 from .envs import EnvBatch, EnvSource, StepResult, check_spaces, env_id_of, env_source_of, make_env
+from .normalization import ObservationNormalizer
 from .seeding import generator
 
 
@@ -67,6 +68,19 @@ class Agent:
         self._tensorboard = tensorboard
         self._wandb = wandb
         self.last_metrics: dict[str, float] = {}
+        #: Option ``normalize_observations``: what the networks see of an observation.
+        self.obs_normalizer = (
+            ObservationNormalizer(
+                self.obs_dim, cfg.observation_clip, cfg.observation_stats_updates
+            )
+            if getattr(cfg, "normalize_observations", False)
+            else None
+        )
+
+    def _inputs(self, obs: np.ndarray) -> np.ndarray:
+        """The networks' inputs for raw observations ``obs`` (n, obs_dim): normalised
+        with the current statistics (option ``normalize_observations``), else ``obs``."""
+        return obs if self.obs_normalizer is None else self.obs_normalizer(obs)
 
     # ------------------------------------------------------------------ results
     @property
@@ -118,7 +132,7 @@ class Agent:
                 f"observation has shape {obs.shape}, expected ({self.obs_dim},) "
                 f"or (n, {self.obs_dim})"
             )
-        mean, exploration_std = self._acting(batch)
+        mean, exploration_std = self._acting(self._inputs(batch))
         if deterministic:
             action = mean
         else:

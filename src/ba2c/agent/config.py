@@ -119,6 +119,20 @@ class ConfigFields:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])
         return cls(**values).validate()
 
+    #: Named presets: a bundle of field values, the same on every environment.
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = {}
+
+    def with_preset(self, name: str | None) -> Any:
+        """This config with the fields of preset ``name`` set (and ``preset`` recording
+        the name); None returns it unchanged. An unknown name is an error listing the
+        presets."""
+        if name is None:
+            return self
+        if name not in self.PRESETS:
+            known = ", ".join(self.PRESETS) or "none"
+            raise ValueError(f"unknown preset {name!r}; known presets: {known}")
+        return self.replace(**self.PRESETS[name], preset=name)
+
     def replace(self, **changes: Any) -> Any:
         """A validated copy with some fields changed (unknown names are an error)."""
         return type(self).from_dict({**self.to_dict(), **changes})
@@ -127,6 +141,17 @@ class ConfigFields:
 @dataclass
 class BA2CConfig(ConfigFields):
     """All hyperparameters and options of BA2C (spec §2, paper Table 1)."""
+
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {
+        "normalize_observations": False,
+        "observation_clip": 10.0,
+        "observation_stats_updates": 0,
+        "normalize_rewards": False,
+        "reward_clip": 10.0,
+        "actor_prior_std": 0.0,
+        "torch_steps": 1,
+        "preset": None,
+    }
 
     # --- the batch of environments (Table 1: batch size = number of environments)
     n_envs: int = 256
@@ -211,6 +236,29 @@ class BA2CConfig(ConfigFields):
     ivon_predict_samples: int = 10
     """IVON posterior samples per prediction (mean and std over them, plus beta)."""
 
+    # --- scale (beyond the paper, all off by default; docs/presets.md)
+    normalize_observations: bool = False
+    """Feed actor and critic observations shifted by their running mean and divided by
+    their running std, clipped to +-observation_clip (VecNormalize's transform)."""
+    observation_clip: float = 10.0
+    """Clip of the normalised observations."""
+    observation_stats_updates: int = 0
+    """Updates whose observations update the normalisation statistics, which are frozen
+    after them (0: updated for the whole run)."""
+    normalize_rewards: bool = False
+    """Train the critic on rewards divided by the running std of the discounted return
+    (the curve keeps the environment's rewards)."""
+    reward_clip: float = 10.0
+    """Clip of the scaled rewards."""
+    actor_prior_std: float = 0.0
+    """> 0: scale the FG actor's output-layer prior so that a fresh actor's std beyond
+    beta_actor, on unit-scale inputs, is this fraction of each action's half-range
+    (0: the paper's prior)."""
+    torch_steps: int = 1
+    """Adam steps of the PyTorch MLPs per update on each batch."""
+    preset: str | None = None
+    """The named preset the config was built from (ba2c.presets), recorded with the run."""
+
     # --- bookkeeping
     seed: int = 0
     """The run's seed: every random stream of the run (approximators, exploration noise,
@@ -257,7 +305,22 @@ class BA2CConfig(ConfigFields):
             not self.independent_networks or self.actor == "fg",
             "True only with actor='fg' (one FG-BNN per action dimension)",
         )
+        self._check_counts("torch_steps")
+        self._check_positive("observation_clip", "reward_clip")
+        check(
+            "observation_stats_updates",
+            is_int(self.observation_stats_updates) and self.observation_stats_updates >= 0,
+            "an int >= 0 (0: never frozen)",
+        )
+        check(
+            "actor_prior_std",
+            is_real(self.actor_prior_std) and self.actor_prior_std >= 0,
+            "a finite number >= 0 (0: the paper's prior)",
+        )
+        check("preset", self.preset is None or isinstance(self.preset, str), "None or a name")
         for name in (
+            "normalize_observations",
+            "normalize_rewards",
             "observe_after_preexecution",
             "bootstrap_on_terminal",
             "normalize_advantages",

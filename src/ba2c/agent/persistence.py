@@ -233,7 +233,35 @@ def agent_metadata(model: Any) -> dict[str, Any]:
         "action_high": model.action_high.tolist(),
         "num_timesteps": model.num_timesteps,
         "num_updates": model.num_updates,
+        **(
+            {"normalizers": {name: n.state() for name, n in normalizers(model).items()}}
+            if normalizers(model)
+            else {}
+        ),
     }
+
+
+def normalizers(model: Any) -> dict[str, Any]:
+    """The agent's running input and reward statistics (options ``normalize_observations``,
+    ``normalize_rewards``) by name; empty when it uses neither."""
+    found = {
+        "observations": getattr(model, "obs_normalizer", None),
+        "rewards": getattr(model, "reward_scaler", None),
+    }
+    return {name: normalizer for name, normalizer in found.items() if normalizer is not None}
+
+
+def restore_normalizers(model: Any, metadata: dict[str, Any], path: Path) -> None:
+    """Give ``model``'s normalisers the statistics saved in ``metadata`` (a
+    :class:`CorruptRunError` naming ``path`` if they are missing or do not fit)."""
+    saved = metadata.get("normalizers", {})
+    for name, normalizer in normalizers(model).items():
+        try:
+            normalizer.load_state(saved[name])
+        except (KeyError, TypeError, ValueError) as error:
+            raise CorruptRunError(
+                f"{path}: cannot restore the {name} normalisation statistics: {error!r}"
+            ) from error
 
 
 def capture(model: BA2C, include_envs: bool) -> SavedModel:
@@ -305,6 +333,7 @@ def restore(model: BA2C, saved: SavedModel, path: Path) -> None:
         model.critic.load_state_members(saved.approximators["critic"])
     except Exception as error:
         raise CorruptRunError(f"{path}: cannot restore the approximators: {error}") from error
+    restore_normalizers(model, metadata, path)
     for attribute, state in metadata["rng_states"].items():
         getattr(model, attribute).bit_generator.state = state
     model.num_timesteps = int(metadata["num_timesteps"])

@@ -75,7 +75,13 @@ def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int) 
         from .torch_mlp import TorchMLPApproximator
 
         return TorchMLPApproximator(
-            in_dim, out_dim, beta, seed, config.hidden_sizes, lr=config.torch_lr
+            in_dim,
+            out_dim,
+            beta,
+            seed,
+            config.hidden_sizes,
+            lr=config.torch_lr,
+            steps=getattr(config, "torch_steps", 1),
         )
     if kind == "ivon":
         from .ivon_mlp import IVONApproximator

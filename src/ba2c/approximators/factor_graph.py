@@ -41,6 +41,7 @@ class FactorGraphApproximator:
         self.skipped_batches = 0
         self.last_problem: str | None = None
         self.independent = independent
+        self.in_dim, self.out_dim = in_dim, out_dim
         outputs = [1] * out_dim if independent else [out_dim]
         self.nets = [
             FactorGraphNet(in_dim, default_layers(k, beta, hidden_sizes, leak), seed=seed + j)
@@ -49,6 +50,33 @@ class FactorGraphApproximator:
         #: The kernel's counters (``stats_to_counts`` names) summed over the nets, of the
         #: last :meth:`train`.
         self.last_counts: dict[str, int] = {}
+
+    def scale_output_prior(self, target_std: np.ndarray, probe_rows: int = 256) -> None:
+        """Scale each untrained network's output-layer prior (weight means and stds, bias
+        std) so that its predictive std beyond ``beta`` (root mean square over unit-scale inputs:
+        ``probe_rows`` standard-normal rows of a fixed generator) is ``target_std`` per
+        output. Moment propagation (docs/algorithm.md §1) makes the output's variance from
+        the weights scale with the square of that factor exactly, so one factor per output
+        suffices. Used by the option ``actor_prior_std``: a fresh actor then explores at
+        a chosen fraction of the action range instead of one set by the input scale."""
+        target_std = np.broadcast_to(np.asarray(target_std, dtype=np.float64), (self.out_dim,))
+        probe = np.random.default_rng(0).standard_normal((probe_rows, self.in_dim))
+        start = 0
+        for net in self.nets:
+            if net.num_batches_trained:
+                raise ValueError("scale_output_prior: the network is already trained")
+            _, std = net.predict(probe)
+            width = std.shape[1]
+            weight_std = np.sqrt(np.maximum(np.mean(std**2, axis=0) - net.beta**2, 1e-300))
+            factor = target_std[start : start + width] / weight_std
+            start += width
+            prior = net.posterior()
+            last = prior[-1]
+            last["W_mean"] = last["W_mean"] * factor
+            last["W_var"] = last["W_var"] * factor**2
+            last["b_mean"] = last["b_mean"] * factor
+            last["b_var"] = last["b_var"] * factor**2
+            net.set_prior(prior)
 
     def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if len(self.nets) == 1:

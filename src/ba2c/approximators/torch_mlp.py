@@ -43,8 +43,10 @@ class TorchMLPApproximator:
         hidden_sizes: Sequence[int] = (64, 64),
         *,
         lr: float = 0.003,
+        steps: int = 1,
     ) -> None:
         torch.set_num_threads(1)
+        self.steps = int(steps)
         self.beta = float(beta)
         with torch.random.fork_rng():
             torch.manual_seed(seed)
@@ -59,10 +61,11 @@ class TorchMLPApproximator:
     def train(self, X: np.ndarray, target_mean: np.ndarray, target_std: np.ndarray) -> None:
         inputs = torch.as_tensor(X, dtype=torch.float32)
         targets = torch.as_tensor(target_mean, dtype=torch.float32)
-        self.optimizer.zero_grad()
-        loss = torch.nn.functional.mse_loss(self.model(inputs), targets)
-        loss.backward()
-        self.optimizer.step()
+        for _ in range(self.steps):
+            self.optimizer.zero_grad()
+            loss = torch.nn.functional.mse_loss(self.model(inputs), targets)
+            loss.backward()
+            self.optimizer.step()
 
     def diagnostics(self) -> dict[str, float]:
         return {}

@@ -1,0 +1,197 @@
+"""Studies of candidate preset settings on seeds that are never reported (100 and above).
+
+A study is a set of named candidates (config overrides of BA2C or BOAC) run on some
+environments for some seeds and steps. Each finished run is one small JSON file under
+``docs/studies/data/<study>/`` (its settings, the learning curve every 256 env steps, the
+actor's predicted std over training, wall time), written atomically, so a study is resumable:
+runs with a file are skipped. The table printed compares the candidates per environment:
+IQM over seeds of the final level (mean of the last tenth of the curve) and of the curve at
+25.6k steps, with each seed's final level.
+
+Run: ``python benchmarks/preset_study.py STUDY [--workers 2] [--table-only]``; the studies
+are defined in :data:`STUDIES` below (docs/presets.md reports them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "docs" / "studies" / "data"
+EVERY = 256
+EARLY = 25_600
+
+SCALED = {"normalize_observations": True}
+
+STUDIES: dict[str, dict[str, Any]] = {
+    # What each scale option does alone and together, FG actor and critic (BA2C).
+    "ba2c-scale": {
+        "algorithm": "ba2c",
+        "envs": ("HalfCheetah-v5", "Pendulum-v1"),
+        "seeds": (100, 101, 102),
+        "steps": 102_400,
+        "candidates": {
+            "paper": {},
+            "obs": {"normalize_observations": True},
+            "obs+reward": {"normalize_observations": True, "normalize_rewards": True},
+            "obs+reward+prior": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "actor_prior_std": 0.3,
+            },
+            "torch actor+obs+reward": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "normalize_rewards": True,
+            },
+            "torch actor x4+obs+reward": {
+                "actor": "torch",
+                "torch_steps": 4,
+                "normalize_observations": True,
+                "normalize_rewards": True,
+            },
+        },
+    },
+}
+
+
+def run_key(algorithm: str, env: str, seed: int, steps: int, overrides: dict[str, Any]) -> str:
+    text = json.dumps([algorithm, env, seed, steps, overrides], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_one(job: dict[str, Any]) -> str:
+    """Train one run and write its result file; returns a one-line summary."""
+    from ba2c.files import write_atomically
+
+    started = time.perf_counter()
+    algorithm, env, seed, steps = job["algorithm"], job["env"], job["seed"], job["steps"]
+    if algorithm == "ba2c":
+        from ba2c import BA2C as agent_class
+    else:
+        from ba2c import BOAC as agent_class
+    stds: list[list[float]] = []
+
+    def watch(model: Any, info: dict[str, Any]) -> None:
+        if model.num_updates % 10 == 0:
+            value = info.get("action/std/p50", info.get("actor/std/p50"))
+            stds.append([model.num_timesteps, float(value) if value is not None else float("nan")])
+
+    model = agent_class(env, seed=seed, **job["overrides"])
+    model.learn(steps, callback=watch)
+    curve = model.curve
+    result = {
+        "study": job["study"],
+        "candidate": job["candidate"],
+        "algorithm": algorithm,
+        "env": env,
+        "seed": seed,
+        "steps": steps,
+        "overrides": job["overrides"],
+        "config": model.config.to_dict(),
+        "curve_every": EVERY,
+        "curve": [round(float(v), 6) for v in curve[EVERY - 1 :: EVERY]],
+        "actor_std_p50": stds,
+        "seconds": time.perf_counter() - started,
+    }
+    write_atomically(Path(job["path"]), json.dumps(result).encode())
+    final = float(np.mean(curve[int(len(curve) * 0.9) :]))
+    return f"{job['candidate']} | {env} | seed {seed}: final {final:.3f}"
+
+
+def jobs_of(name: str) -> list[dict[str, Any]]:
+    study = STUDIES[name]
+    jobs = []
+    for candidate, overrides in study["candidates"].items():
+        for env in study["envs"]:
+            for seed in study["seeds"]:
+                key = run_key(study["algorithm"], env, seed, study["steps"], overrides)
+                jobs.append(
+                    {
+                        "study": name,
+                        "candidate": candidate,
+                        "algorithm": study["algorithm"],
+                        "env": env,
+                        "seed": seed,
+                        "steps": study["steps"],
+                        "overrides": overrides,
+                        "path": str(DATA / name / f"{key}.json"),
+                    }
+                )
+    return jobs
+
+
+def iqm(values: list[float]) -> float:
+    from scipy.stats import trim_mean
+
+    return float(trim_mean(np.asarray(values, dtype=np.float64), 0.25))
+
+
+def table(name: str) -> str:
+    study = STUDIES[name]
+    lines = [
+        f"study {name}: {study['algorithm']}, {study['steps']:,} steps, seeds "
+        f"{', '.join(map(str, study['seeds']))}; IQM over seeds (final = mean of the "
+        "curve's last tenth)",
+        "",
+        "| candidate | env | final | at 25.6k | seeds' finals | runs |",
+        "|---|---|---|---|---|---|",
+    ]
+    for job_group in _grouped(jobs_of(name)):
+        candidate, env, paths = job_group
+        results = [json.loads(Path(p).read_text()) for p in paths if Path(p).exists()]
+        if not results:
+            lines.append(f"| {candidate} | {env} | - | - | - | 0/{len(paths)} |")
+            continue
+        finals = []
+        early = []
+        for result in results:
+            curve = np.asarray(result["curve"])
+            finals.append(float(np.mean(curve[int(len(curve) * 0.9) :])))
+            early.append(float(curve[min(EARLY // EVERY, len(curve)) - 1]))
+        lines.append(
+            f"| {candidate} | {env} | {iqm(finals):.3f} | {iqm(early):.3f} | "
+            f"{', '.join(f'{v:.3f}' for v in finals)} | {len(results)}/{len(paths)} |"
+        )
+    return "\n".join(lines)
+
+
+def _grouped(jobs: list[dict[str, Any]]) -> list[tuple[str, str, list[str]]]:
+    groups: dict[tuple[str, str], list[str]] = {}
+    for job in jobs:
+        groups.setdefault((job["candidate"], job["env"]), []).append(job["path"])
+    return [(c, e, paths) for (c, e), paths in groups.items()]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("study", choices=sorted(STUDIES))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--table-only", action="store_true")
+    args = parser.parse_args(argv)
+    if not args.table_only:
+        todo = [job for job in jobs_of(args.study) if not Path(job["path"]).exists()]
+        (DATA / args.study).mkdir(parents=True, exist_ok=True)
+        print(f"{len(todo)} runs to do", flush=True)
+        with ProcessPoolExecutor(args.workers) as pool:
+            for line in pool.map(run_one, todo):
+                print(line, flush=True)
+    print(table(args.study))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
