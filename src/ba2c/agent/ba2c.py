@@ -48,7 +48,7 @@ class BA2C(Agent):
             environment's reset seed, pre-execution, random resets) derives from it
             (:mod:`ba2c.agent.seeding`).
         config: a :class:`BA2CConfig`; keyword ``overrides`` change single fields of it.
-        preset: the name of a preset (:data:`ba2c.agent.config.BA2C_PRESETS`, e.g.
+        preset: the name of a preset (:attr:`BA2CConfig.PRESETS`, e.g.
             ``"scaled"``) applied to ``config`` before ``overrides``; None: the paper's
             settings.
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
@@ -74,10 +74,15 @@ class BA2C(Agent):
         wandb: bool = False,
         **overrides: Any,
     ) -> None:
-        config = (config or BA2CConfig()).with_preset(preset)
+        config = config or BA2CConfig()
         changes = {
             name: value
-            for name, value in (("actor", actor), ("critic", critic), ("seed", seed))
+            for name, value in (
+                ("preset", preset),
+                ("actor", actor),
+                ("critic", critic),
+                ("seed", seed),
+            )
             if value is not None
         }
         self.config = config.replace(**changes, **overrides)
@@ -257,9 +262,7 @@ class BA2C(Agent):
             "train/learning_rate": lr,
             "reward/step": rewards,
             **(
-                {"reward/scale": self.reward_scaler.scale}
-                if self.reward_scaler is not None
-                else {}
+                {"reward/scale": self.reward_scaler.scale} if self.reward_scaler is not None else {}
             ),
             **self._fault_metrics(envs, result),
             **(

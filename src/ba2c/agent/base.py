@@ -70,9 +70,7 @@ class Agent:
         self.last_metrics: dict[str, float] = {}
         #: Option ``normalize_observations``: what the networks see of an observation.
         self.obs_normalizer = (
-            ObservationNormalizer(
-                self.obs_dim, cfg.observation_clip, cfg.observation_stats_updates
-            )
+            ObservationNormalizer(self.obs_dim, cfg.observation_clip, cfg.observation_stats_updates)
             if getattr(cfg, "normalize_observations", False)
             else None
         )

@@ -119,23 +119,24 @@ class ConfigFields:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])
         return cls(**values).validate()
 
-    #: Named presets: a bundle of field values, the same on every environment.
+    #: Named presets: a bundle of field values, the same on every environment
+    #: (docs/presets.md). Setting the field ``preset`` to a name applies its values.
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = {}
 
-    def with_preset(self, name: str | None) -> Any:
-        """This config with the fields of preset ``name`` set (and ``preset`` recording
-        the name); None returns it unchanged. An unknown name is an error listing the
-        presets."""
-        if name is None:
-            return self
-        if name not in self.PRESETS:
-            known = ", ".join(self.PRESETS) or "none"
-            raise ValueError(f"unknown preset {name!r}; known presets: {known}")
-        return self.replace(**self.PRESETS[name], preset=name)
-
     def replace(self, **changes: Any) -> Any:
-        """A validated copy with some fields changed (unknown names are an error)."""
-        return type(self).from_dict({**self.to_dict(), **changes})
+        """A validated copy with some fields changed (unknown names are an error).
+
+        Changing ``preset`` to a name first sets every field of that preset
+        (:data:`PRESETS`), then the other ``changes``: ``replace(preset="scaled", alpha=0.1)``
+        is the preset with alpha changed. An unknown preset is an error listing them."""
+        base = self.to_dict()
+        name = changes.get("preset")
+        if name is not None and name != base.get("preset"):
+            if name not in self.PRESETS:
+                known = ", ".join(self.PRESETS) or "none"
+                raise ValueError(f"unknown preset {name!r}; known presets: {known}")
+            base.update(self.PRESETS[name])
+        return type(self).from_dict({**base, **changes})
 
 
 @dataclass

@@ -1,0 +1,215 @@
+"""The scale options beyond the paper (docs/presets.md): observation and reward
+normalisation, the FG actor's output prior, Adam steps per update, and presets.
+
+Each is off by default (the paper's runs keep their keys); each does what it says, is saved
+with the model, and a run killed with SIGKILL and resumed equals an uninterrupted one."""
+
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+
+from ba2c import BA2C
+from ba2c.agent.config import BA2CConfig
+from ba2c.agent.normalization import ObservationNormalizer, ReturnScaler, RunningMeanStd
+
+from .test_resume import _read, _resume, _start, _train, _wait_for_checkpoint
+
+NEW_FIELDS = (
+    "normalize_observations",
+    "observation_clip",
+    "observation_stats_updates",
+    "normalize_rewards",
+    "reward_clip",
+    "actor_prior_std",
+    "torch_steps",
+    "preset",
+)
+
+
+def test_running_statistics_equal_numpys_over_all_rows():
+    rng = np.random.default_rng(1)
+    batches = [rng.normal(3.0, 2.0, size=(n, 4)) for n in (5, 17, 1, 40)]
+    stats = RunningMeanStd((4,), epsilon=0.0)
+    stats.count = 0.0  # no prior pseudo-count: the plain mean and variance
+    for batch in batches:
+        stats.update(batch)
+    rows = np.concatenate(batches)
+    np.testing.assert_allclose(stats.mean, rows.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(stats.var, rows.var(axis=0), rtol=1e-12)
+    assert stats.count == len(rows)
+
+
+def test_observation_normalizer_standardises_clips_and_freezes():
+    rng = np.random.default_rng(2)
+    normalizer = ObservationNormalizer(2, clip=3.0, stats_updates=2)
+    for _ in range(2):
+        normalizer.update(rng.normal([10.0, -5.0], [4.0, 0.5], size=(2000, 2)))
+    assert normalizer.frozen
+    frozen_mean = normalizer.stats.mean.copy()
+    normalizer.update(rng.normal(100.0, 1.0, size=(50, 2)))  # ignored once frozen
+    np.testing.assert_array_equal(normalizer.stats.mean, frozen_mean)
+    scaled = normalizer(rng.normal([10.0, -5.0], [4.0, 0.5], size=(4000, 2)))
+    np.testing.assert_allclose(scaled.mean(axis=0), 0.0, atol=0.05)
+    np.testing.assert_allclose(scaled.std(axis=0), 1.0, atol=0.05)
+    assert normalizer(np.array([[1e6, -1e6]])).tolist() == [[3.0, -3.0]]
+
+
+def test_return_scaler_divides_by_the_std_of_the_discounted_returns():
+    scaler = ReturnScaler(n_envs=2, gamma=0.5, clip=100.0)
+    scaler.stats.count = 0.0
+    rewards = np.array([1.0, 2.0])
+    returns = []
+    expected_returns = np.zeros(2)
+    for step in range(6):
+        ended = np.array([step == 2, False])
+        scaled = scaler(rewards, ended)
+        expected_returns = expected_returns * 0.5 + rewards
+        returns.append(expected_returns.copy())
+        std = np.sqrt(np.var(np.concatenate(returns)) + 1e-8)
+        np.testing.assert_allclose(scaled, rewards / std, rtol=1e-12)
+        expected_returns[ended] = 0.0
+    assert scaler.returns[0] == 1.0 + 0.5 * 1.0 + 0.25 * 1.0  # reset after step 2
+
+
+def test_paper_defaults_keep_their_run_keys():
+    key = BA2CConfig().key_dict()
+    assert not set(NEW_FIELDS) & set(key)
+    assert BA2CConfig.from_dict(key) == BA2CConfig()
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "allowed"),
+    [
+        ("observation_clip", 0.0, "> 0"),
+        ("reward_clip", float("inf"), "> 0"),
+        ("observation_stats_updates", -1, ">= 0"),
+        ("actor_prior_std", -0.1, ">= 0"),
+        ("torch_steps", 0, ">= 1"),
+        ("normalize_rewards", "yes", "True or False"),
+    ],
+)
+def test_bad_values_name_the_field(field, value, allowed):
+    with pytest.raises(ValueError, match=f"{field}=.*{allowed}"):
+        BA2CConfig().replace(**{field: value})
+
+
+def test_an_unknown_preset_lists_the_known_ones():
+    with pytest.raises(ValueError, match="unknown preset 'fastest'; known presets: "):
+        BA2CConfig().replace(preset="fastest")
+
+
+def test_a_preset_sets_its_fields_and_later_changes_win(monkeypatch):
+    monkeypatch.setitem(
+        BA2CConfig.PRESETS, "probe", {"normalize_observations": True, "alpha": 0.07}
+    )
+    config = BA2CConfig().replace(preset="probe", alpha=0.06)
+    assert (config.preset, config.normalize_observations, config.alpha) == ("probe", True, 0.06)
+    # a saved config is read as it was saved, not expanded again
+    assert BA2CConfig.from_dict(config.to_dict()).alpha == 0.06
+
+
+def test_actor_prior_std_sets_a_fresh_actors_std_to_that_share_of_the_range():
+    model = BA2C("Pendulum-v1", n_envs=4, actor_prior_std=0.3, seed=3)  # bounds +-2
+    plain = BA2C("Pendulum-v1", n_envs=4, seed=3)
+    probe = np.random.default_rng(0).standard_normal((256, 3))
+    beta = model.config.beta_actor
+    weight_std = np.sqrt(np.mean(model.actor.predict(probe)[1] ** 2) - beta**2)
+    assert weight_std == pytest.approx(0.3 * 2.0, rel=1e-9)
+    assert np.sqrt(np.mean(plain.actor.predict(probe)[1] ** 2) - beta**2) > 1.0
+    # the prior's shape is kept: the means are the plain prior's, scaled
+    ratio = model.actor.predict(probe)[0] / plain.actor.predict(probe)[0]
+    np.testing.assert_allclose(ratio, ratio[0, 0], rtol=1e-9)
+
+
+def test_torch_steps_take_that_many_adam_steps():
+    obs = np.random.default_rng(0).normal(size=(64, 3))
+    target = np.full((64, 1), 0.5)
+    errors = []
+    for steps in (1, 5):
+        model = BA2C("Pendulum-v1", n_envs=4, actor="torch", torch_steps=steps, seed=0)
+        model.actor.train(obs, target, np.full_like(target, 0.05))
+        errors.append(float(np.mean((model.actor.predict(obs)[0] - target) ** 2)))
+    assert errors[1] < errors[0]
+
+
+def test_normalised_inputs_reach_the_networks_and_predict_uses_them():
+    model = BA2C("Pendulum-v1", n_envs=8, normalize_observations=True, seed=1)
+    model.learn(8 * 5)
+    stats = model.obs_normalizer.stats
+    assert model.obs_normalizer.updates == 5
+    obs = np.array([[1.0, 0.0, 8.0]])
+    expected = np.clip((obs - stats.mean) / np.sqrt(stats.var + 1e-8), -10, 10)
+    np.testing.assert_allclose(
+        model.predict(obs, deterministic=True)[0],
+        np.clip(model.actor.predict(expected)[0], -1.8, 1.8),
+    )
+
+
+def test_normalisers_are_saved_and_a_loaded_model_continues_identically(tmp_path):
+    settings = {"n_envs": 8, "normalize_observations": True, "normalize_rewards": True}
+    whole = BA2C("Pendulum-v1", seed=2, **settings).learn(8 * 20)
+    first = BA2C("Pendulum-v1", seed=2, **settings).learn(8 * 10)
+    first.save(tmp_path / "half", include_envs=True)
+    loaded = BA2C.load(tmp_path / "half")
+    assert loaded.obs_normalizer.state() == first.obs_normalizer.state()
+    assert loaded.reward_scaler.state() == first.reward_scaler.state()
+    loaded.learn(8 * 10)
+    np.testing.assert_array_equal(loaded.curve, whole.curve)
+    assert loaded.obs_normalizer.state() == whole.obs_normalizer.state()
+
+
+SCALED_ARGS = [
+    "--normalize-observations",
+    "--normalize-rewards",
+    "--actor-prior-std",
+    "0.3",
+    "--n-envs",
+    "8",
+    "--steps",
+    str(8 * 200),
+    "--pre-execution-factor",
+    "1",
+    "--hidden-sizes",
+    "16",
+    "--checkpoint-every",
+    "10",
+    "--no-progress",
+    "--no-tensorboard",
+    "--seed",
+    "6",
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env", ["Pendulum-v1", "Reacher-v5"])
+def test_scaled_run_killed_and_resumed_equals_an_uninterrupted_one(env, tmp_path):
+    args = ["--env", env, *SCALED_ARGS]
+    warm = _train(
+        *args[:2],
+        "--n-envs",
+        "4",
+        "--steps",
+        "8",
+        "--no-progress",
+        "--no-tensorboard",
+        "--runs-dir",
+        str(tmp_path / "warm"),
+        "--name",
+        "w",
+    )
+    assert warm.returncode == 0, warm.stderr  # fills numba's cache for both runs
+    reference = _train(*args, "--runs-dir", str(tmp_path / "full"), "--name", "run")
+    assert reference.returncode == 0, reference.stderr
+    process = _start(tmp_path, "run", args)
+    folder = tmp_path / "run"
+    done = _wait_for_checkpoint(process, folder / "checkpoint.zip", 20)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert done < 200
+    _resume(folder)
+    full = tmp_path / "full" / "run"
+    for name in ("curve.csv", "episodes.csv", "metrics.csv"):
+        assert _read(folder / name) == _read(full / name), name
