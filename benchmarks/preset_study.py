@@ -79,10 +79,9 @@ def run_one(job: dict[str, Any]) -> str:
 
     started = time.perf_counter()
     algorithm, env, seed, steps = job["algorithm"], job["env"], job["seed"], job["steps"]
-    if algorithm == "ba2c":
-        from ba2c import BA2C as agent_class
-    else:
-        from ba2c import BOAC as agent_class
+    from ba2c import BA2C, BOAC
+
+    agent_class = BA2C if algorithm == "ba2c" else BOAC
     stds: list[list[float]] = []
 
     def watch(model: Any, info: dict[str, Any]) -> None:

@@ -213,3 +213,49 @@ def test_scaled_run_killed_and_resumed_equals_an_uninterrupted_one(env, tmp_path
     full = tmp_path / "full" / "run"
     for name in ("curve.csv", "episodes.csv", "metrics.csv"):
         assert _read(folder / name) == _read(full / name), name
+
+
+# ---------------------------------------------------------------------- BOAC
+BOAC_SCALED = {
+    "n_envs": 2,
+    "warmup_steps": 64,
+    "block_size": 16,
+    "buffer_size": 256,
+    "hidden_sizes": (8,),
+    "normalize_observations": True,
+    "normalize_rewards": True,
+}
+
+
+def test_boac_defaults_keep_their_run_keys():
+    from ba2c.offpolicy.config import BOACConfig
+
+    assert not set(NEW_FIELDS) & set(BOACConfig().key_dict())
+
+
+def test_boac_measures_the_reward_scale_over_the_warm_up_only():
+    from ba2c import BOAC
+
+    model = BOAC("Pendulum-v1", seed=3, **BOAC_SCALED)
+    model.learn(64)
+    scale = model.reward_scaler.scale
+    assert scale > 1.0  # Pendulum's returns spread over several units
+    model.learn(64)
+    assert model.reward_scaler.scale == scale
+    assert model.obs_normalizer.updates == 64  # one per step of all environments
+
+
+@pytest.mark.parametrize("env", ["Pendulum-v1", "Reacher-v5"])
+def test_boac_with_normalisation_resumes_bit_for_bit(env, tmp_path):
+    from ba2c import BOAC
+
+    whole = BOAC(env, seed=4, **BOAC_SCALED).learn(160)
+    first = BOAC(env, seed=4, **BOAC_SCALED).learn(80)
+    first.save(tmp_path / "half", include_envs=True)
+    loaded = BOAC.load(tmp_path / "half")
+    assert loaded.obs_normalizer.state() == first.obs_normalizer.state()
+    assert loaded.reward_scaler.state() == first.reward_scaler.state()
+    loaded.learn(80)
+    np.testing.assert_array_equal(loaded.curve, whole.curve)
+    obs = np.random.default_rng(0).normal(size=(8, loaded.obs_dim))
+    np.testing.assert_array_equal(loaded.predict(obs)[0], whole.predict(obs)[0])

@@ -90,6 +90,20 @@ class ConfigFields:
         check("seed", is_int(cfg.seed) and cfg.seed >= 0, "an int >= 0")
         self.hidden_sizes = tuple(cfg.hidden_sizes)
 
+    def _check_scale_options(self) -> None:
+        """The checks of the normalisation options and the preset's name, which every
+        agent's config has (docs/presets.md)."""
+        cfg: Any = self
+        self._check_positive("observation_clip", "reward_clip")
+        self._check(
+            "observation_stats_updates",
+            is_int(cfg.observation_stats_updates) and cfg.observation_stats_updates >= 0,
+            "an int >= 0 (0: never frozen)",
+        )
+        self._check("preset", cfg.preset is None or isinstance(cfg.preset, str), "None or a name")
+        for name in ("normalize_observations", "normalize_rewards"):
+            self._check(name, isinstance(getattr(self, name), bool), "True or False")
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every field."""
         data = dataclasses.asdict(self)  # type: ignore[call-overload]
@@ -258,7 +272,8 @@ class BA2CConfig(ConfigFields):
     torch_steps: int = 1
     """Adam steps of the PyTorch MLPs per update on each batch."""
     preset: str | None = None
-    """The named preset the config was built from (ba2c.presets), recorded with the run."""
+    """A named preset (BA2CConfig.PRESETS, listed by --help): its settings first, then
+    the other changes; recorded with the run."""
 
     # --- bookkeeping
     seed: int = 0
@@ -307,21 +322,13 @@ class BA2CConfig(ConfigFields):
             "True only with actor='fg' (one FG-BNN per action dimension)",
         )
         self._check_counts("torch_steps")
-        self._check_positive("observation_clip", "reward_clip")
-        check(
-            "observation_stats_updates",
-            is_int(self.observation_stats_updates) and self.observation_stats_updates >= 0,
-            "an int >= 0 (0: never frozen)",
-        )
+        self._check_scale_options()
         check(
             "actor_prior_std",
             is_real(self.actor_prior_std) and self.actor_prior_std >= 0,
             "a finite number >= 0 (0: the paper's prior)",
         )
-        check("preset", self.preset is None or isinstance(self.preset, str), "None or a name")
         for name in (
-            "normalize_observations",
-            "normalize_rewards",
             "observe_after_preexecution",
             "bootstrap_on_terminal",
             "normalize_advantages",

@@ -26,6 +26,7 @@ from ..agent.base import Agent
 from ..agent.envs import EnvBatch, EnvSource
 from ..agent.loop import run_updates, updates_for
 from ..agent.metrics import merge_updates
+from ..agent.normalization import ReturnScaler
 from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
 from ..fg import FactorGraphNet, SiteNet, default_layers
@@ -53,6 +54,8 @@ class BOAC(Agent):
         seed: the run's seed; every random stream derives from it
             (:mod:`ba2c.agent.seeding`).
         config: a :class:`BOACConfig`; keyword ``overrides`` change single fields of it.
+        preset: the name of a preset (:attr:`BOACConfig.PRESETS`) applied to ``config``
+            before ``overrides``; None: BOAC's defaults.
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
 
     Example:
@@ -67,13 +70,16 @@ class BOAC(Agent):
         seed: int | None = None,
         config: BOACConfig | None = None,
         *,
+        preset: str | None = None,
         log_dir: str | os.PathLike[str] | None = None,
         tensorboard: bool = True,
         wandb: bool = False,
         **overrides: Any,
     ) -> None:
         config = config or BOACConfig()
-        changes = {"seed": seed} if seed is not None else {}
+        changes = {
+            name: value for name, value in (("preset", preset), ("seed", seed)) if value is not None
+        }
         self.config = config.replace(**changes, **overrides)
         self._start(env, log_dir, tensorboard, wandb)
         cfg = self.config
@@ -98,6 +104,10 @@ class BOAC(Agent):
         #: Blocks trained at least once (new data is trained before any replay).
         self.blocks_trained = 0
         self.skipped_updates = 0
+        #: Option ``normalize_rewards``: the return's scale, measured over the warm-up.
+        self.reward_scaler = (
+            ReturnScaler(cfg.n_envs, cfg.gamma, cfg.reward_clip) if cfg.normalize_rewards else None
+        )
 
     def _network(self, role: str, in_dim: int, out_dim: int, index: int = 0) -> FactorGraphNet:
         cfg = self.config
@@ -170,18 +180,22 @@ class BOAC(Agent):
         ``updates_per_step`` block updates once the warm-up is over."""
         cfg = self.config
         obs = envs.obs
+        if self.obs_normalizer is not None:
+            self.obs_normalizer.update(obs)
         if self.num_timesteps < cfg.warmup_steps:
             action = self.rng.uniform(
                 self.action_low, self.action_high, (cfg.n_envs, self.action_dim)
             )
         else:
-            mean, exploration_std = self._acting(obs)
+            mean, exploration_std = self._acting(self._inputs(obs))
             noise = self.rng.standard_normal(mean.shape)
             action = np.clip(mean + exploration_std * noise, self.action_low, self.action_high)
         result = envs.step(action)
         for env in np.flatnonzero(~result.valid):
             self._store(*self.nstep.cut(int(env), obs[env]))
         ended = result.terminated | result.truncated
+        if self.reward_scaler is not None and self.num_timesteps < cfg.warmup_steps:
+            self.reward_scaler(result.rewards, ended)  # measures the return's scale
         self._store(
             *self.nstep.add(
                 *result.kept(
@@ -238,6 +252,9 @@ class BOAC(Agent):
         cfg = self.config
         block = self._next_block()
         obs, action, reward, next_obs, terminated, discount = self.buffer.block(block)
+        obs, next_obs = self._inputs(obs), self._inputs(next_obs)
+        if self.reward_scaler is not None:
+            reward = np.clip(reward / self.reward_scaler.scale, -cfg.reward_clip, cfg.reward_clip)
         td_mean, td_std = self._td_targets(reward, next_obs, terminated, discount)
         inputs = np.concatenate([obs, self._scaled(action)], axis=1)
         value = self.critics[0].net.predict(inputs)[0][:, 0]

@@ -18,7 +18,16 @@ from ..agent.config import ConfigFields, is_int, is_real
 class BOACConfig(ConfigFields):
     """All hyperparameters and options of BOAC (docs/offpolicy.md)."""
 
-    ADDED_FIELDS: ClassVar[dict[str, Any]] = {"n_step": 1, "target_std_penalty": 0.0}
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {
+        "n_step": 1,
+        "target_std_penalty": 0.0,
+        "normalize_observations": False,
+        "observation_clip": 10.0,
+        "observation_stats_updates": 0,
+        "normalize_rewards": False,
+        "reward_clip": 10.0,
+        "preset": None,
+    }
 
     # --- environments and data
     n_envs: int = 4
@@ -101,6 +110,25 @@ class BOACConfig(ConfigFields):
     """A non-finite FG-BNN message: 'raise' stops with a diagnostic, 'skip' drops the
     block's update and counts it."""
 
+    # --- scale (off by default; docs/presets.md)
+    normalize_observations: bool = False
+    """Feed actor and critics observations shifted by their running mean and divided by
+    their running std, clipped to +-observation_clip; the buffer keeps raw observations
+    and they are normalised when used."""
+    observation_clip: float = 10.0
+    """Clip of the normalised observations."""
+    observation_stats_updates: int = 0
+    """Env steps of all environments whose observations update the normalisation
+    statistics, which are frozen after them (0: updated for the whole run)."""
+    normalize_rewards: bool = False
+    """Divide the rewards of the TD targets by the std of the discounted return measured
+    over the warm-up's random actions (then fixed, so the critics' units never move)."""
+    reward_clip: float = 10.0
+    """Clip of the scaled rewards."""
+    preset: str | None = None
+    """A named preset (BOACConfig.PRESETS, listed by --help): its settings first, then
+    the other changes; recorded with the run."""
+
     # --- bookkeeping
     seed: int = 0
     """The run's seed; every random stream derives from it (:mod:`ba2c.agent.seeding`)."""
@@ -156,6 +184,7 @@ class BOACConfig(ConfigFields):
             is_real(self.target_std_penalty) and self.target_std_penalty >= 0,
             "a finite number >= 0 (0: the posterior mean)",
         )
+        self._check_scale_options()
         check(
             "actor_target_std",
             self.actor_target_std in ("exploration", "actor"),

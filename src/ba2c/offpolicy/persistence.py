@@ -42,6 +42,7 @@ from ..agent.persistence import (
     npy_bytes,
     read_archive,
     restore_envs,
+    restore_normalizers,
 )
 from ..fg import FactorGraphNet
 from ..files import write_atomically
@@ -136,6 +137,7 @@ def load(cls: type[BOAC], path: str | os.PathLike[str], env: Any, kwargs: dict) 
         replay = _load_arrays(members["replay.npz"])
         model.buffer.load_state_arrays(replay)
         model.nstep.load_state_arrays(replay)
+        restore_normalizers(model, metadata, path)
         for name, state in metadata["rng_states"].items():
             getattr(model, name).bit_generator.state = state
         model.num_timesteps = int(metadata["num_timesteps"])
