@@ -25,6 +25,8 @@ NEW_FIELDS = (
     "reward_clip",
     "actor_prior_std",
     "torch_steps",
+    "actor_window",
+    "critic_window",
     "preset",
 )
 
@@ -258,4 +260,30 @@ def test_boac_with_normalisation_resumes_bit_for_bit(env, tmp_path):
     loaded.learn(80)
     np.testing.assert_array_equal(loaded.curve, whole.curve)
     obs = np.random.default_rng(0).normal(size=(8, loaded.obs_dim))
+    np.testing.assert_array_equal(loaded.predict(obs)[0], whole.predict(obs)[0])
+
+
+def test_a_window_keeps_the_prior_times_the_last_batches_only():
+    model = BA2C("Pendulum-v1", n_envs=8, actor_window=3, critic_window=2, seed=5)
+    prior_tau, prior_rho = model.actor.nets[0].posterior_natural()
+    model.learn(8 * 6)
+    for approximator, window in ((model.actor, 3), (model.critic, 2)):
+        sites = approximator.sites[0]
+        assert sites.keys() == list(range(6 - window, 6))
+    tau, rho = model.actor.nets[0].posterior_natural()
+    messages = [model.actor.sites[0].message(k) for k in range(3, 6)]
+    np.testing.assert_allclose(tau, prior_tau + sum(m[0] for m in messages), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(rho, prior_rho + sum(m[1] for m in messages), rtol=1e-9)
+
+
+def test_a_windowed_model_is_saved_and_continues_identically(tmp_path):
+    settings = {"n_envs": 8, "actor_window": 3, "critic_window": 4, "actor_prior_std": 0.3}
+    whole = BA2C("Pendulum-v1", seed=7, **settings).learn(8 * 12)
+    first = BA2C("Pendulum-v1", seed=7, **settings).learn(8 * 6)
+    first.save(tmp_path / "half", include_envs=True)
+    loaded = BA2C.load(tmp_path / "half")
+    assert loaded.actor.sites[0].keys() == [3, 4, 5]
+    loaded.learn(8 * 6)
+    np.testing.assert_array_equal(loaded.curve, whole.curve)
+    obs = np.random.default_rng(0).normal(size=(8, 3))
     np.testing.assert_array_equal(loaded.predict(obs)[0], whole.predict(obs)[0])

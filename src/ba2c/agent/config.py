@@ -165,6 +165,8 @@ class BA2CConfig(ConfigFields):
         "reward_clip": 10.0,
         "actor_prior_std": 0.0,
         "torch_steps": 1,
+        "actor_window": 0,
+        "critic_window": 0,
         "preset": None,
     }
 
@@ -271,6 +273,12 @@ class BA2CConfig(ConfigFields):
     (0: the paper's prior)."""
     torch_steps: int = 1
     """Adam steps of the PyTorch MLPs per update on each batch."""
+    actor_window: int = 0
+    """> 0: the FG actor's posterior is its prior times the EP messages of the last this
+    many batches only (a sliding window of sites, as BOAC's), so that it keeps following
+    pseudo targets that move; 0: of every batch (the paper)."""
+    critic_window: int = 0
+    """The same for the FG critic, whose TD targets move as it learns."""
     preset: str | None = None
     """A named preset (BA2CConfig.PRESETS, listed by --help): its settings first, then
     the other changes; recorded with the run."""
@@ -322,6 +330,12 @@ class BA2CConfig(ConfigFields):
             "True only with actor='fg' (one FG-BNN per action dimension)",
         )
         self._check_counts("torch_steps")
+        for name in ("actor_window", "critic_window"):
+            check(
+                name,
+                is_int(getattr(self, name)) and getattr(self, name) >= 0,
+                "an int >= 0 (0: every batch, the paper)",
+            )
         self._check_scale_options()
         check(
             "actor_prior_std",

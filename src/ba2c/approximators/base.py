@@ -70,6 +70,7 @@ def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int) 
             num_iterations=config.num_iterations,
             independent=actor and config.independent_networks,
             on_numerical_error=config.on_numerical_error,
+            window=getattr(config, f"{role}_window", 0),
         )
     if kind == "torch":
         from .torch_mlp import TorchMLPApproximator

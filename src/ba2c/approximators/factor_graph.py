@@ -10,11 +10,12 @@ member per network, ``net0.npz``, ``net1.npz``, ... (each the network's own file
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..fg import FactorGraphNet, default_layers
+from ..fg import FactorGraphNet, SiteNet, default_layers
 from ..fg.kernels import FALLBACK_STATS, FLOOR_STATS
 
 
@@ -35,6 +36,7 @@ class FactorGraphApproximator:
         num_iterations: int = 3,
         independent: bool = False,
         on_numerical_error: str = "raise",
+        window: int = 0,
     ) -> None:
         self.num_iterations = num_iterations
         self.on_numerical_error = on_numerical_error
@@ -47,6 +49,12 @@ class FactorGraphApproximator:
             FactorGraphNet(in_dim, default_layers(k, beta, hidden_sizes, leak), seed=seed + j)
             for j, k in enumerate(outputs)
         ]
+        #: Option ``actor_window`` / ``critic_window``: each network's posterior is its
+        #: prior times the EP messages of the last ``window`` batches (0: of every batch).
+        self.window = int(window)
+        self.sites = [SiteNet(net, self.window) for net in self.nets] if self.window else None
+        #: Batches trained (the key of each batch's site).
+        self.batches = 0
         #: The kernel's counters (``stats_to_counts`` names) summed over the nets, of the
         #: last :meth:`train`.
         self.last_counts: dict[str, int] = {}
@@ -77,6 +85,8 @@ class FactorGraphApproximator:
             last["b_mean"] = last["b_mean"] * factor
             last["b_var"] = last["b_var"] * factor**2
             net.set_prior(prior)
+        if self.sites is not None:  # the sites' prior is the scaled one
+            self.sites = [SiteNet(net, self.window) for net in self.nets]
 
     def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if len(self.nets) == 1:
@@ -91,12 +101,15 @@ class FactorGraphApproximator:
         counts: dict[str, int] = {}
         for j, net in enumerate(self.nets):
             columns = slice(None) if len(self.nets) == 1 else slice(j, j + 1)
-            result = net.train_batch(
-                X,
-                target_mean[:, columns],
-                target_std[:, columns],
-                num_iterations=self.num_iterations,
-                on_numerical_error=self.on_numerical_error,
+            batch = (X, target_mean[:, columns], target_std[:, columns])
+            options = {
+                "num_iterations": self.num_iterations,
+                "on_numerical_error": self.on_numerical_error,
+            }
+            result = (
+                net.train_batch(*batch, **options)
+                if self.sites is None
+                else self.sites[j].fit(self.batches, *batch, **options)
             )
             if result.skipped:
                 self.skipped_batches += 1
@@ -104,6 +117,7 @@ class FactorGraphApproximator:
             for name, value in result.counts.items():
                 counts[name] = counts.get(name, 0) + value
         self.last_counts = counts
+        self.batches += 1
 
     def diagnostics(self) -> dict[str, float]:
         if not self.last_counts:  # not trained yet
@@ -117,15 +131,34 @@ class FactorGraphApproximator:
         }
 
     def state_members(self) -> dict[str, bytes]:
-        return {f"net{j}.npz": net.to_bytes() for j, net in enumerate(self.nets)}
+        members = {f"net{j}.npz": net.to_bytes() for j, net in enumerate(self.nets)}
+        for j, sites in enumerate(self.sites or ()):
+            arrays = {**sites.state_arrays(), "keys": np.array(sites.keys(), dtype=np.int64)}
+            buffer = io.BytesIO()
+            np.savez(buffer, **arrays, batches=np.int64(self.batches))
+            members[f"sites{j}.npz"] = buffer.getvalue()
+        return members
 
     def load_state_members(self, members: Mapping[str, bytes]) -> None:
         names = [f"net{j}.npz" for j in range(len(self.nets))]
+        if self.sites is not None:
+            names += [f"sites{j}.npz" for j in range(len(self.nets))]
         if sorted(members) != sorted(names):
             raise ValueError(
-                f"saved FG-BNN state has members {sorted(members)}, this architecture needs {names}"
+                f"saved FG-BNN state has members {sorted(members)}, this architecture needs "
+                f"{sorted(names)}"
             )
-        nets = [FactorGraphNet.from_bytes(members[name], source=name) for name in names]
+        nets = [
+            FactorGraphNet.from_bytes(members[f"net{j}.npz"], source=f"net{j}.npz")
+            for j in range(len(self.nets))
+        ]
         if any(a.num_params != b.num_params for a, b in zip(nets, self.nets, strict=True)):
             raise ValueError("saved FG-BNN state does not match this architecture")
         self.nets = nets
+        if self.sites is not None:
+            self.sites = [SiteNet(net, self.window) for net in nets]
+            for j, sites in enumerate(self.sites):
+                with np.load(io.BytesIO(members[f"sites{j}.npz"]), allow_pickle=False) as saved:
+                    arrays = {name: saved[name] for name in saved.files}
+                sites.load_state_arrays([int(k) for k in arrays["keys"]], arrays)
+                self.batches = int(arrays["batches"])
