@@ -52,6 +52,19 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "normalize_rewards": True,
                 "actor_prior_std": 0.3,
             },
+            "obs+reward+window64": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "actor_window": 64,
+                "critic_window": 64,
+            },
+            "obs+reward+prior+window16": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "actor_prior_std": 0.3,
+                "actor_window": 16,
+                "critic_window": 16,
+            },
             "torch actor+obs+reward": {
                 "actor": "torch",
                 "normalize_observations": True,
@@ -114,9 +127,10 @@ def run_one(job: dict[str, Any]) -> str:
 def jobs_of(name: str) -> list[dict[str, Any]]:
     study = STUDIES[name]
     jobs = []
-    for candidate, overrides in study["candidates"].items():
-        for env in study["envs"]:
-            for seed in study["seeds"]:
+    # environment by environment, seed by seed: every candidate's first seed comes first
+    for env in study["envs"]:
+        for seed in study["seeds"]:
+            for candidate, overrides in study["candidates"].items():
                 key = run_key(study["algorithm"], env, seed, study["steps"], overrides)
                 jobs.append(
                     {
