@@ -110,9 +110,21 @@ def _add_config_flags(parser: argparse.ArgumentParser) -> None:
             if other.default != field.default
         ]
         help_text = f"{docs[first.name].get(name, '')} (default: {'; '.join(defaults)})"
-        groups[key].add_argument(
-            _flag(name), default=None, help=help_text, **_flag_options(hints[first.name][name])
-        )
+        options = _flag_options(hints[first.name][name])
+        if name == "preset":
+            help_text += "; " + _preset_list(agents)
+            options["choices"] = sorted({p for a in agents for p in a.config_class.PRESETS})
+        groups[key].add_argument(_flag(name), default=None, help=help_text, **options)
+
+
+def _preset_list(agents: list[algorithms.Algorithm]) -> str:
+    """Each algorithm's presets with their settings, for ``--preset``'s help."""
+    parts = []
+    for algorithm in agents:
+        for preset, settings in algorithm.config_class.PRESETS.items():
+            values = ", ".join(f"{_flag(k)} {v}" for k, v in settings.items())
+            parts.append(f"{algorithm.title} '{preset}': {values}")
+    return "; ".join(parts) if parts else "no presets are defined"
 
 
 def _config_changes(args: argparse.Namespace) -> dict[str, typing.Any]:

@@ -232,7 +232,8 @@ BOAC_SCALED = {
 def test_boac_defaults_keep_their_run_keys():
     from ba2c.offpolicy.config import BOACConfig
 
-    assert not set(NEW_FIELDS) & set(BOACConfig().key_dict())
+    added = set(NEW_FIELDS) - {"n_step", "actor_window", "critic_window", "torch_steps"}
+    assert not added & set(BOACConfig().key_dict())  # BOAC has its own windows and n_step
 
 
 def test_boac_measures_the_reward_scale_over_the_warm_up_only():
@@ -284,6 +285,48 @@ def test_a_windowed_model_is_saved_and_continues_identically(tmp_path):
     loaded = BA2C.load(tmp_path / "half")
     assert loaded.actor.sites[0].keys() == [3, 4, 5]
     loaded.learn(8 * 6)
+    np.testing.assert_array_equal(loaded.curve, whole.curve)
+    obs = np.random.default_rng(0).normal(size=(8, 3))
+    np.testing.assert_array_equal(loaded.predict(obs)[0], whole.predict(obs)[0])
+
+
+def test_n_step_targets_sum_the_next_rewards_and_bootstrap_gamma_n_on(monkeypatch):
+    import ba2c.agent.ba2c as ba2c_module
+    from ba2c.agent.envs import EnvBatch
+
+    targets, step_rewards = [], []
+    td_targets, step = ba2c_module.td_targets, EnvBatch.step
+
+    def recording_targets(rewards, v_next, v_next_std, terminated, gamma, bootstrap):
+        targets.append((rewards.copy(), np.broadcast_to(gamma, rewards.shape).copy()))
+        return td_targets(rewards, v_next, v_next_std, terminated, gamma, bootstrap)
+
+    def recording_step(self, action):
+        result = step(self, action)
+        step_rewards.append(result.rewards.copy())
+        return result
+
+    monkeypatch.setattr(ba2c_module, "td_targets", recording_targets)
+    monkeypatch.setattr(EnvBatch, "step", recording_step)
+    model = BA2C("Pendulum-v1", n_envs=4, n_step=3, p_reset=0.0, pre_execution_factor=0, seed=8)
+    model.learn(4 * 6)
+    # nothing is complete before the third step; then one 3-step transition per env
+    assert len(targets) == 4 and model.nstep.pending == 4 * 2
+    gamma = model.config.gamma
+    for k, (rewards, discounts) in enumerate(targets):
+        r = step_rewards[k : k + 3]
+        np.testing.assert_allclose(rewards, r[0] + gamma * r[1] + gamma**2 * r[2], rtol=1e-12)
+        np.testing.assert_allclose(discounts, gamma**3, rtol=1e-12)
+
+
+def test_an_n_step_model_resumes_bit_for_bit(tmp_path):
+    settings = {"n_envs": 8, "n_step": 4, "p_reset": 0.05, "normalize_observations": True}
+    whole = BA2C("Pendulum-v1", seed=9, **settings).learn(8 * 30)
+    first = BA2C("Pendulum-v1", seed=9, **settings).learn(8 * 15)
+    first.save(tmp_path / "half", include_envs=True)
+    loaded = BA2C.load(tmp_path / "half")
+    assert loaded.nstep.pending == first.nstep.pending > 0
+    loaded.learn(8 * 15)
     np.testing.assert_array_equal(loaded.curve, whole.curve)
     obs = np.random.default_rng(0).normal(size=(8, 3))
     np.testing.assert_array_equal(loaded.predict(obs)[0], whole.predict(obs)[0])

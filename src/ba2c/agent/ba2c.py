@@ -25,6 +25,7 @@ from .config import BA2CConfig
 from .envs import EnvBatch, EnvSource, StepResult
 from .loop import run_updates, updates_for
 from .normalization import ReturnScaler
+from .nstep import NStepAccumulator
 from .persistence import CorruptRunError
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
@@ -97,6 +98,14 @@ class BA2C(Agent):
         self.reward_scaler = (
             ReturnScaler(cfg.n_envs, cfg.gamma, cfg.reward_clip) if cfg.normalize_rewards else None
         )
+        #: Option ``n_step``: each environment's pending transitions, and the previous
+        #: step's next observations (to see the random resets after it).
+        self.nstep = (
+            NStepAccumulator(cfg.n_step, cfg.gamma, self.obs_dim, 4 * self.action_dim)
+            if cfg.n_step > 1
+            else None
+        )
+        self._previous_next_obs: np.ndarray | None = None
 
     # ------------------------------------------------------------------ acting
     def _action_distribution(
@@ -176,6 +185,7 @@ class BA2C(Agent):
         """One BA2C update (spec §2 steps 1-9); returns the batch's raw metrics."""
         cfg = self.config
         lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)  # 1
+        self._step_obs = envs.obs
         if self.obs_normalizer is not None:
             self.obs_normalizer.update(envs.obs)
         inputs = self._inputs(envs.obs)
@@ -192,34 +202,24 @@ class BA2C(Agent):
             else self.reward_scaler(result.rewards, result.terminated | result.truncated)
         )
         # the transitions of faulted environments (on_env_error='reset') are dropped
-        (
-            obs,
-            raw_mean,
-            mean,
-            std,
-            exploration_std,
-            action,
-            rewards,
-            learning_rewards,
-            next_obs,
-            terminated,
-        ) = result.kept(
-            inputs,
-            raw_mean,
-            mean,
-            std,
-            exploration_std,
-            action,
-            result.rewards,
-            learning_rewards,
-            self._inputs(result.next_obs),
-            result.terminated,
+        obs, raw_mean, mean, std, exploration_std, action, rewards, learning_rewards = result.kept(
+            inputs, raw_mean, mean, std, exploration_std, action, result.rewards, learning_rewards
         )
+        if self.nstep is None:
+            next_obs, terminated = result.kept(self._inputs(result.next_obs), result.terminated)
+            discount: float | np.ndarray = cfg.gamma
+        else:
+            obs, action, mean, std, exploration_std, learning_rewards, next_obs, terminated = (
+                self._nstep_transitions(
+                    result, action, mean, std, exploration_std, learning_rewards
+                )
+            )
+            discount = self._nstep_discount
         if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
             return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
         v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)  # 4
         td_mean, td_std = td_targets(
-            learning_rewards, v_next, v_next_std, terminated, cfg.gamma, cfg.bootstrap_on_terminal
+            learning_rewards, v_next, v_next_std, terminated, discount, cfg.bootstrap_on_terminal
         )
         adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
         scale = (
@@ -273,6 +273,55 @@ class BA2C(Agent):
             **self._diagnostics(),
         }
         return self._bookkeeping(envs, result, rewards, metrics)  # 9
+
+    def _nstep_transitions(
+        self,
+        result: StepResult,
+        action: np.ndarray,
+        mean: np.ndarray,
+        std: np.ndarray,
+        exploration_std: np.ndarray,
+        rewards: np.ndarray,
+    ) -> tuple[np.ndarray, ...]:
+        """Option ``n_step``: this step's valid transitions (rows of the kept arrays) go
+        into each environment's pending ``n``-step transitions (:mod:`ba2c.agent.nstep`);
+        returns those completed by this step, ``(inputs, action, mean, std, exploration
+        std, n-step reward, bootstrap inputs, terminated)``, their discounts
+        ``gamma^m`` in :attr:`_nstep_discount`. The action, mean and stds are those the
+        action was drawn with (its pseudo target moves the mean it was drawn from).
+        Pending transitions of an environment that faulted, or that was reset at random
+        after the previous step (its observation is not that step's next observation),
+        end early, bootstrapping at its last observation."""
+        assert self.nstep is not None and self.envs is not None
+        done = []
+        previous = self._previous_next_obs
+        if previous is not None:  # random resets (spec §2 step 9) of the last step
+            moved = np.flatnonzero(np.any(self._step_obs != previous, axis=1))
+            done += [self.nstep.cut(int(i), previous[i]) for i in moved]
+        done += [self.nstep.cut(int(i), self._step_obs[i]) for i in np.flatnonzero(~result.valid)]
+        ended = result.terminated | result.truncated
+        payload = np.concatenate([action, mean, std, exploration_std], axis=1)
+        done.append(
+            self.nstep.add(
+                *result.kept(np.arange(self.config.n_envs), self._step_obs),
+                payload,
+                rewards,
+                *result.kept(result.next_obs, result.terminated, ended),
+            )
+        )
+        self._previous_next_obs = result.next_obs.copy()
+        obs, payload, returns, next_obs, terminated, discount = (
+            np.concatenate(parts) for parts in zip(*done, strict=True)
+        )
+        self._nstep_discount = discount
+        columns = np.split(payload, 4, axis=1)
+        return (
+            self._inputs(obs),
+            *columns,
+            returns,
+            self._inputs(next_obs),
+            terminated.astype(bool),
+        )
 
     def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Spec §2 step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'. They are

@@ -165,6 +165,7 @@ class BA2CConfig(ConfigFields):
         "reward_clip": 10.0,
         "actor_prior_std": 0.0,
         "torch_steps": 1,
+        "n_step": 1,
         "actor_window": 0,
         "critic_window": 0,
         "preset": None,
@@ -273,6 +274,10 @@ class BA2CConfig(ConfigFields):
     (0: the paper's prior)."""
     torch_steps: int = 1
     """Adam steps of the PyTorch MLPs per update on each batch."""
+    n_step: int = 1
+    """TD targets of n steps: each transition's target is its environment's next n
+    rewards (fewer where its episode ends first) plus gamma^n times the critic's value
+    there; the update trains the transitions completed by this step (1: the paper)."""
     actor_window: int = 0
     """> 0: the FG actor's posterior is its prior times the EP messages of the last this
     many batches only (a sliding window of sites, as BOAC's), so that it keeps following
@@ -329,7 +334,7 @@ class BA2CConfig(ConfigFields):
             not self.independent_networks or self.actor == "fg",
             "True only with actor='fg' (one FG-BNN per action dimension)",
         )
-        self._check_counts("torch_steps")
+        self._check_counts("torch_steps", "n_step")
         for name in ("actor_window", "critic_window"):
             check(
                 name,

@@ -53,6 +53,7 @@ READABLE_VERSIONS = (1, 2, 3)
 AGENT_STREAMS = {"rng": "exploration", "reset_rng": "p_reset", "evaluation_rng": "evaluation"}
 ROLES = ("actor", "critic")
 ENVS_MEMBER = "envs.pkl"
+NSTEP_MEMBER = "nstep.npz"
 
 
 class CorruptRunError(ValueError):
@@ -71,6 +72,8 @@ class SavedModel:
     episodes: np.ndarray
     envs: bytes | None = None
     """The environments' state (checkpoints of environments whose state can be saved)."""
+    nstep: bytes | None = None
+    """Option ``n_step``: the pending n-step transitions (an ``.npz``)."""
 
 
 # ---------------------------------------------------------------------- the file
@@ -114,6 +117,8 @@ def write_model(path: str | os.PathLike[str], saved: SavedModel) -> Path:
         archive.writestr("episodes.npy", npy_bytes(saved.episodes.reshape(-1, 3)))
         if saved.envs is not None:
             archive.writestr(ENVS_MEMBER, saved.envs)
+        if saved.nstep is not None:
+            archive.writestr(NSTEP_MEMBER, saved.nstep)
     write_atomically(path, buffer.getvalue())
     return path
 
@@ -191,6 +196,7 @@ def _from_members(metadata: dict[str, Any], members: Mapping[str, bytes]) -> Sav
         _array(members["curve.npy"]),
         _array(members["episodes.npy"]),
         members.get(ENVS_MEMBER),
+        members.get(NSTEP_MEMBER),
     )
 
 
@@ -284,7 +290,21 @@ def capture(model: BA2C, include_envs: bool) -> SavedModel:
         model.curve,
         np.array(model.episodes, dtype=np.float64).reshape(-1, 3),
         envs,
+        _nstep_member(model),
     )
+
+
+def _nstep_member(model: BA2C) -> bytes | None:
+    """The pending n-step transitions and the last step's next observations (option
+    ``n_step``), as an ``.npz``; None without the option."""
+    if model.nstep is None:
+        return None
+    arrays = model.nstep.state_arrays()
+    if model._previous_next_obs is not None:
+        arrays["previous_next_obs"] = model._previous_next_obs
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
 
 
 def env_spec_json(source: EnvSource) -> str | None:
@@ -342,6 +362,14 @@ def restore(model: BA2C, saved: SavedModel, path: Path) -> None:
         metadata["curve_start"], saved.curve, model.config.curve_weight
     )
     model.episodes = [(int(s), float(r), int(n)) for s, r, n in saved.episodes]
+    if model.nstep is not None and saved.nstep is not None:
+        try:
+            with np.load(io.BytesIO(saved.nstep), allow_pickle=False) as archive:
+                arrays = {name: archive[name] for name in archive.files}
+        except (OSError, ValueError, EOFError) as error:
+            raise CorruptRunError(f"{path}: cannot read {NSTEP_MEMBER}: {error!r}") from error
+        model.nstep.load_state_arrays(arrays)
+        model._previous_next_obs = arrays.get("previous_next_obs")
     # else learn() restarts the environments
     if saved.envs is not None:
         model.envs = restore_envs(saved.envs, model, model.config.p_reset, path)

@@ -24,10 +24,11 @@ def td_targets(
     next_value_mean: np.ndarray,
     next_value_std: np.ndarray,
     terminated: np.ndarray,
-    gamma: float,
+    gamma: float | np.ndarray,
     bootstrap_on_terminal: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """TD target mean ``r + gamma * m V(s')`` and std ``gamma * s V(s')`` (spec §2 step 4).
+    """TD target mean ``r + gamma * m V(s')`` and std ``gamma * s V(s')`` (spec §2 step 4);
+    ``gamma`` may be one discount per transition (``gamma^m`` of an ``m``-step reward).
 
     Unless ``bootstrap_on_terminal`` (the reference, R-3), a terminated transition does not
     bootstrap: its target is the reward alone, with no value uncertainty. Truncated

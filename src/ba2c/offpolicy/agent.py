@@ -27,12 +27,12 @@ from ..agent.envs import EnvBatch, EnvSource
 from ..agent.loop import run_updates, updates_for
 from ..agent.metrics import merge_updates
 from ..agent.normalization import ReturnScaler
+from ..agent.nstep import NStepAccumulator
 from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
 from ..fg import FactorGraphNet, SiteNet, default_layers
 from . import persistence
 from .config import BOACConfig
-from .nstep import NStepAccumulator
 from .replay import BlockBuffer
 
 __all__ = ["BOAC"]
@@ -302,7 +302,7 @@ class BOAC(Agent):
         """Bayesian TD targets in the critics' units: mean ``c R + gamma^m Q'(s', mu(s'))``
         and std ``gamma^m sd'(s', mu(s'))`` of the target critic with the lower value
         (clipped double Q), ``R`` the transition's discounted return over its ``m`` steps
-        and ``gamma^m`` its ``discount`` (``m = 1`` unless ``n_step > 1``, :mod:`.nstep`);
+        and ``gamma^m`` its ``discount`` (``m = 1`` unless ``n_step > 1``, :mod:`ba2c.agent.nstep`);
         a terminated transition does not bootstrap. A critic's value is its mean, less
         ``target_std_penalty`` of its std when that is set."""
         cfg = self.config

@@ -33,7 +33,7 @@ class BlockBuffer:
         self.next_obs = np.zeros((capacity, obs_dim))
         self.terminated = np.zeros(capacity, dtype=bool)
         #: Each transition's bootstrap discount ``gamma^m`` (``m`` its steps, see
-        #: :mod:`.nstep`); ``discount`` fills it, as for buffers saved before it was kept.
+        #: :mod:`ba2c.agent.nstep`); ``discount`` fills it, as for buffers saved before it was kept.
         self.discounts = np.full(capacity, float(discount))
         #: Transitions stored since the start (the next one's position in arrival order).
         self.stored = 0

@@ -1,12 +1,14 @@
-"""n-step transitions for BOAC's replay buffer (docs/offpolicy.md §3, "n-step targets").
+"""n-step transitions: each environment's one-step transitions turned into ``n``-step ones.
 
-With ``n_step = n`` a stored transition is ``(s_t, a_t, R, s_{t+m}, terminated, gamma^m)``
-with ``R = r_t + gamma r_{t+1} + ... + gamma^(m-1) r_{t+m-1}`` and ``m = n``, or fewer
-steps where the episode ended (terminated or truncated) or the environment faulted
-first: the TD target bootstraps ``gamma^m Q'(s_{t+m}, mu(s_{t+m}))``, so a reward reaches
-the values ``n`` steps back in one backup instead of ``n`` backups. With ``n = 1`` every
-transition is emitted at once, as one step, and the buffer holds exactly what it held
-without this module.
+Used by BOAC's replay buffer (docs/offpolicy.md §3, "n-step targets") and by BA2C's option
+``n_step`` (docs/presets.md). With ``n_step = n`` a transition is ``(s_t, a_t, R, s_{t+m},
+terminated, gamma^m)`` with ``R = r_t + gamma r_{t+1} + ... + gamma^(m-1) r_{t+m-1}`` and
+``m = n``, or fewer steps where the episode ended (terminated or truncated) or the
+environment faulted or was reset first (:meth:`NStepAccumulator.cut`): the TD target
+bootstraps ``gamma^m V(s_{t+m})``, so a reward reaches the values ``n`` steps back in one
+backup instead of ``n`` backups. With ``n = 1`` every transition is emitted at once, as one
+step. The "actions" rows are carried along unchanged, so a caller may append to them
+whatever else it needs of the step the transition began with.
 
 Each environment keeps its pending transitions (at most ``n - 1`` between steps) in
 arrival order; everything pending is one set of arrays, so that a checkpoint saves it

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ba2c.offpolicy.nstep import NStepAccumulator
+from ba2c.agent.nstep import NStepAccumulator
 
 GAMMA = 0.5
 
