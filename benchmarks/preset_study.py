@@ -78,6 +78,41 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # The late candidates: n-step targets (the advantages PPO's GAE gives it), with the
+    # inputs and rewards on a unit scale; the whole 256k steps, where PPO overtakes.
+    "ba2c-late": {
+        "algorithm": "ba2c",
+        "envs": ("HalfCheetah-v5", "Pendulum-v1"),
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            "torch actor+obs+reward+nstep8": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "n_step": 8,
+            },
+            "obs+reward+nstep8": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "n_step": 8,
+            },
+            "obs+reward+nstep8+window16": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "n_step": 8,
+                "actor_window": 16,
+                "critic_window": 16,
+            },
+            "torch actor x4+obs+reward+nstep8": {
+                "actor": "torch",
+                "torch_steps": 4,
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "n_step": 8,
+            },
+        },
+    },
 }
 
 
