@@ -33,6 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "studies" / "data"
 EVERY = 256
 EARLY = 25_600
+#: BOAC's early step (its runs are 50k).
+EARLY_BOAC = 10_000
 
 SCALED = {"normalize_observations": True}
 
@@ -113,6 +115,44 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
+    # inputs' scale, on the task where it stands still, over its 50k steps.
+    "boac-cheetah": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "default": {},
+            "obs": {"normalize_observations": True},
+            "obs+reward, value scale 1": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "value_scale": 1.0,
+            },
+            "obs+reward, value scale 2.5": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "value_scale": 2.5,
+            },
+        },
+    },
+    # BOAC's start on Pendulum (its 10k-step level against SAC's).
+    "boac-pendulum": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 20_000,
+        "candidates": {
+            "default": {},
+            "obs+reward, value scale 2.5": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "value_scale": 2.5,
+            },
+            "2 updates per step": {"updates_per_step": 2},
+        },
+    },
 }
 
 
@@ -190,12 +230,13 @@ def iqm(values: list[float]) -> float:
 
 def table(name: str) -> str:
     study = STUDIES[name]
+    early_step = EARLY if study["algorithm"] == "ba2c" else EARLY_BOAC
     lines = [
         f"study {name}: {study['algorithm']}, {study['steps']:,} steps, seeds "
         f"{', '.join(map(str, study['seeds']))}; IQM over seeds (final = mean of the "
         "curve's last tenth)",
         "",
-        "| candidate | env | final | at 25.6k | seeds' finals | runs |",
+        f"| candidate | env | final | at {early_step / 1000:g}k | seeds' finals | runs |",
         "|---|---|---|---|---|---|",
     ]
     for job_group in _grouped(jobs_of(name)):
@@ -209,7 +250,7 @@ def table(name: str) -> str:
         for result in results:
             curve = np.asarray(result["curve"])
             finals.append(float(np.mean(curve[int(len(curve) * 0.9) :])))
-            early.append(float(curve[min(EARLY // EVERY, len(curve)) - 1]))
+            early.append(float(curve[min(early_step // EVERY, len(curve)) - 1]))
         lines.append(
             f"| {candidate} | {env} | {iqm(finals):.3f} | {iqm(early):.3f} | "
             f"{', '.join(f'{v:.3f}' for v in finals)} | {len(results)}/{len(paths)} |"
