@@ -88,29 +88,23 @@ STUDIES: dict[str, dict[str, Any]] = {
         "seeds": (100, 101, 102),
         "steps": 256_000,
         "candidates": {
-            "torch actor+obs+reward+nstep8": {
+            "torch actor+obs+nstep8": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "n_step": 8,
+            },
+            "obs+nstep8": {"normalize_observations": True, "n_step": 8},
+            "obs+reward+beta_critic 0.05+nstep8": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "beta_critic": 0.05,
+                "n_step": 8,
+            },
+            "torch actor+obs+reward+beta_critic 0.05+nstep8": {
                 "actor": "torch",
                 "normalize_observations": True,
                 "normalize_rewards": True,
-                "n_step": 8,
-            },
-            "obs+reward+nstep8": {
-                "normalize_observations": True,
-                "normalize_rewards": True,
-                "n_step": 8,
-            },
-            "obs+reward+nstep8+window16": {
-                "normalize_observations": True,
-                "normalize_rewards": True,
-                "n_step": 8,
-                "actor_window": 16,
-                "critic_window": 16,
-            },
-            "torch actor x4+obs+reward+nstep8": {
-                "actor": "torch",
-                "torch_steps": 4,
-                "normalize_observations": True,
-                "normalize_rewards": True,
+                "beta_critic": 0.05,
                 "n_step": 8,
             },
         },
