@@ -2,8 +2,8 @@
 
 A study is a set of named candidates (config overrides of BA2C or BOAC) run on some
 environments for some seeds and steps. Each finished run is one small JSON file under
-``docs/studies/data/<study>/`` (its settings, the learning curve every 256 env steps, the
-actor's predicted std over training, wall time), written atomically, so a study is resumable:
+``docs/studies/data/<study>/`` (its settings, the learning curve every 256 env steps, a few
+per-update metrics over training, wall time), written atomically, so a study is resumable:
 runs with a file are skipped. The table printed compares the candidates per environment:
 IQM over seeds of the final level (mean of the last tenth of the curve) and of the curve at
 25.6k steps, with each seed's final level.
@@ -36,7 +36,14 @@ EARLY = 25_600
 #: BOAC's early step (its runs are 50k).
 EARLY_BOAC = 10_000
 
-SCALED = {"normalize_observations": True}
+#: Per-update metrics kept (every 10th update) in each run's file.
+TRACED = (
+    "action/std/p50",
+    "pseudo_target/shift_unclipped/p90",
+    "critic/value_std/p50",
+    "critic/mse_value_vs_td_target",
+    "advantage/scaling_factor",
+)
 
 STUDIES: dict[str, dict[str, Any]] = {
     # What each scale option does alone and together, FG actor and critic (BA2C).
@@ -164,12 +171,14 @@ def run_one(job: dict[str, Any]) -> str:
     from ba2c import BA2C, BOAC
 
     agent_class = BA2C if algorithm == "ba2c" else BOAC
-    stds: list[list[float]] = []
+    traces: dict[str, list[list[float]]] = {name: [] for name in TRACED}
 
     def watch(model: Any, info: dict[str, Any]) -> None:
         if model.num_updates % 10 == 0:
-            value = info.get("action/std/p50", info.get("actor/std/p50"))
-            stds.append([model.num_timesteps, float(value) if value is not None else float("nan")])
+            for name in TRACED:
+                value = info["metrics"].get(name)
+                if value is not None:
+                    traces[name].append([model.num_timesteps, float(value)])
 
     model = agent_class(env, seed=seed, **job["overrides"])
     model.learn(steps, callback=watch)
@@ -185,7 +194,7 @@ def run_one(job: dict[str, Any]) -> str:
         "config": model.config.to_dict(),
         "curve_every": EVERY,
         "curve": [round(float(v), 6) for v in curve[EVERY - 1 :: EVERY]],
-        "actor_std_p50": stds,
+        "metrics": traces,
         "seconds": time.perf_counter() - started,
     }
     write_atomically(Path(job["path"]), json.dumps(result).encode())
