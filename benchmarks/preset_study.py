@@ -116,6 +116,29 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # The n-step candidates on every other environment (one preset for all of them).
+    "ba2c-envs": {
+        "algorithm": "ba2c",
+        "envs": (
+            "Pendulum-v1",
+            "Reacher-v5",
+            "InvertedDoublePendulum-v5",
+            "BipedalWalker-v3",
+            "Swimmer-v5",
+            "InvertedPendulum-v5",
+            "MountainCarContinuous-v0",
+        ),
+        "seeds": (100,),
+        "steps": 256_000,
+        "candidates": {
+            "torch actor+obs+nstep8": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "n_step": 8,
+            },
+            "obs+nstep8": {"normalize_observations": True, "n_step": 8},
+        },
+    },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
     "boac-cheetah": {
