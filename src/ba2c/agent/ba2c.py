@@ -295,7 +295,7 @@ class BA2C(Agent):
         assert self.nstep is not None and self.envs is not None
         done = []
         previous = self._previous_next_obs
-        if previous is not None:  # random resets (spec §2 step 9) of the last step
+        if previous is not None:  # random resets (docs/algorithm.md §2.7) of the last step
             moved = np.flatnonzero(np.any(self._step_obs != previous, axis=1))
             done += [self.nstep.cut(int(i), previous[i]) for i in moved]
         done += [self.nstep.cut(int(i), self._step_obs[i]) for i in np.flatnonzero(~result.valid)]

@@ -1,6 +1,6 @@
 """Running statistics that put an agent's inputs and rewards on a unit scale.
 
-The FG-BNN's first-layer prior (variance 1.5/d_in, docs/algorithm.md §1) assumes inputs of
+The FG-BNN's first-layer prior (variance 1.5/d_in, docs/algorithm.md §1.3) assumes inputs of
 unit scale, and the critic's noise floor ``beta_critic`` is fixed in reward units. Two
 options of the agents' configs therefore rescale what the networks see, never what the
 environment or the learning curve sees:

@@ -63,7 +63,7 @@ class FactorGraphApproximator:
         """Scale each untrained network's output-layer prior (weight means and stds, bias
         std) so that its predictive std beyond ``beta`` (root mean square over unit-scale inputs:
         ``probe_rows`` standard-normal rows of a fixed generator) is ``target_std`` per
-        output. Moment propagation (docs/algorithm.md §1) makes the output's variance from
+        output. Moment propagation (docs/algorithm.md §1.4) makes the output's variance from
         the weights scale with the square of that factor exactly, so one factor per output
         suffices. Used by the option ``actor_prior_std``: a fresh actor then explores at
         a chosen fraction of the action range instead of one set by the input scale."""
