@@ -254,7 +254,7 @@ class BA2CConfig(ConfigFields):
     ivon_predict_samples: int = 10
     """IVON posterior samples per prediction (mean and std over them, plus beta)."""
 
-    # --- scale (beyond the paper, all off by default; docs/presets.md)
+    # --- beyond the paper, all off by default (docs/algorithm.md §2.11, docs/presets.md)
     normalize_observations: bool = False
     """Feed actor and critic observations shifted by their running mean and divided by
     their running std, clipped to +-observation_clip (VecNormalize's transform)."""

@@ -109,7 +109,7 @@ class BOACConfig(ConfigFields):
     """A non-finite FG-BNN message: 'raise' stops with a diagnostic, 'skip' drops the
     block's update and counts it."""
 
-    # --- scale (off by default; docs/presets.md)
+    # --- scale, off by default (docs/algorithm.md §2.11, docs/presets.md)
     normalize_observations: bool = False
     """Feed actor and critics observations shifted by their running mean and divided by
     their running std, clipped to +-observation_clip; the buffer keeps raw observations
