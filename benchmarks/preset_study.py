@@ -139,6 +139,19 @@ STUDIES: dict[str, dict[str, Any]] = {
             "obs+nstep8": {"normalize_observations": True, "n_step": 8},
         },
     },
+    # Pendulum with the n-step candidates fell far behind the paper: which part does it?
+    "ba2c-pendulum": {
+        "algorithm": "ba2c",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100,),
+        "steps": 256_000,
+        "candidates": {
+            "obs": {"normalize_observations": True},
+            "nstep8": {"n_step": 8},
+            "nstep3": {"n_step": 3},
+            "obs+nstep3": {"normalize_observations": True, "n_step": 3},
+        },
+    },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
     "boac-cheetah": {
