@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ba2c.experiments.runner import expand
-from ba2c.experiments.specs import ALL_ENVS, EXPERIMENTS, LEVELS, TUNED_LABEL, get_spec
+from ba2c.experiments.specs import ALL_ENVS, EXPERIMENTS, LEVELS
 from ba2c.experiments.stats import (
     iqm,
     probability_of_improvement,
@@ -31,8 +31,10 @@ from ba2c.experiments.stats import (
 from ba2c.run_folder import RunData, data_path
 
 ROOT = Path(__file__).resolve().parents[1]
-BA2C_PRESET = TUNED_LABEL
-BOAC_PRESET = "BOAC, preset tuned"
+#: The experiments of the presets' reported grids and their labels (docs/presets.md): the
+#: grids are added once a preset is frozen; until then the preset's cells read "-".
+BA2C_EXPERIMENT, BA2C_PRESET = "tuned", "BA2C, preset tuned"
+BOAC_EXPERIMENT, BOAC_PRESET = "tuned-boac", "BOAC, preset tuned"
 PAPER_BA2C = "BA2C (FG actor, FG critic)"
 PPO = ("SB3 PPO", "RLlib PPO", "Dopamine PPO")
 
@@ -61,8 +63,10 @@ class Records:
         self.data = data
 
     def runs(self, experiment: str, label: str, env: str) -> list[RunData]:
+        if experiment not in EXPERIMENTS:
+            return []
         found = []
-        for run in expand(get_spec(experiment)):
+        for run in expand(EXPERIMENTS[experiment]):
             path = data_path(self.data, run.key)
             if run.label == label and run.env == env and path.exists():
                 found.append(RunData.read(path))
@@ -110,7 +114,7 @@ def ba2c_table(records: Records, steps: int = 256_000, early: int = 25_600) -> l
     cheetah = None
     for env in ALL_ENVS:
         found = {
-            BA2C_PRESET: records.runs("tuned", BA2C_PRESET, env),
+            BA2C_PRESET: records.runs(BA2C_EXPERIMENT, BA2C_PRESET, env),
             **{label: records.runs("fig14", label, env) for label in (PAPER_BA2C, *PPO)},
         }
         get = {label: summary(runs, early) if runs else None for label, runs in found.items()}
@@ -153,9 +157,7 @@ def boac_table(records: Records, steps: int = 50_000, early: int = 10_000) -> li
     ]
     for env in ("Pendulum-v1", "InvertedPendulum-v5", "HalfCheetah-v5"):
         found = {
-            BOAC_PRESET: (
-                records.runs("tuned-boac", BOAC_PRESET, env) if "tuned-boac" in EXPERIMENTS else []
-            ),
+            BOAC_PRESET: records.runs(BOAC_EXPERIMENT, BOAC_PRESET, env),
             **{label: records.runs("offpolicy", label, env) for label in ("BOAC", "SB3 SAC")},
         }
         get = {label: summary(runs, early) if runs else None for label, runs in found.items()}

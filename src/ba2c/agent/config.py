@@ -359,15 +359,6 @@ class BA2CConfig(ConfigFields):
         return self
 
 
-#: The presets of BA2C (docs/presets.md: the studies behind each setting).
-BA2CConfig.PRESETS = {
-    "tuned": {
-        "normalize_observations": True,
-        "n_step": 8,
-    },
-}
-
-
 def field_docs(config_class: type = BA2CConfig) -> dict[str, str]:
     """Each field's one-line documentation (the string under it) of a config dataclass
     (default :class:`BA2CConfig`), for ``--help``."""

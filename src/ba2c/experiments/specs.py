@@ -34,8 +34,6 @@ from .claims import check_claim_names
 #: What a variant can run: the agents of :data:`ba2c.algorithms.AGENTS`, then the baselines.
 ALGORITHMS = ("ba2c", "boac", "sb3", "rllib", "dopamine", "sb3_sac")
 PENDULUM = "Pendulum-v1"
-#: The label of BA2C's preset ``tuned`` in the grids.
-TUNED_LABEL = "BA2C, preset tuned"
 ALL_ENVS = tuple(BASE_CASES)
 
 #: A sensible "good enough" level per environment for the steps-to-level tables (Pendulum's
@@ -331,29 +329,11 @@ OFFPOLICY = ExperimentSpec(
     claims=("boac_before_ba2c", "boac_vs_sac"),
 )
 
-#: The BA2C preset ``tuned`` on every environment, against the paper's BA2C and the PPO
-#: libraries of Fig. 14 (whose runs it shares; RLlib's are read from fig14, whose
-#: remaining seeds are that experiment's): the comparison is printed by
-#: ``benchmarks/preset_table.py``, the studies behind the preset are in docs/presets.md.
-TUNED = ExperimentSpec(
-    "tuned",
-    "BA2C with the preset 'tuned' vs the paper's BA2C and PPO (beyond the paper)",
-    (
-        _ba2c(TUNED_LABEL, preset="tuned"),
-        FG_FG,
-        Variant("SB3 PPO", "sb3"),
-        Variant("Dopamine PPO", "dopamine"),
-    ),
-    envs=ALL_ENVS,
-    steps=256_000,
-    seeds=5,
-)
-
 _PAPER = _paper_specs()
 #: The paper's experiments (its figures), in order: what ``all`` names.
 PAPER_EXPERIMENTS: tuple[str, ...] = tuple(spec.name for spec in _PAPER)
 #: Every built-in experiment: the paper's, then those beyond it.
-EXPERIMENTS: dict[str, ExperimentSpec] = {spec.name: spec for spec in (*_PAPER, OFFPOLICY, TUNED)}
+EXPERIMENTS: dict[str, ExperimentSpec] = {spec.name: spec for spec in (*_PAPER, OFFPOLICY)}
 
 
 def get_spec(name: str) -> ExperimentSpec:
