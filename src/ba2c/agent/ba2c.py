@@ -19,11 +19,14 @@ import numpy as np
 
 from ..approximators import Approximator, make_approximator
 from ..approximators.parallel import TrainingThreads
+from ..approximators.factor_graph import FactorGraphApproximator
 from . import persistence
 from .base import Agent
 from .config import BA2CConfig
 from .envs import EnvBatch, EnvSource, StepResult
 from .loop import run_updates, updates_for
+from .normalization import ReturnScaler
+from .nstep import NStepAccumulator
 from .persistence import CorruptRunError
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
@@ -47,6 +50,9 @@ class BA2C(Agent):
             environment's reset seed, pre-execution, random resets) derives from it
             (:mod:`ba2c.agent.seeding`).
         config: a :class:`BA2CConfig`; keyword ``overrides`` change single fields of it.
+        preset: the name of a preset (:attr:`BA2CConfig.PRESETS`, e.g.
+            ``"scaled"``) applied to ``config`` before ``overrides``; None: the paper's
+            settings.
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
         tensorboard, wandb: enable those sinks (when ``log_dir`` is set).
 
@@ -64,6 +70,7 @@ class BA2C(Agent):
         seed: int | None = None,
         config: BA2CConfig | None = None,
         *,
+        preset: str | None = None,
         log_dir: str | os.PathLike[str] | None = None,
         tensorboard: bool = True,
         wandb: bool = False,
@@ -72,7 +79,12 @@ class BA2C(Agent):
         config = config or BA2CConfig()
         changes = {
             name: value
-            for name, value in (("actor", actor), ("critic", critic), ("seed", seed))
+            for name, value in (
+                ("preset", preset),
+                ("actor", actor),
+                ("critic", critic),
+                ("seed", seed),
+            )
             if value is not None
         }
         self.config = config.replace(**changes, **overrides)
@@ -82,6 +94,21 @@ class BA2C(Agent):
         self.critic: Approximator = make_approximator(cfg, "critic", self.obs_dim, 1)
         #: Trains critic and actor side by side (option ``threads``; same results).
         self._trainer = TrainingThreads(cfg.threads)
+        if cfg.actor_prior_std > 0 and isinstance(self.actor, FactorGraphApproximator):
+            half_range = (self.action_high - self.action_low) / 2.0
+            self.actor.scale_output_prior(cfg.actor_prior_std * half_range)
+        #: Option ``normalize_rewards``: the critic's reward scale.
+        self.reward_scaler = (
+            ReturnScaler(cfg.n_envs, cfg.gamma, cfg.reward_clip) if cfg.normalize_rewards else None
+        )
+        #: Option ``n_step``: each environment's pending transitions, and the previous
+        #: step's next observations (to see the random resets after it).
+        self.nstep = (
+            NStepAccumulator(cfg.n_step, cfg.gamma, self.obs_dim, 4 * self.action_dim)
+            if cfg.n_step > 1
+            else None
+        )
+        self._previous_next_obs: np.ndarray | None = None
 
     # ------------------------------------------------------------------ acting
     def _action_distribution(
@@ -162,32 +189,41 @@ class BA2C(Agent):
         """One BA2C update (docs/algorithm.md §2.3-§2.7); returns the batch's raw metrics."""
         cfg = self.config
         lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)  # 1
-        raw_mean, mean, std, exploration_std = self._action_distribution(envs.obs)  # 2
+        self._step_obs = envs.obs
+        if self.obs_normalizer is not None:
+            self.obs_normalizer.update(envs.obs)
+        inputs = self._inputs(envs.obs)
+        raw_mean, mean, std, exploration_std = self._action_distribution(inputs)  # 2
         action = np.clip(
             mean + exploration_std * self.rng.standard_normal(mean.shape),
             self.action_low,
             self.action_high,
         )
         result = envs.step(action)  # 3
-        # the transitions of faulted environments (on_env_error='reset') are dropped
-        obs, raw_mean, mean, std, exploration_std, action, rewards, next_obs, terminated = (
-            result.kept(
-                envs.obs,
-                raw_mean,
-                mean,
-                std,
-                exploration_std,
-                action,
-                result.rewards,
-                result.next_obs,
-                result.terminated,
-            )
+        learning_rewards = (
+            result.rewards
+            if self.reward_scaler is None
+            else self.reward_scaler(result.rewards, result.terminated | result.truncated)
         )
+        # the transitions of faulted environments (on_env_error='reset') are dropped
+        obs, raw_mean, mean, std, exploration_std, action, rewards, learning_rewards = result.kept(
+            inputs, raw_mean, mean, std, exploration_std, action, result.rewards, learning_rewards
+        )
+        if self.nstep is None:
+            next_obs, terminated = result.kept(self._inputs(result.next_obs), result.terminated)
+            discount: float | np.ndarray = cfg.gamma
+        else:
+            obs, action, mean, std, exploration_std, learning_rewards, next_obs, terminated = (
+                self._nstep_transitions(
+                    result, action, mean, std, exploration_std, learning_rewards
+                )
+            )
+            discount = self._nstep_discount
         if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
             return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
         v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)  # 4
         td_mean, td_std = td_targets(
-            rewards, v_next, v_next_std, terminated, cfg.gamma, cfg.bootstrap_on_terminal
+            learning_rewards, v_next, v_next_std, terminated, discount, cfg.bootstrap_on_terminal
         )
         adv_mean, adv_std = advantages(td_mean, td_std, v_mean, v_std)
         scale = (
@@ -234,6 +270,9 @@ class BA2C(Agent):
             "advantage/scaling_factor": scale,
             "train/learning_rate": lr,
             "reward/step": rewards,
+            **(
+                {"reward/scale": self.reward_scaler.scale} if self.reward_scaler is not None else {}
+            ),
             **self._fault_metrics(envs, result),
             **(
                 self._realised_shift(obs, mean, target_mean, v_mean, td_mean)
@@ -243,6 +282,55 @@ class BA2C(Agent):
             **self._diagnostics(),
         }
         return self._bookkeeping(envs, result, rewards, metrics)  # 9
+
+    def _nstep_transitions(
+        self,
+        result: StepResult,
+        action: np.ndarray,
+        mean: np.ndarray,
+        std: np.ndarray,
+        exploration_std: np.ndarray,
+        rewards: np.ndarray,
+    ) -> tuple[np.ndarray, ...]:
+        """Option ``n_step``: this step's valid transitions (rows of the kept arrays) go
+        into each environment's pending ``n``-step transitions (:mod:`ba2c.agent.nstep`);
+        returns those completed by this step, ``(inputs, action, mean, std, exploration
+        std, n-step reward, bootstrap inputs, terminated)``, their discounts
+        ``gamma^m`` in :attr:`_nstep_discount`. The action, mean and stds are those the
+        action was drawn with (its pseudo target moves the mean it was drawn from).
+        Pending transitions of an environment that faulted, or that was reset at random
+        after the previous step (its observation is not that step's next observation),
+        end early, bootstrapping at its last observation."""
+        assert self.nstep is not None and self.envs is not None
+        done = []
+        previous = self._previous_next_obs
+        if previous is not None:  # random resets (docs/algorithm.md §2.7) of the last step
+            moved = np.flatnonzero(np.any(self._step_obs != previous, axis=1))
+            done += [self.nstep.cut(int(i), previous[i]) for i in moved]
+        done += [self.nstep.cut(int(i), self._step_obs[i]) for i in np.flatnonzero(~result.valid)]
+        ended = result.terminated | result.truncated
+        payload = np.concatenate([action, mean, std, exploration_std], axis=1)
+        done.append(
+            self.nstep.add(
+                *result.kept(np.arange(self.config.n_envs), self._step_obs),
+                payload,
+                rewards,
+                *result.kept(result.next_obs, result.terminated, ended),
+            )
+        )
+        self._previous_next_obs = result.next_obs.copy()
+        obs, payload, returns, next_obs, terminated, discount = (
+            np.concatenate(parts) for parts in zip(*done, strict=True)
+        )
+        self._nstep_discount = discount
+        columns = np.split(payload, 4, axis=1)
+        return (
+            self._inputs(obs),
+            *columns,
+            returns,
+            self._inputs(next_obs),
+            terminated.astype(bool),
+        )
 
     def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'

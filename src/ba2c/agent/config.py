@@ -103,6 +103,20 @@ class ConfigFields:
         check("precision", cfg.precision in PRECISIONS, f"one of {PRECISIONS}")
         self.hidden_sizes = tuple(cfg.hidden_sizes)
 
+    def _check_scale_options(self) -> None:
+        """The checks of the normalisation options and the preset's name, which every
+        agent's config has (docs/presets.md)."""
+        cfg: Any = self
+        self._check_positive("observation_clip", "reward_clip")
+        self._check(
+            "observation_stats_updates",
+            is_int(cfg.observation_stats_updates) and cfg.observation_stats_updates >= 0,
+            "an int >= 0 (0: never frozen)",
+        )
+        self._check("preset", cfg.preset is None or isinstance(cfg.preset, str), "None or a name")
+        for name in ("normalize_observations", "normalize_rewards"):
+            self._check(name, isinstance(getattr(self, name), bool), "True or False")
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every field."""
         data = dataclasses.asdict(self)  # type: ignore[call-overload]
@@ -134,14 +148,44 @@ class ConfigFields:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])
         return cls(**values).validate()
 
+    #: Named presets: a bundle of field values, the same on every environment
+    #: (docs/presets.md). Setting the field ``preset`` to a name applies its values.
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = {}
+
     def replace(self, **changes: Any) -> Any:
-        """A validated copy with some fields changed (unknown names are an error)."""
-        return type(self).from_dict({**self.to_dict(), **changes})
+        """A validated copy with some fields changed (unknown names are an error).
+
+        Changing ``preset`` to a name first sets every field of that preset
+        (:data:`PRESETS`), then the other ``changes``: ``replace(preset="scaled", alpha=0.1)``
+        is the preset with alpha changed. An unknown preset is an error listing them."""
+        base = self.to_dict()
+        name = changes.get("preset")
+        if name is not None and name != base.get("preset"):
+            if name not in self.PRESETS:
+                known = ", ".join(self.PRESETS) or "none"
+                raise ValueError(f"unknown preset {name!r}; known presets: {known}")
+            base.update(self.PRESETS[name])
+        return type(self).from_dict({**base, **changes})
 
 
 @dataclass
 class BA2CConfig(ConfigFields):
     """All hyperparameters and options of BA2C (docs/algorithm.md §2.1, paper Table 1)."""
+
+    ADDED_FIELDS: ClassVar[dict[str, Any]] = {
+        **ConfigFields.ADDED_FIELDS,
+        "normalize_observations": False,
+        "observation_clip": 10.0,
+        "observation_stats_updates": 0,
+        "normalize_rewards": False,
+        "reward_clip": 10.0,
+        "actor_prior_std": 0.0,
+        "torch_steps": 1,
+        "n_step": 1,
+        "actor_window": 0,
+        "critic_window": 0,
+        "preset": None,
+    }
 
     # --- the batch of environments (Table 1: batch size = number of environments)
     n_envs: int = 256
@@ -234,6 +278,40 @@ class BA2CConfig(ConfigFields):
     ivon_predict_samples: int = 10
     """IVON posterior samples per prediction (mean and std over them, plus beta)."""
 
+    # --- beyond the paper, all off by default (docs/algorithm.md §2.11, docs/presets.md)
+    normalize_observations: bool = False
+    """Feed actor and critic observations shifted by their running mean and divided by
+    their running std, clipped to +-observation_clip (VecNormalize's transform)."""
+    observation_clip: float = 10.0
+    """Clip of the normalised observations."""
+    observation_stats_updates: int = 0
+    """Updates whose observations update the normalisation statistics, which are frozen
+    after them (0: updated for the whole run)."""
+    normalize_rewards: bool = False
+    """Train the critic on rewards divided by the running std of the discounted return
+    (the curve keeps the environment's rewards)."""
+    reward_clip: float = 10.0
+    """Clip of the scaled rewards."""
+    actor_prior_std: float = 0.0
+    """> 0: scale the FG actor's output-layer prior so that a fresh actor's std beyond
+    beta_actor, on unit-scale inputs, is this fraction of each action's half-range
+    (0: the paper's prior)."""
+    torch_steps: int = 1
+    """Adam steps of the PyTorch MLPs per update on each batch."""
+    n_step: int = 1
+    """TD targets of n steps: each transition's target is its environment's next n
+    rewards (fewer where its episode ends first) plus gamma^n times the critic's value
+    there; the update trains the transitions completed by this step (1: the paper)."""
+    actor_window: int = 0
+    """> 0: the FG actor's posterior is its prior times the EP messages of the last this
+    many batches only (a sliding window of sites, as BOAC's), so that it keeps following
+    pseudo targets that move; 0: of every batch (the paper)."""
+    critic_window: int = 0
+    """The same for the FG critic, whose TD targets move as it learns."""
+    preset: str | None = None
+    """A named preset (BA2CConfig.PRESETS, listed by --help): its settings first, then
+    the other changes; recorded with the run."""
+
     # --- bookkeeping
     seed: int = 0
     """The run's seed: every random stream of the run (approximators, exploration noise,
@@ -282,6 +360,19 @@ class BA2CConfig(ConfigFields):
             "independent_networks",
             not self.independent_networks or self.actor == "fg",
             "True only with actor='fg' (one FG-BNN per action dimension)",
+        )
+        self._check_counts("torch_steps", "n_step")
+        for name in ("actor_window", "critic_window"):
+            check(
+                name,
+                is_int(getattr(self, name)) and getattr(self, name) >= 0,
+                "an int >= 0 (0: every batch, the paper)",
+            )
+        self._check_scale_options()
+        check(
+            "actor_prior_std",
+            is_real(self.actor_prior_std) and self.actor_prior_std >= 0,
+            "a finite number >= 0 (0: the paper's prior)",
         )
         for name in (
             "observe_after_preexecution",

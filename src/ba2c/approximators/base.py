@@ -71,12 +71,19 @@ def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int) 
             independent=actor and config.independent_networks,
             on_numerical_error=config.on_numerical_error,
             precision=config.precision,
+            window=getattr(config, f"{role}_window", 0),
         )
     if kind == "torch":
         from .torch_mlp import TorchMLPApproximator
 
         return TorchMLPApproximator(
-            in_dim, out_dim, beta, seed, config.hidden_sizes, lr=config.torch_lr
+            in_dim,
+            out_dim,
+            beta,
+            seed,
+            config.hidden_sizes,
+            lr=config.torch_lr,
+            steps=getattr(config, "torch_steps", 1),
         )
     if kind == "ivon":
         from .ivon_mlp import IVONApproximator

@@ -41,6 +41,7 @@ from ..agent.persistence import (
     npy_bytes,
     read_archive,
     restore_envs,
+    restore_normalizers,
     with_zip_suffix,
 )
 from ..fg import FactorGraphNet
@@ -136,6 +137,7 @@ def load(cls: type[BOAC], path: str | os.PathLike[str], env: Any, kwargs: dict) 
         replay = _load_arrays(members["replay.npz"])
         model.buffer.load_state_arrays(replay)
         model.nstep.load_state_arrays(replay)
+        restore_normalizers(model, metadata, path)
         for name, state in metadata["rng_states"].items():
             getattr(model, name).bit_generator.state = state
         model.num_timesteps = int(metadata["num_timesteps"])

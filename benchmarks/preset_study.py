@@ -1,0 +1,325 @@
+"""Studies of candidate preset settings on seeds that are never reported (100 and above).
+
+A study is a set of named candidates (config overrides of BA2C or BOAC) run on some
+environments for some seeds and steps. Each finished run is one small JSON file under
+``docs/studies/data/<study>/`` (its settings, the learning curve every 256 env steps, a few
+per-update metrics over training, wall time), written atomically, so a study is resumable:
+runs with a file are skipped. The table printed compares the candidates per environment:
+IQM over seeds of the final level (mean of the last tenth of the curve) and of the curve at
+25.6k steps, with each seed's final level.
+
+Run: ``python benchmarks/preset_study.py STUDY [--workers 2] [--table-only]``; the studies
+are defined in :data:`STUDIES` below (docs/presets.md reports them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "docs" / "studies" / "data"
+EVERY = 256
+EARLY = 25_600
+#: BOAC's early step (its runs are 50k).
+EARLY_BOAC = 10_000
+
+#: Per-update metrics kept (every 10th update) in each run's file.
+TRACED = (
+    "action/std/p50",
+    "pseudo_target/shift_unclipped/p90",
+    "critic/value_std/p50",
+    "critic/mse_value_vs_td_target",
+    "advantage/scaling_factor",
+)
+
+STUDIES: dict[str, dict[str, Any]] = {
+    # What each scale option does alone and together, FG actor and critic (BA2C).
+    "ba2c-scale": {
+        "algorithm": "ba2c",
+        "envs": ("HalfCheetah-v5", "Pendulum-v1"),
+        "seeds": (100, 101, 102),
+        "steps": 102_400,
+        "candidates": {
+            "paper": {},
+            "obs": {"normalize_observations": True},
+            "obs+reward": {"normalize_observations": True, "normalize_rewards": True},
+            "obs+reward+prior": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "actor_prior_std": 0.3,
+            },
+            "obs+reward+window64": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "actor_window": 64,
+                "critic_window": 64,
+            },
+            "obs+reward+prior+window16": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "actor_prior_std": 0.3,
+                "actor_window": 16,
+                "critic_window": 16,
+            },
+            "torch actor+obs+reward": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "normalize_rewards": True,
+            },
+            "torch actor x4+obs+reward": {
+                "actor": "torch",
+                "torch_steps": 4,
+                "normalize_observations": True,
+                "normalize_rewards": True,
+            },
+        },
+    },
+    # The late candidates: n-step targets (the advantages PPO's GAE gives it), with the
+    # inputs and rewards on a unit scale; the whole 256k steps, where PPO overtakes.
+    "ba2c-late": {
+        "algorithm": "ba2c",
+        "envs": ("HalfCheetah-v5", "Pendulum-v1"),
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            "torch actor+obs+nstep8": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "n_step": 8,
+            },
+            "obs+nstep8": {"normalize_observations": True, "n_step": 8},
+            "obs+reward+beta_critic 0.05+nstep8": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "beta_critic": 0.05,
+                "n_step": 8,
+            },
+            "torch actor+obs+reward+beta_critic 0.05+nstep8": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "beta_critic": 0.05,
+                "n_step": 8,
+            },
+        },
+    },
+    # The n-step candidates on every other environment (one preset for all of them).
+    "ba2c-envs": {
+        "algorithm": "ba2c",
+        "envs": (
+            "Pendulum-v1",
+            "Reacher-v5",
+            "InvertedDoublePendulum-v5",
+            "BipedalWalker-v3",
+            "Swimmer-v5",
+            "InvertedPendulum-v5",
+            "MountainCarContinuous-v0",
+        ),
+        "seeds": (100,),
+        "steps": 256_000,
+        "candidates": {
+            "torch actor+obs+nstep8": {
+                "actor": "torch",
+                "normalize_observations": True,
+                "n_step": 8,
+            },
+            "obs+nstep8": {"normalize_observations": True, "n_step": 8},
+        },
+    },
+    # Pendulum with the n-step candidates fell far behind the paper: which part does it?
+    "ba2c-pendulum": {
+        "algorithm": "ba2c",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100,),
+        "steps": 256_000,
+        "candidates": {
+            "obs": {"normalize_observations": True},
+            "nstep8": {"n_step": 8},
+            "nstep3": {"n_step": 3},
+            "obs+nstep3": {"normalize_observations": True, "n_step": 3},
+        },
+    },
+    # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
+    # inputs' scale, on the task where it stands still, over its 50k steps.
+    "boac-cheetah": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "default": {},
+            "obs": {"normalize_observations": True},
+            "obs+reward, value scale 1": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "value_scale": 1.0,
+            },
+            "obs+reward, value scale 2.5": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "value_scale": 2.5,
+            },
+        },
+    },
+    # BOAC's start on Pendulum (its 10k-step level against SAC's).
+    "boac-pendulum": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 20_000,
+        "candidates": {
+            "default": {},
+            "obs+reward, value scale 2.5": {
+                "normalize_observations": True,
+                "normalize_rewards": True,
+                "value_scale": 2.5,
+            },
+            "2 updates per step": {"updates_per_step": 2},
+        },
+    },
+}
+
+
+def run_key(algorithm: str, env: str, seed: int, steps: int, overrides: dict[str, Any]) -> str:
+    text = json.dumps([algorithm, env, seed, steps, overrides], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_one(job: dict[str, Any]) -> str:
+    """Train one run and write its result file; returns a one-line summary."""
+    from ba2c.files import write_atomically
+
+    started = time.perf_counter()
+    algorithm, env, seed, steps = job["algorithm"], job["env"], job["seed"], job["steps"]
+    from ba2c import BA2C, BOAC
+
+    agent_class = BA2C if algorithm == "ba2c" else BOAC
+    traces: dict[str, list[list[float]]] = {name: [] for name in TRACED}
+
+    def watch(model: Any, info: dict[str, Any]) -> None:
+        if model.num_updates % 10 == 0:
+            for name in TRACED:
+                value = info["metrics"].get(name)
+                if value is not None:
+                    traces[name].append([model.num_timesteps, float(value)])
+
+    model = agent_class(env, seed=seed, **job["overrides"])
+    model.learn(steps, callback=watch)
+    curve = model.curve
+    result = {
+        "study": job["study"],
+        "candidate": job["candidate"],
+        "algorithm": algorithm,
+        "env": env,
+        "seed": seed,
+        "steps": steps,
+        "overrides": job["overrides"],
+        "config": model.config.to_dict(),
+        "curve_every": EVERY,
+        "curve": [round(float(v), 6) for v in curve[EVERY - 1 :: EVERY]],
+        "metrics": traces,
+        "seconds": time.perf_counter() - started,
+    }
+    write_atomically(Path(job["path"]), json.dumps(result).encode())
+    final = float(np.mean(curve[int(len(curve) * 0.9) :]))
+    return f"{job['candidate']} | {env} | seed {seed}: final {final:.3f}"
+
+
+def jobs_of(name: str) -> list[dict[str, Any]]:
+    study = STUDIES[name]
+    jobs = []
+    # environment by environment, seed by seed: every candidate's first seed comes first
+    for env in study["envs"]:
+        for seed in study["seeds"]:
+            for candidate, overrides in study["candidates"].items():
+                key = run_key(study["algorithm"], env, seed, study["steps"], overrides)
+                jobs.append(
+                    {
+                        "study": name,
+                        "candidate": candidate,
+                        "algorithm": study["algorithm"],
+                        "env": env,
+                        "seed": seed,
+                        "steps": study["steps"],
+                        "overrides": overrides,
+                        "path": str(DATA / name / f"{key}.json"),
+                    }
+                )
+    return jobs
+
+
+def iqm(values: list[float]) -> float:
+    from scipy.stats import trim_mean
+
+    return float(trim_mean(np.asarray(values, dtype=np.float64), 0.25))
+
+
+def table(name: str) -> str:
+    study = STUDIES[name]
+    early_step = EARLY if study["algorithm"] == "ba2c" else EARLY_BOAC
+    lines = [
+        f"study {name}: {study['algorithm']}, {study['steps']:,} steps, seeds "
+        f"{', '.join(map(str, study['seeds']))}; IQM over seeds (final = mean of the "
+        "curve's last tenth)",
+        "",
+        f"| candidate | env | final | at {early_step / 1000:g}k | seeds' finals | runs |",
+        "|---|---|---|---|---|---|",
+    ]
+    for job_group in _grouped(jobs_of(name)):
+        candidate, env, paths = job_group
+        results = [json.loads(Path(p).read_text()) for p in paths if Path(p).exists()]
+        if not results:
+            lines.append(f"| {candidate} | {env} | - | - | - | 0/{len(paths)} |")
+            continue
+        finals = []
+        early = []
+        for result in results:
+            curve = np.asarray(result["curve"])
+            finals.append(float(np.mean(curve[int(len(curve) * 0.9) :])))
+            early.append(float(curve[min(early_step // EVERY, len(curve)) - 1]))
+        lines.append(
+            f"| {candidate} | {env} | {iqm(finals):.3f} | {iqm(early):.3f} | "
+            f"{', '.join(f'{v:.3f}' for v in finals)} | {len(results)}/{len(paths)} |"
+        )
+    return "\n".join(lines)
+
+
+def _grouped(jobs: list[dict[str, Any]]) -> list[tuple[str, str, list[str]]]:
+    groups: dict[tuple[str, str], list[str]] = {}
+    for job in jobs:
+        groups.setdefault((job["candidate"], job["env"]), []).append(job["path"])
+    return [(c, e, paths) for (c, e), paths in groups.items()]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("study", choices=sorted(STUDIES))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--table-only", action="store_true")
+    args = parser.parse_args(argv)
+    if not args.table_only:
+        todo = [job for job in jobs_of(args.study) if not Path(job["path"]).exists()]
+        (DATA / args.study).mkdir(parents=True, exist_ok=True)
+        print(f"{len(todo)} runs to do", flush=True)
+        with ProcessPoolExecutor(args.workers) as pool:
+            for line in pool.map(run_one, todo):
+                print(line, flush=True)
+    print(table(args.study))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
