@@ -18,8 +18,8 @@ import gymnasium as gym
 import numpy as np
 
 from ..approximators import Approximator, make_approximator
-from ..approximators.parallel import TrainingThreads
 from ..approximators.factor_graph import FactorGraphApproximator
+from ..approximators.parallel import TrainingThreads
 from . import persistence
 from .base import Agent
 from .config import BA2CConfig
