@@ -18,7 +18,7 @@ from ba2c import run_folder as rf
 from ba2c.agent.curve import LearningCurve, rewards_from_curve
 from ba2c.cli import main
 from ba2c.experiments import EXPERIMENTS, ExperimentSpec, Variant, get_spec, load_spec_file
-from ba2c.experiments.claims import CLAIMS, DIFFERENCES, VERDICTS, ClaimRow, _claim
+from ba2c.experiments.claims import CLAIMS, DIFFERENCES, VERDICTS, ClaimRow, claim_check
 from ba2c.experiments.report import (
     INITIAL_STEPS,
     LabelResult,
@@ -341,7 +341,7 @@ def test_every_claim_names_the_documented_differences_that_bear_on_it():
     assert CLAIMS["boac_vs_sac"].bearing == ("goal",)
     assert "baselines" in CLAIMS["sb3_wins_late"].bearing
     with pytest.raises(ValueError, match="unknown differences"):
-        _claim("x", "§5", ("no such difference",))
+        claim_check("x", "§5", ("no such difference",))
 
 
 def test_contradicted_claims_are_listed_with_what_bears_on_them():

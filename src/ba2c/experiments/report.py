@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,11 +37,12 @@ from .claims import (  # noqa: F401
     NOT_CONSISTENT,
     VERDICTS,
     ClaimRow,
+    LabelResult,
     critic_mse,
     run_claims,
 )
 from .plots import colour_of, plot_experiment
-from .runner import RunSpec, expand, is_finished, load_run
+from .runner import expand, is_finished, load_run
 from .specs import EXPERIMENTS, LEVELS, ExperimentSpec, get_spec
 from .stats import (
     iqm,
@@ -53,30 +54,6 @@ from .stats import (
 
 #: Env steps at which the median curve is tabulated: multiples of the curve's spacing (256).
 CHECKPOINTS = (25_600, 51_200, 102_400, 256_000)
-
-
-@dataclass
-class LabelResult:
-    label: str
-    algorithm: str
-    overrides: dict
-    colour: str
-    curves: dict[str, np.ndarray] = field(default_factory=dict)  # env -> (seeds, points)
-    runs: dict[str, list[RunSpec]] = field(default_factory=dict)
-    steps: dict[str, np.ndarray] = field(default_factory=dict)  # env -> step of each point
-    records: dict[str, list[RunData]] = field(default_factory=dict)  # env -> the runs
-    planned: dict[str, int] = field(default_factory=dict)  # env -> runs the spec asks for
-
-    def steps_of(self, env: str) -> np.ndarray:
-        """The env step of each column of ``curves[env]`` (default 1, 2, ...: one value
-        per step, as for curves made in memory)."""
-        if env in self.steps:
-            return self.steps[env]
-        return np.arange(1, self.curves[env].shape[1] + 1)
-
-    def length(self, env: str) -> int:
-        """Env steps of the runs on ``env`` (the last column's step)."""
-        return int(self.steps_of(env)[-1])
 
 
 def collect(
