@@ -39,7 +39,7 @@ from .claims import (  # noqa: F401
     ClaimRow,
     LabelResult,
     critic_mse,
-    run_claims,
+    judge_report,
 )
 from .plots import colour_of, plot_experiment
 from .runner import expand, is_finished, load_run
@@ -342,16 +342,16 @@ def claims_rows(
     (in order), the claims its spec names (in order), one or more
     ``(claim, paper, measured, verdict)`` rows each. ``specs`` maps experiment names to
     their specs (default: the built-in experiments)."""
-    rows: list[ClaimRow] = []
-    for name, labels in collected.items():
+    claims_of = {}
+    for name in collected:
         spec = (specs or {}).get(name) or EXPERIMENTS.get(name)
         if spec is None:
             raise ValueError(
                 f"claims of experiment {name!r}: no spec by that name; pass its "
                 "spec in specs={name: spec}"
             )
-        rows += run_claims(spec.name, spec.claims, labels, collected)
-    return rows
+        claims_of[name] = spec.claims
+    return judge_report(collected, claims_of)
 
 
 def claims_table(

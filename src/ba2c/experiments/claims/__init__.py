@@ -53,6 +53,8 @@ from .base import (
     Role,
     check_claim_names,
     claim_check,
+    judge_report,
+    merge_rows,
     run_claims,
 )
 from .measures import BARELY, COMPETITIVE, FINAL_FRACTION, NEAR_BEST, critic_mse, final, finals
@@ -80,5 +82,7 @@ __all__ = [
     "critic_mse",
     "final",
     "finals",
+    "judge_report",
+    "merge_rows",
     "run_claims",
 ]

@@ -6,10 +6,8 @@ import numpy as np
 
 from ..stats import median_curve, steps_to_level
 from .base import (
-    CONSISTENT,
     INCONCLUSIVE,
     IVON_IVON,
-    NOT_CONSISTENT,
     ClaimContext,
     ClaimRow,
     Role,
@@ -17,13 +15,13 @@ from .base import (
     setting,
 )
 from .measures import (
-    COMPETITIVE,
     best_of,
-    final,
-    finals,
-    largest_drop,
+    decide,
     less_stable,
+    never_reaches,
     present,
+    probability,
+    same_level,
     steps_k,
 )
 
@@ -42,13 +40,20 @@ def alpha_speed(ctx: ClaimContext) -> list[ClaimRow]:
     missing = ctx.missing(roles[0], roles[2], roles[-1])
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    speed = {}
-    for role in present(ctx, roles):
-        curves, steps = ctx.curves(role), ctx.steps(role)
-        speed[role.name] = float(median_curve(curves)[steps <= steps[-1] / 4].mean())
-    ok = max(speed, key=speed.get) == "alpha 0.07" and speed["alpha 0.03"] < speed["alpha 0.05"]
+    ran = present(ctx, roles)
+    quarters = [ctx.curves(r)[:, ctx.steps(r) <= ctx.steps(r)[-1] / 4] for r in ran]
+    names = [r.name for r in ran]
+
+    def holds(*curves: np.ndarray) -> bool:
+        speed = dict(zip(names, (float(median_curve(c).mean()) for c in curves), strict=True))
+        return (
+            max(speed, key=speed.get) == "alpha 0.07" and speed["alpha 0.03"] < speed["alpha 0.05"]
+        )
+
+    speed = {n: float(median_curve(c).mean()) for n, c in zip(names, quarters, strict=True)}
+    p = probability(holds, *quarters)
     measured = "mean of the first quarter: " + ", ".join(f"{k} {v:.2f}" for k, v in speed.items())
-    return [ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT)]
+    return [ctx.row(claim, paper, measured, decide(p), p)]
 
 
 @claim_check("alpha_007_less_stable", "App. D, Fig. 2")
@@ -91,14 +96,8 @@ def decay_099_fails(ctx: ClaimContext) -> list[ClaimRow]:
     0.99's median curve never reaches -4 while decay 0.999's does; inconclusive when
     neither does."""
     claim, paper = "learning-rate decay 0.99 never reaches an acceptable -4 on Pendulum", "fails"
-    fast, standard = _decay(0.99), _decay(0.999)
-    missing = ctx.missing(fast, standard)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    (f, fl), (s, sl) = ctx.reached(fast, -4.0), ctx.reached(standard, -4.0)
-    measured = f"-4 reached: 0.99 {steps_k(f, fl)}, 0.999 {steps_k(s, sl)}"
-    verdict = NOT_CONSISTENT if f is not None else INCONCLUSIVE if s is None else CONSISTENT
-    return [ctx.row(claim, paper, measured, verdict)]
+    pair = ((_decay(0.99), "0.99"), (_decay(0.999), "0.999"))
+    return [never_reaches(ctx, claim, paper, -4.0, *pair)]
 
 
 @claim_check("no_decay_unstable", "App. D, Fig. 3")
@@ -110,16 +109,8 @@ def no_decay_unstable(ctx: ClaimContext) -> list[ClaimRow]:
     half of the run; consistent when the constant learning rate's is larger than decay
     0.999's."""
     claim, paper = "a constant learning rate is less stable late on Pendulum", "unstable late"
-    const, standard = _decay(1.0), _decay(0.999)
-    missing = ctx.missing(const, standard)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    drops = []
-    for role in (const, standard):
-        curves = ctx.curves(role)
-        drops.append(largest_drop(curves[:, curves.shape[1] // 2 :]))
-    measured = f"largest late drop: no decay {drops[0]:.2f}, 0.999 {drops[1]:.2f}"
-    return [ctx.row(claim, paper, measured, CONSISTENT if drops[0] > drops[1] else NOT_CONSISTENT)]
+    pair = ((_decay(1.0), "no decay"), (_decay(0.999), "0.999"))
+    return [less_stable(ctx, claim, paper, *pair, late=True, what="largest late drop")]
 
 
 LEARNING_RATES = (1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3, 1.0)
@@ -138,13 +129,7 @@ def adam_lr_0003_best(ctx: ClaimContext) -> list[ClaimRow]:
         return setting(f"Adam lr {lr:g}", "torch_lr", lr, actor="torch", critic="torch")
 
     best, others = role(3e-3), [role(lr) for lr in LEARNING_RATES if lr != 3e-3]
-    missing, ran = ctx.missing(best), present(ctx, others)
-    if missing or not ran:
-        return [ctx.row(claim, paper, missing or f"no other rate run on {ctx.env}", INCONCLUSIVE)]
-    values = {r.name: final(ctx.curves(r)) for r in (best, *ran)}
-    top = max(values, key=values.get)
-    measured = f"0.003 {values[best.name]:.2f}, best {top} {values[top]:.2f}"
-    return [ctx.row(claim, paper, measured, CONSISTENT if top == best.name else NOT_CONSISTENT)]
+    return best_of(ctx, claim, paper, best, others, near=0.0)
 
 
 @claim_check("ivon_no_lr_works", "App. D, Fig. 5", ("seeds", "R-2"))
@@ -161,7 +146,14 @@ def ivon_no_lr_works(ctx: ClaimContext) -> list[ClaimRow]:
     hits = [(e.label, steps_to_level(e.curves[ctx.env], -4.0, e.steps_of(ctx.env))) for e in ran]
     working = [f"{label} at {steps_k(s, 0)}" for label, s in hits if s is not None]
     measured = "reached -4: " + (", ".join(working) if working else f"none of {len(ran)}")
-    return [ctx.row(claim, paper, measured, NOT_CONSISTENT if working else CONSISTENT)]
+    where = [ctx.read(e).steps_of(ctx.env) for e in ran]
+    p = probability(
+        lambda *curves: all(
+            steps_to_level(c, -4.0, w) is None for c, w in zip(curves, where, strict=True)
+        ),
+        *(e.curves[ctx.env] for e in ran),
+    )
+    return [ctx.row(claim, paper, measured, decide(p), p)]
 
 
 @claim_check("advantage_norm_no_difference", "App. D, Fig. 6", ("seeds", "R-2"))
@@ -169,23 +161,16 @@ def advantage_norm_no_difference(ctx: ClaimContext) -> list[ClaimRow]:
     """App. D, Fig. 6: "We analyzed the impact of this normalization on Pendulum and found no
     significant difference, when the rest of the configuration stays the same."
 
-    No significant difference: the final values of normalised and raw advantages differ by
-    at most the larger of the two spreads between seeds (standard deviation of the seeds'
-    final values) or :data:`COMPETITIVE`, whichever is larger."""
+    No significant difference, read both ways (:func:`same_level`): the final values of
+    normalised and raw advantages at most :data:`COMPETITIVE` apart (a fixed tolerance: one
+    that grew with the seeds' spread would make a noisier pair easier to call the same)."""
     claim, paper = "advantage normalisation makes no significant difference on Pendulum", "same"
     norm = setting("normalised advantages", "normalize_advantages", True)
     raw = setting("raw advantages", "normalize_advantages", False)
-    missing = ctx.missing(norm, raw)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    fn, fr = finals(ctx.curves(norm)), finals(ctx.curves(raw))
-    bound = max(float(fn.std()), float(fr.std()), COMPETITIVE)
-    diff = float(np.median(fn) - np.median(fr))
-    measured = f"normalised - raw {diff:+.2f} (tolerance {bound:.2f})"
-    return [ctx.row(claim, paper, measured, CONSISTENT if abs(diff) <= bound else NOT_CONSISTENT)]
+    return [same_level(ctx, claim, paper, norm, raw)]
 
 
-@claim_check("beta_actor_005_best", "App. D, Fig. 7")
+@claim_check("beta_actor_005_best", "App. D, Fig. 7", ("seeds", "exploration"))
 def beta_actor_005_best(ctx: ClaimContext) -> list[ClaimRow]:
     """App. D, Fig. 7: "We tested a few parameters [...] higher and lower, and found that the
     standard selection [beta_actor 0.05] works best."
@@ -200,7 +185,7 @@ def beta_actor_005_best(ctx: ClaimContext) -> list[ClaimRow]:
     )
 
 
-@claim_check("expansion_4_good", "App. D, Fig. 8")
+@claim_check("expansion_4_good", "App. D, Fig. 8", ("seeds", "exploration"))
 def expansion_4_good(ctx: ClaimContext) -> list[ClaimRow]:
     """App. D, Fig. 8: "The standard choice of 4.0 is not backed by theoretic findings, but by
     empiric results. Figure 8 shows a few different selections of this parameter around 4.0."

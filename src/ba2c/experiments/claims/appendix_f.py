@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from ..stats import median_curve
+from ..stats import probability_of_improvement
 from .base import (
     BIPEDAL,
     CONSISTENT,
@@ -34,19 +36,22 @@ from .measures import (
     COMPETITIVE,
     above,
     best_of,
+    decide,
     final,
     finals,
     first_to,
     has_hump,
+    humps,
+    initial_levels,
     less_stable,
     mean_from,
     present,
+    probability,
     settle_step,
+    settling,
     steps_k,
+    truth,
 )
-
-# --- App. F, Figs. 11-14: the other environments -------------------------------------------------
-
 
 #: "Significantly longer": at least this many times BA2C's env steps.
 SIGNIFICANTLY = 2.0
@@ -63,9 +68,11 @@ def mountaincar_ba2c_zero_fastest(ctx: ClaimContext) -> list[ClaimRow]:
     longer."
 
     BA2C's final level is lower (its forced exploration costs), so the time to the 0-policy
-    is each median curve's own settling time (:func:`settle_step`: 90% of its rise from
-    its first to its final value). One row per library: consistent when it settles at
-    least :data:`SIGNIFICANTLY` times later than BA2C (or never rises while BA2C does)."""
+    is each algorithm's own settling time (:func:`settle_step`: 90% of the rise of its
+    reward per step from its untrained level to its final level, read without the
+    curve's smoothing lag). One row per library: consistent when it settles at least
+    :data:`SIGNIFICANTLY` times later than BA2C (and later at all), by the
+    probability over seeds that it does."""
     ctx = ctx.on(MOUNTAIN_CAR)
     rows = []
     for role, name in ((SB3, "SB3"), (DOPAMINE, "Dopamine")):
@@ -75,46 +82,81 @@ def mountaincar_ba2c_zero_fastest(ctx: ClaimContext) -> list[ClaimRow]:
         if missing:
             rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
             continue
-        b = settle_step(ctx.curves(FG_FG), ctx.steps(FG_FG))
-        o = settle_step(ctx.curves(role), ctx.steps(role))
-        shown = f"settles: BA2C {'never' if b is None else steps_k(b, 0)}, "
-        shown += f"{name} {'never' if o is None else steps_k(o, 0)}"
-        if b is None:
-            verdict = NOT_CONSISTENT if o is not None else INCONCLUSIVE
-        else:
-            verdict = CONSISTENT if o is None or o >= SIGNIFICANTLY * b else NOT_CONSISTENT
-        rows.append(ctx.row(claim, paper, shown, verdict))
+        (rb, eb, ub), (ro, eo, uo) = (
+            settling(ctx.entry(FG_FG), ctx.env),
+            settling(ctx.entry(role), ctx.env),
+        )
+
+        def verdict_of(b: int | None, o: int | None) -> str:
+            if b is None:
+                return INCONCLUSIVE if o is None else NOT_CONSISTENT
+            return CONSISTENT if o is None or (o >= SIGNIFICANTLY * b and o > b) else NOT_CONSISTENT
+
+        def holds(xb: np.ndarray, xo: np.ndarray, eb=eb, eo=eo) -> bool:
+            return truth(
+                verdict_of(
+                    settle_step(xb[:, :-1], eb, xb[:, -1]), settle_step(xo[:, :-1], eo, xo[:, -1])
+                )
+            )
+
+        b, o = settle_step(rb, eb, ub), settle_step(ro, eo, uo)
+        p = probability(holds, np.column_stack([rb, ub]), np.column_stack([ro, uo]))
+        shown = f"reward per step settles: BA2C {_settled(b)}, {name} {_settled(o)}"
+        point = verdict_of(b, o)
+        rows.append(
+            ctx.row(claim, paper, shown, INCONCLUSIVE if point == INCONCLUSIVE else decide(p), p)
+        )
     return rows
+
+
+def _settled(step: int | None) -> str:
+    """A :func:`settle_step` as text."""
+    return "never" if step is None else "at once" if step == 0 else steps_k(step, 0)
 
 
 #: "Very quickly": within this fraction of the run (BA2C's "practically instantaneous").
 QUICKLY = 0.1
 
 
-@claim_check("mountaincar_ba2c_variants_quick", "App. F(b), Figs. 11-13(b)", ("seeds", "R-3"))
+@claim_check(
+    "mountaincar_ba2c_variants_quick", "App. F(b), Figs. 11-13(b)", ("seeds", "R-3"), pooled=True
+)
 def mountaincar_ba2c_variants_quick(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(b): "Our BA2C algorithms all find out about this [the 0-policy] very quickly.
     There are only marginal differences between the different networks and options within
     BA2C."
 
-    Consistent when every BA2C variant that ran on MountainCar settles (:func:`settle_step`)
-    within the first :data:`QUICKLY` of its run."""
+    Consistent when every BA2C variant that ran on MountainCar settles (:func:`settle_step`,
+    the reward per step without the curve's lag) within the first :data:`QUICKLY` of its
+    run, by the probability over seeds that all do. Pooled: one finding over the BA2C
+    variants of every figure naming it."""
     ctx = ctx.on(MOUNTAIN_CAR)
     claim, paper = "every BA2C variant finds the 0-policy on MountainCar quickly", "very quickly"
-    ran = [e for e in ctx.labels if e.algorithm == "ba2c" and ctx.env in e.curves]
+    ran = [ctx.read(e) for e in ctx.labels if e.algorithm == "ba2c" and ctx.env in e.curves]
     if not ran:
         return [ctx.row(claim, paper, f"no BA2C variant run on {ctx.env}", INCONCLUSIVE)]
-    slow, shown = [], []
+    slow, shown, samples, windows = [], [], [], []
     for entry in ran:
-        steps = entry.steps_of(ctx.env)
-        settled = settle_step(entry.curves[ctx.env], steps)
-        if settled is None or settled > QUICKLY * steps[-1]:
+        rates, ends, untrained = settling(entry, ctx.env)
+        settled = settle_step(rates, ends, untrained)
+        if settled is None or settled > QUICKLY * ends[-1]:
             slow.append(entry.label)
-        shown.append(f"{entry.label} {'never' if settled is None else steps_k(settled, 0)}")
-    measured = "settles: " + ", ".join(shown)
+        shown.append(f"{entry.label} {_settled(settled)}")
+        samples.append(np.column_stack([rates, untrained]))
+        windows.append(ends)
+
+    def holds(*xs: np.ndarray) -> bool:
+        for x, ends in zip(xs, windows, strict=True):
+            settled = settle_step(x[:, :-1], ends, x[:, -1])
+            if settled is None or settled > QUICKLY * ends[-1]:
+                return False
+        return True
+
+    p = probability(holds, *samples)
+    measured = "reward per step settles: " + ", ".join(shown)
     if slow:
         measured = f"not within the first {QUICKLY:.0%} of the run: {', '.join(slow)} ({measured})"
-    return [ctx.row(claim, paper, measured, NOT_CONSISTENT if slow else CONSISTENT)]
+    return [ctx.row(claim, paper, measured, decide(p), p)]
 
 
 @claim_check("mountaincar_ba2c_lower_final", "App. F(b), Fig. 14(b)", ("seeds", "R-3", "baselines"))
@@ -150,29 +192,36 @@ def inverted_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
     if missing:
         rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
     else:
-        value = final(ctx.curves(FG_FG))
-        verdict = CONSISTENT if value >= NEAR_OPTIMAL else NOT_CONSISTENT
-        rows.append(ctx.row(claim, paper, f"BA2C {value:.2f}", verdict))
+        values = finals(ctx.curves(FG_FG))
+        p = probability(lambda x: np.median(x) >= NEAR_OPTIMAL, values)
+        rows.append(ctx.row(claim, paper, f"BA2C {np.median(values):.3f}", decide(p), p))
     claim, paper = "SB3 PPO most reliable at the end on InvertedPendulum", "best worst seed"
     missing = ctx.missing(SB3, RLLIB, FG_FG)
     if missing:
         rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
     else:
-        worst = {r.name: float(finals(ctx.curves(r)).min()) for r in (SB3, RLLIB, FG_FG)}
-        ok = worst[SB3.name] >= max(worst.values())
-        measured = "worst seed: " + ", ".join(f"{k} {v:.2f}" for k, v in worst.items())
-        rows.append(ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT))
+        roles = (SB3, RLLIB, FG_FG)
+        samples = [finals(ctx.curves(r)) for r in roles]
+        worst = {r.name: float(s.min()) for r, s in zip(roles, samples, strict=True)}
+        p = probability(lambda s, *o: s.min() >= max(x.min() for x in o), *samples)
+        measured = "worst seed: " + ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
+        rows.append(ctx.row(claim, paper, measured, decide(p), p))
     claim, paper = "Dopamine PPO not competitive on InvertedPendulum", "below the others"
     others = present(ctx, (FG_FG, SB3, RLLIB))
     missing = ctx.missing(DOPAMINE)
     if missing or not others:
         rows.append(ctx.row(claim, paper, missing or "no other variant run", INCONCLUSIVE))
     else:
-        dop = final(ctx.curves(DOPAMINE))
-        best = max(final(ctx.curves(r)) for r in others)
-        ok = dop < NEAR_OPTIMAL and dop < min(final(ctx.curves(r)) for r in others)
-        measured = f"Dopamine {dop:.2f}, best other {best:.2f}"
-        rows.append(ctx.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT))
+        samples = [finals(ctx.curves(r)) for r in (DOPAMINE, *others)]
+
+        def holds(d: np.ndarray, *o: np.ndarray) -> bool:
+            dop = np.median(d)
+            return dop < NEAR_OPTIMAL and dop < min(np.median(x) for x in o)
+
+        dop, best = np.median(samples[0]), max(np.median(s) for s in samples[1:])
+        measured = f"Dopamine {dop:.3f}, best other {best:.3f}"
+        p = probability(holds, *samples)
+        rows.append(ctx.row(claim, paper, measured, decide(p), p))
     return rows
 
 
@@ -197,9 +246,9 @@ def inverted_pendulum_rllib_fast_start(ctx: ClaimContext) -> list[ClaimRow]:
         rows.append(ctx.row(claim, paper, missing, INCONCLUSIVE))
     else:
         values = finals(ctx.curves(RLLIB))
-        measured = f"RLlib's seeds end {values.min():.2f}..{values.max():.2f}"
-        verdict = CONSISTENT if values.min() < NEAR_OPTIMAL else NOT_CONSISTENT
-        rows.append(ctx.row(claim, paper, measured, verdict))
+        measured = f"RLlib's seeds end {values.min():.3f}..{values.max():.3f}"
+        p = probability(lambda x: x.min() < NEAR_OPTIMAL, values)
+        rows.append(ctx.row(claim, paper, measured, decide(p), p))
     return rows
 
 
@@ -273,8 +322,9 @@ def inverted_pendulums_ivon_acceptable(ctx: ClaimContext) -> list[ClaimRow]:
     F(e): the same on InvertedDoublePendulum).
 
     One row per task. Acceptable: the IVON pair's final value is at least half of the way
-    from its median curve's first value to the FG pair's final value; non-optimal: below
-    the FG pair's final value by more than :data:`BALANCING_NEAR_BEST` of it."""
+    from its untrained level to the FG pair's final value; non-optimal: below the FG pair's
+    final value by more than :data:`BALANCING_NEAR_BEST` of it; by the probability over
+    seeds that both hold."""
     rows = []
     for env, name in BALANCING:
         here = ctx.on(env)
@@ -284,16 +334,26 @@ def inverted_pendulums_ivon_acceptable(ctx: ClaimContext) -> list[ClaimRow]:
         if missing:
             rows.append(here.row(claim, paper, missing, INCONCLUSIVE))
             continue
-        curves = here.curves(IVON_IVON)
-        first, ivon, fg = float(median_curve(curves)[0]), final(curves), final(here.curves(FG_FG))
-        ok = first + 0.5 * (fg - first) <= ivon < fg - _near_best(fg)
-        measured = f"IVON {first:.2f} -> {ivon:.2f}, BA2C {fg:.2f}"
-        rows.append(here.row(claim, paper, measured, CONSISTENT if ok else NOT_CONSISTENT))
+        curves, fg_curves = here.curves(IVON_IVON), here.curves(FG_FG)
+        untrained = initial_levels(here.entry(IVON_IVON), env)
+
+        def holds(x: np.ndarray, f: np.ndarray) -> bool:
+            first, ivon, fg = np.median(x[:, 1]), np.median(x[:, 0]), np.median(f)
+            return first + 0.5 * (fg - first) <= ivon < fg - _near_best(fg)
+
+        ivon_pairs = np.column_stack([finals(curves), untrained])
+        first, ivon, fg = float(np.median(untrained)), final(curves), final(fg_curves)
+        p = probability(holds, ivon_pairs, finals(fg_curves))
+        measured = f"IVON untrained {first:.2f} -> {ivon:.2f}, BA2C {fg:.2f}"
+        rows.append(here.row(claim, paper, measured, decide(p), p))
     return rows
 
 
 #: App. F(c) states its finding on "the horizon of 50,000 steps".
 BIPEDAL_HORIZON = 50_000
+#: "A clear winner": it beats each other algorithm in a random pair of runs with at least
+#: this probability.
+CLEAR = 0.8
 
 
 @claim_check("bipedal_no_clear_winner", "App. F(c), Fig. 14(c)", ("seeds", "R-3", "baselines"))
@@ -301,9 +361,12 @@ def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(c), Fig. 14(c): "On the horizon of 50,000 steps, there is no clear winner."
 
     Each seed's final value over the first 50,000 steps (the mean of the last tenth of
-    them); a clear winner is an algorithm whose worst seed is above every other algorithm's
-    best seed. Consistent when there is none among BA2C and the libraries that ran (at
-    least two must; runs shorter than 50k: inconclusive)."""
+    them). A clear winner beats every other algorithm in a random pair of their runs with
+    probability at least :data:`CLEAR` (the probability of improvement, rliable's
+    ``P(X > Y)``), read both ways by the bootstrap: the row's probability is that of no
+    clear winner over resampled seeds, consistent at 0.8 or more, not consistent at 0.2 or
+    less. Among BA2C and the libraries that ran (at least two must; runs shorter than
+    50k: inconclusive)."""
     ctx = ctx.on(BIPEDAL)
     claim, paper = "no clear winner on BipedalWalker within 50k steps", "no clear winner"
     ran = present(ctx, (FG_FG, SB3, RLLIB, DOPAMINE))
@@ -311,19 +374,23 @@ def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
         return [ctx.row(claim, paper, f"fewer than two algorithms run on {BIPEDAL}", INCONCLUSIVE)]
     if any(ctx.steps(r)[-1] < BIPEDAL_HORIZON for r in ran):
         return [ctx.row(claim, paper, f"runs shorter than {BIPEDAL_HORIZON:,} steps", INCONCLUSIVE)]
-    bands = {}
-    for role in ran:
-        values = finals(ctx.curves(role)[:, ctx.steps(role) <= BIPEDAL_HORIZON])
-        bands[role.name] = (float(values.min()), float(values.max()))
-    winners = [
-        name
-        for name, (low, _) in bands.items()
-        if all(low > high for other, (_, high) in bands.items() if other != name)
-    ]
-    measured = ", ".join(f"{k} {lo:.2f}..{hi:.2f}" for k, (lo, hi) in bands.items())
-    if winners:
-        measured = f"clear winner {winners[0]} ({measured})"
-    return [ctx.row(claim, paper, measured, NOT_CONSISTENT if winners else CONSISTENT)]
+    samples = [finals(ctx.curves(r)[:, ctx.steps(r) <= BIPEDAL_HORIZON]) for r in ran]
+
+    def beats_all(values: Sequence[np.ndarray]) -> list[float]:
+        return [
+            min(probability_of_improvement(x, y) for j, y in enumerate(values) if j != i)
+            for i, x in enumerate(values)
+        ]
+
+    shares = beats_all(samples)
+    top = int(np.argmax(shares))
+    p = probability(lambda *xs: max(beats_all(xs)) < CLEAR, *samples)
+    medians = ", ".join(f"{r.name} {np.median(s):.2f}" for r, s in zip(ran, samples, strict=True))
+    measured = (
+        f"final at 50k: {medians}; the best, {ran[top].name}, beats each other algorithm "
+        f"with probability at least {shares[top]:.2f}"
+    )
+    return [ctx.row(claim, paper, measured, decide(p), p)]
 
 
 #: App. F(c)'s "much longer horizon" lies beyond the 256k steps of the paper's plots (ALGORITHM.md:
@@ -360,7 +427,8 @@ def bipedal_sb3_improves_later(ctx: ClaimContext) -> list[ClaimRow]:
     if steps[-1] < BIPEDAL_LONG_HORIZON:
         measured += f"; runs shorter than {BIPEDAL_LONG_HORIZON / 1000:.0f}k"
         return [ctx.row(claim, paper, measured, INCONCLUSIVE)]
-    return [ctx.row(claim, paper, measured, CONSISTENT if gain > spread else NOT_CONSISTENT)]
+    verdict = CONSISTENT if gain > spread else NOT_CONSISTENT
+    return [ctx.row(claim, paper, measured, verdict)]
 
 
 #: App. F(e): BA2C ahead of RLlib after ~4,000 samples, SB3 better after 12,500.
@@ -393,7 +461,13 @@ def double_pendulum_libraries(ctx: ClaimContext) -> list[ClaimRow]:
             rows.append(ctx.row(claim, paper, f"runs shorter than {start:,} steps", INCONCLUSIVE))
             continue
         measured = f"mean from {start:,} steps: {a.name} {ma:.2f}, {b.name} {mb:.2f}"
-        rows.append(ctx.row(claim, paper, measured, CONSISTENT if ma > mb else NOT_CONSISTENT))
+        sa, sb = ctx.steps(a), ctx.steps(b)
+        p = probability(
+            lambda x, y, sa=sa, sb=sb, n=start: mean_from(x, sa, n) > mean_from(y, sb, n),
+            ctx.curves(a),
+            ctx.curves(b),
+        )
+        rows.append(ctx.row(claim, paper, measured, decide(p), p))
     return rows
 
 
@@ -441,28 +515,37 @@ def reacher_other_actor_better(ctx: ClaimContext) -> list[ClaimRow]:
     ]
 
 
-@claim_check("early_hump", "App. F(g)-(h), Figs. 11-14(g)-(h)")
+@claim_check("early_hump", "App. F(g)-(h), Figs. 11-14(g)-(h)", pooled=True)
 def early_hump(ctx: ClaimContext) -> list[ClaimRow]:
     """App. F(g): "The plot for Swimmer (Figure 14(g)) shows a remarkable hump at relatively
     early training for all variants of BA2C"; App. F(h): "On Half Cheetah, we see a similar
     hump like on Swimmer".
 
-    A hump (:func:`has_hump`): in the first half of the run the median curve rises to a
-    peak and falls back by at least :data:`HUMP_FALL` of that rise. One row per environment:
-    consistent when every BA2C variant that ran there shows it."""
+    A hump (:func:`has_hump`): in the first half of the run the median curve rises from
+    the runs' untrained level to a peak and falls back by at least :data:`HUMP_FALL` of
+    that rise. One row per environment, pooled over the BA2C variants of every figure
+    naming it (one finding): consistent when every BA2C variant that ran there shows it,
+    by the probability over seeds that all do."""
     rows = []
     for env, name in ((SWIMMER, "Swimmer"), (HALF_CHEETAH, "HalfCheetah")):
+        here = ctx.on(env)
         claim, paper = f"every BA2C variant shows an early hump on {name}", "hump"
-        ran = [e for e in ctx.labels if e.algorithm == "ba2c" and env in e.curves]
+        ran = [here.read(e) for e in ctx.labels if e.algorithm == "ba2c" and env in e.curves]
         if not ran:
-            rows.append(ctx.row(claim, paper, f"no BA2C variant run on {env}", INCONCLUSIVE))
+            rows.append(here.row(claim, paper, f"no BA2C variant run on {env}", INCONCLUSIVE))
             continue
-        found = [(e.label, *has_hump(e.curves[env], e.steps_of(env))) for e in ran]
+        untrained = [initial_levels(e, env) for e in ran]
+        found = [
+            (e.label, *has_hump(e.curves[env], e.steps_of(env), u))
+            for e, u in zip(ran, untrained, strict=True)
+        ]
         without = [label for label, hump, _ in found if not hump]
         measured = "; ".join(f"{label}: {text}" for label, _, text in found)
         if without:
             measured = f"no hump: {', '.join(without)} ({measured})"
-        rows.append(ctx.row(claim, paper, measured, NOT_CONSISTENT if without else CONSISTENT))
+        samples = [np.column_stack([e.curves[env], u]) for e, u in zip(ran, untrained, strict=True)]
+        p = probability(lambda *xs: all(humps(x[:, :-1], x[:, -1]) for x in xs), *samples)
+        rows.append(here.row(claim, paper, measured, decide(p), p))
     return rows
 
 

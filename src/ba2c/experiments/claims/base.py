@@ -18,6 +18,24 @@ from ..stats import steps_to_level
 PENDULUM = "Pendulum-v1"
 CONSISTENT, NOT_CONSISTENT, INCONCLUSIVE = "consistent", "not consistent", "inconclusive"
 VERDICTS = (CONSISTENT, NOT_CONSISTENT, INCONCLUSIVE)
+#: The paper's curves are medians of five runs: a row resting on fewer is provisional.
+PAPER_SEEDS = 5
+#: A direction that holds with at least this bootstrap probability over seeds decides the
+#: verdict; its opposite, at most ``1 - DECISIVE``; in between, five other seeds could
+#: reverse it: inconclusive. 0.8: the direction holds in four of five resamples.
+DECISIVE = 0.8
+#: R-2: BA2C's learning-rate floor binds after this many env steps at the defaults
+#: (2,302 updates of 256 environments).
+FLOOR_BINDS = 589_000
+#: R-3: environments whose episodes terminate (the pole or the walker falls, the car
+#: reaches the goal).
+TERMINATING = (
+    "InvertedPendulum-v5",
+    "InvertedDoublePendulum-v5",
+    "BipedalWalker-v3",
+    "MountainCarContinuous-v0",
+)
+LIBRARIES = ("sb3", "rllib", "dopamine")
 
 
 class ClaimRow(NamedTuple):
@@ -33,6 +51,17 @@ class ClaimRow(NamedTuple):
     """One of :data:`VERDICTS`."""
     bearing: tuple[str, ...] = ()
     """Keys of :data:`DIFFERENCES` that bear on the claim (set by :func:`run_claims`)."""
+    probability: float | None = None
+    """The bootstrap probability over seeds that the paper's direction holds (None: the
+    check compares nothing that resampling can move, or a configuration is missing)."""
+    provisional: str = ""
+    """Non-empty when the row rests on fewer seeds than the paper's :data:`PAPER_SEEDS`:
+    which configuration has how many."""
+    experiments: tuple[str, ...] = ()
+    """The experiments (figures) whose runs the row covers."""
+    basis: tuple[tuple[str, str, str, int, int, bool], ...] = ()
+    """What the row rests on: ``(label, algorithm, env, seeds, env steps, floor binds)``
+    per variant read (what decides which :data:`DIFFERENCES` can bear on it)."""
 
 
 @dataclass
@@ -134,13 +163,28 @@ class ClaimContext:
     env: str = PENDULUM
     others: Mapping[str, Sequence[LabelResult]] = field(default_factory=dict)
     """The report's other experiments, by name (for roles with ``borrow``)."""
+    used: list[tuple[LabelResult, str]] = field(default_factory=list)
+    """The variants (and environments) read since the last :meth:`row`: the row made next
+    rests on them (its seeds, see :attr:`ClaimRow.provisional`). Shared by the contexts
+    :meth:`on` makes."""
 
     def entry(self, role: Role) -> LabelResult | None:
         """The variant playing ``role``: of those that match, the one with the fewest other
         overrides (the plain configuration), the first in the spec on a tie; for a role
         with ``borrow`` that this experiment lacks, the same from the first other
         experiment that ran it on the claim's environment (:meth:`source` names it)."""
-        return self._found(role)[0]
+        found = self._found(role)[0]
+        if found is not None:
+            self.read(found)
+        return found
+
+    def read(self, entry: LabelResult, env: str | None = None) -> LabelResult:
+        """Note that the next row rests on ``entry``'s runs on ``env`` (default: the
+        context's environment); returns ``entry``."""
+        env = env or self.env
+        if env in entry.curves and not any(e is entry and v == env for e, v in self.used):
+            self.used.append((entry, env))
+        return entry
 
     def source(self, role: Role) -> str | None:
         """The other experiment ``role``'s variant is borrowed from (None: this one)."""
@@ -203,8 +247,42 @@ class ClaimContext:
                 problems.append(f"{role.name} not run on {self.env}")
         return "; ".join(problems) or None
 
-    def row(self, claim: str, paper: str, measured: str, verdict: str) -> ClaimRow:
-        return ClaimRow(f"{self.experiment}: {claim}", paper, measured, verdict)
+    def row(
+        self,
+        claim: str,
+        paper: str,
+        measured: str,
+        verdict: str,
+        probability: float | None = None,
+    ) -> ClaimRow:
+        """The row ``claim`` of this experiment; it rests on the variants read since the
+        last row (provisional if one has fewer than :data:`PAPER_SEEDS` seeds)."""
+        basis = tuple(
+            (
+                entry.label,
+                entry.algorithm,
+                env,
+                len(entry.curves[env]),
+                entry.length(env),
+                entry.algorithm == "ba2c"
+                and entry.length(env) > FLOOR_BINDS
+                and entry.overrides.get("lr_floor") != 0.0,
+            )
+            for entry, env in self.used
+        )
+        self.used.clear()
+        few = [f"{b[0]} n={b[3]}" for b in basis if b[3] < PAPER_SEEDS]
+        provisional = f"{', '.join(few)} of the paper's {PAPER_SEEDS} seeds" if few else ""
+        return ClaimRow(
+            f"{self.experiment}: {claim}",
+            paper,
+            measured,
+            verdict,
+            probability=probability,
+            provisional=provisional,
+            experiments=tuple(self.experiment.split(", ")),
+            basis=basis,
+        )
 
     def on(self, env: str) -> ClaimContext:
         """The same results, read on ``env``."""
@@ -220,9 +298,9 @@ class ClaimContext:
 DIFFERENCES: dict[str, str] = {
     "seeds": (
         "five seeds on each side: the paper's curves are medians of five runs too, but of "
-        "other seeds; where the margin a claim needs is within the spread of five runs "
-        "(see the probability of improvement and its CI in the figure's section), five "
-        "other seeds can reverse the verdict"
+        "other seeds. Named where the bootstrap probability over seeds (the P column) is "
+        "between 0.2 and 0.8, or the row rests on fewer seeds than the paper's: five other "
+        "seeds could reverse such a verdict"
     ),
     "R-2": (
         "R-2, the learning-rate floor: here the actor's step size levels off at alpha/10, "
@@ -243,6 +321,15 @@ DIFFERENCES: dict[str, str] = {
         "otherwise the installed versions' defaults (each record's provenance names the "
         "versions), which need not be the versions and defaults of the paper's runs"
     ),
+    "exploration": (
+        "the exploration std S = expansion x s and the pseudo targets' clip kappa x S "
+        "grow with both beta_actor and expansion: the actor's predicted std s sits just "
+        "above beta_actor for most of a run (measured on Pendulum, docs/results/README.md, "
+        "'fig7 and fig8'), so beta_actor 0.07 and expansion 5.0 both explore about a "
+        "quarter to two fifths wider than the default. The reference implementation forms "
+        "s, S and the clip the same way (read against its code: no deviation), so the "
+        "sweep's optimum moving to more exploration is a finding of these runs"
+    ),
     "goal": (
         "a goal of this project's (docs/offpolicy.md §8), not a statement of the paper: "
         "docs/offpolicy.md discusses where BOAC misses it and why"
@@ -259,13 +346,16 @@ class Claim:
     where: str
     check: Callable[[ClaimContext], list[ClaimRow]]
     bearing: tuple[str, ...] = ()
+    pooled: bool = False
+    """Judged once for the whole report on the union of the variants of every experiment
+    that names it (the same runs are one finding, not one per figure)."""
 
 
 CLAIMS: dict[str, Claim] = {}
 
 
 def claim_check(
-    name: str, where: str, bearing: tuple[str, ...] = ("seeds",)
+    name: str, where: str, bearing: tuple[str, ...] = ("seeds",), pooled: bool = False
 ) -> Callable[[Callable[[ClaimContext], list[ClaimRow]]], Callable[[ClaimContext], list[ClaimRow]]]:
     unknown = [key for key in bearing if key not in DIFFERENCES]
     if unknown:
@@ -276,7 +366,7 @@ def claim_check(
     def register(
         check: Callable[[ClaimContext], list[ClaimRow]],
     ) -> Callable[[ClaimContext], list[ClaimRow]]:
-        CLAIMS[name] = Claim(name, where, check, bearing)
+        CLAIMS[name] = Claim(name, where, check, bearing, pooled)
         return check
 
     return register
@@ -296,6 +386,29 @@ def check_claim_names(experiment: str, names: Iterable[str]) -> None:
         seen.add(name)
 
 
+def bearing_of(row: ClaimRow, candidates: Sequence[str]) -> tuple[str, ...]:
+    """The :data:`DIFFERENCES` among ``candidates`` that can bear on ``row`` by what it
+    measured: seeds where its probability is undecided (or unknown) or it is provisional;
+    R-2 where a BA2C run it rests on is long enough for the floor to bind; R-3 where it
+    rests on BA2C runs of an environment whose episodes terminate; the baselines where it
+    rests on a PPO library; the others always."""
+    p = row.probability
+    measured = {
+        "seeds": p is None or 1.0 - DECISIVE < p < DECISIVE or bool(row.provisional),
+        "R-2": any(b[5] for b in row.basis),
+        "R-3": any(b[1] == "ba2c" and b[2] in TERMINATING for b in row.basis),
+        "baselines": any(b[1] in LIBRARIES for b in row.basis),
+    }
+    return tuple(key for key in candidates if measured.get(key, True))
+
+
+def _judged(claim: Claim, rows: list[ClaimRow]) -> list[ClaimRow]:
+    return [
+        row._replace(paper=f"{row.paper} ({claim.where})", bearing=bearing_of(row, claim.bearing))
+        for row in rows
+    ]
+
+
 def run_claims(
     experiment: str,
     names: Sequence[str],
@@ -303,17 +416,82 @@ def run_claims(
     others: Mapping[str, Sequence[LabelResult]] | None = None,
 ) -> list[ClaimRow]:
     """The rows of the claims ``names`` (in that order) on one experiment's results;
-    ``others``: the report's experiments, by name, for roles a claim may borrow."""
+    ``others``: the report's experiments, by name, for roles a claim may borrow. A pooled
+    claim is judged on this experiment alone here (:func:`judge_report` pools it)."""
     check_claim_names(experiment, names)
     context = ClaimContext(experiment, labels, others=others or {})
     rows: list[ClaimRow] = []
     for name in names:
-        claim = CLAIMS[name]
-        rows += [
-            row._replace(paper=f"{row.paper} ({claim.where})", bearing=claim.bearing)
-            for row in claim.check(context)
-        ]
+        rows += _judged(CLAIMS[name], CLAIMS[name].check(context))
     return rows
+
+
+def _runs_of(entry: LabelResult) -> frozenset:
+    """What makes two collected variants the same runs: their records' keys (else the
+    label and configuration, for curves made in memory)."""
+    keys = frozenset(r.key for records in entry.records.values() for r in records)
+    return keys or frozenset(
+        [(entry.label, entry.algorithm, repr(sorted(entry.overrides.items())))]
+    )
+
+
+def judge_report(
+    collected: Mapping[str, Sequence[LabelResult]],
+    claims_of: Mapping[str, Sequence[str]],
+) -> list[ClaimRow]:
+    """The rows of every experiment's claims (``claims_of``: the names each experiment's
+    spec lists), in the experiments' order. A pooled claim (:attr:`Claim.pooled`) gives one
+    row set at the first experiment naming it, judged on the variants of all of them (each
+    set of runs once); rows of different experiments that measured the same thing the same
+    way (the same runs) are merged into one row listing the experiments."""
+    rows: list[ClaimRow] = []
+    pooled_done: set[str] = set()
+    for experiment, labels in collected.items():
+        names = list(claims_of.get(experiment, ()))
+        check_claim_names(experiment, names)
+        for name in names:
+            claim = CLAIMS[name]
+            if not claim.pooled:
+                rows += run_claims(experiment, [name], labels, collected)
+                continue
+            if name in pooled_done:
+                continue
+            pooled_done.add(name)
+            sharing = [e for e in collected if name in claims_of.get(e, ())]
+            union: list[LabelResult] = []
+            seen: set[frozenset] = set()
+            for other in sharing:
+                for entry in collected[other]:
+                    runs = _runs_of(entry)
+                    if entry.curves and runs not in seen:
+                        seen.add(runs)
+                        union.append(entry)
+            context = ClaimContext(", ".join(sharing), union, others=collected)
+            rows += _judged(claim, claim.check(context))
+    return merge_rows(rows)
+
+
+def merge_rows(rows: Sequence[ClaimRow]) -> list[ClaimRow]:
+    """One row per finding: rows of different experiments with the same check, measured
+    numbers and verdict (the same runs, read again by another figure) become one, listing
+    the experiments, at the place of the first."""
+    merged: list[ClaimRow] = []
+    index: dict[tuple, int] = {}
+    for row in rows:
+        what = row.claim.split(": ", 1)[-1]
+        key = (what, row.measured, row.verdict, row.basis)
+        if key in index:
+            first = merged[index[key]]
+            experiments = first.experiments + tuple(
+                e for e in row.experiments if e not in first.experiments
+            )
+            merged[index[key]] = first._replace(
+                claim=f"{', '.join(experiments)}: {what}", experiments=experiments
+            )
+        else:
+            index[key] = len(merged)
+            merged.append(row)
+    return merged
 
 
 MOUNTAIN_CAR = "MountainCarContinuous-v0"

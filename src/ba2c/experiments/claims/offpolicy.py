@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..stats import median_value_at
 from .base import (
-    CONSISTENT,
     FG_FG,
     INCONCLUSIVE,
-    NOT_CONSISTENT,
     PENDULUM,
     ClaimContext,
     ClaimRow,
@@ -15,12 +15,11 @@ from .base import (
     claim_check,
 )
 from .measures import (
-    faster,
-    final,
-    steps_k,
+    decide,
+    finals,
+    first_to,
+    probability,
 )
-
-# --- Beyond the paper: BOAC against SB3's SAC and BA2C (docs/offpolicy.md §8) ----------------
 
 BOAC_ROLE = Role("BOAC", "boac")
 SAC = Role("SB3 SAC", "sb3_sac")
@@ -52,9 +51,8 @@ def boac_before_ba2c(ctx: ClaimContext) -> list[ClaimRow]:
         if missing:
             rows.append(here.row(claim, "fewer samples", missing, INCONCLUSIVE))
             continue
-        (b, bl), (a, al) = here.reached(BOAC_ROLE, level), here.reached(FG_FG, level)
-        measured = f"BOAC {steps_k(b, bl)}, BA2C {steps_k(a, al)}"
-        rows.append(here.row(claim, "fewer samples", measured, faster(b, a)))
+        pair = ((BOAC_ROLE, "BOAC"), (FG_FG, "BA2C"))
+        rows.append(first_to(here, claim, "fewer samples", level, *pair))
     return rows
 
 
@@ -74,16 +72,26 @@ def boac_vs_sac(ctx: ClaimContext) -> list[ClaimRow]:
         if missing:
             rows += [here.row(claim, "goal", missing, INCONCLUSIVE) for claim in (early, late)]
             continue
-        b = median_value_at(here.curves(BOAC_ROLE), EARLY_STEP, here.steps(BOAC_ROLE), True)
-        s = median_value_at(here.curves(SAC), EARLY_STEP, here.steps(SAC), True)
+        cb, cs = here.curves(BOAC_ROLE), here.curves(SAC)
+        wb, ws = here.steps(BOAC_ROLE), here.steps(SAC)
+        b = median_value_at(cb, EARLY_STEP, wb, True)
+        s = median_value_at(cs, EARLY_STEP, ws, True)
         if b is None or s is None:
             rows.append(here.row(early, "goal", "runs shorter than the step", INCONCLUSIVE))
         else:
-            verdict = CONSISTENT if b >= s else NOT_CONSISTENT
-            rows.append(here.row(early, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", verdict))
+            p = probability(
+                lambda x, y, wb=wb, ws=ws: (
+                    median_value_at(x, EARLY_STEP, wb, True)
+                    >= median_value_at(y, EARLY_STEP, ws, True)
+                ),
+                cb,
+                cs,
+            )
+            rows.append(here.row(early, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", decide(p), p))
         # three decimals: near a task's maximum reward (InvertedPendulum's 1 per step) the
         # two differ in the third
-        b, s = final(here.curves(BOAC_ROLE)), final(here.curves(SAC))
-        verdict = CONSISTENT if b >= s else NOT_CONSISTENT
-        rows.append(here.row(late, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", verdict))
+        xb, xs = finals(cb), finals(cs)
+        p = probability(lambda x, y: np.median(x) >= np.median(y), xb, xs)
+        b, s = float(np.median(xb)), float(np.median(xs))
+        rows.append(here.row(late, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", decide(p), p))
     return rows

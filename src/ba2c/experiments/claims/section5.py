@@ -3,8 +3,7 @@ uncertainty-driven exploration (§5.2), IVON (§5.3), BA2C against the PPO libra
 
 from __future__ import annotations
 
-import numpy as np
-
+from ..stats import steps_to_level
 from .base import (
     CONSISTENT,
     DOPAMINE,
@@ -23,18 +22,19 @@ from .base import (
     claim_check,
 )
 from .measures import (
-    COMPETITIVE,
     above,
     barely,
-    critic_mse,
-    faster,
+    critic_mses,
+    decide,
     first_to,
     less_stable,
+    never_reaches,
+    probability,
+    same_level,
     steps_k,
+    truth,
     within,
 )
-
-# --- §5.4, Fig. 1d: BA2C against the PPO libraries ---------------------------------------
 
 #: BA2C's -3 "after ~80k": consistent up to 1.5 x 80k (reaching it sooner is consistent:
 #: the claim is BA2C's early speed). SB3's "~160k": consistent from 100k to 1.5 x 160k.
@@ -62,38 +62,69 @@ def pendulum_minus3(ctx: ClaimContext) -> list[ClaimRow]:
         (SB3, "SB3 PPO's median reaches -3 on Pendulum after ~160k steps", "~160k", *SB3_MINUS3),
     ):
         if ctx.curves(role) is None:
-            rows.append(ctx.row(claim, f"{paper}", ctx.missing(role), INCONCLUSIVE))
+            rows.append(ctx.row(claim, paper, ctx.missing(role), INCONCLUSIVE))
             continue
         steps, length = ctx.reached(role, -3.0)
-        rows.append(
-            ctx.row(claim, f"{paper}", steps_k(steps, length), within(steps, length, low, high))
+        where = ctx.steps(role)
+        p = probability(
+            lambda c, w=where, n=length, lo=low, hi=high: truth(
+                within(steps_to_level(c, -3.0, w), n, lo, hi)
+            ),
+            ctx.curves(role),
         )
+        point = within(steps, length, low, high)
+        verdict = INCONCLUSIVE if point == INCONCLUSIVE else decide(p)
+        rows.append(ctx.row(claim, paper, steps_k(steps, length), verdict, p))
     return rows
+
+
+#: "Even stronger [than about double at -3], where SB3 needs up to three times as many
+#: samples", read both ways: the ratio at -4 above 2 and at most 3 give or take a quarter.
+UP_TO_3X = (2.0, 3.75)
+
+
+def _ratio_verdict(b: int | None, s: int | None, sb3_length: int) -> str:
+    """Verdict of "SB3 needs UP_TO_3X times BA2C's steps" (None: never reached); a ratio
+    bounded only from below decides only when the bound is above the band."""
+    low, high = UP_TO_3X
+    if b is None:
+        return INCONCLUSIVE if s is None else NOT_CONSISTENT
+    if s is None:
+        return NOT_CONSISTENT if sb3_length / b > high else INCONCLUSIVE
+    return CONSISTENT if low <= s / b <= high else NOT_CONSISTENT
 
 
 @claim_check("pendulum_minus4_ratio", "§5.4, Fig. 1d", ("seeds", "baselines"))
 def pendulum_minus4_ratio(ctx: ClaimContext) -> list[ClaimRow]:
     """§5.4, Fig. 1d: "When looking at the level of -4, the advantage of BA2C is even stronger,
-    where SB3 needs up to three times as many samples."
+    where SB3 needs up to three times as many samples" (at -3: "around double").
 
-    Ratio of the env steps until SB3's and BA2C's median curves first reach -4; consistent
-    when SB3 needs more (ratio > 1). If only BA2C reaches -4 the ratio is only bounded from
-    below, which cannot place it against "up to 3x": inconclusive."""
+    Ratio of the env steps until SB3's and BA2C's median curves first reach -4, read in
+    both directions: consistent within :data:`UP_TO_3X` (more than the double of -3, about
+    three times), by the probability over seeds that it is. If only BA2C reaches -4 the
+    ratio is only bounded from below: not consistent if the bound is above the band, else
+    inconclusive."""
     claim, paper = "at -4, SB3 PPO needs up to 3x BA2C's samples on Pendulum", "up to 3x"
     missing = ctx.missing(FG_FG, SB3)
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
     (b4, ba2c_length), (s4, sb3_length) = ctx.reached(FG_FG, -4.0), ctx.reached(SB3, -4.0)
+    wb, ws = ctx.steps(FG_FG), ctx.steps(SB3)
+    p = probability(
+        lambda cb, cs: truth(
+            _ratio_verdict(steps_to_level(cb, -4.0, wb), steps_to_level(cs, -4.0, ws), sb3_length)
+        ),
+        ctx.curves(FG_FG),
+        ctx.curves(SB3),
+    )
     shown = f"(SB3 {steps_k(s4, sb3_length)} vs BA2C {steps_k(b4, ba2c_length)})"
+    point = _ratio_verdict(b4, s4, sb3_length)
+    verdict = INCONCLUSIVE if point == INCONCLUSIVE else decide(p)
     if b4 is None:
-        verdict = INCONCLUSIVE if s4 is None else NOT_CONSISTENT
-        return [ctx.row(claim, paper, f"BA2C never reaches -4 {shown}", verdict)]
+        return [ctx.row(claim, paper, f"BA2C never reaches -4 {shown}", verdict, p)]
     if s4 is None:
-        return [ctx.row(claim, paper, f"> {sb3_length / b4:.1f}x {shown}", INCONCLUSIVE)]
-    ratio = s4 / b4
-    return [
-        ctx.row(claim, paper, f"{ratio:.1f}x {shown}", CONSISTENT if ratio > 1 else NOT_CONSISTENT)
-    ]
+        return [ctx.row(claim, paper, f"> {sb3_length / b4:.1f}x {shown}", verdict, p)]
+    return [ctx.row(claim, paper, f"{s4 / b4:.1f}x {shown}", verdict, p)]
 
 
 @claim_check("sb3_wins_late", "§5.4, Fig. 1d", ("seeds", "baselines"))
@@ -101,17 +132,9 @@ def sb3_wins_late(ctx: ClaimContext) -> list[ClaimRow]:
     """§5.4, Fig. 1d: "However, in the later phase of training, SB3 outperforms our Bayesian
     Agent in terms of peak-performance."
 
-    Consistent when SB3's median final curve value is above BA2C's."""
-    claim, paper = "SB3 PPO wins late on Pendulum (higher curve at the end)", "SB3 > BA2C"
-    missing = ctx.missing(FG_FG, SB3)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    fb, fs = np.median(ctx.curves(FG_FG)[:, -1]), np.median(ctx.curves(SB3)[:, -1])
-    return [
-        ctx.row(
-            claim, paper, f"SB3 {fs:.2f}, BA2C {fb:.2f}", CONSISTENT if fs > fb else NOT_CONSISTENT
-        )
-    ]
+    Consistent when SB3's final value is above BA2C's (:func:`above`)."""
+    claim, paper = "SB3 PPO wins late on Pendulum (higher final value)", "SB3 > BA2C"
+    return [above(ctx, claim, paper, SB3, FG_FG)]
 
 
 @claim_check("rllib_dopamine_flat", "§5.4, Fig. 1d", ("seeds", "baselines"))
@@ -152,25 +175,24 @@ def critic_mse_lower(ctx: ClaimContext) -> list[ClaimRow]:
             for e in ctx.labels
             if e.algorithm == "ba2c" and e.overrides.get("critic", "fg") == critic
         ]
-        ran = [e for e in entries if ctx.env in e.curves]
-        mse = critic_mse([r for e in ran for r in e.records.get(ctx.env, [])])
+        ran = [ctx.read(e) for e in entries if ctx.env in e.curves]
+        mses = critic_mses([r for e in ran for r in e.records.get(ctx.env, [])])
         if not entries:
             problems.append(f"no {name}-critic variant in {ctx.experiment}")
         elif not ran:
             problems.append(f"{name}-critic variants not run on {ctx.env}")
-        elif mse is None:
+        elif not mses.size:
             problems.append(f"no critic MSE in the records of the {name}-critic runs")
         else:
-            groups[critic] = mse
+            groups[critic] = mses
     if problems:
         return [ctx.row(claim, paper, "; ".join(problems), INCONCLUSIVE)]
-    fg, torch = groups["fg"], groups["torch"]
+    fg, torch = float(groups["fg"].mean()), float(groups["torch"].mean())
     measured = f"FG {fg:.3g} vs PyTorch {torch:.3g} ({torch / fg:.1f}x)"
     if fg < torch < MSE_FACTOR * fg:
         measured += ", lower but not 10x"
-    return [
-        ctx.row(claim, paper, measured, CONSISTENT if torch >= MSE_FACTOR * fg else NOT_CONSISTENT)
-    ]
+    p = probability(lambda f, t: t.mean() >= MSE_FACTOR * f.mean(), groups["fg"], groups["torch"])
+    return [ctx.row(claim, paper, measured, decide(p), p)]
 
 
 @claim_check("pendulum_fg_faster", "§5.1, Fig. 1a; App. E, Fig. 9")
@@ -183,25 +205,29 @@ def pendulum_fg_faster(ctx: ClaimContext) -> list[ClaimRow]:
     Consistent when the FG actor and critic's median curve reaches -3 first (also when the
     PyTorch pair never does); inconclusive when neither reaches -3."""
     claim = "FG actor and critic reach -3 on Pendulum before PyTorch actor and critic"
-    paper = "FG faster"
-    missing = ctx.missing(FG_FG, TORCH_TORCH)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    (a, fg_length), (b, torch_length) = ctx.reached(FG_FG, -3.0), ctx.reached(TORCH_TORCH, -3.0)
-    return [
-        ctx.row(
-            claim,
-            paper,
-            f"FG {steps_k(a, fg_length)}, PyTorch {steps_k(b, torch_length)}",
-            faster(a, b),
-        )
-    ]
+    pair = ((FG_FG, "FG"), (TORCH_TORCH, "PyTorch"))
+    return [first_to(ctx, claim, "FG faster", -3.0, *pair)]
 
 
 #: "Around the double amount of samples": the ratio is consistent within 1.5..3. The band
 #: is wide on purpose: -2 lies close to where the FG pair's curve levels off (about -1.8
 #: at 256k), so with 5 seeds the step at which a median curve crosses it moves a lot.
 TWICE = (1.5, 3.0)
+
+
+#: The levels around -2 at which the ratio is shown too (the FG pair's median stalls near
+#: -2, so the ratio at -2 alone can mislead).
+NEIGHBOURS = (-4.0, -3.0, -2.5, -2.2, -2.1, -2.0, -1.9)
+
+
+def _twice_verdict(f: int | None, t: int | None, torch_length: int) -> str:
+    """Verdict of "the PyTorch actor needs TWICE the FG actor's steps" (None: never)."""
+    low, high = TWICE
+    if f is None:
+        return INCONCLUSIVE if t is None else NOT_CONSISTENT
+    if t is None:
+        return NOT_CONSISTENT if torch_length / f > high else INCONCLUSIVE
+    return CONSISTENT if low <= t / f <= high else NOT_CONSISTENT
 
 
 @claim_check("pendulum_torch_actor_twice", "§5.1, Fig. 1a")
@@ -211,9 +237,11 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
     the PyTorch actor with the FG critic against the FG actor with the FG critic.
 
     Env steps until each median curve first reaches -2 and their ratio (PyTorch actor /
-    FG actor); consistent for a ratio in :data:`TWICE`. If only the FG actor reaches -2,
-    the ratio is at least ``run length / FG steps``: not consistent if that bound is above
-    3, else inconclusive; if neither reaches -2, inconclusive."""
+    FG actor); consistent for a ratio in :data:`TWICE`, by the probability over seeds that
+    it is. If only the FG actor reaches -2, the ratio is at least ``run length / FG
+    steps``: not consistent if that bound is above 3, else inconclusive; if neither
+    reaches -2, inconclusive. The measured column also gives the ratio at the
+    :data:`NEIGHBOURS` levels (where the curves stall, one level moves the ratio a lot)."""
     claim = (
         "PyTorch actor (FG critic) needs about twice the FG actor's samples to reach -2 on Pendulum"
     )
@@ -222,30 +250,30 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
     (f, fg_length), (t, torch_length) = ctx.reached(FG_FG, -2.0), ctx.reached(TORCH_FG, -2.0)
+    wf, wt = ctx.steps(FG_FG), ctx.steps(TORCH_FG)
+    p = probability(
+        lambda cf, ct: truth(
+            _twice_verdict(steps_to_level(cf, -2.0, wf), steps_to_level(ct, -2.0, wt), torch_length)
+        ),
+        ctx.curves(FG_FG),
+        ctx.curves(TORCH_FG),
+    )
+    ratios = []
+    for level in NEIGHBOURS:
+        a, b = ctx.reached(FG_FG, level)[0], ctx.reached(TORCH_FG, level)[0]
+        shown = "n/a" if a is None or b is None else f"{b / a:.1f}x"
+        ratios.append(f"{level:g}: {shown}")
+    around = f"; the ratio by level: {', '.join(ratios)}"
     shown = f"(PyTorch actor {steps_k(t, torch_length)} vs FG {steps_k(f, fg_length)})"
-    low, high = TWICE
+    point = _twice_verdict(f, t, torch_length)
+    verdict = INCONCLUSIVE if point == INCONCLUSIVE else decide(p)
     if f is None:
-        verdict = INCONCLUSIVE if t is None else NOT_CONSISTENT
-        return [ctx.row(claim, paper, f"FG actor never reaches -2 {shown}", verdict)]
-    if t is None:
-        bound = torch_length / f
-        return [
-            ctx.row(
-                claim,
-                paper,
-                f"> {bound:.1f}x {shown}",
-                NOT_CONSISTENT if bound > high else INCONCLUSIVE,
-            )
-        ]
-    ratio = t / f
-    return [
-        ctx.row(
-            claim,
-            paper,
-            f"{ratio:.1f}x {shown}",
-            CONSISTENT if low <= ratio <= high else NOT_CONSISTENT,
-        )
-    ]
+        measured = f"FG actor never reaches -2 {shown}"
+    elif t is None:
+        measured = f"> {torch_length / f:.1f}x {shown}"
+    else:
+        measured = f"{t / f:.1f}x at -2 {shown}"
+    return [ctx.row(claim, paper, measured + around, verdict, p)]
 
 
 #: The acceptable Pendulum level of the steps-to-level tables (App. D, Fig. 3: "no
@@ -262,14 +290,16 @@ def fg_actor_torch_critic_fails(ctx: ClaimContext) -> list[ClaimRow]:
     with the PyTorch critic never reaches it while the FG pair does; inconclusive when
     neither does."""
     claim = "FG actor, PyTorch critic never reaches an acceptable -4 on Pendulum"
-    paper = "not acceptable"
-    missing = ctx.missing(FG_TORCH, FG_FG)
-    if missing:
-        return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    (f, fl), (b, bl) = ctx.reached(FG_TORCH, ACCEPTABLE), ctx.reached(FG_FG, ACCEPTABLE)
-    measured = f"-4 reached: FG actor, PyTorch critic {steps_k(f, fl)}, FG pair {steps_k(b, bl)}"
-    verdict = NOT_CONSISTENT if f is not None else INCONCLUSIVE if b is None else CONSISTENT
-    return [ctx.row(claim, paper, measured, verdict)]
+    return [
+        never_reaches(
+            ctx,
+            claim,
+            "not acceptable",
+            ACCEPTABLE,
+            (FG_TORCH, "FG actor, PyTorch critic"),
+            (FG_FG, "FG pair"),
+        )
+    ]
 
 
 @claim_check("torch_actor_same_level", "§5.1, Fig. 1a")
@@ -277,17 +307,10 @@ def torch_actor_same_level(ctx: ClaimContext) -> list[ClaimRow]:
     """§5.1, Fig. 1a, of the PyTorch actor with the FG critic: "the training is still very
     stable, maxing out at practically the same level as the option with both [FG-BNNs]".
 
-    Consistent when its final value is at most :data:`COMPETITIVE` below the FG pair's."""
-    return [
-        above(
-            ctx,
-            "PyTorch actor, FG critic ends at the FG pair's level on Pendulum",
-            "same level",
-            TORCH_FG,
-            FG_FG,
-            COMPETITIVE,
-        )
-    ]
+    Read both ways (:func:`same_level`): the two final values at most :data:`COMPETITIVE`
+    apart, above or below."""
+    claim = "PyTorch actor, FG critic ends at the FG pair's level on Pendulum"
+    return [same_level(ctx, claim, "same level", TORCH_FG, FG_FG)]
 
 
 @claim_check("torch_pair_less_stable", "§5.1, Fig. 1a")
