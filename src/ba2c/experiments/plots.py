@@ -11,6 +11,7 @@ colours.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,29 @@ PAPER_COLOURS = {
     "ivon": "#17becf",
 }
 OTHER_COLOURS = ("#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#393b79")
+#: Colours for labels whose configuration's colour another label of the figure already
+#: has (a sweep of nine learning rates of one network): distinct hues first, then their
+#: lighter and darker shades (matplotlib's tab20 and tab20b).
+SPARE_COLOURS = (
+    "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#393b79", "#9467bd", "#17becf",
+    "#2ca02c", "#d62728", "#1f77b4", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
+    "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#637939", "#8c6d31", "#843c39", "#7b4173",
+)  # fmt: skip
+#: The y axis of the learning-curve figures: what the paper's curve is.
+CURVE_YLABEL = "learning curve: smoothed reward per step"
+
+
+def distinct_colours(colours: list[str]) -> list[str]:
+    """``colours`` with every repeat after the first replaced by the first spare colour not
+    yet used (:data:`SPARE_COLOURS`), so that each label of a figure has its own colour."""
+    used: set[str] = set()
+    out = []
+    for colour in colours:
+        if colour in used:
+            colour = next((c for c in SPARE_COLOURS if c not in used and c not in colours), colour)
+        used.add(colour)
+        out.append(colour)
+    return out
 
 
 def colour_of(label: str, algorithm: str, overrides: dict, index: int) -> str:
@@ -49,7 +73,12 @@ def colour_of(label: str, algorithm: str, overrides: dict, index: int) -> str:
 
 
 def _draw(
-    axis, curves: np.ndarray, colour: str, label: str, steps: np.ndarray | None = None
+    axis,
+    curves: np.ndarray,
+    colour: str,
+    label: str,
+    steps: np.ndarray | None = None,
+    emphasis: bool = False,
 ) -> None:
     """The median over seeds of ``curves`` (seeds, points) and the min-max band;
     ``steps``: the env step of each point (default 1, 2, ...: one per step)."""
@@ -60,7 +89,8 @@ def _draw(
         np.median(curves, axis=0)[::stride],
         color=colour,
         label=label,
-        linewidth=1.4,
+        linewidth=2.6 if emphasis else 1.4,
+        zorder=3 if emphasis else 2,
         marker="o" if len(steps) <= 50 else None,
         markersize=3,
     )
@@ -75,7 +105,7 @@ def _draw(
         )
 
 
-def _label_axes(axis, ylabel: str = "learning curve", log_y: bool = False) -> None:
+def _label_axes(axis, ylabel: str = CURVE_YLABEL, log_y: bool = False) -> None:
     axis.set_xlabel("environment steps")
     axis.set_ylabel(ylabel)
     if log_y:
@@ -125,39 +155,60 @@ def plot_experiment(
     title: str,
     panels: dict[str, list[dict]],
     out_base: Path,
-    ylabel: str = "learning curve",
+    ylabel: str = CURVE_YLABEL,
     log_y: bool = False,
 ) -> list[Path]:
     """One panel per environment; each entry of a panel is
     ``{"label", "curves" (seeds, points), "colour"}`` and optionally ``"steps"`` (the env
-    step of each point; default one point per step). Writes PNG and PDF; returns paths.
-    ``ylabel`` and ``log_y`` serve the metric figures (e.g. the critic's MSE, Fig. 10)."""
+    step of each point; default one point per step) and ``"default"`` (True: the paper's
+    default of a sweep, drawn thicker and named so in the legend). Each panel's title gives
+    its seed counts (one ``n`` when all its labels have the same, else each label's); the
+    legend lies below the panels, clear of their axis labels; a long title is wrapped.
+    Writes PNG and PDF; returns paths. ``ylabel`` and ``log_y`` serve the metric figures
+    (e.g. the critic's MSE, Fig. 10)."""
     plt = _pyplot()
     count = len(panels)
     columns = min(count, 4)
     rows = -(-count // columns)
-    figure, axes = plt.subplots(
-        rows, columns, figsize=(max(7.0, 4.6 * columns), 3.6 * rows), squeeze=False
-    )
-    for axis, (env, entries) in zip(axes.ravel(), panels.items(), strict=False):
+    width = max(7.0, 4.6 * columns)
+    figure = plt.figure(figsize=(width, 3.7 * rows + 0.9), layout="constrained")
+    axes = np.atleast_1d(figure.subplots(rows, columns, squeeze=False)).ravel()
+    legend: dict[str, object] = {}
+    for axis, (env, entries) in zip(axes, panels.items(), strict=False):
+        counts = {}
         for entry in entries:
+            name = entry["label"] + (" (paper's default)" if entry.get("default") else "")
             _draw(
                 axis,
                 np.asarray(entry["curves"]),
                 entry["colour"],
-                f"{entry['label']} (n={len(entry['curves'])})",
+                name,
                 entry.get("steps"),
+                bool(entry.get("default")),
             )
-        axis.set_title(env, fontsize=10)
+            counts[entry["label"]] = len(entry["curves"])
+        for handle, name in zip(*axis.get_legend_handles_labels(), strict=True):
+            legend.setdefault(name, handle)
+        axis.set_title(f"{env} ({_seed_counts(counts)})", fontsize=9)
         _label_axes(axis, ylabel, log_y)
-    for axis in axes.ravel()[count:]:
+    for axis in axes[count:]:
         axis.set_visible(False)
-    handles, labels = axes.ravel()[0].get_legend_handles_labels()
-    columns_of_legend = 2 if count == 1 else min(4, len(labels))
-    legend_rows = -(-len(labels) // columns_of_legend)
     figure.legend(
-        handles, labels, loc="lower center", ncol=columns_of_legend, fontsize=8, frameon=False
+        list(legend.values()),
+        list(legend),
+        loc="outside lower center",
+        ncol=min(3 if count == 1 else 4, len(legend)),
+        fontsize=8,
+        frameon=False,
     )
-    figure.suptitle(title, fontsize=11)
-    figure.tight_layout(rect=(0, 0.035 * legend_rows / rows + 0.02, 1, 0.95))
+    figure.suptitle(textwrap.fill(title, width=int(11 * width)), fontsize=11)
     return _save(figure, [out_base.with_suffix(suffix) for suffix in (".png", ".pdf")], dpi=130)
+
+
+def _seed_counts(counts: dict[str, int]) -> str:
+    """``"n=5"`` when every label of a panel has 5 seeds, else ``"n=5; RLlib PPO n=2"``
+    (the most common count, then the labels with another)."""
+    values = list(counts.values())
+    common = max(set(values), key=values.count)
+    others = [f"{label} n={n}" for label, n in counts.items() if n != common]
+    return "; ".join([f"n={common}", *others])

@@ -80,6 +80,8 @@ class LabelResult:
     steps: dict[str, np.ndarray] = field(default_factory=dict)  # env -> step of each point
     records: dict[str, list[RunData]] = field(default_factory=dict)  # env -> the runs
     planned: dict[str, int] = field(default_factory=dict)  # env -> runs the spec asks for
+    default: bool = False
+    """The paper's default configuration of its experiment's sweep (marked in figures)."""
 
     def steps_of(self, env: str) -> np.ndarray:
         """The env step of each column of ``curves[env]`` (default 1, 2, ...: one value

@@ -61,14 +61,18 @@ def probability(
     counts 1/2, false 0. Deterministic (a fixed ``seed``)."""
     rng = np.random.default_rng(seed)
     arrays = [np.asarray(s) for s in samples]
-    # every measure is symmetric in the seeds: a resample is a multiset of seeds, and the
-    # few distinct multisets of few seeds are judged once each
+    # Every measure is symmetric in the seeds: a resample is a multiset of distinct seed
+    # values (seeds with equal values are one), and each multiset is judged once.
+    kinds = [
+        np.unique(a.reshape(len(a), -1), axis=0, return_inverse=True)[1].ravel() for a in arrays
+    ]
     judged: dict[tuple, float] = {}
     total = 0.0
     for _ in range(reps):
-        key = tuple(tuple(np.sort(rng.integers(0, len(a), len(a)))) for a in arrays)
+        drawn = [rng.integers(0, len(a), len(a)) for a in arrays]
+        key = tuple(tuple(np.sort(kind[d])) for kind, d in zip(kinds, drawn, strict=True))
         if key not in judged:
-            result = holds(*(a[list(k)] for a, k in zip(arrays, key, strict=True)))
+            result = holds(*(a[np.sort(d)] for a, d in zip(arrays, drawn, strict=True)))
             judged[key] = 0.5 if result is None else float(bool(result))
         total += judged[key]
     return total / reps
