@@ -10,12 +10,13 @@ import csv
 import json
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from ba2c import run_folder as rf
-from ba2c.agent.curve import LearningCurve, rewards_from_curve
+from ba2c.agent.curve import LearningCurve, base_case, rewards_from_curve
 from ba2c.cli import main
 from ba2c.experiments import EXPERIMENTS, ExperimentSpec, Variant, get_spec, load_spec_file
 from ba2c.experiments.claims import CLAIMS, DIFFERENCES, VERDICTS, ClaimRow, claim_check
@@ -32,6 +33,8 @@ from ba2c.experiments.runner import RunSpec
 
 STEPS = 6000
 ENV = "Pendulum-v1"
+#: The verdicts each claim check gave in this module's tests (see the last test).
+PRODUCED: dict[str, set[str]] = {}
 
 
 def _curve(first: float, last: float, seed: int) -> np.ndarray:
@@ -124,6 +127,7 @@ def _check(name: str, labels: list[LabelResult]) -> list[tuple[str, str, str, st
     )
     rows = claims_rows({"mine": labels}, {"mine": spec})
     assert rows and all(row.verdict in VERDICTS for row in rows)
+    PRODUCED.setdefault(name, set()).update(row.verdict for row in rows)
     return rows
 
 
@@ -169,8 +173,13 @@ def test_pendulum_minus4_ratio():
     consistent = rows(48_000, 138_000)[0]
     assert consistent.verdict == "consistent" and consistent.measured.startswith("2.9x")
     assert rows(100_000, 60_000)[0].verdict == "not consistent"
+    # read both ways: 1.25x is not the "even stronger" advantage of up to three times
+    assert rows(48_000, 60_000)[0].verdict == "not consistent"
+    assert rows(30_000, 200_000)[0].verdict == "not consistent"  # 6.7x: far more than 3x
     assert rows(None, 60_000)[0].verdict == "not consistent"
-    assert rows(60_000, None)[0].verdict == "inconclusive"
+    # SB3 never within 256k: at least 4.3x, beyond the band; at least 2.6x: could be in it
+    assert rows(60_000, None)[0].verdict == "not consistent"
+    assert rows(100_000, None)[0].verdict == "inconclusive"
     assert rows(None, None)[0].verdict == "inconclusive"
 
 
@@ -295,7 +304,7 @@ def test_pendulum_torch_actor_twice():
 
     twice = rows(90_000, 180_000)[0]
     assert twice.verdict == "consistent"
-    assert twice.measured == "2.0x (PyTorch actor 180k vs FG 90k)"
+    assert twice.measured.startswith("2.0x at -2 (PyTorch actor 180k vs FG 90k); the ratio by ")
     assert rows(90_000, 100_000)[0].verdict == "not consistent"  # 1.1x: about the same
     assert rows(40_000, 200_000)[0].verdict == "not consistent"  # 5x: far more than double
     assert rows(200_000, 90_000)[0].verdict == "not consistent"  # PyTorch actor faster
@@ -364,10 +373,10 @@ def test_the_claims_summary_counts_verdicts_and_names_the_contradicted_claims():
     undecided = ClaimRow("e: c", "p", "not run", "inconclusive")
     assert claims_summary([]) == []
     assert claims_summary([agree, undecided]) == [
-        "Claims check: In all, 2 checks: 1 consistent, 0 not consistent, 1 inconclusive."
+        "Claims check: In all, 2 findings: 1 consistent, 0 not consistent, 1 inconclusive."
     ]
     assert claims_summary([agree, contradicted, undecided]) == [
-        "Claims check: In all, 3 checks: 1 consistent, 1 not consistent, 1 inconclusive.",
+        "Claims check: In all, 3 findings: 1 consistent, 1 not consistent, 1 inconclusive.",
         "Not consistent with the paper (the report says what bears on each):",
         "  - e: b: measured 1.1x",
     ]
@@ -383,12 +392,17 @@ def test_the_claims_table_ends_with_the_contradicted_claims_and_their_reasons():
     lines = claims_table({"fig1d": fig1d})
     text = "\n".join(lines)
     # SB3 ends below BA2C here: the paper's "SB3 wins late" is contradicted
-    assert "| fig1d: SB3 PPO wins late on Pendulum (higher curve at the end) |" in text
-    verdicts = [line.split(" | ")[-2] for line in lines if line.startswith("| fig1d: ")]
+    assert "| fig1d: SB3 PPO wins late on Pendulum (higher final value) |" in text
+    verdicts = [
+        line.split(" | ")[-2].removesuffix(" (provisional)")
+        for line in lines
+        if line.startswith("| fig1d: ")
+    ]
     assert len(verdicts) == 6 and verdicts.count("not consistent") == 1  # 4 claims, 6 rows
     tally = (
-        f"In all, 6 checks: {verdicts.count('consistent')} consistent, 1 not consistent, "
-        f"{verdicts.count('inconclusive')} inconclusive."
+        f"In all, 6 findings: {verdicts.count('consistent')} consistent, 1 not consistent, "
+        f"{verdicts.count('inconclusive')} inconclusive (6 of them provisional: resting on "
+        "fewer seeds than the paper's 5)."
     )
     assert tally in lines
     section = text[text.index("### The claims these runs contradict") :]
@@ -519,16 +533,17 @@ def test_the_report_checks_a_spec_files_claims(tmp_path, capsys):
     assert (
         "| mine: FG actor and critic reach -3 on Pendulum before PyTorch actor and critic "
         "| FG faster (§5.1, Fig. 1a; App. E, Fig. 9) | BA2C (FG actor, FG critic) not run on "
-        "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 | inconclusive | "
-        "0/2 |"  # none of the experiment's two runs has finished
+        "Pendulum-v1; PyTorch actor, PyTorch critic not run on Pendulum-v1 |  | inconclusive "
+        "| 0/2 |"  # none of the experiment's two runs has finished
     ) in text
-    assert "<td>inconclusive</td>" in (tmp_path / "out" / "report.html").read_text()
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert '<td class="v-inconclusive">inconclusive</td>' in html
     # the command prints the claims check's verdict counts under the files it wrote
     command = ["report", str(path), "--results", str(tmp_path / "results")]
     assert main([*command, "--out", str(tmp_path / "cli")]) == 0
     printed = capsys.readouterr().out.splitlines()
     assert printed[-1] == (
-        "Claims check: In all, 1 check: 0 consistent, 0 not consistent, 1 inconclusive."
+        "Claims check: In all, 1 finding: 0 consistent, 0 not consistent, 1 inconclusive."
     )
 
 
@@ -542,6 +557,35 @@ def _ramp(first: float, last: float, length: int = 400, seeds: int = 3) -> np.nd
 def _on(entry: LabelResult, env: str, curves: np.ndarray) -> LabelResult:
     entry.curves[env] = curves
     return entry
+
+
+def _untrained(entry: LabelResult, env: str, levels: float | list[float]) -> LabelResult:
+    """Give ``entry`` records on ``env`` that hold only the runs' untrained levels (the
+    mean reward of their first 2,000 steps), one per seed of its curves there."""
+    count = len(entry.curves[env])
+    levels = [levels] * count if isinstance(levels, int | float) else levels
+    entry.records[env] = [
+        SimpleNamespace(initial_reward=level, key=f"{entry.label}-{env}-{seed}")
+        for seed, level in enumerate(levels)
+    ]
+    return entry
+
+
+def _from_rewards(env: str, rewards: np.ndarray, every: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Curves ``(seeds, steps / every)`` of per-step ``rewards`` (seeds, steps) as a record
+    keeps them (every ``every``-th env step), and their env steps."""
+    curves = []
+    for row in rewards:
+        curve = LearningCurve(base_case(env))
+        curve.extend(row)
+        curves.append(curve.values()[every - 1 :: every])
+    return np.stack(curves), np.arange(every, rewards.shape[1] + 1, every)
+
+
+def _rewarded(entry: LabelResult, env: str, rewards: np.ndarray) -> LabelResult:
+    """``entry`` with the curves of ``rewards`` on ``env`` and their untrained levels."""
+    entry.curves[env], entry.steps[env] = _from_rewards(env, rewards)
+    return _untrained(entry, env, list(rewards[:, :2000].mean(axis=1)))
 
 
 def test_alpha_claims():
@@ -645,6 +689,16 @@ def test_torch_pair_catches_up():
 MC, IP, IDP = "MountainCarContinuous-v0", "InvertedPendulum-v5", "InvertedDoublePendulum-v5"
 
 
+def _zero_policy(
+    at: int, length: int = 102_400, final: float = -0.004, seeds: int = 3
+) -> np.ndarray:
+    """Per-step MountainCar rewards: exploring costs -0.04 a step until ``at``, then the
+    0-policy's ``final`` (a little noise per seed)."""
+    rewards = np.full((seeds, length), -0.04)
+    rewards[:, at:] = final
+    return rewards + np.random.default_rng(at).normal(0.0, 0.001, rewards.shape)
+
+
 def _settling(at: int, length: int = 400) -> np.ndarray:
     curve = np.full(length, -0.5)
     curve[at:] = -0.05
@@ -652,29 +706,39 @@ def _settling(at: int, length: int = 400) -> np.ndarray:
 
 
 def test_mountaincar_zero_policy():
-    def verdicts(ba2c, sb3, dopamine):
-        return _verdicts(
+    def rows(ba2c, sb3, dopamine, sb3_seeds=None):
+        sb3_rewards = _zero_policy(sb3)
+        if sb3_seeds is not None:  # seeds that find the 0-policy at different steps
+            sb3_rewards = np.concatenate([_zero_policy(at, seeds=1) for at in sb3_seeds])
+        return _check(
             "mountaincar_ba2c_zero_fastest",
             [
-                _on(_entry("BA2C"), MC, _settling(ba2c)),
-                _on(_entry("SB3", "sb3"), MC, _settling(sb3)),
-                _on(_entry("Dop", "dopamine"), MC, _settling(dopamine)),
+                _rewarded(_entry("BA2C"), MC, _zero_policy(ba2c)),
+                _rewarded(_entry("SB3", "sb3"), MC, sb3_rewards),
+                _rewarded(_entry("Dop", "dopamine"), MC, _zero_policy(dopamine)),
             ],
         )
 
-    assert verdicts(10, 50, 100) == ["consistent", "consistent"]
-    assert verdicts(10, 15, 5) == ["not consistent", "not consistent"]
+    fast = rows(2_000, 30_000, 20_000)
+    assert [row.verdict for row in fast] == ["consistent", "consistent"]
+    # read without the curve's lag: BA2C's rewards change at 2k, the curve takes ~8k
+    assert fast[0].measured == "reward per step settles: BA2C 4k, SB3 33k"
+    assert [row.verdict for row in rows(2_000, 3_000, 1_000)] == ["not consistent"] * 2
+    # SB3's seeds split: two find the 0-policy at once, three late (and the median follows
+    # whichever resample has more): inconclusive
+    split = rows(2_000, 0, 20_000, sb3_seeds=[1_000, 1_000, 60_000, 60_000, 60_000])
+    assert split[0].verdict == "inconclusive" and 0.2 < split[0].probability < 0.8
     # Pendulum curves only: MountainCar not in the grid
     rows = _check("mountaincar_ba2c_zero_fastest", [_entry("BA2C", curves=_ramp(-6, -1))])
     assert {row.verdict for row in rows} == {"inconclusive"}
 
 
 def test_inverted_pendulum_libraries():
-    def rows(sb3_worst, dopamine):
+    def rows(sb3_worst, dopamine, sb3_bad=2):
         sb3 = _ramp(0.5, 1.0)
-        sb3[0] = np.linspace(0.5, sb3_worst, 400)
+        sb3[:sb3_bad] = np.linspace(0.5, sb3_worst, 400)
         rllib = _ramp(0.8, 1.0)
-        rllib[0] = np.linspace(0.8, 0.7, 400)
+        rllib[:2] = np.linspace(0.8, 0.7, 400)  # two of its three seeds fall back
         return _verdicts(
             "inverted_pendulum_libraries",
             [
@@ -687,6 +751,9 @@ def test_inverted_pendulum_libraries():
 
     assert rows(1.0, 0.5) == ["consistent", "consistent", "consistent"]
     assert rows(0.3, 1.0) == ["consistent", "not consistent", "not consistent"]
+    # one bad SB3 seed of three: the resamples without it (about 30%) make SB3 the most
+    # reliable: inconclusive
+    assert rows(0.3, 1.0, sb3_bad=1)[1] == "inconclusive"
 
 
 def test_double_pendulum_libraries():
@@ -742,13 +809,25 @@ def test_early_hump_and_half_cheetah():
     rising = _ramp(0.0, 1.0)
     sw, hc = "Swimmer-v5", "HalfCheetah-v5"
 
-    def verdicts(curves):
+    def verdicts(curves, untrained=None):
         entry = _entry("BA2C")
         entry.curves[sw] = entry.curves[hc] = curves
+        for env in (sw, hc):  # the untrained level: the curve's start unless given
+            _untrained(entry, env, list(curves[:, 0]) if untrained is None else untrained)
         return _verdicts("early_hump", [entry])
 
     assert verdicts(hump) == ["consistent", "consistent"]
     assert verdicts(rising) == ["not consistent", "not consistent"]
+    # measured from the untrained level, not from the curve's start: a curve starting at
+    # 0 whose runs began at -2 rises 3 to its peak, so a fall of 0.7 is no hump
+    assert verdicts(hump, untrained=-2.0) == ["not consistent", "not consistent"]
+    # seeds split between a hump and none: the resampled medians go either way
+    split = np.concatenate([hump[:2], rising[:2], np.stack([hump[0] * 0.9])])
+    rows = _check(
+        "early_hump",
+        [_untrained(_untrained(_on(_on(_entry("B"), sw, split), hc, split), sw, 0.0), hc, 0.0)],
+    )
+    assert [row.verdict for row in rows] == ["inconclusive"] * 2
     # HalfCheetah's shape: an early hump, then learning that ends above the hump's top
     recovers = np.stack([np.concatenate([hump[0], np.linspace(0.3, 2.0, 400)])] * 3)
     assert verdicts(recovers) == ["consistent", "consistent"]
@@ -866,7 +945,7 @@ def test_inverted_pendulums_options_on_both_tasks():
     assert fixed(True) == ["consistent"] * 2
     assert fixed(False) == ["not consistent"] * 2
 
-    def ivon(last):
+    def ivon(last, untrained=0.1):
         labels = _balancing(
             {
                 "FG": ({}, _ramp(0.1, 1.0)),
@@ -874,11 +953,15 @@ def test_inverted_pendulums_options_on_both_tasks():
             },
             IDP_SCALE,
         )
+        _untrained(_untrained(labels[1], IP, untrained), IDP, untrained * IDP_SCALE)
         return _verdicts("inverted_pendulums_ivon_acceptable", labels)
 
     assert ivon(0.8) == ["consistent"] * 2
     assert ivon(0.2) == ["not consistent"] * 2  # not acceptable
     assert ivon(0.97) == ["not consistent"] * 2  # within 5% of BA2C: optimal
+    # acceptable is measured from the untrained level: from 0.7, ending at 0.8 is not
+    # half of the way to BA2C's 0.99
+    assert ivon(0.8, untrained=0.7) == ["not consistent"] * 2
 
 
 def test_bipedal_no_clear_winner():
@@ -1045,21 +1128,33 @@ def test_normal_actors_end_above_the_fg_pair():
 
 
 def test_mountaincar_every_ba2c_variant_quick_and_ba2c_lower_final():
-    def quick(torch_at):
+    def quick(torch_at, torch_seeds=None):
+        torch = _zero_policy(torch_at)
+        if torch_seeds is not None:
+            torch = np.concatenate([_zero_policy(at, seeds=1) for at in torch_seeds])
         labels = [
-            _on(_entry("BA2C"), MC, _settling(10)),
-            _on(_entry("T", actor="torch"), MC, _settling(torch_at)),
+            _rewarded(_entry("BA2C"), MC, _zero_policy(2_000)),
+            _rewarded(_entry("T", actor="torch"), MC, torch),
         ]
-        for entry in labels:
-            entry.steps[MC] = np.arange(1, 401) * 256  # 102.4k steps: a tenth is 10,240
         return _check("mountaincar_ba2c_variants_quick", labels)
 
-    rows = quick(30)
+    rows = quick(6_000)  # 102.4k steps: a tenth is 10,240
     assert [row.verdict for row in rows] == ["consistent"]
-    assert rows[0].measured == "settles: BA2C 3k, T 8k"  # columns 11 and 31 of 256 steps
-    slow = quick(200)
+    assert rows[0].measured == "reward per step settles: BA2C 4k, T 8k"  # 2,048-step windows
+    slow = quick(40_000)
     assert [row.verdict for row in slow] == ["not consistent"]
     assert slow[0].measured.startswith("not within the first 10% of the run: T (")
+    # two of the PyTorch actor's seeds quick, two slow, one between: a coin flip
+    split = quick(0, torch_seeds=[2_000, 2_000, 9_000, 40_000, 40_000])
+    assert split[0].verdict == "inconclusive"
+    # a variant at its final level from the start settles at once
+    start = np.full((3, 102_400), -0.004) + np.random.default_rng(0).normal(0, 0.001, (3, 102_400))
+    labels = [
+        _rewarded(_entry("BA2C"), MC, _zero_policy(2_000)),
+        _rewarded(_entry("F", ignore_std=True), MC, start),
+    ]
+    rows = _check("mountaincar_ba2c_variants_quick", labels)
+    assert rows[0].verdict == "consistent" and "F at once" in rows[0].measured
     assert _verdicts("mountaincar_ba2c_variants_quick", [_entry("BA2C")]) == ["inconclusive"]
 
     def lower(ba2c_final):
@@ -1082,7 +1177,7 @@ def test_inverted_pendulum_rllib_fast_start_not_all_optimal():
     def rows(rllib_worst):
         rllib = _ramp(0.5, 1.0)
         rllib[:, 20:] = 1.0  # at 0.95 from column 21 on
-        rllib[0, -40:] = rllib_worst
+        rllib[:2, -40:] = rllib_worst  # two of its three seeds
         return _check(
             "inverted_pendulum_rllib_fast_start",
             [_on(_entry("RL", "rllib"), IP, rllib), _on(_entry("SB3", "sb3"), IP, _ramp(0.5, 1.0))],
@@ -1090,7 +1185,7 @@ def test_inverted_pendulum_rllib_fast_start_not_all_optimal():
 
     fast = rows(0.6)
     assert [row.verdict for row in fast] == ["consistent", "consistent"]
-    assert fast[1].measured == "RLlib's seeds end 0.60..1.00"
+    assert fast[1].measured == "RLlib's seeds end 0.600..1.000"
     assert [row.verdict for row in rows(0.99)] == ["consistent", "not consistent"]
     sb3_only = _check(
         "inverted_pendulum_rllib_fast_start", [_on(_entry("SB3", "sb3"), IP, _ramp(0, 1))]
@@ -1118,3 +1213,199 @@ def test_bipedal_sb3_improves_on_the_longer_horizon():
     assert [row.verdict for row in short] == ["inconclusive"]
     assert short[0].measured.endswith("at 256k (seed spread 0.01); runs shorter than 512k")
     assert rows(0.5, n=100)[0].measured == "runs of 25,600 steps, not past 50,000"
+
+
+# --- coin flips: where five seeds cannot decide, the bootstrap says so ------------------------
+
+OFFSETS = (-2.0, -1.0, 0.0, 1.0, 2.0)
+
+
+def _spread(center: float, width: float = 1.0, length: int = 400) -> np.ndarray:
+    """Five seeds of constant curves at ``center + width * (-2, -1, 0, 1, 2)``: any two
+    configurations with the same spread are a coin flip."""
+    return np.stack([np.full(length, center + width * k) for k in OFFSETS])
+
+
+def _dips(length: int = 400, late: bool = False) -> np.ndarray:
+    """Five seeds of flat curves, each with a dip of another depth (0.2 .. 1.0), early or
+    in the second half of the run."""
+    at = 3 * length // 4 if late else length // 4
+    curves = np.zeros((5, length))
+    for seed, depth in enumerate((0.2, 0.4, 0.6, 0.8, 1.0)):
+        curves[seed, at : at + 10] -= depth
+    return curves
+
+
+def _reach_each(steps: tuple[int | None, ...], length: int, level: float) -> np.ndarray:
+    """One seed per entry of ``steps``: at -7, reaching just above ``level`` at that env
+    step (None: never); kept every 256 steps, as records keep them (:func:`_spaced`)."""
+    curves = np.full((len(steps), length // 256), -7.0)
+    for seed, step in enumerate(steps):
+        if step is not None:
+            curves[seed, step // 256 - 1 :] = level + 0.01
+    return curves
+
+
+def _spaced(entry: LabelResult, env: str = ENV) -> LabelResult:
+    """``entry``'s curves on ``env`` taken as kept every 256 env steps."""
+    entry.steps[env] = np.arange(1, entry.curves[env].shape[1] + 1) * 256
+    return entry
+
+
+def _both(entry: LabelResult, curves: np.ndarray, scale: float = IDP_SCALE) -> LabelResult:
+    return _on(_on(entry, IP, curves), IDP, scale * curves)
+
+
+EACH = (20_480, 40_960, 61_440, 81_920, 102_400)
+COIN_FLIPS = {
+    "sb3_wins_late": lambda: [
+        _entry("BA2C", curves=_spread(-2.0)),
+        _entry("SB3", "sb3", _spread(-2.0)),
+    ],
+    "torch_actor_same_level": lambda: [
+        _entry("FG", curves=_spread(-2.0, 0.5)),
+        _entry("T", curves=_spread(-2.2, 0.5), actor="torch"),
+    ],
+    "torch_pair_less_stable": lambda: [
+        _entry("FG", curves=_dips()),
+        _entry("TT", curves=_dips(), actor="torch", critic="torch"),
+    ],
+    "alpha_007_less_stable": lambda: [
+        _entry("a5", curves=_dips(), alpha=0.05),
+        _entry("a7", curves=_dips(), alpha=0.07),
+    ],
+    "decay_0999_best": lambda: [
+        _entry("d999", curves=_spread(-2.0, 0.3), lr_decay=0.999),
+        _entry("d99", curves=_spread(-1.9, 0.3), lr_decay=0.99),
+    ],
+    "decay_099_fails": lambda: [
+        _spaced(
+            _entry(
+                "d99",
+                curves=_reach_each((10_240, 20_480, 30_720, None, None), N, -4.0),
+                lr_decay=0.99,
+            )
+        ),
+        _spaced(_entry("d999", curves=_reach_each((51_200,), N, -4.0), lr_decay=0.999)),
+    ],
+    "no_decay_unstable": lambda: [
+        _entry("const", curves=_dips(late=True), lr_decay=1.0),
+        _entry("d999", curves=_dips(late=True), lr_decay=0.999),
+    ],
+    "adam_lr_0003_best": lambda: [
+        _entry("3e-3", curves=_spread(-2.0, 0.3), actor="torch", critic="torch", torch_lr=3e-3),
+        _entry("1e-2", curves=_spread(-2.0, 0.3), actor="torch", critic="torch", torch_lr=1e-2),
+    ],
+    "advantage_norm_no_difference": lambda: [
+        _entry("norm", curves=_spread(-2.0, 0.5)),
+        _entry("raw", curves=_spread(-2.3, 0.5), normalize_advantages=False),
+    ],
+    "expansion_4_good": lambda: [
+        _entry("e4", curves=_spread(-2.0, 0.3), expansion=4.0),
+        _entry("e5", curves=_spread(-1.9, 0.3), expansion=5.0),
+    ],
+    "torch_pair_catches_up": lambda: [
+        _entry("FG", curves=_spread(-2.0, 0.5)),
+        _entry("TT", curves=_spread(-2.25, 0.5), actor="torch", critic="torch"),
+    ],
+    "normal_actor_better_asymptote": lambda: [
+        _entry("FG", curves=_spread(-2.0)),
+        _entry("TF", curves=_spread(-2.0), actor="torch"),
+        _entry("TT", curves=_spread(-2.0), actor="torch", critic="torch"),
+    ],
+    "mountaincar_ba2c_lower_final": lambda: [
+        _on(_entry("BA2C"), MC, _spread(-0.004, 0.001)),
+        _on(_entry("SB3", "sb3"), MC, _spread(-0.004, 0.001)),
+        _on(_entry("Dop", "dopamine"), MC, _spread(-0.004, 0.001)),
+    ],
+    "inverted_pendulums_fixed_std_unstable": lambda: [
+        _both(_entry("FG"), 1.0 + _dips() * 0.1),
+        _both(_entry("F", ignore_std=True), 1.0 + _dips() * 0.1),
+    ],
+    "inverted_pendulums_ivon_acceptable": lambda: [
+        _both(_entry("FG"), _spread(1.0, 0.02)),
+        _untrained(
+            _untrained(
+                _both(_entry("I", actor="ivon", critic="ivon"), _spread(0.95, 0.02)), IP, 0.1
+            ),
+            IDP,
+            0.1 * IDP_SCALE,
+        ),
+    ],
+    "double_pendulum_libraries": lambda: [
+        _spaced(_on(_entry("BA2C"), IDP, _spread(9.0, 0.1, 100)), IDP),
+        _spaced(_on(_entry("SB3", "sb3"), IDP, _spread(9.0, 0.1, 100)), IDP),
+        _spaced(_on(_entry("RLlib", "rllib"), IDP, _spread(9.0, 0.1, 100)), IDP),
+    ],
+    "reacher_ba2c_fastest": lambda: [
+        _spaced(
+            _on(_entry(name, algorithm), "Reacher-v5", _reach_each(EACH, N, -0.6)), "Reacher-v5"
+        )
+        for name, algorithm in (("BA2C", "ba2c"), ("S", "sb3"), ("R", "rllib"), ("D", "dopamine"))
+    ],
+    "reacher_other_actor_better": lambda: [
+        _on(_entry("FG"), "Reacher-v5", _spread(-0.3, 0.05)),
+        _on(_entry("T", actor="torch"), "Reacher-v5", _spread(-0.3, 0.05)),
+    ],
+    "halfcheetah_libraries_ahead": lambda: [
+        _on(_entry(name, algorithm), "HalfCheetah-v5", _spread(0.3, 0.1))
+        for name, algorithm in (("BA2C", "ba2c"), ("S", "sb3"), ("R", "rllib"))
+    ],
+    "boac_before_ba2c": lambda: [
+        _spaced(_entry("BOAC", "boac", _reach_each(EACH, N, -2.0))),
+        _spaced(_entry("BA2C", curves=_reach_each(EACH, N, -2.0))),
+    ],
+    "rllib_dopamine_flat": lambda: [
+        _entry("BA2C", curves=_spread(-2.0)),
+        _entry("R", "rllib", _spread(-5.0)),
+        _entry("D", "dopamine", _spread(-5.0)),
+    ],
+}
+
+
+@pytest.mark.parametrize("name", sorted(COIN_FLIPS))
+def test_coin_flips_are_inconclusive(name):
+    labels = COIN_FLIPS[name]()
+    if name == "rllib_dopamine_flat":  # the libraries start at -6, BA2C at -7
+        for entry, level in zip(labels, (-7.0, -5.75, -5.75), strict=True):
+            _untrained(entry, ENV, level)
+    rows = _check(name, labels)
+    for row in rows:
+        assert row.verdict == "inconclusive", row
+        assert row.probability is not None and 0.2 < row.probability < 0.8, row
+
+
+def test_a_flat_library_and_one_that_learns_by_the_check_itself():
+    def verdicts(rllib_last):
+        labels = [
+            _untrained(_entry("BA2C", curves=_spread(-2.0, 0.1)), ENV, -7.0),
+            _untrained(_entry("R", "rllib", _spread(rllib_last, 0.1)), ENV, -6.0),
+            _untrained(_entry("D", "dopamine", _spread(-5.9, 0.1)), ENV, -6.0),
+        ]
+        return _verdicts("rllib_dopamine_flat", labels)
+
+    assert verdicts(-5.9) == ["consistent", "consistent"]
+    assert verdicts(-3.0) == ["not consistent", "consistent"]
+
+
+def test_boac_behind_ba2c():
+    labels = [
+        _entry("BOAC", "boac", _reaching(N, m2=90_000)),
+        _entry("BA2C", curves=_reaching(N, m2=40_000)),
+    ]
+    assert _verdicts("boac_before_ba2c", labels) == ["not consistent"]
+
+
+def test_every_claim_check_gave_each_of_its_verdicts(request):
+    """The tests above made every claim check give each verdict from synthetic curves
+    (checked when the whole module ran)."""
+    here = [item for item in request.session.items if item.module is request.module]
+    everything = [name for name in dir(request.module) if name.startswith("test_")]
+    if len(here) < len(everything):
+        pytest.skip("only some of the module's tests ran")
+    missing = {
+        name: sorted(set(VERDICTS) - PRODUCED.get(name, set()))
+        for name in CLAIMS
+        if set(VERDICTS) - PRODUCED.get(name, set())
+    }
+    assert not missing, missing

@@ -597,9 +597,10 @@ def disagreements(rows: list[ClaimRow]) -> list[str]:
     named: list[str] = []
     for row in contradicted:
         reasons = ", ".join(f"**{key}**" for key in row.bearing) or "none"
+        p = "" if row.probability is None else f" (P = {row.probability:.2f})"
         lines.append(
-            f"- {row.claim}: paper {row.paper}; measured {row.measured} (P = {_fmt_p(row)})."
-            f" Bearing on it: {reasons}."
+            f"- {row.claim}: paper {row.paper}; measured {row.measured}{p}. "
+            f"Bearing on it: {reasons}."
         )
         named += [key for key in row.bearing if key not in named]
     if named:

@@ -63,9 +63,7 @@ def probability(
     arrays = [np.asarray(s) for s in samples]
     # Every measure is symmetric in the seeds: a resample is a multiset of distinct seed
     # values (seeds with equal values are one), and each multiset is judged once.
-    kinds = [
-        np.unique(a.reshape(len(a), -1), axis=0, return_inverse=True)[1].ravel() for a in arrays
-    ]
+    kinds = [_kinds(a) for a in arrays]
     judged: dict[tuple, float] = {}
     total = 0.0
     for _ in range(reps):
@@ -76,6 +74,17 @@ def probability(
             judged[key] = 0.5 if result is None else float(bool(result))
         total += judged[key]
     return total / reps
+
+
+def _kinds(sample: np.ndarray) -> np.ndarray:
+    """For each seed, the first seed with the same values (equal seeds are one kind)."""
+    kinds = np.arange(len(sample))
+    for i in range(1, len(sample)):
+        for j in range(i):
+            if kinds[j] == j and np.array_equal(sample[i], sample[j]):
+                kinds[i] = j
+                break
+    return kinds
 
 
 def decide(p: float) -> str:
@@ -235,15 +244,16 @@ def settle_step(rates: np.ndarray, ends: np.ndarray, untrained: np.ndarray) -> i
     untrained level to its final level (its mean over the last tenth of the windows) for
     :data:`SETTLE_HOLD` windows in a row; the band below the final level is never narrower
     than twice the median's own fluctuation over that last tenth (a rise smaller than the
-    noise would otherwise never settle). 0 when it does not rise (it starts at its final
-    level); None when it never settles."""
+    noise would otherwise never settle). 0 when it does not rise by more than that noise
+    (it starts at its final level); None when it never settles."""
     median = np.median(rates, axis=0)
     first = float(np.median(untrained))
     tail = max(1, round(median.size * FINAL_FRACTION))
     last = float(median[-tail:].mean())
-    if not last > first:
+    noise = 2.0 * float(median[-tail:].std())
+    if not last - first > noise:
         return 0
-    band = max((1.0 - SETTLED) * (last - first), 2.0 * float(median[-tail:].std()))
+    band = max((1.0 - SETTLED) * (last - first), noise)
     ok = median >= last - band
     hold = min(SETTLE_HOLD, ok.size)
     runs = np.convolve(ok, np.ones(hold, dtype=int), mode="valid") == hold
