@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ba2c.experiments.plots import PAPER_COLOURS, colour_of, plot_experiment, plot_run
+from ba2c.experiments.plots import (
+    PAPER_COLOURS,
+    _seed_counts,
+    colour_of,
+    distinct_colours,
+    plot_experiment,
+    plot_run,
+)
 
 
 def test_paper_colours_by_configuration():
@@ -43,3 +50,20 @@ def test_experiment_figure_as_png_and_pdf(tmp_path):
 def test_run_figure(tmp_path):
     path = plot_run(np.linspace(-7.0, -2.0, 300), "one run", tmp_path / "curve.png")
     assert path.stat().st_size > 5000 and path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_every_label_of_a_figure_gets_its_own_colour():
+    # nine learning rates of the PyTorch pair all have the paper's green
+    colours = [
+        colour_of(f"lr {i}", "ba2c", {"actor": "torch", "critic": "torch"}, i) for i in range(9)
+    ]
+    assert len(set(colours)) == 1
+    distinct = distinct_colours(colours)
+    assert distinct[0] == PAPER_COLOURS["torch"] and len(set(distinct)) == 9
+    # the paper's colours stay where they are not repeated
+    assert distinct_colours(["#1f77b4", "#d62728"]) == ["#1f77b4", "#d62728"]
+
+
+def test_each_panel_names_its_seed_counts():
+    assert _seed_counts({"BA2C": 5, "SB3": 5}) == "n=5"
+    assert _seed_counts({"BA2C": 5, "SB3": 5, "RLlib PPO": 2}) == "n=5; RLlib PPO n=2"

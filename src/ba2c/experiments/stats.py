@@ -4,8 +4,9 @@
   Curves may be kept at some env steps only (``steps``: the env step of each column; the
   report keeps every 256th, see :func:`ba2c.run_folder.downsample`): the level is then
   found at the first kept step where the median reaches it (exact to the spacing), and a
-  value is read at a kept step. Finals, IQM and the probability of improvement use the
-  last column, the run's final value.
+  value is read at a kept step. IQM and the probability of improvement take per-run
+  scores; the report and the claims pass each run's final value (the mean over the last
+  tenth of its curve, :func:`ba2c.experiments.claims.finals`).
 - Interquartile mean (IQM) of per-run scores with stratified-bootstrap 95% confidence
   intervals: runs are resampled with replacement within each task (environment).
 - Probability of improvement ``P(X > Y)``: per task the Mann-Whitney statistic
@@ -65,8 +66,10 @@ def median_value_at(
 
 
 def iqm(scores: np.ndarray) -> float:
-    """Interquartile mean: the mean of the middle 50% of all scores (runs x tasks),
-    counting the boundary scores fractionally as rliable does (scipy's trim_mean)."""
+    """Interquartile mean of all scores (runs x tasks), as rliable computes it: scipy's
+    ``trim_mean(scores, 0.25)``, which sorts the n scores, drops the lowest and the highest
+    ``floor(n / 4)`` of them and averages the rest (for n not a multiple of 4 slightly more
+    than the middle half: of 5 runs, the middle 3)."""
     from scipy.stats import trim_mean
 
     return float(trim_mean(np.asarray(scores, dtype=np.float64).ravel(), 0.25))
