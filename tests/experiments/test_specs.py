@@ -181,8 +181,8 @@ def test_a_boac_variant_is_validated_against_its_own_config():
         Variant("BOAC", "boac", {"actor": "torch"})  # a BA2C field
     with pytest.raises(ValueError, match="critic_window=0 is invalid"):
         Variant("BOAC", "boac", {"critic_window": 0})
-    with pytest.raises(ValueError, match=r"unknown config field\(s\) \['critic_window'\]"):
-        Variant("BA2C", "ba2c", {"critic_window": 4})  # a BOAC field
+    with pytest.raises(ValueError, match=r"unknown config field\(s\) \['buffer_size'\]"):
+        Variant("BA2C", "ba2c", {"buffer_size": 4096})  # a BOAC field
 
 
 def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
