@@ -152,6 +152,21 @@ STUDIES: dict[str, dict[str, Any]] = {
             "obs+nstep3": {"normalize_observations": True, "n_step": 3},
         },
     },
+    # n-step pseudo targets stepping from the actor's current mean (not the one the
+    # action was drawn around, which the actor has left over the n - 1 updates since).
+    "ba2c-base": {
+        "algorithm": "ba2c",
+        "envs": ("Pendulum-v1", "HalfCheetah-v5"),
+        "seeds": (100,),
+        "steps": 256_000,
+        "candidates": {
+            "obs+nstep8, current base": {
+                "normalize_observations": True,
+                "n_step": 8,
+                "pseudo_target_base": "current",
+            },
+        },
+    },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
     "boac-cheetah": {

@@ -25,6 +25,8 @@ NEW_FIELDS = (
     "reward_clip",
     "actor_prior_std",
     "torch_steps",
+    "n_step",
+    "pseudo_target_base",
     "actor_window",
     "critic_window",
     "preset",
@@ -233,6 +235,7 @@ def test_boac_defaults_keep_their_run_keys():
     from ba2c.offpolicy.config import BOACConfig
 
     added = set(NEW_FIELDS) - {"n_step", "actor_window", "critic_window", "torch_steps"}
+    added -= {"actor_prior_std", "pseudo_target_base"}
     assert not added & set(BOACConfig().key_dict())  # BOAC has its own windows and n_step
 
 
@@ -330,3 +333,32 @@ def test_an_n_step_model_resumes_bit_for_bit(tmp_path):
     np.testing.assert_array_equal(loaded.curve, whole.curve)
     obs = np.random.default_rng(0).normal(size=(8, 3))
     np.testing.assert_array_equal(loaded.predict(obs)[0], whole.predict(obs)[0])
+
+
+def test_pseudo_targets_step_from_the_base_they_are_given():
+    from ba2c.agent.targets import pseudo_targets
+
+    action, mean, std = np.array([[0.3]]), np.array([[0.1]]), np.array([[0.05]])
+    exploration = 4 * std
+    arguments = (action, mean, std, exploration, np.array([1.0]), np.array([0.0]), 0.05, 1.25)
+    bounds = (0.9, np.array([-2.0]), np.array([2.0]))
+    drawn = pseudo_targets(*arguments, *bounds)[0]
+    moved = pseudo_targets(*arguments, *bounds, base=np.array([[0.5]]))[0]
+    step = 0.05 * (0.3 - 0.1) / exploration**2  # the same step, from the other mean
+    np.testing.assert_allclose(drawn, 0.1 + step)
+    np.testing.assert_allclose(moved, 0.5 + step)
+
+
+def test_current_base_changes_n_step_runs_only():
+    one = [
+        BA2C("Pendulum-v1", n_envs=4, seed=10, pseudo_target_base=b).learn(4 * 8).curve
+        for b in ("sampled", "current")
+    ]
+    np.testing.assert_array_equal(*one)  # one-step targets: the mean has not moved
+    n = [
+        BA2C("Pendulum-v1", n_envs=4, seed=10, n_step=3, pseudo_target_base=b).learn(4 * 12)
+        for b in ("sampled", "current")
+    ]
+    assert not np.array_equal(
+        n[0].actor.predict(np.ones((1, 3)))[0], n[1].actor.predict(np.ones((1, 3)))[0]
+    )

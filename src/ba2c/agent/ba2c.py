@@ -243,6 +243,7 @@ class BA2C(Agent):
             self.action_low,
             self.action_high,
             cfg.pseudo_target,
+            base=self._target_base(obs, mean),
         )
         self.actor.train(obs, target_mean, target_std)  # 8
         metrics = {
@@ -274,6 +275,14 @@ class BA2C(Agent):
             **self._diagnostics(),
         }
         return self._bookkeeping(envs, result, rewards, metrics)  # 9
+
+    def _target_base(self, obs: np.ndarray, mean: np.ndarray) -> np.ndarray | None:
+        """The mean the actor's pseudo targets step from: the one the action was drawn
+        around (None), or with ``pseudo_target_base='current'`` and n-step targets the
+        actor's mean at those states now (it has moved since, over ``n - 1`` updates)."""
+        if self.nstep is None or self.config.pseudo_target_base == "sampled":
+            return None
+        return self._action_distribution(obs)[1]
 
     def _nstep_transitions(
         self,

@@ -166,6 +166,7 @@ class BA2CConfig(ConfigFields):
         "actor_prior_std": 0.0,
         "torch_steps": 1,
         "n_step": 1,
+        "pseudo_target_base": "sampled",
         "actor_window": 0,
         "critic_window": 0,
         "preset": None,
@@ -278,6 +279,10 @@ class BA2CConfig(ConfigFields):
     """TD targets of n steps: each transition's target is its environment's next n
     rewards (fewer where its episode ends first) plus gamma^n times the critic's value
     there; the update trains the transitions completed by this step (1: the paper)."""
+    pseudo_target_base: Literal["sampled", "current"] = "sampled"
+    """With n_step > 1: the pseudo targets step from the mean the action was drawn around
+    ('sampled') or from the actor's mean at that state now ('current'), which has moved
+    over the n - 1 updates since; the same with one-step targets."""
     actor_window: int = 0
     """> 0: the FG actor's posterior is its prior times the EP messages of the last this
     many batches only (a sliding window of sites, as BOAC's), so that it keeps following
@@ -335,6 +340,11 @@ class BA2CConfig(ConfigFields):
             "True only with actor='fg' (one FG-BNN per action dimension)",
         )
         self._check_counts("torch_steps", "n_step")
+        check(
+            "pseudo_target_base",
+            self.pseudo_target_base in ("sampled", "current"),
+            "'sampled' or 'current'",
+        )
         for name in ("actor_window", "critic_window"):
             check(
                 name,

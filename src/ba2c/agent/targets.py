@@ -65,6 +65,7 @@ def pseudo_targets(
     low: np.ndarray,
     high: np.ndarray,
     variant: Literal["reference", "paper"] = "reference",
+    base: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pseudo targets of the actor per action dimension (docs/algorithm.md §2.6).
 
@@ -79,6 +80,9 @@ def pseudo_targets(
         variant: 'reference' — ``f = (a - mu) / S^2``, mean ``mu + lr A f``, std
             ``S + lr A_std f``; 'paper' (eqs. 11-13, R-4) — ``f = (a - mu) / (2 s^2)``,
             mean ``mu + lr A f``, variance ``s^2 + lr^2 A_std^2 f^2``.
+        base: the mean the step is taken from (default ``mean``): with n-step targets the
+            actor's current mean at the state, which has moved since the action was drawn
+            (option ``pseudo_target_base``, docs/algorithm.md §2.11).
 
     Returns:
         ``(target_mean, target_std, unclipped_target_mean)``. The std is clipped to
@@ -88,13 +92,14 @@ def pseudo_targets(
     a_mean = advantage_mean[:, None]
     a_std = advantage_std[:, None]
     deviation = action - mean
+    start = mean if base is None else base
     if variant == "reference":
         f = deviation / exploration_std**2
-        target_mean = mean + lr * a_mean * f
+        target_mean = start + lr * a_mean * f
         target_std = exploration_std + lr * a_std * f
     elif variant == "paper":
         f = deviation / (2.0 * std**2)
-        target_mean = mean + lr * a_mean * f
+        target_mean = start + lr * a_mean * f
         target_std = np.sqrt(std**2 + lr**2 * a_std**2 * f**2)
     else:
         raise ValueError(f"pseudo_target variant {variant!r}: expected 'reference' or 'paper'")
@@ -102,7 +107,7 @@ def pseudo_targets(
     target_std = np.clip(target_std, MIN_TARGET_STD, bound)
     unclipped = target_mean
     target_mean = np.clip(
-        target_mean, mean - kappa * exploration_std, mean + kappa * exploration_std
+        target_mean, start - kappa * exploration_std, start + kappa * exploration_std
     )
     target_mean = np.clip(target_mean, action_clip * low, action_clip * high)
     return target_mean, target_std, unclipped
