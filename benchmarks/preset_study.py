@@ -167,6 +167,21 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # Shorter n-step targets, which Pendulum keeps up with, on HalfCheetah.
+    "ba2c-nstep": {
+        "algorithm": "ba2c",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100,),
+        "steps": 256_000,
+        "candidates": {
+            "obs+nstep3": {"normalize_observations": True, "n_step": 3},
+            "obs+nstep4, current base": {
+                "normalize_observations": True,
+                "n_step": 4,
+                "pseudo_target_base": "current",
+            },
+        },
+    },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
     "boac-cheetah": {
