@@ -182,6 +182,23 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # Three-step targets with normalised observations on every environment.
+    "ba2c-nstep3": {
+        "algorithm": "ba2c",
+        "envs": (
+            "HalfCheetah-v5",
+            "Pendulum-v1",
+            "Reacher-v5",
+            "InvertedDoublePendulum-v5",
+            "BipedalWalker-v3",
+            "Swimmer-v5",
+            "InvertedPendulum-v5",
+            "MountainCarContinuous-v0",
+        ),
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {"obs+nstep3": {"normalize_observations": True, "n_step": 3}},
+    },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
     "boac-cheetah": {
@@ -271,9 +288,9 @@ def run_one(job: dict[str, Any]) -> str:
 def jobs_of(name: str) -> list[dict[str, Any]]:
     study = STUDIES[name]
     jobs = []
-    # environment by environment, seed by seed: every candidate's first seed comes first
-    for env in study["envs"]:
-        for seed in study["seeds"]:
+    # seed by seed: every environment's and candidate's first seed comes first
+    for seed in study["seeds"]:
+        for env in study["envs"]:
             for candidate, overrides in study["candidates"].items():
                 key = run_key(study["algorithm"], env, seed, study["steps"], overrides)
                 jobs.append(
