@@ -49,8 +49,8 @@ class BA2C(Agent):
             environment's reset seed, pre-execution, random resets) derives from it
             (:mod:`ba2c.agent.seeding`).
         config: a :class:`BA2CConfig`; keyword ``overrides`` change single fields of it.
-        preset: the name of a preset (:attr:`BA2CConfig.PRESETS`, e.g.
-            ``"scaled"``) applied to ``config`` before ``overrides``; None: the paper's
+        preset: the name of a preset (:attr:`BA2CConfig.PRESETS`, listed by ``ba2c train
+            --help``) applied to ``config`` before ``overrides``; None: the paper's
             settings.
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
         tensorboard, wandb: enable those sinks (when ``log_dir`` is set).
@@ -186,7 +186,6 @@ class BA2C(Agent):
         """One BA2C update (docs/algorithm.md §2.3-§2.7); returns the batch's raw metrics."""
         cfg = self.config
         lr = learning_rate(cfg.alpha, cfg.lr_decay, self.num_updates + 1, cfg.lr_floor)  # 1
-        self._step_obs = envs.obs
         if self.obs_normalizer is not None:
             self.obs_normalizer.update(envs.obs)
         inputs = self._inputs(envs.obs)
@@ -210,12 +209,19 @@ class BA2C(Agent):
             next_obs, terminated = result.kept(self._inputs(result.next_obs), result.terminated)
             discount: float | np.ndarray = cfg.gamma
         else:
-            obs, action, mean, std, exploration_std, learning_rewards, next_obs, terminated = (
-                self._nstep_transitions(
-                    result, action, mean, std, exploration_std, learning_rewards
-                )
+            (
+                obs,
+                action,
+                mean,
+                std,
+                exploration_std,
+                learning_rewards,
+                next_obs,
+                terminated,
+                discount,
+            ) = self._nstep_transitions(
+                envs.obs, result, action, mean, std, exploration_std, learning_rewards
             )
-            discount = self._nstep_discount
         if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
             return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
         v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)  # 4
@@ -286,6 +292,7 @@ class BA2C(Agent):
 
     def _nstep_transitions(
         self,
+        step_obs: np.ndarray,
         result: StepResult,
         action: np.ndarray,
         mean: np.ndarray,
@@ -293,27 +300,27 @@ class BA2C(Agent):
         exploration_std: np.ndarray,
         rewards: np.ndarray,
     ) -> tuple[np.ndarray, ...]:
-        """Option ``n_step``: this step's valid transitions (rows of the kept arrays) go
-        into each environment's pending ``n``-step transitions (:mod:`ba2c.agent.nstep`);
-        returns those completed by this step, ``(inputs, action, mean, std, exploration
-        std, n-step reward, bootstrap inputs, terminated)``, their discounts
-        ``gamma^m`` in :attr:`_nstep_discount`. The action, mean and stds are those the
-        action was drawn with (its pseudo target moves the mean it was drawn from).
-        Pending transitions of an environment that faulted, or that was reset at random
-        after the previous step (its observation is not that step's next observation),
-        end early, bootstrapping at its last observation."""
-        assert self.nstep is not None and self.envs is not None
+        """Option ``n_step``: this step's valid transitions (``step_obs``, the raw
+        observations the step started from, and the rows of the kept arrays) go into each
+        environment's pending ``n``-step transitions (:mod:`ba2c.agent.nstep`); returns
+        those completed by this step, ``(inputs, action, mean, std, exploration std, n-step
+        reward, bootstrap inputs, terminated, discount gamma^m)``. The action, mean and
+        stds are those the action was drawn with. Pending transitions of an environment
+        that faulted, or that was reset at random after the previous step (its
+        observation is not that step's next observation), end early, bootstrapping at its
+        last observation."""
+        assert self.nstep is not None
         done = []
         previous = self._previous_next_obs
         if previous is not None:  # random resets (docs/algorithm.md §2.7) of the last step
-            moved = np.flatnonzero(np.any(self._step_obs != previous, axis=1))
+            moved = np.flatnonzero(np.any(step_obs != previous, axis=1))
             done += [self.nstep.cut(int(i), previous[i]) for i in moved]
-        done += [self.nstep.cut(int(i), self._step_obs[i]) for i in np.flatnonzero(~result.valid)]
+        done += [self.nstep.cut(int(i), step_obs[i]) for i in np.flatnonzero(~result.valid)]
         ended = result.terminated | result.truncated
         payload = np.concatenate([action, mean, std, exploration_std], axis=1)
         done.append(
             self.nstep.add(
-                *result.kept(np.arange(self.config.n_envs), self._step_obs),
+                *result.kept(np.arange(self.config.n_envs), step_obs),
                 payload,
                 rewards,
                 *result.kept(result.next_obs, result.terminated, ended),
@@ -323,14 +330,13 @@ class BA2C(Agent):
         obs, payload, returns, next_obs, terminated, discount = (
             np.concatenate(parts) for parts in zip(*done, strict=True)
         )
-        self._nstep_discount = discount
-        columns = np.split(payload, 4, axis=1)
         return (
             self._inputs(obs),
-            *columns,
+            *np.split(payload, 4, axis=1),
             returns,
             self._inputs(next_obs),
             terminated.astype(bool),
+            discount,
         )
 
     def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
