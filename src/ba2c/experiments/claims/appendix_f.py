@@ -393,8 +393,8 @@ def bipedal_no_clear_winner(ctx: ClaimContext) -> list[ClaimRow]:
     return [ctx.row(claim, paper, measured, decide(p), p)]
 
 
-#: App. F(c)'s "much longer horizon" lies beyond the 256k steps of the paper's plots (ALGORITHM.md:
-#: 256k steps unless noted): at least twice that.
+#: App. F(c)'s "much longer horizon" lies beyond the 256k steps of the paper's plots
+#: (docs/algorithm.md §3.4: 256k steps unless noted): at least twice that.
 BIPEDAL_LONG_HORIZON = 512_000
 
 

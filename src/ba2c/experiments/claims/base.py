@@ -292,7 +292,7 @@ class ClaimContext:
 
 
 #: The documented differences between these runs and the paper's that can explain a
-#: claim the runs contradict (ALGORITHM.md R-1..R-4; the README's "Fidelity to the paper"
+#: claim the runs contradict (docs/algorithm.md §5.1-§5.4; the README's "Fidelity to the paper"
 #: and "Baselines"). Each claim names those that bear on it (:class:`Claim`); the report
 #: lists them beside every claim judged "not consistent". R-1 (observations read after the
 #: pre-execution) changes only the first update and R-4 is the reference's form, which
