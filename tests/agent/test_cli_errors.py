@@ -223,8 +223,8 @@ def test_ctrl_c_while_the_final_files_are_written_finishes_them(tmp_path, monkey
             "not of BOAC (--algo boac); drop them",
         ),
         (
-            ["--critic-window", "4"],
-            "--critic-window is a setting of BOAC (--algo boac), not of BA2C (--algo ba2c)",
+            ["--buffer-size", "4096"],
+            "--buffer-size is a setting of BOAC (--algo boac), not of BA2C (--algo ba2c)",
         ),
     ],
 )
