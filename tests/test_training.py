@@ -69,7 +69,7 @@ def test_run_identity_keeps_only_the_changed_fields():
     config = BA2CConfig().replace(alpha=0.1, seed=4, hidden_sizes=(64,))
     run = run_identity("Swimmer-v5", config, 100, "x")
     assert run["overrides"] == {"alpha": 0.1, "hidden_sizes": [64]} and run["seed"] == 4
-    assert RunSpec(**run).full_config()["settings"] == config.to_dict()
+    assert RunSpec(**run).full_config()["settings"] == config.key_dict()
 
 
 def test_the_command_line_defaults_are_the_configs(capsys):
