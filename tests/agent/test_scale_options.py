@@ -6,8 +6,6 @@ with the model, and a run killed with SIGKILL and resumed equals an uninterrupte
 
 from __future__ import annotations
 
-import signal
-
 import numpy as np
 import pytest
 
@@ -15,7 +13,7 @@ from ba2c import BA2C
 from ba2c.agent.config import BA2CConfig
 from ba2c.agent.normalization import ObservationNormalizer, ReturnScaler, RunningMeanStd
 
-from .test_resume import _read, _resume, _start, _train, _wait_for_checkpoint
+from .test_resume import _family_args, _kill_after_checkpoint, _read, _resume, _train
 
 NEW_FIELDS = (
     "normalize_observations",
@@ -165,32 +163,13 @@ def test_normalisers_are_saved_and_a_loaded_model_continues_identically(tmp_path
     assert loaded.obs_normalizer.state() == whole.obs_normalizer.state()
 
 
-SCALED_ARGS = [
-    "--normalize-observations",
-    "--normalize-rewards",
-    "--actor-prior-std",
-    "0.3",
-    "--n-envs",
-    "8",
-    "--steps",
-    str(8 * 200),
-    "--pre-execution-factor",
-    "1",
-    "--hidden-sizes",
-    "16",
-    "--checkpoint-every",
-    "10",
-    "--no-progress",
-    "--no-tensorboard",
-    "--seed",
-    "6",
-]
+SCALE_FLAGS = ["--normalize-observations", "--normalize-rewards", "--actor-prior-std", "0.3"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("env", ["Pendulum-v1", "Reacher-v5"])
 def test_scaled_run_killed_and_resumed_equals_an_uninterrupted_one(env, tmp_path):
-    args = ["--env", env, *SCALED_ARGS]
+    args = [*_family_args(env), *SCALE_FLAGS]
     warm = _train(
         *args[:2],
         "--n-envs",
@@ -207,12 +186,7 @@ def test_scaled_run_killed_and_resumed_equals_an_uninterrupted_one(env, tmp_path
     assert warm.returncode == 0, warm.stderr  # fills numba's cache for both runs
     reference = _train(*args, "--runs-dir", str(tmp_path / "full"), "--name", "run")
     assert reference.returncode == 0, reference.stderr
-    process = _start(tmp_path, "run", args)
-    folder = tmp_path / "run"
-    done = _wait_for_checkpoint(process, folder / "checkpoint.zip", 20)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
-    assert done < 200
+    folder = _kill_after_checkpoint(tmp_path, args)
     _resume(folder)
     full = tmp_path / "full" / "run"
     for name in ("curve.csv", "episodes.csv", "metrics.csv"):
