@@ -199,6 +199,39 @@ STUDIES: dict[str, dict[str, Any]] = {
         "steps": 256_000,
         "candidates": {"obs+nstep3": {"normalize_observations": True, "n_step": 3}},
     },
+    # The first 25.6k steps (the issue's early bar) of the three environments where
+    # observation scaling with three-step targets fell behind the paper's level there: which
+    # of the two options costs the start, against the paper's settings on the same seeds.
+    "ba2c-early": {
+        "algorithm": "ba2c",
+        "envs": ("Pendulum-v1", "Swimmer-v5", "InvertedDoublePendulum-v5"),
+        "seeds": (100, 101, 102),
+        "steps": 25_600,
+        "candidates": {
+            "paper": {},
+            "obs": {"normalize_observations": True},
+            "nstep3": {"n_step": 3},
+            "obs+nstep3": {"normalize_observations": True, "n_step": 3},
+            "nstep8": {"n_step": 8},
+        },
+    },
+    # Three-step targets on the raw observations, every environment, the whole run.
+    "ba2c-nstep3-raw": {
+        "algorithm": "ba2c",
+        "envs": (
+            "HalfCheetah-v5",
+            "Pendulum-v1",
+            "Swimmer-v5",
+            "InvertedDoublePendulum-v5",
+            "Reacher-v5",
+            "BipedalWalker-v3",
+            "InvertedPendulum-v5",
+            "MountainCarContinuous-v0",
+        ),
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {"nstep3": {"n_step": 3}},
+    },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
     "boac-cheetah": {
@@ -209,16 +242,13 @@ STUDIES: dict[str, dict[str, Any]] = {
         "candidates": {
             "default": {},
             "obs": {"normalize_observations": True},
-            "obs+reward, value scale 1": {
-                "normalize_observations": True,
-                "normalize_rewards": True,
-                "value_scale": 1.0,
-            },
             "obs+reward, value scale 2.5": {
                 "normalize_observations": True,
                 "normalize_rewards": True,
                 "value_scale": 2.5,
             },
+            "obs, beta_actor 0.1": {"normalize_observations": True, "beta_actor": 0.1},
+            "obs, gamma 0.99": {"normalize_observations": True, "gamma": 0.99},
         },
     },
     # BOAC's start on Pendulum (its 10k-step level against SAC's).
@@ -226,7 +256,7 @@ STUDIES: dict[str, dict[str, Any]] = {
         "algorithm": "boac",
         "envs": ("Pendulum-v1",),
         "seeds": (100, 101, 102),
-        "steps": 20_000,
+        "steps": 12_000,
         "candidates": {
             "default": {},
             "obs+reward, value scale 2.5": {
@@ -235,6 +265,7 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "value_scale": 2.5,
             },
             "2 updates per step": {"updates_per_step": 2},
+            "gamma 0.99": {"gamma": 0.99},
         },
     },
 }
