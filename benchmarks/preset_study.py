@@ -215,6 +215,26 @@ STUDIES: dict[str, dict[str, Any]] = {
             "nstep8": {"n_step": 8},
         },
     },
+    # What moves the start with normalised observations and three-step targets: a larger
+    # pseudo-target step, App. D's wider exploration (beta_actor 0.07, expansion 5), longer
+    # targets (Swimmer's start rose with 8 steps, Pendulum's end fell).
+    "ba2c-early2": {
+        "algorithm": "ba2c",
+        "envs": ("Pendulum-v1", "Swimmer-v5", "InvertedDoublePendulum-v5"),
+        "seeds": (100, 101, 102),
+        "steps": 25_600,
+        "candidates": {
+            "obs+nstep3, alpha 0.1": {"normalize_observations": True, "n_step": 3, "alpha": 0.1},
+            "obs+nstep3, beta_actor 0.07, expansion 5": {
+                "normalize_observations": True,
+                "n_step": 3,
+                "beta_actor": 0.07,
+                "expansion": 5.0,
+            },
+            "obs+nstep5": {"normalize_observations": True, "n_step": 5},
+            "nstep3, alpha 0.1": {"n_step": 3, "alpha": 0.1},
+        },
+    },
     # Three-step targets on the raw observations, every environment, the whole run.
     "ba2c-nstep3-raw": {
         "algorithm": "ba2c",
