@@ -217,7 +217,7 @@ STUDIES: dict[str, dict[str, Any]] = {
     },
     # What moves the start with normalised observations and three-step targets: a larger
     # pseudo-target step, App. D's wider exploration (beta_actor 0.07, expansion 5), longer
-    # targets (Swimmer's start rose with 8 steps, Pendulum's end fell).
+    # targets' delay (two steps: InvertedDoublePendulum's start fell with three and eight).
     "ba2c-early2": {
         "algorithm": "ba2c",
         "envs": ("Pendulum-v1", "Swimmer-v5", "InvertedDoublePendulum-v5"),
@@ -231,7 +231,7 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "beta_actor": 0.07,
                 "expansion": 5.0,
             },
-            "obs+nstep5": {"normalize_observations": True, "n_step": 5},
+            "obs+nstep2": {"normalize_observations": True, "n_step": 2},
             "nstep3, alpha 0.1": {"n_step": 3, "alpha": 0.1},
         },
     },
@@ -251,6 +251,19 @@ STUDIES: dict[str, dict[str, Any]] = {
         "seeds": (100, 101, 102),
         "steps": 256_000,
         "candidates": {"nstep3": {"n_step": 3}},
+    },
+    # BOAC's start on Pendulum, second round: more updates per env step (SAC updates once
+    # per step of its one environment; BOAC once per step of its 4) and a shorter warm-up.
+    "boac-pendulum2": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "4 updates per step": {"updates_per_step": 4},
+            "2 updates per step, warm-up 256": {"updates_per_step": 2, "warmup_steps": 256},
+            "4 updates per step, warm-up 256": {"updates_per_step": 4, "warmup_steps": 256},
+        },
     },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
