@@ -235,6 +235,34 @@ STUDIES: dict[str, dict[str, Any]] = {
             "nstep3, alpha 0.1": {"n_step": 3, "alpha": 0.1},
         },
     },
+    # Observation statistics frozen after a warm-up (40 updates: 10k steps of the 256
+    # environments), with three-step targets, every environment: the running statistics
+    # keep moving as the policy changes what it visits (Pendulum's cos(theta) narrows as it
+    # learns to stand up), and the FG posterior was fitted to the old scale; raw inputs end
+    # Pendulum higher but leave HalfCheetah low (ba2c-nstep3-raw, seed 100: 0.25 against
+    # 1.14 with normalised inputs).
+    "ba2c-frozen": {
+        "algorithm": "ba2c",
+        "envs": (
+            "HalfCheetah-v5",
+            "Pendulum-v1",
+            "Swimmer-v5",
+            "InvertedDoublePendulum-v5",
+            "Reacher-v5",
+            "BipedalWalker-v3",
+            "InvertedPendulum-v5",
+            "MountainCarContinuous-v0",
+        ),
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            "obs frozen at 40 updates+nstep3": {
+                "normalize_observations": True,
+                "observation_stats_updates": 40,
+                "n_step": 3,
+            },
+        },
+    },
     # Three-step targets on the raw observations, every environment, the whole run.
     "ba2c-nstep3-raw": {
         "algorithm": "ba2c",
