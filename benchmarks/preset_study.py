@@ -215,24 +215,29 @@ STUDIES: dict[str, dict[str, Any]] = {
             "nstep8": {"n_step": 8},
         },
     },
-    # What moves the start with normalised observations and three-step targets: a larger
-    # pseudo-target step, App. D's wider exploration (beta_actor 0.07, expansion 5), longer
-    # targets' delay (two steps: InvertedDoublePendulum's start fell with three and eight).
+    # What moves the start with observation statistics frozen after 40 updates and
+    # three-step targets (ba2c-frozen): a larger pseudo-target step, App. D's wider
+    # exploration (beta_actor 0.07, expansion 5), the targets' delay (two steps:
+    # InvertedDoublePendulum's start fell with three and eight, ba2c-early), the pseudo
+    # targets stepped from the actor's current mean.
     "ba2c-early2": {
         "algorithm": "ba2c",
         "envs": ("Pendulum-v1", "Swimmer-v5", "InvertedDoublePendulum-v5"),
         "seeds": (100, 101, 102),
         "steps": 25_600,
         "candidates": {
-            "obs+nstep3, alpha 0.1": {"normalize_observations": True, "n_step": 3, "alpha": 0.1},
-            "obs+nstep3, beta_actor 0.07, expansion 5": {
+            f"frozen obs+nstep{n}{suffix}": {
                 "normalize_observations": True,
-                "n_step": 3,
-                "beta_actor": 0.07,
-                "expansion": 5.0,
-            },
-            "obs+nstep2": {"normalize_observations": True, "n_step": 2},
-            "nstep3, alpha 0.1": {"n_step": 3, "alpha": 0.1},
+                "observation_stats_updates": 40,
+                "n_step": n,
+                **changes,
+            }
+            for n, suffix, changes in (
+                (3, ", alpha 0.1", {"alpha": 0.1}),
+                (3, ", beta_actor 0.07, expansion 5", {"beta_actor": 0.07, "expansion": 5.0}),
+                (2, "", {}),
+                (3, ", current base", {"pseudo_target_base": "current"}),
+            )
         },
     },
     # Observation statistics frozen after a warm-up (40 updates: 10k steps of the 256
