@@ -268,6 +268,31 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # The frozen-statistics candidate with twice the pseudo-target step, the whole run:
+    # alpha 0.1 lifted Pendulum's start (ba2c-early2, seed 100: -5.63 against -6.04).
+    "ba2c-frozen-alpha": {
+        "algorithm": "ba2c",
+        "envs": (
+            "HalfCheetah-v5",
+            "Pendulum-v1",
+            "Swimmer-v5",
+            "InvertedDoublePendulum-v5",
+            "Reacher-v5",
+            "BipedalWalker-v3",
+            "InvertedPendulum-v5",
+            "MountainCarContinuous-v0",
+        ),
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            "obs frozen at 40 updates+nstep3, alpha 0.1": {
+                "normalize_observations": True,
+                "observation_stats_updates": 40,
+                "n_step": 3,
+                "alpha": 0.1,
+            },
+        },
+    },
     # Three-step targets on the raw observations, every environment, the whole run.
     "ba2c-nstep3-raw": {
         "algorithm": "ba2c",
