@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ba2c.experiments.claims.presets import PRESET, tie_or_above
 from ba2c.experiments.runner import expand
 from ba2c.experiments.specs import ALL_ENVS, EXPERIMENTS, LEVELS
 from ba2c.experiments.stats import (
@@ -31,10 +32,10 @@ from ba2c.experiments.stats import (
 from ba2c.run_folder import RunData, data_path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The experiments of the presets' reported grids and their labels (docs/presets.md): the
-#: grids are added once a preset is frozen; until then the preset's cells read "-".
-BA2C_EXPERIMENT, BA2C_PRESET = "tuned", "BA2C, preset tuned"
-BOAC_EXPERIMENT, BOAC_PRESET = "tuned-boac", "BOAC, preset tuned"
+#: The experiments of the presets' reported grids and their labels (docs/presets.md §4);
+#: a grid not run yet (or a preset not frozen yet) leaves the preset's cells at "-".
+BA2C_EXPERIMENT, BA2C_PRESET = "tuned", f"BA2C, preset {PRESET}"
+BOAC_EXPERIMENT, BOAC_PRESET = "tuned-boac", f"BOAC, preset {PRESET}"
 PAPER_BA2C = "BA2C (FG actor, FG critic)"
 PPO = ("SB3 PPO", "RLlib PPO", "Dopamine PPO")
 
@@ -47,12 +48,6 @@ def final_level(run: RunData) -> float:
 def value_at(run: RunData, step: int) -> float:
     """The curve at the last kept env step at or before ``step``."""
     return float(run.curve[np.flatnonzero(run.curve_steps <= step)[-1]])
-
-
-def tie_or_above(value: float, reference: float) -> bool:
-    """At or above ``reference``, counting as a tie anything within 0.5% of its size plus
-    0.002."""
-    return value >= reference - (0.005 * abs(reference) + 0.002)
 
 
 class Records:

@@ -6,12 +6,16 @@ with the model, and a run killed with SIGKILL and resumed equals an uninterrupte
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from ba2c import BA2C
 from ba2c.agent.config import BA2CConfig
 from ba2c.agent.normalization import ObservationNormalizer, ReturnScaler, RunningMeanStd
+from ba2c.cli import main
+from ba2c.errors import UsageError
 
 from .test_resume import _family_args, _kill_after_checkpoint, _read, _resume, _train
 
@@ -336,3 +340,25 @@ def test_current_base_changes_n_step_runs_only():
     assert not np.array_equal(
         n[0].actor.predict(np.ones((1, 3)))[0], n[1].actor.predict(np.ones((1, 3)))[0]
     )
+
+
+def test_the_tuned_preset_is_what_the_docs_say_and_help_lists_it(capsys):
+    model = BA2C("Pendulum-v1", n_envs=4, preset="tuned", seed=0)
+    config = model.config
+    assert (config.preset, config.normalize_observations, config.n_step) == ("tuned", True, 3)
+    assert (config.observation_stats_updates, config.alpha, config.actor) == (
+        0,
+        BA2CConfig().alpha,
+        "fg",
+    )
+    model.close()
+    docs = (Path(__file__).parents[2] / "docs" / "presets.md").read_text()
+    for name, value in BA2CConfig.PRESETS["tuned"].items():
+        assert f"`{name}={value}`" in docs, name
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    assert "BA2C 'tuned': --normalize-observations True" in " ".join(
+        capsys.readouterr().out.split()
+    )
+    with pytest.raises(UsageError, match="unknown preset"):
+        BA2CConfig().replace(preset="fastest")

@@ -30,6 +30,7 @@ from ba2c.experiments.report import (
     write_report,
 )
 from ba2c.experiments.runner import RunSpec
+from ba2c.experiments.specs import PAPER_EXPERIMENTS
 
 STEPS = 6000
 ENV = "Pendulum-v1"
@@ -415,11 +416,13 @@ def test_every_claim_is_checked_by_a_built_in_figure_and_listed_in_the_readme():
     assert used == set(CLAIMS)
     # the paper's claims are tabulated in the README (BOAC's goals: docs/offpolicy.md §8)
     readme = (Path(__file__).parents[2] / "README.md").read_text()
-    paper = {
-        name for spec in EXPERIMENTS.values() if spec.name != "offpolicy" for name in spec.claims
-    }
+    paper = {name for figure in PAPER_EXPERIMENTS for name in EXPERIMENTS[figure].claims}
     for name in paper:
         assert f"| `{name}` |" in readme, name
+    # the presets' bars are tabulated beside their studies
+    presets = (Path(__file__).parents[2] / "docs" / "presets.md").read_text()
+    for name in {*EXPERIMENTS["tuned"].claims} - {*EXPERIMENTS["offpolicy"].claims}:
+        assert f"| `{name}` |" in presets, name
     assert EXPERIMENTS["fig1d"].claims[:4] == (
         "pendulum_minus3",
         "pendulum_minus4_ratio",
@@ -1398,6 +1401,63 @@ def test_boac_behind_ba2c():
         _entry("BA2C", curves=_reaching(N, m2=40_000)),
     ]
     assert _verdicts("boac_before_ba2c", labels) == ["not consistent"]
+
+
+def _preset_grid(preset_final: float, preset_early: float, spread: float = 0.01) -> list:
+    """The BA2C preset, the paper's BA2C and SB3 PPO on HalfCheetah: flat curves at -0.1
+    until 25.6k steps (the preset at ``preset_early`` there), ending at 0.3 (paper), 0.6
+    (SB3) and ``preset_final`` (last tenth), five seeds ``spread`` apart."""
+    env = "HalfCheetah-v5"
+    steps = np.arange(1, 1001) * 256
+
+    def curves(early: float, last: float) -> np.ndarray:
+        rows = []
+        for seed in range(5):
+            curve = np.full(1000, early + seed * spread)
+            curve[100:] = np.linspace(early, last, 900) + seed * spread
+            curve[-100:] = last + (seed - 2) * spread
+            rows.append(curve)
+        return np.stack(rows)
+
+    entries = [
+        _on(_entry("BA2C, preset tuned", preset="tuned"), env, curves(preset_early, preset_final)),
+        _on(_entry("BA2C"), env, curves(-0.1, 0.3)),
+        _on(_entry("SB3", "sb3"), env, curves(-0.1, 0.6)),
+    ]
+    for entry in entries:
+        entry.steps[env] = steps
+    return entries
+
+
+def test_preset_bars_compare_iqms_with_the_tie_rule():
+    ahead = _preset_grid(preset_final=0.8, preset_early=0.0)
+    assert _verdicts("preset_vs_ppo", ahead) == ["consistent"]
+    assert _verdicts("preset_keeps_start", ahead) == ["consistent"]
+    assert _verdicts("preset_halfcheetah", ahead) == ["consistent"]
+    rows = _check("preset_vs_ppo", ahead)
+    assert "HalfCheetah-v5" in rows[0].claim and "0.800" in rows[0].measured
+    # within 0.5% of |SB3| + 0.002 below it is a tie, beyond it is behind
+    assert _verdicts("preset_vs_ppo", _preset_grid(0.6 - 0.004, 0.0, spread=0.0)) == ["consistent"]
+    behind = _preset_grid(preset_final=0.4, preset_early=-0.3)
+    assert _verdicts("preset_vs_ppo", behind) == ["not consistent"]
+    assert _verdicts("preset_keeps_start", behind) == ["not consistent"]
+    assert _verdicts("preset_halfcheetah", behind) == ["not consistent"]
+    # seeds that straddle the bar decide nothing
+    assert _verdicts("preset_halfcheetah", _preset_grid(0.5, 0.0, spread=0.2)) == ["inconclusive"]
+    # without SB3 or the paper's BA2C, the comparison says what is missing
+    alone = _preset_grid(0.8, 0.0)[:1]
+    assert _verdicts("preset_vs_ppo", alone) == ["inconclusive"]
+    assert _verdicts("preset_keeps_start", alone) == ["inconclusive"]
+    assert "no SB3 PPO variant" in _check("preset_vs_ppo", alone)[0].measured
+
+
+def test_the_boac_preset_has_its_halfcheetah_bar():
+    boac = np.full((5, 200), -0.1)
+    boac[:, -20:] = np.linspace(0.6, 0.7, 5)[:, None]
+    entries = [_on(_entry("BOAC, preset tuned", "boac"), "HalfCheetah-v5", boac)]
+    rows = _check("preset_halfcheetah", entries)
+    assert [row.verdict for row in rows] == ["consistent"]
+    assert "BOAC, preset tuned" in rows[0].claim and "50k" in rows[0].claim
 
 
 def test_every_claim_check_gave_each_of_its_verdicts(request):

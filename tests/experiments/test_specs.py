@@ -242,3 +242,27 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
     assert [r.key for r in at_256k if r.algorithm == "ba2c" and r.env == "Pendulum-v1"] == [
         "7c79db628abba1ca"  # fig1a's BA2C run of seed 0, as committed
     ]
+
+
+def test_the_preset_grid_runs_the_preset_beside_fig14s_runs():
+    spec = EXPERIMENTS["tuned"]
+    assert spec.envs == ALL_ENVS and spec.steps == 256_000 and spec.seeds == 5
+    assert spec.claims == ("preset_vs_ppo", "preset_keeps_start", "preset_halfcheetah")
+    assert [(v.label, v.algorithm, v.overrides) for v in spec.variants] == [
+        ("BA2C, preset tuned", "ba2c", {"preset": "tuned"}),
+        ("BA2C (FG actor, FG critic)", "ba2c", {}),
+        ("SB3 PPO", "sb3", {}),
+        ("Dopamine PPO", "dopamine", {}),
+    ]
+    runs = expand(spec)
+    fig14 = {r.key for r in expand(EXPERIMENTS["fig14"])}
+    preset = [r for r in runs if r.label == "BA2C, preset tuned"]
+    # every other run is one of fig14's (the same configuration, the same key) ...
+    assert {r.key for r in runs if r.label != "BA2C, preset tuned"} <= fig14
+    # ... and the preset's are new: its settings, expanded, are in each run's config
+    assert len(preset) == 40 and not {r.key for r in preset} & fig14
+    settings = preset[0].full_config()["settings"]
+    assert (settings["normalize_observations"], settings["n_step"]) == (True, 3)
+    assert settings["preset"] == "tuned"
+    # the fields the preset leaves at their added defaults stay out of the key
+    assert "observation_stats_updates" not in settings and "normalize_rewards" not in settings

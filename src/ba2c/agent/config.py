@@ -163,7 +163,7 @@ class ConfigFields:
         if name is not None and name != base.get("preset"):
             if name not in self.PRESETS:
                 known = ", ".join(self.PRESETS) or "none"
-                raise ValueError(f"unknown preset {name!r}; known presets: {known}")
+                raise UsageError(f"unknown preset {name!r}; known presets: {known}")
             base.update(self.PRESETS[name])
         return type(self).from_dict({**base, **changes})
 
@@ -186,6 +186,12 @@ class BA2CConfig(ConfigFields):
         "actor_window": 0,
         "critic_window": 0,
         "preset": None,
+    }
+    #: BA2C's presets (docs/presets.md §4). ``tuned``: observations standardised by their
+    #: running statistics and three-step TD targets, the bundle the studies of
+    #: docs/presets.md §3 support on every environment.
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = {
+        "tuned": {"normalize_observations": True, "n_step": 3},
     }
 
     # --- the batch of environments (Table 1: batch size = number of environments)

@@ -35,7 +35,7 @@ from ...run_folder import INITIAL_STEPS
 
 # the checks register themselves on import, in the paper's order (isort would sort them)
 # isort: off
-from . import section5, appendix_d, appendix_e, appendix_f, offpolicy  # noqa: F401
+from . import section5, appendix_d, appendix_e, appendix_f, offpolicy, presets  # noqa: F401
 
 # isort: on
 from .base import (
