@@ -25,7 +25,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("approximators",),  # the networks behind one interface
     ("agent",),  # BA2C and what every agent shares
     ("offpolicy", "baselines"),  # BOAC; the PPO and SAC libraries run as BA2C is
-    ("algorithms", "run_folder"),  # the agents' registry; a run's folder and record
+    ("algorithms", "run_folder", "plots"),  # the agents' registry; a run's folder; figures
+    ("runs",),  # a run's identity: what ran and the key of its results
     ("training", "evaluation"),  # ba2c train; ba2c eval / render
     ("experiments",),  # the paper's grids, claims, statistics, plots and reports
     ("cli",),  # the command line
@@ -44,10 +45,6 @@ KNOWN_UPWARD: dict[tuple[str, str], str] = {
     # it belongs with the agent.
     ("ba2c.approximators.base", "ba2c.agent.config"): "factory reads BA2CConfig",
     ("ba2c.approximators.base", "ba2c.agent.seeding"): "factory derives the role's seed",
-    # A run's identity (RunSpec and its key) belongs in a low module that both use.
-    ("ba2c.training", "ba2c.experiments.runner"): "RunSpec lives with the grid runner",
-    # Drawing a run's curve belongs with the other plots, out of the run folder.
-    ("ba2c.run_folder", "ba2c.experiments.plots"): "run folder draws its curve",
 }
 
 
@@ -181,7 +178,7 @@ def test_the_checker_sees_imports_everywhere(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize(
     ("module", "layer"),
-    [("ba2c.files", 0), ("ba2c.fg.kernels", 1), ("ba2c.offpolicy.agent", 4), ("ba2c", 9)],
+    [("ba2c.files", 0), ("ba2c.fg.kernels", 1), ("ba2c.offpolicy.agent", 4), ("ba2c", 10)],
 )
 def test_layer_of(module, layer):
     assert layer_of(module) == layer

@@ -96,11 +96,6 @@ def test_run_model_file_and_writable_folder_errors(tmp_path):
         rf.require_writable(blocker / "sub", "--out")
 
 
-def test_curve_plot_is_a_png(tmp_path):
-    path = rf.write_curve_plot(tmp_path, np.linspace(-7, -3, 500), "a run")
-    assert path == tmp_path / rf.CURVE_PLOT and path.read_bytes()[:4] == b"\x89PNG"
-
-
 # ---------------------------------------------------------------------------- compact record
 def _finished_run(folder, steps: int, episode_length: int = 200, n_envs: int = 8, seed: int = 0):
     """A finished run folder like a Pendulum grid run of ``steps`` env steps: its curve

@@ -98,6 +98,8 @@ try:
 except ImportError:  # pragma: no cover - not POSIX (Windows): runs are not locked
     fcntl = None
 
+from . import __version__
+from .agent.curve import base_case, rewards_from_curve
 from .agent.loop import CheckpointTarget
 from .errors import DamagedRunError, MissingFileError, RunBusyError, UsageError
 from .files import atomic_text, fsync_folder, write_atomically
@@ -461,14 +463,6 @@ def read_metrics(folder: Path) -> dict[str, np.ndarray]:
         }
 
 
-def write_curve_plot(folder: Path, curve: np.ndarray, title: str) -> Path:
-    """``curve.png``: the run's learning curve (drawn by :mod:`ba2c.experiments.plots`,
-    like the report's figures)."""
-    from .experiments.plots import plot_run
-
-    return plot_run(curve, title, folder / CURVE_PLOT)
-
-
 # ---------------------------------------------------------------------------- config
 def write_config(
     folder: Path, env: str, total_steps: int, config: dict[str, Any], algorithm: str = "ba2c"
@@ -633,8 +627,6 @@ def _git_commit() -> dict[str, Any]:
 def provenance() -> dict[str, Any]:
     """Where a run was made: ba2c's version and git commit, Python, the versions of the
     installed libraries of :data:`PROVENANCE_LIBRARIES`, the platform and the host."""
-    from . import __version__
-
     libraries = {}
     for name in PROVENANCE_LIBRARIES:
         try:
@@ -766,16 +758,12 @@ def bin_metric(
 def initial_reward(curve: np.ndarray, start: float, steps: int = INITIAL_STEPS) -> float:
     """The mean reward of the curve's first ``steps`` env steps, recovered from the curve
     (the EMA inverted; ``start``: the curve's value before the first step)."""
-    from .agent.curve import rewards_from_curve
-
     return float(rewards_from_curve(np.asarray(curve[:steps]), start).mean())
 
 
 def _curve_start(record: dict[str, Any]) -> float:
     """The curve's start of a run: its config's ``curve_base`` if set, else its env's base
     case (as the agent and the baselines start it)."""
-    from .agent.curve import base_case
-
     settings = (record.get("config") or {}).get("settings") or {}
     if settings.get("curve_base") is not None:
         return float(settings["curve_base"])

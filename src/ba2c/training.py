@@ -25,6 +25,8 @@ from typing import Any
 from . import algorithms
 from . import run_folder as rf
 from .errors import DamagedRunError, ExistingRunError, MissingFileError, UsageError
+from .plots import plot_run
+from .runs import RunSpec, run_identity
 
 DEFAULT_ENV, DEFAULT_RUNS_DIR = "Pendulum-v1", "runs"
 #: The files of a ``ba2c train`` run folder (besides the checkpoint and tensorboard/).
@@ -43,27 +45,6 @@ def default_name(env: str, config: Any) -> str:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     part = algorithms.of_config(config).name_part(config)
     return f"{env}-{part}-s{config.seed}-{stamp}"
-
-
-def run_identity(env: str, config: Any, total_steps: int, label: str) -> dict[str, Any]:
-    """The ``run`` entry of a run's record (the algorithm is the config's): as a grid
-    would describe the same run (the overrides are the fields that differ from the
-    algorithm's defaults, the seed aside)."""
-    algorithm = algorithms.of_config(config)
-    defaults = algorithm.config_class().to_dict()
-    overrides = {
-        name: value
-        for name, value in config.to_dict().items()
-        if name != "seed" and value != defaults[name]
-    }
-    return {
-        "label": label,
-        "algorithm": algorithm.name,
-        "env": env,
-        "seed": config.seed,
-        "steps": total_steps,
-        "overrides": overrides,
-    }
 
 
 class _StopOnSignal:
@@ -284,14 +265,12 @@ def write_run_files(
     model.save(folder / rf.MODEL)
     rf.write_curve(folder, model.curve)
     details = algorithm.details(config)
-    rf.write_curve_plot(
-        folder,
+    plot_run(
         model.curve,
         f"{algorithm.title} on {env_id} ({details + ', ' if details else ''}seed {config.seed})",
+        folder / rf.CURVE_PLOT,
     )
     rf.write_episodes(folder, model.episodes)
-    from .experiments.runner import RunSpec
-
     extra: dict[str, Any] = {"resumed_at": resumed_at}
     if not isinstance(seconds, int | float):
         extra["segments"] = list(seconds)

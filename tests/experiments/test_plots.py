@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ba2c.experiments.plots import (
+from ba2c.plots import (
     PAPER_COLOURS,
     _seed_counts,
     colour_of,

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..agent.config import BA2CConfig
 from ..files import write_atomically
+from ..plots import colour_of, distinct_colours, plot_experiment
 from ..run_folder import CURVE_EVERY, METRICS_EVERY, RunData
 from .claims import (  # noqa: F401 (re-exported for the report's users)
     BARELY,
@@ -53,7 +54,6 @@ from .claims import (  # noqa: F401 (re-exported for the report's users)
 )
 from .claims.base import DECISIVE, MOUNTAIN_CAR, PAPER_SEEDS
 from .claims.measures import settle_step, settling
-from .plots import colour_of, distinct_colours, plot_experiment
 from .runner import expand, is_finished, load_run
 from .specs import EXPERIMENTS, LEVELS, ExperimentSpec, get_spec
 from .stats import (

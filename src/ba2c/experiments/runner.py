@@ -27,7 +27,6 @@ but not yet in the data folder is exported when the grid meets it;
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 import signal
@@ -37,7 +36,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -46,9 +45,11 @@ import numpy as np
 from .. import run_folder as rf
 from ..algorithms import AGENTS
 from ..approximators.parallel import set_default_threads
-from ..baselines.common import PAPER_SETTINGS
+from ..baselines import run_baseline
+from ..baselines.common import unavailable_reason
 from ..errors import MissingDependencyError, MissingFileError, UnreachableError, UsageError
 from ..files import write_atomically
+from ..runs import RunSpec
 from .specs import ExperimentSpec
 
 #: After Ctrl-C, how long the pool's workers get to finish their update and checkpoint.
@@ -77,42 +78,6 @@ class IncompleteRunError(ValueError):
 # Set when the grid is asked to stop: in this process (in-process runs) or, shared, in
 # the pool's worker processes (see _init_worker). An agent's run checks it after every update.
 _STOP: Any = threading.Event()
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One run of a grid."""
-
-    label: str
-    algorithm: str
-    env: str
-    seed: int
-    steps: int
-    overrides: dict[str, Any] = field(default_factory=dict)
-
-    def full_config(self) -> dict[str, Any]:
-        """Everything that determines the run's result: an agent's settings are its whole
-        config (the overrides on its defaults; fields added later only where they differ
-        from what runs did before them, ``ConfigFields.key_dict``), a baseline's those it
-        runs with (:data:`~ba2c.baselines.common.PAPER_SETTINGS`: the paper's for PPO, none
-        for SAC) and the run's overrides."""
-        if self.algorithm in AGENTS:
-            config = AGENTS[self.algorithm].config_class()
-            settings = config.replace(**self.overrides, seed=self.seed).key_dict()
-        else:
-            settings = {**PAPER_SETTINGS.get(self.algorithm, {}), **self.overrides}
-        return {
-            "algorithm": self.algorithm,
-            "env": self.env,
-            "seed": self.seed,
-            "steps": self.steps,
-            "settings": settings,
-        }
-
-    @property
-    def key(self) -> str:
-        text = json.dumps(self.full_config(), sort_keys=True, default=str)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def expand(
@@ -309,8 +274,6 @@ def execute_run(
         seconds = rf.total_seconds(segments)
         extra = {"resumed_at": resumed_at, "segments": segments}
     else:
-        from ..baselines import run_baseline
-
         result = run_baseline(spec.algorithm, spec.env, spec.steps, spec.seed, **spec.overrides)
         curve, episodes, extra = result.curve, result.episodes, result.settings
     return {
@@ -385,8 +348,6 @@ def run_grid(
     and keep their checkpoint (a second Ctrl-C stops at once), a pool's workers are shut
     down, Ray tasks are cancelled; then :class:`GridInterruptedError` is raised.
     """
-    from ..baselines.common import unavailable_reason
-
     if workers < 1:
         raise UsageError(f"workers={workers!r}: must be >= 1")
     results.mkdir(parents=True, exist_ok=True)

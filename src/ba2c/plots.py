@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_path
+from .files import atomic_path
 
 PAPER_COLOURS = {
     "ba2c": "#1f77b4",
