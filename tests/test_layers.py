@@ -40,12 +40,7 @@ ROOT_NAMES_FOR_ALL = {"__version__"}
 #: Upward imports that exist today and are to be removed by moving code, each as
 #: ``(importing module, imported module)``. The test fails on any upward import not listed
 #: here, and on an entry that no longer occurs (so the list only shrinks).
-KNOWN_UPWARD: dict[tuple[str, str], str] = {
-    # The approximator factory reads the agent's config and derives each role's seed;
-    # it belongs with the agent.
-    ("ba2c.approximators.base", "ba2c.agent.config"): "factory reads BA2CConfig",
-    ("ba2c.approximators.base", "ba2c.agent.seeding"): "factory derives the role's seed",
-}
+KNOWN_UPWARD: dict[tuple[str, str], str] = {}
 
 
 def _component(module: str) -> str:

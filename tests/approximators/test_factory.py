@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from ba2c import BA2CConfig
+from ba2c.agent.networks import make_approximator
 from ba2c.agent.seeding import integer_seed
-from ba2c.approximators import Approximator, make_approximator
+from ba2c.approximators import Approximator
 from ba2c.approximators.factor_graph import FactorGraphApproximator
 from ba2c.approximators.ivon_mlp import IVONApproximator
 from ba2c.approximators.torch_mlp import TorchMLPApproximator

@@ -17,7 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..approximators import Approximator, make_approximator
+from ..approximators import Approximator
 from ..approximators.factor_graph import FactorGraphApproximator
 from ..approximators.parallel import TrainingThreads
 from . import persistence
@@ -25,6 +25,7 @@ from .base import Agent
 from .config import BA2CConfig
 from .envs import EnvBatch, EnvSource, StepResult
 from .loop import run_updates, updates_for
+from .networks import make_approximator
 from .normalization import ReturnScaler
 from .nstep import NStepAccumulator
 from .persistence import CorruptRunError

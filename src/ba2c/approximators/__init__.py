@@ -11,6 +11,6 @@ agent code is the same for all of them:
 
 from __future__ import annotations
 
-from .base import ROLES, Approximator, make_approximator
+from .base import ROLES, Approximator
 
-__all__ = ["ROLES", "Approximator", "make_approximator"]
+__all__ = ["ROLES", "Approximator"]
