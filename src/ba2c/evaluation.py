@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from . import run_folder as rf
+from .agent.env_source import make_env
+from .algorithms import load_model, of_model_file
 from .errors import UsageError
 from .files import atomic_path
 
@@ -62,9 +64,6 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     """Returns of ``episodes`` episodes of the deterministic (mean) and of the stochastic
     (exploration) policy of the run folder (or model file) ``run``; prints mean, std, min
     and max of each."""
-    from .agent.envs import make_env
-    from .algorithms import of_model_file
-
     _require_positive(episodes=episodes)
     _require_seed(seed)
     path = rf.run_model_file(run)
@@ -157,9 +156,6 @@ def render(
         )
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # headless: no ALSA messages
-    from .agent.envs import make_env
-    from .algorithms import load_model
-
     path = Path(out)
     if path.suffix.lower() not in (".mp4", ".gif"):
         raise UsageError(f"--out {path}: the file must end in .mp4 or .gif")

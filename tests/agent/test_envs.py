@@ -11,7 +11,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from ba2c.agent.envs import BatchState, EnvBatch, EnvironmentFaultError, env_source_of
+from ba2c.agent.env_source import env_source_of
+from ba2c.agent.envs import BatchState, EnvBatch, EnvironmentFaultError
 from tests.conftest import FaultyPendulum, NaNEnv, TerminatingEnv
 
 

@@ -12,7 +12,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from ba2c import BA2C
-from ba2c.agent.envs import SpecFactory
+from ba2c.agent.env_source import SpecFactory
 
 SMALL = {"n_envs": 4, "pre_execution_factor": 0, "seed": 0}
 

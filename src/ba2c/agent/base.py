@@ -19,8 +19,9 @@ import gymnasium as gym
 import numpy as np
 
 from .curve import LearningCurve, base_case
+from .env_source import EnvSource, check_spaces, env_id_of, env_source_of, make_env
 from .env_state import ResumeGuarantee, resume_guarantee
-from .envs import EnvBatch, EnvSource, StepResult, check_spaces, env_id_of, env_source_of, make_env
+from .envs import EnvBatch, StepResult
 from .normalization import ObservationNormalizer
 from .seeding import generator
 

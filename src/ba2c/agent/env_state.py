@@ -40,6 +40,8 @@ from gymnasium.envs.registration import EnvSpec
 from gymnasium.utils.ezpickle import EzPickle
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
+from .env_source import make_env
+
 PICKLE, MUJOCO, NONE = "pickle", "mujoco", "none"
 
 #: Wrappers of the default ``gym.make`` stack. Their whole state is in plain attributes
@@ -411,7 +413,6 @@ def resume_guarantee(source: Any) -> ResumeGuarantee:
         cached = None
     if cached is not None:
         return cached
-    from .envs import make_env
 
     def make() -> gym.Env:
         return make_env(source)

@@ -38,8 +38,9 @@ import numpy as np
 from ..errors import DamagedRunError, MissingFileError, UsageError
 from ..files import write_atomically
 from .curve import LearningCurve
+from .env_source import EnvSource, SpecFactory
 from .env_state import EnvStateError
-from .envs import EnvBatch, EnvSource, SpecFactory
+from .envs import EnvBatch
 
 if TYPE_CHECKING:
     from .ba2c import BA2C
