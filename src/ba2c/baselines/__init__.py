@@ -16,6 +16,7 @@ yields the same curve with SAC's library defaults.
 
 from __future__ import annotations
 
-from .common import BASELINES, BaselineResult, run_baseline
+from .common import BaselineResult
+from .dispatch import BASELINES, run_baseline
 
 __all__ = ["BASELINES", "BaselineResult", "run_baseline"]

@@ -1,4 +1,8 @@
-"""What every baseline adapter returns, and the dispatcher over them."""
+"""What every baseline adapter shares: its result, the reward tape that makes the paper's
+curve of its rewards, the settings it runs with and what it needs installed.
+
+The adapters (:mod:`.sb3`, :mod:`.rllib`, :mod:`.dopamine`) import this module; the
+dispatcher over them is :mod:`.dispatch`."""
 
 from __future__ import annotations
 
@@ -10,7 +14,6 @@ import numpy as np
 
 from ..agent.curve import CURVE_WEIGHT, LearningCurve, base_case
 from ..agent.envs import EnvironmentFaultError
-from ..errors import MissingDependencyError, UsageError
 
 #: The paper's PPO settings (gamma 0.9, batch 256); everything else is library default.
 PAPER_PPO_SETTINGS = {"gamma": 0.9, "batch_size": 256}
@@ -84,33 +87,7 @@ class RewardTape:
         return BaselineResult(curve.values(), returns, settings, episodes)
 
 
-def _sb3(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
-    from .sb3 import run_sb3_ppo
-
-    return run_sb3_ppo(env_id, steps, seed, **settings)
-
-
-def _rllib(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
-    from .rllib import run_rllib_ppo
-
-    return run_rllib_ppo(env_id, steps, seed, **settings)
-
-
-def _dopamine(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
-    from .dopamine import run_dopamine_ppo
-
-    return run_dopamine_ppo(env_id, steps, seed, **settings)
-
-
-def _sb3_sac(env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
-    from .sb3 import run_sb3_sac
-
-    return run_sb3_sac(env_id, steps, seed, **settings)
-
-
-#: Baseline name -> runner(env_id, steps, seed, **settings).
-BASELINES = {"sb3": _sb3, "rllib": _rllib, "dopamine": _dopamine, "sb3_sac": _sb3_sac}
-#: Baseline name -> what it runs, for messages.
+#: Baseline name -> what it runs, for messages (the names of every baseline).
 TITLES = {
     "sb3": "Stable-Baselines3 PPO",
     "rllib": "RLlib PPO",
@@ -156,8 +133,8 @@ def unavailable_reason(algorithm: str) -> str | None:
     """Why ``algorithm`` cannot run here (None if it can), naming the install command."""
     if algorithm == "ba2c":
         return None
-    if algorithm not in BASELINES:
-        return f"there is no baseline called {algorithm!r} (known: {', '.join(BASELINES)})"
+    if algorithm not in TITLES:
+        return f"there is no baseline called {algorithm!r} (known: {', '.join(TITLES)})"
     modules, command = _REQUIREMENTS[algorithm]
     prepare_import(algorithm)
     for module in modules:
@@ -169,14 +146,3 @@ def unavailable_reason(algorithm: str) -> str | None:
                 f"({error}): {command}"
             )
     return None
-
-
-def run_baseline(library: str, env_id: str, steps: int, seed: int, **settings) -> BaselineResult:
-    """Run the baseline ``library`` with :data:`PAPER_SETTINGS` (PPO: the paper's; SAC: the
-    library's defaults); ``settings`` override them."""
-    if library not in BASELINES:
-        raise UsageError(f"unknown baseline {library!r}; available: {', '.join(sorted(BASELINES))}")
-    reason = unavailable_reason(library)
-    if reason is not None:
-        raise MissingDependencyError(reason)
-    return BASELINES[library](env_id, steps, seed, **settings)
