@@ -39,10 +39,18 @@ import traceback
 import typing
 from pathlib import Path
 
-from . import algorithms
+from . import algorithms, evaluation, training
 from .agent.config import field_docs
 from .errors import UsageError
-from .experiments.commands import DEFAULT_RESULTS
+from .experiments.commands import (
+    DEFAULT_RESULTS,
+    add_run,
+    experiment_status,
+    export_command,
+    list_experiments,
+    run_experiment,
+    write_report_command,
+)
 from .files import write_atomically
 from .training import DEFAULT_ENV, DEFAULT_RUNS_DIR, RESUME_APPLIES
 
@@ -517,9 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ---------------------------------------------------------------------------- dispatch
 def cmd_train(args: argparse.Namespace) -> int:
-    from .training import train
-
-    return train(
+    return training.train(
         config_changes=_config_changes(args),
         env=args.env,
         steps=args.steps,
@@ -537,28 +543,22 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from .evaluation import evaluate
-
-    evaluate(args.run, args.episodes, args.seed)
+    evaluation.evaluate(args.run, args.episodes, args.seed)
     return 0
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from .evaluation import render
-
-    render(args.run, args.out, args.episodes, args.max_steps, args.fps, args.seed, args.stochastic)
+    evaluation.render(
+        args.run, args.out, args.episodes, args.max_steps, args.fps, args.seed, args.stochastic
+    )
     return 0
 
 
 def cmd_experiment_list(args: argparse.Namespace) -> int:
-    from .experiments.commands import list_experiments
-
     return list_experiments()
 
 
 def cmd_experiment_run(args: argparse.Namespace) -> int:
-    from .experiments.commands import run_experiment
-
     return run_experiment(
         args.names,
         args.seeds,
@@ -572,30 +572,22 @@ def cmd_experiment_run(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment_status(args: argparse.Namespace) -> int:
-    from .experiments.commands import experiment_status
-
     return experiment_status(
         args.names, args.seeds, args.steps, args.results, args.data, args.workers
     )
 
 
 def cmd_experiment_add(args: argparse.Namespace) -> int:
-    from .experiments.commands import add_run
-
     add_run(args.run, args.results)
     return 0
 
 
 def cmd_experiment_export(args: argparse.Namespace) -> int:
-    from .experiments.commands import export_command
-
     export_command(args.results, args.data)
     return 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from .experiments.commands import write_report_command
-
     write_report_command(args.names, args.results, args.out, args.seeds, args.steps, args.data)
     return 0
 

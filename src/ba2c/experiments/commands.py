@@ -14,8 +14,24 @@ from pathlib import Path
 import numpy as np
 
 from .. import run_folder as rf
+from ..algorithms import AGENTS, DEFAULT, of_run_config
+from ..baselines.common import TITLES
 from ..errors import ExistingRunError, MissingFileError, UsageError
 from ..files import write_atomically
+from ..runs import RunSpec, run_identity
+from .claims import ClaimRow
+from .report import claims_summary, write_report
+from .runner import (
+    GridInterruptedError,
+    estimate_seconds,
+    expand,
+    export_results,
+    is_finished,
+    measured_run_times,
+    run_folder,
+    run_grid,
+)
+from .specs import ALGORITHMS, EXPERIMENTS, PAPER_EXPERIMENTS, get_spec
 
 DEFAULT_RESULTS = "results"
 
@@ -56,10 +72,6 @@ def list_experiments() -> int:
     """Print every built-in experiment: name, title, configurations and size (the paper's,
     which ``all`` names, then those beyond it); then the algorithms a variant of a spec
     file can name."""
-    from ..algorithms import AGENTS, DEFAULT
-    from ..baselines.common import TITLES
-    from .specs import ALGORITHMS, EXPERIMENTS, PAPER_EXPERIMENTS
-
     width = max(len(name) for name in EXPERIMENTS)
 
     def show(spec) -> None:
@@ -95,8 +107,6 @@ def list_experiments() -> int:
 def experiment_names(names: list[str]) -> list[str]:
     """``names`` with ``all`` replaced by the paper's experiments (every built-in one but
     those beyond the paper, such as ``offpolicy``), each name once, in order."""
-    from .specs import PAPER_EXPERIMENTS
-
     expanded = [
         name for given in names for name in (PAPER_EXPERIMENTS if given == "all" else [given])
     ]
@@ -118,9 +128,6 @@ def run_experiment(
     several of them share runs once); returns the exit code (0 all finished, 1 some
     failed, 130 interrupted). ``data``: a data folder that receives each finished run's
     compact record; runs with a record there are finished."""
-    from .runner import GridInterruptedError, expand, run_grid
-    from .specs import get_spec
-
     check_grid_counts(seeds, steps, workers, progress_every)
     names = [names] if isinstance(names, str) else list(names)
     specs = [get_spec(name) for name in experiment_names(names)]
@@ -215,16 +222,6 @@ def experiment_status(
     in ``results`` and ``data``); then the same over the distinct runs of them all (a run
     that several experiments share counts once), the wall-clock time on ``workers``
     workers, and the command that runs the rest. Reads only; returns 0."""
-    from .runner import (
-        RunSpec,
-        estimate_seconds,
-        expand,
-        is_finished,
-        measured_run_times,
-        run_folder,
-    )
-    from .specs import get_spec
-
     check_grid_counts(seeds, steps, workers)
     if data is not None and not Path(data).is_dir():
         raise UsageError(f"--data {data}: no such folder")
@@ -280,10 +277,6 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
     results ``results`` under the key a grid gives the same configuration (algorithm, env,
     seed, steps, every config field), so that ``ba2c report`` counts it like a grid run and
     ``ba2c experiment run`` does not run it again. Returns the new run folder."""
-    from ..algorithms import of_run_config
-    from ..training import run_identity
-    from .runner import RunSpec, run_folder
-
     source = Path(run)
     if not (source / rf.CONFIG).exists():
         raise MissingFileError(
@@ -353,8 +346,6 @@ def add_run(run: str, results: str = DEFAULT_RESULTS) -> Path:
 def export_command(results: str = DEFAULT_RESULTS, data: str | None = None) -> dict[str, int]:
     """Write the compact record of every finished run of the results folder ``results``
     into the data folder ``data`` (records already there are kept)."""
-    from .runner import export_results
-
     folder = Path(results)
     if data is None:
         raise UsageError(
@@ -387,11 +378,6 @@ def write_report_command(
     default: every experiment with finished runs) from the records in ``data`` and the
     run folders in ``results`` (default ``results`` when no data folder is given) to
     ``out`` (default ``RESULTS/report``; needed when only a data folder is given)."""
-    from .claims import ClaimRow
-    from .report import claims_summary, write_report
-    from .runner import expand, is_finished
-    from .specs import EXPERIMENTS, get_spec
-
     check_grid_counts(seeds, steps)
     if results is None and data is None:
         results = DEFAULT_RESULTS
