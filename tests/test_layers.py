@@ -37,11 +37,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 #: (the ``__init__`` itself imports nothing at run time: its public names load on first use).
 ROOT_NAMES_FOR_ALL = {"__version__"}
 
-#: Upward imports that exist today and are to be removed by moving code, each as
-#: ``(importing module, imported module)``. The test fails on any upward import not listed
-#: here, and on an entry that no longer occurs (so the list only shrinks).
-KNOWN_UPWARD: dict[tuple[str, str], str] = {}
-
 
 def _component(module: str) -> str:
     """The name the layers list for ``module`` (``ba2c.fg.kernels`` -> ``fg``)."""
@@ -138,10 +133,9 @@ def test_every_module_is_in_a_layer():
 
 def test_no_import_goes_up_a_layer():
     found = [v for path in SOURCES for v in violations(path)]
-    new = [why for module, target, why in found if (module, target) not in KNOWN_UPWARD]
-    assert not new, "imports against the layers (tests/test_layers.py LAYERS):\n" + "\n".join(new)
-    gone = set(KNOWN_UPWARD) - {(module, target) for module, target, _ in found}
-    assert not gone, f"remove these from KNOWN_UPWARD, they no longer occur: {sorted(gone)}"
+    assert not found, "imports against the layers (tests/test_layers.py LAYERS):\n" + "\n".join(
+        why for _, _, why in found
+    )
 
 
 def test_the_checker_sees_imports_everywhere(tmp_path, monkeypatch):
