@@ -22,12 +22,10 @@ from typing import Any
 
 from .agent import ba2c as _ba2c
 from .agent.config import BA2CConfig
-from .agent.persistence import MODEL_FORMAT as BA2C_FORMAT
-from .agent.persistence import existing_model_file
+from .agent.persistence import model_file
 from .errors import UsageError
 from .offpolicy import agent as _boac
 from .offpolicy.config import BOACConfig
-from .offpolicy.persistence import MODEL_FORMAT as BOAC_FORMAT
 
 #: The algorithm of a run folder whose config.json names none (runs of older versions).
 DEFAULT = "ba2c"
@@ -71,7 +69,7 @@ AGENTS: dict[str, Algorithm] = {
         "Bayesian Advantage Actor Critic",
         _ba2c.BA2C,
         BA2CConfig,
-        BA2C_FORMAT,
+        _ba2c.BA2C.MODEL_FORMAT,
         _ba2c.CHECKPOINT_EVERY,
         lambda config: config.num_batches * config.n_envs,
         lambda config: f"{config.actor}-{config.critic}",
@@ -83,7 +81,7 @@ AGENTS: dict[str, Algorithm] = {
         "Bayesian Off-policy Actor-Critic",
         _boac.BOAC,
         BOACConfig,
-        BOAC_FORMAT,
+        _boac.BOAC.MODEL_FORMAT,
         _boac.CHECKPOINT_EVERY,
         lambda config: BOAC_DEFAULT_STEPS,
         lambda config: "boac",
@@ -125,7 +123,7 @@ def of_model_file(path: str | os.PathLike[str]) -> Algorithm:
     of its ``metadata.json``. A file that cannot be read, or of an unknown format, gives
     BA2C, whose loader then raises the error that names the problem."""
     try:
-        with zipfile.ZipFile(existing_model_file(path)) as archive:
+        with zipfile.ZipFile(model_file(path)) as archive:
             found = json.loads(archive.read("metadata.json")).get("format")
     except (OSError, zipfile.BadZipFile, KeyError, ValueError, AttributeError, EOFError):
         return AGENTS[DEFAULT]

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from ba2c import BA2C, CorruptRunError
-from ba2c.agent.persistence import MODEL_VERSION, read_model
+from ba2c.agent.persistence import read_model
 from ba2c.fg import FactorGraphNet
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -73,7 +73,7 @@ def test_the_file_is_a_zip_of_plain_members(tmp_path):
         config = json.loads(archive.read("config.json"))
         curve = np.load(io.BytesIO(archive.read("curve.npy")))
         actor = FactorGraphNet.from_bytes(archive.read("actor/net0.npz"))
-    assert metadata["version"] == MODEL_VERSION and metadata["num_updates"] == 3
+    assert metadata["version"] == BA2C.MODEL_VERSION and metadata["num_updates"] == 3
     assert config["critic"] == "torch" and config["hidden_sizes"] == [8]
     np.testing.assert_array_equal(curve, model.curve)
     obs = np.random.default_rng(0).normal(size=(5, 3))
@@ -156,7 +156,8 @@ def test_a_version_2_model_loads_as_it_was_saved(name, tolerance, expected):
 def test_a_version_2_model_saved_again_is_version_3(tmp_path):
     old = BA2C.load(DATA / "model_v2.zip")
     new = BA2C.load(old.save(tmp_path / "again.zip", include_envs=True))
-    assert read_model(tmp_path / "again.zip").metadata["version"] == MODEL_VERSION
+    saved = read_model(tmp_path / "again.zip", BA2C.MODEL_FORMAT, BA2C.READABLE_VERSIONS, "BA2C")
+    assert saved.metadata["version"] == BA2C.MODEL_VERSION
     old.learn(4 * 2)
     new.learn(4 * 2)
     np.testing.assert_array_equal(new.curve, old.curve)

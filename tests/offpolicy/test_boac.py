@@ -247,14 +247,14 @@ def test_several_updates_per_step_count_each_update():
 def test_several_updates_per_step_log_the_metrics_of_all_of_them():
     model = _model(updates_per_step=2)
     logged = []
-    update = model._update
+    update = model._train_block
 
     def recording_update(index):
         metrics = update(index)
         logged.append(metrics)
         return metrics
 
-    model._update = recording_update  # type: ignore[method-assign]
+    model._train_block = recording_update  # type: ignore[method-assign]
     model.learn(64)  # the 16th env step ends the warm-up: its two updates are the only ones
     assert len(logged) == 2
     row = model.last_metrics

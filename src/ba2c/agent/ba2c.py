@@ -9,26 +9,35 @@ of the interchangeable approximators (FG-BNN, PyTorch MLP, IVON MLP).
 
 from __future__ import annotations
 
+import io
+import json
 import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from ..approximators import Approximator
+from ..approximators import ROLES, Approximator
 from ..approximators.factor_graph import FactorGraphApproximator
 from ..approximators.parallel import TrainingThreads
-from . import persistence
 from .base import Agent
 from .config import BA2CConfig
-from .envs import EnvBatch, EnvSource, StepResult
-from .loop import run_updates, updates_for
+from .env_source import EnvSource
+from .envs import EnvBatch, StepResult
 from .networks import make_approximator
 from .normalization import ReturnScaler
 from .nstep import NStepAccumulator
-from .persistence import CorruptRunError
+from .persistence import (
+    CONFIG_MEMBER,
+    CURVE_MEMBER,
+    ENVS_MEMBER,
+    EPISODES_MEMBER,
+    CorruptRunError,
+    SavedModel,
+    npz_bytes,
+    read_arrays,
+)
 from .targets import advantage_scale, advantages, learning_rate, pseudo_targets, td_targets
 
 __all__ = ["BA2C", "Callback", "CorruptRunError"]
@@ -36,6 +45,8 @@ __all__ = ["BA2C", "Callback", "CorruptRunError"]
 Callback = Callable[["BA2C", dict[str, Any]], bool | None]
 #: Updates between checkpoints of :meth:`BA2C.learn` (and of ``ba2c train`` and the grids).
 CHECKPOINT_EVERY = 50
+#: The pending n-step transitions (option ``n_step``) in a model file.
+NSTEP_MEMBER = "nstep.npz"
 
 
 class BA2C(Agent):
@@ -57,11 +68,30 @@ class BA2C(Agent):
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
         tensorboard, wandb: enable those sinks (when ``log_dir`` is set).
 
+    ``learn`` (default: ``num_batches`` updates), ``save`` and ``load`` are the agent
+    base's (:class:`~ba2c.agent.base.Agent`). A model file holds, besides what every
+    agent's does (:mod:`ba2c.agent.persistence`), ``actor/...`` and ``critic/...``: each
+    approximator's state members (``actor/net0.npz`` per FG-BNN, in the network's own file
+    format, or ``actor/state.pt`` for torch and IVON), and with option ``n_step`` the
+    pending transitions ``nstep.npz``. Files of format versions 1 (before the named random
+    streams) and 2 (the approximators' state as opaque blobs ``actor.bin`` /
+    ``critic.bin``, the curve in ``history.npz``) still load.
+
     Example:
         >>> model = BA2C("Pendulum-v1", actor="fg", critic="fg", seed=0)
         >>> model.learn(total_timesteps=256_000, progress_bar=True)
         >>> action, _ = model.predict(obs, deterministic=True)
     """
+
+    config_class = BA2CConfig
+    MODEL_FORMAT = "ba2c.BA2C"
+    MODEL_VERSION = 3
+    #: Version 1 (before the named random streams) still loads: its single generator
+    #: becomes the exploration stream, and its environments are started afresh. Version 2
+    #: holds the same state as version 3 in nested members.
+    READABLE_VERSIONS = (1, 2, 3)
+    SAVED_STREAMS = ("rng", "reset_rng", "evaluation_rng")
+    CHECKPOINT_EVERY = CHECKPOINT_EVERY
 
     def __init__(
         self,
@@ -132,59 +162,13 @@ class BA2C(Agent):
         return mean, exploration_std
 
     # ------------------------------------------------------------------ learning
-    def _ensure_envs(self) -> EnvBatch:
-        if self.envs is None:
-            cfg = self.config
-            self.envs = EnvBatch(
-                self.env_source,
-                cfg.n_envs,
-                cfg.seed,
-                cfg.p_reset,
-                self.reset_rng,
-                on_error=cfg.on_env_error,
-            )
-            # A fresh start (also after load): the seeds are keyed by the updates done so
-            # far, so a continued run does not replay the episodes it began with.
-            self.envs.start(
-                cfg.pre_execution_factor, cfg.observe_after_preexecution, restart=self.num_updates
-            )
-        return self.envs
+    def _default_updates(self) -> int:
+        """``num_batches`` updates (Table 1)."""
+        return self.config.num_batches
 
-    def learn(
-        self,
-        total_timesteps: int | None = None,
-        callback: Callback | None = None,
-        progress_bar: bool = False,
-        checkpoint_path: str | os.PathLike[str] | None = None,
-        checkpoint_every: int = CHECKPOINT_EVERY,
-    ) -> BA2C:
-        """Train for ``total_timesteps`` more env steps (rounded up to whole updates of all
-        ``n_envs``; default ``num_batches`` updates). Continues from where the model is.
-
-        ``callback(model, info)`` is called after every update; returning False stops.
-        With ``checkpoint_path``, the complete training state (see :meth:`save` with
-        ``include_envs``) is written there every ``checkpoint_every`` updates, when a stop
-        is requested (:meth:`request_stop`, e.g. from a signal handler: the current update
-        is finished first) and at the end. Returns self.
-        """
+    def _environment_options(self) -> tuple[float, int, bool]:
         cfg = self.config
-        updates = updates_for(total_timesteps, cfg.n_envs, cfg.num_batches)
-        if checkpoint_every < 1:
-            raise ValueError(f"checkpoint_every={checkpoint_every!r}: must be >= 1")
-        envs = self._ensure_envs()
-        run_updates(
-            self,
-            updates,
-            cfg.n_envs,
-            lambda: self._update(envs),
-            config=cfg.to_dict(),
-            description="BA2C",
-            callback=callback,
-            progress_bar=progress_bar,
-            checkpoint_path=checkpoint_path,
-            checkpoint_every=checkpoint_every,
-        )
-        return self
+        return cfg.p_reset, cfg.pre_execution_factor, cfg.observe_after_preexecution
 
     def _update(self, envs: EnvBatch) -> dict[str, Any]:
         """One BA2C update (docs/algorithm.md §2.3-§2.7); returns the batch's raw metrics."""
@@ -409,29 +393,88 @@ class BA2C(Agent):
         return metrics
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike[str], include_envs: bool = False) -> Path:
-        """Write the model to one ``.zip`` file (members listed in
-        :mod:`ba2c.agent.persistence`), atomically (an older file at ``path`` stays intact
-        until the new one is complete): config, both approximators' complete state, the
-        curve, episodes, counters and the agent's RNG state. With ``include_envs`` (a
-        checkpoint) also the environments' state where it can be saved (see
-        :attr:`resume_guarantee`), so that :meth:`load` resumes exactly. Returns the path
-        written (``.zip`` added if missing)."""
-        return persistence.write_model(path, persistence.capture(self, include_envs))
+    def _state_members(self) -> dict[str, bytes]:
+        """Both approximators' complete state and, with option ``n_step``, the pending
+        transitions and the last step's next observations."""
+        members = {
+            f"{role}/{name}": data
+            for role, approximator in (("actor", self.actor), ("critic", self.critic))
+            for name, data in approximator.state_members().items()
+        }
+        if self.nstep is not None:
+            arrays = self.nstep.state_arrays()
+            if self._previous_next_obs is not None:
+                arrays["previous_next_obs"] = self._previous_next_obs
+            members[NSTEP_MEMBER] = npz_bytes(arrays)
+        return members
+
+    def _restore_state(self, saved: SavedModel) -> None:
+        approximators = {
+            role: {
+                name[len(role) + 1 :]: data
+                for name, data in saved.members.items()
+                if name.startswith(role + "/")
+            }
+            for role in ROLES
+        }
+        try:
+            self.actor.load_state_members(approximators["actor"])
+            self.critic.load_state_members(approximators["critic"])
+        except Exception as error:
+            raise CorruptRunError(
+                f"{saved.path}: cannot restore the approximators: {error}"
+            ) from error
+        if self.nstep is not None and NSTEP_MEMBER in saved.members:
+            try:
+                arrays = read_arrays(saved.members[NSTEP_MEMBER])
+            except (OSError, ValueError, EOFError) as error:
+                raise CorruptRunError(
+                    f"{saved.path}: cannot read {NSTEP_MEMBER}: {error!r}"
+                ) from error
+            self.nstep.load_state_arrays(arrays)
+            self._previous_next_obs = arrays.get("previous_next_obs")
 
     @classmethod
-    def load(
-        cls, path: str | os.PathLike[str], env: EnvSource | None = None, **kwargs: Any
-    ) -> BA2C:
-        """Read a model written by :meth:`save` (or by an earlier ba2c: format versions
-        1 and 2). ``env`` is needed only when the model was trained on an environment
-        factory (an id is stored). ``kwargs`` go to the constructor (e.g. ``log_dir``).
-        ``predict`` after load equals ``predict`` before save; ``learn`` continues
-        training: with the environments as they were in a checkpoint that holds their
-        state, else with freshly started ones."""
-        path = persistence.existing_model_file(path)
-        saved = persistence.read_model(path)
-        source = persistence.env_source(saved.metadata, env, path)
-        model = cls(source, config=BA2CConfig.from_dict(saved.config), **kwargs)
-        persistence.restore(model, saved, path)
-        return model
+    def _upgrade(
+        cls, metadata: dict[str, Any], members: dict[str, bytes]
+    ) -> tuple[dict[str, Any], dict[str, bytes]]:
+        """Versions 1 and 2 as version 3: the config was inside the metadata, each
+        approximator's state one blob (FG: an ``.npz`` of the networks' files as uint8
+        arrays; torch, IVON: the ``torch.save`` file that is now ``state.pt``), curve and
+        episodes in ``history.npz``. Version 1 has one generator (``rng_state``) and
+        environment state that is not restored (its environments were seeded the old
+        way)."""
+        if metadata["version"] == cls.MODEL_VERSION:
+            return metadata, members
+        metadata = dict(metadata)
+        config = metadata.pop("config")
+        if "rng_states" not in metadata:
+            metadata["rng_states"] = {"rng": metadata.pop("rng_state")}
+        history = read_arrays(members["history.npz"])
+        current = {
+            CONFIG_MEMBER: json.dumps(config).encode(),
+            CURVE_MEMBER: _npy(history["curve"]),
+            EPISODES_MEMBER: _npy(history["episodes"]),
+        }
+        for role in ROLES:
+            kind = config.get(role, "fg")
+            for name, data in _legacy_state(kind, members[f"{role}.bin"]).items():
+                current[f"{role}/{name}"] = data
+        if metadata["version"] == 2 and ENVS_MEMBER in members:
+            current[ENVS_MEMBER] = members[ENVS_MEMBER]
+        return metadata, current
+
+
+def _npy(array: np.ndarray) -> bytes:
+    """``array`` as ``.npy`` bytes, its dtype kept."""
+    buffer = io.BytesIO()
+    np.save(buffer, array, allow_pickle=False)
+    return buffer.getvalue()
+
+
+def _legacy_state(kind: str, blob: bytes) -> dict[str, bytes]:
+    """The state members of an approximator saved as one blob (versions 1 and 2)."""
+    if kind != "fg":
+        return {"state.pt": blob}
+    with np.load(io.BytesIO(blob), allow_pickle=False) as archive:
+        return {f"{name}.npz": archive[name].tobytes() for name in archive.files}

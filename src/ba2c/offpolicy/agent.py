@@ -16,23 +16,22 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from ..agent.base import Agent
-from ..agent.envs import EnvBatch, EnvSource
-from ..agent.loop import run_updates, updates_for
+from ..agent.env_source import EnvSource
+from ..agent.envs import EnvBatch
 from ..agent.metrics import merge_updates
 from ..agent.normalization import ReturnScaler
 from ..agent.nstep import NStepAccumulator
+from ..agent.persistence import SavedModel, npz_bytes, read_arrays
 from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
 from ..approximators.parallel import TrainingThreads
 from ..fg import FactorGraphNet, SiteNet, default_layers
-from . import persistence
 from .config import BOACConfig
 from .replay import BlockBuffer
 
@@ -59,11 +58,34 @@ class BOAC(Agent):
             before ``overrides``; None: BOAC's defaults.
         log_dir: folder for the metrics CSV (and TensorBoard / W&B); None logs nothing.
 
+    ``learn`` (default: 50,000 env steps), ``save`` and ``load`` are the agent base's
+    (:class:`~ba2c.agent.base.Agent`): a checkpoint holds the complete training state, so
+    a resumed run continues bit for bit where the environments' state can be saved
+    (classic control, MuJoCo; see :mod:`ba2c.agent.env_state`). A model file holds,
+    besides what every agent's does (:mod:`ba2c.agent.persistence`)::
+
+        actor/net.npz          the actor network (the FG-BNN file format)
+        actor/sites.npz        its sites: the sites' prior and one message row per block
+        critic0/..., critic1/  each critic, the same two members
+        target0/net.npz, ...   the target critics
+        replay.npz             the replay buffer (transitions, their discounts and the
+                               count stored) and the n-step transitions still pending
+
+    and in ``metadata.json`` the blocks trained, the skipped updates and, per network, the
+    block ids of its EP sites (oldest first).
+
     Example:
         >>> model = BOAC("Pendulum-v1", seed=0)
         >>> model.learn(total_timesteps=20_000, progress_bar=True)
         >>> action, _ = model.predict(obs, deterministic=True)
     """
+
+    config_class = BOACConfig
+    MODEL_FORMAT = "ba2c.BOAC"
+    MODEL_VERSION = 1
+    READABLE_VERSIONS = (1,)
+    SAVED_STREAMS = ("rng", "replay_rng", "reset_rng", "evaluation_rng")
+    CHECKPOINT_EVERY = CHECKPOINT_EVERY
 
     def __init__(
         self,
@@ -137,49 +159,16 @@ class BOAC(Agent):
         return mean, self.config.expansion * std
 
     # ------------------------------------------------------------------ learning
-    def _ensure_envs(self) -> EnvBatch:
-        if self.envs is None:
-            cfg = self.config
-            self.envs = EnvBatch(
-                self.env_source,
-                cfg.n_envs,
-                cfg.seed,
-                0.0,
-                self.reset_rng,
-                on_error=cfg.on_env_error,
-            )
-            self.envs.start(0, True, restart=self.num_updates)
-        return self.envs
+    def _default_updates(self) -> int:
+        """The updates of :data:`DEFAULT_STEPS` env steps."""
+        return -(-DEFAULT_STEPS // self.config.n_envs)
 
-    def learn(
-        self,
-        total_timesteps: int | None = None,
-        callback: Callback | None = None,
-        progress_bar: bool = False,
-        checkpoint_path: str | os.PathLike[str] | None = None,
-        checkpoint_every: int = CHECKPOINT_EVERY,
-    ) -> BOAC:
-        """Train for ``total_timesteps`` more env steps (rounded up to whole steps of all
-        ``n_envs``; default 50,000). Continues from where the model is; ``callback``,
-        ``progress_bar`` and checkpoints as :meth:`ba2c.BA2C.learn`. Returns self."""
-        cfg = self.config
-        updates = updates_for(total_timesteps, cfg.n_envs, -(-DEFAULT_STEPS // cfg.n_envs))
-        envs = self._ensure_envs()
-        run_updates(
-            self,
-            updates,
-            cfg.n_envs,
-            lambda: self._step(envs),
-            config=cfg.to_dict(),
-            description="BOAC",
-            callback=callback,
-            progress_bar=progress_bar,
-            checkpoint_path=checkpoint_path,
-            checkpoint_every=checkpoint_every,
-        )
-        return self
+    def _environment_options(self) -> tuple[float, int, bool]:
+        """No random resets and no pre-execution: the replay buffer mixes the episodes'
+        phases."""
+        return 0.0, 0, True
 
-    def _step(self, envs: EnvBatch) -> dict[str, Any]:
+    def _update(self, envs: EnvBatch) -> dict[str, Any]:
         """One env step of all environments, its transitions stored, then
         ``updates_per_step`` block updates once the warm-up is over."""
         cfg = self.config
@@ -219,7 +208,7 @@ class BOAC(Agent):
             metrics.update(
                 merge_updates(
                     [
-                        self._update(self.num_updates * cfg.updates_per_step + k)
+                        self._train_block(self.num_updates * cfg.updates_per_step + k)
                         for k in range(cfg.updates_per_step)
                     ]
                 )
@@ -249,7 +238,7 @@ class BOAC(Agent):
             return self.blocks_trained - 1
         return int(held.start + self.replay_rng.integers(len(held)))
 
-    def _update(self, index: int) -> dict[str, Any]:
+    def _train_block(self, index: int) -> dict[str, Any]:
         """Train one block into the critics and the actor (docs/offpolicy.md §2-4);
         ``index`` counts the updates (``updates_per_step`` per env step of all
         environments, warm-up steps included) for alpha's decay and the target copies."""
@@ -357,20 +346,47 @@ class BOAC(Agent):
             target.set_posterior_natural(*critic.net.posterior_natural())
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike[str], include_envs: bool = False) -> Path:
-        """Write the model to one ``.zip`` file atomically (members listed in
-        :mod:`ba2c.offpolicy.persistence`): config, the actor, critics and target critics
-        with their EP sites, the replay buffer, the curve, episodes, counters and random
-        streams; with ``include_envs`` (a checkpoint) also the environments' state where
-        it can be saved, so that :meth:`load` resumes exactly. Returns the path written."""
-        return persistence.save(self, path, include_envs)
+    def _site_networks(self) -> dict[str, SiteNet]:
+        """The site networks by member folder."""
+        return {"actor": self.actor, **{f"critic{j}": c for j, c in enumerate(self.critics)}}
 
-    @classmethod
-    def load(
-        cls, path: str | os.PathLike[str], env: EnvSource | None = None, **kwargs: Any
-    ) -> BOAC:
-        """Read a model written by :meth:`save`; ``env`` only when it was trained on an
-        environment factory. ``predict`` after load equals ``predict`` before save, and
-        ``learn`` continues the run (bit for bit from a checkpoint that holds the
-        environments' state)."""
-        return persistence.load(cls, path, env, kwargs)
+    def _state_members(self) -> dict[str, bytes]:
+        """The actor, critics and target critics with their EP sites, and the replay buffer
+        with the pending n-step transitions."""
+        members = {}
+        for folder, network in self._site_networks().items():
+            members[f"{folder}/net.npz"] = network.net.to_bytes()
+            members[f"{folder}/sites.npz"] = npz_bytes(network.state_arrays())
+        for j, target in enumerate(self.target_critics):
+            members[f"target{j}/net.npz"] = target.to_bytes()
+        members["replay.npz"] = npz_bytes(
+            {**self.buffer.state_arrays(), **self.nstep.state_arrays()}
+        )
+        return members
+
+    def _saved_metadata(self) -> dict[str, Any]:
+        return {
+            "blocks_trained": self.blocks_trained,
+            "skipped_updates": self.skipped_updates,
+            "sites": {
+                folder: [int(k) for k in network]
+                for folder, network in self._site_networks().items()
+            },
+        }
+
+    def _restore_state(self, saved: SavedModel) -> None:
+        members, metadata = saved.members, saved.metadata
+        for folder, network in self._site_networks().items():
+            network.net = FactorGraphNet.from_bytes(members[f"{folder}/net.npz"], folder)
+            network.load_state_arrays(
+                metadata["sites"][folder], read_arrays(members[f"{folder}/sites.npz"])
+            )
+        self.target_critics = [
+            FactorGraphNet.from_bytes(members[f"target{j}/net.npz"], f"target{j}")
+            for j in range(self.config.n_critics)
+        ]
+        replay = read_arrays(members["replay.npz"])
+        self.buffer.load_state_arrays(replay)
+        self.nstep.load_state_arrays(replay)
+        self.blocks_trained = int(metadata["blocks_trained"])
+        self.skipped_updates = int(metadata["skipped_updates"])
