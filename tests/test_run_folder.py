@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ba2c import run_folder as rf
+from ba2c.agent.persistence import model_file
 
 
 def test_curve_reads_back_bit_for_bit(tmp_path):
@@ -83,11 +84,12 @@ def test_config_errors_name_the_file_and_the_key(tmp_path):
         rf.read_config(tmp_path, action="add")
 
 
-def test_run_model_file_and_writable_folder_errors(tmp_path):
+def test_model_file_and_writable_folder_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="no trained model at"):
-        rf.run_model_file(tmp_path)
+        model_file(tmp_path)
     (tmp_path / rf.MODEL).write_bytes(b"x")
-    assert rf.run_model_file(tmp_path) == tmp_path / rf.MODEL
+    assert model_file(tmp_path) == tmp_path / rf.MODEL
+    assert model_file(tmp_path / "model") == tmp_path / rf.MODEL  # .zip added
     blocker = tmp_path / "file"
     blocker.write_text("x")
     with pytest.raises(

@@ -13,6 +13,7 @@ import numpy as np
 
 from . import run_folder as rf
 from .agent.env_source import make_env
+from .agent.persistence import model_file
 from .algorithms import load_model, of_model_file
 from .errors import UsageError
 from .files import atomic_path
@@ -66,7 +67,7 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     and max of each."""
     _require_positive(episodes=episodes)
     _require_seed(seed)
-    path = rf.run_model_file(run)
+    path = model_file(run)
     algorithm = of_model_file(path)
     model = algorithm.model_class.load(path)
     env = make_env(model.env_source)
@@ -162,7 +163,7 @@ def render(
     _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
     _require_seed(seed)
     rf.require_writable(path.parent, "--out", out)
-    model = load_model(rf.run_model_file(run))
+    model = load_model(model_file(run))
     if model.env_id is None:
         raise UsageError(
             "this run was trained on an environment factory; render it from "

@@ -101,7 +101,8 @@ except ImportError:  # pragma: no cover - not POSIX (Windows): runs are not lock
 from . import __version__
 from .agent.curve import base_case, rewards_from_curve
 from .agent.loop import CheckpointTarget
-from .errors import DamagedRunError, MissingFileError, RunBusyError, UsageError
+from .agent.persistence import MODEL_FILE
+from .errors import DamagedRunError, RunBusyError, UsageError
 from .files import atomic_text, fsync_folder, write_atomically
 
 CONFIG, RECORD, CURVE, EPISODES, METRICS = (
@@ -111,7 +112,7 @@ CONFIG, RECORD, CURVE, EPISODES, METRICS = (
     "episodes.csv",
     "metrics.csv",
 )
-MODEL, CHECKPOINT, CURVE_PLOT, ERROR = "model.zip", "checkpoint.zip", "curve.png", "error.txt"
+MODEL, CHECKPOINT, CURVE_PLOT, ERROR = MODEL_FILE, "checkpoint.zip", "curve.png", "error.txt"
 #: The entries of a ``ba2c train`` run's config.json beside the config fields (runs of
 #: older versions have no ``algorithm``: they are BA2C runs).
 CONFIG_KEYS = ("env", "algorithm", "total_steps")
@@ -380,20 +381,6 @@ def _reading(path: Path) -> Iterator[None]:
         raise DamagedRunError(
             f"{path} is damaged or unreadable ({reason}); {damaged_fix(path.parent)}"
         ) from error
-
-
-def run_model_file(run: str | os.PathLike[str]) -> Path:
-    """The trained model of a run folder (``model.zip``), or ``run`` itself if it is the
-    model file; a one-line FileNotFoundError when there is none."""
-    path = Path(run)
-    if path.is_dir():
-        path = path / MODEL
-    if not path.exists():
-        raise MissingFileError(
-            f"no trained model at {path}: give a run folder written by "
-            "'ba2c train' (it holds model.zip) or the model file itself"
-        )
-    return path
 
 
 # ---------------------------------------------------------------------------- tables
