@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ..agent.curve import BASE_CASES
+from ..agent.env_source import check_spaces, make_env
 from ..algorithms import AGENTS
 from ..errors import MissingFileError, UsageError
 from ..run_folder import DATA_METRICS
@@ -396,8 +397,6 @@ def check_env(env: str, algorithm: str) -> None:
             f"{', '.join(ALL_ENVS)}"
         ) from error
     if algorithm in AGENTS:
-        from ..agent.envs import check_spaces, make_env
-
         made = make_env(env)
         try:
             check_spaces(made)
