@@ -19,6 +19,7 @@ import pytest
 from ba2c.cli import main
 from ba2c.experiments import ExperimentSpec, Variant, expand, load_spec_file, run_grid
 from ba2c.experiments.runner import (
+    GridJob,
     IncompleteRunError,
     execute_run,
     is_finished,
@@ -62,7 +63,7 @@ def test_expand_uses_given_counts_and_rejects_zero():
 def test_an_incomplete_curve_is_never_stored_as_finished(tmp_path):
     spec = ExperimentSpec("s", "s", (Variant("BA2C", "ba2c", TINY),), steps=16, seeds=1)
     run = expand(spec)[0]
-    payload = execute_run(run.__dict__ | {"overrides": dict(TINY)}, str(run_folder(tmp_path, run)))
+    payload = execute_run(GridJob(run, run_folder(tmp_path, run)))
     assert len(payload["curve"]) == 16
     for curve in (payload["curve"][:10], [], payload["curve"][:15] + [float("nan")]):
         with pytest.raises(IncompleteRunError, match="not stored as finished"):

@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import multiprocessing
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,7 @@ from ba2c import BOACConfig
 from ba2c.baselines.common import unavailable_reason
 from ba2c.experiments import ExperimentSpec, Variant, expand, run_grid
 from ba2c.experiments.report import write_report
-from ba2c.experiments.runner import RunSpec, execute_run, load_curve, run_folder
+from ba2c.experiments.runner import GridJob, RunSpec, execute_run, load_curve, run_folder
 from ba2c.experiments.specs import get_spec
 
 TINY = {"n_envs": 8, "pre_execution_factor": 1}
@@ -198,8 +197,8 @@ def test_a_boac_grid_run_resumes_from_its_checkpoint_exactly(tmp_path):
         assert (folder / name).read_bytes() == (run_folder(reference, run) / name).read_bytes()
 
 
-def _run_and_die(job: dict, folder: str) -> None:  # in a child process
-    execute_run(job, folder)
+def _run_and_die(run: RunSpec, folder: Path) -> None:  # in a child process
+    execute_run(GridJob(run, folder))
 
 
 @pytest.mark.slow
@@ -214,7 +213,7 @@ def test_killed_ba2c_run_restarts_from_its_checkpoint(tmp_path):
     run = expand(spec)[0]
     folder = run_folder(tmp_path, run)
     context = multiprocessing.get_context("spawn")
-    child = context.Process(target=_run_and_die, args=(asdict(run), str(folder)))
+    child = context.Process(target=_run_and_die, args=(run, folder))
     child.start()
     checkpoint = folder / "checkpoint.zip"
     deadline = time.monotonic() + 120

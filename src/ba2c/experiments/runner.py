@@ -36,7 +36,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -115,9 +115,7 @@ def load_run(results: Path | None, run: RunSpec, data: Path | None = None) -> rf
     if rf.has_data(data, run.key):
         return rf.RunData.read(rf.data_path(data, run.key))
     if results is None:
-        raise MissingFileError(
-            f"{_describe(asdict(run))}: no record {run.key}{rf.DATA_SUFFIX} in {data}"
-        )
+        raise MissingFileError(f"{_describe(run)}: no record {run.key}{rf.DATA_SUFFIX} in {data}")
     return rf.RunData.from_folder(run_folder(results, run))
 
 
@@ -199,22 +197,34 @@ def export_results(results: Path, data: Path, log: Callable[[str], None] = print
     return counts
 
 
-def _describe(run: dict[str, Any]) -> str:
-    return f"{run['label']} | {run['env']} | seed {run['seed']}"
+@dataclass(frozen=True)
+class GridJob:
+    """One job of a grid, as a worker process or a Ray task receives it (picklable)."""
+
+    run: RunSpec
+    folder: Path
+    """The run's folder in the grid's results (:func:`run_folder`)."""
+    progress_every: float | None = None
+    """Seconds between the run's progress lines (None: none)."""
+
+
+def _describe(run: RunSpec) -> str:
+    return f"{run.label} | {run.env} | seed {run.seed}"
 
 
 def _progress_callback(spec: RunSpec, every: float | None) -> Callable:
     """Stops the run when the grid is asked to stop; prints a line with the steps and the
     curve value at most every ``every`` seconds (None: never)."""
-    name = _describe(asdict(spec))
-    last = [time.monotonic()]
+    name = _describe(spec)
+    last = time.monotonic()
 
     def callback(model, info: dict[str, Any]) -> bool:
+        nonlocal last
         if _STOP.is_set():
             return False
         now = time.monotonic()
-        if every is not None and now - last[0] >= every:
-            last[0] = now
+        if every is not None and now - last >= every:
+            last = now
             done = min(info["timesteps"], spec.steps)
             print(
                 f"  {name}: {done:,}/{spec.steps:,} steps ({100 * done / spec.steps:.0f}%),"
@@ -226,26 +236,23 @@ def _progress_callback(spec: RunSpec, every: float | None) -> Callable:
     return callback
 
 
-def execute_run(
-    run: dict[str, Any], folder: str, progress_every: float | None = None
-) -> dict[str, Any]:
-    """Run one grid entry (in a worker process or a Ray task) and return its results.
+def execute_run(job: GridJob) -> dict[str, Any]:
+    """Run one grid job (in a worker process or a Ray task) and return its results.
 
-    An agent's run (BA2C, BOAC) resumes from ``folder/checkpoint.zip`` if a killed attempt
-    left one, prints a progress line at most every ``progress_every`` seconds, and stops
-    (keeping its checkpoint, raising :class:`RunStoppedError`) when the grid is asked to
-    stop.
+    An agent's run (BA2C, BOAC) resumes from the ``checkpoint.zip`` of the job's folder if
+    a killed attempt left one, prints a progress line at most every ``progress_every``
+    seconds, and stops (keeping its checkpoint, raising :class:`RunStoppedError`) when the
+    grid is asked to stop.
     """
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    spec = RunSpec(**run)
-    path = Path(folder)
+    spec, path = job.run, Path(job.folder)
     path.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     seconds: float | None = None
     if spec.algorithm in AGENTS:
         agent = AGENTS[spec.algorithm]
         if _STOP.is_set():
-            raise RunStoppedError(f"{_describe(run)}: not started, the grid is stopping")
+            raise RunStoppedError(f"{_describe(spec)}: not started, the grid is stopping")
         checkpoint = rf.RunCheckpoint(path)
         if checkpoint.path.exists():
             model = agent.model_class.load(checkpoint.path, log_dir=path, tensorboard=False)
@@ -260,13 +267,13 @@ def execute_run(
                 max(0, spec.steps - model.num_timesteps),
                 checkpoint_path=checkpoint,
                 checkpoint_every=agent.checkpoint_every,
-                callback=_progress_callback(spec, progress_every),
+                callback=_progress_callback(spec, job.progress_every),
             )
         finally:
             model.close()
         if model.num_timesteps < spec.steps:
             raise RunStoppedError(
-                f"{_describe(run)}: stopped at step {model.num_timesteps:,} of "
+                f"{_describe(spec)}: stopped at step {model.num_timesteps:,} of "
                 f"{spec.steps:,}; its checkpoint is in {checkpoint.path}"
             )
         curve, episodes = model.curve[: spec.steps], model.episodes
@@ -292,10 +299,11 @@ def store_result(results: Path, payload: dict[str, Any]) -> None:
     Refuses (:class:`IncompleteRunError`) a curve without exactly one value per step."""
     folder = results / "runs" / payload["key"]
     curve = payload["curve"]
-    steps = payload["run"]["steps"]
+    run = RunSpec(**payload["run"])
+    steps = run.steps
     if len(curve) != steps or not np.all(np.isfinite(curve)):
         raise IncompleteRunError(
-            f"{_describe(payload['run'])}: the curve has {len(curve)} finite values of the "
+            f"{_describe(run)}: the curve has {len(curve)} finite values of the "
             f"{steps} steps of the run; not stored as finished"
         )
     folder.mkdir(parents=True, exist_ok=True)
@@ -306,7 +314,7 @@ def store_result(results: Path, payload: dict[str, Any]) -> None:
         {
             "run": payload["run"],
             "key": payload["key"],
-            "config": RunSpec(**payload["run"]).full_config(),
+            "config": run.full_config(),
             "provenance": payload.get("provenance"),
             "seconds": payload["seconds"],
             "done": steps,
@@ -381,19 +389,24 @@ def run_grid(
     if not unique:
         return counts
     log(f"{len(unique)} runs to do")
-    done = [0]
+    done = 0
     locks: dict[str, rf.RunLock] = {}
 
-    def claim(job: Job) -> bool:
+    def count(outcome: str) -> str:
+        """Count a run's outcome; ``[done/total]`` for its line."""
+        nonlocal done
+        counts[outcome] += 1
+        done += 1
+        return f"[{done}/{len(unique)}]"
+
+    def claim(job: GridJob) -> bool:
         """Take the run's lock before it starts: False (and the run left alone) when
         another process holds it, or finished the run meanwhile."""
-        spec = RunSpec(**job[0])
-        lock = rf.RunLock(run_folder(results, spec))
+        spec = job.run
+        lock = rf.RunLock(job.folder)
         if not lock.try_acquire():
-            counts["busy"] += 1
-            done[0] += 1
             log(
-                f"[{done[0]}/{len(unique)}] {_describe(job[0])}: not run here: "
+                f"{count('busy')} {_describe(spec)}: not run here: "
                 f"{lock.holder()} is running it (it holds {lock.path})"
             )
             return False
@@ -404,42 +417,38 @@ def run_grid(
             raise
         if finished_meanwhile:
             lock.release()
-            counts["skipped"] += 1
-            done[0] += 1
-            log(f"[{done[0]}/{len(unique)}] {_describe(job[0])}: finished by another process")
+            log(f"{count('skipped')} {_describe(spec)}: finished by another process")
             return False
         locks[spec.key] = lock
         return True
 
-    def release(run: dict[str, Any]) -> None:
-        lock = locks.pop(RunSpec(**run).key, None)
+    def release(run: RunSpec) -> None:
+        lock = locks.pop(run.key, None)
         if lock is not None:
             lock.release()
 
     def finished(payload: dict[str, Any]) -> None:
         """Store a result (or count it failed if its curve is incomplete)."""
+        run = RunSpec(**payload["run"])
         try:
             store_result(results, payload)
         except IncompleteRunError as error:
-            failed(payload["run"], error)
+            failed(run, error)
             return
         try:
             if data is not None:
                 rf.export_run(results / "runs" / payload["key"], data, overwrite=True)
         finally:
-            release(payload["run"])
-        counts["ran"] += 1
-        done[0] += 1
+            release(run)
         curve = payload["curve"]
         log(
-            f"[{done[0]}/{len(unique)}] {_describe(payload['run'])}: final curve "
+            f"{count('ran')} {_describe(run)}: final curve "
             f"{curve[-1]:.3f} in {payload['seconds']:.0f} s"
         )
 
-    def failed(run: dict[str, Any], error: BaseException) -> None:
-        counts["failed"] += 1
-        done[0] += 1
-        folder = run_folder(results, RunSpec(**run))
+    def failed(run: RunSpec, error: BaseException) -> None:
+        position = count("failed")
+        folder = run_folder(results, run)
         where = ""
         try:
             folder.mkdir(parents=True, exist_ok=True)
@@ -449,12 +458,9 @@ def run_grid(
             pass
         finally:
             release(run)
-        log(
-            f"[{done[0]}/{len(unique)}] {_describe(run)}: FAILED: "
-            f"{type(error).__name__}: {error}{where}"
-        )
+        log(f"{position} {_describe(run)}: FAILED: {type(error).__name__}: {error}{where}")
 
-    jobs = [(asdict(run), str(run_folder(results, run)), progress_every) for run in unique.values()]
+    jobs = [GridJob(run, run_folder(results, run), progress_every) for run in unique.values()]
     _STOP.clear()
     try:
         if ray_address is not None:
@@ -472,13 +478,9 @@ def run_grid(
     return counts
 
 
-#: One job of a grid: the run (``asdict(RunSpec)``), its folder and the progress interval.
-Job = tuple[dict[str, Any], str, float | None]
-
-
 def _run_here(
-    jobs: list[Job],
-    claim: Callable[[Job], bool],
+    jobs: list[GridJob],
+    claim: Callable[[GridJob], bool],
     finished: Callable,
     failed: Callable,
     log: Callable[[str], None],
@@ -486,10 +488,10 @@ def _run_here(
     """The runs one after the other in this process. The first SIGINT lets a running agent's
     run (BA2C, BOAC) finish its update and checkpoint; a second one (or one during a
     baseline run, which cannot checkpoint) interrupts at once."""
-    current: list[str] = [""]
+    current = ""  # the algorithm of the running run
 
     def handle(signum, frame) -> None:
-        if _STOP.is_set() or current[0] not in AGENTS:
+        if _STOP.is_set() or current not in AGENTS:
             raise KeyboardInterrupt
         _STOP.set()
         log(
@@ -503,13 +505,13 @@ def _run_here(
         for job in jobs:
             if not claim(job):
                 continue
-            current[0] = job[0]["algorithm"]
+            current = job.run.algorithm
             try:
-                payload = execute_run(*job)
+                payload = execute_run(job)
             except RunStoppedError:
                 raise KeyboardInterrupt from None
             except Exception as error:  # one run's failure; the others go on
-                failed(job[0], error)
+                failed(job.run, error)
                 continue
             finished(payload)
             if _STOP.is_set():
@@ -529,16 +531,16 @@ def _init_worker(stop_event) -> None:
     set_default_threads(1)
 
 
-def _execute_on_one_thread(*job: Any) -> dict[str, Any]:
+def _execute_on_one_thread(job: GridJob) -> dict[str, Any]:
     """:func:`execute_run` in a Ray worker, which has one of the cluster's CPUs."""
     set_default_threads(1)
-    return execute_run(*job)
+    return execute_run(job)
 
 
 def _run_on_pool(
-    jobs: list[Job],
+    jobs: list[GridJob],
     workers: int,
-    claim: Callable[[Job], bool],
+    claim: Callable[[GridJob], bool],
     finished: Callable,
     failed: Callable,
     log: Callable[[str], None],
@@ -554,7 +556,7 @@ def _run_on_pool(
     )
     # runs are claimed (their locks taken) only shortly before a worker is free for them
     queue = iter(jobs)
-    futures: dict[Future, Job] = {}
+    futures: dict[Future, GridJob] = {}
     pending: set[Future] = set()
 
     def submit() -> None:
@@ -563,7 +565,7 @@ def _run_on_pool(
             if job is None:
                 return
             if claim(job):
-                future = pool.submit(execute_run, *job)
+                future = pool.submit(execute_run, job)
                 futures[future] = job
                 pending.add(future)
 
@@ -579,7 +581,7 @@ def _run_on_pool(
             if error is None:
                 finished(future.result())
             elif not isinstance(error, RunStoppedError):
-                failed(futures[future][0], error)
+                failed(futures[future].run, error)
 
     try:
         submit()
@@ -658,9 +660,9 @@ def _check_ray_address(address: str) -> None:
 
 
 def _run_on_ray(
-    jobs: list[Job],
+    jobs: list[GridJob],
     address: str,
-    claim: Callable[[Job], bool],
+    claim: Callable[[GridJob], bool],
     finished: Callable,
     failed: Callable,
     log: Callable[[str], None],
@@ -687,7 +689,7 @@ def _run_on_ray(
     # runs are claimed (their locks taken) only shortly before the cluster has room
     room = 2 * max(1, int(ray.cluster_resources().get("CPU", 1)))
     queue = iter(jobs)
-    refs: dict[Any, Job] = {}
+    refs: dict[Any, GridJob] = {}
     pending: list[Any] = []
 
     def submit() -> None:
@@ -696,7 +698,7 @@ def _run_on_ray(
             if job is None:
                 return
             if claim(job):
-                ref = remote.remote(*job)
+                ref = remote.remote(job)
                 refs[ref] = job
                 pending.append(ref)
 
@@ -717,7 +719,7 @@ def _run_on_ray(
             try:
                 payload = ray.get(done[0])
             except ray.exceptions.RayError as error:
-                failed(refs[done[0]][0], error)
+                failed(refs[done[0]].run, error)
                 continue
             finished(payload)
     except KeyboardInterrupt:
