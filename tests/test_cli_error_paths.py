@@ -45,7 +45,7 @@ def _log_of(err: str) -> Path:
     ids=["ValueError", "RuntimeError", "OSError", "KeyError"],
 )
 def test_a_bug_takes_the_bug_path(monkeypatch, capsys, error):
-    def broken(**kwargs):
+    def broken(*args, **kwargs):
         raise error
 
     monkeypatch.setattr(ba2c.training, "train", broken)
@@ -62,7 +62,7 @@ def test_a_bug_takes_the_bug_path(monkeypatch, capsys, error):
 
 
 def test_a_usage_error_is_one_line_with_exit_code_2(monkeypatch, capsys):
-    def refused(**kwargs):
+    def refused(*args, **kwargs):
         raise UsageError("--thing 3: must be\n  small; give --thing 1")
 
     monkeypatch.setattr(ba2c.training, "train", refused)

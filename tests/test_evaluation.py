@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ba2c.evaluation import evaluate, render, run_episodes
-from ba2c.training import train
+from ba2c.training import TrainOptions, train
 
 
 @pytest.fixture(scope="module")
@@ -14,12 +14,14 @@ def folder(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
     assert (
         train(
-            config_changes={"n_envs": 4, "pre_execution_factor": 1},
-            steps=8,
-            name="e",
-            runs_dir=str(runs),
-            tensorboard=False,
-            progress=False,
+            TrainOptions(
+                config_changes={"n_envs": 4, "pre_execution_factor": 1},
+                steps=8,
+                name="e",
+                runs_dir=str(runs),
+                tensorboard=False,
+                progress=False,
+            )
         )
         == 0
     )

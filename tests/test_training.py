@@ -13,7 +13,14 @@ from ba2c import run_folder as rf
 from ba2c.agent.config import BA2CConfig
 from ba2c.cli import build_parser
 from ba2c.experiments.runner import RunSpec
-from ba2c.training import CHECKPOINT_EVERY, RUN_FILES, default_name, run_identity, train
+from ba2c.training import (
+    CHECKPOINT_EVERY,
+    RUN_FILES,
+    TrainOptions,
+    default_name,
+    run_identity,
+    train,
+)
 
 TINY = {"n_envs": 4, "pre_execution_factor": 1}
 BOAC_TINY = {
@@ -30,12 +37,14 @@ def folder(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
     assert (
         train(
-            config_changes={**TINY, "seed": 2},
-            steps=18,
-            name="t",
-            runs_dir=str(runs),
-            tensorboard=False,
-            progress=False,
+            TrainOptions(
+                config_changes={**TINY, "seed": 2},
+                steps=18,
+                name="t",
+                runs_dir=str(runs),
+                tensorboard=False,
+                progress=False,
+            )
         )
         == 0
     )
@@ -94,9 +103,9 @@ def test_the_command_line_defaults_are_the_configs(capsys):
 
 def test_bad_counts_are_refused_before_anything_is_written(tmp_path):
     with pytest.raises(ValueError, match="--checkpoint-every -1: must be >= 0"):
-        train(config_changes={}, checkpoint_every=-1, runs_dir=str(tmp_path))
+        train(TrainOptions(config_changes={}, checkpoint_every=-1, runs_dir=str(tmp_path)))
     with pytest.raises(ValueError, match="--steps 0: must be >= 1"):
-        train(config_changes={}, steps=0, runs_dir=str(tmp_path))
+        train(TrainOptions(config_changes={}, steps=0, runs_dir=str(tmp_path)))
     assert not any(tmp_path.iterdir())
 
 
@@ -104,13 +113,15 @@ def test_bad_counts_are_refused_before_anything_is_written(tmp_path):
 def boac_folder(tmp_path_factory):
     runs = tmp_path_factory.mktemp("boac")
     code = train(
-        config_changes={**BOAC_TINY, "seed": 2},
-        steps=80,
-        name="b",
-        runs_dir=str(runs),
-        tensorboard=False,
-        progress=False,
-        algorithm="boac",
+        TrainOptions(
+            config_changes={**BOAC_TINY, "seed": 2},
+            steps=80,
+            name="b",
+            runs_dir=str(runs),
+            tensorboard=False,
+            progress=False,
+            algorithm="boac",
+        )
     )
     assert code == 0
     return runs / "b"
@@ -157,8 +168,8 @@ def test_run_names_and_identities_follow_the_algorithm():
 def test_the_checkpoint_default_is_the_algorithms(tmp_path, monkeypatch):
     """No --checkpoint-every: every K updates of the run's algorithm (BA2C: 50)."""
     assert algorithms.AGENTS["ba2c"].checkpoint_every == CHECKPOINT_EVERY == 50
-    boac = dataclasses.replace(algorithms.AGENTS["boac"], checkpoint_every=10)
-    monkeypatch.setitem(algorithms.AGENTS, "boac", boac)
+    monkeypatch.setattr(BOAC, "CHECKPOINT_EVERY", 10)
+    assert algorithms.AGENTS["boac"].checkpoint_every == 10
     saved: list[int] = []
     real_save = BOAC.save
 
@@ -171,12 +182,14 @@ def test_the_checkpoint_default_is_the_algorithms(tmp_path, monkeypatch):
     changes = {**BOAC_TINY, "warmup_steps": 200}  # warm-up only: fast
     assert (
         train(
-            config_changes=changes,
-            steps=96,
-            runs_dir=str(tmp_path),
-            tensorboard=False,
-            progress=False,
-            algorithm="boac",
+            TrainOptions(
+                config_changes=changes,
+                steps=96,
+                runs_dir=str(tmp_path),
+                tensorboard=False,
+                progress=False,
+                algorithm="boac",
+            )
         )
         == 0
     )

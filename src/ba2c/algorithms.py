@@ -35,7 +35,7 @@ BOAC_DEFAULT_STEPS = _boac.DEFAULT_STEPS
 
 @dataclass(frozen=True)
 class Algorithm:
-    """One agent: its names, its classes and what ``ba2c train`` needs to know of it."""
+    """One agent: its names, its class and what ``ba2c train`` needs to know of it."""
 
     name: str
     """``--algo``, a grid variant's ``algorithm``, and ``run.json``'s ``algorithm``."""
@@ -44,11 +44,7 @@ class Algorithm:
     summary: str
     """What it is, in a few words."""
     model_class: type
-    config_class: type
-    model_format: str
-    """The ``format`` in the ``metadata.json`` of its model files and checkpoints."""
-    checkpoint_every: int
-    """Default updates between checkpoints."""
+    """The agent's class (a :class:`~ba2c.agent.base.Agent`)."""
     default_steps: Callable[[Any], int]
     """Env steps of a ``ba2c train`` run of this config when ``--steps`` is not given."""
     name_part: Callable[[Any], str]
@@ -57,35 +53,71 @@ class Algorithm:
     """The config's distinguishing settings for printed lines (may be empty)."""
 
     @property
+    def config_class(self) -> type:
+        """The class of its config."""
+        return self.model_class.config_class
+
+    @property
+    def model_format(self) -> str:
+        """The ``format`` in the ``metadata.json`` of its model files and checkpoints."""
+        return self.model_class.MODEL_FORMAT
+
+    @property
+    def checkpoint_every(self) -> int:
+        """Default updates between checkpoints."""
+        return self.model_class.CHECKPOINT_EVERY
+
+    @property
     def field_names(self) -> tuple[str, ...]:
         """The fields of its config."""
         return tuple(field.name for field in dataclasses.fields(self.config_class))
 
 
+def _ba2c_steps(config: BA2CConfig) -> int:
+    """``num_batches`` updates of all ``n_envs`` environments (Table 1)."""
+    return config.num_batches * config.n_envs
+
+
+def _ba2c_name_part(config: BA2CConfig) -> str:
+    return f"{config.actor}-{config.critic}"
+
+
+def _ba2c_details(config: BA2CConfig) -> str:
+    return f"{config.actor} actor, {config.critic} critic"
+
+
+def _boac_steps(config: BOACConfig) -> int:
+    """``BOAC.learn``'s default, whatever the config."""
+    return BOAC_DEFAULT_STEPS
+
+
+def _boac_name_part(config: BOACConfig) -> str:
+    return "boac"
+
+
+def _boac_details(config: BOACConfig) -> str:
+    """None: BOAC has one kind of network."""
+    return ""
+
+
 AGENTS: dict[str, Algorithm] = {
     "ba2c": Algorithm(
-        "ba2c",
-        "BA2C",
-        "Bayesian Advantage Actor Critic",
-        _ba2c.BA2C,
-        BA2CConfig,
-        _ba2c.BA2C.MODEL_FORMAT,
-        _ba2c.CHECKPOINT_EVERY,
-        lambda config: config.num_batches * config.n_envs,
-        lambda config: f"{config.actor}-{config.critic}",
-        lambda config: f"{config.actor} actor, {config.critic} critic",
+        name="ba2c",
+        title="BA2C",
+        summary="Bayesian Advantage Actor Critic",
+        model_class=_ba2c.BA2C,
+        default_steps=_ba2c_steps,
+        name_part=_ba2c_name_part,
+        details=_ba2c_details,
     ),
     "boac": Algorithm(
-        "boac",
-        "BOAC",
-        "Bayesian Off-policy Actor-Critic",
-        _boac.BOAC,
-        BOACConfig,
-        _boac.BOAC.MODEL_FORMAT,
-        _boac.CHECKPOINT_EVERY,
-        lambda config: BOAC_DEFAULT_STEPS,
-        lambda config: "boac",
-        lambda config: "",
+        name="boac",
+        title="BOAC",
+        summary="Bayesian Off-policy Actor-Critic",
+        model_class=_boac.BOAC,
+        default_steps=_boac_steps,
+        name_part=_boac_name_part,
+        details=_boac_details,
     ),
 }
 

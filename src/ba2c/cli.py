@@ -526,19 +526,21 @@ def build_parser() -> argparse.ArgumentParser:
 # ---------------------------------------------------------------------------- dispatch
 def cmd_train(args: argparse.Namespace) -> int:
     return training.train(
-        config_changes=_config_changes(args),
-        env=args.env,
-        steps=args.steps,
-        name=args.name,
-        runs_dir=args.runs_dir,
-        overwrite=args.overwrite,
-        tensorboard=args.tensorboard,
-        wandb=args.wandb,
-        progress=args.progress,
-        checkpoint_every=args.checkpoint_every,
-        resume=args.resume,
-        refused=_refused_by_resume(args) if args.resume else (),
-        algorithm=args.algo or algorithms.DEFAULT,
+        training.TrainOptions(
+            config_changes=_config_changes(args),
+            env=args.env,
+            steps=args.steps,
+            name=args.name,
+            runs_dir=args.runs_dir,
+            overwrite=args.overwrite,
+            tensorboard=args.tensorboard,
+            wandb=args.wandb,
+            progress=args.progress,
+            checkpoint_every=args.checkpoint_every,
+            resume=args.resume,
+            refused=_refused_by_resume(args) if args.resume else (),
+            algorithm=args.algo or algorithms.DEFAULT,
+        )
     )
 
 

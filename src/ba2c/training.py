@@ -19,6 +19,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,37 @@ RESUME_APPLIES = ("steps", "tensorboard", "wandb", "progress", "checkpoint_every
 #: BA2C's default updates between checkpoints (each algorithm has its own,
 #: ``algorithms.AGENTS[name].checkpoint_every``, the default of ``--checkpoint-every``).
 CHECKPOINT_EVERY = algorithms.AGENTS[algorithms.DEFAULT].checkpoint_every
+
+
+@dataclass(frozen=True)
+class TrainOptions:
+    """What a ``ba2c train`` is asked to do: its flags, checked once when made.
+
+    ``config_changes``: the fields of the algorithm's config that differ from its defaults
+    (a field of another algorithm's config is an error naming it). ``resume``: the folder
+    of a run to continue with its own algorithm and settings; ``refused``: the flags given
+    that a resume cannot apply (not empty is an error). ``checkpoint_every``: updates
+    between checkpoints (None: the algorithm's default; 0: none)."""
+
+    config_changes: dict[str, Any] = field(default_factory=dict)
+    env: str | None = None
+    steps: int | None = None
+    name: str | None = None
+    runs_dir: str | None = None
+    overwrite: bool = False
+    tensorboard: bool = True
+    wandb: bool = False
+    progress: bool = True
+    checkpoint_every: int | None = None
+    resume: str | None = None
+    refused: Sequence[str] = ()
+    algorithm: str = algorithms.DEFAULT
+
+    def __post_init__(self) -> None:
+        if self.checkpoint_every is not None and self.checkpoint_every < 0:
+            raise UsageError(f"--checkpoint-every {self.checkpoint_every}: must be >= 0")
+        if self.steps is not None and self.steps < 1:
+            raise UsageError(f"--steps {self.steps}: must be >= 1")
 
 
 def default_name(env: str, config: Any) -> str:
@@ -103,18 +135,12 @@ class _StopOnSignal:
             signal.signal(signum, handler)
 
 
-def _resume_run(
-    folder: Path,
-    steps: int | None,
-    tensorboard: bool,
-    wandb: bool,
-    refused: Sequence[str],
-    lock_of: Any,
-):
-    """The checkpointed model of ``resume``, of the algorithm its config.json names (BA2C
+def _resume_run(options: TrainOptions, lock_of: Any):
+    """The checkpointed model of ``options.resume``, of the algorithm its config.json names (BA2C
     when it names none); refuses the flags it would ignore, a total below the run's own,
     and a folder it cannot write (before any work: training there would fail at its first
     checkpoint); takes the run's lock (another process writing it is an error naming it)."""
+    folder, steps, refused = Path(str(options.resume)), options.steps, options.refused
     if refused:
         raise UsageError(
             f"--resume {folder} continues the run with its own settings (its config.json); "
@@ -161,7 +187,7 @@ def _resume_run(
     total = saved["total_steps"] if steps is None else steps
     algorithm = algorithms.of_run_config(saved, folder, "resume")
     model = algorithm.model_class.load(
-        checkpoint, log_dir=folder, tensorboard=tensorboard, wandb=wandb
+        checkpoint, log_dir=folder, tensorboard=options.tensorboard, wandb=options.wandb
     )
     if total < saved["total_steps"] and model.num_timesteps < saved["total_steps"]:
         model.close()
@@ -185,19 +211,10 @@ def _resume_run(
     return model, saved["env"], model.config, total
 
 
-def _start_run(
-    env: str | None,
-    config: Any,
-    steps: int | None,
-    name: str | None,
-    runs_dir: str | None,
-    overwrite: bool,
-    tensorboard: bool,
-    wandb: bool,
-    lock_of: Any,
-):
-    """A new run folder and model, and the :class:`~ba2c.run_folder.Replacement` of the
-    old run of the same name with ``overwrite`` (else None).
+def _start_run(options: TrainOptions, config: Any, lock_of: Any):
+    """A new run folder and model of ``config``, and the
+    :class:`~ba2c.run_folder.Replacement` of the old run of the same name with
+    ``options.overwrite`` (else None).
 
     The run is checked completely and its model built before anything is written; a new
     run that replaces an old one is written beside it and takes its place only at its
@@ -205,9 +222,9 @@ def _start_run(
     ``lock_of(folder)``: takes the run's lock (another process writing the run is an
     error naming it)."""
     algorithm = algorithms.of_config(config)
-    env = env if env is not None else DEFAULT_ENV
-    name = name or default_name(env, config)
-    parent = Path(runs_dir if runs_dir is not None else DEFAULT_RUNS_DIR)
+    env = options.env if options.env is not None else DEFAULT_ENV
+    name = options.name or default_name(env, config)
+    parent = Path(options.runs_dir if options.runs_dir is not None else DEFAULT_RUNS_DIR)
     folder = parent / name
     if folder.exists() and not folder.is_dir():
         raise ExistingRunError(
@@ -217,7 +234,7 @@ def _start_run(
     lock_of(folder)
     rf.clean_replacements(folder)
     old_run = folder.is_dir() and any(folder.iterdir())
-    if old_run and not overwrite:
+    if old_run and not options.overwrite:
         resumable = (folder / rf.CHECKPOINT).exists() and (folder / rf.CONFIG).exists()
         raise ExistingRunError(
             f"run folder {folder} already exists; choose another --name, "
@@ -229,11 +246,11 @@ def _start_run(
         )
     if old_run:
         rf.require_writable(folder, "--runs-dir")
-    total = steps if steps is not None else algorithm.default_steps(config)
+    total = options.steps if options.steps is not None else algorithm.default_steps(config)
     replacement = rf.Replacement(folder) if old_run else None
     where = replacement.stage if replacement is not None else folder
     model = algorithm.model_class(
-        env, config=config, log_dir=where, tensorboard=tensorboard, wandb=wandb
+        env, config=config, log_dir=where, tensorboard=options.tensorboard, wandb=options.wandb
     )
     try:
         if replacement is not None:
@@ -291,33 +308,11 @@ def write_run_files(
     )
 
 
-def train(
-    *,
-    config_changes: dict[str, Any],
-    env: str | None = None,
-    steps: int | None = None,
-    name: str | None = None,
-    runs_dir: str | None = None,
-    overwrite: bool = False,
-    tensorboard: bool = True,
-    wandb: bool = False,
-    progress: bool = True,
-    checkpoint_every: int | None = None,
-    resume: str | None = None,
-    refused: Sequence[str] = (),
-    algorithm: str = algorithms.DEFAULT,
-) -> int:
-    """Train a new run of ``algorithm`` (``config_changes``: the fields of its config that
-    differ from the defaults; a field of another algorithm's config is an error naming it)
-    or continue the run in folder ``resume`` with the run's own algorithm and settings
-    (``refused``: the flags given that a resume cannot apply; not empty is an error).
-    ``checkpoint_every``: updates between checkpoints (None: the algorithm's default; 0:
-    none). The run's lock is held throughout (:class:`~ba2c.run_folder.RunLock`). Prints
-    what it does; returns the exit code (0 done, 130 stopped)."""
-    if checkpoint_every is not None and checkpoint_every < 0:
-        raise UsageError(f"--checkpoint-every {checkpoint_every}: must be >= 0")
-    if steps is not None and steps < 1:
-        raise UsageError(f"--steps {steps}: must be >= 1")
+def train(options: TrainOptions) -> int:
+    """Train a new run of ``options.algorithm`` or continue the run in folder
+    ``options.resume`` (:class:`TrainOptions`). The run's lock is held throughout
+    (:class:`~ba2c.run_folder.RunLock`). Prints what it does; returns the exit code (0
+    done, 130 stopped)."""
     locks: list[rf.RunLock] = []
 
     def lock_of(folder: Path, what: str = "train") -> rf.RunLock:
@@ -328,23 +323,7 @@ def train(
     guard = _StopOnSignal()
     try:
         with guard:
-            return _train(
-                guard,
-                lock_of,
-                config_changes=config_changes,
-                env=env,
-                steps=steps,
-                name=name,
-                runs_dir=runs_dir,
-                overwrite=overwrite,
-                tensorboard=tensorboard,
-                wandb=wandb,
-                progress=progress,
-                checkpoint_every=checkpoint_every,
-                resume=resume,
-                refused=refused,
-                algorithm=algorithm,
-            )
+            return _train(guard, lock_of, options)
     except KeyboardInterrupt:
         if guard.model is not None:
             raise
@@ -355,41 +334,21 @@ def train(
             lock.release()
 
 
-def _train(
-    guard: _StopOnSignal,
-    lock_of: Any,
-    *,
-    config_changes: dict[str, Any],
-    env: str | None,
-    steps: int | None,
-    name: str | None,
-    runs_dir: str | None,
-    overwrite: bool,
-    tensorboard: bool,
-    wandb: bool,
-    progress: bool,
-    checkpoint_every: int | None,
-    resume: str | None,
-    refused: Sequence[str],
-    algorithm: str,
-) -> int:
-    """:func:`train` (its keyword arguments) with its signals handled by ``guard`` and the
-    run's lock taken by ``lock_of(folder, what)``."""
+def _train(guard: _StopOnSignal, lock_of: Any, options: TrainOptions) -> int:
+    """:func:`train` with its signals handled by ``guard`` and the run's lock taken by
+    ``lock_of(folder, what)``."""
     replacement = None
+    resume, checkpoint_every = options.resume, options.checkpoint_every
     if resume:
         folder = Path(resume)
-        model, env_id, config, total = _resume_run(
-            folder, steps, tensorboard, wandb, refused, lock_of
-        )
+        model, env_id, config, total = _resume_run(options, lock_of)
     else:
-        agent = algorithms.get(algorithm)
-        foreign = algorithms.foreign_settings(agent, list(config_changes))
+        agent = algorithms.get(options.algorithm)
+        foreign = algorithms.foreign_settings(agent, list(options.config_changes))
         if foreign:
             raise UsageError(foreign)
-        config = agent.config_class().replace(**config_changes)
-        folder, model, env_id, total, replacement = _start_run(
-            env, config, steps, name, runs_dir, overwrite, tensorboard, wandb, lock_of
-        )
+        config = agent.config_class().replace(**options.config_changes)
+        folder, model, env_id, total, replacement = _start_run(options, config, lock_of)
     guard.attach(model)
     if guard.requested:  # a signal came while the run was checked and its model built
         model.close()
@@ -443,7 +402,7 @@ def _train(
     try:
         model.learn(
             total_timesteps=remaining,
-            progress_bar=progress,
+            progress_bar=options.progress,
             checkpoint_path=checkpoint,
             checkpoint_every=checkpoint_every or 1,
         )
