@@ -44,6 +44,7 @@ from .agent.config import field_docs
 from .errors import UsageError
 from .experiments.commands import (
     DEFAULT_RESULTS,
+    GridOptions,
     add_run,
     experiment_status,
     export_command,
@@ -551,9 +552,28 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     evaluation.render(
-        args.run, args.out, args.episodes, args.max_steps, args.fps, args.seed, args.stochastic
+        args.run,
+        args.out,
+        episodes=args.episodes,
+        max_steps=args.max_steps,
+        fps=args.fps,
+        seed=args.seed,
+        stochastic=args.stochastic,
     )
     return 0
+
+
+def _grid_options(args: argparse.Namespace) -> GridOptions:
+    """The grid flags of an ``experiment run|status`` or ``report`` command line (each
+    command has its own of them), checked once."""
+    given = vars(args)
+    return GridOptions(
+        **{
+            field.name: given[field.name]
+            for field in dataclasses.fields(GridOptions)
+            if field.name in given
+        }
+    )
 
 
 def cmd_experiment_list(args: argparse.Namespace) -> int:
@@ -561,22 +581,11 @@ def cmd_experiment_list(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment_run(args: argparse.Namespace) -> int:
-    return run_experiment(
-        args.names,
-        args.seeds,
-        args.steps,
-        args.workers,
-        args.ray_address,
-        args.results,
-        args.progress_every,
-        args.data,
-    )
+    return run_experiment(args.names, _grid_options(args))
 
 
 def cmd_experiment_status(args: argparse.Namespace) -> int:
-    return experiment_status(
-        args.names, args.seeds, args.steps, args.results, args.data, args.workers
-    )
+    return experiment_status(args.names, _grid_options(args))
 
 
 def cmd_experiment_add(args: argparse.Namespace) -> int:
@@ -590,7 +599,7 @@ def cmd_experiment_export(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    write_report_command(args.names, args.results, args.out, args.seeds, args.steps, args.data)
+    write_report_command(args.names, _grid_options(args), args.out)
     return 0
 
 

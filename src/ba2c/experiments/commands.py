@@ -8,7 +8,7 @@ import math
 import shlex
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,36 +36,44 @@ from .specs import ALGORITHMS, EXPERIMENTS, PAPER_EXPERIMENTS, get_spec
 DEFAULT_RESULTS = "results"
 
 
-def check_grid_counts(
-    seeds: int | None = None,
-    steps: int | None = None,
-    workers: int | None = None,
-    progress_every: float = 0.0,
-) -> None:
-    """--seeds, --steps and --workers of 'experiment run' / 'report' must be >= 1,
-    --progress-every >= 0."""
-    for name, value in (("seeds", seeds), ("steps", steps), ("workers", workers)):
-        if value is not None and value < 1:
-            raise UsageError(f"--{name} {value}: must be >= 1")
-    if not math.isfinite(progress_every) or progress_every < 0:
-        raise UsageError(
-            f"--progress-every {progress_every}: must be >= 0 (0 turns the progress lines off)"
-        )
+@dataclass(frozen=True)
+class GridOptions:
+    """The flags that ``ba2c experiment run``, ``experiment status`` and ``report`` share,
+    checked once when made: --seeds, --steps and --workers >= 1, --progress-every >= 0
+    (0 turns the progress lines off). ``results`` None (``report`` only): the results
+    folder is not read unless no data folder is given."""
 
+    seeds: int | None = None
+    steps: int | None = None
+    results: str | None = DEFAULT_RESULTS
+    data: str | None = None
+    workers: int = 1
+    ray_address: str | None = None
+    progress_every: float = 60.0
 
-def _grid_flags(seeds: int | None, steps: int | None, results: str, data: str | None = None) -> str:
-    """The --seeds/--steps/--results/--data flags of an experiment command, to repeat in
-    hints."""
-    flags = [
-        f"--{name} {value}"
-        for name, value in (("seeds", seeds), ("steps", steps))
-        if value is not None
-    ]
-    if results != DEFAULT_RESULTS:
-        flags.append(f"--results {shlex.quote(results)}")
-    if data is not None:
-        flags.append(f"--data {shlex.quote(data)}")
-    return "".join(" " + flag for flag in flags)
+    def __post_init__(self) -> None:
+        for name in ("seeds", "steps", "workers"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise UsageError(f"--{name} {value}: must be >= 1")
+        if not math.isfinite(self.progress_every) or self.progress_every < 0:
+            raise UsageError(
+                f"--progress-every {self.progress_every}: must be >= 0 (0 turns the progress "
+                "lines off)"
+            )
+
+    def flags(self) -> str:
+        """The --seeds/--steps/--results/--data flags given, to repeat in hints."""
+        flags = [
+            f"--{name} {value}"
+            for name, value in (("seeds", self.seeds), ("steps", self.steps))
+            if value is not None
+        ]
+        if self.results is not None and self.results != DEFAULT_RESULTS:
+            flags.append(f"--results {shlex.quote(self.results)}")
+        if self.data is not None:
+            flags.append(f"--data {shlex.quote(self.data)}")
+        return "".join(" " + flag for flag in flags)
 
 
 def list_experiments() -> int:
@@ -113,22 +121,15 @@ def experiment_names(names: list[str]) -> list[str]:
     return list(dict.fromkeys(expanded))
 
 
-def run_experiment(
-    names: str | list[str],
-    seeds: int | None = None,
-    steps: int | None = None,
-    workers: int = 1,
-    ray_address: str | None = None,
-    results: str = DEFAULT_RESULTS,
-    progress_every: float = 60.0,
-    data: str | None = None,
-) -> int:
+def run_experiment(names: str | list[str], options: GridOptions = GridOptions()) -> int:
     """Run every unfinished run of the experiments ``names`` (built-in names, spec files,
     or ``all`` for the paper's experiments) as one grid, in the order given (a run that
     several of them share runs once); returns the exit code (0 all finished, 1 some
     failed, 130 interrupted). ``data``: a data folder that receives each finished run's
     compact record; runs with a record there are finished."""
-    check_grid_counts(seeds, steps, workers, progress_every)
+    seeds, steps, data, workers = options.seeds, options.steps, options.data, options.workers
+    ray_address, progress_every = options.ray_address, options.progress_every
+    results = options.results or DEFAULT_RESULTS
     names = [names] if isinstance(names, str) else list(names)
     specs = [get_spec(name) for name in experiment_names(names)]
     runs = [run for spec in specs for run in expand(spec, seeds, steps)]
@@ -146,7 +147,7 @@ def run_experiment(
         + (f", run records in {data}/" if data is not None else "")
     )
     # the same command continues the grid; a spec file is named by its path
-    again = f"{name}{_grid_flags(seeds, steps, results, data)}"
+    again = f"{name}{options.flags()}"
     started = time.perf_counter()
     try:
         counts = run_grid(
@@ -208,21 +209,15 @@ def _hours(estimates: list[float | None]) -> str:
     )
 
 
-def experiment_status(
-    names: list[str],
-    seeds: int | None = None,
-    steps: int | None = None,
-    results: str = DEFAULT_RESULTS,
-    data: str | None = None,
-    workers: int = 1,
-) -> int:
+def experiment_status(names: list[str], options: GridOptions = GridOptions()) -> int:
     """Print, for each experiment ``names`` (as for :func:`run_experiment`), how many of its
     runs are finished and, per environment, what is left with its expected run time
     (:func:`~.runner.estimate_seconds`, from the recorded wall times of every finished run
     in ``results`` and ``data``); then the same over the distinct runs of them all (a run
     that several experiments share counts once), the wall-clock time on ``workers``
     workers, and the command that runs the rest. Reads only; returns 0."""
-    check_grid_counts(seeds, steps, workers)
+    seeds, steps, data, workers = options.seeds, options.steps, options.data, options.workers
+    results = options.results or DEFAULT_RESULTS
     if data is not None and not Path(data).is_dir():
         raise UsageError(f"--data {data}: no such folder")
     folder = Path(results)
@@ -265,10 +260,7 @@ def experiment_status(
             "finished runs' recorded times (their machine, their load)"
         )
         again = " ".join(shlex.quote(name) for name in names)
-        print(
-            f"Run the rest: ba2c experiment run {again}"
-            f"{_grid_flags(seeds, steps, results, data)} --workers {workers}"
-        )
+        print(f"Run the rest: ba2c experiment run {again}{options.flags()} --workers {workers}")
     return 0
 
 
@@ -367,18 +359,13 @@ def export_command(results: str = DEFAULT_RESULTS, data: str | None = None) -> d
 
 
 def write_report_command(
-    names: list[str],
-    results: str | None = None,
-    out: str | None = None,
-    seeds: int | None = None,
-    steps: int | None = None,
-    data: str | None = None,
+    names: list[str], options: GridOptions = GridOptions(results=None), out: str | None = None
 ) -> Path:
     """Write the report of experiments ``names`` (``all``: every built-in experiment;
     default: every experiment with finished runs) from the records in ``data`` and the
     run folders in ``results`` (default ``results`` when no data folder is given) to
     ``out`` (default ``RESULTS/report``; needed when only a data folder is given)."""
-    check_grid_counts(seeds, steps)
+    seeds, steps, results, data = options.seeds, options.steps, options.results, options.data
     if results is None and data is None:
         results = DEFAULT_RESULTS
     folder = Path(results) if results is not None else None
