@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -275,6 +276,42 @@ def present(ctx: ClaimContext, roles: Sequence[Role]) -> list[Role]:
     return [role for role in roles if ctx.curves(role) is not None]
 
 
+@dataclass(frozen=True)
+class Race:
+    """Two roles' median curves against one level (:func:`race`)."""
+
+    a: int | None
+    """Env steps until A's median curve first reaches the level (None: never)."""
+    a_length: int
+    """The length of A's runs."""
+    b: int | None
+    b_length: int
+    verdict: str
+    """The verdict on the medians, made sure by :attr:`p` (inconclusive stays so)."""
+    p: float
+    """The probability over seeds that the verdict holds."""
+
+
+#: A verdict on the env steps until A and B reach a level (None: never) and B's run length.
+LevelJudge = Callable[[int | None, int | None, int], str]
+
+
+def race(ctx: ClaimContext, level: float, a: Role, b: Role, judge: LevelJudge) -> Race:
+    """How the median curves of ``a`` and ``b`` (both must have run) reach ``level``, and
+    ``judge``'s verdict on them: on the medians the point verdict, decided by the
+    probability over seeds (:func:`probability`) that it holds; an inconclusive point
+    verdict stays inconclusive."""
+    (x, x_length), (y, y_length) = ctx.reached(a, level), ctx.reached(b, level)
+    sa, sb = ctx.steps(a), ctx.steps(b)
+
+    def holds(ca: np.ndarray, cb: np.ndarray) -> bool | None:
+        return truth(judge(steps_to_level(ca, level, sa), steps_to_level(cb, level, sb), y_length))
+
+    p = probability(holds, ctx.curves(a), ctx.curves(b))
+    point = judge(x, y, y_length)
+    return Race(x, x_length, y, y_length, INCONCLUSIVE if point == INCONCLUSIVE else decide(p), p)
+
+
 def first_to(
     ctx: ClaimContext,
     claim: str,
@@ -290,17 +327,9 @@ def first_to(
     missing = ctx.missing(a[0], b[0])
     if missing:
         return ctx.row(claim, paper, missing, INCONCLUSIVE)
-    (x, xl), (y, yl) = ctx.reached(a[0], level), ctx.reached(b[0], level)
-    sa, sb = ctx.steps(a[0]), ctx.steps(b[0])
-
-    def holds(ca: np.ndarray, cb: np.ndarray) -> bool | None:
-        return truth(faster(steps_to_level(ca, level, sa), steps_to_level(cb, level, sb)))
-
-    p = probability(holds, ctx.curves(a[0]), ctx.curves(b[0]))
-    point = faster(x, y)
-    verdict = INCONCLUSIVE if point == INCONCLUSIVE else decide(p)
-    measured = f"{a[1]} {steps_k(x, xl)}, {b[1]} {steps_k(y, yl)}"
-    return ctx.row(claim, paper, measured, verdict, p)
+    r = race(ctx, level, a[0], b[0], lambda x, y, _: faster(x, y))
+    measured = f"{a[1]} {steps_k(r.a, r.a_length)}, {b[1]} {steps_k(r.b, r.b_length)}"
+    return ctx.row(claim, paper, measured, r.verdict, r.p)
 
 
 def barely(ctx: ClaimContext, claim: str, paper: str, role: Role) -> ClaimRow:
@@ -504,13 +533,8 @@ def never_reaches(
     missing = ctx.missing(a[0], b[0])
     if missing:
         return ctx.row(claim, paper, missing, INCONCLUSIVE)
-    (x, xl), (y, yl) = ctx.reached(a[0], level), ctx.reached(b[0], level)
-    sa, sb = ctx.steps(a[0]), ctx.steps(b[0])
-
-    def holds(ca: np.ndarray, cb: np.ndarray) -> bool | None:
-        return truth(_never_verdict(steps_to_level(ca, level, sa), steps_to_level(cb, level, sb)))
-
-    p = probability(holds, ctx.curves(a[0]), ctx.curves(b[0]))
-    point = _never_verdict(x, y)
-    measured = f"{level:g} reached: {a[1]} {steps_k(x, xl)}, {b[1]} {steps_k(y, yl)}"
-    return ctx.row(claim, paper, measured, INCONCLUSIVE if point == INCONCLUSIVE else decide(p), p)
+    r = race(ctx, level, a[0], b[0], lambda x, y, _: _never_verdict(x, y))
+    measured = (
+        f"{level:g} reached: {a[1]} {steps_k(r.a, r.a_length)}, {b[1]} {steps_k(r.b, r.b_length)}"
+    )
+    return ctx.row(claim, paper, measured, r.verdict, r.p)

@@ -30,6 +30,7 @@ from .measures import (
     less_stable,
     never_reaches,
     probability,
+    race,
     same_level,
     steps_k,
     truth,
@@ -108,18 +109,9 @@ def pendulum_minus4_ratio(ctx: ClaimContext) -> list[ClaimRow]:
     missing = ctx.missing(FG_FG, SB3)
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    (b4, ba2c_length), (s4, sb3_length) = ctx.reached(FG_FG, -4.0), ctx.reached(SB3, -4.0)
-    wb, ws = ctx.steps(FG_FG), ctx.steps(SB3)
-    p = probability(
-        lambda cb, cs: truth(
-            _ratio_verdict(steps_to_level(cb, -4.0, wb), steps_to_level(cs, -4.0, ws), sb3_length)
-        ),
-        ctx.curves(FG_FG),
-        ctx.curves(SB3),
-    )
-    shown = f"(SB3 {steps_k(s4, sb3_length)} vs BA2C {steps_k(b4, ba2c_length)})"
-    point = _ratio_verdict(b4, s4, sb3_length)
-    verdict = INCONCLUSIVE if point == INCONCLUSIVE else decide(p)
+    r = race(ctx, -4.0, FG_FG, SB3, _ratio_verdict)
+    b4, s4, sb3_length, verdict, p = r.a, r.b, r.b_length, r.verdict, r.p
+    shown = f"(SB3 {steps_k(s4, sb3_length)} vs BA2C {steps_k(b4, r.a_length)})"
     if b4 is None:
         return [ctx.row(claim, paper, f"BA2C never reaches -4 {shown}", verdict, p)]
     if s4 is None:
@@ -249,15 +241,8 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
     missing = ctx.missing(FG_FG, TORCH_FG)
     if missing:
         return [ctx.row(claim, paper, missing, INCONCLUSIVE)]
-    (f, fg_length), (t, torch_length) = ctx.reached(FG_FG, -2.0), ctx.reached(TORCH_FG, -2.0)
-    wf, wt = ctx.steps(FG_FG), ctx.steps(TORCH_FG)
-    p = probability(
-        lambda cf, ct: truth(
-            _twice_verdict(steps_to_level(cf, -2.0, wf), steps_to_level(ct, -2.0, wt), torch_length)
-        ),
-        ctx.curves(FG_FG),
-        ctx.curves(TORCH_FG),
-    )
+    r = race(ctx, -2.0, FG_FG, TORCH_FG, _twice_verdict)
+    f, fg_length, t, torch_length, verdict, p = r.a, r.a_length, r.b, r.b_length, r.verdict, r.p
     ratios = []
     for level in NEIGHBOURS:
         a, b = ctx.reached(FG_FG, level)[0], ctx.reached(TORCH_FG, level)[0]
@@ -265,8 +250,6 @@ def pendulum_torch_actor_twice(ctx: ClaimContext) -> list[ClaimRow]:
         ratios.append(f"{level:g}: {shown}")
     around = f"; the ratio by level: {', '.join(ratios)}"
     shown = f"(PyTorch actor {steps_k(t, torch_length)} vs FG {steps_k(f, fg_length)})"
-    point = _twice_verdict(f, t, torch_length)
-    verdict = INCONCLUSIVE if point == INCONCLUSIVE else decide(p)
     if f is None:
         measured = f"FG actor never reaches -2 {shown}"
     elif t is None:
