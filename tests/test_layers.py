@@ -1,4 +1,5 @@
-"""The package's layers hold: no module imports one of a higher layer.
+"""The package's layers hold: no module imports one of a higher layer, and no modules
+import each other in a circle.
 
 Every import of every module under ``src/ba2c`` counts: at the top of the module, inside a
 function, and under ``if TYPE_CHECKING:`` (a type-only import still makes a lower layer know
@@ -136,6 +137,63 @@ def test_no_import_goes_up_a_layer():
     assert not found, "imports against the layers (tests/test_layers.py LAYERS):\n" + "\n".join(
         why for _, _, why in found
     )
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Which ``ba2c`` modules each module imports (every import, as :func:`imports` sees
+    it; the root's ``__version__`` aside, which every module may read)."""
+    graph: dict[str, set[str]] = {module_name(path): set() for path in SOURCES}
+    for path in SOURCES:
+        for target, names, _ in imports(path):
+            if target == "ba2c" and names and set(names) <= ROOT_NAMES_FOR_ALL:
+                continue
+            if target in graph and target != module_name(path):
+                graph[module_name(path)].add(target)
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph``: its strongly connected components of more than one
+    module (Tarjan's algorithm), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(module: str) -> None:
+        index[module] = low[module] = len(index)
+        stack.append(module)
+        for target in sorted(graph[module]):
+            if target not in index:
+                visit(target)
+                low[module] = min(low[module], low[target])
+            elif target in stack:
+                low[module] = min(low[module], index[target])
+        if low[module] == index[module]:
+            component = []
+            while True:
+                member = stack.pop()
+                component.append(member)
+                if member == module:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for module in sorted(graph):
+        if module not in index:
+            visit(module)
+    return found
+
+
+def test_no_import_circle():
+    """No two modules of the package import each other, directly or through others (a
+    type-only import counts too): each module can be read after those it imports."""
+    assert not circles(import_graph()), circles(import_graph())
+
+
+def test_circles_are_found():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert circles(graph) == [["a", "b", "c"]]
 
 
 def test_the_checker_sees_imports_everywhere(tmp_path, monkeypatch):
