@@ -1,4 +1,5 @@
-"""The package's layers hold: no module imports one of a higher layer.
+"""The package's layers hold: no module imports one of a higher layer, and no modules
+import each other in a circle.
 
 Every import of every module under ``src/ba2c`` counts: at the top of the module, inside a
 function, and under ``if TYPE_CHECKING:`` (a type-only import still makes a lower layer know
@@ -25,7 +26,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("approximators",),  # the networks behind one interface
     ("agent",),  # BA2C and what every agent shares
     ("offpolicy", "baselines"),  # BOAC; the PPO and SAC libraries run as BA2C is
-    ("algorithms", "run_folder"),  # the agents' registry; a run's folder and record
+    ("algorithms", "run_folder", "plots"),  # the agents' registry; a run's folder; figures
+    ("runs",),  # a run's identity: what ran and the key of its results
     ("training", "evaluation"),  # ba2c train; ba2c eval / render
     ("experiments",),  # the paper's grids, claims, statistics, plots and reports
     ("cli",),  # the command line
@@ -35,20 +37,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 #: What every layer may import from the package's ``__init__``: the version it defines
 #: (the ``__init__`` itself imports nothing at run time: its public names load on first use).
 ROOT_NAMES_FOR_ALL = {"__version__"}
-
-#: Upward imports that exist today and are to be removed by moving code, each as
-#: ``(importing module, imported module)``. The test fails on any upward import not listed
-#: here, and on an entry that no longer occurs (so the list only shrinks).
-KNOWN_UPWARD: dict[tuple[str, str], str] = {
-    # The approximator factory reads the agent's config and derives each role's seed;
-    # it belongs with the agent.
-    ("ba2c.approximators.base", "ba2c.agent.config"): "factory reads BA2CConfig",
-    ("ba2c.approximators.base", "ba2c.agent.seeding"): "factory derives the role's seed",
-    # A run's identity (RunSpec and its key) belongs in a low module that both use.
-    ("ba2c.training", "ba2c.experiments.runner"): "RunSpec lives with the grid runner",
-    # Drawing a run's curve belongs with the other plots, out of the run folder.
-    ("ba2c.run_folder", "ba2c.experiments.plots"): "run folder draws its curve",
-}
 
 
 def _component(module: str) -> str:
@@ -146,10 +134,66 @@ def test_every_module_is_in_a_layer():
 
 def test_no_import_goes_up_a_layer():
     found = [v for path in SOURCES for v in violations(path)]
-    new = [why for module, target, why in found if (module, target) not in KNOWN_UPWARD]
-    assert not new, "imports against the layers (tests/test_layers.py LAYERS):\n" + "\n".join(new)
-    gone = set(KNOWN_UPWARD) - {(module, target) for module, target, _ in found}
-    assert not gone, f"remove these from KNOWN_UPWARD, they no longer occur: {sorted(gone)}"
+    assert not found, "imports against the layers (tests/test_layers.py LAYERS):\n" + "\n".join(
+        why for _, _, why in found
+    )
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Which ``ba2c`` modules each module imports (every import, as :func:`imports` sees
+    it; the root's ``__version__`` aside, which every module may read)."""
+    graph: dict[str, set[str]] = {module_name(path): set() for path in SOURCES}
+    for path in SOURCES:
+        for target, names, _ in imports(path):
+            if target == "ba2c" and names and set(names) <= ROOT_NAMES_FOR_ALL:
+                continue
+            if target in graph and target != module_name(path):
+                graph[module_name(path)].add(target)
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph``: its strongly connected components of more than one
+    module (Tarjan's algorithm), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(module: str) -> None:
+        index[module] = low[module] = len(index)
+        stack.append(module)
+        for target in sorted(graph[module]):
+            if target not in index:
+                visit(target)
+                low[module] = min(low[module], low[target])
+            elif target in stack:
+                low[module] = min(low[module], index[target])
+        if low[module] == index[module]:
+            component = []
+            while True:
+                member = stack.pop()
+                component.append(member)
+                if member == module:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for module in sorted(graph):
+        if module not in index:
+            visit(module)
+    return found
+
+
+def test_no_import_circle():
+    """No two modules of the package import each other, directly or through others (a
+    type-only import counts too): each module can be read after those it imports."""
+    assert not circles(import_graph()), circles(import_graph())
+
+
+def test_circles_are_found():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert circles(graph) == [["a", "b", "c"]]
 
 
 def test_the_checker_sees_imports_everywhere(tmp_path, monkeypatch):
@@ -181,7 +225,7 @@ def test_the_checker_sees_imports_everywhere(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize(
     ("module", "layer"),
-    [("ba2c.files", 0), ("ba2c.fg.kernels", 1), ("ba2c.offpolicy.agent", 4), ("ba2c", 9)],
+    [("ba2c.files", 0), ("ba2c.fg.kernels", 1), ("ba2c.offpolicy.agent", 4), ("ba2c", 10)],
 )
 def test_layer_of(module, layer):
     assert layer_of(module) == layer

@@ -39,10 +39,19 @@ import traceback
 import typing
 from pathlib import Path
 
-from . import algorithms
+from . import algorithms, evaluation, training
 from .agent.config import field_docs
 from .errors import UsageError
-from .experiments.commands import DEFAULT_RESULTS
+from .experiments.commands import (
+    DEFAULT_RESULTS,
+    GridOptions,
+    add_run,
+    experiment_status,
+    export_command,
+    list_experiments,
+    run_experiment,
+    write_report_command,
+)
 from .files import write_atomically
 from .training import DEFAULT_ENV, DEFAULT_RUNS_DIR, RESUME_APPLIES
 
@@ -517,86 +526,80 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ---------------------------------------------------------------------------- dispatch
 def cmd_train(args: argparse.Namespace) -> int:
-    from .training import train
-
-    return train(
-        config_changes=_config_changes(args),
-        env=args.env,
-        steps=args.steps,
-        name=args.name,
-        runs_dir=args.runs_dir,
-        overwrite=args.overwrite,
-        tensorboard=args.tensorboard,
-        wandb=args.wandb,
-        progress=args.progress,
-        checkpoint_every=args.checkpoint_every,
-        resume=args.resume,
-        refused=_refused_by_resume(args) if args.resume else (),
-        algorithm=args.algo or algorithms.DEFAULT,
+    return training.train(
+        training.TrainOptions(
+            config_changes=_config_changes(args),
+            env=args.env,
+            steps=args.steps,
+            name=args.name,
+            runs_dir=args.runs_dir,
+            overwrite=args.overwrite,
+            tensorboard=args.tensorboard,
+            wandb=args.wandb,
+            progress=args.progress,
+            checkpoint_every=args.checkpoint_every,
+            resume=args.resume,
+            refused=_refused_by_resume(args) if args.resume else (),
+            algorithm=args.algo or algorithms.DEFAULT,
+        )
     )
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from .evaluation import evaluate
-
-    evaluate(args.run, args.episodes, args.seed)
+    evaluation.evaluate(args.run, args.episodes, args.seed)
     return 0
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from .evaluation import render
-
-    render(args.run, args.out, args.episodes, args.max_steps, args.fps, args.seed, args.stochastic)
+    evaluation.render(
+        args.run,
+        args.out,
+        episodes=args.episodes,
+        max_steps=args.max_steps,
+        fps=args.fps,
+        seed=args.seed,
+        stochastic=args.stochastic,
+    )
     return 0
 
 
-def cmd_experiment_list(args: argparse.Namespace) -> int:
-    from .experiments.commands import list_experiments
+def _grid_options(args: argparse.Namespace) -> GridOptions:
+    """The grid flags of an ``experiment run|status`` or ``report`` command line (each
+    command has its own of them), checked once."""
+    given = vars(args)
+    return GridOptions(
+        **{
+            field.name: given[field.name]
+            for field in dataclasses.fields(GridOptions)
+            if field.name in given
+        }
+    )
 
+
+def cmd_experiment_list(args: argparse.Namespace) -> int:
     return list_experiments()
 
 
 def cmd_experiment_run(args: argparse.Namespace) -> int:
-    from .experiments.commands import run_experiment
-
-    return run_experiment(
-        args.names,
-        args.seeds,
-        args.steps,
-        args.workers,
-        args.ray_address,
-        args.results,
-        args.progress_every,
-        args.data,
-    )
+    return run_experiment(args.names, _grid_options(args))
 
 
 def cmd_experiment_status(args: argparse.Namespace) -> int:
-    from .experiments.commands import experiment_status
-
-    return experiment_status(
-        args.names, args.seeds, args.steps, args.results, args.data, args.workers
-    )
+    return experiment_status(args.names, _grid_options(args))
 
 
 def cmd_experiment_add(args: argparse.Namespace) -> int:
-    from .experiments.commands import add_run
-
     add_run(args.run, args.results)
     return 0
 
 
 def cmd_experiment_export(args: argparse.Namespace) -> int:
-    from .experiments.commands import export_command
-
     export_command(args.results, args.data)
     return 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from .experiments.commands import write_report_command
-
-    write_report_command(args.names, args.results, args.out, args.seeds, args.steps, args.data)
+    write_report_command(args.names, _grid_options(args), args.out)
     return 0
 
 

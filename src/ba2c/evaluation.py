@@ -12,6 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from . import run_folder as rf
+from .agent.env_source import make_env
+from .agent.persistence import model_file
+from .algorithms import load_model, of_model_file
 from .errors import UsageError
 from .files import atomic_path
 
@@ -62,12 +65,9 @@ def evaluate(run: str, episodes: int = 10, seed: int = 12345) -> dict[str, np.nd
     """Returns of ``episodes`` episodes of the deterministic (mean) and of the stochastic
     (exploration) policy of the run folder (or model file) ``run``; prints mean, std, min
     and max of each."""
-    from .agent.envs import make_env
-    from .algorithms import of_model_file
-
     _require_positive(episodes=episodes)
     _require_seed(seed)
-    path = rf.run_model_file(run)
+    path = model_file(run)
     algorithm = of_model_file(path)
     model = algorithm.model_class.load(path)
     env = make_env(model.env_source)
@@ -157,16 +157,13 @@ def render(
         )
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # headless: no ALSA messages
-    from .agent.envs import make_env
-    from .algorithms import load_model
-
     path = Path(out)
     if path.suffix.lower() not in (".mp4", ".gif"):
         raise UsageError(f"--out {path}: the file must end in .mp4 or .gif")
     _require_positive(episodes=episodes, max_steps=max_steps, fps=fps)
     _require_seed(seed)
     rf.require_writable(path.parent, "--out", out)
-    model = load_model(rf.run_model_file(run))
+    model = load_model(model_file(run))
     if model.env_id is None:
         raise UsageError(
             "this run was trained on an environment factory; render it from "

@@ -98,8 +98,11 @@ try:
 except ImportError:  # pragma: no cover - not POSIX (Windows): runs are not locked
     fcntl = None
 
+from . import __version__
+from .agent.curve import base_case, rewards_from_curve
 from .agent.loop import CheckpointTarget
-from .errors import DamagedRunError, MissingFileError, RunBusyError, UsageError
+from .agent.persistence import MODEL_FILE
+from .errors import DamagedRunError, RunBusyError, UsageError
 from .files import atomic_text, fsync_folder, write_atomically
 
 CONFIG, RECORD, CURVE, EPISODES, METRICS = (
@@ -109,7 +112,7 @@ CONFIG, RECORD, CURVE, EPISODES, METRICS = (
     "episodes.csv",
     "metrics.csv",
 )
-MODEL, CHECKPOINT, CURVE_PLOT, ERROR = "model.zip", "checkpoint.zip", "curve.png", "error.txt"
+MODEL, CHECKPOINT, CURVE_PLOT, ERROR = MODEL_FILE, "checkpoint.zip", "curve.png", "error.txt"
 #: The entries of a ``ba2c train`` run's config.json beside the config fields (runs of
 #: older versions have no ``algorithm``: they are BA2C runs).
 CONFIG_KEYS = ("env", "algorithm", "total_steps")
@@ -380,20 +383,6 @@ def _reading(path: Path) -> Iterator[None]:
         ) from error
 
 
-def run_model_file(run: str | os.PathLike[str]) -> Path:
-    """The trained model of a run folder (``model.zip``), or ``run`` itself if it is the
-    model file; a one-line FileNotFoundError when there is none."""
-    path = Path(run)
-    if path.is_dir():
-        path = path / MODEL
-    if not path.exists():
-        raise MissingFileError(
-            f"no trained model at {path}: give a run folder written by "
-            "'ba2c train' (it holds model.zip) or the model file itself"
-        )
-    return path
-
-
 # ---------------------------------------------------------------------------- tables
 def _write_csv(path: Path, header: Iterable[str], rows: Iterable[Iterable]) -> None:
     with atomic_text(path, newline="") as handle:
@@ -459,14 +448,6 @@ def read_metrics(folder: Path) -> dict[str, np.ndarray]:
             )
             for name in rows[0]
         }
-
-
-def write_curve_plot(folder: Path, curve: np.ndarray, title: str) -> Path:
-    """``curve.png``: the run's learning curve (drawn by :mod:`ba2c.experiments.plots`,
-    like the report's figures)."""
-    from .experiments.plots import plot_run
-
-    return plot_run(curve, title, folder / CURVE_PLOT)
 
 
 # ---------------------------------------------------------------------------- config
@@ -633,8 +614,6 @@ def _git_commit() -> dict[str, Any]:
 def provenance() -> dict[str, Any]:
     """Where a run was made: ba2c's version and git commit, Python, the versions of the
     installed libraries of :data:`PROVENANCE_LIBRARIES`, the platform and the host."""
-    from . import __version__
-
     libraries = {}
     for name in PROVENANCE_LIBRARIES:
         try:
@@ -766,16 +745,12 @@ def bin_metric(
 def initial_reward(curve: np.ndarray, start: float, steps: int = INITIAL_STEPS) -> float:
     """The mean reward of the curve's first ``steps`` env steps, recovered from the curve
     (the EMA inverted; ``start``: the curve's value before the first step)."""
-    from .agent.curve import rewards_from_curve
-
     return float(rewards_from_curve(np.asarray(curve[:steps]), start).mean())
 
 
 def _curve_start(record: dict[str, Any]) -> float:
     """The curve's start of a run: its config's ``curve_base`` if set, else its env's base
     case (as the agent and the baselines start it)."""
-    from .agent.curve import base_case
-
     settings = (record.get("config") or {}).get("settings") or {}
     if settings.get("curve_base") is not None:
         return float(settings["curve_base"])
