@@ -36,6 +36,19 @@ EARLY = 25_600
 #: BOAC's early step (its runs are 50k).
 EARLY_BOAC = 10_000
 
+#: The 8 environments, in the order a whole-run study goes through them (a seed at a time):
+#: the two the candidates move most first.
+EVERY_ENV = (
+    "HalfCheetah-v5",
+    "Pendulum-v1",
+    "Swimmer-v5",
+    "InvertedDoublePendulum-v5",
+    "Reacher-v5",
+    "BipedalWalker-v3",
+    "InvertedPendulum-v5",
+    "MountainCarContinuous-v0",
+)
+
 #: Per-update metrics kept (every 10th update) in each run's file.
 TRACED = (
     "action/std/p50",
@@ -248,16 +261,7 @@ STUDIES: dict[str, dict[str, Any]] = {
     # 1.14 with normalised inputs).
     "ba2c-frozen": {
         "algorithm": "ba2c",
-        "envs": (
-            "HalfCheetah-v5",
-            "Pendulum-v1",
-            "Swimmer-v5",
-            "InvertedDoublePendulum-v5",
-            "Reacher-v5",
-            "BipedalWalker-v3",
-            "InvertedPendulum-v5",
-            "MountainCarContinuous-v0",
-        ),
+        "envs": EVERY_ENV,
         "seeds": (100, 101, 102),
         "steps": 256_000,
         "candidates": {
@@ -272,16 +276,7 @@ STUDIES: dict[str, dict[str, Any]] = {
     # alpha 0.1 lifted Pendulum's start (ba2c-early2, seed 100: -5.63 against -6.04).
     "ba2c-frozen-alpha": {
         "algorithm": "ba2c",
-        "envs": (
-            "HalfCheetah-v5",
-            "Pendulum-v1",
-            "Swimmer-v5",
-            "InvertedDoublePendulum-v5",
-            "Reacher-v5",
-            "BipedalWalker-v3",
-            "InvertedPendulum-v5",
-            "MountainCarContinuous-v0",
-        ),
+        "envs": EVERY_ENV,
         "seeds": (100, 101, 102),
         "steps": 256_000,
         "candidates": {
@@ -296,16 +291,7 @@ STUDIES: dict[str, dict[str, Any]] = {
     # Three-step targets on the raw observations, every environment, the whole run.
     "ba2c-nstep3-raw": {
         "algorithm": "ba2c",
-        "envs": (
-            "HalfCheetah-v5",
-            "Pendulum-v1",
-            "Swimmer-v5",
-            "InvertedDoublePendulum-v5",
-            "Reacher-v5",
-            "BipedalWalker-v3",
-            "InvertedPendulum-v5",
-            "MountainCarContinuous-v0",
-        ),
+        "envs": EVERY_ENV,
         "seeds": (100, 101, 102),
         "steps": 256_000,
         "candidates": {"nstep3": {"n_step": 3}},
