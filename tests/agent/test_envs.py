@@ -11,7 +11,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from ba2c.agent.envs import BatchState, EnvBatch, EnvironmentFaultError, env_source_of
+from ba2c.agent import envs as envs_module
+from ba2c.agent.envs import (
+    BatchState,
+    EnvBatch,
+    EnvironmentFaultError,
+    env_source_of,
+    presampled_actions,
+)
 from tests.conftest import FaultyPendulum, NaNEnv, TerminatingEnv
 
 
@@ -165,3 +172,46 @@ def test_env_source_of_an_instance():
     assert env_source_of(NaNEnv) is NaNEnv
     with pytest.raises(ValueError, match="it was not created by gymnasium.make"):
         env_source_of(NaNEnv())
+
+
+
+@pytest.mark.parametrize(
+    "space",
+    [
+        gym.spaces.Box(-2.0, 2.0, (1,)),
+        gym.spaces.Box(np.array([-1.0, 0.0, -3.0]), np.array([1.0, 0.5, 3.0]), dtype=np.float32),
+        gym.spaces.Box(-1.0, 1.0, (2, 3), dtype=np.float64),
+    ],
+)
+def test_presampled_actions_are_the_samples_and_leave_the_stream_as_sample_does(space):
+    twin = pickle.loads(pickle.dumps(space))
+    space.seed(7)
+    twin.seed(7)
+    drawn = presampled_actions(space, 25)
+    expected = np.stack([twin.sample() for _ in range(25)])
+    assert drawn.dtype == expected.dtype == space.dtype
+    np.testing.assert_array_equal(drawn, expected)
+    np.testing.assert_array_equal(space.sample(), twin.sample())  # the streams go on alike
+
+
+@pytest.mark.parametrize(
+    "space",
+    [
+        gym.spaces.Discrete(3),
+        gym.spaces.Box(-np.inf, 1.0, (2,)),
+        gym.spaces.Box(0, 5, (2,), dtype=np.int64),
+    ],
+)
+def test_presampled_actions_leave_other_spaces_to_sample(space):
+    assert presampled_actions(space, 4) is None
+
+
+def test_pre_execution_with_presampled_actions_ends_where_one_sample_per_step_does(monkeypatch):
+    fast = _batch("Pendulum-v1", n=3)
+    fast.start(2)
+    monkeypatch.setattr(envs_module, "presampled_actions", lambda space, count: None)
+    slow = _batch("Pendulum-v1", n=3)
+    slow.start(2)
+    np.testing.assert_array_equal(fast.obs, slow.obs)
+    np.testing.assert_array_equal(fast.episode_return, slow.episode_return)
+    np.testing.assert_array_equal(fast.episode_length, slow.episode_length)

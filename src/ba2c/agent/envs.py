@@ -31,6 +31,7 @@ its own list.
 from __future__ import annotations
 
 import dataclasses
+import math
 import pickle
 import warnings
 from collections.abc import Callable
@@ -48,6 +49,30 @@ EnvSource = str | Callable[[], gym.Env]
 
 #: Version of the environment snapshot (``envs.pkl`` of a checkpoint).
 SNAPSHOT_FORMAT = 2
+
+
+def presampled_actions(space: gym.Space, count: int) -> np.ndarray | None:
+    """``count`` consecutive ``space.sample()`` results drawn in one call, bit for bit
+    the same values and leaving ``space``'s random stream where the ``count`` calls
+    would; ``None`` for a space this does not cover (the caller then calls ``sample``).
+
+    Covered: a plain :class:`gymnasium.spaces.Box` of a floating type bounded on every
+    side, which is every continuous-control action space. Its ``sample`` draws one
+    ``uniform(low, high)`` double per coordinate, in C order, and casts the vector to
+    the space's type; one ``uniform`` call over ``(count, *shape)`` draws the same
+    doubles in the same order (``tests/agent/test_envs.py`` checks it against
+    ``sample``). Why: pre-execution takes up to ``factor * n_envs`` random actions per
+    environment, and Gymnasium's ``sample`` costs more per call than the step itself.
+    The actions are drawn before the steps they feed, so an environment must not draw
+    from its action space's stream inside ``step`` (none of Gymnasium's do)."""
+    if type(space) is not gym.spaces.Box or space.dtype.kind != "f":
+        return None
+    if not (np.all(space.bounded_below) and np.all(space.bounded_above)):
+        return None
+    draws = space.np_random.uniform(
+        low=space.low.ravel(), high=space.high.ravel(), size=(count, space.low.size)
+    )
+    return draws.reshape((count, *space.shape)).astype(space.dtype)
 
 
 class EnvironmentFaultError(RuntimeError):
@@ -341,8 +366,12 @@ class EnvBatch:
             obs, reward, terminated, truncated, info = output
             reward = float(reward)
             checked = (obs, reward, bool(terminated), bool(truncated), info)
-        for _, message in self._faults([index], output[0][None], np.array([reward]), where):
-            raise EnvironmentFaultError(message)
+        # A cheap probe first (one sum, finite if every value is; it can overflow only
+        # for huge finite values, which the exact check then clears): this runs once per
+        # pre-execution step, where the exact check's array work cost more than the step.
+        if not math.isfinite(reward + float(output[0].sum())):
+            for _, message in self._faults([index], output[0][None], np.array([reward]), where):
+                raise EnvironmentFaultError(message)
         return checked
 
     # ------------------------------------------------------------------ running
@@ -376,10 +405,13 @@ class EnvBatch:
             self._reset_one(i, seed=reset_seeds[i])
         stale = state.obs.copy()
         for i, env in enumerate(self.envs):
-            for _ in range(pre_execution_factor * (i + 1)):
+            count = pre_execution_factor * (i + 1)
+            actions = presampled_actions(env.action_space, count)
+            for step in range(count):
+                action = env.action_space.sample() if actions is None else actions[step]
                 try:
                     obs, reward, terminated, truncated, _ = self._checked(
-                        i, "pre-execution", lambda env=env: env.step(env.action_space.sample())
+                        i, "pre-execution", lambda env=env, action=action: env.step(action)
                     )
                 except EnvironmentFaultError:
                     if self.on_error != "reset":
