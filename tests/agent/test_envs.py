@@ -174,7 +174,6 @@ def test_env_source_of_an_instance():
         env_source_of(NaNEnv())
 
 
-
 @pytest.mark.parametrize(
     "space",
     [
