@@ -158,6 +158,10 @@ def test_ba2c_on_two_threads_equals_the_sequential_run_across_a_resume(tmp_path)
     _assert_same(_ba2c_fingerprint(sequential), _ba2c_fingerprint(resumed))
     _assert_same_metrics(sequential.last_metrics, resumed.last_metrics)
     assert "critic/fallbacks" in resumed.last_metrics  # the FG diagnostics are there too
+    # the realised shifts, predicted on the training threads, are those predicted after
+    assert resumed._trainer.side_by_side([resumed.critic, resumed.actor])
+    assert not sequential._trainer.side_by_side([sequential.critic, sequential.actor])
+    assert any(name.startswith("critic/realised_shift") for name in resumed.last_metrics)
 
 
 def test_boac_on_two_threads_equals_the_sequential_run_across_a_resume(tmp_path):

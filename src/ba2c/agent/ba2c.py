@@ -254,11 +254,8 @@ class BA2C(Agent):
             cfg.pseudo_target,
             base=self._target_base(obs, mean),
         )
-        self._trainer.train(  # 6 and 8, in this order or side by side
-            [
-                (self.critic, obs, td_mean[:, None], td_std[:, None]),
-                (self.actor, obs, target_mean, target_std),
-            ]
+        trained = self._train(  # 6 and 8, in this order or side by side
+            obs, td_mean[:, None], td_std[:, None], target_mean, target_std
         )
         metrics = {
             "action/mean": raw_mean,
@@ -282,13 +279,47 @@ class BA2C(Agent):
             ),
             **self._fault_metrics(envs, result),
             **(
-                self._realised_shift(obs, mean, target_mean, v_mean, td_mean)
+                self._realised_shift(obs, mean, target_mean, v_mean, td_mean, trained)
                 if cfg.log_realised_shift
                 else {}
             ),
             **self._diagnostics(),
         }
         return self._bookkeeping(envs, result, rewards, metrics)  # 9
+
+    def _train(
+        self,
+        obs: np.ndarray,
+        td_mean: np.ndarray,
+        td_std: np.ndarray,
+        target_mean: np.ndarray,
+        target_std: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Steps 6 and 8: the critic trained on the TD targets, the actor on the pseudo
+        targets (:class:`~ba2c.approximators.parallel.TrainingThreads`).
+
+        Side by side, each thread also predicts its network's new means at ``obs`` right
+        after training it, when the option ``log_realised_shift`` needs them: returns
+        ``(critic's new means, actor's new means)``, else None (:meth:`_realised_shift`
+        then predicts, actor first, as it always did for approximators that run in
+        order). These predictions draw no random numbers, so where they run does not
+        change them."""
+        jobs = [(self.critic, obs, td_mean, td_std), (self.actor, obs, target_mean, target_std)]
+        if not (
+            self.config.log_realised_shift and self._trainer.side_by_side([self.critic, self.actor])
+        ):
+            self._trainer.train(jobs)
+            return None
+
+        def train_and_predict(job: tuple) -> np.ndarray:
+            approximator, X, mean, std = job
+            approximator.train(X, mean, std)
+            return approximator.predict(X)[0]
+
+        new_value, new_mean = self._trainer.run(
+            [lambda job=job: train_and_predict(job) for job in jobs]
+        )
+        return new_value, new_mean
 
     def _target_base(self, obs: np.ndarray, mean: np.ndarray) -> np.ndarray | None:
         """The mean the actor's pseudo targets step from: the one the action was drawn
@@ -369,16 +400,21 @@ class BA2C(Agent):
         target_mean: np.ndarray,
         v_mean: np.ndarray,
         td_mean: np.ndarray,
+        trained: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> dict[str, np.ndarray]:
         """How far the update moved the actor's mean and the critic's value, absolute and
-        relative to the targets' shift (option ``log_realised_shift``)."""
+        relative to the targets' shift (option ``log_realised_shift``). ``trained``: the
+        critic's and the actor's new means at ``obs`` if :meth:`_train` predicted them."""
         cfg = self.config
+        if trained is None:
+            actor_mean = self.actor.predict(obs)[0]
+            critic_mean = self.critic.predict(obs)[0]
+        else:
+            critic_mean, actor_mean = trained
         new_mean = np.clip(
-            self.actor.predict(obs)[0],
-            cfg.action_clip * self.action_low,
-            cfg.action_clip * self.action_high,
+            actor_mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high
         )
-        new_value = self.critic.predict(obs)[0][:, 0]
+        new_value = critic_mean[:, 0]
         actor_shift = np.abs(new_mean - mean)
         critic_shift = np.abs(new_value - v_mean)
         return {

@@ -123,17 +123,24 @@ class TrainingThreads:
             first = _call(jobs[0])
             return _gather([first, *(future.result() for future in futures)])
 
+    def side_by_side(self, approximators: Iterable[Approximator]) -> bool:
+        """Whether :meth:`train` runs these approximators' trainings on several threads:
+        more than one thread, and every approximator says its training may run beside
+        another's (``parallel_training``: the FG-BNN, whose training and prediction draw
+        no random numbers; the torch-based ones share torch's global random stream and
+        run in order)."""
+        return self.threads > 1 and all(
+            getattr(approximator, "parallel_training", False) for approximator in approximators
+        )
+
     def train(
         self, jobs: Sequence[tuple[Approximator, np.ndarray, np.ndarray, np.ndarray]]
     ) -> None:
-        """``approximator.train(X, target_mean, target_std)`` for each job (in parallel
-        only if every approximator says its training may run beside another's,
-        ``parallel_training``: the FG-BNN; the torch-based ones share torch's global
-        random stream and run in order)."""
-        parallel = all(getattr(job[0], "parallel_training", False) for job in jobs)
+        """``approximator.train(X, target_mean, target_std)`` for each job, side by side
+        if :meth:`side_by_side` says so, else in order."""
         self.run(
             [lambda job=job: job[0].train(job[1], job[2], job[3]) for job in jobs],
-            parallel=parallel,
+            parallel=self.side_by_side(job[0] for job in jobs),
         )
 
     def close(self) -> None:
