@@ -280,8 +280,8 @@ def _add_train(commands, common) -> None:
         metavar="RUN",
         default=None,
         help="continue the run in folder RUN from its last checkpoint (its config is used; "
-        "--steps may raise the total; --tensorboard, --progress, --checkpoint-every and "
-        "--wandb apply; other flags are refused)",
+        "--steps may raise the total; --tensorboard, --progress, --checkpoint-every, "
+        "--wandb and --threads apply; other flags are refused)",
     )
     _add_config_flags(train)
     train.set_defaults(handler=cmd_train)

@@ -31,7 +31,7 @@ DEFAULT_ENV, DEFAULT_RUNS_DIR = "Pendulum-v1", "runs"
 RUN_FILES = (rf.CONFIG, rf.MODEL, rf.CURVE, rf.CURVE_PLOT, rf.METRICS, rf.EPISODES, rf.RECORD)
 #: Settings of ``ba2c train`` that ``--resume`` applies (the run's own config.json decides
 #: the rest).
-RESUME_APPLIES = ("steps", "tensorboard", "wandb", "progress", "checkpoint_every")
+RESUME_APPLIES = ("steps", "tensorboard", "wandb", "progress", "checkpoint_every", "threads")
 #: BA2C's default updates between checkpoints (each algorithm has its own,
 #: ``algorithms.AGENTS[name].checkpoint_every``, the default of ``--checkpoint-every``).
 CHECKPOINT_EVERY = algorithms.AGENTS[algorithms.DEFAULT].checkpoint_every
@@ -138,7 +138,8 @@ def _resume_run(
         raise UsageError(
             f"--resume {folder} continues the run with its own settings (its config.json); "
             f"it cannot apply {', '.join(refused)}. Drop them (--steps, --tensorboard, "
-            "--progress, --checkpoint-every and --wandb apply), or start a new run instead"
+            "--progress, --checkpoint-every, --wandb and --threads apply), or start a new "
+            "run instead"
         )
     config_path, checkpoint = folder / rf.CONFIG, folder / rf.CHECKPOINT
     if not folder.is_dir():
@@ -402,6 +403,9 @@ def _train(
         model, env_id, config, total = _resume_run(
             folder, steps, tensorboard, wandb, refused, lock_of
         )
+        if "threads" in config_changes:  # never changes the run's result (not in its key)
+            model.use_threads(config_changes["threads"])
+            config = model.config
     else:
         agent = algorithms.get(algorithm)
         foreign = algorithms.foreign_settings(agent, list(config_changes))

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 from pathlib import Path
 
 import pytest
 
 import ba2c.run_folder as run_folder
+from ba2c import BA2C
 from ba2c.cli import main
 
 TINY = ["--n-envs", "4", "--steps", "16", "--pre-execution-factor", "1", "--no-progress"]
@@ -256,3 +258,15 @@ def test_a_run_folder_of_an_unknown_algorithm_is_refused(run, capsys):
     assert err.count("\n") == 1 and _files(run) == before
     assert main(["train", "--resume", str(run), "--algo", "boac"]) == 2
     assert "it cannot apply --algo" in capsys.readouterr().err
+
+
+def test_resume_takes_threads_and_continues_the_run_as_it_would_have(run, tmp_path):
+    """--threads never changes a run's result (it is not in the run's key): a resume may
+    set it, and the run goes on as the one resumed without it."""
+    twin = tmp_path / "twin"
+    shutil.copytree(run, twin)
+    args = ["train", "--steps", "32"]
+    assert main([*args, "--resume", str(run), "--threads", "2"]) == 0
+    assert main([*args, "--resume", str(twin)]) == 0
+    assert (run / "curve.csv").read_text() == (twin / "curve.csv").read_text()
+    assert BA2C.load(run / "checkpoint.zip").config.threads == 2

@@ -18,6 +18,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ..approximators.parallel import TrainingThreads
 from .curve import LearningCurve, base_case
 from .env_state import ResumeGuarantee, resume_guarantee
 from .envs import EnvBatch, EnvSource, StepResult, check_spaces, env_id_of, env_source_of, make_env
@@ -172,6 +173,15 @@ class Agent:
         """Whether a checkpoint of this model holds its environments' complete state, so
         that a resumed run is bit-identical to an uninterrupted one."""
         return self.resume_guarantee.exact
+
+    def use_threads(self, threads: int | None) -> None:
+        """Train on ``threads`` threads from now on (the option ``threads``; ``None``:
+        as many as the machine has physical cores, :mod:`ba2c.approximators.parallel`).
+        A run's result does not depend on it and it is not part of the run's key, so a
+        resumed run may change it (``ba2c train --resume RUN --threads N``)."""
+        self.config = self.config.replace(threads=threads)
+        self._trainer.close()
+        self._trainer = TrainingThreads(self.config.threads)
 
     def close(self) -> None:
         """Close the environments."""
