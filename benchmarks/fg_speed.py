@@ -12,8 +12,10 @@ thread. The timings are interleaved (one FG call, one torch call, one FG predict
 torch forward, repeated), so drift of the shared machine's speed hits both sides alike;
 each ratio is the median of the per-round ratios.
 
-Then two rows for the threads of :mod:`ba2c.approximators.parallel`: two fresh 3-64-64-1
-nets trained on one batch, one after the other and on two threads; and a whole default
+Then the rows for the threads of :mod:`ba2c.approximators.parallel`: two fresh 3-64-64-1
+nets trained on one batch, one after the other, on two threads and on two plain Python
+threads, with each training's CPU time alone and beside the other (more CPU time beside
+the other: contention in the hardware; wall time beyond it: waiting); and a whole default
 BA2C update on Pendulum-v1 (256 envs, fg/fg: acting, env step, targets, both trainings,
 metrics) in four forms, float64 or float32, one thread or two, each round one update of
 each, reported against the sequential float64 update.
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import threading
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -123,23 +126,55 @@ def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) ->
     return result
 
 
-def measure_two_trainings(rounds: int, rng: np.random.Generator) -> tuple[float, float, float]:
-    """Median ms of two fresh 3-64-64-1 nets' ``train_batch`` on one 256-row batch, one
-    after the other and on two threads, and the median per-round ratio."""
+def measure_two_trainings(rounds: int, rng: np.random.Generator) -> dict[str, float]:
+    """Two fresh 3-64-64-1 nets' ``train_batch`` on one 256-row batch: one after the
+    other, on the two threads of :class:`TrainingThreads` and on two plain
+    ``threading.Thread`` s, interleaved. Returns median ms of each form (``one``,
+    ``pool``, ``plain``), the median per-round ratios of ``one`` to the threaded forms,
+    and each training's own CPU time (``time.thread_time``, median ms) alone and beside
+    the other on the pool: a training that takes more CPU time beside the other meets
+    contention in the hardware (caches, memory, clock), a threaded form whose wall time
+    exceeds its trainings' CPU time waits (for the GIL or a thread)."""
     nets = [FactorGraphNet(3, default_layers(1, 0.05), seed=seed) for seed in (0, 1)]
     X = rng.normal(size=(BATCH, 3))
     Y = np.tanh(X[:, :1])
-    jobs = [lambda net=net: net.train_batch(X, Y) for net in nets]
+    cpu: list[float] = [0.0, 0.0]
+
+    def job(k: int) -> None:
+        start = time.thread_time()
+        nets[k].train_batch(X, Y)
+        cpu[k] = time.thread_time() - start
+
+    jobs = [lambda k=k: job(k) for k in (0, 1)]
     sequential, threaded = TrainingThreads(1), TrainingThreads(2)
+
+    def plain() -> None:
+        started = [threading.Thread(target=fn) for fn in jobs]
+        for thread in started:
+            thread.start()
+        for thread in started:
+            thread.join()
+
     for _ in range(3):
-        sequential.run(jobs), threaded.run(jobs)
-    one, two = [], []
+        sequential.run(jobs), threaded.run(jobs), plain()
+    times: dict[str, list[float]] = {"one": [], "pool": [], "plain": []}
+    cpu_alone: list[float] = []
+    cpu_beside: list[float] = []
     for _ in range(rounds):
-        one.append(_clock(lambda: sequential.run(jobs)))
-        two.append(_clock(lambda: threaded.run(jobs)))
+        times["one"].append(_clock(lambda: sequential.run(jobs)))
+        cpu_alone += cpu
+        times["pool"].append(_clock(lambda: threaded.run(jobs)))
+        cpu_beside += cpu
+        times["plain"].append(_clock(plain))
     threaded.close()
-    ratio = statistics.median(a / b for a, b in zip(one, two, strict=True))
-    return 1e3 * statistics.median(one), 1e3 * statistics.median(two), ratio
+    result = {name: 1e3 * statistics.median(values) for name, values in times.items()}
+    for name in ("pool", "plain"):
+        result[f"{name}_ratio"] = statistics.median(
+            a / b for a, b in zip(times["one"], times[name], strict=True)
+        )
+    result["cpu_alone"] = 1e3 * statistics.median(cpu_alone)
+    result["cpu_beside"] = 1e3 * statistics.median(cpu_beside)
+    return result
 
 
 #: The BA2C update forms: (precision, threads).
@@ -219,10 +254,15 @@ def main() -> None:
     )
     print()
     print(f"physical cores available: {physical_cores()}")
-    one, two, ratio = measure_two_trainings(args.rounds, rng)
+    two = measure_two_trainings(args.rounds, rng)
     print(
-        f"two 3-64-64-1 train_batch: {one:.2f} ms one after the other, {two:.2f} ms on two "
-        f"threads: {ratio:.2f}x"
+        f"two 3-64-64-1 train_batch: {two['one']:.2f} ms one after the other, "
+        f"{two['pool']:.2f} ms on two threads: {two['pool_ratio']:.2f}x "
+        f"(two plain threads {two['plain']:.2f} ms: {two['plain_ratio']:.2f}x)"
+    )
+    print(
+        f"CPU time of one train_batch: {two['cpu_alone']:.2f} ms alone, "
+        f"{two['cpu_beside']:.2f} ms beside the other"
     )
     print(f"{'BA2C Pendulum update':<24}{'ms':>8}{'speed-up':>10}")
     for (precision, threads), (ms, speedup) in measure_updates(args.updates).items():
