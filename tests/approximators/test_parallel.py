@@ -7,6 +7,7 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -19,6 +20,7 @@ from ba2c.approximators.parallel import (
     set_default_threads,
 )
 from ba2c.experiments.runner import RunSpec
+from tests.conftest import FaultyPendulum
 
 
 def _sysfs(root: Path, cores: dict[int, tuple[int, int]]) -> Path:
@@ -201,3 +203,33 @@ def test_grid_pool_workers_train_on_one_thread(monkeypatch):
     finally:
         set_default_threads(None)
         signal.signal(signal.SIGINT, previous)
+
+
+def test_ba2c_with_dropped_transitions_on_two_threads_equals_the_sequential_run():
+    """The critic's values at the inputs are predicted beside the environment step on two
+    threads; where a fault drops transitions they are predicted again at the kept ones."""
+
+    def faulty() -> gym.Env:
+        return FaultyPendulum("nan_obs", every=5)
+
+    settings = {"n_envs": 6, "hidden_sizes": (8, 8), "on_env_error": "reset", "seed": 3}
+    sequential = BA2C(faulty, threads=1, **settings).learn(6 * 8)
+    threaded = BA2C(faulty, threads=2, **settings).learn(6 * 8)
+    assert threaded._trainer.side_by_side([threaded.critic])
+    assert sequential.envs.fault_count == threaded.envs.fault_count > 0
+    _assert_same(_ba2c_fingerprint(sequential), _ba2c_fingerprint(threaded))
+    _assert_same_metrics(sequential.last_metrics, threaded.last_metrics)
+    threaded.close()
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_started_job_returns_its_result_or_raises_its_error_when_waited_for(threads):
+    trainer = TrainingThreads(threads)
+    ran_on = []
+    wait = trainer.start(lambda: ran_on.append(threading.current_thread()) or 7)
+    assert wait() == 7
+    assert (ran_on[0] is threading.main_thread()) == (threads == 1)
+    failing = trainer.start(lambda: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        failing()
+    trainer.close()

@@ -198,7 +198,11 @@ class BA2C(Agent):
             self.action_low,
             self.action_high,
         )
-        result = envs.step(action)  # 3
+        values_at_inputs = self._start_values(inputs)  # 4's first half, beside the step
+        try:
+            result = envs.step(action)  # 3
+        finally:
+            early_values = values_at_inputs()
         learning_rewards = (
             result.rewards
             if self.reward_scaler is None
@@ -227,7 +231,9 @@ class BA2C(Agent):
             )
         if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
             return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
-        v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)  # 4
+        v_mean, v_std, v_next, v_next_std = self._values(  # 4
+            obs, next_obs, early_values if not result.dropped else None
+        )
         td_mean, td_std = td_targets(
             learning_rewards, v_next, v_next_std, terminated, discount, cfg.bootstrap_on_terminal
         )
@@ -378,11 +384,41 @@ class BA2C(Agent):
             discount,
         )
 
-    def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _start_values(
+        self, inputs: np.ndarray
+    ) -> Callable[[], tuple[np.ndarray, np.ndarray] | None]:
+        """The critic's prediction at this step's inputs (step 4's ``mV, sV``), started
+        on a training thread so that it runs while the environments step: where the
+        trainings run side by side (the FG-BNN's prediction draws no random numbers and
+        releases the GIL) and the transitions' states are these inputs (no n-step
+        targets). Returns a function that waits for it: the prediction, or None where
+        :meth:`_values` predicts itself (also if this prediction raised: it then raises
+        there, where it always did)."""
+        if self.nstep is not None or not self._trainer.side_by_side([self.critic]):
+            return lambda: None
+        wait = self._trainer.start(lambda: self.critic.predict(inputs))
+
+        def prediction() -> tuple[np.ndarray, np.ndarray] | None:
+            try:
+                return wait()
+            except Exception:
+                return None
+
+        return prediction
+
+    def _values(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        at_obs: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, ...]:
         """Step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'
-        (docs/algorithm.md §2.4, §5.9). They are two predictions: a sampling critic (IVON)
+        (docs/algorithm.md §2.4, §5.9); ``at_obs``: the critic's prediction at ``obs`` if
+        :meth:`_start_values` made it. They are two predictions: a sampling critic (IVON)
         draws separate posterior samples for them, as the reference does."""
-        v_mean, v_std = (column[:, 0] for column in self.critic.predict(obs))
+        if at_obs is None:
+            at_obs = self.critic.predict(obs)
+        v_mean, v_std = (column[:, 0] for column in at_obs)
         v_next, v_next_std = (column[:, 0] for column in self.critic.predict(next_obs))
         if self.config.ignore_std:
             v_std = np.full_like(v_mean, self.config.beta_critic)

@@ -115,13 +115,21 @@ class TrainingThreads:
         if self.threads <= 1 or len(jobs) <= 1 or not parallel:
             return _gather([_call(job) for job in jobs])
         with self._lock:  # one update at a time uses the pool
-            if self._pool is None:
-                self._pool = ThreadPoolExecutor(
-                    max_workers=self.threads - 1, thread_name_prefix="ba2c-train"
-                )
-            futures: list[Future] = [self._pool.submit(_call, job) for job in jobs[1:]]
+            futures: list[Future] = [self._get_pool().submit(_call, job) for job in jobs[1:]]
             first = _call(jobs[0])
             return _gather([first, *(future.result() for future in futures)])
+
+    def start(self, job: Callable[[], T]) -> Callable[[], T]:
+        """Start ``job`` on a pool thread (with one thread: call it here, now) and return
+        a function that waits for its result and returns it (or raises its error). The
+        caller must wait before it touches anything the job reads or writes, and before
+        its next :meth:`run`."""
+        if self.threads <= 1:
+            outcome = _call(job)
+            return lambda: _gather([outcome])[0]
+        with self._lock:
+            future = self._get_pool().submit(_call, job)
+        return lambda: _gather([future.result()])[0]
 
     def side_by_side(self, approximators: Iterable[Approximator]) -> bool:
         """Whether :meth:`train` runs these approximators' trainings on several threads:
@@ -142,6 +150,14 @@ class TrainingThreads:
             [lambda job=job: job[0].train(job[1], job[2], job[3]) for job in jobs],
             parallel=self.side_by_side(job[0] for job in jobs),
         )
+
+    def _get_pool(self) -> ThreadPoolExecutor:
+        """The pool of ``threads - 1`` threads, started at first use (hold the lock)."""
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(
+                max_workers=self.threads - 1, thread_name_prefix="ba2c-train"
+            )
+        return self._pool
 
     def close(self) -> None:
         """Stop the threads (they are started again if needed)."""
