@@ -7,10 +7,11 @@ For the 3-64-64-1 and 17-64-64-6 shapes it prints the ratios
 - ``predict`` (256 rows) / that MLP's forward pass on 256 rows under ``no_grad``,
 
 plus the absolute median times, and the same ``train_batch`` with ``precision='float32'``
-(its ratio to the Adam step and float64's time over float32's). PyTorch runs on one
-thread. The timings are interleaved (one FG call, one torch call, one FG predict, one
-torch forward, repeated), so drift of the shared machine's speed hits both sides alike;
-each ratio is the median of the per-round ratios.
+(its ratio to the Adam step and float64's time over float32's), and that ratio for the
+3-64-64-1 net without its LeakyReLU layers (the sweeps that float32 speeds up, alone).
+PyTorch runs on one thread. The timings are interleaved (one FG call, one torch call, one
+FG predict, one torch forward, repeated), so drift of the shared machine's speed hits
+both sides alike; each ratio is the median of the per-round ratios.
 
 Then the rows for the threads of :mod:`ba2c.approximators.parallel`: two fresh 3-64-64-1
 nets trained on one batch, one after the other, on two threads and on two plain Python
@@ -38,7 +39,7 @@ import torch
 
 from ba2c import BA2C
 from ba2c.approximators.parallel import TrainingThreads, physical_cores
-from ba2c.fg import FactorGraphNet, default_layers
+from ba2c.fg import FactorGraphNet, Linear, Regression, default_layers
 
 BATCH = 256
 SHAPES = [(3, 1), (17, 6)]
@@ -124,6 +125,27 @@ def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) ->
         a / b for a, b in zip(times["train"], times["train32"], strict=True)
     )
     return result
+
+
+def measure_linear_only(rounds: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """``train_batch`` of a 3-64-64-1 net without its LeakyReLU layers (three Linear
+    layers and the regression) in float64 and float32, interleaved: median ms of each and
+    the median per-round float64/float32 ratio. The linear layers' sweeps are what
+    ``precision='float32'`` computes in float32; against the full net's ratio this shows
+    how much the parts that stay float64 (the LeakyReLU messages) hold it back."""
+    layers = [Linear(64), Linear(64), Linear(1), Regression(0.05)]
+    nets = [FactorGraphNet(3, layers, seed=0, precision=p) for p in ("float64", "float32")]
+    X = rng.normal(size=(BATCH, 3))
+    Y = np.tanh(X[:, :1])
+    Y_std = np.full_like(Y, 0.1)
+    for net in nets:
+        net.train_batch(X, Y, Y_std)
+    times: list[list[float]] = [[], []]
+    for _ in range(rounds):
+        for net, values in zip(nets, times, strict=True):
+            values.append(_clock(lambda net=net: net.train_batch(X, Y, Y_std)))
+    ratio = statistics.median(a / b for a, b in zip(*times, strict=True))
+    return 1e3 * statistics.median(times[0]), 1e3 * statistics.median(times[1]), ratio
 
 
 def measure_two_trainings(rounds: int, rng: np.random.Generator) -> dict[str, float]:
@@ -251,6 +273,11 @@ def main() -> None:
     print(
         f"float32 speed-up, worst shape: {worst:.2f} (required >= {FLOAT32_REQUIRED}): "
         + ("meets requirement" if worst >= FLOAT32_REQUIRED else "NOT MET")
+    )
+    ms64, ms32, ratio = measure_linear_only(args.rounds, rng)
+    print(
+        f"3-64-64-1 without its LeakyReLU layers: {ms64:.2f} ms float64, {ms32:.2f} ms "
+        f"float32: {ratio:.2f}x"
     )
     print()
     print(f"physical cores available: {physical_cores()}")
