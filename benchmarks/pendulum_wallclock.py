@@ -7,7 +7,8 @@ and critic trained side by side on a machine with two physical cores), ``threads
 ``precision='float32'``. The default and ``threads=1`` must give the same curve bit for
 bit (printed). PPO: Stable-Baselines3 with gamma 0.9 and batch size 256, otherwise its
 defaults, 256k steps, one torch thread. Prints the wall times, the speed-up of each form
-over ``threads=1`` and each form's ratio to PPO.
+over ``threads=1`` and each form's ratio to PPO; each BA2C time includes the run's
+start-up (making and pre-executing the 256 environments), also printed on its own.
 Run: ``python benchmarks/pendulum_wallclock.py [--steps N] [--no-ppo]``.
 """
 
@@ -32,15 +33,19 @@ REQUIRED_SPEEDUP = 1.5
 GOAL_PPO_RATIO = 0.25
 
 
-def time_ba2c(steps: int, seed: int, overrides: dict) -> tuple[float, np.ndarray, int]:
+def time_ba2c(steps: int, seed: int, overrides: dict) -> tuple[float, float, np.ndarray, int]:
+    """Wall seconds of one whole run and of its start-up (making the environments and
+    pre-executing them, part of the run's time), its curve and its threads."""
     from ba2c import BA2C
 
     started = time.perf_counter()
     model = BA2C("Pendulum-v1", seed=seed, **overrides)
+    model._ensure_envs()  # what learn() does first
+    startup = time.perf_counter() - started
     model.learn(steps)
     elapsed = time.perf_counter() - started
     model.close()
-    return elapsed, np.asarray(model.curve), model._trainer.threads
+    return elapsed, startup, np.asarray(model.curve), model._trainer.threads
 
 
 def time_ppo(steps: int, seed: int) -> float:
@@ -70,10 +75,11 @@ def main() -> None:
         )
     seconds, curves = {}, {}
     for name, overrides in FORMS.items():
-        seconds[name], curves[name], threads = time_ba2c(args.steps, args.seed, overrides)
+        seconds[name], startup, curves[name], threads = time_ba2c(args.steps, args.seed, overrides)
         print(
             f"BA2C {name} ({threads} thread(s)): {args.steps:,} steps in {seconds[name]:.1f} s "
-            f"({args.steps / seconds[name]:,.0f} steps/s), final curve {curves[name][-1]:.3f}",
+            f"({args.steps / seconds[name]:,.0f} steps/s; start-up {startup:.1f} s), final "
+            f"curve {curves[name][-1]:.3f}",
             flush=True,
         )
     same = np.array_equal(curves["default"], curves["threads=1"])
