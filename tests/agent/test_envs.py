@@ -199,6 +199,7 @@ def test_presampled_actions_are_the_samples_and_leave_the_stream_as_sample_does(
         gym.spaces.Discrete(3),
         gym.spaces.Box(-np.inf, 1.0, (2,)),
         gym.spaces.Box(0, 5, (2,), dtype=np.int64),
+        gym.spaces.Box(-1.0, 1.0, ()),
     ],
 )
 def test_presampled_actions_leave_other_spaces_to_sample(space):

@@ -56,17 +56,17 @@ def presampled_actions(space: gym.Space, count: int) -> np.ndarray | None:
     the same values and leaving ``space``'s random stream where the ``count`` calls
     would; ``None`` for a space this does not cover (the caller then calls ``sample``).
 
-    Covered: a plain :class:`gymnasium.spaces.Box` of a floating type bounded on every
-    side, which is every continuous-control action space. Its ``sample`` draws one
-    ``uniform(low, high)`` double per coordinate, in C order, and casts the vector to
-    the space's type; one ``uniform`` call over ``(count, *shape)`` draws the same
-    doubles in the same order (``tests/agent/test_envs.py`` checks it against
-    ``sample``). Why: pre-execution takes up to ``factor * n_envs`` random actions per
+    Covered: a plain :class:`gymnasium.spaces.Box` of a floating type and at least one
+    dimension, bounded on every side: every continuous-control action space. Its
+    ``sample`` draws one ``uniform(low, high)`` double per coordinate, in C order, and
+    casts the vector to the space's type; one ``uniform`` call over ``(count, *shape)``
+    draws the same doubles in the same order (``tests/agent/test_envs.py`` checks it
+    against ``sample``). Why: pre-execution takes up to ``factor * n_envs`` random actions per
     environment, and Gymnasium's ``sample`` costs more per call than the step itself.
     The actions are drawn before the steps they feed, so an environment must not draw
     from its action space's stream inside ``step`` (none of Gymnasium's do)."""
-    if type(space) is not gym.spaces.Box or space.dtype.kind != "f":
-        return None
+    if type(space) is not gym.spaces.Box or space.dtype.kind != "f" or space.shape == ():
+        return None  # (a scalar Box samples 0-d arrays, which a row of draws is not)
     if not (np.all(space.bounded_below) and np.all(space.bounded_above)):
         return None
     draws = space.np_random.uniform(
