@@ -367,9 +367,10 @@ class EnvBatch:
             reward = float(reward)
             checked = (obs, reward, bool(terminated), bool(truncated), info)
         # A cheap probe first (one sum, finite if every value is; it can overflow only
-        # for huge finite values, which the exact check then clears): this runs once per
-        # pre-execution step, where the exact check's array work cost more than the step.
-        if not math.isfinite(reward + float(output[0].sum())):
+        # for huge finite values, which the exact check then clears; Python's float sum
+        # overflows without a warning): this runs once per pre-execution step, where the
+        # exact check's array work cost more than the step.
+        if not math.isfinite(reward + sum(output[0].tolist())):
             for _, message in self._faults([index], output[0][None], np.array([reward]), where):
                 raise EnvironmentFaultError(message)
         return checked
