@@ -183,7 +183,11 @@ class BA2C(Agent):
             self.action_low,
             self.action_high,
         )
-        result = envs.step(action)  # 3
+        values_at_inputs = self._start_values(inputs)  # 4's first half, beside the step
+        try:
+            result = envs.step(action)  # 3
+        finally:
+            early_values = values_at_inputs()
         learning_rewards = (
             result.rewards
             if self.reward_scaler is None
@@ -212,7 +216,9 @@ class BA2C(Agent):
             )
         if len(obs) < 2:  # nothing to learn from (advantages need two transitions)
             return self._bookkeeping(envs, result, rewards, self._fault_metrics(envs, result))
-        v_mean, v_std, v_next, v_next_std = self._values(obs, next_obs)  # 4
+        v_mean, v_std, v_next, v_next_std = self._values(  # 4
+            obs, next_obs, early_values if not result.dropped else None
+        )
         td_mean, td_std = td_targets(
             learning_rewards, v_next, v_next_std, terminated, discount, cfg.bootstrap_on_terminal
         )
@@ -239,11 +245,8 @@ class BA2C(Agent):
             cfg.pseudo_target,
             base=self._target_base(obs, mean),
         )
-        self._trainer.train(  # 6 and 8, in this order or side by side
-            [
-                (self.critic, obs, td_mean[:, None], td_std[:, None]),
-                (self.actor, obs, target_mean, target_std),
-            ]
+        trained = self._train(  # 6 and 8, in this order or side by side
+            obs, td_mean[:, None], td_std[:, None], target_mean, target_std
         )
         metrics = {
             "action/mean": raw_mean,
@@ -267,13 +270,47 @@ class BA2C(Agent):
             ),
             **self._fault_metrics(envs, result),
             **(
-                self._realised_shift(obs, mean, target_mean, v_mean, td_mean)
+                self._realised_shift(obs, mean, target_mean, v_mean, td_mean, trained)
                 if cfg.log_realised_shift
                 else {}
             ),
             **self._diagnostics(),
         }
         return self._bookkeeping(envs, result, rewards, metrics)  # 9
+
+    def _train(
+        self,
+        obs: np.ndarray,
+        td_mean: np.ndarray,
+        td_std: np.ndarray,
+        target_mean: np.ndarray,
+        target_std: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Steps 6 and 8: the critic trained on the TD targets, the actor on the pseudo
+        targets (:class:`~ba2c.approximators.parallel.TrainingThreads`).
+
+        Side by side, each thread also predicts its network's new means at ``obs`` right
+        after training it, when the option ``log_realised_shift`` needs them: returns
+        ``(critic's new means, actor's new means)``, else None (:meth:`_realised_shift`
+        then predicts, actor first, as it always did for approximators that run in
+        order). These predictions draw no random numbers, so where they run does not
+        change them."""
+        jobs = [(self.critic, obs, td_mean, td_std), (self.actor, obs, target_mean, target_std)]
+        if not (
+            self.config.log_realised_shift and self._trainer.side_by_side([self.critic, self.actor])
+        ):
+            self._trainer.train(jobs)
+            return None
+
+        def train_and_predict(job: tuple) -> np.ndarray:
+            approximator, X, mean, std = job
+            approximator.train(X, mean, std)
+            return approximator.predict(X)[0]
+
+        new_value, new_mean = self._trainer.run(
+            [lambda job=job: train_and_predict(job) for job in jobs]
+        )
+        return new_value, new_mean
 
     def _target_base(self, obs: np.ndarray, mean: np.ndarray) -> np.ndarray | None:
         """The mean the actor's pseudo targets step from: the one the action was drawn
@@ -332,11 +369,41 @@ class BA2C(Agent):
             discount,
         )
 
-    def _values(self, obs: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _start_values(
+        self, inputs: np.ndarray
+    ) -> Callable[[], tuple[np.ndarray, np.ndarray] | None]:
+        """The critic's prediction at this step's inputs (step 4's ``mV, sV``), started
+        on a training thread so that it runs while the environments step: where the
+        trainings run side by side (the FG-BNN's prediction draws no random numbers and
+        releases the GIL) and the transitions' states are these inputs (no n-step
+        targets). Returns a function that waits for it: the prediction, or None where
+        :meth:`_values` predicts itself (also if this prediction raised: it then raises
+        there, where it always did)."""
+        if self.nstep is not None or not self._trainer.side_by_side([self.critic]):
+            return lambda: None
+        wait = self._trainer.start(lambda: self.critic.predict(inputs))
+
+        def prediction() -> tuple[np.ndarray, np.ndarray] | None:
+            try:
+                return wait()
+            except Exception:
+                return None
+
+        return prediction
+
+    def _values(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        at_obs: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, ...]:
         """Step 4's critic predictions ``(mV, sV, mV', sV')`` at s and s'
-        (docs/algorithm.md §2.4, §5.9). They are two predictions: a sampling critic (IVON)
+        (docs/algorithm.md §2.4, §5.9); ``at_obs``: the critic's prediction at ``obs`` if
+        :meth:`_start_values` made it. They are two predictions: a sampling critic (IVON)
         draws separate posterior samples for them, as the reference does."""
-        v_mean, v_std = (column[:, 0] for column in self.critic.predict(obs))
+        if at_obs is None:
+            at_obs = self.critic.predict(obs)
+        v_mean, v_std = (column[:, 0] for column in at_obs)
         v_next, v_next_std = (column[:, 0] for column in self.critic.predict(next_obs))
         if self.config.ignore_std:
             v_std = np.full_like(v_mean, self.config.beta_critic)
@@ -354,16 +421,21 @@ class BA2C(Agent):
         target_mean: np.ndarray,
         v_mean: np.ndarray,
         td_mean: np.ndarray,
+        trained: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> dict[str, np.ndarray]:
         """How far the update moved the actor's mean and the critic's value, absolute and
-        relative to the targets' shift (option ``log_realised_shift``)."""
+        relative to the targets' shift (option ``log_realised_shift``). ``trained``: the
+        critic's and the actor's new means at ``obs`` if :meth:`_train` predicted them."""
         cfg = self.config
+        if trained is None:
+            actor_mean = self.actor.predict(obs)[0]
+            critic_mean = self.critic.predict(obs)[0]
+        else:
+            critic_mean, actor_mean = trained
         new_mean = np.clip(
-            self.actor.predict(obs)[0],
-            cfg.action_clip * self.action_low,
-            cfg.action_clip * self.action_high,
+            actor_mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high
         )
-        new_value = self.critic.predict(obs)[0][:, 0]
+        new_value = critic_mean[:, 0]
         actor_shift = np.abs(new_mean - mean)
         critic_shift = np.abs(new_value - v_mean)
         return {

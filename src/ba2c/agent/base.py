@@ -30,6 +30,7 @@ import gymnasium as gym
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..approximators.parallel import TrainingThreads
 from ..errors import UsageError
 from . import persistence
 from .curve import LearningCurve, base_case
@@ -510,6 +511,15 @@ class Agent:
         """Whether a checkpoint of this model holds its environments' complete state, so
         that a resumed run is bit-identical to an uninterrupted one."""
         return self.resume_guarantee.exact
+
+    def use_threads(self, threads: int | None) -> None:
+        """Train on ``threads`` threads from now on (the option ``threads``; ``None``:
+        as many as the machine has physical cores, :mod:`ba2c.approximators.parallel`).
+        A run's result does not depend on it and it is not part of the run's key, so a
+        resumed run may change it (``ba2c train --resume RUN --threads N``)."""
+        self.config = self.config.replace(threads=threads)
+        self._trainer.close()
+        self._trainer = TrainingThreads(self.config.threads)
 
     def close(self) -> None:
         """Close the environments."""
