@@ -56,6 +56,29 @@ def test_csv_and_tensorboard_sinks(tmp_path):
     )
 
 
+def test_tensorboard_holds_every_metric_of_every_row_at_its_step(tmp_path):
+    """All of a row's scalars go into one event: TensorBoard still reads each metric as
+    its own series, with the row's step and value."""
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    rows = {
+        8: {"a/mean": 1.5, "a/p50": -2.0, "b": 3.25},
+        16: {"a/mean": 0.5, "a/p50": 4.0, "b": 7.0},
+    }
+    logger = MetricsLogger(tmp_path, tensorboard=True)
+    for step, row in rows.items():
+        logger.log(step, row)
+    logger.close()
+    board = EventAccumulator(str(tmp_path / "tensorboard"))
+    board.Reload()
+    assert sorted(board.Tags()["scalars"]) == ["a/mean", "a/p50", "b"]
+    for name in ("a/mean", "a/p50", "b"):
+        assert [(e.step, e.value) for e in board.Scalars(name)] == [
+            (step, row[name]) for step, row in rows.items()
+        ]
+
+
 def test_a_metric_logged_later_or_after_a_resume_gets_its_column(tmp_path):
     """BOAC logs its update metrics only after its warm-up; a resumed run appends to the
     file of the run before: no metric is dropped and every row keeps its columns."""

@@ -177,10 +177,18 @@ class MetricsLogger:
             self._open_csv(names)
         self._csv_writer.writerow({"step": step, **row})
         if self._tb is not None:
-            for name, value in row.items():
-                self._tb.add_scalar(name, value, step)
+            self._write_tensorboard(step, row)
         if self._wandb_run is not None:
             self._wandb_run.log(dict(row), step=step)
+
+    def _write_tensorboard(self, step: int, row: Mapping[str, float]) -> None:
+        """One TensorBoard event per batch holding all its scalars: what ``add_scalar``
+        writes, a scalar a value, without building and writing an event per metric (a
+        BA2C update logs over a hundred metrics; README, Speed)."""
+        from tensorboard.compat.proto.summary_pb2 import Summary
+
+        values = [Summary.Value(tag=name, simple_value=float(value)) for name, value in row.items()]
+        self._tb._get_file_writer().add_summary(Summary(value=values), step)
 
     def flush(self) -> None:
         if self._csv_file is not None:
