@@ -296,6 +296,25 @@ STUDIES: dict[str, dict[str, Any]] = {
         "steps": 256_000,
         "candidates": {"nstep3": {"n_step": 3}},
     },
+    # The preset tuned with its exploration narrowing over the run: on every environment
+    # the actor's std reaches its floor beta_actor within the first 10-25% of a run
+    # (ba2c-nstep3's action/std/p50), so the exploration std stays expansion x 0.05 for
+    # the rest of it, and an online curve pays for that noise to the end (MountainCar's
+    # action penalty, Reacher's control cost). The factor decays as alpha does (0.999
+    # per update: 0.37 of it after 1000 updates).
+    "ba2c-explore-decay": {
+        "algorithm": "ba2c",
+        "envs": EVERY_ENV,
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            "obs+nstep3, expansion decay 0.999": {
+                "normalize_observations": True,
+                "n_step": 3,
+                "expansion_decay": 0.999,
+            },
+        },
+    },
     # BOAC's start on Pendulum, second round: more updates per env step (SAC updates once
     # per step of its one environment; BOAC once per step of its 4) and a shorter warm-up.
     "boac-pendulum2": {

@@ -48,6 +48,7 @@ class _Update:
     critic: _Recorder
     noise: np.ndarray
     result: object
+    action: np.ndarray
 
 
 def _recorded_update(env="Pendulum-v1", updates_before=0, **options) -> _Update:
@@ -57,11 +58,13 @@ def _recorded_update(env="Pendulum-v1", updates_before=0, **options) -> _Update:
     envs = model._ensure_envs()
     model.actor, model.critic = _Recorder(model.actor), _Recorder(model.critic)
     noise = copy.deepcopy(model.rng).standard_normal((envs.n_envs, model.action_dim))
-    results = []
+    results, actions = [], []
     step = envs.step
-    envs.step = lambda action: results.append(step(action)) or results[-1]
+    envs.step = lambda action: (
+        actions.append(np.array(action)) or results.append(step(action)) or results[-1]
+    )
     model.learn(envs.n_envs)
-    return _Update(model, model.actor, model.critic, noise, results[0])
+    return _Update(model, model.actor, model.critic, noise, results[0], actions[0])
 
 
 def _distribution(update: _Update):
@@ -73,7 +76,9 @@ def _distribution(update: _Update):
     mean = np.clip(
         raw_mean, cfg.action_clip * model.action_low, cfg.action_clip * model.action_high
     )
-    exploration = cfg.expansion * std
+    t = model.num_updates  # the recorded update was the t-th
+    expansion = max(cfg.expansion * cfg.expansion_decay**t, cfg.expansion_floor * cfg.expansion)
+    exploration = expansion * std
     action = np.clip(mean + exploration * update.noise, model.action_low, model.action_high)
     return mean, std, exploration, action
 
@@ -115,6 +120,7 @@ def baseline():
         {"gamma": 0.99},
         {"alpha": 0.07},
         {"lr_floor": 0.0, "lr_decay": 0.5},
+        {"expansion_decay": 0.5},
         {"observe_after_preexecution": False},
         {"actor": "torch", "torch_lr": 0.01},
         {"actor": "ivon", "ivon_lr": 0.05},
@@ -314,6 +320,32 @@ def test_expansion_and_kappa_shape_exploration_and_targets():
     # every shift is far larger than kappa S: each target sits on mu +- kappa S
     shift = update.actor.trained[0][1] - mean
     np.testing.assert_allclose(np.abs(shift), 1e-6 * exploration, rtol=1e-6)
+
+
+def test_expansion_decay_narrows_exploration_down_to_its_floor():
+    """The t-th update explores with ``max(expansion * decay^t, floor * expansion)`` times
+    the actor's std: decayed on the 2nd update, at the floor on the 4th, constant (the
+    paper) with the default decay 1."""
+    for options, before, factor in (
+        ({"expansion_decay": 0.8}, 1, 4.0 * 0.8**2),
+        ({"expansion_decay": 0.5, "expansion_floor": 0.3}, 3, 0.3 * 4.0),
+        ({}, 3, 4.0),
+    ):
+        update = _recorded_update(updates_before=before, **options)
+        _, std, _, _ = _distribution(update)
+        model = update.model
+        expected = np.clip(
+            update.actor.predictions[0][1].clip(0.9 * model.action_low, 0.9 * model.action_high)
+            + factor * std * update.noise,
+            model.action_low,
+            model.action_high,
+        )
+        np.testing.assert_allclose(update.action, expected, rtol=1e-12, atol=1e-15)
+        # the pseudo targets use the same exploration std (they sit within kappa S of mu)
+        np.testing.assert_array_less(
+            np.abs(update.actor.trained[0][1] - update.actor.predictions[0][1].clip(-1.8, 1.8)),
+            1.25 * factor * std + 1e-12,
+        )
 
 
 def test_action_clip_bounds_means_and_targets():

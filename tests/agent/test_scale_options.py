@@ -31,6 +31,8 @@ NEW_FIELDS = (
     "pseudo_target_base",
     "actor_window",
     "critic_window",
+    "expansion_decay",
+    "expansion_floor",
     "preset",
 )
 
@@ -94,6 +96,9 @@ def test_paper_defaults_keep_their_run_keys():
         ("observation_stats_updates", -1, ">= 0"),
         ("actor_prior_std", -0.1, ">= 0"),
         ("torch_steps", 0, ">= 1"),
+        ("expansion_decay", 0.0, r"\(0, 1\]"),
+        ("expansion_decay", 1.5, r"\(0, 1\]"),
+        ("expansion_floor", 0.0, r"\(0, 1\]"),
         ("normalize_rewards", "yes", "True or False"),
     ],
 )
@@ -213,7 +218,7 @@ def test_boac_defaults_keep_their_run_keys():
     from ba2c.offpolicy.config import BOACConfig
 
     added = set(NEW_FIELDS) - {"n_step", "actor_window", "critic_window", "torch_steps"}
-    added -= {"actor_prior_std", "pseudo_target_base"}
+    added -= {"actor_prior_std", "pseudo_target_base", "expansion_decay", "expansion_floor"}
     assert not added & set(BOACConfig().key_dict())  # BOAC has its own windows and n_step
 
 

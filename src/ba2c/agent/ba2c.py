@@ -154,7 +154,17 @@ class BA2C(Agent):
         mean = np.clip(
             raw_mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high
         )
-        return raw_mean, mean, std, cfg.expansion * std
+        return raw_mean, mean, std, self._expansion() * std
+
+    def _expansion(self) -> float:
+        """The exploration factor of the next update: ``expansion``, decayed by the option
+        ``expansion_decay`` as alpha is by ``lr_decay`` (docs/algorithm.md §2.11)."""
+        cfg = self.config
+        if cfg.expansion_decay == 1.0:
+            return cfg.expansion
+        return learning_rate(
+            cfg.expansion, cfg.expansion_decay, self.num_updates + 1, cfg.expansion_floor
+        )
 
     def _acting(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``predict``'s action means and exploration stds (:meth:`Agent.predict`)."""

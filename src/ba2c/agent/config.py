@@ -185,6 +185,8 @@ class BA2CConfig(ConfigFields):
         "pseudo_target_base": "sampled",
         "actor_window": 0,
         "critic_window": 0,
+        "expansion_decay": 1.0,
+        "expansion_floor": 0.25,
         "preset": None,
     }
     #: BA2C's presets (docs/presets.md §4). ``tuned``: observations standardised by their
@@ -319,6 +321,15 @@ class BA2CConfig(ConfigFields):
     pseudo targets that move; 0: of every batch (the paper)."""
     critic_window: int = 0
     """The same for the FG critic, whose TD targets move as it learns."""
+    expansion_decay: float = 1.0
+    """Per-update multiplicative decay of the exploration factor, as ``lr_decay`` is of
+    alpha: the exploration std is ``max(expansion * expansion_decay^t, expansion_floor *
+    expansion)`` times the actor's std, so that exploration narrows late in a run, where
+    the actor's std has reached its floor beta_actor (1.0: a constant factor, the paper;
+    docs/algorithm.md §2.11)."""
+    expansion_floor: float = 0.25
+    """With expansion_decay < 1: the exploration factor never falls below this fraction
+    of ``expansion``."""
     preset: str | None = None
     """A named preset (BA2CConfig.PRESETS, listed by --help): its settings first, then
     the other changes; recorded with the run."""
@@ -385,6 +396,16 @@ class BA2CConfig(ConfigFields):
                 "an int >= 0 (0: every batch, the paper)",
             )
         self._check_scale_options()
+        check(
+            "expansion_decay",
+            is_real(self.expansion_decay) and 0 < self.expansion_decay <= 1,
+            "(0, 1] (1: a constant exploration factor, the paper)",
+        )
+        check(
+            "expansion_floor",
+            is_real(self.expansion_floor) and 0 < self.expansion_floor <= 1,
+            "(0, 1]",
+        )
         check(
             "actor_prior_std",
             is_real(self.actor_prior_std) and self.actor_prior_std >= 0,
