@@ -328,6 +328,21 @@ STUDIES: dict[str, dict[str, Any]] = {
             "4 updates per step, warm-up 256": {"updates_per_step": 4, "warmup_steps": 256},
         },
     },
+    # BOAC on HalfCheetah, second round, raw inputs (normalised ones ended lower,
+    # boac-cheetah): the actor's std sits at its floor beta_actor from about 7k steps on
+    # (boac-cheetah, seed 100), so its exploration std is expansion x 0.05 for the rest of
+    # the run, where SAC's entropy target keeps its policy wide; and more updates per env
+    # step, the one lever that moved Pendulum (boac-pendulum).
+    "boac-cheetah2": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "beta_actor 0.1": {"beta_actor": 0.1},
+            "2 updates per step": {"updates_per_step": 2},
+        },
+    },
     # BOAC: the critics' signal-to-noise (beta_critic is fixed in critic units) and the
     # inputs' scale, on the task where it stands still, over its 50k steps.
     "boac-cheetah": {
