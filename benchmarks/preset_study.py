@@ -328,6 +328,24 @@ STUDIES: dict[str, dict[str, Any]] = {
             "4 updates per step, warm-up 256": {"updates_per_step": 4, "warmup_steps": 256},
         },
     },
+    # The same narrowing of the sampling, with the pseudo targets' std kept at the
+    # undecayed expansion x s: in ba2c-explore-decay the narrower targets' std made every
+    # late batch count as more precise for the actor's regression (Pendulum stalled,
+    # BipedalWalker and InvertedPendulum fell back late).
+    "ba2c-explore-sampling": {
+        "algorithm": "ba2c",
+        "envs": EVERY_ENV,
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            "obs+nstep3, sampling decay 0.999": {
+                "normalize_observations": True,
+                "n_step": 3,
+                "expansion_decay": 0.999,
+                "decay_target_std": False,
+            },
+        },
+    },
     # BOAC on HalfCheetah, second round, raw inputs (normalised ones ended lower,
     # boac-cheetah): the actor's std sits at its floor beta_actor from about 7k steps on
     # (boac-cheetah, seed 100), so its exploration std is expansion x 0.05 for the rest of

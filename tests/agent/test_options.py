@@ -121,6 +121,7 @@ def baseline():
         {"alpha": 0.07},
         {"lr_floor": 0.0, "lr_decay": 0.5},
         {"expansion_decay": 0.5},
+        {"expansion_decay": 0.5, "decay_target_std": False},
         {"observe_after_preexecution": False},
         {"actor": "torch", "torch_lr": 0.01},
         {"actor": "ivon", "ivon_lr": 0.05},
@@ -346,6 +347,23 @@ def test_expansion_decay_narrows_exploration_down_to_its_floor():
             np.abs(update.actor.trained[0][1] - update.actor.predictions[0][1].clip(-1.8, 1.8)),
             1.25 * factor * std + 1e-12,
         )
+
+
+@pytest.mark.parametrize("decay_target_std", [True, False])
+def test_decay_target_std_chooses_what_the_target_std_starts_from(decay_target_std):
+    """Reference pseudo targets: std ``S_base + alpha_t A_std (a - mu) / S^2`` with the
+    decayed exploration std ``S`` in the score, and ``S_base = S`` or, with
+    ``decay_target_std=False``, the undecayed ``expansion * s``."""
+    update = _recorded_update(
+        expansion_decay=0.5, decay_target_std=decay_target_std, updates_before=3
+    )
+    mean, std, exploration, action = _distribution(update)
+    np.testing.assert_allclose(exploration, 0.25 * 4.0 * std)  # at its floor
+    _, _, _, adv_std, _ = _advantages(update)
+    lr = 0.05 * 0.999**4
+    base = exploration if decay_target_std else 4.0 * std
+    expected = np.clip(base + lr * adv_std[:, None] * (action - mean) / exploration**2, 0.01, 2.0)
+    np.testing.assert_allclose(update.actor.trained[0][2], expected, rtol=1e-12)
 
 
 def test_action_clip_bounds_means_and_targets():

@@ -33,6 +33,7 @@ NEW_FIELDS = (
     "critic_window",
     "expansion_decay",
     "expansion_floor",
+    "decay_target_std",
     "preset",
 )
 
@@ -219,6 +220,7 @@ def test_boac_defaults_keep_their_run_keys():
 
     added = set(NEW_FIELDS) - {"n_step", "actor_window", "critic_window", "torch_steps"}
     added -= {"actor_prior_std", "pseudo_target_base", "expansion_decay", "expansion_floor"}
+    added -= {"decay_target_std"}
     assert not added & set(BOACConfig().key_dict())  # BOAC has its own windows and n_step
 
 

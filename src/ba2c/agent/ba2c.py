@@ -254,6 +254,7 @@ class BA2C(Agent):
             self.action_high,
             cfg.pseudo_target,
             base=self._target_base(obs, mean),
+            std_base=None if cfg.decay_target_std else cfg.expansion * std,
         )
         trained = self._train(  # 6 and 8, in this order or side by side
             obs, td_mean[:, None], td_std[:, None], target_mean, target_std

@@ -187,6 +187,7 @@ class BA2CConfig(ConfigFields):
         "critic_window": 0,
         "expansion_decay": 1.0,
         "expansion_floor": 0.25,
+        "decay_target_std": True,
         "preset": None,
     }
     #: BA2C's presets (docs/presets.md §4). ``tuned``: observations standardised by their
@@ -330,6 +331,10 @@ class BA2CConfig(ConfigFields):
     expansion_floor: float = 0.25
     """With expansion_decay < 1: the exploration factor never falls below this fraction
     of ``expansion``."""
+    decay_target_std: bool = True
+    """With expansion_decay < 1: the pseudo targets' std (the noise the actor's regression
+    is given) narrows with the exploration std (True), or starts from the undecayed
+    ``expansion x s`` (False), so that only the sampling narrows."""
     preset: str | None = None
     """A named preset (BA2CConfig.PRESETS, listed by --help): its settings first, then
     the other changes; recorded with the run."""
@@ -418,6 +423,7 @@ class BA2CConfig(ConfigFields):
             "ignore_std",
             "independent_networks",
             "log_realised_shift",
+            "decay_target_std",
         ):
             check(name, isinstance(getattr(self, name), bool), "True or False")
         return self

@@ -66,6 +66,7 @@ def pseudo_targets(
     high: np.ndarray,
     variant: Literal["reference", "paper"] = "reference",
     base: np.ndarray | None = None,
+    std_base: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pseudo targets of the actor per action dimension (docs/algorithm.md §2.6).
 
@@ -83,6 +84,9 @@ def pseudo_targets(
         base: the mean the step is taken from (default ``mean``): with n-step targets the
             actor's current mean at the state, which has moved since the action was drawn
             (option ``pseudo_target_base``, docs/algorithm.md §2.11).
+        std_base: what the reference form's target std starts from (default
+            ``exploration_std``): the undecayed ``expansion * s`` when the option
+            ``expansion_decay`` narrows the sampling only (docs/algorithm.md §2.11).
 
     Returns:
         ``(target_mean, target_std, unclipped_target_mean)``. The std is clipped to
@@ -96,7 +100,7 @@ def pseudo_targets(
     if variant == "reference":
         f = deviation / exploration_std**2
         target_mean = start + lr * a_mean * f
-        target_std = exploration_std + lr * a_std * f
+        target_std = (exploration_std if std_base is None else std_base) + lr * a_std * f
     elif variant == "paper":
         f = deviation / (2.0 * std**2)
         target_mean = start + lr * a_mean * f
