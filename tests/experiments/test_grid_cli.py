@@ -314,9 +314,15 @@ def test_all_names_every_experiment_of_the_paper_once():
     from ba2c.experiments.commands import experiment_names
     from ba2c.experiments.specs import EXPERIMENTS, PAPER_EXPERIMENTS
 
-    paper = [name for name in EXPERIMENTS if name != "offpolicy"]
+    beyond_the_paper = ("offpolicy", "tuned")  # BOAC, the preset's reported grid
+    paper = [name for name in EXPERIMENTS if name not in beyond_the_paper]
+    assert paper == [
+        f"fig{n}"
+        for n in ("1a", "1b", "1c", "1d", *map(str, (2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14)))
+    ]
     assert experiment_names(["all"]) == paper == list(PAPER_EXPERIMENTS)
-    assert "offpolicy" in EXPERIMENTS and "offpolicy" not in experiment_names(["all"])
+    for name in beyond_the_paper:
+        assert name in EXPERIMENTS and name not in experiment_names(["all"])
     assert experiment_names(["fig1d", "all"])[0] == "fig1d"
     assert len(experiment_names(["fig1d", "all"])) == len(paper)
     assert experiment_names(["offpolicy", "all"]) == ["offpolicy", *paper]
