@@ -56,6 +56,8 @@ class Agent:
     """
 
     config: Any
+    #: Option ``normalize_rewards``: the agent's reward scale (set by the agent; None: off).
+    reward_scaler: Any = None
     #: The agent's config class (``from_dict`` reads a saved model's ``config.json``).
     config_class: ClassVar[type]
     #: The ``format`` and ``version`` of its model files, and the versions it reads.
@@ -109,7 +111,7 @@ class Agent:
         #: Option ``normalize_observations``: what the networks see of an observation.
         self.obs_normalizer = (
             ObservationNormalizer(self.obs_dim, cfg.observation_clip, cfg.observation_stats_updates)
-            if getattr(cfg, "normalize_observations", False)
+            if cfg.normalize_observations
             else None
         )
 
@@ -463,7 +465,7 @@ class Agent:
         neither."""
         found = {
             "observations": self.obs_normalizer,
-            "rewards": getattr(self, "reward_scaler", None),
+            "rewards": self.reward_scaler,
         }
         return {name: normalizer for name, normalizer in found.items() if normalizer is not None}
 

@@ -36,7 +36,7 @@ def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int) 
             independent=actor and config.independent_networks,
             on_numerical_error=config.on_numerical_error,
             precision=config.precision,
-            window=getattr(config, f"{role}_window", 0),
+            window=config.actor_window if actor else config.critic_window,
         )
     if kind == "torch":
         # PyTorch is an optional dependency, and heavy to import: only a torch network loads it
@@ -49,7 +49,7 @@ def make_approximator(config: BA2CConfig, role: str, in_dim: int, out_dim: int) 
             seed,
             config.hidden_sizes,
             lr=config.torch_lr,
-            steps=getattr(config, "torch_steps", 1),
+            steps=config.torch_steps,
         )
     if kind == "ivon":
         # IVON and PyTorch are optional dependencies: only an IVON network loads them
