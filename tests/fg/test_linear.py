@@ -8,6 +8,10 @@ import numpy as np
 import pytest
 
 from ba2c.fg.factors.linear import (
+    Block,
+    Columns,
+    Inputs,
+    Outputs,
     backward_bias,
     backward_first,
     backward_later,
@@ -111,15 +115,9 @@ def test_first_layer_sweeps_match_the_scalar_form(first_pass):
     c_mean = (q_tau - old_tau) * c_var
     moment_mean = np.empty_like(q_tau)
     moment_var = np.empty_like(q_tau)
-    cavity_moments(
-        q_tau.ravel(),
-        q_rho.ravel(),
-        msg_tau.ravel(),
-        msg_rho.ravel(),
-        moment_mean.ravel(),
-        moment_var.ravel(),
-        first_pass,
-    )
+    unused = np.empty_like(q_tau)
+    flat = (q_tau, q_rho, msg_tau, msg_rho, unused, unused, moment_mean, moment_var)
+    cavity_moments(Block(*(a.ravel() for a in flat)), first_pass)
     np.testing.assert_allclose(moment_var, c_var, rtol=1e-15)
     np.testing.assert_allclose(moment_mean, c_mean, rtol=1e-15)
     bias_mean, bias_var = rng.normal(size=5), rng.uniform(0.1, 1.0, 5)
@@ -130,22 +128,10 @@ def test_first_layer_sweeps_match_the_scalar_form(first_pass):
     new_q_tau, new_q_rho = q_tau.copy(), q_rho.copy()
     new_msg_tau, new_msg_rho = msg_tau.copy(), msg_rho.copy()
     acc_tau, acc_rho = np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)
-    suspect = backward_first(
-        x,
-        g_tau,
-        g_rho,
-        out_mean,
-        out_var,
-        moment_mean,
-        moment_var,
-        new_q_tau,
-        new_q_rho,
-        new_msg_tau,
-        new_msg_rho,
-        acc_tau,
-        acc_rho,
-        first_pass,
+    weights = Block(
+        new_q_tau, new_q_rho, new_msg_tau, new_msg_rho, acc_tau, acc_rho, moment_mean, moment_var
     )
+    suspect = backward_first(x, Outputs(out_mean, out_var, g_tau, g_rho), weights, first_pass)
     assert not suspect
     expected = np.array(
         [
@@ -176,9 +162,8 @@ def test_bias_sweep_matches_the_scalar_form():
     out_var = c_var + rng.uniform(0.5, 2.0, 6)
     new = [a.copy() for a in (q_tau, q_rho, msg_tau, msg_rho)]
     acc_tau, acc_rho = np.zeros(6), np.zeros(6)
-    assert not backward_bias(
-        g_tau, g_rho, out_mean, out_var, c_mean, c_var, *new, acc_tau, acc_rho, False
-    )
+    biases = Block(*new, acc_tau, acc_rho, c_mean, c_var)
+    assert not backward_bias(Outputs(out_mean, out_var, g_tau, g_rho), biases, False)
     expected = np.array(
         [
             exact_input_message(
@@ -201,6 +186,7 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
     w_mean = q_tau * w_var
     b_mean, b_var = rng.normal(size=n_out), rng.uniform(0.1, 1.0, n_out)
     out_mean, out_var = b_mean.copy(), b_var.copy()
+    unused = np.empty_like(q_tau)
     forward_later(a_mean, a_var, q_tau, w_var.copy(), out_mean, out_var)
     np.testing.assert_allclose(out_mean, a_mean @ w_mean + b_mean, rtol=1e-13)
     second = (a_var + a_mean**2)[:, None] * (w_var + w_mean**2) - (a_mean[:, None] * w_mean) ** 2
@@ -210,21 +196,10 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
     acc_tau, acc_rho = np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)
     up_tau, up_rho = np.empty(n_in), np.empty(n_in)
     assert not backward_later(
-        a_mean,
-        a_var,
-        g_tau,
-        g_rho,
-        out_mean,
-        out_var,
-        cache,
-        *new,
-        acc_tau,
-        acc_rho,
-        up_tau,
-        up_rho,
-        np.empty(n_out),
-        np.empty(n_out),
-        np.empty(n_out),
+        Inputs(a_mean, a_var, up_tau, up_rho),
+        Outputs(out_mean, out_var, g_tau, g_rho),
+        Block(*new, acc_tau, acc_rho, unused, cache),
+        Columns(*np.empty((3, n_out))),
         first_pass,
     )
     expected = np.array(
@@ -265,20 +240,11 @@ def test_sweeps_flag_a_non_finite_message():
     g_tau[1] = np.inf
     moment_mean, moment_var = q_tau / q_rho, 1.0 / q_rho
     out_mean, out_var = moment_mean.sum(axis=0), moment_var.sum(axis=0)
+    acc = np.zeros_like(q_tau)
     assert backward_first(
         np.array([1.0, -2.0]),
-        g_tau,
-        g_rho,
-        out_mean,
-        out_var,
-        moment_mean,
-        moment_var,
-        q_tau,
-        q_rho,
-        msg_tau,
-        msg_rho,
-        np.zeros_like(q_tau),
-        np.zeros_like(q_tau),
+        Outputs(out_mean, out_var, g_tau, g_rho),
+        Block(q_tau, q_rho, msg_tau, msg_rho, acc, acc.copy(), moment_mean, moment_var),
         False,
     )
 
@@ -307,19 +273,26 @@ def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass):
     b_mean, b_var = rng.normal(size=n_out), rng.uniform(0.1, 1.0, n_out)
     out = [b_mean.copy(), b_var.copy()]
     out_t = [b_mean.copy(), b_var.copy()]
+    unused = np.empty_like(q_tau)
     forward_later(a_mean, a_var, q_tau, w_var, *out)
     forward_later_transposed(a_mean, a_var, q_tau.T.copy(), w_var.T.copy(), *out_t)
     np.testing.assert_allclose(out_t, out, rtol=1e-14)
-    rows = [a.copy() for a in (w_var, q_tau, q_rho, msg_tau, msg_rho)]
-    rows += [np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25)]
+    rows = [a.copy() for a in (q_tau, q_rho, msg_tau, msg_rho)]
+    rows += [np.full_like(q_tau, 0.5), np.full_like(q_tau, 0.25), unused, w_var.copy()]
     cols = [a.T.copy() for a in rows]
     up, up_t = [np.empty(n_in), np.empty(n_in)], [np.full(n_in, 7.0), np.full(n_in, 7.0)]
+    outputs = Outputs(*out, g_tau, g_rho)
     assert not backward_later(
-        a_mean, a_var, g_tau, g_rho, *out, *rows, *up, *np.empty((3, n_out)), first_pass
+        Inputs(a_mean, a_var, *up),
+        outputs,
+        Block(*rows),
+        Columns(*np.empty((3, n_out))),
+        first_pass,
     )
     assert not backward_later_transposed(
-        a_mean, a_var, g_tau, g_rho, *out, *cols, *up_t, first_pass
+        Inputs(a_mean, a_var, *up_t), outputs, Block(*cols), first_pass
     )
+    rows, cols = rows[:6] + rows[7:], cols[:6] + cols[7:]  # without the unused moments
     for got, expected in zip(cols, rows, strict=True):
         np.testing.assert_allclose(got.T, expected, rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(up_t, up, rtol=1e-13, atol=1e-15)
@@ -330,16 +303,11 @@ def test_transposed_sweep_flags_a_non_finite_message():
     g_tau[1] = np.inf
     w_var = 1.0 / q_rho
     out_mean, out_var = np.zeros(2), np.ones(2)
+    weights = (q_tau, q_rho, msg_tau, msg_rho, q_tau, q_tau, q_tau, w_var)
     assert backward_later_transposed(
-        np.ones(4),
-        np.ones(4),
-        g_tau,
-        g_rho,
-        out_mean,
-        out_var,
-        *(a.T.copy() for a in (w_var, q_tau, q_rho, msg_tau, msg_rho, q_tau, q_tau)),
-        np.empty(4),
-        np.empty(4),
+        Inputs(np.ones(4), np.ones(4), np.empty(4), np.empty(4)),
+        Outputs(out_mean, out_var, g_tau, g_rho),
+        Block(*(a.T.copy() for a in weights)),
         False,
     )
 
@@ -371,34 +339,15 @@ def test_later_layer_sweeps_flag_unhealthy_messages(fault, transposed):
     out_mean, out_var = rng.normal(size=n_out), np.full(n_out, 50.0)
 
     def suspect():
-        arrays = [a.copy() for a in (1.0 / q_rho, q_tau, q_rho, msg_tau, msg_rho, q_tau, q_rho)]
-        up = [np.empty(n_in), np.empty(n_in)]
+        arrays = [a.copy() for a in (q_tau, q_rho, msg_tau, msg_rho, q_tau, q_rho, q_tau)]
+        arrays.append(1.0 / q_rho)
+        ins = Inputs(a_mean, a_var, np.empty(n_in), np.empty(n_in))
+        outputs = Outputs(out_mean, out_var, g_tau, g_rho)
         if transposed:
             return backward_later_transposed(
-                a_mean,
-                a_var,
-                g_tau,
-                g_rho,
-                out_mean,
-                out_var,
-                *(a.T.copy() for a in arrays),
-                *up,
-                False,
+                ins, outputs, Block(*(a.T.copy() for a in arrays)), False
             )
-        return backward_later(
-            a_mean,
-            a_var,
-            g_tau,
-            g_rho,
-            out_mean,
-            out_var,
-            *arrays,
-            *up,
-            np.empty(n_out),
-            np.empty(n_out),
-            np.empty(n_out),
-            False,
-        )
+        return backward_later(ins, outputs, Block(*arrays), Columns(*np.empty((3, n_out))), False)
 
     assert not suspect()
     if fault == "infinite":

@@ -3,7 +3,10 @@
 Python.
 
 The kernel's arguments are four named tuples (numba compiles attribute access on them to
-plain field loads), so an array cannot be passed in the wrong position:
+plain field loads), so an array cannot be passed in the wrong position; the backward
+factor functions it calls take named tuples of one layer's views in the same way
+(:class:`~.factors.linear.Block`, :class:`~.factors.linear.Outputs`,
+:class:`~.factors.linear.Inputs`, :class:`~.factors.linear.Columns`):
 
 - :class:`Layout`, the network, flat so that any depth works in one compiled function:
   ``dims[0..L]`` the input size, then each linear layer's output size; ``w_off[l]``,
@@ -51,6 +54,10 @@ from numba import njit
 
 from .factors.leaky_relu import backward_message, backward_messages_floored, forward_messages
 from .factors.linear import (
+    Block,
+    Columns,
+    Inputs,
+    Outputs,
     backward_bias,
     backward_first,
     backward_later,
@@ -185,10 +192,10 @@ class Scratch(NamedTuple):
     LeakyReLU input ``f``, computed in the forward sweep and reused by the backward one).
     Per unit of one layer (widest layer): ``lr_*`` the LeakyReLU's other input ``g`` and
     its outputs ``h``; ``col_*`` the per-output terms of
-    :func:`~.factors.linear.backward_later` (``col_rho`` its copy of the messages from
-    above), and ``t_*`` copies of one layer's output moments and messages from above for
-    the loops over its weights (also the accumulators of the forward sums); ``col_*`` and
-    ``t_*`` are in the parameters' type. ``stats`` (NUM_STATS,) int64 counters;
+    :func:`~.factors.linear.backward_later` (its :class:`~.factors.linear.Columns`), and
+    ``t_*`` copies of one layer's output moments and messages from above for the loops
+    over its weights (also the accumulators of the forward sums); ``col_*`` and ``t_*``
+    are in the parameters' type. ``stats`` (NUM_STATS,) int64 counters;
     ``health`` (4,) int64 ``(status, pass, example, parameter index)``.
     """
 
@@ -354,6 +361,48 @@ def _weights(flat, w0, n_in, n_out):
     return flat[w0 : w0 + n_in * n_out].reshape((n_in, n_out))
 
 
+@njit(**JIT_INLINE)
+def _bias_block(q, m_tau, m_rho, sc, b):
+    """The :class:`~.factors.linear.Block` of the parameters in slice ``b`` (a layer's
+    biases, or the first layer's weights as a flat vector): the marginals and the batch
+    message of ``q``, the example's messages ``m_*``, the cached moments of ``sc``."""
+    return Block(
+        q.q_tau[b],
+        q.q_rho[b],
+        m_tau[b],
+        m_rho[b],
+        q.batch_tau[b],
+        q.batch_rho[b],
+        sc.moment_mean[b],
+        sc.moment_var[b],
+    )
+
+
+@njit(**JIT_INLINE)
+def _weight_block(q, m_tau, m_rho, sc, w0, rows, cols):
+    """The :class:`~.factors.linear.Block` of one layer's weights as (rows, cols) views:
+    (in, out), or (out, in) for a transposed layer."""
+    return Block(
+        _weights(q.q_tau, w0, rows, cols),
+        _weights(q.q_rho, w0, rows, cols),
+        _weights(m_tau, w0, rows, cols),
+        _weights(m_rho, w0, rows, cols),
+        _weights(q.batch_tau, w0, rows, cols),
+        _weights(q.batch_rho, w0, rows, cols),
+        _weights(sc.moment_mean, w0, rows, cols),
+        _weights(sc.moment_var, w0, rows, cols),
+    )
+
+
+@njit(**JIT_INLINE)
+def _inputs(layout, sc, layer):
+    """The :class:`~.factors.linear.Inputs` of later layer ``layer``: the input marginal
+    ``sc.in_*`` of the units of layer ``layer - 1``, the messages back in ``sc.up_*``."""
+    ui = layout.unit_off[layer - 1]
+    ins = slice(ui, ui + layout.dims[layer])
+    return Inputs(sc.in_mean[ins], sc.in_var[ins], sc.up_tau, sc.up_rho)
+
+
 @njit(**JIT)
 def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho, sc):
     """Forward sweep of one example: fills each layer's output moments ``sc.out_*`` and
@@ -372,28 +421,13 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         uo = layout.unit_off[layer]
         o_mean = sc.out_mean[uo : uo + n_out]
         o_var = sc.out_var[uo : uo + n_out]
-        cavity_moments(
-            q.q_tau[b],
-            q.q_rho[b],
-            m_tau[b],
-            m_rho[b],
-            sc.moment_mean[b],
-            sc.moment_var[b],
-            first_pass,
-        )
+        cavity_moments(_bias_block(q, m_tau, m_rho, sc, b), first_pass)
         for j in range(n_out):
             o_mean[j] = sc.moment_mean[b0 + j]
             o_var[j] = sc.moment_var[b0 + j]
-        w = slice(w0, w0 + n_in * n_out)
         if layer == 0:
             cavity_moments(
-                q.q_tau[w],
-                q.q_rho[w],
-                m_tau[w],
-                m_rho[w],
-                sc.moment_mean[w],
-                sc.moment_var[w],
-                first_pass,
+                _bias_block(q, m_tau, m_rho, sc, slice(w0, w0 + n_in * n_out)), first_pass
             )
             t_mean, t_var = _typed_copies(o_mean, o_var, sc.t_out_mean, sc.t_out_var)
             forward_first(
@@ -521,93 +555,28 @@ def _backward_example(
         w0 = layout.w_off[layer]
         b = slice(layout.b_off[layer], layout.b_off[layer] + n_out)
         u = slice(layout.unit_off[layer], layout.unit_off[layer] + n_out)
-        suspect |= backward_bias(
-            sc.g_tau[u],
-            sc.g_rho[u],
-            sc.out_mean[u],
-            sc.out_var[u],
-            sc.moment_mean[b],
-            sc.moment_var[b],
-            q.q_tau[b],
-            q.q_rho[b],
-            m_tau[b],
-            m_rho[b],
-            q.batch_tau[b],
-            q.batch_rho[b],
-            first_pass,
-        )
-        q_tau = _weights(q.q_tau, w0, n_in, n_out)
-        q_rho = _weights(q.q_rho, w0, n_in, n_out)
-        w_tau = _weights(m_tau, w0, n_in, n_out)
-        w_rho = _weights(m_rho, w0, n_in, n_out)
-        acc_tau = _weights(q.batch_tau, w0, n_in, n_out)
-        acc_rho = _weights(q.batch_rho, w0, n_in, n_out)
-        w_var = _weights(sc.moment_var, w0, n_in, n_out)
+        out = Outputs(sc.out_mean[u], sc.out_var[u], sc.g_tau[u], sc.g_rho[u])
+        suspect |= backward_bias(out, _bias_block(q, m_tau, m_rho, sc, b), first_pass)
         if layer == 0:
-            t_g_tau, t_g_rho = _typed_copies(sc.g_tau[u], sc.g_rho[u], sc.t_g_tau, sc.t_g_rho)
-            t_mean, t_var = _typed_copies(
-                sc.out_mean[u], sc.out_var[u], sc.t_out_mean, sc.t_out_var
-            )
+            t_g_tau, t_g_rho = _typed_copies(out.g_tau, out.g_rho, sc.t_g_tau, sc.t_g_rho)
+            t_mean, t_var = _typed_copies(out.mean, out.var, sc.t_out_mean, sc.t_out_var)
             suspect |= backward_first(
                 x,
-                t_g_tau,
-                t_g_rho,
-                t_mean,
-                t_var,
-                _weights(sc.moment_mean, w0, n_in, n_out),
-                w_var,
-                q_tau,
-                q_rho,
-                w_tau,
-                w_rho,
-                acc_tau,
-                acc_rho,
+                Outputs(t_mean, t_var, t_g_tau, t_g_rho),
+                _weight_block(q, m_tau, m_rho, sc, w0, n_in, n_out),
                 first_pass,
             )
             break
+        inputs = _inputs(layout, sc, layer)
+        if layout.transposed[layer]:
+            weights = _weight_block(q, m_tau, m_rho, sc, w0, n_out, n_in)
+            suspect |= backward_later_transposed(inputs, out, weights, first_pass)
+        else:
+            weights = _weight_block(q, m_tau, m_rho, sc, w0, n_in, n_out)
+            columns = Columns(sc.col_one[:n_out], sc.col_tau[:n_out], sc.col_rho[:n_out])
+            suspect |= backward_later(inputs, out, weights, columns, first_pass)
         ui = layout.unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
-        if layout.transposed[layer]:
-            suspect |= backward_later_transposed(
-                sc.in_mean[ins],
-                sc.in_var[ins],
-                sc.g_tau[u],
-                sc.g_rho[u],
-                sc.out_mean[u],
-                sc.out_var[u],
-                _weights(sc.moment_var, w0, n_out, n_in),
-                _weights(q.q_tau, w0, n_out, n_in),
-                _weights(q.q_rho, w0, n_out, n_in),
-                _weights(m_tau, w0, n_out, n_in),
-                _weights(m_rho, w0, n_out, n_in),
-                _weights(q.batch_tau, w0, n_out, n_in),
-                _weights(q.batch_rho, w0, n_out, n_in),
-                sc.up_tau,
-                sc.up_rho,
-                first_pass,
-            )
-        else:
-            suspect |= backward_later(
-                sc.in_mean[ins],
-                sc.in_var[ins],
-                sc.g_tau[u],
-                sc.g_rho[u],
-                sc.out_mean[u],
-                sc.out_var[u],
-                w_var,
-                q_tau,
-                q_rho,
-                w_tau,
-                w_rho,
-                acc_tau,
-                acc_rho,
-                sc.up_tau,
-                sc.up_rho,
-                sc.col_one[:n_out],
-                sc.col_tau[:n_out],
-                sc.col_rho[:n_out],
-                first_pass,
-            )
         alpha = layout.leak[layer - 1]
         to_input_tau = back_tau[ins]
         to_input_rho = back_rho[ins]

@@ -3,10 +3,15 @@
 - :mod:`.scalar`: the scalar form of the messages of one product term (the tested
   reference, checked against Gaussian conditioning in ``tests/fg/test_linear.py``).
 - :mod:`.layer`: the forward and backward sweeps of a whole layer for one example, the
-  loops the training kernel runs (checked against :mod:`.scalar`).
+  loops the training kernel runs (checked against :mod:`.scalar`), and the named tuples
+  of views they take.
 """
 
 from .layer import (
+    Block,
+    Columns,
+    Inputs,
+    Outputs,
     backward_bias,
     backward_first,
     backward_later,
@@ -20,6 +25,10 @@ from .layer import (
 from .scalar import exact_input_message, product_term_messages
 
 __all__ = [
+    "Block",
+    "Columns",
+    "Inputs",
+    "Outputs",
     "backward_bias",
     "backward_first",
     "backward_later",

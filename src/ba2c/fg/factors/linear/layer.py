@@ -5,13 +5,16 @@ those of :mod:`.scalar`; batched prediction is in :mod:`ba2c.fg.prediction`).
 Every weight and bias has a Gaussian marginal. The functions here run the forward and the
 backward message of one layer for one example; the training kernel chains them.
 
-Arguments are views of one layer: weight arrays are (in, out), bias and unit arrays 1-D.
-``msg_tau/msg_rho`` are this example's stored messages to the parameters, ``q_tau/q_rho``
-the current marginals, ``acc_tau/acc_rho`` the pass's running sum of the new messages (the
-batch message). ``moment_mean/moment_var`` cache
-the moments the forward sweep used (cavities in the first layer and for biases, marginals
-for later-layer weights): the layer's marginals do not change between its forward and its
-backward message for an example, so the backward sweep reuses them. For a later layer's
+Arguments are named tuples of views of one layer (the kernel builds them from its
+workspace): a :class:`Block` of parameters (a layer's weights, 2-D, or its biases, 1-D),
+the layer's :class:`Outputs`, a later layer's :class:`Inputs` and the per-output
+:class:`Columns` work space. In a :class:`Block`, ``msg_tau/msg_rho`` are this example's
+stored messages to the parameters, ``q_tau/q_rho`` the current marginals,
+``acc_tau/acc_rho`` the pass's running sum of the new messages (the batch message).
+``moment_mean/moment_var`` cache the moments the forward sweep used (cavities in the
+first layer and for biases, marginals for later-layer weights): the layer's marginals do
+not change between its forward and its backward message for an example, so the backward
+sweep reuses them. For a later layer's
 weights only ``moment_var`` is used, and it always holds the current marginals' variances
 ``1/q_rho``: :func:`backward_later` refreshes it as it updates the marginals
 (:func:`marginal_variances` after any other change). Their means are ``q_tau * var``,
@@ -36,32 +39,79 @@ constants are written ``T(1.0)``, so a float32 network's loops run on float32 ve
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit
 
 from ...options import JIT_VECTOR, JIT_VECTOR_INLINE
 
 
+class Block(NamedTuple):
+    """Views of one block of parameters: a layer's weights, (in, out) or, for the
+    ``_transposed`` sweeps, (out, in), or its biases (1-D). All in the parameters' type;
+    ``moment_mean`` is not read for a later layer's weights (module docstring)."""
+
+    q_tau: np.ndarray
+    q_rho: np.ndarray
+    msg_tau: np.ndarray
+    msg_rho: np.ndarray
+    acc_tau: np.ndarray
+    acc_rho: np.ndarray
+    moment_mean: np.ndarray
+    moment_var: np.ndarray
+
+
+class Outputs(NamedTuple):
+    """A layer's output units for one example: the forward message's moments
+    ``mean/var`` and the message from above ``g_tau/g_rho``."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    g_tau: np.ndarray
+    g_rho: np.ndarray
+
+
+class Inputs(NamedTuple):
+    """A later layer's input units for one example: the input marginal's moments
+    ``mean/var`` and the sums ``up_tau/up_rho`` the backward sweep writes, the unfloored
+    messages to the inputs."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    up_tau: np.ndarray
+    up_rho: np.ndarray
+
+
+class Columns(NamedTuple):
+    """Per-output work space of the later-layer backward sweeps, in the parameters' type:
+    ``one = 1 + rho_g var p``, ``tau = tau_g - rho_g mean p`` and ``rho = rho_g``."""
+
+    one: np.ndarray
+    tau: np.ndarray
+    rho: np.ndarray
+
+
 @njit(**JIT_VECTOR_INLINE)
-def _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, p, tau, rho, first_pass):
-    """Replace the example's message to entry ``p`` (an index or a ``(k, j)`` pair):
-    ``q += new - old``; also add the new message to the pass accumulator ``acc`` (the
-    batch message, docs/algorithm.md §1.8).
+def _store_message(block, p, tau, rho, first_pass):
+    """Replace the example's message to entry ``p`` (an index or a ``(k, j)`` pair) of
+    ``block``: ``q += new - old``; also add the new message to the pass accumulator
+    ``acc`` (the batch message, docs/algorithm.md §1.8).
 
     Inlined into the loops (numba IR level). The old message is always loaded and replaced
     by the flat one in the first pass (``tau - 0.0`` is ``tau`` exactly): a select, where a
     branch would make LLVM emit both variants of the update as masked loads and stores."""
-    old_tau = msg_tau[p]
-    old_rho = msg_rho[p]
+    old_tau = block.msg_tau[p]
+    old_rho = block.msg_rho[p]
     if first_pass:
-        old_tau = msg_tau.dtype.type(0.0)
-        old_rho = msg_rho.dtype.type(0.0)
-    q_tau[p] += tau - old_tau
-    q_rho[p] += rho - old_rho
-    msg_tau[p] = tau
-    msg_rho[p] = rho
-    acc_tau[p] += tau
-    acc_rho[p] += rho
+        old_tau = block.msg_tau.dtype.type(0.0)
+        old_rho = block.msg_rho.dtype.type(0.0)
+    block.q_tau[p] += tau - old_tau
+    block.q_rho[p] += rho - old_rho
+    block.msg_tau[p] = tau
+    block.msg_rho[p] = rho
+    block.acc_tau[p] += tau
+    block.acc_rho[p] += rho
 
 
 @njit(**JIT_VECTOR_INLINE)
@@ -82,9 +132,12 @@ def probes_suspect(size_sum, negative_sum):
 
 
 @njit(**JIT_VECTOR)
-def cavity_moments(q_tau, q_rho, msg_tau, msg_rho, moment_mean, moment_var, first_pass):
-    """Cavity ``q / m_i`` of every entry as ``(mean, var)`` into ``moment_*`` (1-D views;
-    used for the first layer's weights and for every bias)."""
+def cavity_moments(block, first_pass):
+    """Cavity ``q / m_i`` of every entry of ``block`` (1-D views) as ``(mean, var)`` into
+    its ``moment_*`` (used for the first layer's weights and for every bias)."""
+    q_tau, q_rho = block.q_tau, block.q_rho
+    msg_tau, msg_rho = block.msg_tau, block.msg_rho
+    moment_mean, moment_var = block.moment_mean, block.moment_var
     one = q_rho.dtype.type(1.0)
     if first_pass:
         for p in range(q_tau.size):
@@ -104,6 +157,9 @@ def forward_first(x, moment_mean, moment_var, out_mean, out_var):
     ``moment_*`` and ``out_*`` already hold the bias cavity.
 
     ``mean_j = sum_k x_k E[c_kj] + E[cb_j]``, ``var_j = sum_k x_k^2 Var[c_kj] + Var[cb_j]``.
+
+    The forward sweeps take their few arrays as such: a :class:`Block` (eight views, of
+    which they read two) made ``train_batch`` about 2 to 4% slower.
     """
     T = moment_var.dtype.type
     for k in range(x.size):
@@ -126,10 +182,66 @@ def marginal_variances(q_rho, var):
 
 
 @njit(**JIT_VECTOR)
+def backward_bias(out, biases, first_pass):
+    """Exact EP message to each bias through the sum factor (``a = 1``, bias cavity in
+    ``biases.moment_*`` from the forward sweep).
+
+    ``D = 1 + rho_g (var p - var c)``, ``rho = rho_g / D``,
+    ``tau = (tau_g - rho_g (mean p - mean c)) / D``. Returns whether a message may be
+    unhealthy (:func:`health_probes`).
+    """
+    size_sum = 0.0
+    negative_sum = 0.0
+    for j in range(out.mean.size):
+        rg = out.g_rho[j]
+        inv_d = 1.0 / (1.0 + rg * (out.var[j] - biases.moment_var[j]))
+        tau = (out.g_tau[j] - rg * (out.mean[j] - biases.moment_mean[j])) * inv_d
+        rho = rg * inv_d
+        _store_message(biases, j, tau, rho, first_pass)
+        size, negative = health_probes(tau, rho, 0.0)
+        size_sum += size
+        negative_sum += negative
+    return probes_suspect(size_sum, negative_sum)
+
+
+@njit(**JIT_VECTOR)
+def backward_first(x, out, weights, first_pass):
+    """First layer: exact EP with the cavities ``c`` of the forward sweep
+    (docs/algorithm.md §1.5, backward, first layer). Weight views are (in, out).
+
+    ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
+    ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns whether a message may be
+    unhealthy (:func:`health_probes`). ``x`` is float64; the loop computes in the type of
+    the other arrays (the kernel passes the layer's :class:`Outputs` as copies in that
+    type).
+    """
+    moment_mean, moment_var = weights.moment_mean, weights.moment_var
+    T = moment_var.dtype.type
+    zero = T(0.0)
+    one = T(1.0)
+    size_sum = zero
+    negative_sum = zero
+    for k in range(x.size):
+        xk = T(x[k])
+        xk2 = xk * xk
+        for j in range(out.mean.size):
+            rg = out.g_rho[j]
+            inv_d = one / (one + rg * (out.var[j] - xk2 * moment_var[k, j]))
+            tau = xk * (out.g_tau[j] - rg * (out.mean[j] - xk * moment_mean[k, j])) * inv_d
+            rho = xk2 * rg * inv_d
+            _store_message(weights, (k, j), tau, rho, first_pass)
+            size, negative = health_probes(tau, rho, zero)
+            size_sum += size
+            negative_sum += negative
+    return probes_suspect(size_sum, negative_sum)
+
+
+@njit(**JIT_VECTOR)
 def forward_later(in_mean, in_var, q_tau, w_var, out_mean, out_var):
     """Later layer, Gaussian inputs: full weight marginals (in, out), given by ``q_tau``
     and their variances ``w_var`` (kept up to date by :func:`backward_later`, which computes
-    them right after it changes the marginals; ``out_*`` hold the bias cavity).
+    them right after it changes the marginals; ``out_*`` hold the bias cavity; positional
+    arguments as in :func:`forward_first`).
 
     ``mean_j = sum_k E[a_k] E[W_kj] + E[b_j]`` and
     ``var_j = sum_k (m2(a_k) m2(W_kj) - E[a_k]^2 E[W_kj]^2) + Var[b_j]``, evaluated in the
@@ -147,113 +259,18 @@ def forward_later(in_mean, in_var, q_tau, w_var, out_mean, out_var):
             out_var[j] += a_var * (var + mean * mean) + a_mean2 * var
 
 
-@njit(**JIT_VECTOR)
-def backward_bias(
-    g_tau,
-    g_rho,
-    out_mean,
-    out_var,
-    moment_mean,
-    moment_var,
-    q_tau,
-    q_rho,
-    msg_tau,
-    msg_rho,
-    acc_tau,
-    acc_rho,
-    first_pass,
-):
-    """Exact EP message to each bias through the sum factor (``a = 1``, bias cavity in
-    ``moment_*`` from the forward sweep).
-
-    ``D = 1 + rho_g (var p - var c)``, ``rho = rho_g / D``,
-    ``tau = (tau_g - rho_g (mean p - mean c)) / D``. Returns whether a message may be
-    unhealthy (:func:`health_probes`).
-    """
-    size_sum = 0.0
-    negative_sum = 0.0
-    for j in range(out_mean.size):
-        rg = g_rho[j]
-        inv_d = 1.0 / (1.0 + rg * (out_var[j] - moment_var[j]))
-        tau = (g_tau[j] - rg * (out_mean[j] - moment_mean[j])) * inv_d
-        rho = rg * inv_d
-        _store_message(q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, j, tau, rho, first_pass)
-        size, negative = health_probes(tau, rho, 0.0)
-        size_sum += size
-        negative_sum += negative
-    return probes_suspect(size_sum, negative_sum)
-
-
-@njit(**JIT_VECTOR)
-def backward_first(
-    x,
-    g_tau,
-    g_rho,
-    out_mean,
-    out_var,
-    moment_mean,
-    moment_var,
-    q_tau,
-    q_rho,
-    msg_tau,
-    msg_rho,
-    acc_tau,
-    acc_rho,
-    first_pass,
-):
-    """First layer: exact EP with the cavities ``c`` of the forward sweep
-    (docs/algorithm.md §1.5, backward, first layer). Weight arrays are (in, out) views.
-
-    ``D = 1 + rho_g (var p - x^2 Var c)``, ``rho = x^2 rho_g / D``,
-    ``tau = x (tau_g - rho_g (mean p - x E c)) / D``. Returns whether a message may be
-    unhealthy (:func:`health_probes`). ``x`` is float64; the loop computes in the type of
-    the other arrays (the kernel passes its unit values as copies in that type).
-    """
-    T = moment_var.dtype.type
-    zero = T(0.0)
-    one = T(1.0)
-    size_sum = zero
-    negative_sum = zero
-    for k in range(x.size):
-        xk = T(x[k])
-        xk2 = xk * xk
-        for j in range(out_mean.size):
-            rg = g_rho[j]
-            inv_d = one / (one + rg * (out_var[j] - xk2 * moment_var[k, j]))
-            tau = xk * (g_tau[j] - rg * (out_mean[j] - xk * moment_mean[k, j])) * inv_d
-            rho = xk2 * rg * inv_d
-            _store_message(
-                q_tau, q_rho, msg_tau, msg_rho, acc_tau, acc_rho, (k, j), tau, rho, first_pass
-            )
-            size, negative = health_probes(tau, rho, zero)
-            size_sum += size
-            negative_sum += negative
-    return probes_suspect(size_sum, negative_sum)
-
-
 @njit(**JIT_VECTOR_INLINE)
-def _backward_later_rows(
-    in_mean,
-    in_var,
-    g_rho,
-    c_one,
-    c_tau,
-    w_var,
-    q_tau,
-    q_rho,
-    msg_tau,
-    msg_rho,
-    acc_tau,
-    acc_rho,
-    up_tau,
-    up_rho,
-    first_pass,
-):
+def _backward_later_rows(ins, weights, c, first_pass):
     """The loops of :func:`backward_later`; ``first_pass`` is a constant at both call
     sites, so each variant compiles without its test (and the first pass without loading
-    the stale messages). ``c_one = 1 + rho_g var p`` and
-    ``c_tau = tau_g - rho_g mean p`` per output, and ``g_rho``, in the parameters' type.
-    Returns the probe sums."""
+    the stale messages). ``c`` holds the per-output terms (:class:`Columns`). Returns the
+    probe sums."""
+    in_mean, in_var, up_tau, up_rho = ins
+    c_one, c_tau, g_rho = c
+    q_tau, q_rho = weights.q_tau, weights.q_rho
+    msg_tau, msg_rho = weights.msg_tau, weights.msg_rho
+    acc_tau, acc_rho = weights.acc_tau, weights.acc_rho
+    w_var = weights.moment_var
     T = q_rho.dtype.type
     zero = T(0.0)
     one = T(1.0)
@@ -305,85 +322,33 @@ def _backward_later_rows(
 
 
 @njit(**JIT_VECTOR)
-def backward_later(
-    in_mean,
-    in_var,
-    g_tau,
-    g_rho,
-    out_mean,
-    out_var,
-    w_var,
-    q_tau,
-    q_rho,
-    msg_tau,
-    msg_rho,
-    acc_tau,
-    acc_rho,
-    up_tau,
-    up_rho,
-    c_one,
-    c_tau,
-    c_rho,
-    first_pass,
-):
-    """Later layer (docs/algorithm.md §1.5, backward, later layer). Weight arrays are (in, out)
-    views.
+def backward_later(ins, out, weights, c, first_pass):
+    """Later layer (docs/algorithm.md §1.5, backward, later layer). Weight views are
+    (in, out).
 
     For each product term ``a_k W_kj`` with ``e = E[a]E[W]`` and ``v`` its variance
-    (marginal moments: ``w_var`` as cached for the forward message, the mean
-    ``q_tau w_var``; the layer's marginal has not changed since),
+    (marginal moments: ``weights.moment_var`` as cached for the forward message, the mean
+    ``q_tau moment_var``; the layer's marginal has not changed since),
     ``D = 1 + rho_g (var p - v)``: the message to the term is
     ``((tau_g - rho_g (mean p - e)) / D, rho_g / D)``; to ``W_kj`` it is
     ``(E[a_k] tau, m2(a_k) rho)``; to ``a_k`` the sum over ``j`` of
-    ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``up_tau/up_rho[k]``.
-    The new marginal is the cavity times the new message. Afterwards ``w_var`` holds the
-    variances of the updated marginals. ``c_one, c_tau, c_rho`` (out,) are work space in
-    the parameters' type (``c_rho`` a copy of ``g_rho``). Returns
-    whether a message to the weights may be unhealthy (:func:`probes_suspect`: the sum of
-    ``rho + |tau|`` and the sum of the negative ``rho``, kept as three independent running
-    sums so that no dependency chain of two additions per weight limits the loop).
+    ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``ins.up_tau/up_rho[k]``.
+    The new marginal is the cavity times the new message. Afterwards
+    ``weights.moment_var`` holds the variances of the updated marginals. ``c`` is work
+    space (:class:`Columns`, as long as the outputs). Returns whether a message to the
+    weights may be unhealthy (:func:`probes_suspect`: the sum of ``rho + |tau|`` and the
+    sum of the negative ``rho``, kept as three independent running sums so that no
+    dependency chain of two additions per weight limits the loop).
     """
-    for j in range(g_rho.size):
-        rg = g_rho[j]
-        c_one[j] = 1.0 + rg * out_var[j]
-        c_tau[j] = g_tau[j] - rg * out_mean[j]
-        c_rho[j] = rg
+    for j in range(out.g_rho.size):
+        rg = out.g_rho[j]
+        c.one[j] = 1.0 + rg * out.var[j]
+        c.tau[j] = out.g_tau[j] - rg * out.mean[j]
+        c.rho[j] = rg
     if first_pass:
-        size_sum, negative = _backward_later_rows(
-            in_mean,
-            in_var,
-            c_rho,
-            c_one,
-            c_tau,
-            w_var,
-            q_tau,
-            q_rho,
-            msg_tau,
-            msg_rho,
-            acc_tau,
-            acc_rho,
-            up_tau,
-            up_rho,
-            True,
-        )
+        size_sum, negative = _backward_later_rows(ins, weights, c, True)
     else:
-        size_sum, negative = _backward_later_rows(
-            in_mean,
-            in_var,
-            c_rho,
-            c_one,
-            c_tau,
-            w_var,
-            q_tau,
-            q_rho,
-            msg_tau,
-            msg_rho,
-            acc_tau,
-            acc_rho,
-            up_tau,
-            up_rho,
-            False,
-        )
+        size_sum, negative = _backward_later_rows(ins, weights, c, False)
     return probes_suspect(size_sum, negative)
 
 
@@ -392,6 +357,15 @@ def backward_later(
 # of outputs (a critic's or an actor's last layer) they are too short to vectorise and
 # every weight pays a scalar loop's overhead. The training kernel stores such layers
 # transposed, so that the inner loops run over the inputs instead.
+#
+# Why the loops below are not one body with those above: one body over an outer and an
+# inner index (weight ``[o, i]``, with ``(k, j)`` either ``(o, i)`` or ``(i, o)`` by a
+# storage order that is a constant at each call site, so numba compiles each order
+# alone) changed the results in the last bits wherever a layer is stored transposed:
+# of six short trainings (3-64-64-1 and 17-64-64-6 nets in float64 and float32,
+# 5-64-64-9 in float64, 5-64-64-3 in float32) only the one without a transposed layer
+# kept its results. Under the ``reassoc`` and ``contract`` flags LLVM orders some operations of
+# the merged loops differently, so merging them would change every trained network.
 
 
 @njit(**JIT_VECTOR)
@@ -412,27 +386,16 @@ def forward_later_transposed(in_mean, in_var, q_tau, w_var, out_mean, out_var):
 
 
 @njit(**JIT_VECTOR_INLINE)
-def _backward_later_columns(
-    in_mean,
-    in_var,
-    g_tau,
-    g_rho,
-    out_mean,
-    out_var,
-    w_var,
-    q_tau,
-    q_rho,
-    msg_tau,
-    msg_rho,
-    acc_tau,
-    acc_rho,
-    up_tau,
-    up_rho,
-    first_pass,
-):
+def _backward_later_columns(ins, out, weights, first_pass):
     """The loops of :func:`backward_later_transposed` (``first_pass`` constant as in
     :func:`_backward_later_rows`); returns the probe sums. The sums to the inputs run in
-    float64 (``up_*``), the rest in the parameters' type ``T``."""
+    float64 (``ins.up_*``), the rest in the parameters' type ``T``."""
+    in_mean, in_var, up_tau, up_rho = ins
+    out_mean, out_var, g_tau, g_rho = out
+    q_tau, q_rho = weights.q_tau, weights.q_rho
+    msg_tau, msg_rho = weights.msg_tau, weights.msg_rho
+    acc_tau, acc_rho = weights.acc_tau, weights.acc_rho
+    w_var = weights.moment_var
     T = q_rho.dtype.type
     zero = T(0.0)
     one = T(1.0)
@@ -481,62 +444,11 @@ def _backward_later_columns(
 
 
 @njit(**JIT_VECTOR)
-def backward_later_transposed(
-    in_mean,
-    in_var,
-    g_tau,
-    g_rho,
-    out_mean,
-    out_var,
-    w_var,
-    q_tau,
-    q_rho,
-    msg_tau,
-    msg_rho,
-    acc_tau,
-    acc_rho,
-    up_tau,
-    up_rho,
-    first_pass,
-):
-    """:func:`backward_later` for weight arrays stored (out, in): the same messages, with
-    the sums to the inputs accumulated in ``up_*`` output by output."""
+def backward_later_transposed(ins, out, weights, first_pass):
+    """:func:`backward_later` for weight views stored (out, in): the same messages, with
+    the sums to the inputs accumulated in ``ins.up_*`` output by output."""
     if first_pass:
-        size_sum, negative = _backward_later_columns(
-            in_mean,
-            in_var,
-            g_tau,
-            g_rho,
-            out_mean,
-            out_var,
-            w_var,
-            q_tau,
-            q_rho,
-            msg_tau,
-            msg_rho,
-            acc_tau,
-            acc_rho,
-            up_tau,
-            up_rho,
-            True,
-        )
+        size_sum, negative = _backward_later_columns(ins, out, weights, True)
     else:
-        size_sum, negative = _backward_later_columns(
-            in_mean,
-            in_var,
-            g_tau,
-            g_rho,
-            out_mean,
-            out_var,
-            w_var,
-            q_tau,
-            q_rho,
-            msg_tau,
-            msg_rho,
-            acc_tau,
-            acc_rho,
-            up_tau,
-            up_rho,
-            False,
-        )
+        size_sum, negative = _backward_later_columns(ins, out, weights, False)
     return probes_suspect(size_sum, negative)
