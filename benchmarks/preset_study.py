@@ -346,6 +346,22 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # The preset's settings with the paper's best actor/critic combination (Fig. 1a: the
+    # PyTorch actor with the FG critic ends Pendulum at -1.62 and Reacher at -0.25, where
+    # the FG pair ends at -1.92 and -0.28), on every environment.
+    "ba2c-torch-actor": {
+        "algorithm": "ba2c",
+        "envs": EVERY_ENV,
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            "obs+nstep3, torch actor": {
+                "normalize_observations": True,
+                "n_step": 3,
+                "actor": "torch",
+            },
+        },
+    },
     # BOAC on HalfCheetah, second round, raw inputs (normalised ones ended lower,
     # boac-cheetah): the actor's std sits at its floor beta_actor from about 7k steps on
     # (boac-cheetah, seed 100), so its exploration std is expansion x 0.05 for the rest of
