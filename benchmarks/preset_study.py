@@ -362,6 +362,24 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # The walker with the PyTorch actor (ba2c-torch-actor: -0.55, every seed below SB3
+    # PPO, where the FG actor ends at -0.13): the PyTorch actor's std is beta_actor from
+    # the first update, so it explores with expansion x 0.05 all along; a wider factor.
+    "ba2c-torch-walker": {
+        "algorithm": "ba2c",
+        "envs": ("BipedalWalker-v3",),
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            f"obs+nstep3, torch actor, expansion {e:g}": {
+                "normalize_observations": True,
+                "n_step": 3,
+                "actor": "torch",
+                "expansion": e,
+            }
+            for e in (6.0, 8.0)
+        },
+    },
     # BOAC on HalfCheetah, second round, raw inputs (normalised ones ended lower,
     # boac-cheetah): the actor's std sits at its floor beta_actor from about 7k steps on
     # (boac-cheetah, seed 100), so its exploration std is expansion x 0.05 for the rest of
