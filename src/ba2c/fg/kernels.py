@@ -362,7 +362,7 @@ def _weights(flat, w0, n_in, n_out):
 
 
 @njit(**JIT_INLINE)
-def _bias_block(q, m_tau, m_rho, sc, b):
+def _flat_block(q, m_tau, m_rho, sc, b):
     """The :class:`~.factors.linear.Block` of the parameters in slice ``b`` (a layer's
     biases, or the first layer's weights as a flat vector): the marginals and the batch
     message of ``q``, the example's messages ``m_*``, the cached moments of ``sc``."""
@@ -421,13 +421,13 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         uo = layout.unit_off[layer]
         o_mean = sc.out_mean[uo : uo + n_out]
         o_var = sc.out_var[uo : uo + n_out]
-        cavity_moments(_bias_block(q, m_tau, m_rho, sc, b), first_pass)
+        cavity_moments(_flat_block(q, m_tau, m_rho, sc, b), first_pass)
         for j in range(n_out):
             o_mean[j] = sc.moment_mean[b0 + j]
             o_var[j] = sc.moment_var[b0 + j]
         if layer == 0:
             cavity_moments(
-                _bias_block(q, m_tau, m_rho, sc, slice(w0, w0 + n_in * n_out)), first_pass
+                _flat_block(q, m_tau, m_rho, sc, slice(w0, w0 + n_in * n_out)), first_pass
             )
             t_mean, t_var = _typed_copies(o_mean, o_var, sc.t_out_mean, sc.t_out_var)
             forward_first(
@@ -556,7 +556,7 @@ def _backward_example(
         b = slice(layout.b_off[layer], layout.b_off[layer] + n_out)
         u = slice(layout.unit_off[layer], layout.unit_off[layer] + n_out)
         out = Outputs(sc.out_mean[u], sc.out_var[u], sc.g_tau[u], sc.g_rho[u])
-        suspect |= backward_bias(out, _bias_block(q, m_tau, m_rho, sc, b), first_pass)
+        suspect |= backward_bias(out, _flat_block(q, m_tau, m_rho, sc, b), first_pass)
         if layer == 0:
             t_g_tau, t_g_rho = _typed_copies(out.g_tau, out.g_rho, sc.t_g_tau, sc.t_g_rho)
             t_mean, t_var = _typed_copies(out.mean, out.var, sc.t_out_mean, sc.t_out_var)
