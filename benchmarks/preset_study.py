@@ -380,6 +380,41 @@ STUDIES: dict[str, dict[str, Any]] = {
             for e in (6.0, 8.0)
         },
     },
+    # The PyTorch actor with a narrowing exploration (ba2c-torch-actor is below SB3 PPO
+    # on InvertedDoublePendulum, Reacher and MountainCar, where the FG actor's narrowing,
+    # ba2c-explore-decay, helped). Its std is beta_actor throughout and its fit ignores the
+    # targets' std, so the factor alone sets the exploration: 0.999 per update reaches the
+    # floor after about 1,400 updates (22k steps), 0.25 x 4 = 1 or 0.5 x 4 = 2 from there.
+    "ba2c-torch-decay": {
+        "algorithm": "ba2c",
+        "envs": EVERY_ENV,
+        "seeds": (100, 101, 102),
+        "steps": 256_000,
+        "candidates": {
+            f"obs+nstep3, torch actor, decay 0.999 to {floor:g}": {
+                "normalize_observations": True,
+                "n_step": 3,
+                "actor": "torch",
+                "expansion_decay": 0.999,
+                "expansion_floor": floor,
+            }
+            for floor in (0.25, 0.5)
+        },
+    },
+    # BOAC on HalfCheetah, the critics' signal-to-noise: under random actions the std of
+    # the scaled 8-step return is 0.26, below the critics' noise floor beta_critic 0.4, so
+    # the one consistent signal a critic fits is the action cost, and the actor learns to
+    # stand still. Values four times larger, or a noise floor four times lower.
+    "boac-cheetah3": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "value scale 0.4": {"value_scale": 0.4},
+            "beta_critic 0.1": {"beta_critic": 0.1},
+        },
+    },
     # BOAC on HalfCheetah, second round, raw inputs (normalised ones ended lower,
     # boac-cheetah): the actor's std sits at its floor beta_actor from about 7k steps on
     # (boac-cheetah, seed 100), so its exploration std is expansion x 0.05 for the rest of
