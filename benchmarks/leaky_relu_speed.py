@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from ba2c.fg.factors.leaky_relu import (
+    Units,
     backward_message,
     backward_messages,
     backward_messages_floored,
@@ -72,8 +73,9 @@ def _scalar_backward_floored(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho
 
 @njit(error_model="numpy", nogil=True)
 def _repeat_layer(fn, f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, counts, calls):
+    below, above, out = Units(f_tau, f_rho), Units(g_tau, g_rho), Units(out_tau, out_rho)
     for _ in range(calls):
-        fn(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, counts)
+        fn(below, above, alpha, out, counts)
 
 
 def realistic_inputs(units: int, seed: int = 0) -> tuple[np.ndarray, ...]:
@@ -135,7 +137,9 @@ def main() -> None:
         ),
     ]
     fallback = np.zeros(5, np.int64)
-    forward_messages(f_tau, f_rho, g_tau, g_rho, ALPHA, out_tau, out_rho, fallback)
+    forward_messages(
+        Units(f_tau, f_rho), Units(g_tau, g_rho), ALPHA, Units(out_tau, out_rho), fallback
+    )
     print(
         f"LeakyReLU messages, {n} units per layer, ns per message "
         f"(median / min of {args.repeats} samples of {args.calls} calls)"

@@ -118,7 +118,9 @@ def layer_messages(which: str, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA, units: i
         args = [np.ascontiguousarray(a[sl], dtype=float) for a in (f_tau, f_rho, g_tau, g_rho)]
         t = np.empty(len(args[0]))
         r = np.empty(len(args[0]))
-        result = fn(*args, alpha, t, r, counts)
+        result = fn(
+            layer.Units(*args[:2]), layer.Units(*args[2:]), alpha, layer.Units(t, r), counts
+        )
         floored += result or 0
         tau[sl] = t
         rho[sl] = r
@@ -408,15 +410,16 @@ def test_many_units_use_chunked_counters():
 
 def test_counts_accumulate():
     rng = np.random.default_rng(18)
-    args = [np.ascontiguousarray(a) for a in moderate_inputs(rng, 64)]
-    out = np.empty(64), np.empty(64)
+    f_tau, f_rho, g_tau, g_rho = (np.ascontiguousarray(a) for a in moderate_inputs(rng, 64))
+    below, above = layer.Units(f_tau, f_rho), layer.Units(g_tau, g_rho)
+    out = layer.Units(np.empty(64), np.empty(64))
     counts = np.zeros(5, np.int64)
-    layer.forward_messages(*args, ALPHA, *out, counts)
+    layer.forward_messages(below, above, ALPHA, out, counts)
     once = counts.copy()
-    layer.forward_messages(*args, ALPHA, *out, counts)
+    layer.forward_messages(below, above, ALPHA, out, counts)
     assert np.array_equal(counts, 2 * once) and once.sum() == 64
     counts = np.zeros(4, np.int64)
-    layer.backward_messages(*args, ALPHA, *out, counts)
+    layer.backward_messages(below, above, ALPHA, out, counts)
     assert counts.sum() == 64
 
 
@@ -475,12 +478,13 @@ def test_unusual_alpha_gives_the_scalar_results_exactly(alpha):
 
 
 def test_check_layer_arguments():
-    a = np.zeros(4)
-    layer.check_layer_arguments(a, a, a, a, a, a, np.zeros(5, np.int64), backward=False)
-    with pytest.raises(ValueError, match="g_rho"):
-        layer.check_layer_arguments(a, a, a, np.zeros(3), a, a, np.zeros(5, np.int64), False)
+    a = layer.Units(np.zeros(4), np.zeros(4))
+    short = layer.Units(np.zeros(4), np.zeros(3))
+    layer.check_layer_arguments(a, a, a, np.zeros(5, np.int64), backward=False)
+    with pytest.raises(ValueError, match="above.rho has 3 units"):
+        layer.check_layer_arguments(a, short, a, np.zeros(5, np.int64), False)
     with pytest.raises(ValueError, match="branch_counts"):
-        layer.check_layer_arguments(a, a, a, a, a, a, np.zeros(4, np.int64), backward=False)
+        layer.check_layer_arguments(a, a, a, np.zeros(4, np.int64), backward=False)
 
 
 # --- vectorisation ---------------------------------------------------------------------------
@@ -498,8 +502,9 @@ def test_main_loops_are_vectorised(name):
     options = {k: v for k, v in layer.JIT_LAYER.items() if k != "cache"}
     fn = njit(**options)(getattr(layer, name).py_func)
     rng = np.random.default_rng(22)
-    args = [np.ascontiguousarray(a) for a in moderate_inputs(rng, 64)]
-    fn(*args, ALPHA, np.empty(64), np.empty(64), np.zeros(5, np.int64))
+    f_tau, f_rho, g_tau, g_rho = (np.ascontiguousarray(a) for a in moderate_inputs(rng, 64))
+    out = layer.Units(np.empty(64), np.empty(64))
+    fn(layer.Units(f_tau, f_rho), layer.Units(g_tau, g_rho), ALPHA, out, np.zeros(5, np.int64))
     (asm,) = fn.inspect_asm().values()
     # The loop body over units is one basic block: the largest one, all packed, no calls.
     blocks = re.split(r"\n(?=\.?\w+:)", asm)

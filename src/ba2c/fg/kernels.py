@@ -52,7 +52,12 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .factors.leaky_relu import backward_message, backward_messages_floored, forward_messages
+from .factors.leaky_relu import (
+    Units,
+    backward_message,
+    backward_messages_floored,
+    forward_messages,
+)
 from .factors.linear import (
     Block,
     Columns,
@@ -484,13 +489,10 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
                 h_rho[j] = f_rho[j]
         else:
             forward_messages(
-                f_tau,
-                f_rho,
-                g_tau,
-                g_rho,
+                Units(f_tau, f_rho),
+                Units(g_tau, g_rho),
                 alpha,
-                h_tau,
-                h_rho,
+                Units(h_tau, h_rho),
                 stats[STAT_FWD_BRANCH : STAT_FWD_BRANCH + 5],
             )
         a_mean = sc.in_mean[uo : uo + n_out]
@@ -597,13 +599,10 @@ def _backward_example(
                 sc.g_rho[ui + k] = to_input_rho[k]
         else:
             stats[STAT_BWD_FLOORED] += backward_messages_floored(
-                sc.f_tau[ins],
-                sc.f_rho[ins],
-                to_input_tau,
-                to_input_rho,
+                Units(sc.f_tau[ins], sc.f_rho[ins]),
+                Units(to_input_tau, to_input_rho),
                 alpha,
-                sc.g_tau[ins],
-                sc.g_rho[ins],
+                Units(sc.g_tau[ins], sc.g_rho[ins]),
                 stats[STAT_BWD_BRANCH : STAT_BWD_BRANCH + 4],
             )
     return suspect

@@ -8,6 +8,7 @@
 """
 
 from .layer import (
+    Units,
     backward_messages,
     backward_messages_floored,
     check_layer_arguments,
@@ -46,6 +47,7 @@ __all__ = [
     "FWD_TILTED",
     "MIN_NORMALISER",
     "WEAK_BACKWARD_PRECISION",
+    "Units",
     "backward_message",
     "backward_messages",
     "backward_messages_floored",

@@ -63,6 +63,7 @@ compiled functions do not check it (see :func:`check_layer_arguments`).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -96,6 +97,16 @@ from .scalar import (
     backward_message,
     forward_message,
 )
+
+
+class Units(NamedTuple):
+    """Gaussian messages over a layer's units in natural parameters, one array of
+    ``tau`` and one of ``rho`` (n,): the messages from below ``f`` over the
+    pre-activations, those from above ``g`` over the outputs, or the messages computed."""
+
+    tau: np.ndarray
+    rho: np.ndarray
+
 
 #: Compile options of the layer loops (:data:`~ba2c.fg.options.JIT_CONTRACT`): of the
 #: fastmath flags only ``contract``, which keeps NaN/inf handling and the rounding tricks
@@ -369,30 +380,23 @@ def _unpack(packed: int, chunk: int, branch_counts: np.ndarray, num_codes: int) 
 
 
 def check_layer_arguments(
-    f_tau: np.ndarray,
-    f_rho: np.ndarray,
-    g_tau: np.ndarray,
-    g_rho: np.ndarray,
-    out_tau: np.ndarray,
-    out_rho: np.ndarray,
-    branch_counts: np.ndarray,
-    backward: bool,
+    below: Units, above: Units, out: Units, branch_counts: np.ndarray, backward: bool
 ) -> None:
     """Raise ``ValueError`` if the arrays of one layer call do not fit together.
 
     The compiled functions do not check (they run inside the training kernel); call this
     once when setting up the buffers.
     """
-    n = f_tau.shape[0]
+    n = below.tau.shape[0]
     for name, arr in (
-        ("f_rho", f_rho),
-        ("g_tau", g_tau),
-        ("g_rho", g_rho),
-        ("out_tau", out_tau),
-        ("out_rho", out_rho),
+        ("below.rho", below.rho),
+        ("above.tau", above.tau),
+        ("above.rho", above.rho),
+        ("out.tau", out.tau),
+        ("out.rho", out.rho),
     ):
         if arr.shape[0] != n:
-            raise ValueError(f"{name} has {arr.shape[0]} units, f_tau has {n}")
+            raise ValueError(f"{name} has {arr.shape[0]} units, below.tau has {n}")
     num_codes = 4 if backward else 5
     if branch_counts.dtype != np.int64 or branch_counts.shape[0] < num_codes:
         raise ValueError(f"branch_counts must be int64 with at least {num_codes} entries")
@@ -445,24 +449,17 @@ def _forward_tilted_range(
 
 @njit(**JIT_LAYER)
 def forward_messages(
-    f_tau: np.ndarray,
-    f_rho: np.ndarray,
-    g_tau: np.ndarray,
-    g_rho: np.ndarray,
-    alpha: float,
-    out_tau: np.ndarray,
-    out_rho: np.ndarray,
-    branch_counts: np.ndarray,
+    below: Units, above: Units, alpha: float, out: Units, branch_counts: np.ndarray
 ) -> None:
     """Forward (factor -> y) LeakyReLU messages of ``n`` units.
 
-    Inputs: ``f_tau, f_rho`` (n,) the messages over the pre-activations ``z`` from the
-    layer below, ``g_tau, g_rho`` (n,) the messages over the outputs ``y`` from above
-    (``g_rho = 0``: flat), ``alpha`` the slope for negative inputs. Outputs, overwritten:
-    ``out_tau, out_rho`` (n,) the messages, as :func:`~.scalar.forward_message`
-    computes them (no floor). ``branch_counts`` (int64, at least 5 entries): entry ``c``
-    is increased by the number of units that took branch ``c`` (``FWD_TILTED`` ..
-    ``FWD_FLAT_BACKWARD``, codes 0..4). Outputs must not overlap the inputs.
+    Inputs: ``below`` (``f``) the messages over the pre-activations ``z`` from the layer
+    below, ``above`` (``g``) the messages over the outputs ``y`` from above (``rho = 0``:
+    flat), ``alpha`` the slope for negative inputs. Outputs, overwritten: ``out`` the
+    messages, as :func:`~.scalar.forward_message` computes them (no floor).
+    ``branch_counts`` (int64, at least 5 entries): entry ``c`` is increased by the number
+    of units that took branch ``c`` (``FWD_TILTED`` .. ``FWD_FLAT_BACKWARD``, codes
+    0..4). Outputs must not overlap the inputs.
 
     Passes: a check of the inputs (any unit outside the safe domain, or an unusual
     ``alpha``: the whole layer goes to the scalar function); if every ``g`` is flat, the
@@ -471,6 +468,9 @@ def forward_messages(
     this one function: a call between compiled functions costs reference-count updates
     of every array argument on every call.
     """
+    f_tau, f_rho = below
+    g_tau, g_rho = above
+    out_tau, out_rho = out
     n = f_tau.shape[0]
     bad = 0 if (alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX) else 1
     flat = 0
@@ -577,26 +577,21 @@ def _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
 
 @njit(**JIT_LAYER)
 def backward_messages(
-    f_tau: np.ndarray,
-    f_rho: np.ndarray,
-    g_tau: np.ndarray,
-    g_rho: np.ndarray,
-    alpha: float,
-    out_tau: np.ndarray,
-    out_rho: np.ndarray,
-    branch_counts: np.ndarray,
+    below: Units, above: Units, alpha: float, out: Units, branch_counts: np.ndarray
 ) -> None:
     """Backward (factor -> z) LeakyReLU messages of ``n`` units, before the floor.
 
-    Inputs: ``f_tau, f_rho`` (n,) the messages over ``z`` from below, ``g_tau, g_rho``
-    (n,) the messages over ``y`` from above, ``alpha`` the slope. Outputs, overwritten:
-    ``out_tau, out_rho`` (n,) the raw messages of :func:`~.scalar.backward_message`
-    (``(0, 0)`` where it returns the flat message). ``branch_counts`` (int64, at least 4
-    entries): entry ``c`` is increased by the number of units with branch code ``c``
-    (``BWD_NORMAL`` .. ``BWD_FLAT_WEAK_NEGATIVE``, 0..3). Outputs must not overlap inputs.
-    Passes: a check of the inputs (any unit outside the safe domain, or an unusual
+    Inputs: ``below`` (``f``) the messages over ``z`` from below, ``above`` (``g``) the
+    messages over ``y`` from above, ``alpha`` the slope. Outputs, overwritten: ``out`` the
+    raw messages of :func:`~.scalar.backward_message` (``(0, 0)`` where it returns the
+    flat message). ``branch_counts`` (int64, at least 4 entries): entry ``c`` is
+    increased by the number of units with branch code ``c`` (``BWD_NORMAL`` ..
+    ``BWD_FLAT_WEAK_NEGATIVE``, 0..3). Outputs must not overlap inputs. Passes: a check of the inputs (any unit outside the safe domain, or an unusual
     ``alpha``: the whole layer goes to the scalar function), then one vector pass.
     """
+    f_tau, f_rho = below
+    g_tau, g_rho = above
+    out_tau, out_rho = out
     n = f_tau.shape[0]
     if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
         for i in range(n):
@@ -616,14 +611,7 @@ def backward_messages(
 
 @njit(**JIT_LAYER)
 def backward_messages_floored(
-    f_tau: np.ndarray,
-    f_rho: np.ndarray,
-    g_tau: np.ndarray,
-    g_rho: np.ndarray,
-    alpha: float,
-    out_tau: np.ndarray,
-    out_rho: np.ndarray,
-    branch_counts: np.ndarray,
+    below: Units, above: Units, alpha: float, out: Units, branch_counts: np.ndarray
 ) -> int:
     """:func:`backward_messages`, then the precision floor the factor actually sends.
 
@@ -632,6 +620,9 @@ def backward_messages_floored(
     ``(0, 1e-8)``). Same arguments and ``branch_counts`` as :func:`backward_messages`;
     returns the number of units whose raw precision was below the floor.
     """
+    f_tau, f_rho = below
+    g_tau, g_rho = above
+    out_tau, out_rho = out
     n = f_tau.shape[0]
     floored = 0
     if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
