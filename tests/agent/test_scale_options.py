@@ -325,10 +325,11 @@ def test_pseudo_targets_step_from_the_base_they_are_given():
 
     action, mean, std = np.array([[0.3]]), np.array([[0.1]]), np.array([[0.05]])
     exploration = 4 * std
-    arguments = (action, mean, std, exploration, np.array([1.0]), np.array([0.0]), 0.05, 1.25)
-    bounds = (0.9, np.array([-2.0]), np.array([2.0]))
-    drawn = pseudo_targets(*arguments, *bounds)[0]
-    moved = pseudo_targets(*arguments, *bounds, base=np.array([[0.5]]))[0]
+    arguments = (action, mean, std, exploration, np.array([1.0]), np.array([0.0]))
+    settings = {"lr": 0.05, "kappa": 1.25, "action_clip": 0.9}
+    bounds = {"low": np.array([-2.0]), "high": np.array([2.0])}
+    drawn = pseudo_targets(*arguments, **settings, **bounds)[0]
+    moved = pseudo_targets(*arguments, **settings, **bounds, base=np.array([[0.5]]))[0]
     step = 0.05 * (0.3 - 0.1) / exploration**2  # the same step, from the other mean
     np.testing.assert_allclose(drawn, 0.1 + step)
     np.testing.assert_allclose(moved, 0.5 + step)

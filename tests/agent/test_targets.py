@@ -54,7 +54,7 @@ def test_advantages_and_normalisation():
     assert advantage_scale(np.array([1.0, 1.01, 0.99]), 10.0) == 10.0
 
 
-BOUNDS = (np.array([-2.0]), np.array([2.0]))
+BOUNDS = {"low": np.array([-2.0]), "high": np.array([2.0])}
 
 
 def _reference(action, mean, s, expansion, adv, adv_std, lr=0.1, kappa=1.25, clip=0.9):
@@ -66,10 +66,10 @@ def _reference(action, mean, s, expansion, adv, adv_std, lr=0.1, kappa=1.25, cli
         np.array([[S]]),
         np.array([adv]),
         np.array([adv_std]),
-        lr,
-        kappa,
-        clip,
-        *BOUNDS,
+        lr=lr,
+        kappa=kappa,
+        action_clip=clip,
+        **BOUNDS,
         variant="reference",
     )
 
@@ -118,10 +118,10 @@ def test_paper_pseudo_target_variant():
         np.array([[S]]),
         np.array([2.0]),
         np.array([0.5]),
-        0.1,
-        1.25,
-        0.9,
-        *BOUNDS,
+        lr=0.1,
+        kappa=1.25,
+        action_clip=0.9,
+        **BOUNDS,
         variant="paper",
     )
     f = (action - mu) / (2 * s**2)  # 2.5
@@ -136,7 +136,17 @@ def test_pseudo_targets_per_dimension_bounds():
     mean = np.array([[0.85, 8.9]])
     std = np.array([[0.05, 0.5]])
     target_mean, target_std, _ = pseudo_targets(
-        action, mean, std, 4 * std, np.array([3.0]), np.array([0.0]), 0.5, 1.25, 0.9, low, high
+        action,
+        mean,
+        std,
+        4 * std,
+        np.array([3.0]),
+        np.array([0.0]),
+        lr=0.5,
+        kappa=1.25,
+        action_clip=0.9,
+        low=low,
+        high=high,
     )
     assert target_mean[0, 0] == pytest.approx(0.9)  # 0.9 * high of dimension 0
     assert target_mean[0, 1] == pytest.approx(9.0)  # 0.9 * high of dimension 1
@@ -147,5 +157,12 @@ def test_unknown_variant():
     with pytest.raises(ValueError, match="variant"):
         _reference_args = (np.zeros((1, 1)),) * 4
         pseudo_targets(
-            *_reference_args, np.zeros(1), np.zeros(1), 0.1, 1.0, 0.9, *BOUNDS, variant="other"
+            *_reference_args,
+            np.zeros(1),
+            np.zeros(1),
+            lr=0.1,
+            kappa=1.0,
+            action_clip=0.9,
+            **BOUNDS,
+            variant="other",
         )

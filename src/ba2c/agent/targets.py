@@ -59,6 +59,7 @@ def pseudo_targets(
     exploration_std: np.ndarray,
     advantage_mean: np.ndarray,
     advantage_std: np.ndarray,
+    *,
     lr: float,
     kappa: float,
     action_clip: float,
@@ -69,6 +70,8 @@ def pseudo_targets(
     std_base: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pseudo targets of the actor per action dimension (docs/algorithm.md §2.6).
+
+    The six arrays of the batch are positional; the step's settings are named.
 
     Args:
         action: taken actions ``a`` (n, m).

@@ -586,8 +586,9 @@ def backward_messages(
     raw messages of :func:`~.scalar.backward_message` (``(0, 0)`` where it returns the
     flat message). ``branch_counts`` (int64, at least 4 entries): entry ``c`` is
     increased by the number of units with branch code ``c`` (``BWD_NORMAL`` ..
-    ``BWD_FLAT_WEAK_NEGATIVE``, 0..3). Outputs must not overlap inputs. Passes: a check of the inputs (any unit outside the safe domain, or an unusual
-    ``alpha``: the whole layer goes to the scalar function), then one vector pass.
+    ``BWD_FLAT_WEAK_NEGATIVE``, 0..3). Outputs must not overlap inputs. Passes: a check
+    of the inputs (any unit outside the safe domain, or an unusual ``alpha``: the whole
+    layer goes to the scalar function), then one vector pass.
     """
     f_tau, f_rho = below
     g_tau, g_rho = above
