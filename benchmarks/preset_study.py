@@ -383,8 +383,9 @@ STUDIES: dict[str, dict[str, Any]] = {
     # The PyTorch actor with a narrowing exploration (ba2c-torch-actor is below SB3 PPO
     # on InvertedDoublePendulum, Reacher and MountainCar, where the FG actor's narrowing,
     # ba2c-explore-decay, helped). Its std is beta_actor throughout and its fit ignores the
-    # targets' std, so the factor alone sets the exploration: 0.999 per update reaches the
-    # floor after about 1,400 updates (22k steps), 0.25 x 4 = 1 or 0.5 x 4 = 2 from there.
+    # targets' std, so the factor alone sets the exploration: 0.999 per update takes it from
+    # 4 to 4 x 0.999^1000 = 1.47 over the 1,000 updates of a run (256 environments), so the
+    # floor 0.25 is never reached, and the floor 0.5 holds it at 2 from update 693 (177k).
     "ba2c-torch-decay": {
         "algorithm": "ba2c",
         "envs": EVERY_ENV,

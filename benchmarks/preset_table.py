@@ -9,7 +9,8 @@ environments where the BA2C preset ends at or above SB3 PPO (a tie: within 0.5% 
 + 0.002), HalfCheetah's final level, and environments where it keeps the paper BA2C's
 level at 25.6k (the same tie rule).
 
-Run: ``python benchmarks/preset_table.py [--data DIR]``.
+Run: ``python benchmarks/preset_table.py [--data DIR] [--experiment NAME]``: the grid of the
+newest frozen preset by default, or the grid ``NAME`` of an earlier one (``tuned``).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 
 from ba2c.experiments.claims.presets import PRESET, tie_or_above
 from ba2c.experiments.runner import expand
-from ba2c.experiments.specs import ALL_ENVS, EXPERIMENTS, LEVELS
+from ba2c.experiments.specs import ALL_ENVS, EXPERIMENTS, LEVELS, PRESET_GRIDS
 from ba2c.experiments.stats import (
     iqm,
     probability_of_improvement,
@@ -32,9 +33,9 @@ from ba2c.experiments.stats import (
 from ba2c.run_folder import RunData, data_path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The experiments of the presets' reported grids and their labels (docs/presets.md §4);
-#: a grid not run yet (or a preset not frozen yet) leaves the preset's cells at "-".
-BA2C_EXPERIMENT, BA2C_PRESET = "tuned", f"BA2C, preset {PRESET}"
+#: The BOAC preset's reported grid and its label (docs/presets.md); a grid not run yet
+#: (or a preset not frozen yet) leaves the preset's cells at "-". The BA2C presets' grids
+#: are the experiments of PRESET_GRIDS, each labelled by its first variant.
 BOAC_EXPERIMENT, BOAC_PRESET = "tuned-boac", f"BOAC, preset {PRESET}"
 PAPER_BA2C = "BA2C (FG actor, FG critic)"
 PPO = ("SB3 PPO", "RLlib PPO", "Dopamine PPO")
@@ -96,9 +97,13 @@ def _reach(s: dict[str, object] | None, level: float) -> str:
     return "never" if step is None else f"{step / 1000:.0f}k"
 
 
-def ba2c_table(records: Records, steps: int = 256_000, early: int = 25_600) -> list[str]:
+def ba2c_table(
+    records: Records, experiment: str, steps: int = 256_000, early: int = 25_600
+) -> list[str]:
+    """The BA2C preset of the grid ``experiment`` (its first variant) per environment."""
+    preset_label = EXPERIMENTS[experiment].variants[0].label
     lines = [
-        f"BA2C preset '{BA2C_PRESET}' ({steps:,} steps): IQM final [95% CI], IQM at "
+        f"{preset_label} ({steps:,} steps): IQM final [95% CI], IQM at "
         f"{early / 1000:.1f}k, steps to the level (median curve), P(preset > SB3 PPO)",
         "",
         "| env | preset | paper BA2C | SB3 PPO | RLlib PPO | Dopamine PPO | at 25.6k: "
@@ -109,11 +114,11 @@ def ba2c_table(records: Records, steps: int = 256_000, early: int = 25_600) -> l
     cheetah = None
     for env in ALL_ENVS:
         found = {
-            BA2C_PRESET: records.runs(BA2C_EXPERIMENT, BA2C_PRESET, env),
+            preset_label: records.runs(experiment, preset_label, env),
             **{label: records.runs("fig14", label, env) for label in (PAPER_BA2C, *PPO)},
         }
         get = {label: summary(runs, early) if runs else None for label, runs in found.items()}
-        preset, paper, sb3 = get[BA2C_PRESET], get[PAPER_BA2C], get["SB3 PPO"]
+        preset, paper, sb3 = get[preset_label], get[PAPER_BA2C], get["SB3 PPO"]
         level = LEVELS[env][-1]
         p = (
             f"{probability_of_improvement(preset['finals'][:, None], sb3['finals'][:, None]):.2f}"
@@ -173,9 +178,15 @@ def boac_table(records: Records, steps: int = 50_000, early: int = 10_000) -> li
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=ROOT / "docs" / "results" / "data")
+    parser.add_argument(
+        "--experiment",
+        choices=PRESET_GRIDS,
+        default=PRESET_GRIDS[-1],
+        help="the BA2C preset's grid (default: the newest preset's)",
+    )
     args = parser.parse_args(argv)
     records = Records(args.data)
-    print("\n".join([*ba2c_table(records), "", *boac_table(records)]))
+    print("\n".join([*ba2c_table(records, args.experiment), "", *boac_table(records)]))
     return 0
 
 

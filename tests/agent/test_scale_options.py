@@ -350,6 +350,19 @@ def test_current_base_changes_n_step_runs_only():
     )
 
 
+def _assert_documented_and_listed(preset: str, capsys: pytest.CaptureFixture) -> None:
+    """Every setting of ``preset`` is written in docs/presets.md as `name=value`, and
+    ``ba2c train --help`` lists the preset with its settings."""
+    docs = (Path(__file__).parents[2] / "docs" / "presets.md").read_text()
+    for name, value in BA2CConfig.PRESETS[preset].items():
+        assert f"`{name}={value}`" in docs, name
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    assert f"BA2C '{preset}': --normalize-observations True" in " ".join(
+        capsys.readouterr().out.split()
+    )
+
+
 def test_the_tuned_preset_is_what_the_docs_say_and_help_lists_it(capsys):
     model = BA2C("Pendulum-v1", n_envs=4, preset="tuned", seed=0)
     config = model.config
@@ -360,13 +373,22 @@ def test_the_tuned_preset_is_what_the_docs_say_and_help_lists_it(capsys):
         "fg",
     )
     model.close()
-    docs = (Path(__file__).parents[2] / "docs" / "presets.md").read_text()
-    for name, value in BA2CConfig.PRESETS["tuned"].items():
-        assert f"`{name}={value}`" in docs, name
-    with pytest.raises(SystemExit):
-        main(["train", "--help"])
-    assert "BA2C 'tuned': --normalize-observations True" in " ".join(
-        capsys.readouterr().out.split()
-    )
+    _assert_documented_and_listed("tuned", capsys)
     with pytest.raises(UsageError, match="unknown preset"):
         BA2CConfig().replace(preset="fastest")
+
+
+def test_the_annealed_preset_is_what_the_docs_say_and_narrows_exploration(capsys):
+    model = BA2C("Pendulum-v1", n_envs=4, preset="annealed", seed=0)
+    config = model.config
+    assert (config.preset, config.actor, config.critic) == ("annealed", "torch", "fg")
+    assert (config.normalize_observations, config.n_step) == (True, 3)
+    # the exploration factor: 4 x 0.999 at the first update, 4 x 0.999^1000 at the last
+    # of 256k steps (256 environments), a quarter of 4 from update 1,386 on
+    assert model._expansion() == pytest.approx(4 * 0.999)
+    model.num_updates = 999
+    assert model._expansion() == pytest.approx(4 * 0.999**1000)
+    model.num_updates = 5_000
+    assert model._expansion() == 1.0
+    model.close()
+    _assert_documented_and_listed("annealed", capsys)

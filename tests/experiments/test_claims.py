@@ -1403,10 +1403,12 @@ def test_boac_behind_ba2c():
     assert _verdicts("boac_before_ba2c", labels) == ["not consistent"]
 
 
-def _preset_grid(preset_final: float, preset_early: float, spread: float = 0.01) -> list:
-    """The BA2C preset, the paper's BA2C and SB3 PPO on HalfCheetah: flat curves at -0.1
-    until 25.6k steps (the preset at ``preset_early`` there), ending at 0.3 (paper), 0.6
-    (SB3) and ``preset_final`` (last tenth), five seeds ``spread`` apart."""
+def _preset_grid(
+    preset_final: float, preset_early: float, spread: float = 0.01, preset: str = "tuned"
+) -> list:
+    """The BA2C preset ``preset``, the paper's BA2C and SB3 PPO on HalfCheetah: flat curves
+    at -0.1 until 25.6k steps (the preset at ``preset_early`` there), ending at 0.3
+    (paper), 0.6 (SB3) and ``preset_final`` (last tenth), five seeds ``spread`` apart."""
     env = "HalfCheetah-v5"
     steps = np.arange(1, 1001) * 256
 
@@ -1420,7 +1422,11 @@ def _preset_grid(preset_final: float, preset_early: float, spread: float = 0.01)
         return np.stack(rows)
 
     entries = [
-        _on(_entry("BA2C, preset tuned", preset="tuned"), env, curves(preset_early, preset_final)),
+        _on(
+            _entry(f"BA2C, preset {preset}", preset=preset),
+            env,
+            curves(preset_early, preset_final),
+        ),
         _on(_entry("BA2C"), env, curves(-0.1, 0.3)),
         _on(_entry("SB3", "sb3"), env, curves(-0.1, 0.6)),
     ]
@@ -1449,6 +1455,18 @@ def test_preset_bars_compare_iqms_with_the_tie_rule():
     assert _verdicts("preset_vs_ppo", alone) == ["inconclusive"]
     assert _verdicts("preset_keeps_start", alone) == ["inconclusive"]
     assert "no SB3 PPO variant" in _check("preset_vs_ppo", alone)[0].measured
+
+
+def test_each_preset_grid_is_judged_on_its_own_preset():
+    """The grid of a later preset names that preset in its rows, and a grid whose preset
+    variant is behind is judged behind, whatever the other preset would have done."""
+    ahead = _preset_grid(preset_final=0.8, preset_early=0.0, preset="annealed")
+    for claim in ("preset_vs_ppo", "preset_keeps_start", "preset_halfcheetah"):
+        assert _verdicts(claim, ahead) == ["consistent"], claim
+    assert "BA2C, preset annealed 0.800" in _check("preset_vs_ppo", ahead)[0].measured
+    assert "BA2C, preset annealed" in _check("preset_halfcheetah", ahead)[0].claim
+    behind = _preset_grid(preset_final=0.4, preset_early=-0.3, preset="annealed")
+    assert _verdicts("preset_vs_ppo", behind) == ["not consistent"]
 
 
 def test_the_boac_preset_has_its_halfcheetah_bar():

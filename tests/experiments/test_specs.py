@@ -244,6 +244,29 @@ def test_offpolicy_runs_boac_sac_and_the_papers_ba2c():
     ]
 
 
+def test_each_later_preset_grid_is_the_same_grid_with_its_own_preset():
+    tuned, annealed = EXPERIMENTS["tuned"], EXPERIMENTS["annealed"]
+    assert (annealed.envs, annealed.steps, annealed.seeds) == (
+        tuned.envs,
+        tuned.steps,
+        tuned.seeds,
+    )
+    assert annealed.claims == tuned.claims
+    assert annealed.variants[0].overrides == {"preset": "annealed"}
+    assert annealed.variants[1:] == tuned.variants[1:]
+    runs = expand(annealed)
+    preset = [r for r in runs if r.label == "BA2C, preset annealed"]
+    tuned_keys = {r.key for r in expand(tuned)}
+    assert len(preset) == 40 and not {r.key for r in preset} & tuned_keys
+    assert {r.key for r in runs if r not in preset} <= tuned_keys
+    settings = preset[0].full_config()["settings"]
+    assert (settings["actor"], settings["n_step"], settings["expansion_decay"]) == (
+        "torch",
+        3,
+        0.999,
+    )
+
+
 def test_the_preset_grid_runs_the_preset_beside_fig14s_runs():
     spec = EXPERIMENTS["tuned"]
     assert spec.envs == ALL_ENVS and spec.steps == 256_000 and spec.seeds == 5

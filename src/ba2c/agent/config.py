@@ -190,11 +190,20 @@ class BA2CConfig(ConfigFields):
         "decay_target_std": True,
         "preset": None,
     }
-    #: BA2C's presets (docs/presets.md §4). ``tuned``: observations standardised by their
-    #: running statistics and three-step TD targets, the bundle the studies of
-    #: docs/presets.md §3 support on every environment.
+    #: BA2C's presets (docs/presets.md §4, §5). ``tuned``: observations standardised by
+    #: their running statistics and three-step TD targets, the bundle the studies of
+    #: docs/presets.md §3 support on every environment. ``annealed``: ``tuned`` with the
+    #: PyTorch actor (the paper's best actor, Fig. 1a) and its exploration narrowing by
+    #: 0.1% per update, to 0.37 of its width after the 1,000 updates of 256k steps
+    #: (docs/presets.md §5).
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = {
         "tuned": {"normalize_observations": True, "n_step": 3},
+        "annealed": {
+            "normalize_observations": True,
+            "n_step": 3,
+            "actor": "torch",
+            "expansion_decay": 0.999,
+        },
     }
 
     # --- the batch of environments (Table 1: batch size = number of environments)

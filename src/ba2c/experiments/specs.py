@@ -331,28 +331,37 @@ OFFPOLICY = ExperimentSpec(
     claims=("boac_before_ba2c", "boac_vs_sac"),
 )
 
-#: Beyond the paper: the BA2C preset's reported grid (docs/presets.md §4), run on seeds 0-4
-#: once the preset was frozen in a commit. The paper's BA2C and the PPO libraries are the
-#: same configurations as in fig14, so their runs are fig14's (the same keys): the
-#: comparison reads the committed records. RLlib PPO is left out (a grid would run its
-#: missing seeds with Ray's pins); preset_table reads its records from fig14.
-PRESET = "tuned"
-TUNED = ExperimentSpec(
-    "tuned",
-    f"BA2C preset {PRESET!r} vs the paper's BA2C and the PPO libraries (beyond the paper)",
-    (
-        _ba2c(f"BA2C, preset {PRESET}", preset=PRESET),
-        *(variant for variant in LIBRARIES if variant.algorithm != "rllib"),
-    ),
-    envs=ALL_ENVS,
-    claims=("preset_vs_ppo", "preset_keeps_start", "preset_halfcheetah"),
-)
+
+def _preset_grid(preset: str) -> ExperimentSpec:
+    """Beyond the paper: a BA2C preset's reported grid (docs/presets.md §4, §5), run on
+    seeds 0-4 once the preset was frozen in a commit. The paper's BA2C and the PPO
+    libraries are the same configurations as in fig14, so their runs are fig14's (the
+    same keys): the comparison reads the committed records. RLlib PPO is left out (a grid
+    would run its missing seeds with Ray's pins); preset_table reads its records from
+    fig14."""
+    return ExperimentSpec(
+        preset,
+        f"BA2C preset {preset!r} vs the paper's BA2C and the PPO libraries (beyond the paper)",
+        (
+            _ba2c(f"BA2C, preset {preset}", preset=preset),
+            *(variant for variant in LIBRARIES if variant.algorithm != "rllib"),
+        ),
+        envs=ALL_ENVS,
+        claims=("preset_vs_ppo", "preset_keeps_start", "preset_halfcheetah"),
+    )
+
+
+#: The presets with a reported grid, in the order they were frozen.
+PRESET_GRIDS = ("tuned", "annealed")
+TUNED, ANNEALED = (_preset_grid(preset) for preset in PRESET_GRIDS)
 
 _PAPER = _paper_specs()
 #: The paper's experiments (its figures), in order: what ``all`` names.
 PAPER_EXPERIMENTS: tuple[str, ...] = tuple(spec.name for spec in _PAPER)
 #: Every built-in experiment: the paper's, then those beyond it.
-EXPERIMENTS: dict[str, ExperimentSpec] = {spec.name: spec for spec in (*_PAPER, OFFPOLICY, TUNED)}
+EXPERIMENTS: dict[str, ExperimentSpec] = {
+    spec.name: spec for spec in (*_PAPER, OFFPOLICY, TUNED, ANNEALED)
+}
 
 
 def get_spec(name: str) -> ExperimentSpec:

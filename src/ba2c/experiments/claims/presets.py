@@ -24,10 +24,10 @@ from .base import (
 )
 from .measures import decide, finals, probability
 
-#: The preset of the reported grids (BA2CConfig.PRESETS / BOACConfig.PRESETS).
+#: The preset judged where an experiment names none among its variants (its rows then
+#: say what is missing); each preset's own grid is judged on its own preset
+#: (:func:`ba2c_preset`).
 PRESET = "tuned"
-BA2C_PRESET = Role(f"BA2C, preset {PRESET}", settings=(("preset", PRESET),))
-BOAC_PRESET = Role(f"BOAC, preset {PRESET}", "boac")
 #: The environments of the BA2C preset's bars, the step of its start bar, the level of its
 #: HalfCheetah bar (also BOAC's, at the end of its 50k steps).
 EARLY_STEP = 25_600
@@ -47,6 +47,28 @@ def tie_or_above(value: float, reference: float) -> bool:
 def values_at(curves: np.ndarray, steps: np.ndarray, step: int) -> np.ndarray:
     """Each seed's curve at the last kept env step at or before ``step``."""
     return curves[:, np.flatnonzero(steps <= step)[-1]]
+
+
+def preset_name(ctx: ClaimContext, algorithm: str) -> str | None:
+    """The preset of the experiment's first ``algorithm`` variant that names one (its
+    ``preset`` override), None if none does."""
+    for entry in ctx.labels:
+        name = entry.overrides.get("preset")
+        if entry.algorithm == algorithm and name is not None:
+            return str(name)
+    return None
+
+
+def ba2c_preset(ctx: ClaimContext) -> Role:
+    """The role of the experiment's BA2C preset variant (:data:`PRESET` if it has none)."""
+    name = preset_name(ctx, "ba2c") or PRESET
+    return Role(f"BA2C, preset {name}", settings=(("preset", name),))
+
+
+def boac_preset(ctx: ClaimContext) -> Role:
+    """The role of the experiment's BOAC variant, named after its preset (any BOAC variant
+    plays it, as BOAC's roles are found by the algorithm alone)."""
+    return Role(f"BOAC, preset {preset_name(ctx, 'boac') or PRESET}", "boac")
 
 
 def _environments(ctx: ClaimContext, role: Role) -> list[str]:
@@ -89,16 +111,17 @@ def preset_vs_ppo(ctx: ClaimContext) -> list[ClaimRow]:
     """docs/presets.md §4, the BA2C preset's first bar: "at or above SB3 PPO on at least 4 of
     the 8 environments" (IQM final over seeds; a tie: within 0.5% of |SB3| + 0.002). One
     row per environment the preset ran."""
+    preset = ba2c_preset(ctx)
     return [
         _iqm_bar(
             ctx.on(env),
             f"the BA2C preset ends at or above SB3 PPO on {env}",
             "at or above on 4 of 8",
-            BA2C_PRESET,
+            preset,
             SB3,
             _final_values,
         )
-        for env in _environments(ctx, BA2C_PRESET)
+        for env in _environments(ctx, preset)
     ]
 
 
@@ -107,16 +130,17 @@ def preset_keeps_start(ctx: ClaimContext) -> list[ClaimRow]:
     """docs/presets.md §4, the BA2C preset's start: "keeps the paper BA2C's level at 25.6k on
     at least 6 of 8" (IQM over seeds of the curve at 25.6k env steps, the same tie rule as
     :func:`preset_vs_ppo`). One row per environment the preset ran."""
+    preset = ba2c_preset(ctx)
     return [
         _iqm_bar(
             ctx.on(env),
             f"the BA2C preset at or above the paper's BA2C at 25.6k on {env}",
             "at or above on 6 of 8",
-            BA2C_PRESET,
+            preset,
             FG_FG,
             _early_values,
         )
-        for env in _environments(ctx, BA2C_PRESET)
+        for env in _environments(ctx, preset)
     ]
 
 
@@ -138,10 +162,11 @@ def preset_halfcheetah(ctx: ClaimContext) -> list[ClaimRow]:
     "the BOAC preset ends >= 0.5 at 50k" (IQM final over seeds). One row for whichever
     preset the experiment ran."""
     rows = []
-    if ctx.entry(BA2C_PRESET) is not None:
-        rows.append(_halfcheetah_row(ctx, BA2C_PRESET, "256k steps"))
-    if ctx.entry(BOAC_PRESET) is not None:
-        rows.append(_halfcheetah_row(ctx, BOAC_PRESET, "50k steps"))
+    ba2c, boac = ba2c_preset(ctx), boac_preset(ctx)
+    if ctx.entry(ba2c) is not None:
+        rows.append(_halfcheetah_row(ctx, ba2c, "256k steps"))
+    if ctx.entry(boac) is not None:
+        rows.append(_halfcheetah_row(ctx, boac, "50k steps"))
     return rows or [
         ctx.row("a preset ends >= 0.5 on HalfCheetah", ">= 0.5", "no preset run", INCONCLUSIVE)
     ]
