@@ -416,6 +416,17 @@ STUDIES: dict[str, dict[str, Any]] = {
             "beta_critic 0.1": {"beta_critic": 0.1},
         },
     },
+    # BOAC on HalfCheetah, the horizon: with gamma 0.9 a value looks about 10 steps (0.5 s)
+    # ahead, and a gait pays only over several steps of coordinated actions, while the
+    # action cost pays at once; SAC's HalfCheetah runs use 0.99 (boac-cheetah planned this
+    # with normalised inputs and stopped before it ran; these are raw ones).
+    "boac-cheetah4": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {"gamma 0.99": {"gamma": 0.99}},
+    },
     # BOAC on HalfCheetah, second round, raw inputs (normalised ones ended lower,
     # boac-cheetah): the actor's std sits at its floor beta_actor from about 7k steps on
     # (boac-cheetah, seed 100), so its exploration std is expansion x 0.05 for the rest of
