@@ -20,7 +20,7 @@ import numpy as np
 
 from ..approximators import ROLES, Approximator
 from ..approximators.factor_graph import FactorGraphApproximator
-from ..approximators.parallel import TrainingThreads
+from ..approximators.parallel import TrainingJob, TrainingThreads
 from .base import Agent
 from .config import BA2CConfig
 from .env_source import EnvSource
@@ -306,17 +306,19 @@ class BA2C(Agent):
         then predicts, actor first, as it always did for approximators that run in
         order). These predictions draw no random numbers, so where they run does not
         change them."""
-        jobs = [(self.critic, obs, td_mean, td_std), (self.actor, obs, target_mean, target_std)]
+        jobs = [
+            TrainingJob(self.critic, obs, td_mean, td_std),
+            TrainingJob(self.actor, obs, target_mean, target_std),
+        ]
         if not (
             self.config.log_realised_shift and self._trainer.side_by_side([self.critic, self.actor])
         ):
             self._trainer.train(jobs)
             return None
 
-        def train_and_predict(job: tuple) -> np.ndarray:
-            approximator, X, mean, std = job
-            approximator.train(X, mean, std)
-            return approximator.predict(X)[0]
+        def train_and_predict(job: TrainingJob) -> np.ndarray:
+            job.run()
+            return job.approximator.predict(job.X)[0]
 
         new_value, new_mean = self._trainer.run(
             [lambda job=job: train_and_predict(job) for job in jobs]

@@ -23,13 +23,27 @@ import threading
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
 from .base import Approximator
 
 T = TypeVar("T")
+
+
+class TrainingJob(NamedTuple):
+    """One approximator's training on one batch: ``approximator.train(X, target_mean,
+    target_std)``."""
+
+    approximator: Approximator
+    X: np.ndarray
+    target_mean: np.ndarray
+    target_std: np.ndarray
+
+    def run(self) -> None:
+        self.approximator.train(self.X, self.target_mean, self.target_std)
+
 
 #: Where Linux describes each CPU's core (``cpuN/topology/{physical_package_id,core_id}``).
 SYSFS_CPU = Path("/sys/devices/system/cpu")
@@ -141,14 +155,12 @@ class TrainingThreads:
             getattr(approximator, "parallel_training", False) for approximator in approximators
         )
 
-    def train(
-        self, jobs: Sequence[tuple[Approximator, np.ndarray, np.ndarray, np.ndarray]]
-    ) -> None:
-        """``approximator.train(X, target_mean, target_std)`` for each job, side by side
-        if :meth:`side_by_side` says so, else in order."""
+    def train(self, jobs: Sequence[TrainingJob]) -> None:
+        """Run each job's training, side by side if :meth:`side_by_side` says so, else in
+        order."""
         self.run(
-            [lambda job=job: job[0].train(job[1], job[2], job[3]) for job in jobs],
-            parallel=self.side_by_side(job[0] for job in jobs),
+            [job.run for job in jobs],
+            parallel=self.side_by_side(job.approximator for job in jobs),
         )
 
     def _get_pool(self) -> ThreadPoolExecutor:
