@@ -328,6 +328,23 @@ STUDIES: dict[str, dict[str, Any]] = {
             "4 updates per step, warm-up 256": {"updates_per_step": 4, "warmup_steps": 256},
         },
     },
+    # BOAC's 10k level on Pendulum, third round: the updates per env step lift it (1:
+    # -2.28, 2: -2.00, 4: -1.91, 4 with a warm-up of 256 steps: -1.87; SAC -1.59), and a
+    # larger actor step was ahead at 10k in docs/offpolicy.md's studies; twice each.
+    "boac-pendulum3": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "8 updates per step, warm-up 256": {"updates_per_step": 8, "warmup_steps": 256},
+            "4 updates per step, warm-up 256, alpha 1.0": {
+                "updates_per_step": 4,
+                "warmup_steps": 256,
+                "alpha": 1.0,
+            },
+        },
+    },
     # The same narrowing of the sampling, with the pseudo targets' std kept at the
     # undecayed expansion x s: in ba2c-explore-decay the narrower targets' std made every
     # late batch count as more precise for the actor's regression (Pendulum stalled,
