@@ -378,7 +378,7 @@ def test_the_claims_summary_counts_verdicts_and_names_the_contradicted_claims():
     ]
     assert claims_summary([agree, contradicted, undecided]) == [
         "Claims check: In all, 3 findings: 1 consistent, 1 not consistent, 1 inconclusive.",
-        "Not consistent with the paper (the report says what bears on each):",
+        "Findings not consistent with the claim they check (the report says what bears on each):",
         "  - e: b: measured 1.1x",
     ]
 

@@ -560,7 +560,10 @@ def claims_summary(rows: list[ClaimRow]) -> list[str]:
     lines = [f"Claims check: {verdict_counts(rows)}"]
     contradicted = [row for row in rows if row.verdict == NOT_CONSISTENT]
     if contradicted:
-        lines.append("Not consistent with the paper (the report says what bears on each):")
+        lines.append(
+            "Findings not consistent with the claim they check "
+            "(the report says what bears on each):"
+        )
         lines += [f"  - {row.claim}: measured {row.measured}" for row in contradicted]
     return lines
 
