@@ -124,6 +124,23 @@ def test_the_summary_sets_ba2c_against_the_best_library_early_and_late():
     assert environment_summary({"fig1a": [ba2c]}) == []  # no library: no summary
 
 
+def test_a_preset_grids_summary_sets_the_preset_against_the_libraries():
+    def flat(label: str, algorithm: str, levels: list[float], **overrides) -> LabelResult:
+        entry = LabelResult(label, algorithm, overrides, "#000000")
+        entry.curves[ENV] = np.repeat(np.array(levels)[:, None], 30_000, axis=1)
+        return entry
+
+    paper = flat("BA2C (FG actor, FG critic)", "ba2c", [-2.0, -2.1, -2.2])
+    preset = flat("BA2C, preset annealed", "ba2c", [-0.5, -0.6, -0.7], preset="annealed")
+    sb3 = flat("SB3 PPO", "sb3", [-1.0, -1.0, -1.0])
+    row = environment_summary({"annealed": [paper, preset, sb3]})[2].split(" | ")
+    # the preset, named, beats SB3 PPO late where the paper's BA2C would not
+    assert row[5].startswith("BA2C, preset annealed -0.60 ")
+    assert row[7].strip(" |") == "1.00"
+    plain = environment_summary({"fig1d": [paper, sb3]})[2].split(" | ")
+    assert plain[5].startswith("-2.10 ") and plain[7].strip(" |") == "0.00"
+
+
 def test_the_claims_table_shows_the_probability_and_marks_provisional_rows():
     labels = [_label("BA2C (FG actor, FG critic)", [-2.0, -2.5, -3.0])]
     row = ClaimRow(

@@ -640,20 +640,18 @@ def _phase_scores(entry: LabelResult, env: str, name: str) -> tuple[PhaseScore, 
 
 def environment_summary(collected: dict[str, list[LabelResult]]) -> list[str]:
     """Markdown lines of the one-table summary: per environment, BA2C (the FG pair at the
-    paper's defaults) against the best PPO library early (each run's curve at the first
-    tenth of the run) and late (its final value), as IQM over seeds with a bootstrap 95%
-    CI, and the probability of improvement of BA2C over that library. Each environment is
-    read from the first experiment that ran BA2C and the most libraries there."""
+    paper's defaults; in a preset's grid the preset, named in its cells) against the best
+    PPO library early (each run's curve at :data:`EARLY_FRACTION` of the run) and late (its
+    final value), as IQM over seeds with a bootstrap 95% CI, and the probability of improvement
+    of BA2C over that library. Each environment is read from the first experiment that
+    ran BA2C and the most libraries there."""
     chosen: dict[str, tuple[int, str, LabelResult, list[LabelResult]]] = {}
     for experiment, labels in collected.items():
         for env in {env for e in labels for env in e.curves}:
+            candidates = [e for e in labels if e.algorithm == "ba2c" and env in e.curves]
             ba2c = next(
-                (
-                    e
-                    for e in labels
-                    if e.algorithm == "ba2c" and not e.overrides and env in e.curves
-                ),
-                None,
+                (e for e in candidates if "preset" in e.overrides),
+                next((e for e in candidates if not e.overrides), None),
             )
             libraries = [e for e in labels if e.algorithm in LIBRARIES and env in e.curves]
             if ba2c is None or not libraries:
@@ -669,7 +667,7 @@ def environment_summary(collected: dict[str, list[LabelResult]]) -> list[str]:
     ]
     for env in sorted(chosen, key=lambda e: list(LEVELS).index(e) if e in LEVELS else 99):
         _, experiment, ba2c, libraries = chosen[env]
-        own = _phase_scores(ba2c, env, "BA2C")
+        own = _phase_scores(ba2c, env, ba2c.label if ba2c.overrides else "")
         others = [_phase_scores(e, env, LIBRARIES[e.algorithm]) for e in libraries]
         cells = [env, f"[{experiment}](#figure-{experiment})"]
         for phase in (0, 1):
@@ -677,9 +675,10 @@ def environment_summary(collected: dict[str, list[LabelResult]]) -> list[str]:
             best = max((o[phase] for o in others), key=lambda s: s.iqm)
             digits = digits_for([mine.iqm, best.iqm])
             p = probability_of_improvement(mine.scores[:, None], best.scores[:, None])
+            named = f"{mine.name} " if mine.name else ""
             cells += [
-                f"{mine.iqm:.{digits}f} [{mine.ci[0]:.{digits}f}, {mine.ci[1]:.{digits}f}] "
-                f"(n={mine.seeds})",
+                f"{named}{mine.iqm:.{digits}f} [{mine.ci[0]:.{digits}f}, "
+                f"{mine.ci[1]:.{digits}f}] (n={mine.seeds})",
                 f"{best.name} {best.iqm:.{digits}f} [{best.ci[0]:.{digits}f}, "
                 f"{best.ci[1]:.{digits}f}] (n={best.seeds})",
                 f"{p:.2f}",
