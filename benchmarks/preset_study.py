@@ -433,6 +433,20 @@ STUDIES: dict[str, dict[str, Any]] = {
             "beta_critic 0.1": {"beta_critic": 0.1},
         },
     },
+    # BOAC on HalfCheetah with the longer horizon (boac-cheetah4: gamma 0.99 ends at -0.05,
+    # the default -0.09, still standing): SAC explores widely there before it takes off
+    # (its curve at 10k is -0.22, below BOAC's), so a wider exploration floor
+    # (beta_actor 0.2: S = 0.8); and the inputs at unit scale, BA2C's HalfCheetah lever.
+    "boac-cheetah5": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "gamma 0.99, beta_actor 0.2": {"gamma": 0.99, "beta_actor": 0.2},
+            "gamma 0.99, obs": {"gamma": 0.99, "normalize_observations": True},
+        },
+    },
     # BOAC on HalfCheetah, the horizon: with gamma 0.9 a value looks about 10 steps (0.5 s)
     # ahead, and a gait pays only over several steps of coordinated actions, while the
     # action cost pays at once; SAC's HalfCheetah runs use 0.99 (boac-cheetah planned this
