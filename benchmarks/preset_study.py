@@ -433,6 +433,18 @@ STUDIES: dict[str, dict[str, Any]] = {
             "beta_critic 0.1": {"beta_critic": 0.1},
         },
     },
+    # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
+    # the critics' mean plus k of their std, toward actions whose value is uncertain, on
+    # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    "boac-cheetah6": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            f"gamma 0.99, optimism {k:g}": {"gamma": 0.99, "optimism": k} for k in (1.0, 3.0)
+        },
+    },
     # BOAC on HalfCheetah with the longer horizon (boac-cheetah4: gamma 0.99 ends at -0.05,
     # the default -0.09, still standing): SAC explores widely there before it takes off
     # (its curve at 10k is -0.22, below BOAC's), so a wider exploration floor

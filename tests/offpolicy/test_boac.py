@@ -126,6 +126,36 @@ def test_pseudo_targets_move_along_the_critics_gradient():
     assert np.all(np.abs(target - mean) <= bound + 1e-12)
 
 
+def test_optimism_moves_the_targets_along_the_gradient_of_mean_plus_std():
+    """Option ``optimism``: each critic's gradient is that of its mean plus ``k`` of its
+    predictive std, checked against central differences in the action inputs; 0 is the
+    mean's gradient alone, and a negative value is refused."""
+    model = _model(optimism=2.0)
+    model.learn(160)
+    obs = np.random.default_rng(2).normal(size=(16, 3))
+    inputs = np.concatenate([obs, model._scaled(model._policy(obs)[0])], axis=1)
+    critic = model.critics[0].net
+
+    def upper(x: np.ndarray) -> np.ndarray:
+        mean, std = critic.predict(x)
+        return mean[:, 0] + 2.0 * std[:, 0]
+
+    step = 1e-5
+    shifted = inputs.copy()
+    shifted[:, 3] += step
+    lowered = inputs.copy()
+    lowered[:, 3] -= step
+    numeric = (upper(shifted) - upper(lowered)) / (2 * step)
+    gradient = model._value_gradient(critic, inputs)
+    np.testing.assert_allclose(gradient[:, 0], numeric, rtol=1e-4, atol=1e-8)
+    plain = critic.input_gradient(inputs, output=0)[:, 3:]
+    assert not np.allclose(gradient, plain)
+    model.config = model.config.replace(optimism=0.0)
+    np.testing.assert_array_equal(model._value_gradient(critic, inputs), plain)
+    with pytest.raises(ValueError, match="optimism"):
+        BOACConfig(optimism=-1.0).validate()
+
+
 def test_same_seed_same_run_other_seed_other_run():
     first, second, other = _model(0), _model(0), _model(1)
     for model in (first, second, other):

@@ -317,18 +317,15 @@ class BOAC(Agent):
         self, obs: np.ndarray, lr: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Actor targets ``mu + lr c S^2 dQ/da`` (docs/offpolicy.md §4): ``dQ/da`` of the
-        critics' mean predictive value at the actor's mean, ``c`` normalising the steps
-        over the block, clipped to ``mu +- kappa S`` and the action bounds."""
+        critics' mean predictive value at the actor's mean (with option ``optimism``,
+        of that value plus ``optimism`` of its std), ``c`` normalising the steps over the
+        block, clipped to ``mu +- kappa S`` and the action bounds."""
         cfg = self.config
         mean, std = self._policy(obs)
         inputs = np.concatenate([obs, self._scaled(mean)], axis=1)
         # d scaled-action / d action = 2 / (high - low)
         gradient = np.mean(
-            [
-                critic.net.input_gradient(inputs, output=0)[:, self.obs_dim :]
-                for critic in self.critics
-            ],
-            axis=0,
+            [self._value_gradient(critic.net, inputs) for critic in self.critics], axis=0
         ) * (2.0 / (self.action_high - self.action_low))
         exploration = cfg.expansion * std
         step = exploration**2 * gradient
@@ -339,6 +336,17 @@ class BOAC(Agent):
             target, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high
         )
         return mean, std, target
+
+    def _value_gradient(self, critic: FactorGraphNet, inputs: np.ndarray) -> np.ndarray:
+        """``d(mean + optimism * std) / d(scaled action)`` of one critic at ``inputs``, from
+        the closed-form gradients of its predictive mean and variance (``d std = d var /
+        (2 std)``)."""
+        optimism = self.config.optimism
+        if optimism == 0.0:
+            return critic.input_gradient(inputs, output=0)[:, self.obs_dim :]
+        d_mean, d_var = critic.input_gradient(inputs, output=0, return_variance=True)
+        std = critic.predict(inputs)[1][:, :1]
+        return (d_mean + optimism * d_var / (2.0 * std))[:, self.obs_dim :]
 
     def update_targets(self) -> None:
         """Copy the critics' posteriors into the target critics."""

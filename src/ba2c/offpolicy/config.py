@@ -28,6 +28,7 @@ class BOACConfig(ConfigFields):
         "normalize_rewards": False,
         "reward_clip": 10.0,
         "preset": None,
+        "optimism": 0.0,
     }
 
     # --- environments and data
@@ -78,6 +79,11 @@ class BOACConfig(ConfigFields):
     actor_window: int = 64
     """EP sites of the actor: the posterior holds the last this many pseudo-target blocks
     (as many as a critic's: smaller windows learned more slowly, docs/offpolicy.md §2)."""
+    optimism: float = 0.0
+    """The actor's pseudo targets move along ``d(E[Q] + optimism * sd[Q]) / da``, the
+    critics' mean predictive value plus this many of its std, both differentiated in
+    closed form (docs/algorithm.md §4.4): the actor is drawn toward actions whose value
+    the critics are unsure of (0: the mean alone)."""
     actor_target_std: Literal["exploration", "actor"] = "exploration"
     """Std of the actor's pseudo targets: the exploration std ``S`` (as BA2C's reference
     pseudo targets) or the actor's own std ``s``."""
@@ -190,6 +196,11 @@ class BOACConfig(ConfigFields):
             "target_std_penalty",
             is_real(self.target_std_penalty) and self.target_std_penalty >= 0,
             "a finite number >= 0 (0: the posterior mean)",
+        )
+        check(
+            "optimism",
+            is_real(self.optimism) and self.optimism >= 0,
+            "a finite number >= 0 (0: the critics' mean alone)",
         )
         self._check_scale_options()
         check(
