@@ -436,6 +436,35 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # BOAC with a PyTorch actor (option actor='torch'): in BA2C the PyTorch actor was the
+    # lever that moved HalfCheetah (ba2c-torch-actor), and every FG-actor setting of BOAC
+    # tried so far stands still there (boac-cheetah2..6). The same pseudo targets, one Adam
+    # step per block instead of an EP site; with the default horizon and with gamma 0.99.
+    "boac-torch-cheetah": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "torch actor": {"actor": "torch"},
+            "torch actor, gamma 0.99": {"actor": "torch", "gamma": 0.99},
+        },
+    },
+    # ... and on Pendulum at 10k, with the update rate that came closest (boac-pendulum3).
+    "boac-torch-pendulum": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "torch actor": {"actor": "torch"},
+            "torch actor, 4 updates, warm-up 256": {
+                "actor": "torch",
+                "updates_per_step": 4,
+                "warmup_steps": 256,
+            },
+        },
+    },
     "boac-cheetah6": {
         "algorithm": "boac",
         "envs": ("HalfCheetah-v5",),

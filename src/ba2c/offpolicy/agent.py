@@ -9,14 +9,16 @@ gradient of the critics' predictive mean). Each network's posterior is a product
 sites, one per recently trained block (:class:`ba2c.fg.SiteNet`): a block trained again
 replaces its own message, so no transition is ever counted twice, and the window of the
 last ``critic_window`` / ``actor_window`` blocks lets the posteriors follow targets that
-move as the critics learn. Exploration is the actor's own uncertainty, as in BA2C.
+move as the critics learn. Exploration is the actor's own uncertainty, as in BA2C; with
+the option ``actor='torch'`` the actor is a PyTorch MLP fitted to the same pseudo targets
+(one Adam step per block) and explores with the fixed std ``expansion * beta_actor``.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -34,6 +36,9 @@ from ..approximators.parallel import TrainingThreads
 from ..fg import FactorGraphNet, SiteNet, default_layers
 from .config import BOACConfig
 from .replay import BlockBuffer
+
+if TYPE_CHECKING:
+    from ..approximators.torch_mlp import TorchMLPApproximator
 
 __all__ = ["BOAC"]
 
@@ -66,6 +71,8 @@ class BOAC(Agent):
 
         actor/net.npz          the actor network (the FG-BNN file format)
         actor/sites.npz        its sites: the sites' prior and one message row per block
+                               (with ``actor='torch'``: actor/state.pt, the MLP's
+                               parameters and Adam state)
         critic0/..., critic1/  each critic, the same two members
         target0/net.npz, ...   the target critics
         replay.npz             the replay buffer (transitions, their discounts and the
@@ -108,9 +115,8 @@ class BOAC(Agent):
         cfg = self.config
         #: Which buffered block an update trains.
         self.replay_rng = generator(cfg.seed, "replay")
-        self.actor = SiteNet(
-            self._network("actor", self.obs_dim, self.action_dim), cfg.actor_window
-        )
+        #: The actor: a :class:`SiteNet` (``actor='fg'``) or a PyTorch MLP (``'torch'``).
+        self.actor: SiteNet | TorchMLPApproximator = self._actor()
         critic_in = self.obs_dim + self.action_dim
         self.critics = [
             SiteNet(self._network("critic", critic_in, 1, j), cfg.critic_window)
@@ -134,6 +140,24 @@ class BOAC(Agent):
             ReturnScaler(cfg.n_envs, cfg.gamma, cfg.reward_clip) if cfg.normalize_rewards else None
         )
 
+    def _actor(self) -> SiteNet | TorchMLPApproximator:
+        """The actor of option ``actor``: an FG-BNN with its window of EP sites, or a PyTorch
+        MLP of the same hidden sizes whose predicted std is ``beta_actor``."""
+        cfg = self.config
+        if cfg.actor == "fg":
+            return SiteNet(self._network("actor", self.obs_dim, self.action_dim), cfg.actor_window)
+        # PyTorch is an optional dependency, and heavy to import: only a torch actor loads it
+        from ..approximators.torch_mlp import TorchMLPApproximator
+
+        return TorchMLPApproximator(
+            self.obs_dim,
+            self.action_dim,
+            cfg.beta_actor,
+            integer_seed(cfg.seed, "actor", 0),
+            cfg.hidden_sizes,
+            lr=cfg.torch_lr,
+        )
+
     def _network(self, role: str, in_dim: int, out_dim: int, index: int = 0) -> FactorGraphNet:
         cfg = self.config
         beta = cfg.beta_actor if role == "actor" else cfg.beta_critic
@@ -149,7 +173,8 @@ class BOAC(Agent):
     def _policy(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The actor's mean (clipped to ``action_clip`` of the bounds) and std."""
         cfg = self.config
-        mean, std = self.actor.net.predict(obs)
+        actor = self.actor.net if isinstance(self.actor, SiteNet) else self.actor
+        mean, std = actor.predict(obs)
         mean = np.clip(mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high)
         return mean, std
 
@@ -224,7 +249,7 @@ class BOAC(Agent):
         """Transitions into the buffer; the EP messages of the blocks they evict removed
         first."""
         for block in self.buffer.add(*transitions):
-            for network in (self.actor, *self.critics):
+            for network in self._site_networks().values():
                 if block in network:
                     network.remove(block)
 
@@ -258,7 +283,10 @@ class BOAC(Agent):
         lr = learning_rate(cfg.alpha, cfg.lr_decay, index + 1, cfg.lr_floor)
         mean, std, target = self._pseudo_targets(obs, lr)
         target_std = cfg.expansion * std if cfg.actor_target_std == "exploration" else std
-        self.skipped_updates += self._fit(self.actor, block, obs, target, target_std)
+        if isinstance(self.actor, SiteNet):
+            self.skipped_updates += self._fit(self.actor, block, obs, target, target_std)
+        else:
+            self.actor.train(obs, target, target_std)
         if (index + 1) % cfg.target_every == 0:
             self.update_targets()
         scale = cfg.critic_scale
@@ -355,13 +383,18 @@ class BOAC(Agent):
 
     # ------------------------------------------------------------------ persistence
     def _site_networks(self) -> dict[str, SiteNet]:
-        """The site networks by member folder."""
-        return {"actor": self.actor, **{f"critic{j}": c for j, c in enumerate(self.critics)}}
+        """The site networks by member folder (the actor's only when it is an FG-BNN)."""
+        actor = {"actor": self.actor} if isinstance(self.actor, SiteNet) else {}
+        return {**actor, **{f"critic{j}": c for j, c in enumerate(self.critics)}}
 
     def _state_members(self) -> dict[str, bytes]:
-        """The actor, critics and target critics with their EP sites, and the replay buffer
-        with the pending n-step transitions."""
+        """The actor, critics and target critics with their EP sites (a PyTorch actor: its
+        parameters and optimiser), and the replay buffer with the pending n-step
+        transitions."""
         members = {}
+        if not isinstance(self.actor, SiteNet):
+            for name, data in self.actor.state_members().items():
+                members[f"actor/{name}"] = data
         for folder, network in self._site_networks().items():
             members[f"{folder}/net.npz"] = network.net.to_bytes()
             members[f"{folder}/sites.npz"] = npz_bytes(network.state_arrays())
@@ -384,6 +417,11 @@ class BOAC(Agent):
 
     def _restore_state(self, saved: SavedModel) -> None:
         members, metadata = saved.members, saved.metadata
+        if not isinstance(self.actor, SiteNet):
+            prefix = "actor/"
+            self.actor.load_state_members(
+                {k[len(prefix) :]: v for k, v in members.items() if k.startswith(prefix)}
+            )
         for folder, network in self._site_networks().items():
             network.net = FactorGraphNet.from_bytes(members[f"{folder}/net.npz"], folder)
             network.load_state_arrays(

@@ -29,6 +29,8 @@ class BOACConfig(ConfigFields):
         "reward_clip": 10.0,
         "preset": None,
         "optimism": 0.0,
+        "actor": "fg",
+        "torch_lr": 0.003,
     }
 
     # --- environments and data
@@ -84,6 +86,13 @@ class BOACConfig(ConfigFields):
     critics' mean predictive value plus this many of its std, both differentiated in
     closed form (docs/algorithm.md §4.4): the actor is drawn toward actions whose value
     the critics are unsure of (0: the mean alone)."""
+    actor: Literal["fg", "torch"] = "fg"
+    """Actor approximator: the FG-BNN (a posterior of EP sites, its std the exploration's
+    base) or a PyTorch MLP (docs/algorithm.md §2.8) fitted to each block's pseudo targets
+    by one Adam step on their squared error, its std the fixed ``beta_actor``, so that its
+    exploration std is ``expansion * beta_actor`` (docs/offpolicy.md §4)."""
+    torch_lr: float = 0.003
+    """Adam learning rate of the PyTorch actor (``actor='torch'``)."""
     actor_target_std: Literal["exploration", "actor"] = "exploration"
     """Std of the actor's pseudo targets: the exploration std ``S`` (as BA2C's reference
     pseudo targets) or the actor's own std ``s``."""
@@ -203,6 +212,8 @@ class BOACConfig(ConfigFields):
             "a finite number >= 0 (0: the critics' mean alone)",
         )
         self._check_scale_options()
+        check("actor", self.actor in ("fg", "torch"), "'fg' or 'torch'")
+        self._check_positive("torch_lr")
         check(
             "actor_target_std",
             self.actor_target_std in ("exploration", "actor"),
