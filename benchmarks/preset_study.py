@@ -436,6 +436,21 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # BOAC on HalfCheetah, the pseudo targets' step: in a default run (seed 105, 8k steps)
+    # the shifts target - mean are below 2e-4 (p10-p90 of every block from 2k steps on)
+    # while their clip kappa * S is 0.25. The critics' gradients are tiny, so the
+    # normalisation c = 1 / std(S^2 g) hits its cap max_step_scale = 10 and the actor is
+    # asked to stay where it is. With the cap out of reach the shifts have std alpha.
+    "boac-step-cap": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "max_step_scale 1e4": {"max_step_scale": 1e4},
+            "max_step_scale 1e4, gamma 0.99": {"max_step_scale": 1e4, "gamma": 0.99},
+        },
+    },
     # BOAC with a PyTorch actor (option actor='torch'): in BA2C the PyTorch actor was the
     # lever that moved HalfCheetah (ba2c-torch-actor), and every FG-actor setting of BOAC
     # tried so far stands still there (boac-cheetah2..6). The same pseudo targets, one Adam

@@ -192,6 +192,8 @@ def test_predict_has_sb3_shapes_and_leaves_training_streams_alone():
         ("critic_window", 0, ">= 1"),
         ("n_step", 0, ">= 1"),
         ("target_std_penalty", -0.5, ">= 0"),
+        ("actor", "ivon", "'fg' or 'torch'"),
+        ("torch_lr", 0.0, "> 0"),
     ],
 )
 def test_impossible_config_names_the_field(field, value, message):
@@ -220,6 +222,44 @@ def test_save_load_predicts_the_same_and_a_checkpoint_resumes_bit_for_bit(tmp_pa
         assert a.keys() == b.keys()
         np.testing.assert_array_equal(a.net.posterior_natural()[1], b.net.posterior_natural()[1])
     assert resumed.episodes == whole.episodes
+
+
+def test_a_torch_actor_resumes_bit_for_bit_and_explores_at_expansion_times_beta(tmp_path):
+    pytest.importorskip("torch")
+    whole = _model(actor="torch")
+    whole.learn(320)
+    first = _model(actor="torch")
+    first.learn(160, checkpoint_path=tmp_path / "run")
+    loaded = BOAC.load(first.save(tmp_path / "model"))
+    obs = np.random.default_rng(3).normal(size=(7, 3))
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], first.predict(obs, deterministic=True)[0]
+    )
+    resumed = BOAC.load(tmp_path / "run.zip")
+    assert resumed.resumes_exactly and type(resumed.actor).__name__ == "TorchMLPApproximator"
+    resumed.learn(160)
+    np.testing.assert_array_equal(resumed.curve, whole.curve)
+    for a, b in zip(resumed.actor.model.parameters(), whole.actor.model.parameters(), strict=True):
+        np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
+    _, exploration = whole._acting(obs)
+    np.testing.assert_array_equal(exploration, np.full((7, 1), 4.0 * 0.05))
+    # only the critics hold EP sites: an evicted block leaves the actor alone
+    assert set(whole._site_networks()) == {"critic0", "critic1"}
+
+
+def test_a_torch_actor_moves_toward_its_pseudo_targets():
+    pytest.importorskip("torch")
+    # the steps normalised without a cap: shifts of std alpha, clipped at kappa * S = 0.25
+    model = _model(actor="torch", torch_lr=0.01, max_step_scale=1e6)
+    model.learn(96)  # a few updates: the critics have a gradient
+    obs = model._inputs(model.buffer.block(0)[0])
+    mean, _, target = model._pseudo_targets(obs, 0.5)
+    assert np.abs(target - mean).max() == pytest.approx(1.25 * 4.0 * 0.05)
+    before = np.mean((mean - target) ** 2)
+    for _ in range(20):
+        model.actor.train(obs, target, np.full_like(target, 0.2))
+    after = np.mean((model._policy(obs)[0] - target) ** 2)
+    assert after < 0.5 * before, (before, after)
 
 
 def test_a_model_saved_before_n_step_existed_loads_with_one_step_targets(tmp_path):
