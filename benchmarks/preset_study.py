@@ -436,6 +436,26 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # BOAC on HalfCheetah, the critics' scale. An FG-BNN 64-64 fitted block by block (256
+    # rows, 20k transitions of HalfCheetah under N(0, 0.2) actions) to the immediate reward
+    # learns its action gradient (finite differences of the simulator) with correlation
+    # 0.96; fitted to a tenth of the reward (BOAC's value_scale = 1 - gamma) it reaches
+    # 0.26, and its gradient is a fiftieth of the true one. With value_scale 1 the
+    # pseudo-target shifts of a default run grow from below 2e-4 to 0.03-0.09 (p90, seed
+    # 105, 10k steps). normalize_rewards divides the rewards by the warm-up's return std
+    # (3.5 on HalfCheetah, 22.7 on Pendulum, gamma 0.9): with value_scale 2 Pendulum's
+    # critics keep about their default scale (2 / 22.7 = 0.09 against 0.1) and
+    # HalfCheetah's grow 5.7 times, one setting for both.
+    "boac-critic-scale": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5", "Pendulum-v1"),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "value_scale 1": {"value_scale": 1.0},
+            "rewards normalised, value_scale 2": {"normalize_rewards": True, "value_scale": 2.0},
+        },
+    },
     # BOAC on HalfCheetah, the pseudo targets' step: in a default run (seed 105, 8k steps)
     # the shifts target - mean are below 2e-4 (p10-p90 of every block from 2k steps on)
     # while their clip kappa * S is 0.25. The critics' gradients are tiny, so the
