@@ -436,6 +436,16 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # BOAC, the critics' scale beyond 1 (boac-critic-scale, seed 100: value_scale 1 ends
+    # HalfCheetah at 1.04 and reaches -1.56 at 10k on Pendulum, where Pendulum's critics at
+    # about the default scale reach -2.35): does a larger scale lift Pendulum's start more?
+    "boac-critic-scale2": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5", "Pendulum-v1"),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {"value_scale 2": {"value_scale": 2.0}},
+    },
     # BOAC on HalfCheetah, the critics' scale. An FG-BNN 64-64 fitted block by block (256
     # rows, 20k transitions of HalfCheetah under N(0, 0.2) actions) to the immediate reward
     # learns its action gradient (finite differences of the simulator) with correlation
