@@ -436,6 +436,24 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # BOAC on Pendulum's start with the critics at value_scale 1 (boac-critic-scale: at 10k
+    # -1.56 and -2.08 on seeds 100 and 101, SAC's level -1.59): the update rate and the
+    # warm-up, which lifted the default scale's start (boac-pendulum2, boac-pendulum3).
+    "boac-scale-pendulum": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "value_scale 1, 2 updates": {"value_scale": 1.0, "updates_per_step": 2},
+            "value_scale 1, warm-up 256": {"value_scale": 1.0, "warmup_steps": 256},
+            "value_scale 1, 2 updates, warm-up 256": {
+                "value_scale": 1.0,
+                "updates_per_step": 2,
+                "warmup_steps": 256,
+            },
+        },
+    },
     # BOAC, the critics' scale beyond 1 (boac-critic-scale, seed 100: value_scale 1 ends
     # HalfCheetah at 1.04 and reaches -1.56 at 10k on Pendulum, where Pendulum's critics at
     # about the default scale reach -2.35): does a larger scale lift Pendulum's start more?
