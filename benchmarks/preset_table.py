@@ -9,8 +9,9 @@ environments where the BA2C preset ends at or above SB3 PPO (a tie: within 0.5% 
 + 0.002), HalfCheetah's final level, and environments where it keeps the paper BA2C's
 level at 25.6k (the same tie rule).
 
-Run: ``python benchmarks/preset_table.py [--data DIR] [--experiment NAME]``: the grid of the
-newest frozen preset by default, or the grid ``NAME`` of an earlier one (``tuned``).
+Run: ``python benchmarks/preset_table.py [--data DIR] [--experiment NAME] [--boac-experiment
+NAME]``: the grids of the newest frozen presets by default, or the grid ``NAME`` of an
+earlier one (``tuned``).
 """
 
 from __future__ import annotations
@@ -21,9 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ba2c.experiments.claims.presets import PRESET, tie_or_above
+from ba2c.experiments.claims.presets import HALFCHEETAH_LEVEL, tie_or_above
 from ba2c.experiments.runner import expand
-from ba2c.experiments.specs import ALL_ENVS, EXPERIMENTS, LEVELS, PRESET_GRIDS
+from ba2c.experiments.specs import (
+    ALL_ENVS,
+    BOAC_PRESET_GRIDS,
+    EXPERIMENTS,
+    LEVELS,
+    OFFPOLICY,
+    PRESET_GRIDS,
+)
 from ba2c.experiments.stats import (
     iqm,
     probability_of_improvement,
@@ -33,10 +41,9 @@ from ba2c.experiments.stats import (
 from ba2c.run_folder import RunData, data_path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The BOAC preset's reported grid and its label (docs/presets.md); a grid not run yet
-#: (or a preset not frozen yet) leaves the preset's cells at "-". The BA2C presets' grids
-#: are the experiments of PRESET_GRIDS, each labelled by its first variant.
-BOAC_EXPERIMENT, BOAC_PRESET = "tuned-boac", f"BOAC, preset {PRESET}"
+#: The BA2C presets' grids are the experiments of PRESET_GRIDS, the BOAC presets' those of
+#: BOAC_PRESET_GRIDS (``boac-NAME``), each labelled by its first variant; a grid not run
+#: yet leaves the preset's cells at "-".
 PAPER_BA2C = "BA2C (FG actor, FG critic)"
 PPO = ("SB3 PPO", "RLlib PPO", "Dopamine PPO")
 
@@ -147,21 +154,27 @@ def ba2c_table(
     return lines
 
 
-def boac_table(records: Records, steps: int = 50_000, early: int = 10_000) -> list[str]:
+def boac_table(records: Records, experiment: str, early: int = 10_000) -> list[str]:
+    """The BOAC preset of the grid ``experiment`` (its first variant) per environment,
+    beside offpolicy's default BOAC and SB3 SAC, and the bars: at or above SAC at 10k on
+    Pendulum, >= 0.5 at the end on HalfCheetah (IQMs over seeds; the tie rule of BA2C's)."""
+    preset_label = EXPERIMENTS[experiment].variants[0].label
     lines = [
-        f"BOAC preset '{BOAC_PRESET}' ({steps:,} steps): IQM at {early / 1000:.0f}k and "
+        f"{preset_label} ({OFFPOLICY.steps:,} steps): IQM at {early / 1000:.0f}k and "
         "IQM final [95% CI]",
         "",
         "| env | at 10k: preset / BOAC / SAC | final: preset | BOAC | SAC | P(final > SAC) |",
         "|---|---|---|---|---|---|",
     ]
-    for env in ("Pendulum-v1", "InvertedPendulum-v5", "HalfCheetah-v5"):
+    bars = {}
+    for env in OFFPOLICY.envs:
         found = {
-            BOAC_PRESET: records.runs(BOAC_EXPERIMENT, BOAC_PRESET, env),
+            preset_label: records.runs(experiment, preset_label, env),
             **{label: records.runs("offpolicy", label, env) for label in ("BOAC", "SB3 SAC")},
         }
         get = {label: summary(runs, early) if runs else None for label, runs in found.items()}
-        preset, sac = get[BOAC_PRESET], get["SB3 SAC"]
+        preset, sac = get[preset_label], get["SB3 SAC"]
+        bars[env] = (preset, sac)
         p = (
             f"{probability_of_improvement(preset['finals'][:, None], sac['finals'][:, None]):.2f}"
             if preset and sac
@@ -172,7 +185,24 @@ def boac_table(records: Records, steps: int = 50_000, early: int = 10_000) -> li
             f"| {env} | {early_cells} | {_cell(preset)} | {_cell(get['BOAC'])} | "
             f"{_cell(sac)} | {p} |"
         )
-    return lines
+    preset, sac = bars["Pendulum-v1"]
+    pendulum = "-"
+    if preset and sac:
+        ahead = tie_or_above(float(preset["early"]), float(sac["early"]))  # type: ignore[arg-type]
+        pendulum = f"{preset['early']:.3f} against SB3 SAC's {sac['early']:.3f}: " + (
+            "met" if ahead else "NOT MET"
+        )
+    preset = bars["HalfCheetah-v5"][0]
+    cheetah = "-"
+    if preset:
+        final = float(preset["final"])  # type: ignore[arg-type]
+        cheetah = f"{final:.3f}: " + ("met" if final >= HALFCHEETAH_LEVEL else "NOT MET")
+    return [
+        *lines,
+        "",
+        f"Pendulum-v1 at {early / 1000:.0f}k: {pendulum} (required: at or above)",
+        f"HalfCheetah-v5 final: {cheetah} (required: >= {HALFCHEETAH_LEVEL:g})",
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -184,9 +214,19 @@ def main(argv: list[str] | None = None) -> int:
         default=PRESET_GRIDS[-1],
         help="the BA2C preset's grid (default: the newest preset's)",
     )
+    parser.add_argument(
+        "--boac-experiment",
+        choices=[f"boac-{name}" for name in BOAC_PRESET_GRIDS],
+        default=f"boac-{BOAC_PRESET_GRIDS[-1]}",
+        help="the BOAC preset's grid (default: the newest preset's)",
+    )
     args = parser.parse_args(argv)
     records = Records(args.data)
-    print("\n".join([*ba2c_table(records, args.experiment), "", *boac_table(records)]))
+    print(
+        "\n".join(
+            [*ba2c_table(records, args.experiment), "", *boac_table(records, args.boac_experiment)]
+        )
+    )
     return 0
 
 

@@ -350,17 +350,20 @@ def test_current_base_changes_n_step_runs_only():
     )
 
 
-def _assert_documented_and_listed(preset: str, capsys: pytest.CaptureFixture) -> None:
+def _assert_documented_and_listed(
+    preset: str, capsys: pytest.CaptureFixture, config_class: type = BA2CConfig
+) -> None:
     """Every setting of ``preset`` is written in docs/presets.md as `name=value`, and
-    ``ba2c train --help`` lists the preset with its settings."""
+    ``ba2c train --help`` lists the preset with its settings under its algorithm."""
     docs = (Path(__file__).parents[2] / "docs" / "presets.md").read_text()
-    for name, value in BA2CConfig.PRESETS[preset].items():
+    settings = config_class.PRESETS[preset]
+    for name, value in settings.items():
         assert f"`{name}={value}`" in docs, name
     with pytest.raises(SystemExit):
         main(["train", "--help"])
-    assert f"BA2C '{preset}': --normalize-observations True" in " ".join(
-        capsys.readouterr().out.split()
-    )
+    title = "BA2C" if config_class is BA2CConfig else "BOAC"
+    listed = ", ".join(f"--{name.replace('_', '-')} {value}" for name, value in settings.items())
+    assert f"{title} '{preset}': {listed}" in " ".join(capsys.readouterr().out.split())
 
 
 def test_the_tuned_preset_is_what_the_docs_say_and_help_lists_it(capsys):
@@ -392,3 +395,18 @@ def test_the_annealed_preset_is_what_the_docs_say_and_narrows_exploration(capsys
     assert model._expansion() == 1.0
     model.close()
     _assert_documented_and_listed("annealed", capsys)
+
+
+def test_the_boac_preset_scaled_is_what_the_docs_say_and_sets_the_critics_scale(capsys):
+    from ba2c import BOAC, BOACConfig
+
+    model = BOAC("Pendulum-v1", preset="scaled", seed=0)
+    config = model.config
+    # the critics learn Q itself, not (1 - gamma) Q: their TD targets scale with it
+    assert (config.preset, config.value_scale, config.critic_scale) == ("scaled", 1.0, 1.0)
+    assert BOACConfig().critic_scale == pytest.approx(0.1)
+    assert (config.gamma, config.actor, config.normalize_rewards) == (0.9, "fg", False)
+    model.close()
+    _assert_documented_and_listed("scaled", capsys, BOACConfig)
+    with pytest.raises(UsageError, match="unknown preset 'scaled'; known presets: tuned"):
+        BA2CConfig().replace(preset="scaled")

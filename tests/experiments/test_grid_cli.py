@@ -314,7 +314,8 @@ def test_all_names_every_experiment_of_the_paper_once():
     from ba2c.experiments.commands import experiment_names
     from ba2c.experiments.specs import EXPERIMENTS, PAPER_EXPERIMENTS
 
-    beyond_the_paper = ("offpolicy", "tuned", "annealed")  # BOAC, the presets' reported grids
+    # BOAC, the presets' reported grids
+    beyond_the_paper = ("offpolicy", "tuned", "annealed", "boac-scaled")
     paper = [name for name in EXPERIMENTS if name not in beyond_the_paper]
     assert paper == [
         f"fig{n}"

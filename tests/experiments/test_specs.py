@@ -177,8 +177,10 @@ def test_a_variant_can_be_sb3_sac_and_a_wrong_algorithm_names_the_known_ones():
 
 def test_a_boac_variant_is_validated_against_its_own_config():
     assert Variant("BOAC", "boac", {"critic_window": 4}).overrides == {"critic_window": 4}
-    with pytest.raises(ValueError, match=r"unknown config field\(s\) \['actor'\]"):
-        Variant("BOAC", "boac", {"actor": "torch"})  # a BA2C field
+    with pytest.raises(ValueError, match=r"unknown config field\(s\) \['critic'\]"):
+        Variant("BOAC", "boac", {"critic": "torch"})  # a BA2C field
+    with pytest.raises(ValueError, match="actor='ivon' is invalid"):
+        Variant("BOAC", "boac", {"actor": "ivon"})  # BA2C's approximator, not BOAC's
     with pytest.raises(ValueError, match="critic_window=0 is invalid"):
         Variant("BOAC", "boac", {"critic_window": 0})
     with pytest.raises(ValueError, match=r"unknown config field\(s\) \['buffer_size'\]"):
@@ -265,6 +267,23 @@ def test_each_later_preset_grid_is_the_same_grid_with_its_own_preset():
         3,
         0.999,
     )
+
+
+def test_the_boac_preset_grid_runs_the_preset_beside_offpolicys_sac():
+    spec, offpolicy = EXPERIMENTS["boac-scaled"], EXPERIMENTS["offpolicy"]
+    assert (spec.envs, spec.steps, spec.seeds) == (offpolicy.envs, 50_000, 5)
+    assert spec.claims == ("boac_vs_sac", "preset_halfcheetah")
+    assert [(v.label, v.algorithm, v.overrides) for v in spec.variants] == [
+        ("BOAC, preset scaled", "boac", {"preset": "scaled"}),
+        ("SB3 SAC", "sb3_sac", {}),
+    ]
+    runs = expand(spec)
+    offpolicy_keys = {r.key for r in expand(offpolicy)}
+    preset = [r for r in runs if r.label == "BOAC, preset scaled"]
+    assert {r.key for r in runs if r not in preset} <= offpolicy_keys
+    assert len(preset) == 15 and not {r.key for r in preset} & offpolicy_keys
+    settings = preset[0].full_config()["settings"]
+    assert (settings["preset"], settings["value_scale"]) == ("scaled", 1.0)
 
 
 def test_the_preset_grid_runs_the_preset_beside_fig14s_runs():

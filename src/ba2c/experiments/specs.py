@@ -355,12 +355,37 @@ def _preset_grid(preset: str) -> ExperimentSpec:
 PRESET_GRIDS = ("tuned", "annealed")
 TUNED, ANNEALED = (_preset_grid(preset) for preset in PRESET_GRIDS)
 
+
+def _boac_preset_grid(preset: str) -> ExperimentSpec:
+    """Beyond the paper: a BOAC preset's reported grid (docs/presets.md §6), run on seeds 0-4
+    once the preset was frozen in a commit, on offpolicy's environments and steps. SB3 SAC
+    is offpolicy's configuration (the same keys: its committed records); the default BOAC
+    is left out so that the claims' BOAC is the preset (a role with the fewest overrides
+    wins), and preset_table reads it from offpolicy."""
+    return ExperimentSpec(
+        f"boac-{preset}",
+        f"BOAC preset {preset!r} vs SB3 SAC (beyond the paper)",
+        (
+            Variant(f"BOAC, preset {preset}", "boac", {"preset": preset}),
+            Variant("SB3 SAC", "sb3_sac"),
+        ),
+        envs=OFFPOLICY.envs,
+        steps=OFFPOLICY.steps,
+        seeds=OFFPOLICY.seeds,
+        claims=("boac_vs_sac", "preset_halfcheetah"),
+    )
+
+
+#: The BOAC presets with a reported grid (experiment ``boac-NAME``), in the order frozen.
+BOAC_PRESET_GRIDS = ("scaled",)
+BOAC_SCALED = _boac_preset_grid(BOAC_PRESET_GRIDS[0])
+
 _PAPER = _paper_specs()
 #: The paper's experiments (its figures), in order: what ``all`` names.
 PAPER_EXPERIMENTS: tuple[str, ...] = tuple(spec.name for spec in _PAPER)
 #: Every built-in experiment: the paper's, then those beyond it.
 EXPERIMENTS: dict[str, ExperimentSpec] = {
-    spec.name: spec for spec in (*_PAPER, OFFPOLICY, TUNED, ANNEALED)
+    spec.name: spec for spec in (*_PAPER, OFFPOLICY, TUNED, ANNEALED, BOAC_SCALED)
 }
 
 

@@ -33,6 +33,11 @@ class BOACConfig(ConfigFields):
         "torch_lr": 0.003,
     }
 
+    #: Named presets (docs/presets.md §6), the same on every environment.
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = {
+        "scaled": {"value_scale": 1.0},
+    }
+
     # --- environments and data
     n_envs: int = 4
     """Environments stepped together; one round of updates per step of all of them, so
