@@ -436,6 +436,20 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # BOAC on Pendulum's start, the actor's step with the critics at value_scale 1: their
+    # gradients are now informative, and the step normalisation may still sit at its cap
+    # (HalfCheetah's shifts 0.03-0.09 against a clip of 0.25), so the cap and alpha set
+    # how fast the actor follows them.
+    "boac-scale-step": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "value_scale 1, max_step_scale 100": {"value_scale": 1.0, "max_step_scale": 100.0},
+            "value_scale 1, alpha 1": {"value_scale": 1.0, "alpha": 1.0},
+        },
+    },
     # BOAC on Pendulum's start with the critics at value_scale 1 (boac-critic-scale: at 10k
     # -1.56 and -2.08 on seeds 100 and 101, SAC's level -1.59): the update rate and the
     # warm-up, which lifted the default scale's start (boac-pendulum2, boac-pendulum3).
