@@ -59,7 +59,11 @@ class BOACConfig(ConfigFields):
     """Discount factor."""
     value_scale: float | None = None
     """The critics learn ``value_scale * Q`` (targets ``value_scale * r + gamma Q'``), so
-    that values stay in the range of one reward whatever gamma; None means ``1 - gamma``."""
+    that values stay in the range of one reward whatever gamma; None means ``1 - gamma``.
+    Where one reward is small against ``beta_critic`` that default hides the action's
+    effect on the value from the critics and the actor gets no direction; the preset
+    ``scaled`` sets 1, the critics learning Q itself (docs/offpolicy.md §3, docs/presets.md
+    §6)."""
     n_critics: int = 2
     """Critics: with 2, the TD target is the minimum of both target critics (clipped
     double Q); 1 uses the single critic's own target."""
