@@ -1025,6 +1025,21 @@ def test_offpolicy_claims_compare_boac_with_ba2c_and_sac_on_each_environment():
     assert len(nothing) == 6 and {row.verdict for row in nothing} == {"inconclusive"}
 
 
+def test_a_boac_preset_grid_judges_the_preset_against_sac_by_its_name():
+    steps = np.arange(1, 201) * 256
+    preset = np.full((3, 200), -1.0)
+    entries = [
+        _on(_entry("BOAC, preset scaled", "boac", preset="scaled"), ENV, preset),
+        _on(_entry("SAC", "sb3_sac"), ENV, _ramp(-6.0, -1.5, 200)),
+    ]
+    for entry in entries:
+        entry.steps[ENV] = steps
+    rows = _check("boac_vs_sac", entries)
+    assert [row.verdict for row in rows] == ["consistent", "consistent"]
+    assert rows[0].claim == "mine: BOAC, preset scaled at or above SB3 SAC at 10k steps on " + ENV
+    assert rows[1].measured.startswith("BOAC, preset scaled -1.000, SAC ")
+
+
 # --- the claims of §5.1-5.3 and App. F(b)-(d) beside the figures' headline claims ----------
 
 

@@ -20,6 +20,7 @@ from .measures import (
     first_to,
     probability,
 )
+from .presets import boac_preset, preset_name
 
 BOAC_ROLE = Role("BOAC", "boac")
 SAC = Role("SB3 SAC", "sb3_sac")
@@ -64,16 +65,18 @@ def boac_vs_sac(ctx: ClaimContext) -> list[ClaimRow]:
     least SAC's. Either verdict is a finding:
     "not consistent" says where SAC is better."""
     rows = []
+    # a preset's grid names its BOAC by the preset (the role is found by the algorithm)
+    boac = boac_preset(ctx) if preset_name(ctx, "boac") else BOAC_ROLE
     for env in _offpolicy_envs(ctx):
         here = ctx.on(env)
-        early = f"BOAC at or above SB3 SAC at {EARLY_STEP // 1000}k steps on {env}"
-        late = f"BOAC ends at or above SB3 SAC on {env}"
-        missing = here.missing(BOAC_ROLE, SAC)
+        early = f"{boac.name} at or above SB3 SAC at {EARLY_STEP // 1000}k steps on {env}"
+        late = f"{boac.name} ends at or above SB3 SAC on {env}"
+        missing = here.missing(boac, SAC)
         if missing:
             rows += [here.row(claim, "goal", missing, INCONCLUSIVE) for claim in (early, late)]
             continue
-        cb, cs = here.curves(BOAC_ROLE), here.curves(SAC)
-        wb, ws = here.steps(BOAC_ROLE), here.steps(SAC)
+        cb, cs = here.curves(boac), here.curves(SAC)
+        wb, ws = here.steps(boac), here.steps(SAC)
         b = median_value_at(cb, EARLY_STEP, wb, True)
         s = median_value_at(cs, EARLY_STEP, ws, True)
         if b is None or s is None:
@@ -87,11 +90,12 @@ def boac_vs_sac(ctx: ClaimContext) -> list[ClaimRow]:
                 cb,
                 cs,
             )
-            rows.append(here.row(early, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", decide(p), p))
+            measured = f"{boac.name} {b:.3f}, SAC {s:.3f}"
+            rows.append(here.row(early, "goal", measured, decide(p), p))
         # three decimals: near a task's maximum reward (InvertedPendulum's 1 per step) the
         # two differ in the third
         xb, xs = finals(cb), finals(cs)
         p = probability(lambda x, y: np.median(x) >= np.median(y), xb, xs)
         b, s = float(np.median(xb)), float(np.median(xs))
-        rows.append(here.row(late, "goal", f"BOAC {b:.3f}, SAC {s:.3f}", decide(p), p))
+        rows.append(here.row(late, "goal", f"{boac.name} {b:.3f}, SAC {s:.3f}", decide(p), p))
     return rows
