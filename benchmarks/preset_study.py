@@ -436,6 +436,30 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # The larger step of boac-scale-step (alpha 1 with value_scale 1: -1.674 at 10k on
+    # Pendulum, the closest to SAC so far): does HalfCheetah keep its gait with it, and
+    # does Pendulum's start rise further with alpha 2 or with 2 updates per step?
+    "boac-scale-alpha-cheetah": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {"value_scale 1, alpha 1": {"value_scale": 1.0, "alpha": 1.0}},
+    },
+    "boac-scale-alpha-pendulum": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "value_scale 1, alpha 2": {"value_scale": 1.0, "alpha": 2.0},
+            "value_scale 1, alpha 1, 2 updates": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+            },
+        },
+    },
     # BOAC on Pendulum's start, the actor's step with the critics at value_scale 1: their
     # gradients are now informative, and the step normalisation may still sit at its cap
     # (HalfCheetah's shifts 0.03-0.09 against a clip of 0.25), so the cap and alpha set
