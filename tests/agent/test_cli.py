@@ -113,7 +113,7 @@ def test_train_boac_writes_a_complete_run_folder(boac_run, capsys):
     config = json.loads((boac_run / "config.json").read_text())
     assert config["algorithm"] == "boac" and config["total_steps"] == 96
     assert config["block_size"] == 32 and config["hidden_sizes"] == [8, 8]
-    assert "actor" not in config  # BOAC's config, not BA2C's
+    assert "critic" not in config and "ignore_std" not in config  # BOAC's config, not BA2C's
     model = BOAC.load(boac_run / "model.zip")
     assert model.num_timesteps == 96 and model.blocks_trained > 0  # learnt past the warm-up
     curve = np.loadtxt(boac_run / "curve.csv", delimiter=",", skiprows=1)

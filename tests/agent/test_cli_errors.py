@@ -216,8 +216,8 @@ def test_ctrl_c_while_the_final_files_are_written_finishes_them(tmp_path, monkey
     ("flags", "message"),
     [
         (
-            ["--algo", "boac", "--actor", "torch"],
-            "--actor is a setting of BA2C (--algo ba2c), not of BOAC (--algo boac); drop it",
+            ["--algo", "boac", "--critic", "torch"],
+            "--critic is a setting of BA2C (--algo ba2c), not of BOAC (--algo boac); drop it",
         ),
         (
             ["--algo", "boac", "--pre-execution-factor", "1", "--ignore-std"],

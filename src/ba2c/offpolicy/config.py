@@ -95,11 +95,12 @@ class BOACConfig(ConfigFields):
     critics' mean predictive value plus this many of its std, both differentiated in
     closed form (docs/algorithm.md §4.4): the actor is drawn toward actions whose value
     the critics are unsure of (0: the mean alone)."""
-    actor: Literal["fg", "torch"] = "fg"
+    actor: Literal["fg", "torch", "ivon"] = "fg"
     """Actor approximator: the FG-BNN (a posterior of EP sites, its std the exploration's
     base) or a PyTorch MLP (docs/algorithm.md §2.8) fitted to each block's pseudo targets
     by one Adam step on their squared error, its std the fixed ``beta_actor``, so that its
-    exploration std is ``expansion * beta_actor`` (docs/offpolicy.md §4)."""
+    exploration std is ``expansion * beta_actor`` (docs/offpolicy.md §4). The type is
+    BA2C's field's (one ``--actor`` flag for both); BOAC has no IVON actor."""
     torch_lr: float = 0.003
     """Adam learning rate of the PyTorch actor (``actor='torch'``)."""
     actor_target_std: Literal["exploration", "actor"] = "exploration"
@@ -221,7 +222,7 @@ class BOACConfig(ConfigFields):
             "a finite number >= 0 (0: the critics' mean alone)",
         )
         self._check_scale_options()
-        check("actor", self.actor in ("fg", "torch"), "'fg' or 'torch'")
+        check("actor", self.actor in ("fg", "torch"), "'fg' or 'torch' (BOAC has no IVON actor)")
         self._check_positive("torch_lr")
         check(
             "actor_target_std",
