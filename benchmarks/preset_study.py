@@ -436,6 +436,47 @@ STUDIES: dict[str, dict[str, Any]] = {
     # BOAC on HalfCheetah, optimism (option optimism): the actor follows the gradient of
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
+    # BOAC on Pendulum's start beyond boac-scale-alpha-pendulum (value_scale 1, alpha 1,
+    # 2 updates: -1.618 at 10k, SAC's level -1.587): more updates, a larger step with 2
+    # updates, a smaller exploration std (expansion 3; the curve is the training return),
+    # a shorter actor window (the actor forgets its early, worse targets sooner), and
+    # fewer envs (the same updates over half as many new transitions per step).
+    "boac-scale-pendulum2": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "value_scale 1, alpha 1, 4 updates": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 4,
+            },
+            "value_scale 1, alpha 2, 2 updates": {
+                "value_scale": 1.0,
+                "alpha": 2.0,
+                "updates_per_step": 2,
+            },
+            "value_scale 1, alpha 1, 2 updates, expansion 3": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "expansion": 3.0,
+            },
+            "value_scale 1, alpha 1, 2 updates, actor window 16": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "actor_window": 16,
+            },
+            "value_scale 1, alpha 1, 2 updates, 2 envs": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "n_envs": 2,
+            },
+        },
+    },
     # The larger step of boac-scale-step (alpha 1 with value_scale 1: -1.674 at 10k on
     # Pendulum, the closest to SAC so far): does HalfCheetah keep its gait with it, and
     # does Pendulum's start rise further with alpha 2 or with 2 updates per step?
