@@ -16,6 +16,7 @@ import math
 from numba import njit
 
 from .options import INV_SQRT_2, INV_SQRT_2PI, JIT, JIT_INLINE, MIN_PRECISION
+from .vecmath import like
 
 __all__ = [
     "MIN_PRECISION",
@@ -44,11 +45,13 @@ def floor_precision(tau: float, rho: float, min_rho: float) -> tuple[float, floa
 
     A flat ``(0, 0)`` message becomes ``(0, min_rho)``, a NaN precision gives
     ``(NaN, min_rho)``. Branch-free (selects), so loops over units vectorise. Callers that
-    count the floors taken count ``rho < min_rho``.
+    count the floors taken count ``rho < min_rho``. In the type of its arguments (all
+    float64, or all float32).
     """
     keep = rho >= min_rho
     mean = tau / rho
-    mean = 0.0 if rho == 0.0 else mean
+    zero = like(rho, 0.0)
+    mean = zero if rho == zero else mean
     return (tau if keep else mean * min_rho), (rho if keep else min_rho)
 
 

@@ -326,9 +326,10 @@ def _floor_where_needed(tau, rho):
     """:func:`~.gaussian.floor_precision` at ``MIN_PRECISION`` in place, only for the
     entries it changes: the vector loops store the raw messages and call this only if
     some need the floor, so the floor's division is not paid for every unit."""
+    min_rho = rho.dtype.type(MIN_PRECISION)
     for p in range(rho.size):
-        if not rho[p] >= MIN_PRECISION:
-            tau[p], rho[p] = floor_precision(tau[p], rho[p], MIN_PRECISION)
+        if not rho[p] >= min_rho:
+            tau[p], rho[p] = floor_precision(tau[p], rho[p], min_rho)
 
 
 @njit(**JIT_INLINE)
@@ -474,8 +475,10 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         g_rho = sc.lr_g_rho[:n_out]
         h_tau = sc.lr_h_tau[:n_out]
         h_rho = sc.lr_h_rho[:n_out]
+        T = o_var.dtype.type
+        min_rho = T(MIN_PRECISION)
         for j in range(n_out):
-            f_rho[j] = 1.0 / o_var[j]
+            f_rho[j] = T(1.0) / o_var[j]
             f_tau[j] = o_mean[j] * f_rho[j]
             if first_pass:
                 g_tau[j] = 0.0
@@ -502,25 +505,23 @@ def _forward_example(x, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho,
         num_to_floor = 0
         for j in range(n_out):
             a_rho = h_rho[j] + g_rho[j]
-            num_floored += 1 if a_rho < MIN_PRECISION else 0
-            num_to_floor += 0 if a_rho >= MIN_PRECISION else 1
-            a_var[j] = 1.0 / a_rho
+            num_floored += 1 if a_rho < min_rho else 0
+            num_to_floor += 0 if a_rho >= min_rho else 1
+            a_var[j] = T(1.0) / a_rho
             a_mean[j] = (h_tau[j] + g_tau[j]) * a_var[j]
         stats[STAT_INPUT_FLOORED] += num_floored
         if num_to_floor > 0:
             for j in range(n_out):
-                a_tau, a_rho = floor_precision(
-                    h_tau[j] + g_tau[j], h_rho[j] + g_rho[j], MIN_PRECISION
-                )
-                a_var[j] = 1.0 / a_rho
+                a_tau, a_rho = floor_precision(h_tau[j] + g_tau[j], h_rho[j] + g_rho[j], min_rho)
+                a_var[j] = T(1.0) / a_rho
                 a_mean[j] = a_tau / a_rho
 
 
 @njit(**JIT)
 def _lrelu_backward_floored(f_mean, f_var, g_tau, g_rho, alpha, stats):
     """LeakyReLU backward message to z (``f`` given as moments), floored and counted."""
-    f_rho = 1.0 / f_var
-    tau, rho, branch = backward_message(f_mean * f_rho, f_rho, g_tau, g_rho, alpha)
+    f_rho = 1.0 / np.float64(f_var)
+    tau, rho, branch = backward_message(np.float64(f_mean) * f_rho, f_rho, g_tau, g_rho, alpha)
     stats[STAT_BWD_BRANCH + branch] += 1
     if rho < MIN_PRECISION:
         stats[STAT_BWD_FLOORED] += 1
@@ -582,12 +583,13 @@ def _backward_example(
         alpha = layout.leak[layer - 1]
         to_input_tau = back_tau[ins]
         to_input_rho = back_rho[ins]
+        min_rho = sc.up_rho.dtype.type(MIN_PRECISION)
         num_floored = 0
         num_to_floor = 0
         for k in range(n_in):
             r = sc.up_rho[k]
-            num_floored += 1 if r < MIN_PRECISION else 0
-            num_to_floor += 0 if r >= MIN_PRECISION else 1
+            num_floored += 1 if r < min_rho else 0
+            num_to_floor += 0 if r >= min_rho else 1
             to_input_tau[k] = sc.up_tau[k]
             to_input_rho[k] = r
         stats[STAT_INPUT_FLOORED] += num_floored

@@ -75,10 +75,14 @@ The coefficients were fitted for this module with :func:`fit_coefficients` (mpma
 
 from __future__ import annotations
 
+import warnings
+
+import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.core.errors import NumbaIRAssumptionWarning
+from numba.extending import intrinsic, overload
 
 from .options import INV_SQRT_2 as _INV_SQRT_2
 from .options import INV_SQRT_2PI as _INV_SQRT_2PI
@@ -152,18 +156,66 @@ _ERFCX_G = (
 _NORMAL_T_MAX = 38.89
 
 
+# --- float32 ---------------------------------------------------------------------------
+#: The float32 forms (:func:`exp32`, :func:`erfcx32_from_reciprocal`): the same methods
+#: with float32 constants and shorter polynomials, fitted to float32 accuracy.
+#: ``ln 2`` split into a head of 9 significant bits (``k * _LN2_HI_F32`` is exact for
+#: ``|k| <= 2**15``) and a tail.
+_LOG2E_F32 = 1.4426950408889634
+_LN2_HI_F32 = 0.693359375
+_LN2_LO_F32 = -2.1219444005469057e-04
+_SHIFTER_F32 = 12582912.0  # 1.5 * 2**23
+_SHIFTER_BITS_F32 = 0x4B400000
+#: Every result beyond is inf (exp(89) > 3.4e38) or 0 (exp(-104) < 1.4e-45 / 2).
+_EXP_ARG_MAX_F32 = 89.0
+_EXP_ARG_MIN_F32 = -104.0
+#: ``Q(r) = (exp(r) - 1 - r) / r^2`` on ``|r| <= ln2/2 + 5e-4``, highest degree first
+#: (truncation error of ``exp`` 7.9e-9).
+_EXP_Q_F32 = (
+    0.0013926284154877067,
+    0.00836325902491808,
+    0.04166655242443085,
+    0.16666576266288757,
+    0.5,
+)
+#: ``G(s) = (y + 3) erfcx(y)`` with ``u = y / (y + 3) = s + 1/2`` on the whole half-line
+#: ``0 <= u <= 1`` (``G(1) = 1/sqrt(pi)``), highest degree first (truncation error 5.9e-9,
+#: ``G >= 0.56``).
+_ERFCX_CENTRE_F32 = 0.5
+_ERFCX_G_F32 = (
+    0.04148046299815178,
+    0.06935928016901016,
+    -0.1365170031785965,
+    -0.12994810938835144,
+    0.3877227008342743,
+    -0.07888529449701309,
+    -0.8584352135658264,
+    1.91251802444458,
+    -2.483738899230957,
+    2.3609118461608887,
+    -1.7667889595031738,
+    1.0740069150924683,
+)
+#: ``|t|`` clamp of :func:`normal_pdf_cdf` in float32: exp(-t^2/2) is 0 beyond.
+_NORMAL_T_MAX_F32 = 14.5
+
+
 # --- LLVM intrinsics -----------------------------------------------------------------------
 @intrinsic
 def _fma_intrinsic(typingctx, a, b, c):
-    """``llvm.fma.f64``: ``a * b + c`` rounded once."""
+    """``llvm.fma.f64``: ``a * b + c`` rounded once (``llvm.fma.f32`` if all three are
+    float32)."""
     if not all(isinstance(v, types.Float) for v in (a, b, c)):
         return None
-    sig = types.float64(types.float64, types.float64, types.float64)
+    single = all(v == types.float32 for v in (a, b, c))
+    real = types.float32 if single else types.float64
+    sig = real(real, real, real)
 
     def codegen(context, builder, signature, args):
-        double = ir.DoubleType()
-        fnty = ir.FunctionType(double, [double, double, double])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64")
+        kind = ir.FloatType() if single else ir.DoubleType()
+        fnty = ir.FunctionType(kind, [kind, kind, kind])
+        name = "llvm.fma.f32" if single else "llvm.fma.f64"
+        fn = cgutils.get_or_insert_function(builder.module, fnty, name)
         return builder.call(fn, args)
 
     return sig, codegen
@@ -193,6 +245,36 @@ def _bits_float(typingctx, n):
         return builder.bitcast(args[0], ir.DoubleType())
 
     return sig, codegen
+
+
+def _pow2_factor_f32(upper: bool):
+    """An intrinsic for one factor of :func:`exp32`'s ``2^k``: ``2^(k//2)``, or
+    ``2^(k - k//2)`` if ``upper``, as float32, where the float32 ``shifted = k + 1.5 *
+    2**23`` holds the integer ``k`` in its low bits. In 32-bit integer arithmetic (numba's
+    own would widen to int64, and the vector loops to half as many lanes)."""
+
+    @intrinsic
+    def factor(typingctx, shifted):
+        if shifted != types.float32:
+            return None
+        sig = types.float32(types.float32)
+
+        def codegen(context, builder, signature, args):
+            i32 = ir.IntType(32)
+            bits = builder.bitcast(args[0], i32)
+            n = builder.sub(bits, ir.Constant(i32, _SHIFTER_BITS_F32))
+            half = builder.ashr(n, ir.Constant(i32, 1))
+            part = builder.sub(n, half) if upper else half
+            biased = builder.add(part, ir.Constant(i32, 127))
+            return builder.bitcast(builder.shl(biased, ir.Constant(i32, 23)), ir.FloatType())
+
+        return sig, codegen
+
+    return factor
+
+
+_pow2_low_f32 = _pow2_factor_f32(False)
+_pow2_high_f32 = _pow2_factor_f32(True)
 
 
 # --- public functions ----------------------------------------------------------------------
@@ -364,6 +446,140 @@ def normal_pdf_cdf(t: float) -> tuple[float, float]:
     tail = 0.5 * q * erfcx_reduced(a * _INV_SQRT_2)
     cdf = tail if t < 0.0 else 1.0 - tail
     return q * _INV_SQRT_2PI, cdf
+
+
+# --- float32 forms ---------------------------------------------------------------------
+_F = np.float32
+
+
+@njit(**JIT_MATH)
+def exp32_sum(hi: float, lo: float) -> float:
+    """:func:`exp_sum` in float32 (``hi, lo`` float32): Cody-Waite reduction with the
+    float32 split of ``ln 2`` and a degree-6 polynomial; relative error about 1 ulp of
+    float32 for normal results, ``inf`` above 88.72, correctly scaled subnormals, 0 below
+    -103.98, NaN -> NaN."""
+    x = _F(_EXP_ARG_MAX_F32) if hi > _F(_EXP_ARG_MAX_F32) else hi
+    x = _F(_EXP_ARG_MIN_F32) if x < _F(_EXP_ARG_MIN_F32) else x
+    shifted = fma(x, _F(_LOG2E_F32), _F(_SHIFTER_F32))
+    k = shifted - _F(_SHIFTER_F32)
+    r = fma(-k, _F(_LN2_HI_F32), x)
+    r = fma(-k, _F(_LN2_LO_F32), r) + lo
+    c = _EXP_Q_F32
+    r2 = r * r
+    p01 = fma(_F(c[3]), r, _F(c[4]))
+    p23 = fma(_F(c[1]), r, _F(c[2]))
+    q = fma(fma(_F(c[0]), r2, p23), r2, p01)
+    p = _F(1.0) + fma(r2, q, r)
+    return p * _pow2_low_f32(shifted) * _pow2_high_f32(shifted)
+
+
+@njit(**JIT_MATH)
+def exp32(x: float) -> float:
+    """:func:`exp` in float32 (:func:`exp32_sum` without a low part)."""
+    return exp32_sum(x, _F(0.0))
+
+
+@njit(**JIT_MATH)
+def erfcx32_from_reciprocal(y: float, inv: float) -> float:
+    """:func:`erfcx_from_reciprocal` in float32, for any ``y >= 0`` (not only up to 27.5):
+    the Shepherd-Laframboise variable ``u = y / (y + 3)`` covers the half-line, with
+    ``G`` a degree-11 polynomial; relative error a few ulp of float32. ``inv = 1/(y + 3)``
+    from the caller; ``y = inf`` needs a clamp first (``inf * 0``)."""
+    s = fma(y, inv, _F(-_ERFCX_CENTRE_F32))
+    c = _ERFCX_G_F32  # c[11 - i] multiplies s^i
+    s2 = s * s
+    s4 = s2 * s2
+    s8 = s4 * s4
+    p0 = fma(_F(c[10]), s, _F(c[11]))
+    p1 = fma(_F(c[8]), s, _F(c[9]))
+    p2 = fma(_F(c[6]), s, _F(c[7]))
+    p3 = fma(_F(c[4]), s, _F(c[5]))
+    p4 = fma(_F(c[2]), s, _F(c[3]))
+    p5 = fma(_F(c[0]), s, _F(c[1]))
+    q0 = fma(p1, s2, p0)
+    q1 = fma(p3, s2, p2)
+    q2 = fma(p5, s2, p4)
+    g = fma(q2, s8, fma(q1, s4, q0))
+    return g * inv
+
+
+@njit(**JIT_MATH)
+def normal_pdf_cdf32(t: float) -> tuple[float, float]:
+    """:func:`normal_pdf_cdf` in float32."""
+    a = abs(t)
+    a = _F(_NORMAL_T_MAX_F32) if a > _F(_NORMAL_T_MAX_F32) else a
+    h = a * a
+    low = fma(a, a, -h)
+    q = exp32_sum(_F(-0.5) * h, _F(-0.5) * low)
+    y = a * _F(_INV_SQRT_2)
+    tail = _F(0.5) * q * erfcx32_from_reciprocal(y, _F(1.0) / (y + _F(ERFCX_K)))
+    cdf = tail if t < _F(0.0) else _F(1.0) - tail
+    return q * _F(_INV_SQRT_2PI), cdf
+
+
+# --- the type's form ----------------------------------------------------------------------
+# Generic loops (the LeakyReLU layer, the precision floor) call these: a float32 argument
+# gets the float32 form, anything else the float64 one unchanged. Numba types each call
+# for its argument types and inlines the chosen implementation at its IR level (so the
+# caller's fastmath flags apply, as to the functions it inlines directly), and a float64
+# loop compiles to the same code as with the float64 functions called directly.
+# Inlining an overload whose implementation has branches (the clamps of ``exp``) makes
+# numba's SSA pass note variables it did not expect in the caller's scope; it renames them
+# and the code is correct (the golden tests hold float64 to its old results), so that note
+# is silenced for these names only.
+warnings.filterwarnings(
+    "ignore",
+    message=(
+        r"variable '.*(exp|erfcx|normal_pdf_cdf|_shifted|_tally|_add_counts).*' "
+        r"is not in scope"
+    ),
+    category=NumbaIRAssumptionWarning,
+)
+
+
+def like(x: float, c: float) -> float:
+    """``c`` in the type of ``x`` (float32 or float64), for constants in generic loops
+    (a float64 literal would turn float32 arithmetic into float64)."""
+    return np.float32(c) if isinstance(x, np.float32) else c
+
+
+@overload(like, inline="always")
+def _like(x, c):
+    if x == types.float32:
+        return lambda x, c: np.float32(c)
+    return lambda x, c: c
+
+
+def typed_exp(x: float) -> float:
+    """:func:`exp32` for a float32 ``x``, else :func:`exp`."""
+    return exp(x)
+
+
+@overload(typed_exp, inline="always")
+def _typed_exp(x: float):
+    return (exp32 if x == types.float32 else exp).py_func
+
+
+def typed_erfcx_from_reciprocal(y: float, inv: float) -> float:
+    """:func:`erfcx32_from_reciprocal` for float32 arguments, else
+    :func:`erfcx_from_reciprocal`."""
+    return erfcx_from_reciprocal(y, inv)
+
+
+@overload(typed_erfcx_from_reciprocal, inline="always")
+def _typed_erfcx_from_reciprocal(y: float, inv: float):
+    single = y == types.float32 and inv == types.float32
+    return (erfcx32_from_reciprocal if single else erfcx_from_reciprocal).py_func
+
+
+def typed_normal_pdf_cdf(t: float) -> tuple[float, float]:
+    """:func:`normal_pdf_cdf32` for a float32 ``t``, else :func:`normal_pdf_cdf`."""
+    return normal_pdf_cdf(t)
+
+
+@overload(typed_normal_pdf_cdf, inline="always")
+def _typed_normal_pdf_cdf(t: float):
+    return (normal_pdf_cdf32 if t == types.float32 else normal_pdf_cdf).py_func
 
 
 def fit_coefficients(digits: int = 50) -> dict[str, object]:

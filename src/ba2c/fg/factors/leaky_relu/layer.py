@@ -54,6 +54,15 @@ checks the inputs; if any unit is outside the safe domain (``rho <= 0``, NaN, ``
 calls give the scalar results and codes bit for bit. Training (precisions floored at
 1e-8) does not get there.
 
+Types. The loops compute in the type of their unit arrays: float64, or float32 with
+:mod:`ba2c.fg.vecmath`'s float32 ``exp``/``erfcx``, float32 constants (``like``), int32
+branch counters (8-bit packed fields, so that LLVM gives the loop float32's 16 lanes), a
+float32 safe domain (:data:`SAFE32_RHO_MIN` ...) and, in the backward message, the two
+blocks scaled by a common factor so that their exponentials do not underflow
+(:func:`_two_blocks`). The float64 code is the same as before the float32 form existed.
+The float32 forward message is not accurate enough where ``g`` dominates ``f`` (the
+tilted precision minus ``rho_g`` cancels), so training does not use the float32 form yet.
+
 Outputs must not overlap the inputs: LLVM checks at run time that the arrays are distinct
 before it runs the vector loop (overlapping arrays still give correct results, through
 LLVM's scalar copy of the loop, but slowly). The arrays must have the same length; the
@@ -66,7 +75,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic, overload
 
 from ...gaussian import floor_precision
 from ...options import (
@@ -81,7 +91,14 @@ from ...options import (
     MIN_PRECISION,
     NAN,
 )
-from ...vecmath import ERFC_Y_MAX, ERFCX_K, erfcx_from_reciprocal, exp, normal_pdf_cdf
+from ...vecmath import (
+    ERFC_Y_MAX,
+    ERFCX_K,
+    like,
+    typed_erfcx_from_reciprocal,
+    typed_exp,
+    typed_normal_pdf_cdf,
+)
 from .scalar import (
     BWD_CLAMPED,
     BWD_FLAT_NONFINITE,
@@ -121,6 +138,18 @@ SAFE_TAU_MAX = 1e30
 #: Slopes for which the vectorised formulas are used; others go to the scalar functions.
 SAFE_ALPHA_MIN = 1e-6
 SAFE_ALPHA_MAX = 1e6
+#: Safe domain of the float32 formulas: ``1e-12 <= rho <= 1e10``, means ``|tau / rho| <=
+#: 1e6`` and slopes in ``[1e-3, 1e3]`` keep every intermediate of :func:`_two_blocks`
+#: (products of three precisions, squared means times a normaliser) inside float32's
+#: range, from 1.2e-38 to 3.4e38.
+SAFE32_RHO_MIN = 1e-12
+SAFE32_RHO_MAX = 1e10
+SAFE32_MEAN_MAX = 1e6
+SAFE32_ALPHA_MIN = 1e-3
+SAFE32_ALPHA_MAX = 1e3
+#: The float32 clamp of ``|t| / sqrt 2`` (:func:`_tail_argument`): far beyond any ``t`` of
+#: the safe domain, it only keeps ``inf`` out of the ``erfcx`` variable.
+TAIL32_MAX = 1e15
 
 # The packed counters below rely on these codes (those of the golden table).
 if (FWD_TILTED, FWD_FLAT_BACKWARD, BWD_NORMAL, BWD_FLAT_WEAK_NEGATIVE) != (0, 4, 0, 3):
@@ -131,6 +160,7 @@ if (FWD_TILTED, FWD_FLAT_BACKWARD, BWD_NORMAL, BWD_FLAT_WEAK_NEGATIVE) != (0, 4,
 _PACK_BITS = 16
 _PACK_MASK = (1 << _PACK_BITS) - 1
 _PACK_CHUNK = _PACK_MASK
+_PACK_BITS_32 = 8
 _PACK_FWD_NORMALISER = 1 << (_PACK_BITS * (FWD_FALLBACK_NORMALISER - 1))
 _PACK_FWD_NAN = 1 << (_PACK_BITS * (FWD_FALLBACK_NAN - 1))
 _PACK_FWD_PRECISION = 1 << (_PACK_BITS * (FWD_FALLBACK_PRECISION - 1))
@@ -138,27 +168,189 @@ _PACK_FWD_FLAT = 1 << (_PACK_BITS * (FWD_FLAT_BACKWARD - 1))
 _PACK_BWD_CLAMPED = 1 << (_PACK_BITS * (BWD_CLAMPED - 1))
 _PACK_BWD_NONFINITE = 1 << (_PACK_BITS * (BWD_FLAT_NONFINITE - 1))
 _PACK_BWD_WEAK = 1 << (_PACK_BITS * (BWD_FLAT_WEAK_NEGATIVE - 1))
+# --- counters in the units' type -----------------------------------------------------------
+# The vector loops' integer sums (packed branch counts, floors) are int64 for float64
+# units and int32 for float32 units: LLVM sizes a loop's vectors by its widest type, so
+# int64 sums would give a float32 loop as few lanes as a float64 one. Numba widens int32
+# arithmetic to int64, hence an intrinsic for the int32 sum. float32 packs 8-bit fields
+# (chunks of at most 255 units), float64 16-bit fields.
+
+
+@intrinsic
+def _add_int32(typingctx, a, b):
+    """``a + b`` for int32 values, as int32 (numba's ``+`` widens to int64)."""
+    if a != types.int32 or b != types.int32:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.add(args[0], args[1])
+
+    return types.int32(types.int32, types.int32), codegen
+
+
+def _counter(x: float) -> int:
+    """A zero of the counter type for units of the type of ``x``."""
+    return 0
+
+
+@overload(_counter, inline="always")
+def _counter_typed(x):
+    if x == types.float32:
+        return lambda x: np.int32(0)
+    return lambda x: np.int64(0)
+
+
+def _tally(total: int, flag: bool) -> int:
+    """``total + flag`` in the type of ``total``."""
+    return total + int(flag)
+
+
+@overload(_tally, inline="always")
+def _tally_typed(total, flag):
+    if total == types.int32:
+        return lambda total, flag: _add_int32(total, np.int32(flag))
+    return lambda total, flag: total + np.int64(flag)
+
+
+def _add_counts(total: int, count: int) -> int:
+    """``total + count`` in the type of ``total``."""
+    return total + count
+
+
+@overload(_add_counts, inline="always")
+def _add_counts_typed(total, count):
+    if total == types.int32:
+        return lambda total, count: _add_int32(total, count)
+    return lambda total, count: total + count
+
+
+def _pack_bits(counter: int) -> int:
+    """Width of one packed field in the type of ``counter``."""
+    return _PACK_BITS
+
+
+@overload(_pack_bits, inline="always")
+def _pack_bits_typed(counter):
+    bits = _PACK_BITS_32 if counter == types.int32 else _PACK_BITS
+    return lambda counter: bits
+
+
+def _packed(x: float, code: int) -> int:
+    """The packed count of one unit with branch ``code >= 1``, in the counter type of the
+    units' type of ``x`` (:func:`_counter`)."""
+    return 1 << (_PACK_BITS * (code - 1))
+
+
+@overload(_packed, inline="always")
+def _packed_typed(x, code):
+    if x == types.float32:
+        return lambda x, code: np.int32(1 << (_PACK_BITS_32 * (code - 1)))
+    return lambda x, code: np.int64(1 << (_PACK_BITS * (code - 1)))
+
+
+def _pack_chunk(units: np.ndarray) -> int:
+    """Units per chunk of the packed counters for arrays of the type of ``units``."""
+    return _PACK_CHUNK
+
+
+@overload(_pack_chunk, inline="always")
+def _pack_chunk_typed(units):
+    chunk = (1 << _PACK_BITS_32) - 1 if units.dtype == types.float32 else _PACK_CHUNK
+    return lambda units: chunk
+
+
 #: Marked units get the prediction formula one by one (a branch per unit) when they are
 #: fewer than 1/5 of the layer, else in a branch-free pass over all units.
 _DENSE_PREDICT_RATIO = 5
 
 
-@njit(**JIT_MATH)
 def _in_range(tau: float, rho: float) -> bool:
-    """``(tau, rho)`` lies in the safe domain (false for NaN)."""
-    return (rho >= SAFE_RHO_MIN) & (rho <= SAFE_RHO_MAX) & (abs(tau) <= SAFE_TAU_MAX)
+    """``(tau, rho)`` lies in the safe domain of its type (false for NaN): the float64 one
+    for float64 values, the float32 one (:data:`SAFE32_RHO_MIN` ...) for float32."""
+    return bool((rho >= SAFE_RHO_MIN) & (rho <= SAFE_RHO_MAX) & (abs(tau) <= SAFE_TAU_MAX))
+
+
+@overload(_in_range, inline="always")
+def _in_range_typed(tau, rho):
+    if rho == types.float32:
+
+        def in_range32(tau, rho):
+            low = rho >= np.float32(SAFE32_RHO_MIN)
+            high = rho <= np.float32(SAFE32_RHO_MAX)
+            return low & high & (abs(tau) <= np.float32(SAFE32_MEAN_MAX) * rho)
+
+        return in_range32
+
+    def in_range(tau, rho):
+        return (rho >= SAFE_RHO_MIN) & (rho <= SAFE_RHO_MAX) & (abs(tau) <= SAFE_TAU_MAX)
+
+    return in_range
+
+
+def _alpha_in_range(alpha: float, units: np.ndarray) -> bool:
+    """``alpha`` is a slope the vectorised formulas of the type of ``units`` accept."""
+    return bool((alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX))
+
+
+@overload(_alpha_in_range, inline="always")
+def _alpha_in_range_typed(alpha, units):
+    if units.dtype == types.float32:
+        return lambda alpha, units: (alpha >= SAFE32_ALPHA_MIN) & (alpha <= SAFE32_ALPHA_MAX)
+    return lambda alpha, units: (alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX)
+
+
+def _tail_limit(t: float) -> float:
+    """The clamp of :func:`_tail_argument` in the type of ``t``."""
+    return ERFC_Y_MAX
+
+
+@overload(_tail_limit, inline="always")
+def _tail_limit_typed(t):
+    if t == types.float32:
+        return lambda t: np.float32(TAIL32_MAX)
+    return lambda t: ERFC_Y_MAX
+
+
+def _shifted(exponent: float, shift: float) -> float:
+    """``exponent`` of an exponential of :func:`_two_blocks`, in float32 plus the common
+    ``shift`` of a scaled backward message (at most 0; NaN stays NaN). float64 values
+    are never shifted (``shift`` is unused)."""
+    return exponent
+
+
+@overload(_shifted, inline="always")
+def _shifted_typed(exponent, shift):
+    if exponent == types.float32:
+
+        def shifted32(exponent, shift):
+            a = exponent + shift
+            return np.float32(0.0) if a > np.float32(0.0) else a
+
+        return shifted32
+    return lambda exponent, shift: exponent
 
 
 @njit(**JIT_MATH)
 def _tail_argument(t: float) -> float:
-    """``|t| / sqrt 2`` clamped to the fitted range of :func:`erfcx_from_reciprocal`."""
-    y = abs(t) * INV_SQRT_2
-    return ERFC_Y_MAX if y > ERFC_Y_MAX else y
+    """``|t| / sqrt 2`` clamped to the fitted range of the type's ``erfcx``
+    (:func:`~ba2c.fg.vecmath.erfcx_from_reciprocal` up to 27.5; float32's
+    :func:`~ba2c.fg.vecmath.erfcx32_from_reciprocal` covers the half-line and the clamp
+    only keeps ``inf`` out)."""
+    y = abs(t) * like(t, INV_SQRT_2)
+    limit = _tail_limit(t)
+    return limit if y > limit else y
 
 
 @njit(**JIT_MATH)
 def _block(
-    tau_sum: float, s: float, k: float, z: float, e0: float, erfcx_t: float, t: float
+    tau_sum: float,
+    s: float,
+    k: float,
+    z: float,
+    e0: float,
+    erfcx_t: float,
+    t: float,
+    shift: float,
 ) -> tuple[float, float, float]:
     """:func:`~.scalar.truncated_block` from precomputed pieces.
 
@@ -167,12 +359,13 @@ def _block(
     ``e0 = exp(-(z^2 + t^2)/2)`` (the product of the two densities at 0, the same for both
     blocks). With ``n = k phi(z)``: ``n phi(t) = k e0 / (2 pi)`` and
     ``n Phi(-|t|) = k e0 erfcx_t / (2 sqrt(2 pi))``; ``n Phi(t)`` is that for ``t < 0`` and
-    ``n - n Phi(-|t|)`` otherwise, so only ``t >= 0`` needs ``n`` itself.
+    ``n - n Phi(-|t|)`` otherwise, so only ``t >= 0`` needs ``n`` itself. ``shift``: see
+    :func:`_two_blocks` (``e0`` comes shifted alike).
     """
-    n = exp(-0.5 * z * z) * (k * INV_SQRT_2PI)
-    n_pdf = (k * INV_2PI) * e0
-    n_tail = (k * HALF_INV_SQRT_2PI) * e0 * erfcx_t
-    n_cdf = n_tail if t < 0.0 else n - n_tail
+    n = typed_exp(_shifted(like(z, -0.5) * z * z, shift)) * (k * like(k, INV_SQRT_2PI))
+    n_pdf = (k * like(k, INV_2PI)) * e0
+    n_tail = (k * like(k, HALF_INV_SQRT_2PI)) * e0 * erfcx_t
+    n_cdf = n_tail if t < like(t, 0.0) else n - n_tail
     var = s * s
     mean = tau_sum * var
     return n_cdf, s * n_pdf + mean * n_cdf, s * mean * n_pdf + (var + mean * mean) * n_cdf
@@ -186,23 +379,25 @@ def predict_moments_vectorised(
     ``Z ~ N(mean, var)``, given also ``sd = sqrt(var)`` and ``t = mean / sd`` (callers
     have them without a division). The one vectorised form of the prediction formula:
     the forward fallback here and batched prediction (:mod:`ba2c.fg.prediction`) use it.
+    In the type of its arguments (all float64, or all float32).
     """
-    pdf, cdf = normal_pdf_cdf(t)
+    pdf, cdf = typed_normal_pdf_cdf(t)
+    one = like(alpha, 1.0)
     second = var + mean * mean
     e1 = sd * pdf + mean * cdf
     e2 = sd * mean * pdf + second * cdf
-    out_mean = (1.0 - alpha) * e1 + alpha * mean
-    out_m2 = (1.0 - alpha * alpha) * e2 + alpha * alpha * second
+    out_mean = (one - alpha) * e1 + alpha * mean
+    out_m2 = (one - alpha * alpha) * e2 + alpha * alpha * second
     return out_mean, out_m2 - out_mean * out_mean
 
 
 @njit(**JIT_MATH)
 def _predict(tf: float, rf: float, alpha: float) -> tuple[float, float]:
-    """:func:`~.scalar.predict_message`, vectorisable."""
-    sf = 1.0 / math.sqrt(rf)
+    """:func:`~.scalar.predict_message`, vectorisable (``alpha`` in the type of ``tf``)."""
+    sf = like(rf, 1.0) / math.sqrt(rf)
     vf = sf * sf
     out_mean, out_var = predict_moments_vectorised(tf * vf, vf, sf, tf * sf, alpha)
-    rho = 1.0 / out_var
+    rho = like(out_var, 1.0) / out_var
     return out_mean * rho, rho
 
 
@@ -219,6 +414,7 @@ def _two_blocks(
     c_mf: float,
     c_mg: float,
     k2_scale: float,
+    scale: bool,
 ) -> tuple[float, float, float, float, float, float]:
     """Both blocks of a message: ``(p0, p1, p2, q0, q1, q2)``.
 
@@ -227,33 +423,49 @@ def _two_blocks(
     ``mf - mg`` (block 1) and ``c_mf mf - c_mg mg`` (block 2). One division serves the
     reciprocals ``1/rf, 1/rg, 1/sqrt(x1), 1/sqrt(x2)`` (all inputs are in the safe domain,
     so the product neither overflows nor underflows), one more the two ``erfcx``.
+
+    ``scale`` (float32 only; the float64 blocks are never scaled): all six values are
+    multiplied by a common ``exp(L)`` that makes the larger block's leading exponential
+    1, so that they do not underflow where ``f`` and ``g`` conflict (float32's
+    exponentials underflow beyond 87 to 104, where float64's reach 708 to 745). ``L`` is
+    the smaller of the blocks' leading exponents: ``z^2/2`` for a block with ``t >= 0``
+    (its ``n``), ``(z^2 + t^2)/2`` otherwise (its ``e0``). The backward message uses only
+    ratios of these sums; the forward message tests its normaliser against 1e-8 and is
+    not scaled.
     """
     q1 = math.sqrt(x1)
     q2 = math.sqrt(x2)
     prod = rf * rg
     r = math.sqrt(prod)
     q12 = q1 * q2
-    inv = 1.0 / (prod * q12)
+    inv = like(prod, 1.0) / (prod * q12)
     vf = (rg * q12) * inv
     vg = (rf * q12) * inv
     s1 = (prod * q2) * inv
     s2 = (prod * q1) * inv
     mf = tf * vf
     mg = tg * vg
-    e0 = exp(-0.5 * (tf * mf + tg * mg))
     k1 = r * s1
     k2 = k2_scale * r * s2
     t1 = tau_sum1 * s1
     t2 = tau_sum2 * s2
+    z1 = (mf - mg) * k1
+    z2 = (c_mf * mf - c_mg * mg) * k2
+    half = like(tf, 0.5)
+    lead0 = half * (tf * mf + tg * mg)
+    lead1 = half * z1 * z1 if t1 >= like(t1, 0.0) else lead0
+    lead2 = half * z2 * z2 if t2 >= like(t2, 0.0) else lead0
+    shift = (lead1 if lead1 < lead2 else lead2) if scale else like(tf, 0.0)
+    e0 = typed_exp(_shifted(like(tf, -0.5) * (tf * mf + tg * mg), shift))
     y1 = _tail_argument(t1)
     y2 = _tail_argument(t2)
-    d1 = y1 + ERFCX_K
-    d2 = y2 + ERFCX_K
-    inv_d = 1.0 / (d1 * d2)
-    erfcx1 = erfcx_from_reciprocal(y1, d2 * inv_d)
-    erfcx2 = erfcx_from_reciprocal(y2, d1 * inv_d)
-    p0, p1, p2 = _block(tau_sum1, s1, k1, (mf - mg) * k1, e0, erfcx1, t1)
-    q0, q1_, q2_ = _block(tau_sum2, s2, k2, (c_mf * mf - c_mg * mg) * k2, e0, erfcx2, t2)
+    d1 = y1 + like(y1, ERFCX_K)
+    d2 = y2 + like(y2, ERFCX_K)
+    inv_d = like(d1, 1.0) / (d1 * d2)
+    erfcx1 = typed_erfcx_from_reciprocal(y1, d2 * inv_d)
+    erfcx2 = typed_erfcx_from_reciprocal(y2, d1 * inv_d)
+    p0, p1, p2 = _block(tau_sum1, s1, k1, z1, e0, erfcx1, t1, shift)
+    q0, q1_, q2_ = _block(tau_sum2, s2, k2, z2, e0, erfcx2, t2, shift)
     return p0, p1, p2, q0, q1_, q2_
 
 
@@ -280,7 +492,7 @@ def _forward_tilted(
     ``alpha m_f - m_g``. A flat ``g`` computes the blocks with ``rho_g = 1`` (finite,
     discarded).
     """
-    rgs = 1.0 if rg == 0.0 else rg
+    rgs = like(rg, 1.0) if rg == like(rg, 0.0) else rg
     p0, p1, p2, q0, q1, q2 = _two_blocks(
         tf + tg,
         rf + rgs,
@@ -291,8 +503,9 @@ def _forward_tilted(
         tf,
         tg,
         alpha,
-        1.0,
+        like(alpha, 1.0),
         inv_alpha,
+        False,
     )
     m0 = p0 + q0
     m1 = p1 - q1
@@ -301,15 +514,16 @@ def _forward_tilted(
     # m1 m0 / (m2 m0 - m1^2) from one division, not two in a row: the loop is limited by
     # the latency of its longest chain. The result is used only when m0 >= 1e-8, so m0^2
     # does not underflow.
-    inv_den = 1.0 / (m2 * m0 - m1 * m1)
+    inv_den = like(m0, 1.0) / (m2 * m0 - m1 * m1)
     rho_marginal = (m0 * m0) * inv_den
     tau_marginal = (m1 * m0) * inv_den
     # The scalar code's tests, last one first, so that the first one that holds wins.
-    count = _PACK_FWD_PRECISION if rho_marginal < rf + rg else 0
+    none = _counter(rf)
+    count = _packed(rf, FWD_FALLBACK_PRECISION) if rho_marginal < rf + rg else none
     is_nan = (rho_marginal != rho_marginal) | (tau_marginal != tau_marginal)
-    count = _PACK_FWD_NAN if is_nan else count
-    count = _PACK_FWD_NORMALISER if m0 < MIN_NORMALISER else count
-    count = _PACK_FWD_FLAT if rg == 0.0 else count
+    count = _packed(rf, FWD_FALLBACK_NAN) if is_nan else count
+    count = _packed(rf, FWD_FALLBACK_NORMALISER) if m0 < like(m0, MIN_NORMALISER) else count
+    count = _packed(rf, FWD_FLAT_BACKWARD) if rg == like(rg, 0.0) else count
     return tau_marginal - tg, rho_marginal - rg, count
 
 
@@ -340,9 +554,10 @@ def _backward_unit(
         rg,
         tf,
         tg,
-        -1.0,
+        like(alpha, -1.0),
         -inv_alpha,
         alpha,
+        True,
     )
     m0 = p0 + q0 * inv_alpha
     m1 = p1 - q1 * inv_alpha
@@ -350,19 +565,20 @@ def _backward_unit(
     # Two true divisions, as in the scalar code: m0 may be subnormal (the normalisers
     # underflow when f and g conflict), and then 1/m0 overflows where m1/m0 does not.
     mean = m1 / m0
-    rho_matched = 1.0 / (m2 / m0 - mean * mean)
+    rho_matched = like(mean, 1.0) / (m2 / m0 - mean * mean)
     # As in the scalar code: a NaN precision is not clamped and stays NaN.
-    clamped = rho_matched < rf + MIN_PRECISION
-    rho_matched = rf + MIN_PRECISION if clamped else rho_matched
+    floor = rf + like(rf, MIN_PRECISION)
+    clamped = rho_matched < floor
+    rho_matched = floor if clamped else rho_matched
     tau_matched = mean * rho_matched
-    finite = (abs(rho_matched) < INF) & (abs(tau_matched) < INF)
-    weak = (tg < 0.0) & (rg < WEAK_BACKWARD_PRECISION)
-    count = _PACK_BWD_CLAMPED if clamped else 0
-    count = count if finite else _PACK_BWD_NONFINITE
-    count = _PACK_BWD_WEAK if weak else count
+    finite = (abs(rho_matched) < like(mean, INF)) & (abs(tau_matched) < like(mean, INF))
+    weak = (tg < like(tg, 0.0)) & (rg < like(rg, WEAK_BACKWARD_PRECISION))
+    count = _packed(rf, BWD_CLAMPED) if clamped else _counter(rf)
+    count = count if finite else _packed(rf, BWD_FLAT_NONFINITE)
+    count = _packed(rf, BWD_FLAT_WEAK_NEGATIVE) if weak else count
     keep = finite & ~weak
-    tau = tau_matched - tf if keep else 0.0
-    rho = rho_matched - rf if keep else 0.0
+    tau = tau_matched - tf if keep else like(tf, 0.0)
+    rho = rho_matched - rf if keep else like(rf, 0.0)
     return tau, rho, count
 
 
@@ -371,8 +587,10 @@ def _unpack(packed: int, chunk: int, branch_counts: np.ndarray, num_codes: int) 
     """Add the 16-bit fields of ``packed`` (codes 1..) and the rest (code 0) of a chunk of
     ``chunk`` units to ``branch_counts``; returns the number of units not in code 0."""
     others = 0
+    bits = _pack_bits(packed)
+    mask = (1 << bits) - 1
     for code in range(1, num_codes):
-        c = (packed >> (_PACK_BITS * (code - 1))) & _PACK_MASK
+        c = (packed >> (bits * (code - 1))) & mask
         branch_counts[code] += c
         others += c
     branch_counts[0] += chunk - others
@@ -411,6 +629,7 @@ def _predict_marked(f_tau, f_rho, alpha, out_tau, out_rho, num_marked):
     about as much as 5 marked units done one by one.
     """
     n = f_tau.shape[0]
+    alpha = f_tau.dtype.type(alpha)
     if num_marked * _DENSE_PREDICT_RATIO >= n:
         for i in range(n):
             old_tau = out_tau[i]
@@ -432,9 +651,11 @@ def _forward_tilted_range(
     """Vector pass of :func:`forward_messages` over units ``start..stop-1`` (at most 65535):
     tilted messages, fallback units marked by ``out_rho = NaN``; returns the number marked.
     """
-    inv_alpha = 1.0 / alpha
+    alpha = f_tau.dtype.type(alpha)
+    inv_alpha = like(alpha, 1.0) / alpha
     inv_alpha2 = inv_alpha * inv_alpha
-    packed = 0
+    marker = like(alpha, NAN)
+    packed = _counter(alpha)
     # An unsigned index: numba then emits no negative-index test, which would turn the
     # loads into gathers.
     for i in range(np.uint64(start), np.uint64(stop)):
@@ -442,8 +663,8 @@ def _forward_tilted_range(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, inv_alpha2
         )
         out_tau[i] = tau
-        out_rho[i] = rho if count == 0 else NAN
-        packed += count
+        out_rho[i] = rho if count == _counter(alpha) else marker
+        packed = _add_counts(packed, count)
     return _unpack(packed, stop - start, branch_counts, 5)
 
 
@@ -472,29 +693,37 @@ def forward_messages(
     g_tau, g_rho = above
     out_tau, out_rho = out
     n = f_tau.shape[0]
-    bad = 0 if (alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX) else 1
+    bad = 0 if _alpha_in_range(alpha, f_tau) else 1
     flat = 0
+    zero = f_tau.dtype.type(0.0)
     for i in range(n):
-        is_flat = g_rho[i] == 0.0
+        is_flat = g_rho[i] == zero
         ok = _in_range(f_tau[i], f_rho[i]) & (is_flat | _in_range(g_tau[i], g_rho[i]))
         bad += 1 - np.int64(ok)
         flat += np.int64(is_flat)
     if bad > 0:
         for i in range(n):
-            tau, rho, code = forward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
+            tau, rho, code = forward_message(
+                np.float64(f_tau[i]),
+                np.float64(f_rho[i]),
+                np.float64(g_tau[i]),
+                np.float64(g_rho[i]),
+                alpha,
+            )
             out_tau[i] = tau
             out_rho[i] = rho
             branch_counts[code] += 1
         return
     if flat == n:
+        alpha_t = f_tau.dtype.type(alpha)
         for i in range(n):
-            out_tau[i], out_rho[i] = _predict(f_tau[i], f_rho[i], alpha)
+            out_tau[i], out_rho[i] = _predict(f_tau[i], f_rho[i], alpha_t)
         branch_counts[FWD_FLAT_BACKWARD] += n
         return
     marked = 0
     start = 0
     while start < n:
-        stop = min(n, start + _PACK_CHUNK)
+        stop = min(n, start + _pack_chunk(f_tau))
         marked += _forward_tilted_range(
             f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
         )
@@ -509,14 +738,15 @@ def _backward_range(
 ):
     """Vector pass of :func:`backward_messages` over units ``start..stop-1`` (at most
     65535)."""
-    inv_alpha = 1.0 / alpha
+    alpha = f_tau.dtype.type(alpha)
+    inv_alpha = like(alpha, 1.0) / alpha
     alpha2 = alpha * alpha
-    packed = 0
+    packed = _counter(alpha)
     for i in range(np.uint64(start), np.uint64(stop)):
         tau, rho, count = _backward_unit(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
         )
-        packed += count
+        packed = _add_counts(packed, count)
         out_tau[i] = tau
         out_rho[i] = rho
     _unpack(packed, stop - start, branch_counts, 4)
@@ -533,10 +763,12 @@ def _backward_floored_range(
     units). A second pass over only the floored units would save those divisions, but in
     training about one message in nine is floored, so nearly every layer would need that
     second, scalar pass: it cost more than the divisions."""
-    inv_alpha = 1.0 / alpha
+    alpha = f_tau.dtype.type(alpha)
+    inv_alpha = like(alpha, 1.0) / alpha
     alpha2 = alpha * alpha
-    packed = 0
-    floored = 0
+    min_rho = like(alpha, MIN_PRECISION)
+    packed = _counter(alpha)
+    floored = _counter(alpha)
     # Two units per iteration, one from each half of the range: a unit's dependency chain
     # is longer than the CPU's out-of-order window reaches, so two independent chains in
     # the loop body overlap where consecutive iterations would not.
@@ -550,17 +782,17 @@ def _backward_floored_range(
         tau_j, rho_j, count_j = _backward_unit(
             f_tau[j], f_rho[j], g_tau[j], g_rho[j], alpha, inv_alpha, alpha2
         )
-        packed += count_i + count_j
-        floored += np.int64(rho_i < MIN_PRECISION) + np.int64(rho_j < MIN_PRECISION)
-        out_tau[i], out_rho[i] = floor_precision(tau_i, rho_i, MIN_PRECISION)
-        out_tau[j], out_rho[j] = floor_precision(tau_j, rho_j, MIN_PRECISION)
+        packed = _add_counts(_add_counts(packed, count_i), count_j)
+        floored = _tally(_tally(floored, rho_i < min_rho), rho_j < min_rho)
+        out_tau[i], out_rho[i] = floor_precision(tau_i, rho_i, min_rho)
+        out_tau[j], out_rho[j] = floor_precision(tau_j, rho_j, min_rho)
     for i in range(first + 2 * half, np.uint64(stop)):
         tau, rho, count = _backward_unit(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
         )
-        packed += count
-        floored += np.int64(rho < MIN_PRECISION)
-        out_tau[i], out_rho[i] = floor_precision(tau, rho, MIN_PRECISION)
+        packed = _add_counts(packed, count)
+        floored = _tally(floored, rho < min_rho)
+        out_tau[i], out_rho[i] = floor_precision(tau, rho, min_rho)
     _unpack(packed, stop - start, branch_counts, 4)
     return floored
 
@@ -568,7 +800,7 @@ def _backward_floored_range(
 @njit(**JIT_LAYER_INLINE)
 def _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
     """Whether the vectorised backward formulas may be used for the whole layer."""
-    bad = 0 if (alpha >= SAFE_ALPHA_MIN) & (alpha <= SAFE_ALPHA_MAX) else 1
+    bad = 0 if _alpha_in_range(alpha, f_tau) else 1
     for i in range(f_tau.shape[0]):
         ok = _in_range(f_tau[i], f_rho[i]) & _in_range(g_tau[i], g_rho[i])
         bad += 1 - np.int64(ok)
@@ -596,14 +828,20 @@ def backward_messages(
     n = f_tau.shape[0]
     if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
         for i in range(n):
-            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
+            tau, rho, code = backward_message(
+                np.float64(f_tau[i]),
+                np.float64(f_rho[i]),
+                np.float64(g_tau[i]),
+                np.float64(g_rho[i]),
+                alpha,
+            )
             out_tau[i] = tau
             out_rho[i] = rho
             branch_counts[code] += 1
         return
     start = 0
     while start < n:
-        stop = min(n, start + _PACK_CHUNK)
+        stop = min(n, start + _pack_chunk(f_tau))
         _backward_range(
             f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
         )
@@ -628,14 +866,20 @@ def backward_messages_floored(
     floored = 0
     if not _backward_safe(f_tau, f_rho, g_tau, g_rho, alpha):
         for i in range(n):
-            tau, rho, code = backward_message(f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha)
+            tau, rho, code = backward_message(
+                np.float64(f_tau[i]),
+                np.float64(f_rho[i]),
+                np.float64(g_tau[i]),
+                np.float64(g_rho[i]),
+                alpha,
+            )
             branch_counts[code] += 1
             floored += 1 if rho < MIN_PRECISION else 0
             out_tau[i], out_rho[i] = floor_precision(tau, rho, MIN_PRECISION)
         return floored
     start = 0
     while start < n:
-        stop = min(n, start + _PACK_CHUNK)
+        stop = min(n, start + _pack_chunk(f_tau))
         floored += _backward_floored_range(
             f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
         )

@@ -190,15 +190,17 @@ def backward_bias(out, biases, first_pass):
     ``tau = (tau_g - rho_g (mean p - mean c)) / D``. Returns whether a message may be
     unhealthy (:func:`health_probes`).
     """
-    size_sum = 0.0
-    negative_sum = 0.0
+    T = biases.moment_var.dtype.type
+    one = T(1.0)
+    size_sum = T(0.0)
+    negative_sum = T(0.0)
     for j in range(out.mean.size):
-        rg = out.g_rho[j]
-        inv_d = 1.0 / (1.0 + rg * (out.var[j] - biases.moment_var[j]))
-        tau = (out.g_tau[j] - rg * (out.mean[j] - biases.moment_mean[j])) * inv_d
+        rg = T(out.g_rho[j])
+        inv_d = one / (one + rg * (T(out.var[j]) - biases.moment_var[j]))
+        tau = (T(out.g_tau[j]) - rg * (T(out.mean[j]) - biases.moment_mean[j])) * inv_d
         rho = rg * inv_d
         _store_message(biases, j, tau, rho, first_pass)
-        size, negative = health_probes(tau, rho, 0.0)
+        size, negative = health_probes(tau, rho, T(0.0))
         size_sum += size
         negative_sum += negative
     return probes_suspect(size_sum, negative_sum)
@@ -340,10 +342,11 @@ def backward_later(ins, out, weights, c, first_pass):
     sum of the negative ``rho``, kept as three independent running sums so that no
     dependency chain of two additions per weight limits the loop).
     """
+    T = c.one.dtype.type
     for j in range(out.g_rho.size):
-        rg = out.g_rho[j]
-        c.one[j] = 1.0 + rg * out.var[j]
-        c.tau[j] = out.g_tau[j] - rg * out.mean[j]
+        rg = T(out.g_rho[j])
+        c.one[j] = T(1.0) + rg * T(out.var[j])
+        c.tau[j] = T(out.g_tau[j]) - rg * T(out.mean[j])
         c.rho[j] = rg
     if first_pass:
         size_sum, negative = _backward_later_rows(ins, weights, c, True)
@@ -403,12 +406,12 @@ def _backward_later_columns(ins, out, weights, first_pass):
     sum_tau_all = zero
     negative_sum = zero
     for k in range(in_mean.size):
-        up_tau[k] = 0.0
-        up_rho[k] = 0.0
+        up_tau[k] = up_tau.dtype.type(0.0)
+        up_rho[k] = up_rho.dtype.type(0.0)
     for j in range(g_rho.size):
         rg = T(g_rho[j])
-        c_one = T(1.0 + g_rho[j] * out_var[j])
-        c_tau = T(g_tau[j] - g_rho[j] * out_mean[j])
+        c_one = T(1.0) + rg * T(out_var[j])
+        c_tau = T(g_tau[j]) - rg * T(out_mean[j])
         for k in range(in_mean.size):
             a_mean = T(in_mean[k])
             a_var = T(in_var[k])
