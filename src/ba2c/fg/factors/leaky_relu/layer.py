@@ -60,8 +60,15 @@ branch counters (8-bit packed fields, so that LLVM gives the loop float32's 16 l
 float32 safe domain (:data:`SAFE32_RHO_MIN` ...) and, in the backward message, the two
 blocks scaled by a common factor so that their exponentials do not underflow
 (:func:`_two_blocks`). The float64 code is the same as before the float32 form existed.
-The float32 forward message is not accurate enough where ``g`` dominates ``f`` (the
-tilted precision minus ``rho_g`` cancels), so training does not use the float32 form yet.
+The float32 backward message has a form of its own (:func:`_backward_unit32`): the
+float64 form's matched precision minus ``rho_f`` is below float32's resolution wherever
+``g`` is weak against ``f``, so float32 sums the message from terms of its own size, and
+the few units where even those cancel are recomputed in float64 by the scalar function
+(:func:`_refine_marked`). The float32 forward message keeps the float64 form: its
+precision minus ``rho_g`` can cancel where ``g`` dominates ``f``, but the training kernel
+uses only the marginal (message times ``g``), which float32 gives to its rounding.
+Training still passes float64 units: with float32 units and this backward form, training
+was slower than in float64, not faster.
 
 Outputs must not overlap the inputs: LLVM checks at run time that the arrays are distinct
 before it runs the vector loop (overlapping arrays still give correct results, through
@@ -582,6 +589,206 @@ def _backward_unit(
     return tau, rho, count
 
 
+#: Beyond this common exponent (``L`` of :func:`_two_blocks`) float64's normalisers
+#: underflow and the scalar code sends the flat message (code 2); the float32 backward
+#: message does the same there, although its scaled blocks stay finite.
+FLAT32_EXPONENT = 708.0
+#: A float32 backward message is recomputed in float64 where its precision deficit or mean
+#: shift is smaller than the sum of the magnitudes of its terms by this factor.
+ILL32_RATIO = 50.0
+
+
+@njit(**JIT_MATH)
+def _backward_unit32(
+    tf: float,
+    rf: float,
+    tg: float,
+    rg: float,
+    alpha: float,
+    inv_alpha: float,
+    alpha2: float,
+) -> tuple[float, float, int]:
+    """:func:`_backward_unit` for float32 units, in a form whose message is accurate
+    relative to itself.
+
+    The float64 form computes the matched precision ``1 / var`` and subtracts ``rho_f``;
+    where ``g`` is weak against ``f`` (``rho_f`` many times the message's precision, as
+    in the lower layers once the weights are well known) that difference is below
+    float32's resolution of ``rho_f``. Here the message comes from the *deficit*
+    ``vf - var`` of the tilted variance against ``f``'s, summed from terms that are each
+    of the message's size: the tilted distribution is the mixture of block ``P``
+    (``z >= 0``, weight ``p0``) and block ``Q`` (``z < 0``, weight ``q0 / alpha``), each
+    a Gaussian of variance ``c`` truncated at 0 (hazard ``lam = phi(t) / Phi(t)``), with
+    mean ``mf + d`` and variance ``vf - D``::
+
+        d = (mean of the untruncated block - mf) + s lam     (z's sign for Q)
+        D = (vf - c) + c lam (lam + t)                      (vf - c = rho_g' vf c)
+        vf - var = W1 D1 + W2 D2 - W1 W2 (d1 - d2)^2        (W the normalised weights)
+
+    then ``rho = (vf - var) rho_f / var`` and ``tau = delta rho_f + (mf + delta) rho``
+    with ``delta = W1 d1 + W2 d2`` the tilted mean minus ``mf`` (both the float64
+    message, rearranged). A message with ``g`` far from the kink is ``g`` itself to
+    rounding. The clamp ``rho >= 1e-8`` is that of the float64 form (``rho_f + 1e-8``
+    for the matched precision), and beyond :data:`FLAT32_EXPONENT` the message is flat
+    (code 2), as float64's underflow makes it.
+    """
+    half = like(tf, 0.5)
+    zero = like(tf, 0.0)
+    one = like(tf, 1.0)
+    x1 = rf + rg
+    x2 = rf + alpha2 * rg
+    q1 = math.sqrt(x1)
+    q2 = math.sqrt(x2)
+    prod = rf * rg
+    r = math.sqrt(prod)
+    q12 = q1 * q2
+    inv = one / (prod * q12)
+    vf = (rg * q12) * inv
+    vg = (rf * q12) * inv
+    s1 = (prod * q2) * inv
+    s2 = (prod * q1) * inv
+    mf = tf * vf
+    mg = tg * vg
+    k1 = r * s1
+    k2 = alpha * r * s2
+    t1 = (tf + tg) * s1
+    t2 = (-tf - alpha * tg) * s2
+    z1 = (mf - mg) * k1
+    z2 = (inv_alpha * mg - mf) * k2
+    lead0 = half * (tf * mf + tg * mg)
+    lead1 = half * z1 * z1 if t1 >= zero else lead0
+    lead2 = half * z2 * z2 if t2 >= zero else lead0
+    shift = lead1 if lead1 < lead2 else lead2
+    e0 = typed_exp(_shifted(-lead0, shift))
+    y1 = _tail_argument(t1)
+    y2 = _tail_argument(t2)
+    d1_ = y1 + like(y1, ERFCX_K)
+    d2_ = y2 + like(y2, ERFCX_K)
+    inv_d = one / (d1_ * d2_)
+    erfcx1 = typed_erfcx_from_reciprocal(y1, d2_ * inv_d)
+    erfcx2 = typed_erfcx_from_reciprocal(y2, d1_ * inv_d)
+    w1, pdf1 = _block_weights(k1, z1, e0, erfcx1, t1, shift)
+    w2, pdf2 = _block_weights(k2, z2, e0, erfcx2, t2, shift)
+    lam1 = pdf1 / w1 if w1 > zero else zero
+    lam2 = pdf2 / w2 if w2 > zero else zero
+    c1 = s1 * s1
+    c2 = s2 * s2
+    d1 = (tg - rg * mf) * c1 + s1 * lam1
+    d2 = alpha * (tg - alpha * rg * mf) * c2 - s2 * lam2
+    big1 = rg * vf * c1 + c1 * (lam1 * (lam1 + t1))
+    big2 = alpha2 * rg * vf * c2 + c2 * (lam2 * (lam2 + t2))
+    w2 = w2 * inv_alpha
+    inv_w = one / (w1 + w2)
+    weight1 = w1 * inv_w
+    weight2 = w2 * inv_w
+    delta = weight1 * d1 + weight2 * d2
+    spread = d1 - d2
+    deficit = weight1 * big1 + weight2 * big2 - (weight1 * weight2) * (spread * spread)
+    var = vf - deficit
+    rho_raw = deficit * rf / var
+    min_rho = like(rf, MIN_PRECISION)
+    # As in the float64 form: a NaN precision is not clamped and stays NaN.
+    clamped = rho_raw < min_rho
+    rho_message = min_rho if clamped else rho_raw
+    tau_message = delta * rf + (mf + delta) * rho_message
+    inf = like(tf, INF)
+    finite = (abs(rho_message) < inf) & (abs(tau_message) < inf) & (var > zero)
+    finite = finite & (shift <= like(shift, FLAT32_EXPONENT))
+    weak = (tg < zero) & (rg < like(rg, WEAK_BACKWARD_PRECISION))
+    count = _packed(rf, BWD_CLAMPED) if clamped else _counter(rf)
+    count = count if finite else _packed(rf, BWD_FLAT_NONFINITE)
+    count = _packed(rf, BWD_FLAT_WEAK_NEGATIVE) if weak else count
+    keep = finite & ~weak
+    tau = tau_message if keep else zero
+    rho = rho_message if keep else zero
+    # Where the deficit or the mean shift is a small difference of its terms, float32 does
+    # not resolve it: such units are marked (tau = NaN, code 0, precision above the floor)
+    # and recomputed in float64 (:func:`_refine_marked`).
+    terms = weight1 * abs(big1) + weight2 * abs(big2) + (weight1 * weight2) * (spread * spread)
+    shifts = weight1 * abs(d1) + weight2 * abs(d2)
+    ill = (terms > like(tf, ILL32_RATIO) * abs(deficit)) | (
+        shifts > like(tf, ILL32_RATIO) * abs(delta)
+    )
+    ill = ill & keep
+    tau = like(tf, NAN) if ill else tau
+    rho = one if ill else rho
+    count = _counter(rf) if ill else count
+    return tau, rho, count
+
+
+def _refine_marked(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, floor):
+    """Recompute in float64 the float32 backward messages marked by
+    :func:`_backward_unit32` (``out_tau = NaN``); float64 units have none. Returns the
+    number of recomputed units whose raw precision is below the floor."""
+    return 0
+
+
+@overload(_refine_marked, inline="always")
+def _refine_marked_typed(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, floor):
+    if f_tau.dtype != types.float32:
+        return lambda f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, floor: 0
+
+    def refine(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, floor):
+        floored = 0
+        for i in range(f_tau.shape[0]):
+            if out_tau[i] != out_tau[i]:
+                tau, rho, code = backward_message(
+                    np.float64(f_tau[i]),
+                    np.float64(f_rho[i]),
+                    np.float64(g_tau[i]),
+                    np.float64(g_rho[i]),
+                    alpha,
+                )
+                branch_counts[BWD_NORMAL] -= 1
+                branch_counts[code] += 1
+                if floor:
+                    floored += 1 if rho < MIN_PRECISION else 0
+                    tau, rho = floor_precision(tau, rho, MIN_PRECISION)
+                out_tau[i] = tau
+                out_rho[i] = rho
+        return floored
+
+    return refine
+
+
+@njit(**JIT_MATH)
+def _block_weights(
+    k: float, z: float, e0: float, erfcx_t: float, t: float, shift: float
+) -> tuple[float, float]:
+    """The normaliser ``n Phi(t)`` and ``n phi(t)`` of one block (as in :func:`_block`)."""
+    n = typed_exp(_shifted(like(z, -0.5) * z * z, shift)) * (k * like(k, INV_SQRT_2PI))
+    n_pdf = (k * like(k, INV_2PI)) * e0
+    n_tail = (k * like(k, HALF_INV_SQRT_2PI)) * e0 * erfcx_t
+    n_cdf = n_tail if t < like(t, 0.0) else n - n_tail
+    return n_cdf, n_pdf
+
+
+def _typed_backward_unit(
+    tf: float,
+    rf: float,
+    tg: float,
+    rg: float,
+    alpha: float,
+    inv_alpha: float,
+    alpha2: float,
+) -> tuple[float, float, int]:
+    """:func:`_backward_unit32` for float32 units, else :func:`_backward_unit`."""
+    return _backward_unit(tf, rf, tg, rg, alpha, inv_alpha, alpha2)
+
+
+@overload(_typed_backward_unit, inline="always")
+def _typed_backward_unit_impl(
+    tf: float,
+    rf: float,
+    tg: float,
+    rg: float,
+    alpha: float,
+    inv_alpha: float,
+    alpha2: float,
+) -> tuple[float, float, int]:
+    return (_backward_unit32 if rf == types.float32 else _backward_unit).py_func
+
+
 @njit(**JIT_MATH)
 def _unpack(packed: int, chunk: int, branch_counts: np.ndarray, num_codes: int) -> int:
     """Add the 16-bit fields of ``packed`` (codes 1..) and the rest (code 0) of a chunk of
@@ -743,7 +950,7 @@ def _backward_range(
     alpha2 = alpha * alpha
     packed = _counter(alpha)
     for i in range(np.uint64(start), np.uint64(stop)):
-        tau, rho, count = _backward_unit(
+        tau, rho, count = _typed_backward_unit(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
         )
         packed = _add_counts(packed, count)
@@ -776,10 +983,10 @@ def _backward_floored_range(
     first = np.uint64(start)
     for i in range(first, first + half):
         j = i + half
-        tau_i, rho_i, count_i = _backward_unit(
+        tau_i, rho_i, count_i = _typed_backward_unit(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
         )
-        tau_j, rho_j, count_j = _backward_unit(
+        tau_j, rho_j, count_j = _typed_backward_unit(
             f_tau[j], f_rho[j], g_tau[j], g_rho[j], alpha, inv_alpha, alpha2
         )
         packed = _add_counts(_add_counts(packed, count_i), count_j)
@@ -787,7 +994,7 @@ def _backward_floored_range(
         out_tau[i], out_rho[i] = floor_precision(tau_i, rho_i, min_rho)
         out_tau[j], out_rho[j] = floor_precision(tau_j, rho_j, min_rho)
     for i in range(first + 2 * half, np.uint64(stop)):
-        tau, rho, count = _backward_unit(
+        tau, rho, count = _typed_backward_unit(
             f_tau[i], f_rho[i], g_tau[i], g_rho[i], alpha, inv_alpha, alpha2
         )
         packed = _add_counts(packed, count)
@@ -846,6 +1053,7 @@ def backward_messages(
             f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
         )
         start = stop
+    _refine_marked(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, False)
 
 
 @njit(**JIT_LAYER)
@@ -884,4 +1092,7 @@ def backward_messages_floored(
             f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, start, stop
         )
         start = stop
+    floored += _refine_marked(
+        f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, branch_counts, True
+    )
     return floored
