@@ -30,7 +30,8 @@ def test_workspace_types_and_alignment():
     assert messages.params.dtype == np.float32 and arena.dtype == np.float32
     assert scratch.moment_var.dtype == np.float32 and scratch.col_rho.dtype == np.float32
     assert scratch.t_g_rho.dtype == np.float32
-    assert messages.units.dtype == np.float64 and scratch.out_mean.dtype == np.float64
+    assert messages.units.dtype == np.float32 and scratch.out_mean.dtype == np.float32
+    assert scratch.lr_h_rho.dtype == np.float32
     # message rows 512 bytes apart modulo 4 KiB, as in float64
     row_bytes = messages.params.strides[1]
     assert row_bytes % 4096 == 512 and messages.params.ctypes.data % 4096 == 0

@@ -34,8 +34,12 @@ accumulated and the cached moments) are float32 and the loops compute in float32
 posterior stay float64: at the end of each pass the marginal is ``prior + batch``
 summed in float64 (the posterior's natural-parameter sums across batches, whose
 precision grows with every batch, never pass through float32), and ``q`` restarts from
-it. The health checks read the float32 messages and the float64 marginals. Per-unit
-arrays (the LeakyReLU messages, the messages to the inputs) are float64 in both.
+it. The health checks read the float32 messages and the float64 marginals. The per-unit
+arrays (the layers' output moments, the LeakyReLU messages, the messages to the inputs) are
+in the workspace's type as well, and the LeakyReLU layer computes in their type
+(:mod:`.factors.leaky_relu.layer`; its float32 backward messages are recomputed in float64
+where float32 cannot resolve them). The LeakyReLU between the last linear layer and the
+regression factor, one unit per output, is computed in float64 in both.
 
 Memory layout (:func:`allocate_workspace`): the per-parameter streams of the hot loops
 (the example's two message rows, ``q``, the batch message and the cached moments) start at
@@ -268,10 +272,10 @@ def allocate_workspace(
     itemsize = np.dtype(dtype).itemsize
     stride = _row_stride(num_params, itemsize)
     params = _aligned_empty((num_examples, 2, stride), 0, dtype)
-    units = _aligned_empty((num_examples, 2, _row_stride(num_units)), 128)
+    units = _aligned_empty((num_examples, 2, _row_stride(num_units, itemsize)), 128, dtype)
     arena = _aligned_empty((6, stride), 256, dtype)
-    unit_rows = np.empty((10, num_units))
-    layer_rows = np.empty((4, width))
+    unit_rows = np.empty((10, num_units), dtype=dtype)
+    layer_rows = np.empty((4, width), dtype=dtype)
     column_rows = np.empty((7, width), dtype=dtype)
     scratch = Scratch(
         arena[4, :num_params],

@@ -61,14 +61,14 @@ float32 safe domain (:data:`SAFE32_RHO_MIN` ...) and, in the backward message, t
 blocks scaled by a common factor so that their exponentials do not underflow
 (:func:`_two_blocks`). The float64 code is the same as before the float32 form existed.
 The float32 backward message has a form of its own (:func:`_backward_unit32`): the
-float64 form's matched precision minus ``rho_f`` is below float32's resolution wherever
-``g`` is weak against ``f``, so float32 sums the message from terms of its own size, and
-the few units where even those cancel are recomputed in float64 by the scalar function
+mixture's moments where ``g`` narrows ``f`` to less than half its variance, and Stein's
+form (the moments from the log-likelihood's slopes and curvature) where ``g`` is weak
+against ``f``, where ``1/var - rho_f`` is below float32's resolution; the blocks'
+exponents are summed in float64; the weak-g units where even Stein's terms cancel by more
+than :data:`ILL32_RATIO` are recomputed in float64 by the scalar function
 (:func:`_refine_marked`). The float32 forward message keeps the float64 form: its
 precision minus ``rho_g`` can cancel where ``g`` dominates ``f``, but the training kernel
 uses only the marginal (message times ``g``), which float32 gives to its rounding.
-Training still passes float64 units: with float32 units and this backward form, training
-was slower than in float64, not faster.
 
 Outputs must not overlap the inputs: LLVM checks at run time that the arrays are distinct
 before it runs the vector loop (overlapping arrays still give correct results, through
@@ -593,9 +593,9 @@ def _backward_unit(
 #: underflow and the scalar code sends the flat message (code 2); the float32 backward
 #: message does the same there, although its scaled blocks stay finite.
 FLAT32_EXPONENT = 708.0
-#: A float32 backward message is recomputed in float64 where its precision deficit or mean
-#: shift is smaller than the sum of the magnitudes of its terms by this factor.
-ILL32_RATIO = 50.0
+#: A weak-g float32 backward message is recomputed in float64 where its curvature ``H`` or
+#: mean shift is smaller than the sum of the magnitudes of its terms by this factor.
+ILL32_RATIO = 1000.0
 
 
 @njit(**JIT_MATH)
@@ -608,27 +608,30 @@ def _backward_unit32(
     inv_alpha: float,
     alpha2: float,
 ) -> tuple[float, float, int]:
-    """:func:`_backward_unit` for float32 units, in a form whose message is accurate
-    relative to itself.
+    """:func:`_backward_unit` for float32 units, in two forms each accurate where it is
+    used.
 
-    The float64 form computes the matched precision ``1 / var`` and subtracts ``rho_f``;
-    where ``g`` is weak against ``f`` (``rho_f`` many times the message's precision, as
-    in the lower layers once the weights are well known) that difference is below
-    float32's resolution of ``rho_f``. Here the message comes from the *deficit*
-    ``vf - var`` of the tilted variance against ``f``'s, summed from terms that are each
-    of the message's size: the tilted distribution is the mixture of block ``P``
-    (``z >= 0``, weight ``p0``) and block ``Q`` (``z < 0``, weight ``q0 / alpha``), each
-    a Gaussian of variance ``c`` truncated at 0 (hazard ``lam = phi(t) / Phi(t)``), with
-    mean ``mf + d`` and variance ``vf - D``::
+    The tilted distribution of ``z`` is the mixture of block ``P`` (``z >= 0``, weight
+    ``W1``) and block ``Q`` (``z < 0``, weight ``W2``), each a Gaussian (mean ``mu``,
+    variance ``c``) truncated at 0 with hazard ``lam = phi(t) / Phi(t)``: mean
+    ``m = mu +- s lam``, variance ``V = c (1 - lam (lam + t))``. The message is the
+    tilted moments divided by ``f``; which way they are computed depends on how much ``g``
+    narrows ``f``:
 
-        d = (mean of the untruncated block - mf) + s lam     (z's sign for Q)
-        D = (vf - c) + c lam (lam + t)                      (vf - c = rho_g' vf c)
-        vf - var = W1 D1 + W2 D2 - W1 W2 (d1 - d2)^2        (W the normalised weights)
+    - ``g`` strong (tilted variance ``var < vf / 2``): the mixture's moments directly,
+      ``mean = W1 m1 + W2 m2``, ``var = W1 V1 + W2 V2 + W1 W2 (m1 - m2)^2`` (terms of one
+      sign), and ``rho = 1/var - rho_f`` (at least ``rho_f``: no cancellation).
+    - ``g`` weak (``var >= vf / 2``): there ``1/var - rho_f`` and ``vf - var`` are below
+      float32's resolution of ``rho_f`` and ``vf`` (the lower layers, once their weights
+      are well known). Stein's lemma gives the moments from the log-likelihood
+      ``l(z) = log g(lrelu(z))`` instead: ``mean - mf = vf E[l']`` and
+      ``vf - var = vf^2 H`` with ``H = E[-l''] - Var[l']``. ``l'`` is linear on each side
+      (``tg - rg z`` above the kink, ``alpha tg - alpha^2 rg z`` below) and jumps by
+      ``(1 - alpha) tg`` at 0, which adds the tilted density there, ``W1 lam1 / s1``, to
+      ``E[l'']``; every term is of the message's own size, and ``rho = H / (1 - vf H)``.
 
-    then ``rho = (vf - var) rho_f / var`` and ``tau = delta rho_f + (mf + delta) rho``
-    with ``delta = W1 d1 + W2 d2`` the tilted mean minus ``mf`` (both the float64
-    message, rearranged). A message with ``g`` far from the kink is ``g`` itself to
-    rounding. The clamp ``rho >= 1e-8`` is that of the float64 form (``rho_f + 1e-8``
+    The float64 form (:func:`_backward_unit`) takes ``1/var - rho_f`` everywhere, which
+    float64 resolves. The clamp ``rho >= 1e-8`` is the float64 form's (``rho_f + 1e-8``
     for the matched precision), and beyond :data:`FLAT32_EXPONENT` the message is flat
     (code 2), as float64's underflow makes it.
     """
@@ -648,18 +651,34 @@ def _backward_unit32(
     s1 = (prod * q2) * inv
     s2 = (prod * q1) * inv
     mf = tf * vf
-    mg = tg * vg
     k1 = r * s1
     k2 = alpha * r * s2
     t1 = (tf + tg) * s1
     t2 = (-tf - alpha * tg) * s2
-    z1 = (mf - mg) * k1
-    z2 = (inv_alpha * mg - mf) * k2
-    lead0 = half * (tf * mf + tg * mg)
-    lead1 = half * z1 * z1 if t1 >= zero else lead0
-    lead2 = half * z2 * z2 if t2 >= zero else lead0
+    # The exponents of the blocks' normalisers in float64: where f and g conflict each is
+    # large, and its float32 rounding (6e-8 of it) would move the blocks' weights by far
+    # more than the inputs' own rounding does; only their differences, at most 0, go to
+    # float32's exp. The float32 reciprocals are refined by a Newton step.
+    tf_, rf_, tg_, rg_ = np.float64(tf), np.float64(rf), np.float64(tg), np.float64(rg)
+    alpha_ = np.float64(alpha)
+    vf_ = _refined_reciprocal(vf, rf_)
+    vg_ = _refined_reciprocal(vg, rg_)
+    mf_ = tf_ * vf_
+    mg_ = tg_ * vg_
+    prod_ = rf_ * rg_
+    lead0 = 0.5 * (tf_ * mf_ + tg_ * mg_)
+    gap1 = mf_ - mg_
+    gap2 = mg_ - alpha_ * mf_
+    exponent1 = 0.5 * gap1 * gap1 * prod_ * _refined_reciprocal(s1 * s1, rf_ + rg_)
+    exponent2 = (
+        0.5 * gap2 * gap2 * prod_ * _refined_reciprocal(s2 * s2, rf_ + alpha_ * alpha_ * rg_)
+    )
+    lead1 = exponent1 if t1 >= zero else lead0
+    lead2 = exponent2 if t2 >= zero else lead0
     shift = lead1 if lead1 < lead2 else lead2
-    e0 = typed_exp(_shifted(-lead0, shift))
+    e0 = typed_exp(_scaled_exponent(lead0, shift, tf))
+    n1 = typed_exp(_scaled_exponent(exponent1, shift, tf))
+    n2 = typed_exp(_scaled_exponent(exponent2, shift, tf))
     y1 = _tail_argument(t1)
     y2 = _tail_argument(t2)
     d1_ = y1 + like(y1, ERFCX_K)
@@ -667,33 +686,50 @@ def _backward_unit32(
     inv_d = one / (d1_ * d2_)
     erfcx1 = typed_erfcx_from_reciprocal(y1, d2_ * inv_d)
     erfcx2 = typed_erfcx_from_reciprocal(y2, d1_ * inv_d)
-    w1, pdf1 = _block_weights(k1, z1, e0, erfcx1, t1, shift)
-    w2, pdf2 = _block_weights(k2, z2, e0, erfcx2, t2, shift)
+    w1, pdf1 = _block_weights32(k1, n1, e0, erfcx1, t1)
+    w2, pdf2 = _block_weights32(k2, n2, e0, erfcx2, t2)
     lam1 = pdf1 / w1 if w1 > zero else zero
     lam2 = pdf2 / w2 if w2 > zero else zero
     c1 = s1 * s1
     c2 = s2 * s2
-    d1 = (tg - rg * mf) * c1 + s1 * lam1
-    d2 = alpha * (tg - alpha * rg * mf) * c2 - s2 * lam2
-    big1 = rg * vf * c1 + c1 * (lam1 * (lam1 + t1))
-    big2 = alpha2 * rg * vf * c2 + c2 * (lam2 * (lam2 + t2))
     w2 = w2 * inv_alpha
     inv_w = one / (w1 + w2)
     weight1 = w1 * inv_w
     weight2 = w2 * inv_w
-    delta = weight1 * d1 + weight2 * d2
-    spread = d1 - d2
-    deficit = weight1 * big1 + weight2 * big2 - (weight1 * weight2) * (spread * spread)
-    var = vf - deficit
-    rho_raw = deficit * rf / var
+    # The blocks' truncated means and variances.
+    m1 = (tf + tg) * c1 + s1 * lam1
+    m2 = (tf + alpha * tg) * c2 - s2 * lam2
+    var1 = c1 - c1 * (lam1 * (lam1 + t1))
+    var2 = c2 - c2 * (lam2 * (lam2 + t2))
+    var1 = var1 if var1 > zero else zero
+    var2 = var2 if var2 > zero else zero
+    # g strong: the mixture's moments.
+    spread = m1 - m2
+    var_direct = weight1 * var1 + weight2 * var2 + (weight1 * weight2) * (spread * spread)
+    mean_direct = weight1 * m1 + weight2 * m2
+    rho_direct = one / var_direct - rf
+    # g weak: Stein's form, from the slopes of l on either side at the blocks' means.
+    slope1 = tg - rg * m1
+    slope2 = alpha * tg - alpha2 * rg * m2
+    slopes = slope1 - slope2
+    spread_l = (rg * rg) * (weight1 * var1 + (alpha2 * alpha2) * (weight2 * var2))
+    spread_l = spread_l + (weight1 * weight2) * (slopes * slopes)
+    kink = (one - alpha) * tg * (weight1 * lam1 * q1)
+    curvature = rg * (weight1 + alpha2 * weight2) - kink - spread_l
+    kept = one - vf * curvature
+    weak_g = var_direct >= half * vf
+    delta = vf * (weight1 * slope1 + weight2 * slope2) if weak_g else mean_direct - mf
+    mean = mf + delta if weak_g else mean_direct
+    var = vf * kept if weak_g else var_direct
+    rho_raw = curvature / kept if weak_g else rho_direct
     min_rho = like(rf, MIN_PRECISION)
     # As in the float64 form: a NaN precision is not clamped and stays NaN.
     clamped = rho_raw < min_rho
     rho_message = min_rho if clamped else rho_raw
-    tau_message = delta * rf + (mf + delta) * rho_message
+    tau_message = delta * rf + mean * rho_message
     inf = like(tf, INF)
     finite = (abs(rho_message) < inf) & (abs(tau_message) < inf) & (var > zero)
-    finite = finite & (shift <= like(shift, FLAT32_EXPONENT))
+    finite = finite & (shift <= FLAT32_EXPONENT)
     weak = (tg < zero) & (rg < like(rg, WEAK_BACKWARD_PRECISION))
     count = _packed(rf, BWD_CLAMPED) if clamped else _counter(rf)
     count = count if finite else _packed(rf, BWD_FLAT_NONFINITE)
@@ -701,15 +737,16 @@ def _backward_unit32(
     keep = finite & ~weak
     tau = tau_message if keep else zero
     rho = rho_message if keep else zero
-    # Where the deficit or the mean shift is a small difference of its terms, float32 does
-    # not resolve it: such units are marked (tau = NaN, code 0, precision above the floor)
-    # and recomputed in float64 (:func:`_refine_marked`).
-    terms = weight1 * abs(big1) + weight2 * abs(big2) + (weight1 * weight2) * (spread * spread)
-    shifts = weight1 * abs(d1) + weight2 * abs(d2)
-    ill = (terms > like(tf, ILL32_RATIO) * abs(deficit)) | (
-        shifts > like(tf, ILL32_RATIO) * abs(delta)
+    # Where H or E[l'] is a small difference of its terms, float32 does not resolve it:
+    # such units are marked (tau = NaN, code 0, precision above the floor) and recomputed
+    # in float64 (:func:`_refine_marked`).
+    terms_h = rg * (weight1 + alpha2 * weight2) + abs(kink) + spread_l
+    terms_g = weight1 * abs(slope1) + weight2 * abs(slope2)
+    ratio = like(tf, ILL32_RATIO)
+    ill = (terms_h > ratio * abs(curvature)) | (
+        terms_g > ratio * abs(weight1 * slope1 + weight2 * slope2)
     )
-    ill = ill & keep
+    ill = ill & keep & weak_g
     tau = like(tf, NAN) if ill else tau
     rho = one if ill else rho
     count = _counter(rf) if ill else count
@@ -749,6 +786,33 @@ def _refine_marked_typed(f_tau, f_rho, g_tau, g_rho, alpha, out_tau, out_rho, br
         return floored
 
     return refine
+
+
+@njit(**JIT_MATH)
+def _refined_reciprocal(inverse32: float, x: float) -> float:
+    """``1 / x`` in float64 from its float32 value ``inverse32`` (one Newton step: the
+    float32 error squared, about 1e-15)."""
+    y = np.float64(inverse32)
+    return y * (2.0 - x * y)
+
+
+@njit(**JIT_MATH)
+def _scaled_exponent(lead: float, shift: float, like_value: float) -> float:
+    """``-(lead - shift)`` (float64 arguments), at most 0, in the type of ``like_value``."""
+    a = shift - lead
+    return like(like_value, 0.0) if a > 0.0 else like(like_value, a)
+
+
+@njit(**JIT_MATH)
+def _block_weights32(
+    k: float, n_scaled: float, e0: float, erfcx_t: float, t: float
+) -> tuple[float, float]:
+    """:func:`_block_weights` with the block's scaled Gaussian factor ``n_scaled`` given."""
+    n = n_scaled * (k * like(k, INV_SQRT_2PI))
+    n_pdf = (k * like(k, INV_2PI)) * e0
+    n_tail = (k * like(k, HALF_INV_SQRT_2PI)) * e0 * erfcx_t
+    n_cdf = n_tail if t < like(t, 0.0) else n - n_tail
+    return n_cdf, n_pdf
 
 
 @njit(**JIT_MATH)
