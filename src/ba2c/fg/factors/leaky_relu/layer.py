@@ -596,6 +596,10 @@ FLAT32_EXPONENT = 708.0
 #: A weak-g float32 backward message is recomputed in float64 where its curvature ``H`` or
 #: mean shift is smaller than the sum of the magnitudes of its terms by this factor.
 ILL32_RATIO = 1000.0
+#: A strong-g float32 backward message is recomputed in float64 where a block with weight
+#: above TAIL32_WEIGHT has its truncation point beyond TAIL32 of its standard deviations.
+TAIL32 = 4.0
+TAIL32_WEIGHT = 1e-6
 
 
 @njit(**JIT_MATH)
@@ -747,6 +751,12 @@ def _backward_unit32(
         terms_g > ratio * abs(weight1 * slope1 + weight2 * slope2)
     )
     ill = ill & keep & weak_g
+    # g strong and a block deep in its tail with weight: its truncated mean and variance
+    # (s (t + lam) and c (1 - lam (lam + t))) cancel by about t^2 and t^4.
+    tail = like(tf, -TAIL32)
+    weighty = like(tf, TAIL32_WEIGHT)
+    deep = ((t1 < tail) & (weight1 > weighty)) | ((t2 < tail) & (weight2 > weighty))
+    ill = ill | (deep & keep & ~weak_g)
     tau = like(tf, NAN) if ill else tau
     rho = one if ill else rho
     count = _counter(rf) if ill else count
