@@ -199,7 +199,7 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
         Inputs(a_mean, a_var, up_tau, up_rho),
         Outputs(out_mean, out_var, g_tau, g_rho),
         Block(*new, acc_tau, acc_rho, unused, cache),
-        Columns(*np.empty((3, n_out))),
+        Columns(*np.empty((5, n_out))),
         first_pass,
     )
     expected = np.array(
@@ -286,7 +286,7 @@ def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass):
         Inputs(a_mean, a_var, *up),
         outputs,
         Block(*rows),
-        Columns(*np.empty((3, n_out))),
+        Columns(*np.empty((5, n_out))),
         first_pass,
     )
     assert not backward_later_transposed(
@@ -347,7 +347,7 @@ def test_later_layer_sweeps_flag_unhealthy_messages(fault, transposed):
             return backward_later_transposed(
                 ins, outputs, Block(*(a.T.copy() for a in arrays)), False
             )
-        return backward_later(ins, outputs, Block(*arrays), Columns(*np.empty((3, n_out))), False)
+        return backward_later(ins, outputs, Block(*arrays), Columns(*np.empty((5, n_out))), False)
 
     assert not suspect()
     if fault == "infinite":

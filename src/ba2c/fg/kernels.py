@@ -227,6 +227,8 @@ class Scratch(NamedTuple):
     col_one: np.ndarray
     col_tau: np.ndarray
     col_rho: np.ndarray
+    col_size: np.ndarray
+    col_negative: np.ndarray
     t_out_mean: np.ndarray
     t_out_var: np.ndarray
     t_g_tau: np.ndarray
@@ -276,7 +278,7 @@ def allocate_workspace(
     arena = _aligned_empty((6, stride), 256, dtype)
     unit_rows = np.empty((10, num_units), dtype=dtype)
     layer_rows = np.empty((4, width), dtype=dtype)
-    column_rows = np.empty((7, width), dtype=dtype)
+    column_rows = np.empty((9, width), dtype=dtype)
     scratch = Scratch(
         arena[4, :num_params],
         arena[5, :num_params],
@@ -580,7 +582,13 @@ def _backward_example(
             suspect |= backward_later_transposed(inputs, out, weights, first_pass)
         else:
             weights = _weight_block(q, m_tau, m_rho, sc, w0, n_in, n_out)
-            columns = Columns(sc.col_one[:n_out], sc.col_tau[:n_out], sc.col_rho[:n_out])
+            columns = Columns(
+                sc.col_one[:n_out],
+                sc.col_tau[:n_out],
+                sc.col_rho[:n_out],
+                sc.col_size[:n_out],
+                sc.col_negative[:n_out],
+            )
             suspect |= backward_later(inputs, out, weights, columns, first_pass)
         ui = layout.unit_off[layer - 1]
         ins = slice(ui, ui + n_in)

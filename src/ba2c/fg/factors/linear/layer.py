@@ -85,11 +85,15 @@ class Inputs(NamedTuple):
 
 class Columns(NamedTuple):
     """Per-output work space of the later-layer backward sweeps, in the parameters' type:
-    ``one = 1 + rho_g var p``, ``tau = tau_g - rho_g mean p`` and ``rho = rho_g``."""
+    ``one = 1 + rho_g var p``, ``tau = tau_g - rho_g mean p`` and ``rho = rho_g``, and the
+    health probes' sums (:func:`health_probes`) over the layer's inputs, output by output:
+    ``size`` of ``rho + |tau|``, ``negative`` of the negative ``rho``."""
 
     one: np.ndarray
     tau: np.ndarray
     rho: np.ndarray
+    size: np.ndarray
+    negative: np.ndarray
 
 
 @njit(**JIT_VECTOR_INLINE)
@@ -266,9 +270,14 @@ def _backward_later_rows(ins, weights, c, first_pass):
     """The loops of :func:`backward_later`; ``first_pass`` is a constant at both call
     sites, so each variant compiles without its test (and the first pass without loading
     the stale messages). ``c`` holds the per-output terms (:class:`Columns`). Returns the
-    probe sums."""
+    probe sums.
+
+    The probes are summed per output (``c.size``, ``c.negative``, vector loads and stores
+    in the loop) and over the outputs once at the end: a running scalar sum would be
+    reduced across the vector lanes at the end of every input's row, and each row's sum
+    would wait for the row before it."""
     in_mean, in_var, up_tau, up_rho = ins
-    c_one, c_tau, g_rho = c
+    c_one, c_tau, g_rho, probe_size, probe_negative = c
     q_tau, q_rho = weights.q_tau, weights.q_rho
     msg_tau, msg_rho = weights.msg_tau, weights.msg_rho
     acc_tau, acc_rho = weights.acc_tau, weights.acc_rho
@@ -276,9 +285,9 @@ def _backward_later_rows(ins, weights, c, first_pass):
     T = q_rho.dtype.type
     zero = T(0.0)
     one = T(1.0)
-    sum_rho_all = zero
-    sum_tau_all = zero
-    negative_sum = zero
+    for j in range(g_rho.size):
+        probe_size[j] = zero
+        probe_negative[j] = zero
     for k in range(in_mean.size):
         a_mean = T(in_mean[k])
         a_var = T(in_var[k])
@@ -315,12 +324,16 @@ def _backward_later_rows(ins, weights, c, first_pass):
             w_var[k, j] = d * (d * r)
             sum_tau += w_mean * tau
             sum_rho += w_m2 * rho
-            sum_rho_all += new_rho
-            sum_tau_all += abs(new_tau)
-            negative_sum += new_rho if new_rho < zero else zero
+            probe_size[j] += new_rho + abs(new_tau)
+            probe_negative[j] += new_rho if new_rho < zero else zero
         up_tau[k] = sum_tau
         up_rho[k] = sum_rho
-    return sum_rho_all + sum_tau_all, negative_sum
+    size_sum = zero
+    negative_sum = zero
+    for j in range(g_rho.size):
+        size_sum += probe_size[j]
+        negative_sum += probe_negative[j]
+    return size_sum, negative_sum
 
 
 @njit(**JIT_VECTOR)
@@ -339,8 +352,7 @@ def backward_later(ins, out, weights, c, first_pass):
     ``weights.moment_var`` holds the variances of the updated marginals. ``c`` is work
     space (:class:`Columns`, as long as the outputs). Returns whether a message to the
     weights may be unhealthy (:func:`probes_suspect`: the sum of ``rho + |tau|`` and the
-    sum of the negative ``rho``, kept as three independent running sums so that no
-    dependency chain of two additions per weight limits the loop).
+    sum of the negative ``rho``, summed per output as in :func:`_backward_later_rows`).
     """
     T = c.one.dtype.type
     for j in range(out.g_rho.size):
