@@ -438,9 +438,26 @@ STUDIES: dict[str, dict[str, Any]] = {
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
     # BOAC on Pendulum's start beyond boac-scale-alpha-pendulum (value_scale 1, alpha 1,
     # 2 updates: -1.618 at 10k, SAC's level -1.587): more updates, a larger step with 2
-    # updates, a smaller exploration std (expansion 3; the curve is the training return),
-    # a shorter actor window (the actor forgets its early, worse targets sooner), and
-    # fewer envs (the same updates over half as many new transitions per step).
+    # updates, a smaller exploration std (expansion 3 and 2; the curve is the training
+    # return), and fewer envs (the same updates over half as many new transitions per
+    # step). A shorter actor window ran on seed 100 only (boac-scale-window).
+    # The actor forgetting its early, worse targets sooner (a window of 16 sites, with
+    # boac-scale-pendulum2's value_scale 1, alpha 1, 2 updates): stopped after seed 100,
+    # at -2.04 at 10k where the same settings with the default window reach -1.54.
+    "boac-scale-window": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100,),
+        "steps": 12_000,
+        "candidates": {
+            "value_scale 1, alpha 1, 2 updates, actor window 16": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "actor_window": 16,
+            },
+        },
+    },
     "boac-scale-pendulum2": {
         "algorithm": "boac",
         "envs": ("Pendulum-v1",),
@@ -463,11 +480,11 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "updates_per_step": 2,
                 "expansion": 3.0,
             },
-            "value_scale 1, alpha 1, 2 updates, actor window 16": {
+            "value_scale 1, alpha 1, 2 updates, expansion 2": {
                 "value_scale": 1.0,
                 "alpha": 1.0,
                 "updates_per_step": 2,
-                "actor_window": 16,
+                "expansion": 2.0,
             },
             "value_scale 1, alpha 1, 2 updates, 2 envs": {
                 "value_scale": 1.0,
