@@ -437,13 +437,14 @@ STUDIES: dict[str, dict[str, Any]] = {
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
     # BOAC on Pendulum's start beyond boac-scale-alpha-pendulum (value_scale 1, alpha 1,
-    # 2 updates: -1.618 at 10k, SAC's level -1.587): more updates, a larger step with 2
-    # updates, a smaller exploration std (expansion 3 and 2; the curve is the training
-    # return), and fewer envs (the same updates over half as many new transitions per
-    # step). A shorter actor window ran on seed 100 only (boac-scale-window).
+    # 2 updates: -1.618 at 10k, SAC's level -1.587): a larger step with 2 updates, a
+    # smaller exploration std (expansion 3 and 2; the curve is the training return), and
+    # fewer envs (the same updates over half as many new transitions per step). A shorter
+    # actor window and 4 updates ran on seed 100 only (boac-scale-window).
     # The actor forgetting its early, worse targets sooner (a window of 16 sites, with
-    # boac-scale-pendulum2's value_scale 1, alpha 1, 2 updates): stopped after seed 100,
-    # at -2.04 at 10k where the same settings with the default window reach -1.54.
+    # boac-scale-pendulum2's value_scale 1, alpha 1, 2 updates), and 4 updates in place of
+    # 2: both stopped after seed 100, at -2.04 and -1.59 at 10k where the same settings
+    # with the default window and 2 updates reach -1.54 (4 updates also take twice as long).
     "boac-scale-window": {
         "algorithm": "boac",
         "envs": ("Pendulum-v1",),
@@ -456,6 +457,28 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "updates_per_step": 2,
                 "actor_window": 16,
             },
+            "value_scale 1, alpha 1, 4 updates": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 4,
+            },
+        },
+    },
+    # The smaller exploration std of boac-scale-pendulum2 (expansion 3: -1.36 at 10k on
+    # Pendulum's seed 100, against -1.54 with the default 4) on HalfCheetah, whose gait
+    # needs exploration: does it still end >= 0.5?
+    "boac-scale-expansion-cheetah": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "value_scale 1, alpha 1, 2 updates, expansion 3": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "expansion": 3.0,
+            },
         },
     },
     "boac-scale-pendulum2": {
@@ -464,11 +487,6 @@ STUDIES: dict[str, dict[str, Any]] = {
         "seeds": (100, 101, 102),
         "steps": 12_000,
         "candidates": {
-            "value_scale 1, alpha 1, 4 updates": {
-                "value_scale": 1.0,
-                "alpha": 1.0,
-                "updates_per_step": 4,
-            },
             "value_scale 1, alpha 2, 2 updates": {
                 "value_scale": 1.0,
                 "alpha": 2.0,
