@@ -437,15 +437,15 @@ STUDIES: dict[str, dict[str, Any]] = {
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
     # BOAC on Pendulum's start beyond boac-scale-alpha-pendulum (value_scale 1, alpha 1,
-    # 2 updates: -1.618 at 10k, SAC's level -1.587): a larger step with 2 updates, a
-    # smaller exploration std (expansion 3 and 2; the curve is the training return), and
-    # fewer envs (the same updates over half as many new transitions per step). A shorter
-    # actor window and 4 updates ran on seed 100 only (boac-scale-window).
-    # The actor forgetting its early, worse targets sooner (a window of 16 sites, with
-    # boac-scale-pendulum2's value_scale 1, alpha 1, 2 updates), and 4 updates in place of
-    # 2: both stopped after seed 100, at -2.04 and -1.59 at 10k where the same settings
-    # with the default window and 2 updates reach -1.54 (4 updates also take twice as long).
-    "boac-scale-window": {
+    # 2 updates: -1.618 at 10k, SAC's level -1.587): a smaller exploration std (expansion
+    # 3 and 2; the curve is the training return, so a policy that explores less scores
+    # closer to its mean). Four other levers ran on seed 100 only (boac-scale-stopped).
+    # Levers on top of boac-scale-alpha-pendulum's value_scale 1, alpha 1, 2 updates
+    # (-1.54 at 10k on Pendulum's seed 100), stopped after seed 100 where none beat it:
+    # the actor forgetting its early, worse targets sooner (a window of 16 sites, -2.04),
+    # 4 updates in place of 2 (-1.59, and twice as long), a larger step (alpha 2, -1.53),
+    # and fewer envs (2: the same updates over half as many new transitions, -1.94).
+    "boac-scale-stopped": {
         "algorithm": "boac",
         "envs": ("Pendulum-v1",),
         "seeds": (100,),
@@ -461,6 +461,17 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "value_scale": 1.0,
                 "alpha": 1.0,
                 "updates_per_step": 4,
+            },
+            "value_scale 1, alpha 2, 2 updates": {
+                "value_scale": 1.0,
+                "alpha": 2.0,
+                "updates_per_step": 2,
+            },
+            "value_scale 1, alpha 1, 2 updates, 2 envs": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "n_envs": 2,
             },
         },
     },
@@ -487,11 +498,6 @@ STUDIES: dict[str, dict[str, Any]] = {
         "seeds": (100, 101, 102),
         "steps": 12_000,
         "candidates": {
-            "value_scale 1, alpha 2, 2 updates": {
-                "value_scale": 1.0,
-                "alpha": 2.0,
-                "updates_per_step": 2,
-            },
             "value_scale 1, alpha 1, 2 updates, expansion 3": {
                 "value_scale": 1.0,
                 "alpha": 1.0,
@@ -503,12 +509,6 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "alpha": 1.0,
                 "updates_per_step": 2,
                 "expansion": 2.0,
-            },
-            "value_scale 1, alpha 1, 2 updates, 2 envs": {
-                "value_scale": 1.0,
-                "alpha": 1.0,
-                "updates_per_step": 2,
-                "n_envs": 2,
             },
         },
     },

@@ -378,14 +378,14 @@ def _boac_preset_grid(preset: str) -> ExperimentSpec:
 
 #: The BOAC presets with a reported grid (experiment ``boac-NAME``), in the order frozen.
 BOAC_PRESET_GRIDS = ("scaled",)
-BOAC_SCALED = _boac_preset_grid(BOAC_PRESET_GRIDS[0])
+BOAC_PRESET_SPECS = tuple(_boac_preset_grid(preset) for preset in BOAC_PRESET_GRIDS)
 
 _PAPER = _paper_specs()
 #: The paper's experiments (its figures), in order: what ``all`` names.
 PAPER_EXPERIMENTS: tuple[str, ...] = tuple(spec.name for spec in _PAPER)
 #: Every built-in experiment: the paper's, then those beyond it.
 EXPERIMENTS: dict[str, ExperimentSpec] = {
-    spec.name: spec for spec in (*_PAPER, OFFPOLICY, TUNED, ANNEALED, BOAC_SCALED)
+    spec.name: spec for spec in (*_PAPER, OFFPOLICY, TUNED, ANNEALED, *BOAC_PRESET_SPECS)
 }
 
 
