@@ -8,8 +8,8 @@ runs with a file are skipped. The table printed compares the candidates per envi
 IQM over seeds of the final level (mean of the last tenth of the curve) and of the curve at
 25.6k steps, with each seed's final level.
 
-Run: ``python benchmarks/preset_study.py STUDY [--workers 2] [--table-only]``; the studies
-are defined in :data:`STUDIES` below (docs/presets.md reports them).
+Run: ``python benchmarks/preset_study.py STUDY [--workers 2] [--seeds S ...] [--table-only]``;
+the studies are defined in :data:`STUDIES` below (docs/presets.md reports them).
 """
 
 from __future__ import annotations
@@ -846,9 +846,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("study", choices=sorted(STUDIES))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--table-only", action="store_true")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        help="run only these of the study's seeds (e.g. one process per seed; the table "
+        "shows every seed found)",
+    )
     args = parser.parse_args(argv)
+    study_seeds = STUDIES[args.study]["seeds"]
+    unknown = sorted(set(args.seeds or ()) - set(study_seeds))
+    if unknown:
+        parser.error(
+            f"--seeds {' '.join(map(str, unknown))}: not seeds of study {args.study!r} "
+            f"(its seeds: {', '.join(map(str, study_seeds))})"
+        )
     if not args.table_only:
-        todo = [job for job in jobs_of(args.study) if not Path(job["path"]).exists()]
+        todo = [
+            job
+            for job in jobs_of(args.study)
+            if not Path(job["path"]).exists() and (args.seeds is None or job["seed"] in args.seeds)
+        ]
         (DATA / args.study).mkdir(parents=True, exist_ok=True)
         print(f"{len(todo)} runs to do", flush=True)
         with ProcessPoolExecutor(args.workers) as pool:
