@@ -410,3 +410,29 @@ def test_the_boac_preset_scaled_is_what_the_docs_say_and_sets_the_critics_scale(
     _assert_documented_and_listed("scaled", capsys, BOACConfig)
     with pytest.raises(UsageError, match="unknown preset 'scaled'; known presets: tuned"):
         BA2CConfig().replace(preset="scaled")
+
+
+def test_the_boac_preset_quick_is_what_the_docs_say_and_explores_less(capsys):
+    from ba2c import BOAC, BOACConfig
+
+    model = BOAC("Pendulum-v1", preset="quick", seed=0)
+    config = model.config
+    assert (config.preset, config.critic_scale, config.alpha) == ("quick", 1.0, 1.0)
+    assert (config.updates_per_step, config.expansion) == (2, 3.0)
+    assert (BOACConfig().alpha, BOACConfig().updates_per_step, BOACConfig().expansion) == (
+        0.5,
+        1,
+        4.0,
+    )
+    # the exploration std is 3, not 4, times the actor's predicted std
+    obs = np.random.default_rng(0).normal(size=(5, model.obs_dim))
+    mean, std = model._policy(obs)
+    acting_mean, exploration = model._acting(obs)
+    np.testing.assert_array_equal(acting_mean, mean)
+    np.testing.assert_allclose(exploration, 3.0 * std, rtol=0, atol=0)
+    # a setting given beside the preset wins over it
+    other = BOAC("Pendulum-v1", preset="quick", expansion=4.0)
+    assert other.config.expansion == 4.0
+    model.close()
+    other.close()
+    _assert_documented_and_listed("quick", capsys, BOACConfig)

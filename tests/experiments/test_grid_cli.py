@@ -315,7 +315,7 @@ def test_all_names_every_experiment_of_the_paper_once():
     from ba2c.experiments.specs import EXPERIMENTS, PAPER_EXPERIMENTS
 
     # BOAC, the presets' reported grids
-    beyond_the_paper = ("offpolicy", "tuned", "annealed", "boac-scaled")
+    beyond_the_paper = ("offpolicy", "tuned", "annealed", "boac-scaled", "boac-quick")
     paper = [name for name in EXPERIMENTS if name not in beyond_the_paper]
     assert paper == [
         f"fig{n}"

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from ba2c.experiments import EXPERIMENTS, expand, get_spec, load_spec_file
-from ba2c.experiments.specs import ALL_ENVS, Variant
+from ba2c.experiments.specs import ALL_ENVS, BOAC_PRESET_GRIDS, Variant
 from ba2c.offpolicy.config import BOACConfig
 
 PAPER_ENVS = {
@@ -269,21 +269,36 @@ def test_each_later_preset_grid_is_the_same_grid_with_its_own_preset():
     )
 
 
-def test_the_boac_preset_grid_runs_the_preset_beside_offpolicys_sac():
-    spec, offpolicy = EXPERIMENTS["boac-scaled"], EXPERIMENTS["offpolicy"]
+@pytest.mark.parametrize(
+    ("name", "settings"),
+    [
+        ("scaled", {"value_scale": 1.0, "expansion": 4.0}),
+        ("quick", {"value_scale": 1.0, "alpha": 1.0, "updates_per_step": 2, "expansion": 3.0}),
+    ],
+)
+def test_a_boac_preset_grid_runs_the_preset_beside_offpolicys_sac(name, settings):
+    spec, offpolicy = EXPERIMENTS[f"boac-{name}"], EXPERIMENTS["offpolicy"]
     assert (spec.envs, spec.steps, spec.seeds) == (offpolicy.envs, 50_000, 5)
     assert spec.claims == ("boac_vs_sac", "preset_halfcheetah")
     assert [(v.label, v.algorithm, v.overrides) for v in spec.variants] == [
-        ("BOAC, preset scaled", "boac", {"preset": "scaled"}),
+        (f"BOAC, preset {name}", "boac", {"preset": name}),
         ("SB3 SAC", "sb3_sac", {}),
     ]
     runs = expand(spec)
     offpolicy_keys = {r.key for r in expand(offpolicy)}
-    preset = [r for r in runs if r.label == "BOAC, preset scaled"]
+    preset = [r for r in runs if r.label == f"BOAC, preset {name}"]
     assert {r.key for r in runs if r not in preset} <= offpolicy_keys
     assert len(preset) == 15 and not {r.key for r in preset} & offpolicy_keys
-    settings = preset[0].full_config()["settings"]
-    assert (settings["preset"], settings["value_scale"]) == ("scaled", 1.0)
+    saved = preset[0].full_config()["settings"]
+    assert saved["preset"] == name
+    assert {key: saved[key] for key in settings} == settings
+
+
+def test_the_boac_preset_grids_are_listed_in_the_order_frozen():
+    assert BOAC_PRESET_GRIDS == ("scaled", "quick")
+    assert [name for name in EXPERIMENTS if name.startswith("boac-")] == [
+        f"boac-{name}" for name in BOAC_PRESET_GRIDS
+    ]
 
 
 def test_the_preset_grid_runs_the_preset_beside_fig14s_runs():

@@ -357,7 +357,7 @@ TUNED, ANNEALED = (_preset_grid(preset) for preset in PRESET_GRIDS)
 
 
 def _boac_preset_grid(preset: str) -> ExperimentSpec:
-    """Beyond the paper: a BOAC preset's reported grid (docs/presets.md §6), run on seeds 0-4
+    """Beyond the paper: a BOAC preset's reported grid (docs/presets.md §6, §7), run on seeds 0-4
     once the preset was frozen in a commit, on offpolicy's environments and steps. SB3 SAC
     is offpolicy's configuration (the same keys: its committed records); the default BOAC
     is left out so that the claims' BOAC is the preset (a role with the fewest overrides
@@ -377,7 +377,7 @@ def _boac_preset_grid(preset: str) -> ExperimentSpec:
 
 
 #: The BOAC presets with a reported grid (experiment ``boac-NAME``), in the order frozen.
-BOAC_PRESET_GRIDS = ("scaled",)
+BOAC_PRESET_GRIDS = ("scaled", "quick")
 BOAC_PRESET_SPECS = tuple(_boac_preset_grid(preset) for preset in BOAC_PRESET_GRIDS)
 
 _PAPER = _paper_specs()

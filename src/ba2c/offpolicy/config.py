@@ -33,9 +33,10 @@ class BOACConfig(ConfigFields):
         "torch_lr": 0.003,
     }
 
-    #: Named presets (docs/presets.md §6), the same on every environment.
+    #: Named presets (docs/presets.md §6, §7), the same on every environment.
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = {
         "scaled": {"value_scale": 1.0},
+        "quick": {"value_scale": 1.0, "alpha": 1.0, "updates_per_step": 2, "expansion": 3.0},
     }
 
     # --- environments and data
