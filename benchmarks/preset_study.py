@@ -492,6 +492,30 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # The preset quick's reported HalfCheetah grid had two seeds of five standing still
+    # (-0.167, 0.030) where scaled's five all ran: is that its rate on fresh study seeds,
+    # and does the default exploration std (expansion 4) with quick's step and updates
+    # keep every seed running? Pendulum's start with expansion 3.5 sits between the two.
+    "boac-quick-seeds": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (103, 104, 105, 106, 107),
+        "steps": 50_000,
+        "candidates": {
+            "quick": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "expansion": 3.0,
+            },
+            "quick, expansion 4": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "expansion": 4.0,
+            },
+        },
+    },
     "boac-scale-pendulum2": {
         "algorithm": "boac",
         "envs": ("Pendulum-v1",),
