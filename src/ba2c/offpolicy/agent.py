@@ -34,6 +34,7 @@ from ..agent.seeding import generator, integer_seed
 from ..agent.targets import learning_rate
 from ..approximators.parallel import TrainingThreads
 from ..fg import FactorGraphNet, SiteNet, default_layers
+from .actors import SiteActor, TorchActor
 from .config import BOACConfig
 from .replay import BlockBuffer
 
@@ -115,8 +116,8 @@ class BOAC(Agent):
         cfg = self.config
         #: Which buffered block an update trains.
         self.replay_rng = generator(cfg.seed, "replay")
-        #: The actor: a :class:`SiteNet` (``actor='fg'``) or a PyTorch MLP (``'torch'``).
-        self.actor: SiteNet | TorchMLPApproximator = self._actor()
+        #: The actor of option ``actor`` behind one interface (:mod:`.actors`).
+        self._actor_role: SiteActor | TorchActor = self._actor()
         critic_in = self.obs_dim + self.action_dim
         self.critics = [
             SiteNet(self._network("critic", critic_in, 1, j), cfg.critic_window)
@@ -140,22 +141,31 @@ class BOAC(Agent):
             ReturnScaler(cfg.n_envs, cfg.gamma, cfg.reward_clip) if cfg.normalize_rewards else None
         )
 
-    def _actor(self) -> SiteNet | TorchMLPApproximator:
+    @property
+    def actor(self) -> SiteNet | TorchMLPApproximator:
+        """The actor's model: a :class:`SiteNet` (``actor='fg'``) or a PyTorch MLP
+        (``'torch'``)."""
+        return self._actor_role.model
+
+    def _actor(self) -> SiteActor | TorchActor:
         """The actor of option ``actor``: an FG-BNN with its window of EP sites, or a PyTorch
         MLP of the same hidden sizes whose predicted std is ``beta_actor``."""
         cfg = self.config
         if cfg.actor == "fg":
-            return SiteNet(self._network("actor", self.obs_dim, self.action_dim), cfg.actor_window)
+            network = self._network("actor", self.obs_dim, self.action_dim)
+            return SiteActor(SiteNet(network, cfg.actor_window), self._fit)
         # PyTorch is an optional dependency, and heavy to import: only a torch actor loads it
         from ..approximators.torch_mlp import TorchMLPApproximator
 
-        return TorchMLPApproximator(
-            self.obs_dim,
-            self.action_dim,
-            cfg.beta_actor,
-            integer_seed(cfg.seed, "actor", 0),
-            cfg.hidden_sizes,
-            lr=cfg.torch_lr,
+        return TorchActor(
+            TorchMLPApproximator(
+                self.obs_dim,
+                self.action_dim,
+                cfg.beta_actor,
+                integer_seed(cfg.seed, "actor", 0),
+                cfg.hidden_sizes,
+                lr=cfg.torch_lr,
+            )
         )
 
     def _network(self, role: str, in_dim: int, out_dim: int, index: int = 0) -> FactorGraphNet:
@@ -173,8 +183,7 @@ class BOAC(Agent):
     def _policy(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The actor's mean (clipped to ``action_clip`` of the bounds) and std."""
         cfg = self.config
-        actor = self.actor.net if isinstance(self.actor, SiteNet) else self.actor
-        mean, std = actor.predict(obs)
+        mean, std = self._actor_role.predict(obs)
         mean = np.clip(mean, cfg.action_clip * self.action_low, cfg.action_clip * self.action_high)
         return mean, std
 
@@ -283,10 +292,7 @@ class BOAC(Agent):
         lr = learning_rate(cfg.alpha, cfg.lr_decay, index + 1, cfg.lr_floor)
         mean, std, target = self._pseudo_targets(obs, lr)
         target_std = cfg.expansion * std if cfg.actor_target_std == "exploration" else std
-        if isinstance(self.actor, SiteNet):
-            self.skipped_updates += self._fit(self.actor, block, obs, target, target_std)
-        else:
-            self.actor.train(obs, target, target_std)
+        self.skipped_updates += self._actor_role.train(block, obs, target, target_std)
         if (index + 1) % cfg.target_every == 0:
             self.update_targets()
         scale = cfg.critic_scale
@@ -384,17 +390,14 @@ class BOAC(Agent):
     # ------------------------------------------------------------------ persistence
     def _site_networks(self) -> dict[str, SiteNet]:
         """The site networks by member folder (the actor's only when it is an FG-BNN)."""
-        actor = {"actor": self.actor} if isinstance(self.actor, SiteNet) else {}
-        return {**actor, **{f"critic{j}": c for j, c in enumerate(self.critics)}}
+        critics = {f"critic{j}": c for j, c in enumerate(self.critics)}
+        return {**self._actor_role.site_networks(), **critics}
 
     def _state_members(self) -> dict[str, bytes]:
         """The actor, critics and target critics with their EP sites (a PyTorch actor: its
         parameters and optimiser), and the replay buffer with the pending n-step
         transitions."""
-        members = {}
-        if not isinstance(self.actor, SiteNet):
-            for name, data in self.actor.state_members().items():
-                members[f"actor/{name}"] = data
+        members = self._actor_role.state_members()
         for folder, network in self._site_networks().items():
             members[f"{folder}/net.npz"] = network.net.to_bytes()
             members[f"{folder}/sites.npz"] = npz_bytes(network.state_arrays())
@@ -417,11 +420,7 @@ class BOAC(Agent):
 
     def _restore_state(self, saved: SavedModel) -> None:
         members, metadata = saved.members, saved.metadata
-        if not isinstance(self.actor, SiteNet):
-            prefix = "actor/"
-            self.actor.load_state_members(
-                {k[len(prefix) :]: v for k, v in members.items() if k.startswith(prefix)}
-            )
+        self._actor_role.load_state_members(members)
         for folder, network in self._site_networks().items():
             network.net = FactorGraphNet.from_bytes(members[f"{folder}/net.npz"], folder)
             network.load_state_arrays(
