@@ -1,4 +1,4 @@
-"""BOAC's two actors behind one interface (docs/offpolicy.md §8): the FG-BNN with its
+"""BOAC's two actors behind one interface (docs/offpolicy.md §4): the FG-BNN with its
 window of EP sites (``actor='fg'``) and the PyTorch MLP (``actor='torch'``).
 
 The agent acts, trains, saves and restores through :class:`SiteActor` or
