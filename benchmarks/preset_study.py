@@ -516,6 +516,31 @@ STUDIES: dict[str, dict[str, Any]] = {
             },
         },
     },
+    # What is left of the goal on Pendulum and InvertedPendulum is the end at 50k
+    # (quick's reported -0.824 against SAC's -0.725, 0.997 against 1.000): the curve is
+    # the training return, whose actions carry expansion x the actor's std, and that std
+    # sits at its floor beta_actor late in the run. Does a lower floor end higher?
+    "boac-quick-floor": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1", "InvertedPendulum-v5"),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "quick": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "expansion": 3.0,
+            },
+            "quick, beta_actor 0.03": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "expansion": 3.0,
+                "beta_actor": 0.03,
+            },
+        },
+    },
     "boac-scale-pendulum2": {
         "algorithm": "boac",
         "envs": ("Pendulum-v1",),
