@@ -29,6 +29,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
+from ba2c.offpolicy.config import BOACConfig
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "studies" / "data"
 EVERY = 256
@@ -57,6 +59,9 @@ TRACED = (
     "critic/mse_value_vs_td_target",
     "advantage/scaling_factor",
 )
+
+#: The BOAC preset ``quick`` (docs/presets.md §7), for the studies run after it was frozen.
+QUICK = BOACConfig.PRESETS["quick"]
 
 STUDIES: dict[str, dict[str, Any]] = {
     # What each scale option does alone and together, FG actor and critic (BA2C).
@@ -502,18 +507,8 @@ STUDIES: dict[str, dict[str, Any]] = {
         "seeds": (103, 104, 105, 106, 107),
         "steps": 50_000,
         "candidates": {
-            "quick": {
-                "value_scale": 1.0,
-                "alpha": 1.0,
-                "updates_per_step": 2,
-                "expansion": 3.0,
-            },
-            "quick, expansion 4": {
-                "value_scale": 1.0,
-                "alpha": 1.0,
-                "updates_per_step": 2,
-                "expansion": 4.0,
-            },
+            "quick": QUICK,
+            "quick, expansion 4": {**QUICK, "expansion": 4.0},
         },
     },
     # What is left of the goal on Pendulum and InvertedPendulum is the end at 50k
@@ -526,19 +521,8 @@ STUDIES: dict[str, dict[str, Any]] = {
         "seeds": (100, 101, 102),
         "steps": 50_000,
         "candidates": {
-            "quick": {
-                "value_scale": 1.0,
-                "alpha": 1.0,
-                "updates_per_step": 2,
-                "expansion": 3.0,
-            },
-            "quick, beta_actor 0.03": {
-                "value_scale": 1.0,
-                "alpha": 1.0,
-                "updates_per_step": 2,
-                "expansion": 3.0,
-                "beta_actor": 0.03,
-            },
+            "quick": QUICK,
+            "quick, beta_actor 0.03": {**QUICK, "beta_actor": 0.03},
         },
     },
     "boac-scale-pendulum2": {
