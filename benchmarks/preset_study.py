@@ -8,8 +8,8 @@ runs with a file are skipped. The table printed compares the candidates per envi
 IQM over seeds of the final level (mean of the last tenth of the curve) and of the curve at
 25.6k steps, with each seed's final level.
 
-Run: ``python benchmarks/preset_study.py STUDY [--workers 2] [--table-only]``; the studies
-are defined in :data:`STUDIES` below (docs/presets.md reports them).
+Run: ``python benchmarks/preset_study.py STUDY [--workers 2] [--seeds S ...] [--table-only]``;
+the studies are defined in :data:`STUDIES` below (docs/presets.md reports them).
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
+
+from ba2c.offpolicy.config import BOACConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "studies" / "data"
@@ -57,6 +59,9 @@ TRACED = (
     "critic/mse_value_vs_td_target",
     "advantage/scaling_factor",
 )
+
+#: The BOAC preset ``quick`` (docs/presets.md §7), for the studies run after it was frozen.
+QUICK = BOACConfig.PRESETS["quick"]
 
 STUDIES: dict[str, dict[str, Any]] = {
     # What each scale option does alone and together, FG actor and critic (BA2C).
@@ -437,16 +442,26 @@ STUDIES: dict[str, dict[str, Any]] = {
     # the critics' mean plus k of their std, toward actions whose value is uncertain, on
     # the longer horizon (boac-cheetah4); none of ten settings left the standing start.
     # BOAC on Pendulum's start beyond boac-scale-alpha-pendulum (value_scale 1, alpha 1,
-    # 2 updates: -1.618 at 10k, SAC's level -1.587): more updates, a larger step with 2
-    # updates, a smaller exploration std (expansion 3; the curve is the training return),
-    # a shorter actor window (the actor forgets its early, worse targets sooner), and
-    # fewer envs (the same updates over half as many new transitions per step).
-    "boac-scale-pendulum2": {
+    # 2 updates: -1.618 at 10k, SAC's level -1.587): a smaller exploration std (expansion
+    # 3 and 2; the curve is the training return, so a policy that explores less scores
+    # closer to its mean). Four other levers ran on seed 100 only (boac-scale-stopped).
+    # Levers on top of boac-scale-alpha-pendulum's value_scale 1, alpha 1, 2 updates
+    # (-1.54 at 10k on Pendulum's seed 100), stopped after seed 100 where none beat it:
+    # the actor forgetting its early, worse targets sooner (a window of 16 sites, -2.04),
+    # 4 updates in place of 2 (-1.59, and twice as long), a larger step (alpha 2, -1.53),
+    # and fewer envs (2: the same updates over half as many new transitions, -1.94).
+    "boac-scale-stopped": {
         "algorithm": "boac",
         "envs": ("Pendulum-v1",),
-        "seeds": (100, 101, 102),
+        "seeds": (100,),
         "steps": 12_000,
         "candidates": {
+            "value_scale 1, alpha 1, 2 updates, actor window 16": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "actor_window": 16,
+            },
             "value_scale 1, alpha 1, 4 updates": {
                 "value_scale": 1.0,
                 "alpha": 1.0,
@@ -457,23 +472,76 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "alpha": 2.0,
                 "updates_per_step": 2,
             },
+            "value_scale 1, alpha 1, 2 updates, 2 envs": {
+                "value_scale": 1.0,
+                "alpha": 1.0,
+                "updates_per_step": 2,
+                "n_envs": 2,
+            },
+        },
+    },
+    # The smaller exploration std of boac-scale-pendulum2 (expansion 3: -1.36 at 10k on
+    # Pendulum's seed 100, against -1.54 with the default 4) on HalfCheetah, whose gait
+    # needs exploration: does it still end >= 0.5?
+    "boac-scale-expansion-cheetah": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
             "value_scale 1, alpha 1, 2 updates, expansion 3": {
                 "value_scale": 1.0,
                 "alpha": 1.0,
                 "updates_per_step": 2,
                 "expansion": 3.0,
             },
-            "value_scale 1, alpha 1, 2 updates, actor window 16": {
+        },
+    },
+    # The preset quick's reported HalfCheetah grid had two seeds of five standing still
+    # (-0.167, 0.030) where scaled's five all ran: is that its rate on fresh study seeds,
+    # and does the default exploration std (expansion 4) with quick's step and updates
+    # keep every seed running? Pendulum's start with expansion 3.5 sits between the two.
+    "boac-quick-seeds": {
+        "algorithm": "boac",
+        "envs": ("HalfCheetah-v5",),
+        "seeds": (103, 104, 105, 106, 107),
+        "steps": 50_000,
+        "candidates": {
+            "quick": QUICK,
+            "quick, expansion 4": {**QUICK, "expansion": 4.0},
+        },
+    },
+    # What is left of the goal on Pendulum and InvertedPendulum is the end at 50k
+    # (quick's reported -0.824 against SAC's -0.725, 0.997 against 1.000): the curve is
+    # the training return, whose actions carry expansion x the actor's std, and that std
+    # sits at its floor beta_actor late in the run. Does a lower floor end higher?
+    "boac-quick-floor": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1", "InvertedPendulum-v5"),
+        "seeds": (100, 101, 102),
+        "steps": 50_000,
+        "candidates": {
+            "quick": QUICK,
+            "quick, beta_actor 0.03": {**QUICK, "beta_actor": 0.03},
+        },
+    },
+    "boac-scale-pendulum2": {
+        "algorithm": "boac",
+        "envs": ("Pendulum-v1",),
+        "seeds": (100, 101, 102),
+        "steps": 12_000,
+        "candidates": {
+            "value_scale 1, alpha 1, 2 updates, expansion 3": {
                 "value_scale": 1.0,
                 "alpha": 1.0,
                 "updates_per_step": 2,
-                "actor_window": 16,
+                "expansion": 3.0,
             },
-            "value_scale 1, alpha 1, 2 updates, 2 envs": {
+            "value_scale 1, alpha 1, 2 updates, expansion 2": {
                 "value_scale": 1.0,
                 "alpha": 1.0,
                 "updates_per_step": 2,
-                "n_envs": 2,
+                "expansion": 2.0,
             },
         },
     },
@@ -811,9 +879,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("study", choices=sorted(STUDIES))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--table-only", action="store_true")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        help="run only these of the study's seeds (e.g. one process per seed; the table "
+        "shows every seed found)",
+    )
     args = parser.parse_args(argv)
+    study_seeds = STUDIES[args.study]["seeds"]
+    unknown = sorted(set(args.seeds or ()) - set(study_seeds))
+    if unknown:
+        parser.error(
+            f"--seeds {' '.join(map(str, unknown))}: not seeds of study {args.study!r} "
+            f"(its seeds: {', '.join(map(str, study_seeds))})"
+        )
     if not args.table_only:
-        todo = [job for job in jobs_of(args.study) if not Path(job["path"]).exists()]
+        todo = [
+            job
+            for job in jobs_of(args.study)
+            if not Path(job["path"]).exists() and (args.seeds is None or job["seed"] in args.seeds)
+        ]
         (DATA / args.study).mkdir(parents=True, exist_ok=True)
         print(f"{len(todo)} runs to do", flush=True)
         with ProcessPoolExecutor(args.workers) as pool:
