@@ -100,9 +100,11 @@ def scalar_internals(f_tau, f_rho, g_tau, g_rho, alpha, backward):
     return out
 
 
-def layer_messages(which: str, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA, units: int = 64):
-    """Run a layer function over the arrays in layers of ``units``; returns
-    (tau, rho, branch_counts, floored)."""
+def layer_messages(
+    which: str, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA, units: int = 64, dtype=np.float64
+):
+    """Run a layer function over the arrays in layers of ``units`` (units of type
+    ``dtype``); returns (tau, rho, branch_counts, floored), tau and rho as float64."""
     fn = {
         "fwd": layer.forward_messages,
         "bwd": layer.backward_messages,
@@ -115,9 +117,9 @@ def layer_messages(which: str, f_tau, f_rho, g_tau, g_rho, alpha=ALPHA, units: i
     floored = 0
     for s in range(0, max(n, 1), units):
         sl = slice(s, min(n, s + units))
-        args = [np.ascontiguousarray(a[sl], dtype=float) for a in (f_tau, f_rho, g_tau, g_rho)]
-        t = np.empty(len(args[0]))
-        r = np.empty(len(args[0]))
+        args = [np.ascontiguousarray(a[sl], dtype=dtype) for a in (f_tau, f_rho, g_tau, g_rho)]
+        t = np.empty(len(args[0]), dtype)
+        r = np.empty(len(args[0]), dtype)
         result = fn(
             layer.Units(*args[:2]), layer.Units(*args[2:]), alpha, layer.Units(t, r), counts
         )
@@ -338,6 +340,52 @@ def test_accuracy_against_60_digit_evaluation(which, kind):
     assert np.all(err_between[accurate] <= 1e-13)
     assert np.all(err_layer <= 10 * err_scalar + 1e-14 * cond + 1e-13)
     assert np.median(err_layer) <= 2 * np.median(err_scalar) + 1e-15
+
+
+#: Float32 layers against the 60-digit evaluation of their own (float32-rounded) inputs:
+#: the error allowed per unit of the conditioning estimate, in units of float32's epsilon
+#: (2^-23), and the error allowed where the problem is well-conditioned.
+FLOAT32_EPS = float(np.finfo(np.float32).eps)
+FLOAT32_ERROR_PER_CONDITION = 64 * FLOAT32_EPS
+FLOAT32_WELL_CONDITIONED_ERROR = 1e-5
+
+
+@pytest.mark.parametrize("which", ["fwd", "bwd"])
+@pytest.mark.parametrize("kind", ["moderate", "extreme"])
+def test_float32_accuracy_against_60_digit_evaluation(which, kind):
+    """float32 units (``precision='float32'``): the layer computes in float32 where float32
+    resolves the message and recomputes in float64 where it does not (docs/algorithm.md,
+    float32 sweeps). Against a 60-digit evaluation of the float32-rounded inputs: within
+    1e-5 where the problem is well-conditioned (conditioning estimate at most 10), within
+    64 float32 epsilons times the estimate everywhere, and a median error of a few
+    epsilons: float32's own rounding, not a formula's cancellation."""
+    mp = pytest.importorskip("mpmath")
+    rng = np.random.default_rng(16)
+    inputs = (moderate_inputs if kind == "moderate" else extreme_inputs)(rng, 256)
+    inputs = tuple(a.astype(np.float32).astype(np.float64) for a in inputs)
+    backward = which == "bwd"
+    tau0, rho0, code0 = scalar_messages(*inputs, ALPHA, backward)
+    tau, rho, _, _ = layer_messages(which, *inputs, dtype=np.float32)
+    assert not np.any(np.isnan(tau) | np.isnan(rho))
+    keep = ~rounding_fragile(which, *inputs)
+    if backward:
+        # beyond float64's underflow the scalar code is flat; float32 matches it exactly
+        flat = keep & (code0 >= 2)
+        assert np.all((tau[flat] == 0.0) & (rho[flat] == 0.0))
+        keep &= code0 < 2
+    else:
+        keep &= code0 == FWD_TILTED
+    truth = np.array(
+        [_exact_message(mp, backward, *(float(a[i]) for a in inputs)) for i in np.flatnonzero(keep)]
+    )
+    err = pair_err(tau[keep], rho[keep], truth[:, 0], truth[:, 1])
+    cond = output_conditioning(which, tau0[keep], rho0[keep], *(a[keep] for a in inputs))
+    well = cond <= 10.0
+    assert well.sum() >= 0.1 * keep.sum()
+    assert np.all(err[well] <= FLOAT32_WELL_CONDITIONED_ERROR), np.max(err[well])
+    worst = np.max(err / np.maximum(cond, 1.0))
+    assert worst <= FLOAT32_ERROR_PER_CONDITION, worst / FLOAT32_EPS
+    assert np.median(err) <= 8 * FLOAT32_EPS
 
 
 def _exact_message(mp, backward, tf, rf, tg, rg):

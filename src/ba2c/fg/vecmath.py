@@ -523,14 +523,16 @@ def normal_pdf_cdf32(t: float) -> tuple[float, float]:
 # for its argument types and inlines the chosen implementation at its IR level (so the
 # caller's fastmath flags apply, as to the functions it inlines directly), and a float64
 # loop compiles to the same code as with the float64 functions called directly.
-# Inlining an overload whose implementation has branches (the clamps of ``exp``) makes
+# Inlining an overload whose implementation has branches (the clamps of ``exp``, the
+# float32 LeakyReLU backward unit and its float64 recomputation of marked units) makes
 # numba's SSA pass note variables it did not expect in the caller's scope; it renames them
 # and the code is correct (the golden tests hold float64 to its old results), so that note
 # is silenced for these names only.
 warnings.filterwarnings(
     "ignore",
     message=(
-        r"variable '.*(exp|erfcx|normal_pdf_cdf|_shifted|_tally|_add_counts).*' "
+        r"variable '.*(exp|erfcx|normal_pdf_cdf|_shifted|_tally|_add_counts|_backward_unit"
+        r"|_refine_marked).*' "
         r"is not in scope"
     ),
     category=NumbaIRAssumptionWarning,
