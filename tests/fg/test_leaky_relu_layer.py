@@ -354,8 +354,8 @@ FLOAT32_WELL_CONDITIONED_ERROR = 1e-5
 @pytest.mark.parametrize("kind", ["moderate", "extreme"])
 def test_float32_accuracy_against_60_digit_evaluation(which, kind):
     """float32 units (``precision='float32'``): the layer computes in float32 where float32
-    resolves the message and recomputes in float64 where it does not (docs/algorithm.md,
-    float32 sweeps). Against a 60-digit evaluation of the float32-rounded inputs: within
+    resolves the message and recomputes in float64 where it does not (docs/algorithm.md
+    §5.12). Against a 60-digit evaluation of the float32-rounded inputs: within
     1e-5 where the problem is well-conditioned (conditioning estimate at most 10), within
     64 float32 epsilons times the estimate everywhere, and a median error of a few
     epsilons: float32's own rounding, not a formula's cancellation."""

@@ -613,7 +613,7 @@ def _backward_unit32(
     alpha2: float,
 ) -> tuple[float, float, int]:
     """:func:`_backward_unit` for float32 units, in two forms each accurate where it is
-    used.
+    used (docs/algorithm.md §5.12).
 
     The tilted distribution of ``z`` is the mixture of block ``P`` (``z >= 0``, weight
     ``W1``) and block ``Q`` (``z < 0``, weight ``W2``), each a Gaussian (mean ``mu``,
