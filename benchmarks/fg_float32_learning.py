@@ -10,9 +10,14 @@ last tenth of the run) and its curve at 51.2k steps, it prints the IQM over seed
 each precision and the float64 IQM's stratified-bootstrap 95% CI, and whether the
 float32 IQM lies inside it.
 
-Run: ``python benchmarks/fg_float32_learning.py [--results DIR] [--data DIR]``
-(default results folder ``runs/fg_float32_learning``; ``--data`` also keeps each run's
-compact record there, e.g. to commit them).
+``--more-seeds N`` adds N further study seeds to each environment and prints a second
+table over all of them, after the first: the check itself stays the one on the grid above
+(with three seeds a bootstrap CI of the IQM spans little more than the seeds' own spread,
+so a second look on more seeds tells a difference of learning from one of the draw).
+
+Run: ``python benchmarks/fg_float32_learning.py [--results DIR] [--data DIR]
+[--more-seeds N]`` (default results folder ``runs/fg_float32_learning``; ``--data`` also
+keeps each run's compact record there, e.g. to commit them).
 """
 
 from __future__ import annotations
@@ -37,8 +42,13 @@ PRECISIONS = ("float64", "float32")
 FINAL_FRACTION = 0.1
 
 
-def runs() -> list[RunSpec]:
-    """Every run of the grid; float64 runs have no override (the default's run key)."""
+def grid_with(more_seeds: int) -> dict[str, range]:
+    """:data:`GRID` with ``more_seeds`` further study seeds for each environment."""
+    return {env: range(seeds.start, seeds.stop + more_seeds) for env, seeds in GRID.items()}
+
+
+def runs(grid: dict[str, range] = GRID) -> list[RunSpec]:
+    """Every run of ``grid``; float64 runs have no override (the default's run key)."""
     return [
         RunSpec(
             f"ba2c {precision}",
@@ -48,7 +58,7 @@ def runs() -> list[RunSpec]:
             STEPS,
             {} if precision == "float64" else {"precision": precision},
         )
-        for env, seeds in GRID.items()
+        for env, seeds in grid.items()
         for precision in PRECISIONS
         for seed in seeds
     ]
@@ -67,16 +77,34 @@ def main() -> int:
     parser.add_argument(
         "--report-only", action="store_true", help="compare the finished runs, run nothing"
     )
+    parser.add_argument(
+        "--more-seeds",
+        type=int,
+        default=0,
+        help="further study seeds per environment, compared in a second table",
+    )
     args = parser.parse_args()
-    grid = runs()
+    if args.more_seeds < 0:
+        parser.error(f"--more-seeds {args.more_seeds}: must be >= 0")
+    grids = [GRID] + ([grid_with(args.more_seeds)] if args.more_seeds else [])
     if not args.report_only:
-        run_grid(grid, args.results, workers=1, progress_every=120, data=args.data)
+        run_grid(runs(grids[-1]), args.results, workers=1, progress_every=120, data=args.data)
+    verdict = compare(GRID, args.results, args.data)
+    if args.more_seeds:
+        print()
+        print(f"With {args.more_seeds} more study seeds per environment (not the check):")
+        compare(grids[-1], args.results, args.data)
+    return 0 if verdict else 1
+
+
+def compare(grid: dict[str, range], results: Path, data: Path | None) -> bool:
+    """Print the table of ``grid``'s finished runs; whether float32 is inside every CI."""
     table: dict[tuple[str, str], list[tuple[float, float]]] = {}
     seconds: dict[tuple[str, str], list[float]] = {}
-    for run in grid:
-        if not is_finished(args.results, run, args.data):
+    for run in runs(grid):
+        if not is_finished(results, run, data):
             continue
-        record = load_run(args.results, run, args.data)
+        record = load_run(results, run, data)
         precision = run.overrides.get("precision", "float64")
         table.setdefault((run.env, precision), []).append(scores(np.asarray(record.curve)))
         if record.seconds is not None:
@@ -87,7 +115,7 @@ def main() -> int:
         f"{'inside':>8}{'seeds':>7}{'s/run 64':>10}{'s/run 32':>10}"
     )
     verdicts = []
-    for env, seeds in GRID.items():
+    for env, seeds in grid.items():
         runs64 = np.asarray(table.get((env, "float64"), []))
         runs32 = np.asarray(table.get((env, "float32"), []))
         if len(runs64) < len(seeds) or len(runs32) < len(seeds):
@@ -111,7 +139,7 @@ def main() -> int:
         "float32 within the float64 runs' 95% CIs on every score: "
         + ("yes (learning equivalent)" if verdict else "NO")
     )
-    return 0 if verdict else 1
+    return verdict
 
 
 if __name__ == "__main__":

@@ -7,8 +7,10 @@ For the 3-64-64-1 and 17-64-64-6 shapes it prints the ratios
 - ``predict`` (256 rows) / that MLP's forward pass on 256 rows under ``no_grad``,
 
 plus the absolute median times, and the same ``train_batch`` with ``precision='float32'``
-(its ratio to the Adam step and float64's time over float32's), and that ratio for the
-3-64-64-1 net without its LeakyReLU layers (the sweeps that float32 speeds up, alone).
+(its ratio to the Adam step and float64's time over float32's), that ratio again with
+each timed call right after an untimed one of the same network (its arrays in the caches,
+where the interleaved calls above evict them), and for the 3-64-64-1 net without its
+LeakyReLU layers.
 PyTorch runs on one thread. The timings are interleaved (one FG call, one torch call, one
 FG predict, one torch forward, repeated), so drift of the shared machine's speed hits
 both sides alike; each ratio is the median of the per-round ratios.
@@ -130,9 +132,8 @@ def measure(in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator) ->
 def measure_linear_only(rounds: int, rng: np.random.Generator) -> tuple[float, float, float]:
     """``train_batch`` of a 3-64-64-1 net without its LeakyReLU layers (three Linear
     layers and the regression) in float64 and float32, interleaved: median ms of each and
-    the median per-round float64/float32 ratio. The linear layers' sweeps are what
-    ``precision='float32'`` computes in float32; against the full net's ratio this shows
-    how much the parts that stay float64 (the LeakyReLU messages) hold it back."""
+    the median per-round float64/float32 ratio; against the full net's ratio it shows what
+    the LeakyReLU layers' float32 messages add or take away."""
     layers = [Linear(64), Linear(64), Linear(1), Regression(0.05)]
     nets = [FactorGraphNet(3, layers, seed=0, precision=p) for p in ("float64", "float32")]
     X = rng.normal(size=(BATCH, 3))
@@ -236,6 +237,31 @@ def _status(name: str, ratio: float) -> str:
     return "meets requirement" if ratio <= REQUIRED[name] else "TOO SLOW"
 
 
+def measure_float32_warm(
+    in_dim: int, out_dim: int, rounds: int, rng: np.random.Generator
+) -> tuple[float, float, float]:
+    """float64 and float32 ``train_batch`` of one shape, each timed right after an untimed
+    call of the same network on the same batch, so that the timed call finds the network's
+    own arrays in the caches as far as they fit (in :func:`measure` every call follows
+    other work, which evicts them: both rows are printed). Rounds alternate the two
+    precisions (drift hits both); returns the median ms of each and the median per-round
+    float64/float32 ratio."""
+    nets = [
+        FactorGraphNet(in_dim, default_layers(out_dim, 0.05), seed=0, precision=p)
+        for p in ("float64", "float32")
+    ]
+    X = rng.normal(size=(BATCH, in_dim))
+    Y = np.tanh(X[:, :1] + X[:, -1:]) * np.ones((1, out_dim))
+    Y_std = np.full_like(Y, 0.1)
+    times: list[list[float]] = [[], []]
+    for _ in range(rounds):
+        for net, values in zip(nets, times, strict=True):
+            net.train_batch(X, Y, Y_std)
+            values.append(_clock(lambda net=net: net.train_batch(X, Y, Y_std)))
+    ratio = statistics.median(a / b for a, b in zip(*times, strict=True))
+    return 1e3 * statistics.median(times[0]), 1e3 * statistics.median(times[1]), ratio
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=60)
@@ -274,6 +300,12 @@ def main() -> None:
         f"float32 speed-up, worst shape: {worst:.2f} (required >= {FLOAT32_REQUIRED}): "
         + ("meets requirement" if worst >= FLOAT32_REQUIRED else "NOT MET")
     )
+    for in_dim, out_dim in SHAPES:
+        ms64, ms32, ratio = measure_float32_warm(in_dim, out_dim, args.rounds, rng)
+        print(
+            f"{in_dim}-64-64-{out_dim} right after a call of the same net: {ms64:.2f} ms "
+            f"float64, {ms32:.2f} ms float32: {ratio:.2f}x"
+        )
     ms64, ms32, ratio = measure_linear_only(args.rounds, rng)
     print(
         f"3-64-64-1 without its LeakyReLU layers: {ms64:.2f} ms float64, {ms32:.2f} ms "
