@@ -28,8 +28,7 @@ FORMS = {
     "threads=1": {"threads": 1},
     "float32": {"precision": "float32"},
 }
-#: Issue 28: the default at least this much faster than threads=1; goal BA2C/PPO.
-REQUIRED_SPEEDUP = 1.5
+#: Issue 28: goal BA2C/PPO.
 GOAL_PPO_RATIO = 0.25
 
 
@@ -85,10 +84,9 @@ def main() -> None:
     same = np.array_equal(curves["default"], curves["threads=1"])
     print(f"default and threads=1 curves bit-identical: {'yes' if same else 'NO'}")
     speedup = seconds["threads=1"] / seconds["default"]
-    print(
-        f"default / threads=1 speed-up {speedup:.2f} (required >= {REQUIRED_SPEEDUP}): "
-        + ("meets requirement" if speedup >= REQUIRED_SPEEDUP else "NOT MET")
-    )
+    # Not the issue's measure since later changes sped up threads=1 too: that is the A/B
+    # against the version before the thread changes (README Speed, ba2c_train_ab).
+    print(f"default / threads=1 speed-up {speedup:.2f}")
     print(f"float32 / threads=1 speed-up {seconds['threads=1'] / seconds['float32']:.2f}")
     if args.no_ppo:
         return
