@@ -201,6 +201,7 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
         Block(*new, acc_tau, acc_rho, unused, cache),
         Columns(*np.empty((5, n_out))),
         first_pass,
+        *np.zeros((2, n_in, n_out)),
     )
     expected = np.array(
         [
@@ -233,6 +234,36 @@ def test_later_layer_sweeps_match_the_scalar_form(first_pass):
     # The messages to the inputs are the products over the outputs, unfloored.
     np.testing.assert_allclose(up_tau, expected[..., 2].sum(axis=1), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(up_rho, expected[..., 3].sum(axis=1), rtol=1e-12)
+
+
+@pytest.mark.parametrize("first_pass", [False, True])
+def test_float32_later_sweep_leaves_the_next_examples_rows_alone(first_pass):
+    """In float32 the sweep fetches the next example's message rows into the caches as it
+    goes: the hint changes no value, neither the sweep's results nor those rows."""
+    n_in, n_out = 5, 40
+    rng, q_tau, q_rho, msg_tau, msg_rho, g_tau, g_rho = _layer(6, n_in, n_out)
+    a_mean, a_var = rng.normal(size=n_in), rng.uniform(0.1, 2.0, n_in)
+    out_mean, out_var = rng.normal(size=n_out), rng.uniform(0.1, 1.0, n_out)  # the bias
+    forward_later(a_mean, a_var, q_tau, 1.0 / q_rho, out_mean, out_var)
+    f32 = np.float32
+    results = []
+    for next_rows in (
+        np.zeros((2, n_in, n_out), f32),
+        rng.normal(size=(2, n_in, n_out)).astype(f32),
+    ):
+        before = next_rows.copy()
+        rows = [a.astype(f32) for a in (q_tau, q_rho, msg_tau, msg_rho)]
+        rows += [np.zeros_like(rows[0]), np.zeros_like(rows[0]), rows[0].copy(), 1 / rows[1]]
+        ins = Inputs(*(a.astype(f32) for a in (a_mean, a_var)), *np.empty((2, n_in), f32))
+        outputs = Outputs(*(a.astype(f32) for a in (out_mean, out_var, g_tau, g_rho)))
+        suspect = backward_later(
+            ins, outputs, Block(*rows), Columns(*np.empty((5, n_out), f32)), first_pass, *next_rows
+        )
+        assert not suspect
+        np.testing.assert_array_equal(next_rows, before)
+        results.append([*rows, *ins[2:]])
+    for a, b in zip(*results, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_sweeps_flag_a_non_finite_message():
@@ -288,6 +319,7 @@ def test_transposed_later_layer_sweeps_match_the_row_major_ones(first_pass):
         Block(*rows),
         Columns(*np.empty((5, n_out))),
         first_pass,
+        *np.zeros((2, n_in, n_out)),
     )
     assert not backward_later_transposed(
         Inputs(a_mean, a_var, *up_t), outputs, Block(*cols), first_pass
@@ -347,7 +379,9 @@ def test_later_layer_sweeps_flag_unhealthy_messages(fault, transposed):
             return backward_later_transposed(
                 ins, outputs, Block(*(a.T.copy() for a in arrays)), False
             )
-        return backward_later(ins, outputs, Block(*arrays), Columns(*np.empty((5, n_out))), False)
+        return backward_later(
+            ins, outputs, Block(*arrays), Columns(*np.empty((5, n_out))), False, *arrays[2:4]
+        )
 
     assert not suspect()
     if fault == "infinite":

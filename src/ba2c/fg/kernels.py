@@ -536,12 +536,14 @@ def _lrelu_backward_floored(f_mean, f_var, g_tau, g_rho, alpha, stats):
 
 @njit(**JIT)
 def _backward_example(
-    x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho, sc
+    x, y, y_std, beta2, first_pass, layout, q, m_tau, m_rho, back_tau, back_rho, sc, next_m
 ):
     """Backward sweep of one example: regression message, then each layer from the top,
     replacing the example's weight/bias messages in the marginals at once (and adding
     them to the batch message). Returns whether a message it sent may be unhealthy (cheap
-    probes of the linear factors; the caller checks exactly)."""
+    probes of the linear factors; the caller checks exactly). ``next_m`` is the next
+    example's row pair of :class:`Messages` ``params`` (tau, rho), which the later layers'
+    sweeps fetch into the caches as they go (:func:`~.factors.linear.backward_later`)."""
     suspect = False
     dims = layout.dims
     stats = sc.stats
@@ -589,7 +591,15 @@ def _backward_example(
                 sc.col_size[:n_out],
                 sc.col_negative[:n_out],
             )
-            suspect |= backward_later(inputs, out, weights, columns, first_pass)
+            suspect |= backward_later(
+                inputs,
+                out,
+                weights,
+                columns,
+                first_pass,
+                _weights(next_m[0], w0, n_in, n_out),
+                _weights(next_m[1], w0, n_in, n_out),
+            )
         ui = layout.unit_off[layer - 1]
         ins = slice(ui, ui + n_in)
         alpha = layout.leak[layer - 1]
@@ -676,6 +686,8 @@ def train_batch_kernel(X, Y, Y_std, order, num_iterations, beta2, layout, messag
                 back_tau,
                 back_rho,
                 sc,
+                # every pass visits the rows in the same order: after the last, the first
+                messages.params[order[(pos + 1) % n]],
             )
             bad = _first_unhealthy(m_tau, m_rho, True) if suspect else -1
             if bad >= 0:

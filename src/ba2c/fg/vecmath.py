@@ -277,6 +277,32 @@ _pow2_low_f32 = _pow2_factor_f32(False)
 _pow2_high_f32 = _pow2_factor_f32(True)
 
 
+@intrinsic
+def prefetch_line(typingctx, array, index):
+    """Hint the CPU to fetch the cache line of ``array[index]`` (a 1-D contiguous array) for
+    writing (``llvm.prefetch``: write, moderate locality, data cache). No effect on any
+    value; the training kernel uses it to fetch the next example's message rows while it
+    computes the current one's."""
+    if not (isinstance(array, types.Array) and array.ndim == 1 and array.layout == "C"):
+        return None
+    if not isinstance(index, types.Integer):
+        return None
+    sig = types.void(array, index)
+
+    def codegen(context, builder, signature, args):
+        array_type = signature.args[0]
+        view = context.make_array(array_type)(context, builder, args[0])
+        pointer = cgutils.get_item_pointer(context, builder, array_type, view, [args[1]])
+        byte_pointer = ir.PointerType(ir.IntType(8))
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [byte_pointer, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        builder.call(fn, [builder.bitcast(pointer, byte_pointer), i32(1), i32(2), i32(1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 # --- public functions ----------------------------------------------------------------------
 @njit(**JIT_MATH)
 def fma(a: float, b: float, c: float) -> float:

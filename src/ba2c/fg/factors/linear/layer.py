@@ -42,9 +42,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from ...options import JIT_VECTOR, JIT_VECTOR_INLINE
+from ...vecmath import prefetch_line
 
 
 class Block(NamedTuple):
@@ -265,8 +267,32 @@ def forward_later(in_mean, in_var, q_tau, w_var, out_mean, out_var):
             out_var[j] += a_var * (var + mean * mean) + a_mean2 * var
 
 
+def _prefetch_row(next_tau, next_rho, k):
+    """Fetch row ``k`` of the next example's messages to a later layer's weights (views
+    (in, out) like the current ones) into the caches, for float32 weights; nothing for
+    float64. While the current example's row is computed, the next one's lines arrive:
+    in float32, where a row is half as long and computed in half the time, the loop
+    otherwise waits for them (``benchmarks/train_batch_ab.py``); float64's loop was slower
+    with the hints."""
+
+
+@overload(_prefetch_row, inline="always")
+def _prefetch_row_typed(next_tau, next_rho, k):
+    if next_tau.dtype != types.float32:
+        return lambda next_tau, next_rho, k: None
+
+    def prefetch(next_tau, next_rho, k):
+        row_tau = next_tau[k]
+        row_rho = next_rho[k]
+        for j in range(0, row_tau.size, 16):  # 16 float32 to a 64-byte line
+            prefetch_line(row_tau, j)
+            prefetch_line(row_rho, j)
+
+    return prefetch
+
+
 @njit(**JIT_VECTOR_INLINE)
-def _backward_later_rows(ins, weights, c, first_pass):
+def _backward_later_rows(ins, weights, c, first_pass, next_tau, next_rho):
     """The loops of :func:`backward_later`; ``first_pass`` is a constant at both call
     sites, so each variant compiles without its test (and the first pass without loading
     the stale messages). ``c`` holds the per-output terms (:class:`Columns`). Returns the
@@ -275,7 +301,8 @@ def _backward_later_rows(ins, weights, c, first_pass):
     The probes are summed per output (``c.size``, ``c.negative``, vector loads and stores
     in the loop) and over the outputs once at the end: a running scalar sum would be
     reduced across the vector lanes at the end of every input's row, and each row's sum
-    would wait for the row before it."""
+    would wait for the row before it. ``next_*``: the next example's messages to these
+    weights, fetched row by row (:func:`_prefetch_row`)."""
     in_mean, in_var, up_tau, up_rho = ins
     c_one, c_tau, g_rho, probe_size, probe_negative = c
     q_tau, q_rho = weights.q_tau, weights.q_rho
@@ -295,6 +322,7 @@ def _backward_later_rows(ins, weights, c, first_pass):
         a_m2 = a_var + a_mean2
         sum_tau = zero
         sum_rho = zero
+        _prefetch_row(next_tau, next_rho, k)
         for j in range(g_rho.size):
             var = w_var[k, j]
             w_mean = q_tau[k, j] * var
@@ -337,7 +365,7 @@ def _backward_later_rows(ins, weights, c, first_pass):
 
 
 @njit(**JIT_VECTOR)
-def backward_later(ins, out, weights, c, first_pass):
+def backward_later(ins, out, weights, c, first_pass, next_tau, next_rho):
     """Later layer (docs/algorithm.md §1.5, backward, later layer). Weight views are
     (in, out).
 
@@ -350,7 +378,9 @@ def backward_later(ins, out, weights, c, first_pass):
     ``(E[W_kj] tau, m2(W_kj) rho)``, written unfloored to ``ins.up_tau/up_rho[k]``.
     The new marginal is the cavity times the new message. Afterwards
     ``weights.moment_var`` holds the variances of the updated marginals. ``c`` is work
-    space (:class:`Columns`, as long as the outputs). Returns whether a message to the
+    space (:class:`Columns`, as long as the outputs). ``next_tau/next_rho`` are the next
+    example's message views of the same weights (only fetched, in float32: see
+    :func:`_prefetch_row`). Returns whether a message to the
     weights may be unhealthy (:func:`probes_suspect`: the sum of ``rho + |tau|`` and the
     sum of the negative ``rho``, summed per output as in :func:`_backward_later_rows`).
     """
@@ -361,9 +391,9 @@ def backward_later(ins, out, weights, c, first_pass):
         c.tau[j] = T(out.g_tau[j]) - rg * T(out.mean[j])
         c.rho[j] = rg
     if first_pass:
-        size_sum, negative = _backward_later_rows(ins, weights, c, True)
+        size_sum, negative = _backward_later_rows(ins, weights, c, True, next_tau, next_rho)
     else:
-        size_sum, negative = _backward_later_rows(ins, weights, c, False)
+        size_sum, negative = _backward_later_rows(ins, weights, c, False, next_tau, next_rho)
     return probes_suspect(size_sum, negative)
 
 
