@@ -15,9 +15,20 @@ table over all of them, after the first: the check itself stays the one on the g
 (with three seeds a bootstrap CI of the IQM spans little more than the seeds' own spread,
 so a second look on more seeds tells a difference of learning from one of the draw).
 
+``--paired-study START STOP`` is a study, not the check: both precisions on the study seeds
+START..STOP-1 of every environment (pick seeds the check and the second look do not use,
+110 and above), compared seed by seed. A float32 run and the float64 run of its seed start
+from the same weights and environments, so their difference (float32 minus float64) leaves
+out most of what varies between seeds. It prints, per environment and score, the mean
+paired difference with its 95% bootstrap CI over seeds, the median difference and on how
+many seeds float32 ended lower. Its reading, fixed before it ran: a CI that excludes 0
+says float32 shifts learning on that environment; one that holds 0 says no shift larger
+than the CI's half-width was found. It runs with two worker processes.
+
 Run: ``python benchmarks/fg_float32_learning.py [--results DIR] [--data DIR]
-[--more-seeds N]`` (default results folder ``runs/fg_float32_learning``; ``--data`` also
-keeps each run's compact record there, e.g. to commit them).
+[--more-seeds N] [--paired-study START STOP]`` (default results folder
+``runs/fg_float32_learning``; ``--data`` also keeps each run's compact record there, e.g.
+to commit them).
 """
 
 from __future__ import annotations
@@ -40,6 +51,10 @@ GRID = {"Pendulum-v1": range(100, 105), "HalfCheetah-v5": range(100, 103)}
 PRECISIONS = ("float64", "float32")
 #: Share of the run whose mean is its final value (as the report's "final").
 FINAL_FRACTION = 0.1
+
+
+#: Worker processes of the paired study (one per physical core of the benchmark machine).
+STUDY_WORKERS = 2
 
 
 def grid_with(more_seeds: int) -> dict[str, range]:
@@ -83,9 +98,32 @@ def main() -> int:
         default=0,
         help="further study seeds per environment, compared in a second table",
     )
+    parser.add_argument(
+        "--paired-study",
+        type=int,
+        nargs=2,
+        metavar=("START", "STOP"),
+        default=None,
+        help="a study, not the check: both precisions on the seeds START..STOP-1, "
+        "compared seed by seed",
+    )
     args = parser.parse_args()
     if args.more_seeds < 0:
         parser.error(f"--more-seeds {args.more_seeds}: must be >= 0")
+    if args.paired_study is not None:
+        start, stop = args.paired_study
+        if not 100 <= start < stop:
+            parser.error(f"--paired-study {start} {stop}: give study seeds, 100 <= START < STOP")
+        study = {env: range(start, stop) for env in GRID}
+        if not args.report_only:
+            run_grid(
+                runs(study),
+                args.results,
+                workers=STUDY_WORKERS,
+                progress_every=120,
+                data=args.data,
+            )
+        return 0 if compare_paired(study, args.results, args.data) else 1
     grids = [GRID] + ([grid_with(args.more_seeds)] if args.more_seeds else [])
     if not args.report_only:
         run_grid(runs(grids[-1]), args.results, workers=1, progress_every=120, data=args.data)
@@ -95,6 +133,56 @@ def main() -> int:
         print(f"With {args.more_seeds} more study seeds per environment (not the check):")
         compare(grids[-1], args.results, args.data)
     return 0 if verdict else 1
+
+
+def finished_scores(
+    grid: dict[str, range], results: Path, data: Path | None
+) -> dict[tuple[str, str, int], tuple[float, float]]:
+    """(env, precision, seed) -> (final, at the last step) of every finished run of ``grid``."""
+    found = {}
+    for run in runs(grid):
+        if is_finished(results, run, data):
+            precision = run.overrides.get("precision", "float64")
+            curve = np.asarray(load_run(results, run, data).curve)
+            found[(run.env, precision, run.seed)] = scores(curve)
+    return found
+
+
+def compare_paired(grid: dict[str, range], results: Path, data: Path | None) -> bool:
+    """Print the paired study's table (float32 minus float64, seed by seed); whether every
+    environment had both precisions finished on every seed."""
+    found = finished_scores(grid, results, data)
+    print(
+        f"Paired study (not the check): BA2C fg/fg, {STEPS:,} env steps; difference = "
+        "float32 minus float64 of the same seed; CI: 95% bootstrap over seeds"
+    )
+    print(
+        f"{'env':<16}{'score':<10}{'seeds':>6}{'mean diff':>11}{'95% CI':>20}"
+        f"{'median':>9}{'f32 lower':>11}{'sd f64':>8}"
+    )
+    complete = True
+    for env, seeds in grid.items():
+        pairs = [
+            (found[(env, "float64", s)], found[(env, "float32", s)])
+            for s in seeds
+            if (env, "float64", s) in found and (env, "float32", s) in found
+        ]
+        if len(pairs) < len(seeds):
+            print(f"{env:<16}incomplete: {len(pairs)} of {len(seeds)} seeds have both runs")
+            complete = False
+            continue
+        both = np.asarray(pairs)  # (seeds, precision, score)
+        for column, name in enumerate(("final", "@51.2k")):
+            x64, x32 = both[:, 0, column], both[:, 1, column]
+            diff = x32 - x64
+            low, high = stratified_bootstrap_ci(np.mean, diff[:, None])
+            lower = int(np.sum(diff < 0))
+            print(
+                f"{env:<16}{name:<10}{len(diff):>6}{np.mean(diff):11.4f}"
+                f"{f'[{low:.4f}, {high:.4f}]':>20}{np.median(diff):9.4f}"
+                f"{f'{lower}/{len(diff)}':>11}{np.std(x64, ddof=1):8.3f}"
+            )
+    return complete
 
 
 def compare(grid: dict[str, range], results: Path, data: Path | None) -> bool:
