@@ -25,6 +25,13 @@ many seeds float32 ended lower. Its reading, fixed before it ran: a CI that excl
 says float32 shifts learning on that environment; one that holds 0 says no shift larger
 than the CI's half-width was found. It runs with two worker processes.
 
+After it, a second table (added once the study had run, to read the check's failure, not
+part of the study's fixed reading) replays the check on random subsets of the study's
+seeds, as many per environment as the check has (:data:`GRID`): how often float32 on a
+subset falls outside the float64 CI of the same subset, and, for reference, how often
+float64 on one subset falls outside the float64 CI of another, disjoint one (a check that
+compares a precision with itself, on other seeds).
+
 Run: ``python benchmarks/fg_float32_learning.py [--results DIR] [--data DIR]
 [--more-seeds N] [--paired-study START STOP]`` (default results folder
 ``runs/fg_float32_learning``; ``--data`` also keeps each run's compact record there, e.g.
@@ -53,6 +60,9 @@ PRECISIONS = ("float64", "float32")
 FINAL_FRACTION = 0.1
 
 
+#: Random seed subsets per environment, and bootstrap resamples per CI, of the check's replay.
+REPLAY_SUBSETS = 2000
+REPLAY_RESAMPLES = 2000
 #: Worker processes of the paired study (one per physical core of the benchmark machine).
 STUDY_WORKERS = 2
 
@@ -182,7 +192,45 @@ def compare_paired(grid: dict[str, range], results: Path, data: Path | None) -> 
                 f"{f'[{low:.4f}, {high:.4f}]':>20}{np.median(diff):9.4f}"
                 f"{f'{lower}/{len(diff)}':>11}{np.std(x64, ddof=1):8.3f}"
             )
+        replay_check(env, both, len(GRID[env]))
     return complete
+
+
+def iqm_ci_of_rows(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+    """The check's 95% percentile bootstrap CI of the IQM of ``values`` (one per seed):
+    :func:`~ba2c.experiments.stats.stratified_bootstrap_ci` of
+    :func:`~ba2c.experiments.stats.iqm` for one task, with the resamples drawn at once."""
+    count = len(values)
+    cut = count // 4
+    resampled = np.sort(values[rng.integers(0, count, (REPLAY_RESAMPLES, count))], axis=1)
+    low, high = np.quantile(resampled[:, cut : count - cut].mean(axis=1), [0.025, 0.975])
+    return float(low), float(high)
+
+
+def replay_check(env: str, both: np.ndarray, size: int) -> None:
+    """Print how often the check fails on random ``size``-seed subsets of the paired runs
+    ``both`` (seeds, precision, score): float32 against float64 on the same seeds, and
+    float64 against float64 on disjoint seeds."""
+    rng = np.random.default_rng(0)
+    failures = np.zeros((2, 3))  # (float32 paired, float64 disjoint) x (final, @51.2k, any)
+    for _ in range(REPLAY_SUBSETS):
+        seeds = rng.permutation(len(both))
+        first, second = seeds[:size], seeds[size : 2 * size]
+        for row, (reference, tested) in enumerate(
+            ((both[first, 0], both[first, 1]), (both[first, 0], both[second, 0]))
+        ):
+            outside = []
+            for column in range(2):
+                low, high = iqm_ci_of_rows(reference[:, column], rng)
+                outside.append(not low <= iqm(tested[:, column]) <= high)
+            failures[row] += [*outside, any(outside)]
+    rates = failures / REPLAY_SUBSETS
+    print(
+        f"{'':<16}the check replayed on {REPLAY_SUBSETS} random {size}-seed subsets, "
+        f"share outside the CI (final, @51.2k, either): float32 vs float64 "
+        f"{rates[0, 0]:.2f}, {rates[0, 1]:.2f}, {rates[0, 2]:.2f}; float64 vs float64 "
+        f"on other seeds {rates[1, 0]:.2f}, {rates[1, 1]:.2f}, {rates[1, 2]:.2f}"
+    )
 
 
 def compare(grid: dict[str, range], results: Path, data: Path | None) -> bool:
