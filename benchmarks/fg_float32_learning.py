@@ -25,12 +25,13 @@ many seeds float32 ended lower. Its reading, fixed before it ran: a CI that excl
 says float32 shifts learning on that environment; one that holds 0 says no shift larger
 than the CI's half-width was found. It runs with two worker processes.
 
-After it, a second table (added once the study had run, to read the check's failure, not
-part of the study's fixed reading) replays the check on random subsets of the study's
-seeds, as many per environment as the check has (:data:`GRID`): how often float32 on a
-subset falls outside the float64 CI of the same subset, and, for reference, how often
-float64 on one subset falls outside the float64 CI of another, disjoint one (a check that
-compares a precision with itself, on other seeds).
+Added once the study had run, to read the check's failure (not part of the study's fixed
+reading): the column ``corr``, the correlation over seeds of the two precisions' scores
+(how much of a seed's result a float32 run keeps), and a second table that replays the
+check on random subsets of the study's seeds, as many per environment as the check has
+(:data:`GRID`): how often float32 on a subset falls outside the float64 CI of the same
+subset, and, for reference, how often float64 on one subset falls outside the float64 CI
+of another, disjoint one (a check that compares a precision with itself, on other seeds).
 
 Run: ``python benchmarks/fg_float32_learning.py [--results DIR] [--data DIR]
 [--more-seeds N] [--paired-study START STOP]`` (default results folder
@@ -168,7 +169,7 @@ def compare_paired(grid: dict[str, range], results: Path, data: Path | None) -> 
     )
     print(
         f"{'env':<16}{'score':<10}{'seeds':>6}{'mean diff':>11}{'95% CI':>20}"
-        f"{'median':>9}{'f32 lower':>11}{'sd f64':>8}"
+        f"{'median':>9}{'f32 lower':>11}{'sd f64':>8}{'corr':>6}"
     )
     complete = True
     for env, seeds in grid.items():
@@ -191,6 +192,7 @@ def compare_paired(grid: dict[str, range], results: Path, data: Path | None) -> 
                 f"{env:<16}{name:<10}{len(diff):>6}{np.mean(diff):11.4f}"
                 f"{f'[{low:.4f}, {high:.4f}]':>20}{np.median(diff):9.4f}"
                 f"{f'{lower}/{len(diff)}':>11}{np.std(x64, ddof=1):8.3f}"
+                f"{np.corrcoef(x64, x32)[0, 1]:6.2f}"
             )
         replay_check(env, both, len(GRID[env]))
     return complete
