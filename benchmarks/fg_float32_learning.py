@@ -194,7 +194,7 @@ def compare_paired(grid: dict[str, range], results: Path, data: Path | None) -> 
                 f"{f'{lower}/{len(diff)}':>11}{np.std(x64, ddof=1):8.3f}"
                 f"{np.corrcoef(x64, x32)[0, 1]:6.2f}"
             )
-        replay_check(env, both, len(GRID[env]))
+        replay_check(both, len(GRID[env]))
     return complete
 
 
@@ -209,7 +209,7 @@ def iqm_ci_of_rows(values: np.ndarray, rng: np.random.Generator) -> tuple[float,
     return float(low), float(high)
 
 
-def replay_check(env: str, both: np.ndarray, size: int) -> None:
+def replay_check(both: np.ndarray, size: int) -> None:
     """Print how often the check fails on random ``size``-seed subsets of the paired runs
     ``both`` (seeds, precision, score): float32 against float64 on the same seeds, and
     float64 against float64 on disjoint seeds."""
