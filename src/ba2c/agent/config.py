@@ -278,8 +278,9 @@ class BA2CConfig(ConfigFields):
     """FG actor: one single-output network per action dimension."""
     precision: Literal["float64", "float32"] = "float64"
     """FG-BNN arithmetic: 'float64' (the reference), or 'float32' for the per-example
-    messages and the sweeps, the posterior's sums kept in float64 (faster; learning
-    checked equivalent by benchmarks/fg_float32_learning.py)."""
+    messages and the sweeps, the posterior's sums kept in float64 (faster; its learning
+    check, benchmarks/fg_float32_learning.py, passes on Pendulum and not on HalfCheetah:
+    docs/algorithm.md §5.12)."""
     threads: int | None = None
     """Threads that train the actor and the critic of an update side by side (results are
     bit-identical for any value): None is the machine's physical cores; 1 for grids whose
