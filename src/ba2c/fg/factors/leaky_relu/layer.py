@@ -579,14 +579,34 @@ def _backward_unit(
     rho_matched = floor if clamped else rho_matched
     tau_matched = mean * rho_matched
     finite = (abs(rho_matched) < like(mean, INF)) & (abs(tau_matched) < like(mean, INF))
+    tau, rho, count, _ = _backward_outcome(
+        tau_matched - tf, rho_matched - rf, rf, tg, rg, clamped, finite
+    )
+    return tau, rho, count
+
+
+@njit(**JIT_MATH)
+def _backward_outcome(
+    tau_message: float,
+    rho_message: float,
+    rf: float,
+    tg: float,
+    rg: float,
+    clamped: bool,
+    finite: bool,
+) -> tuple[float, float, int, bool]:
+    """The end of both backward forms (:func:`_backward_unit`, :func:`_backward_unit32`):
+    the unit's packed branch count, and the flat message where the message is not finite or
+    ``g`` is weak and negative, as :func:`~.scalar.backward_message` decides. Returns
+    ``(tau, rho, count, keep)``, ``keep`` whether the message was kept."""
     weak = (tg < like(tg, 0.0)) & (rg < like(rg, WEAK_BACKWARD_PRECISION))
     count = _packed(rf, BWD_CLAMPED) if clamped else _counter(rf)
     count = count if finite else _packed(rf, BWD_FLAT_NONFINITE)
     count = _packed(rf, BWD_FLAT_WEAK_NEGATIVE) if weak else count
     keep = finite & ~weak
-    tau = tau_matched - tf if keep else like(tf, 0.0)
-    rho = rho_matched - rf if keep else like(rf, 0.0)
-    return tau, rho, count
+    tau = tau_message if keep else like(rf, 0.0)
+    rho = rho_message if keep else like(rf, 0.0)
+    return tau, rho, count, keep
 
 
 #: Beyond this common exponent (``L`` of :func:`_two_blocks`) float64's normalisers
@@ -734,13 +754,7 @@ def _backward_unit32(
     inf = like(tf, INF)
     finite = (abs(rho_message) < inf) & (abs(tau_message) < inf) & (var > zero)
     finite = finite & (shift <= FLAT32_EXPONENT)
-    weak = (tg < zero) & (rg < like(rg, WEAK_BACKWARD_PRECISION))
-    count = _packed(rf, BWD_CLAMPED) if clamped else _counter(rf)
-    count = count if finite else _packed(rf, BWD_FLAT_NONFINITE)
-    count = _packed(rf, BWD_FLAT_WEAK_NEGATIVE) if weak else count
-    keep = finite & ~weak
-    tau = tau_message if keep else zero
-    rho = rho_message if keep else zero
+    tau, rho, count, keep = _backward_outcome(tau_message, rho_message, rf, tg, rg, clamped, finite)
     # Where H or E[l'] is a small difference of its terms, float32 does not resolve it:
     # such units are marked (tau = NaN, code 0, precision above the floor) and recomputed
     # in float64 (:func:`_refine_marked`).
